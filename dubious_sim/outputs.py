@@ -1,0 +1,183 @@
+"""File formats of SPEC 10: waypoint files in, metrics and plan JSON out, atomic writes.
+
+Kept out of `cli.py` (argument parsing only) and `pipeline.py` (wiring only) so that every
+command reads and writes the same formats the same way.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dubious_sim.errors import InputError, OutputError
+from dubious_sim.scenario import MAX_WAYPOINTS, Scenario
+from dubious_sim.scores import Evaluation
+
+ENDPOINT_TOLERANCE = 1e-6
+"""A path's first and last waypoints may differ from S and G_R by this much, relative, [m]."""
+
+
+def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
+    """Read a path for `evaluate`: a JSON list of [x, y], or a plan.json with "waypoints".
+
+    The path must run from the scenario's start to its true goal inside the bounds (SPEC 1).
+
+    Returns:
+        Waypoints, shape (N, 2), [m].
+
+    Raises:
+        InputError: one line naming the file, the entry and what was expected.
+    """
+    label = str(path)
+    try:
+        text = Path(path).read_text("utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{label}: no such file; expected a JSON waypoints file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{label}: cannot read: {exc}") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{label}: not valid JSON: {exc}") from None
+    where = "waypoints"
+    if isinstance(data, dict):
+        if "waypoints" not in data:
+            raise InputError(f"{label}: no 'waypoints' key; expected a JSON list of [x, y] "
+                             "or a plan.json")
+        data = data["waypoints"]
+    else:
+        where = "<top level>"
+    if not isinstance(data, list) or not 3 <= len(data) <= MAX_WAYPOINTS:
+        count = len(data) if isinstance(data, list) else type(data).__name__
+        raise InputError(f"{label}: {where}: got {count}; expected a list of 3 to "
+                         f"{MAX_WAYPOINTS} [x, y] pairs")
+    points = np.empty((len(data), 2))
+    for i, item in enumerate(data):
+        ok = (isinstance(item, list) and len(item) == 2
+              and all(isinstance(v, int | float) and not isinstance(v, bool) for v in item)
+              and all(math.isfinite(v) for v in item))
+        if not ok:
+            raise InputError(f"{label}: waypoints[{i}] = {json.dumps(item)}: expected [x, y] "
+                             "with finite numbers")
+        points[i] = item
+    xmin, ymin, xmax, ymax = scenario.bounds
+    for i, (x, y) in enumerate(points):
+        if not (xmin <= x <= xmax and ymin <= y <= ymax):
+            raise InputError(f"{label}: waypoints[{i}] = [{x:g}, {y:g}]: must lie inside the "
+                             f"bounds {list(scenario.bounds)}")
+    scale = ENDPOINT_TOLERANCE * (1.0 + max(abs(v) for v in scenario.bounds))
+    for i, target, name in ((0, np.asarray(scenario.start), "the start"),
+                            (len(points) - 1, scenario.goal_position, "the true goal")):
+        if np.hypot(*(points[i] - target)) > scale:
+            raise InputError(f"{label}: waypoints[{i}] = [{points[i][0]:g}, {points[i][1]:g}]: "
+                             f"must equal {name} [{target[0]:g}, {target[1]:g}]")
+    return points
+
+
+def _number(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = ()) -> dict:
+    """The metrics JSON of SPEC 10 (`objective`, `observers`, `beliefs`) for one path.
+
+    Args:
+        scenario: the scenario scored.
+        evaluation: from `scores.evaluate`.
+        index: which path, when `evaluation` holds a batch (e.g. (k,)).
+    """
+    s = evaluation.scores
+    observers = []
+    for o, obs in enumerate(scenario.observers):
+        at = (o, *index)
+        first = int(s.first_correct_step[at])
+        observers.append({
+            "name": obs.name,
+            "motive": obs.motive,
+            "visible_steps": int(s.visible_steps[at]),
+            "legibility": float(s.legibility[at]),
+            "illegibility": float(s.illegibility[at]),
+            "illeg_decoy": None if s.illeg_decoy is None else float(s.illeg_decoy[at]),
+            "illeg_ambiguous": float(s.illeg_ambiguous[at]),
+            "first_correct_step": None if first < 0 else first,
+        })
+    beliefs = {obs.name: evaluation.beliefs[(o, *index)].tolist()
+               for o, obs in enumerate(scenario.observers)}
+    return {"objective": float(evaluation.objective[index]), "observers": observers,
+            "beliefs": beliefs}
+
+
+def dumps(data: Any) -> str:
+    """JSON text as every output file writes it: indented, keys in insertion order, and lists of
+    numbers (waypoints, belief rows) kept on one line each so files stay readable."""
+    return _format(data, 0) + "\n"
+
+
+def _format(data: Any, depth: int) -> str:
+    pad, inner = "  " * depth, "  " * (depth + 1)
+    if isinstance(data, dict):
+        if not data:
+            return "{}"
+        items = (f"{inner}{json.dumps(str(k))}: {_format(v, depth + 1)}" for k, v in data.items())
+        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
+    if isinstance(data, list | tuple):
+        if all(not isinstance(v, dict | list | tuple) for v in data):
+            return json.dumps(list(data), allow_nan=False)
+        return "[\n" + ",\n".join(f"{inner}{_format(v, depth + 1)}" for v in data) + f"\n{pad}]"
+    return json.dumps(data, allow_nan=False)
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write a file through a temporary name in the same folder, then rename it into place."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def output_folder(out: Path, *, force: bool = False) -> Iterator[Path]:
+    """Build a result folder completely in a hidden sibling, then move it into place.
+
+    A run killed at any point leaves either the complete folder or nothing at `out` (the
+    partial sibling `.<name>.partial-*` is removed on any error and ignored otherwise). An
+    existing `out` is refused unless `force`, and then replaced only once the new one is whole.
+
+    Yields:
+        The temporary folder to write into.
+    """
+    out = Path(out)
+    if out.exists() and not force:
+        raise OutputError(f"{out}: already exists; choose another --out or pass --force to "
+                          "replace it")
+    parent = out.parent if str(out.parent) else Path(".")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.partial-"))
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot create the output folder: {exc.strerror}") from None
+    try:
+        yield work
+        if out.exists():
+            trash = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.old-"))
+            os.replace(out, trash / out.name)
+            os.replace(work, out)
+            shutil.rmtree(trash, ignore_errors=True)
+        else:
+            os.replace(work, out)
+    except BaseException:
+        shutil.rmtree(work, ignore_errors=True)
+        raise

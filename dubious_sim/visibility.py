@@ -1,0 +1,83 @@
+"""Which points each observer sees: closed point-in-polygon tests, vectorised (numpy only).
+
+Kept apart from `scenario.py` (which uses shapely to validate regions) so the planner's hot path
+never touches shapely objects; `tests/test_visibility.py` checks it against shapely.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from dubious_sim.scenario import Observer
+
+# Points this close to an edge count as on it (closed regions, SPEC 1), relative to the scale
+# of the coordinates, so that rotating or translating a scenario cannot flip a boundary point.
+BOUNDARY_TOLERANCE = 1e-9
+
+
+def is_box(polygon: np.ndarray) -> bool:
+    """True when the polygon (V, 2) is an axis-aligned rectangle (4 corners, any order/turn)."""
+    a = np.asarray(polygon, dtype=float)
+    if a.shape != (4, 2):
+        return False
+    xs, ys = np.unique(a[:, 0]), np.unique(a[:, 1])
+    corners = {(float(x), float(y)) for x, y in a}
+    return len(xs) == 2 and len(ys) == 2 and corners == {(x, y) for x in xs for y in ys}
+
+
+def edge_tolerance(polygon: np.ndarray) -> float:
+    """Distance within which a point counts as on the boundary, [m]."""
+    return BOUNDARY_TOLERANCE * (1.0 + float(np.max(np.abs(polygon))))
+
+
+def in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """Closed point-in-polygon test.
+
+    Args:
+        points: query points, shape (..., 2), [m].
+        polygon: vertices of a simple polygon, shape (V, 2), [m], ring not repeated.
+
+    Returns:
+        Boolean array, shape (...): True inside or on the boundary.
+    """
+    p = np.asarray(points, dtype=float)
+    px, py = p[..., 0], p[..., 1]
+    a = np.asarray(polygon, dtype=float)
+    tol = edge_tolerance(a)
+    (xmin, ymin), (xmax, ymax) = a.min(axis=0) - tol, a.max(axis=0) + tol
+    in_box = (px >= xmin) & (px <= xmax) & (py >= ymin) & (py <= ymax)
+    if is_box(a):
+        # A rectangle with its boundary band: the same rule as the compiled cost kernel.
+        return in_box
+    tol2 = tol * tol
+    inside = np.zeros(px.shape, dtype=bool)
+    on_edge = np.zeros(px.shape, dtype=bool)
+    # A loop over the few edges, each step vectorised over every point.
+    for (ax, ay), (bx, by) in zip(a, np.roll(a, -1, axis=0), strict=True):
+        ex, ey = bx - ax, by - ay
+        rx, ry = px - ax, py - ay
+        # Crossing number (even-odd rule), half-open in y so a vertex counts once.
+        if ey != 0.0:
+            straddles = (ay > py) != (by > py)
+            inside ^= straddles & (rx < ry * (ex / ey))
+        # On the edge: squared distance to the segment within tolerance.
+        s = np.clip((rx * ex + ry * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        dx, dy = rx - s * ex, ry - s * ey
+        on_edge |= dx * dx + dy * dy <= tol2
+    # Outside the tolerance-widened bounding box nothing is inside or near an edge.
+    return in_box & (inside | on_edge)
+
+
+def visibility(points: np.ndarray, observers: Sequence[Observer]) -> np.ndarray:
+    """Which observer sees which point.
+
+    Args:
+        points: shape (..., 2), [m].
+        observers: O observers.
+
+    Returns:
+        Boolean array, shape (O, ...).
+    """
+    return np.stack([in_polygon(points, o.region_array) for o in observers])
