@@ -1,3 +1,3 @@
-"""dubious-sim: DUBIOUS (il)legible motion planning for mixed-motive, limited-observability observers."""
+"""dubious-sim: DUBIOUS (il)legible motion planning for mixed-motive, partial-view observers."""
 
 __version__ = "0.1.0"

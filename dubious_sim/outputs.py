@@ -6,6 +6,7 @@ command reads and writes the same formats the same way.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -181,3 +182,32 @@ def output_folder(out: Path, *, force: bool = False) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise
+
+
+def plan_record(scenario: Scenario, plan: Any, evaluation: Evaluation) -> dict:
+    """plan.json (SPEC 10): the scenario, settings, seed, path, strategy, scores and beliefs.
+
+    Args:
+        scenario: the scenario as planned (with any command-line overrides applied).
+        plan: a `planner.Plan`.
+        evaluation: `scores.evaluate(scenario, plan.waypoints)`.
+    """
+    result = plan.result
+    record: dict[str, Any] = {
+        "scenario": scenario.name,
+        "settings": dataclasses.asdict(scenario.planner),
+        "seed": scenario.planner.seed,
+        "elapsed_s": plan.elapsed_s,
+        "strategy": plan.strategy,
+        "requested_strategy": scenario.strategy,
+        "decoy_goal": plan.decoy_goal,
+        "true_goal": scenario.true_goal,
+        "goals": {g.name: list(g.position) for g in scenario.goals},
+        "stomp": None if result is None else {
+            "status": result.status.name.lower(), "iterations": result.iterations,
+            "initial_cost": float(result.costs[0]), "final_cost": float(result.costs[-1])},
+        "candidates": [dataclasses.asdict(c) for c in plan.candidates],
+        "waypoints": plan.waypoints.tolist(),
+    }
+    record.update(metrics(scenario, evaluation))
+    return record

@@ -3,14 +3,47 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
+from collections.abc import Callable
+from pathlib import Path
 
-from dubious_sim import outputs, scenario, scores
+import numpy as np
+
+from dubious_sim import outputs, planner, reproduction, scenario, scores
+from dubious_sim.scenario import Scenario
 
 
 def dispatch(args: argparse.Namespace) -> int:
     """Run the parsed command; returns the exit status."""
     return COMMANDS[args.command](args)
+
+
+def progress_printer(args: argparse.Namespace) -> Callable[[str], None]:
+    """Progress lines on stderr for long work, only when interactive and not --quiet."""
+    if getattr(args, "quiet", False) or not sys.stderr.isatty():
+        return lambda text: None
+
+    def show(text: str) -> None:
+        print(f"\r\033[K{text}", end="", file=sys.stderr, flush=True)
+
+    return show
+
+
+def load_with_overrides(args: argparse.Namespace) -> Scenario:
+    """The scenario with --seed, --iterations and --strategy applied."""
+    s = scenario.load(args.scenario)
+    settings = s.planner
+    if args.seed is not None:
+        settings = dataclasses.replace(settings, seed=args.seed)
+    if args.iterations is not None:
+        settings = dataclasses.replace(settings, iterations=args.iterations)
+    strategy = args.strategy if args.strategy is not None else s.strategy
+    return dataclasses.replace(s, planner=settings, strategy=strategy)
+
+
+def default_out(args: argparse.Namespace, s: Scenario, suffix: str = "") -> Path:
+    return args.out if args.out is not None else Path("runs") / f"{s.name}{suffix}"
 
 
 def list_scenarios(args: argparse.Namespace) -> int:
@@ -35,8 +68,69 @@ def evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def plan(args: argparse.Namespace) -> int:
+    s = load_with_overrides(args)
+    out = default_out(args, s, "-plan")
+    with outputs.output_folder(out, force=args.force) as work:
+        found = planner.plan(s)
+        record = outputs.plan_record(s, found, scores.evaluate(s, found.waypoints))
+        outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
+    print(f"{out / 'plan.json'}: J = {record['objective']:.3f} with strategy {found.strategy} "
+          f"in {found.elapsed_s:.2f} s")
+    return 0
+
+
+def reproduce(args: argparse.Namespace) -> int:
+    from dubious_sim import figures  # matplotlib only where figures are drawn
+
+    show = progress_printer(args)
+    with outputs.output_folder(args.out, force=args.force) as work:
+        total = len(reproduction.SCENARIOS)
+        done = iter(range(1, total + 1))
+        experiments = reproduction.run(
+            progress=lambda name: show(f"[{next(done)}/{total}] planning {name}"))
+        found = reproduction.claims(experiments)
+        outputs.write_text_atomic(work / "table.md",
+                                  reproduction.table_markdown(experiments, found))
+        outputs.write_text_atomic(work / "table.json",
+                                  outputs.dumps(reproduction.table_json(experiments, found)))
+        show("drawing figures")
+        for e in experiments:
+            dubious = e.evaluations["dubious"]
+            beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(e.scenario.observers)}
+            steps = np.arange(e.scenario.planner.waypoints, dtype=float)
+            figures.plan_figure(work / f"{e.scenario.name}.png", e.scenario,
+                                {k: p.waypoints for k, p in e.plans.items()}, beliefs, steps,
+                                title=f"{e.scenario.name}: {e.scenario.description}")
+        snap_id, _ = reproduction.OVER_OPTIMISATION
+        snap = next(e for e in experiments if e.scenario.name == snap_id)
+        result = snap.plans["dubious"].result
+        assert result is not None
+        figures.snapshot_figure(work / "over-optimisation.png", snap.scenario, result.snapshots,
+                                title=f"STOMP over-optimisation ({snap_id})")
+        show("")
+    held = sum(c.holds for c in found)
+    print(f"{args.out / 'table.md'}: {held} of {len(found)} of the paper's claims hold")
+    for c in found:
+        if not c.holds:
+            print(f"  does not hold: fig. {c.figure}: {c.text} ({c.detail})")
+    return 0
+
+
+def bench(args: argparse.Namespace) -> int:
+    from dubious_sim import benchmark
+
+    s = scenario.load(args.scenario)
+    report = benchmark.run(s, repeats=args.repeats)
+    print(benchmark.format_report(report))
+    return 0
+
+
 COMMANDS = {
     "scenarios": list_scenarios,
     "validate": validate,
     "evaluate": evaluate,
+    "plan": plan,
+    "reproduce": reproduce,
+    "bench": bench,
 }

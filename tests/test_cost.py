@@ -1,0 +1,134 @@
+"""The DUBIOUS cost F (SPEC 4): the compiled kernel against a plain loop of the formulas."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dubious_sim import cost, scenario, scores, visibility
+from dubious_sim.scenario import Observer, Scenario
+
+
+def c_star(path: np.ndarray, i: int, goal: np.ndarray) -> float:
+    """||q_i - G||^2 / (2 r_i), r_i = max(N - 1 - i, 1) (SPEC 2)."""
+    r = max(len(path) - 1 - i, 1)
+    return float(np.sum((path[i] - goal) ** 2)) / (2 * r)
+
+
+def reference_cost(s: Scenario, paths: np.ndarray, *, alpha: float, normalize: str) -> np.ndarray:
+    """SPEC 4 written out with loops and no cleverness: the obviously correct version."""
+    goals = s.goal_positions
+    prior = np.exp(s.log_prior)
+    n_paths, n_steps, _ = paths.shape
+    out = np.zeros((n_paths, n_steps))
+    for k in range(n_paths):
+        total = np.zeros(n_steps)
+        norm = np.zeros(n_steps)
+        for o in s.observers:
+            target = s.true_index if o.positive else s.decoy_index
+            a = o.motive if o.positive else alpha * abs(o.motive)
+            seen = [j for j in range(n_steps)
+                    if visibility.in_polygon(paths[k, j], o.region_array)]
+            t_o = len(seen)
+            num = den = 0.0
+            for rank, j in enumerate(seen):
+                f = seen[0]
+                weights = [prior[g] * np.exp(c_star(paths[k], f, goals[g])
+                                             - c_star(paths[k], j, goals[g]))
+                           for g in range(len(goals))]
+                b = weights[target] / sum(weights)
+                w = t_o - rank
+                num += w * b
+                den += w
+                total[j] += -a * num / den
+                norm[j] += 1.0 if normalize == "count" else abs(o.motive)
+        for j in range(n_steps):
+            out[k, j] = total[j] / norm[j] if norm[j] > 0 else 0.0
+    return out
+
+
+def random_scenario(seed: int) -> Scenario:
+    """A shipped scenario with random observers (boxes and general polygons) and goals."""
+    rng = np.random.default_rng(seed)
+    base = scenario.load("fig4-decoy")
+    observers = []
+    for i in range(rng.integers(1, 4)):
+        cx, cy = rng.uniform(-5, 3), rng.uniform(-4, 4)
+        if rng.random() < 0.5:
+            w, h = rng.uniform(1, 6, 2)
+            region = ((cx, cy), (cx + w, cy), (cx + w, cy + h), (cx, cy + h))
+        else:  # a star-shaped polygon around (cx, cy): simple by construction
+            angles = np.sort(rng.uniform(0, 2 * np.pi, rng.integers(3, 8)))
+            radii = rng.uniform(1, 4, len(angles))
+            region = tuple((cx + r * np.cos(t), cy + r * np.sin(t))
+                           for r, t in zip(radii, angles, strict=True))
+        observers.append(Observer(f"o{i}", float(rng.uniform(-1, 1)), region))
+    return dataclasses.replace(base, observers=tuple(observers))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([1.0, -1.0]), st.sampled_from(["count", "motive"]))
+def test_kernel_matches_the_loop_reference(seed, alpha, normalize):
+    s = random_scenario(seed)
+    rng = np.random.default_rng(seed)
+    line = scores.straight_line(s.start, s.goal_position, 40)
+    paths = np.clip(line + rng.normal(0, 1.5, (5, 40, 2)), [-8, -6], [8, 6])
+    fast = cost.dubious_cost(cost.cost_model(s, alpha=alpha, normalize=normalize), paths)
+    slow = reference_cost(s, paths, alpha=alpha, normalize=normalize)
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12)
+
+
+def test_kernel_visibility_agrees_with_visibility_module():
+    """Points on and next to region edges are seen by both, or by neither."""
+    s = random_scenario(3)
+    rng = np.random.default_rng(0)
+    pts = []
+    for o in s.observers:
+        ring = np.vstack([o.region_array, o.region_array[:1]])
+        t = rng.random((200, 1))
+        seg = rng.integers(0, len(o.region), 200)
+        on = ring[seg] + t * (ring[seg + 1] - ring[seg])
+        pts.append(on + rng.normal(0, 1e-9, on.shape))
+    points = np.concatenate(pts)[: 40 * (len(pts) * 200 // 40)].reshape(-1, 40, 2)
+    expected = visibility.visibility(points, s.observers)
+    for o in range(len(s.observers)):
+        single = dataclasses.replace(s, observers=(s.observers[o],))
+        model = cost.cost_model(single, alpha=1.0, normalize="count")
+        seen = cost.dubious_cost(model, points) != 0.0
+        if s.observers[o].motive != 0.0:
+            np.testing.assert_array_equal(seen, expected[o])
+
+
+def test_straight_line_cost_is_minus_running_legibility():
+    """One +1 full observer: F at the last step is minus the legibility (SPEC 3, 4)."""
+    s = scenario.load("fig1-legible")
+    line = scores.straight_line(s.start, s.goal_position, 40)[None]
+    f = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="count"), line)
+    assert f[0, -1] == pytest.approx(-0.422422, abs=1e-6)
+    assert np.all(f <= 0)
+
+
+def test_unseen_waypoints_cost_nothing_and_motive_normalisation():
+    s = scenario.load("fig6b")  # +0.25 outer box, -1 inner box
+    line = scores.straight_line(s.start, s.goal_position, 40)[None]
+    vis = visibility.visibility(line[0], s.observers)
+    for normalize in ("count", "motive"):
+        f = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize=normalize), line)[0]
+        assert np.all(f[~vis.any(axis=0)] == 0.0)
+    count = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="count"), line)[0]
+    motive = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="motive"), line)[0]
+    only_outer = vis[0] & ~vis[1]
+    both = vis[0] & vis[1]
+    # Seen by the +0.25 observer alone: D = 1 (count) or 0.25 (motive).
+    np.testing.assert_allclose(motive[only_outer], 4 * count[only_outer])
+    np.testing.assert_allclose(motive[both], count[both] * 2 / 1.25)
+
+
+def test_negative_observer_without_decoy_is_refused():
+    s = dataclasses.replace(scenario.load("fig1-decoy"), decoy_goal=None)
+    with pytest.raises(ValueError, match="no decoy"):
+        cost.cost_model(s, alpha=1.0, normalize="count")
