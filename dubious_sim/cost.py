@@ -99,9 +99,11 @@ def dubious_cost(model: CostModel, paths: np.ndarray) -> np.ndarray:
     """
     paths = np.ascontiguousarray(paths, dtype=float)
     remaining = remaining_steps(paths.shape[1])
-    return _cost_kernel(paths, model.polygons, model.vertex_counts, model.tolerances,
-                        model.boxes, model.is_box, model.goals, model.log_prior,
-                        model.targets, model.weights, model.divisors, remaining)
+    cells = paths.shape[0] * paths.shape[1] * len(model.weights)
+    kernel = _cost_parallel if cells > PARALLEL_CELLS else _cost_serial
+    return kernel(paths, model.polygons, model.vertex_counts, model.tolerances, model.boxes,
+                  model.is_box, model.goals, model.log_prior, model.targets, model.weights,
+                  model.divisors, remaining)
 
 
 @numba.njit(cache=True)
@@ -127,17 +129,18 @@ def _in_polygon(px, py, poly, count, tol):  # pragma: no cover - compiled
     return inside or on_edge
 
 
-@numba.njit(cache=True)
-def _cost_kernel(paths, polygons, counts, tolerances, boxes, rectangles, goals, log_prior,
-                 targets, weights, divisors, remaining):  # pragma: no cover - compiled
+def _cost_rows(paths, polygons, counts, tolerances, boxes, rectangles, goals, log_prior,
+               targets, weights, divisors, remaining):  # pragma: no cover - compiled
     n_paths, n_steps = paths.shape[0], paths.shape[1]
     n_obs, n_goals = polygons.shape[0], goals.shape[0]
     total = np.zeros((n_paths, n_steps))
-    norm = np.zeros((n_paths, n_steps))
-    seen = np.zeros(n_steps, dtype=np.bool_)
-    first_cost = np.empty(n_goals)
-    logits = np.empty(n_goals)
-    for k in range(n_paths):
+    # Rollouts are independent: each gets its own scratch, so the parallel build (prange) and
+    # the serial one give the same numbers, bit for bit.
+    for k in numba.prange(n_paths):
+        norm = np.zeros(n_steps)
+        seen = np.zeros(n_steps, dtype=np.bool_)
+        first_cost = np.empty(n_goals)
+        logits = np.empty(n_goals)
         for o in range(n_obs):
             visible_steps = 0
             xmin, ymin, xmax, ymax = boxes[o, 0], boxes[o, 1], boxes[o, 2], boxes[o, 3]
@@ -177,12 +180,16 @@ def _cost_kernel(paths, polygons, counts, tolerances, boxes, rectangles, goals, 
                 numerator += w * belief
                 denominator += w
                 total[k, j] -= weights[o] * numerator / denominator
-                norm[k, j] += divisors[o]
+                norm[j] += divisors[o]
                 rank += 1
-    for k in range(n_paths):
         for j in range(n_steps):
-            if norm[k, j] > 0.0:
-                total[k, j] /= norm[k, j]
-            else:
-                total[k, j] = 0.0
+            total[k, j] = total[k, j] / norm[j] if norm[j] > 0.0 else 0.0
     return total
+
+
+# One source, two builds: threads only pay off on big batches (the paper's 101 x 40 x 2 runs
+# faster on one thread than the pool can start).
+PARALLEL_CELLS = 100_000
+"""Use the multi-threaded build when rollouts x waypoints x observers exceeds this."""
+_cost_serial = numba.njit(cache=True)(_cost_rows)
+_cost_parallel = numba.njit(cache=True, parallel=True)(_cost_rows)

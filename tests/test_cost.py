@@ -132,3 +132,17 @@ def test_negative_observer_without_decoy_is_refused():
     s = dataclasses.replace(scenario.load("fig1-decoy"), decoy_goal=None)
     with pytest.raises(ValueError, match="no decoy"):
         cost.cost_model(s, alpha=1.0, normalize="count")
+
+
+def test_parallel_and_serial_builds_agree_bit_for_bit():
+    s = random_scenario(11)
+    rng = np.random.default_rng(2)
+    line = scores.straight_line(s.start, s.goal_position, 60)
+    paths = np.clip(line + rng.normal(0, 1.5, (64, 60, 2)), [-8, -6], [8, 6])
+    model = cost.cost_model(s, alpha=-1.0, normalize="motive")
+    args = (paths, model.polygons, model.vertex_counts, model.tolerances, model.boxes,
+            model.is_box, model.goals, model.log_prior, model.targets, model.weights,
+            model.divisors, np.maximum(59.0 - np.arange(60), 1.0))
+    serial, parallel = cost._cost_serial(*args), cost._cost_parallel(*args)
+    np.testing.assert_array_equal(serial, parallel)
+    np.testing.assert_array_equal(serial, cost.dubious_cost(model, paths))
