@@ -1,0 +1,258 @@
+"""Paper-style static figures, PNG (SPEC 9); the only matplotlib import."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.colors import to_rgba
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon
+
+from dubious_sim.errors import OutputError
+from dubious_sim.scenario import Observer, Scenario
+
+DPI = 150
+"""Resolution of every figure [dots per inch]."""
+WIDTH_IN = 8.0
+"""Width of every figure [in]."""
+BELIEF_PANEL_IN = 1.5
+"""Height of one belief panel under the map [in]."""
+MAX_SNAPSHOT_PANELS = 9
+"""Most STOMP snapshots drawn in one figure (3 x 3 panels)."""
+
+# The same goal colours as recording.py (kept in both so neither engine imports the other).
+GOAL_COLORS = ("#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf",
+               "#7f7f7f")
+PLAN_STYLES: dict[str, dict[str, Any]] = {
+    "dubious": {"color": "#141414", "lw": 2.6, "ls": "-", "zorder": 6},
+    "straight": {"color": "#828282", "lw": 1.3, "ls": "--", "zorder": 4},
+    "max-legible": {"color": "#008b8b", "lw": 1.3, "ls": "--", "zorder": 4},
+    "max-decoy": {"color": "#cd853f", "lw": 1.3, "ls": "-.", "zorder": 4},
+}
+OTHER_PLAN_STYLE: dict[str, Any] = {"color": "#5a5aa0", "lw": 1.3, "ls": ":", "zorder": 4}
+POSITIVE_COLOR = "#228b22"
+NEGATIVE_COLOR = "#d62728"
+# Fixed style, whatever the user's matplotlibrc says: figures are compared across machines.
+RC: dict[Any, Any] = {"font.size": 8.0, "axes.titlesize": 8.5, "legend.fontsize": 7.0,
+                      "axes.linewidth": 0.8, "font.family": "DejaVu Sans",
+                      "figure.facecolor": "white", "savefig.facecolor": "white"}
+
+
+def plan_figure(path: Path, scenario: Scenario, paths: dict[str, np.ndarray],
+                beliefs: dict[str, np.ndarray], times: np.ndarray, *, title: str | None = None,
+                time_label: str = "time [s]") -> None:
+    """The map with regions, goals and paths, and under it P(G_i) over time per observer.
+
+    The figure is `WIDTH_IN` wide at `DPI`; its height is the map's (equal axes) plus
+    `BELIEF_PANEL_IN` per observer that has beliefs. Belief panels follow the scenario's
+    observer order and shade in grey the time before the observer first sees the robot.
+
+    Args:
+        path: the PNG to write; a temporary file in the same folder is renamed onto it.
+        scenario: the map, goals and observers.
+        paths: label -> waypoints (N, 2), [m]; "dubious" is drawn bold, the rest thin and dashed.
+        beliefs: observer name -> P(G_i) over `times` (len(times), n_goals).
+        times: sample times (T,), in the unit of `time_label`.
+        title: figure title; the scenario name by default.
+        time_label: label of the time axis.
+
+    Raises:
+        ValueError: an array has the wrong shape, or an observer name is unknown.
+        OutputError: the file cannot be written.
+    """
+    t = _finite(times, "times", (None,))
+    for label, waypoints in paths.items():
+        _finite(waypoints, f"paths[{label!r}]", (None, 2))
+    shown = _observers_with_beliefs(scenario, beliefs, (t.size, len(scenario.goals)))
+    map_in = _map_height(scenario, WIDTH_IN * 0.62)
+    height = map_in + BELIEF_PANEL_IN * len(shown)
+    with matplotlib.rc_context(RC):
+        fig = Figure(figsize=(WIDTH_IN, height), dpi=DPI, layout="constrained")
+        grid = fig.add_gridspec(1 + len(shown), 1,
+                                height_ratios=[map_in] + [BELIEF_PANEL_IN] * len(shown))
+        ax = fig.add_subplot(grid[0])
+        _draw_map(ax, scenario)
+        for label, waypoints in paths.items():
+            _draw_path(ax, label, np.asarray(waypoints, dtype=float))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+        fig.suptitle(title if title is not None else scenario.name, wrap=True)
+        first = None
+        for k, obs in enumerate(shown):
+            panel = fig.add_subplot(grid[1 + k], sharex=first)
+            first = first or panel
+            _draw_belief(panel, scenario, obs, t, np.asarray(beliefs[obs.name], dtype=float))
+            if k == len(shown) - 1:
+                panel.set_xlabel(time_label)
+            else:
+                panel.tick_params(labelbottom=False)
+        _save(fig, Path(path))
+
+
+def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndarray], *,
+                    title: str | None = None) -> None:
+    """STOMP's over-optimisation: the map with the DUBIOUS path at each snapshot iteration.
+
+    One panel per iteration in increasing order (up to 3 per row; 4 as a 2 x 2 grid), the figure
+    `WIDTH_IN` wide at `DPI`; the straight line STOMP starts from is drawn faint for reference.
+    Of more than `MAX_SNAPSHOT_PANELS` snapshots, that many evenly spaced ones are drawn, the
+    first and the last included (the recording keeps them all).
+
+    Args:
+        path: the PNG to write; a temporary file in the same folder is renamed onto it.
+        scenario: the map, goals and observers.
+        snapshots: STOMP iteration -> path (N, 2), [m]; at least one.
+        title: figure title; "<scenario>: STOMP iterations" by default.
+
+    Raises:
+        ValueError: no snapshot, or one of the wrong shape.
+        OutputError: the file cannot be written.
+    """
+    if not snapshots:
+        raise ValueError("snapshots: none given; expected at least one iteration -> (N, 2) path")
+    iterations = sorted(snapshots)
+    if len(iterations) > MAX_SNAPSHOT_PANELS:
+        picks = np.round(np.linspace(0, len(iterations) - 1, MAX_SNAPSHOT_PANELS)).astype(int)
+        iterations = [iterations[i] for i in picks]
+    for k in iterations:
+        _finite(snapshots[k], f"snapshots[{k}]", (None, 2))
+    columns = 2 if len(iterations) == 4 else min(3, len(iterations))
+    rows = -(-len(iterations) // columns)
+    panel_h = _map_height(scenario, WIDTH_IN / columns * 0.8) + 0.25
+    straight = np.array([scenario.start, scenario.goal_position])
+    with matplotlib.rc_context(RC):
+        fig = Figure(figsize=(WIDTH_IN, panel_h * rows + 0.25), dpi=DPI, layout="constrained")
+        axes = fig.subplots(rows, columns, squeeze=False, sharex=True, sharey=True)
+        for ax, k in zip(axes.flat, iterations, strict=False):
+            _draw_map(ax, scenario)
+            ax.plot(*straight.T, color="#a0a0a0", lw=0.8, ls="--", zorder=3)
+            waypoints = np.asarray(snapshots[k], dtype=float)
+            ax.plot(waypoints[:, 0], waypoints[:, 1], color=PLAN_STYLES["dubious"]["color"],
+                    lw=1.6, marker="o", ms=2.0, zorder=6)
+            ax.set_title(f"iteration {k}")
+            ax.label_outer()
+        for ax in list(axes.flat)[len(iterations):]:
+            ax.set_visible(False)
+        fig.suptitle(title if title is not None else f"{scenario.name}: STOMP iterations")
+        _save(fig, Path(path))
+
+
+# ----------------------------------------------------------------------------------------------
+# Drawing
+
+
+def _draw_map(ax: Axes, scenario: Scenario) -> None:
+    """Bounds, observer regions (green / red, stronger with |M_o|), start and goals."""
+    xmin, ymin, xmax, ymax = scenario.bounds
+    pad = 0.03 * max(xmax - xmin, ymax - ymin)
+    ax.add_patch(Polygon([(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)], closed=True,
+                         fill=False, ec="#3c3c3c", lw=1.2, zorder=1))
+    for obs in scenario.observers:
+        color = POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR
+        strength = abs(obs.motive)
+        ax.add_patch(Polygon(obs.region_array, closed=True,
+                             fc=to_rgba(color, 0.06 + 0.16 * strength),
+                             ec=to_rgba(color, 0.45 + 0.55 * strength), lw=0.8 + 1.4 * strength,
+                             zorder=2, label=f"{obs.name} (M={obs.motive:+.2f})"))
+    ax.plot(*scenario.start, marker="s", ms=6, color="black", ls="none", zorder=7, label="start")
+    size = max(xmax - xmin, ymax - ymin)
+    for i, (goal, text) in enumerate(zip(scenario.goals, _goal_labels(scenario), strict=True)):
+        true = i == scenario.true_index
+        ax.plot(*goal.position, marker="*" if true else "o", ms=13 if true else 7, mec="black",
+                mew=0.6, color=GOAL_COLORS[i % len(GOAL_COLORS)], ls="none", zorder=7)
+        # Labels to the right of the goal, or to its left near the right edge of the map.
+        left = goal.position[0] > xmax - 0.2 * (xmax - xmin)
+        ax.text(goal.position[0] + (-0.025 if left else 0.025) * size, goal.position[1], text,
+                fontsize=7.5, va="center", ha="right" if left else "left", zorder=8)
+    ax.set_xlim(xmin - pad, xmax + pad)
+    ax.set_ylim(ymin - pad, ymax + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def _draw_path(ax: Axes, label: str, waypoints: np.ndarray) -> None:
+    """One plan; DUBIOUS bold with its waypoints dotted, baselines thin and dashed."""
+    style = PLAN_STYLES.get(label, OTHER_PLAN_STYLE)
+    ax.plot(waypoints[:, 0], waypoints[:, 1], label=label, **style)
+    if label == "dubious":
+        ax.plot(waypoints[:, 0], waypoints[:, 1], ls="none", marker="o", ms=2.2,
+                color=style["color"], zorder=style["zorder"])
+
+
+def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
+                 belief: np.ndarray) -> None:
+    """P(G_i) over time, one line per goal; grey where the observer has seen nothing yet."""
+    unseen = ~np.any(belief > 0, axis=1)
+    if unseen.any():
+        ax.fill_between(t, 0.0, 1.0, where=unseen, color="#e6e6e6", lw=0,
+                        transform=ax.get_xaxis_transform(), label="not seen yet")
+    for i, text in enumerate(_goal_labels(scenario)):
+        true = i == scenario.true_index
+        ax.plot(t, belief[:, i], color=GOAL_COLORS[i % len(GOAL_COLORS)], lw=2.0 if true else 1.3,
+                label=text)
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_ylabel("P(G)")
+    if t.size:
+        ax.set_xlim(t[0], t[-1])
+    ax.set_title(f"{obs.name} (M={obs.motive:+.2f})", loc="left", color=(
+        POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR))
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    ax.grid(alpha=0.3, lw=0.5)
+
+
+# ----------------------------------------------------------------------------------------------
+# Helpers
+
+
+def _save(fig: Figure, path: Path) -> None:
+    """Write `fig` as a PNG atomically; no timestamp or software tag, so reruns are identical."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": None})
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write the figure: {exc.strerror or exc}") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _map_height(scenario: Scenario, map_width_in: float) -> float:
+    """Height of a map of the given width with equal axes, labels included [in]."""
+    xmin, ymin, xmax, ymax = scenario.bounds
+    return map_width_in * (ymax - ymin) / (xmax - xmin) + 0.6
+
+
+def _goal_labels(scenario: Scenario) -> list[str]:
+    """Goal names, with the true goal and the decoy marked."""
+    marks = {scenario.true_goal: " (true)"}
+    if scenario.decoy_goal is not None:
+        marks[scenario.decoy_goal] = " (decoy)"
+    return [g.name + marks.get(g.name, "") for g in scenario.goals]
+
+
+def _observers_with_beliefs(scenario: Scenario, beliefs: dict[str, np.ndarray],
+                            shape: tuple[int, int]) -> list[Observer]:
+    """The scenario's observers that have beliefs, in scenario order; checks names and shapes."""
+    names = [o.name for o in scenario.observers]
+    for name, belief in beliefs.items():
+        if name not in names:
+            raise ValueError(f"beliefs: unknown observer {name!r} (observers: {', '.join(names)})")
+        _finite(belief, f"beliefs[{name!r}]", shape)
+    return [o for o in scenario.observers if o.name in beliefs]
+
+
+def _finite(value: np.ndarray, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
+    """`value` as a float array of `shape` (None: any length) with finite entries."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, arr.shape,
+                                                                              strict=True)):
+        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"{field}: shape {arr.shape}; expected {want}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{field}: expected finite numbers (found NaN or infinity)")
+    return arr

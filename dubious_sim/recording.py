@@ -1,0 +1,305 @@
+"""Rerun review: one .rrd per run with an embedded blueprint (SPEC 9); the only rerun import."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from dubious_sim.errors import OutputError
+from dubious_sim.scenario import Observer, Scenario
+
+SIM_TIME = "sim_time"
+"""Timeline of the simulation, a duration [s]."""
+STOMP_ITER = "stomp_iter"
+"""Timeline of the STOMP snapshots, a sequence (iteration number)."""
+TRAIL_RATE_HZ = 50.0
+"""Rate of the robot's trail segments [Hz]; the position itself keeps the full rate."""
+
+# Goal colours, one per goal in file order (cycled); figures.py uses the same ones so that a goal
+# has one colour on the map and in every belief plot.
+GOAL_COLORS = ((31, 119, 180), (255, 127, 14), (148, 103, 189), (140, 86, 75),
+               (227, 119, 194), (188, 189, 34), (23, 190, 207), (127, 127, 127))
+PLAN_COLORS = {"dubious": (20, 20, 20), "straight": (130, 130, 130),
+               "max-legible": (0, 139, 139), "max-decoy": (205, 133, 63)}
+OTHER_PLAN_COLOR = (90, 90, 160)
+POSITIVE_COLOR = (34, 139, 34)
+NEGATIVE_COLOR = (214, 39, 40)
+
+
+@dataclass(frozen=True)
+class Review:
+    """Everything one run shows in review: the scenario, the plans, the simulation, the beliefs."""
+
+    scenario: Scenario
+    """The scenario that was planned and simulated."""
+    paths: dict[str, np.ndarray]
+    """Label ("dubious", "straight", "max-legible", "max-decoy", ...) -> waypoints (N, 2), [m]."""
+    snapshots: dict[int, np.ndarray]
+    """STOMP iteration -> path of the DUBIOUS plan at that iteration (N, 2), [m]."""
+    sim_time: np.ndarray
+    """Simulation times (T,), strictly increasing, [s]."""
+    reference: np.ndarray
+    """ruckig reference position (T, 2), [m]."""
+    executed: np.ndarray
+    """MuJoCo executed position (T, 2), [m]."""
+    beliefs: dict[str, np.ndarray]
+    """Observer name -> live belief P(G_i) along the executed path (T, n_goals); all-0 rows
+    before the observer first sees the robot (SPEC 2)."""
+    tracking_error: np.ndarray
+    """||executed - reference|| (T,), [m]."""
+
+    def __post_init__(self) -> None:
+        sc = self.scenario
+        t = _finite(self.sim_time, "sim_time", (None,))
+        if t.size and np.any(np.diff(t) <= 0):
+            raise ValueError("Review.sim_time: expected strictly increasing times [s]")
+        n_steps = t.shape[0]
+        _finite(self.reference, "reference", (n_steps, 2))
+        _finite(self.executed, "executed", (n_steps, 2))
+        _finite(self.tracking_error, "tracking_error", (n_steps,))
+        for label, path in self.paths.items():
+            _finite(path, f"paths[{label!r}]", (None, 2))
+        for iteration, path in self.snapshots.items():
+            if isinstance(iteration, bool) or not isinstance(iteration, int | np.integer):
+                raise ValueError(f"Review.snapshots: key {iteration!r}: expected an int iteration")
+            _finite(path, f"snapshots[{iteration}]", (None, 2))
+        names = [o.name for o in sc.observers]
+        for name, belief in self.beliefs.items():
+            if name not in names:
+                raise ValueError(f"Review.beliefs: unknown observer {name!r} "
+                                 f"(observers: {', '.join(names)})")
+            _finite(belief, f"beliefs[{name!r}]", (n_steps, len(sc.goals)))
+
+
+def write_recording(path: Path, review: Review, *, application_id: str = "dubious-sim",
+                    recording_id: str | None = None) -> None:
+    """Write the review of one run to a Rerun .rrd file, atomically.
+
+    The file holds one recording (application `application_id`) and its default blueprint: the
+    map (`world/**`) on the left, one belief plot per observer (`belief/<observer>`) and the
+    tracking error on the right. Every sample is kept (no downsampling) except the robot's
+    trail, drawn with segments at `TRAIL_RATE_HZ`. No wall-clock `log_time` or `log_tick` is
+    recorded, so two writes of the same review hold the same data. Coordinates are logged as
+    they are; a static mirror transform on `world` makes y point up in Rerun's 2-D view (which
+    draws y downwards).
+
+    Args:
+        path: the .rrd to write; a temporary file in the same folder is renamed onto it.
+        review: what to record.
+        application_id: Rerun application id; recordings of one id share blueprints in a viewer.
+        recording_id: Rerun recording id; by default derived from the scenario name alone, so
+            that rewriting a run replaces it in a viewer instead of adding a copy.
+
+    Raises:
+        OutputError: the file cannot be written, or Rerun is disabled (`RERUN=off`).
+    """
+    path = Path(path)
+    if recording_id is None:
+        recording_id = str(uuid.uuid5(uuid.NAMESPACE_URL, f"dubious-sim/{review.scenario.name}"))
+    if not path.parent.is_dir():
+        raise OutputError(f"{path}: cannot write the recording: no folder {path.parent}")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    rec = rr.RecordingStream(application_id, recording_id=recording_id, send_properties=False)
+    if not rr.is_enabled(rec):
+        raise OutputError(f"{path}: cannot write the recording: Rerun is disabled (RERUN=off)")
+    try:
+        rec.set_log_time_enabled(False)
+        rec.set_log_tick_enabled(False)
+        try:
+            rec.save(tmp, default_blueprint=_blueprint(review))
+        except RuntimeError as exc:  # Rerun's "Failed to create file: ..."
+            raise OutputError(f"{path}: cannot write the recording: {exc}") from None
+        rec.send_recording_name(review.scenario.name)
+        _log_map(rec, review)
+        _log_run(rec, review)
+        rec.flush()
+        rec.disconnect()  # closes the file, footer included
+        if not tmp.is_file():
+            raise OutputError(f"{path}: cannot write the recording: Rerun wrote nothing")
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"{path}: cannot write the recording: {exc.strerror or exc}") from None
+    finally:
+        rec.disconnect()  # also on failure: no writer left behind on the deleted temporary
+        tmp.unlink(missing_ok=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# Data
+
+
+def _log_map(rec: rr.RecordingStream, review: Review) -> None:
+    """The static scene: y up, bounds, observer regions, goals, start and the plans."""
+    sc = review.scenario
+    # Rerun's 2-D views draw y downwards (rerun issue #1387); mirror the map so that y is up.
+    rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True, strict=True)
+    xmin, ymin, xmax, ymax = sc.bounds
+    ring = [[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax], [xmin, ymin]]
+    rec.log("world/bounds", rr.LineStrips2D([ring], colors=[(60, 60, 60)],
+                                            radii=rr.Radius.ui_points(1.5), draw_order=5.0),
+            static=True, strict=True)
+    for obs in sc.observers:
+        region = obs.region_array
+        # The name sits at the region's top-left vertex, not at its centre: nested regions
+        # (fig. 6) share a centre and their labels would overlap there.
+        corner = region[np.lexsort((region[:, 0], -region[:, 1]))[0]]
+        rec.log(f"world/observers/{_part(obs.name)}",
+                rr.LineStrips2D([np.vstack([region, region[:1]])], colors=[observer_color(obs)],
+                                radii=rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive)),
+                                draw_order=10.0),
+                rr.Points2D([corner], colors=[observer_color(obs)],
+                            radii=rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive)),
+                            labels=[f"{obs.name} (M={obs.motive:+.2f})"], show_labels=True,
+                            draw_order=10.0),
+                static=True, strict=True)
+    rec.log("world/goals", rr.Points2D(sc.goal_positions, colors=goal_colors(sc),
+                                       radii=[0.35 if i == sc.true_index else 0.22
+                                              for i in range(len(sc.goals))],
+                                       labels=goal_labels(sc), show_labels=True, draw_order=40.0),
+            static=True, strict=True)
+    rec.log("world/start", rr.Points2D([sc.start], colors=[(0, 0, 0)], radii=[0.2], labels=["S"],
+                                       show_labels=True, draw_order=40.0),
+            static=True, strict=True)
+    for label, waypoints in review.paths.items():
+        bold = label == "dubious"
+        rec.log(f"world/plan/{_part(label)}",
+                rr.LineStrips2D([waypoints], colors=[PLAN_COLORS.get(label, OTHER_PLAN_COLOR)],
+                                radii=rr.Radius.ui_points(2.5 if bold else 1.2), labels=[label],
+                                draw_order=25.0 if bold else 20.0),
+                static=True, strict=True)
+
+
+def _log_run(rec: rr.RecordingStream, review: Review) -> None:
+    """The series: robot, beliefs and tracking error over sim_time; STOMP over stomp_iter."""
+    sc = review.scenario
+    t = np.asarray(review.sim_time, dtype=float)
+    times = [rr.TimeColumn(SIM_TIME, duration=t)]
+    rec.log("world/robot", rr.Points2D.from_fields(colors=[(255, 190, 0)], radii=[0.18],
+                                                   draw_order=50.0), static=True, strict=True)
+    rec.send_columns("world/robot", times, rr.Points2D.columns(positions=review.executed),
+                     strict=True)
+    if t.size >= 2:
+        stride = max(1, round(1.0 / (TRAIL_RATE_HZ * float(np.median(np.diff(t))))))
+        keep = np.unique(np.r_[np.arange(0, t.size, stride), t.size - 1])
+        xy = np.asarray(review.executed, dtype=float)[keep]
+        segments = np.stack([xy[:-1], xy[1:]], axis=1)  # (S, 2, 2): one segment per row
+        rec.log("world/robot/trail", rr.LineStrips2D.from_fields(
+            colors=[(230, 160, 0)], radii=rr.Radius.ui_points(2.0), draw_order=28.0),
+            static=True, strict=True)
+        rec.send_columns("world/robot/trail", [rr.TimeColumn(SIM_TIME, duration=t[keep[1:]])],
+                         rr.LineStrips2D.columns(strips=segments), strict=True)
+    colors = goal_colors(sc)
+    for obs in sc.observers:
+        if obs.name not in review.beliefs:
+            continue
+        belief = np.asarray(review.beliefs[obs.name], dtype=float)
+        for i, goal in enumerate(sc.goals):
+            entity = f"belief/{_part(obs.name)}/{_part(goal.name)}"
+            rec.log(entity, rr.SeriesLines(colors=[colors[i]], names=[goal_labels(sc)[i]],
+                                           widths=[2.0]), static=True, strict=True)
+            rec.send_columns(entity, times, rr.Scalars.columns(scalars=belief[:, i]), strict=True)
+    rec.log("tracking/error", rr.SeriesLines(colors=[(200, 60, 0)], names=["tracking error [m]"],
+                                             widths=[1.5]), static=True, strict=True)
+    rec.send_columns("tracking/error", times,
+                     rr.Scalars.columns(scalars=review.tracking_error), strict=True)
+    if review.snapshots:
+        iterations = sorted(int(k) for k in review.snapshots)
+        ramp = np.linspace(0.0, 1.0, len(iterations))[:, None]
+        # Early snapshots light blue, late ones dark blue: the over-optimisation reads as a drift.
+        shades = np.round((1 - ramp) * [158, 202, 225] + ramp * [8, 48, 107]).astype(np.uint8)
+        # Labels on hover only: with every snapshot up to the cursor drawn, they would pile up.
+        rec.log("world/stomp", rr.LineStrips2D.from_fields(radii=rr.Radius.ui_points(2.0),
+                                                           show_labels=False, draw_order=26.0),
+                static=True, strict=True)
+        rec.send_columns(
+            "world/stomp", [rr.TimeColumn(STOMP_ITER, sequence=iterations)],
+            rr.LineStrips2D.columns(strips=[review.snapshots[k] for k in iterations],
+                                    colors=shades, labels=[f"iteration {k}" for k in iterations]),
+            strict=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# Blueprint
+
+
+def _blueprint(review: Review) -> rrb.Blueprint:
+    """The map on the left; one belief plot per observer and the tracking error on the right."""
+    sc = review.scenario
+    xmin, ymin, xmax, ymax = sc.bounds
+    pad = 0.05 * max(xmax - xmin, ymax - ymin)
+    world_map = rrb.Spatial2DView(
+        origin="/", contents="world/**", name=f"map: {sc.name}",
+        # The view sees the mirrored map (see _log_map): y in [-ymax, -ymin].
+        visual_bounds=rrb.VisualBounds2D(x_range=[xmin - pad, xmax + pad],
+                                         y_range=[-ymax - pad, -ymin + pad]),
+        # Everything up to the time cursor: the robot leaves a trail, and on stomp_iter every
+        # snapshot so far stays drawn, so the drift of over-optimisation is seen at once.
+        overrides={"world/robot/trail": _up_to_cursor(SIM_TIME),
+                   "world/stomp": _up_to_cursor(STOMP_ITER)})
+    plots = [rrb.TimeSeriesView(origin=f"belief/{_part(obs.name)}",
+                                name=f"belief of {obs.name} (M={obs.motive:+.2f})",
+                                axis_y=rrb.ScalarAxis(range=(-0.02, 1.02)),
+                                plot_legend=rrb.Corner2D.LeftTop)
+             for obs in sc.observers if obs.name in review.beliefs]
+    plots.append(rrb.TimeSeriesView(origin="tracking", name="tracking error [m]",
+                                    plot_legend=rrb.PlotLegend(visible=False)))
+    return rrb.Blueprint(
+        rrb.Horizontal(world_map, rrb.Vertical(*plots), column_shares=[3, 2]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline=SIM_TIME, state="collapsed"),
+    )
+
+
+def _up_to_cursor(timeline: str) -> rrb.VisibleTimeRanges:
+    """Show every row of `timeline` from the start up to the time cursor."""
+    return rrb.VisibleTimeRanges(timeline=timeline, start=rrb.TimeRangeBoundary.infinite(),
+                                 end=rrb.TimeRangeBoundary.cursor_relative())
+
+
+# ----------------------------------------------------------------------------------------------
+# Helpers
+
+
+def observer_color(obs: Observer) -> tuple[int, int, int]:
+    """Green for M_o >= 0, red for M_o < 0, paler towards M_o = 0 (RGB 0-255)."""
+    base = np.array(POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR, dtype=float)
+    strength = 0.35 + 0.65 * abs(obs.motive)
+    rgb = [float(c) for c in 255.0 + strength * (base - 255.0)]
+    return (round(rgb[0]), round(rgb[1]), round(rgb[2]))
+
+
+def goal_colors(scenario: Scenario) -> list[tuple[int, int, int]]:
+    """One colour per goal, in file order (RGB 0-255)."""
+    return [GOAL_COLORS[i % len(GOAL_COLORS)] for i in range(len(scenario.goals))]
+
+
+def goal_labels(scenario: Scenario) -> list[str]:
+    """Goal names, with the true goal and the decoy marked."""
+    marks = {scenario.true_goal: " (true)"}
+    if scenario.decoy_goal is not None:
+        marks[scenario.decoy_goal] = " (decoy)"
+    return [g.name + marks.get(g.name, "") for g in scenario.goals]
+
+
+def _part(name: str) -> str:
+    """One entity-path part for a user-chosen name (escapes '/', spaces, ...)."""
+    return rr.escape_entity_path_part(name)
+
+
+def _finite(value: np.ndarray, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
+    """`value` as a float array of `shape` (None: any length) with finite entries."""
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, arr.shape,
+                                                                              strict=True)):
+        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+        raise ValueError(f"Review.{field}: shape {arr.shape}; expected {want}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"Review.{field}: expected finite numbers (found NaN or infinity)")
+    return arr

@@ -1,0 +1,174 @@
+"""Tests of the paper-style PNG figures: valid, of the documented size, not blank, reproducible."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib import image as mpimg
+
+from dubious_sim.errors import OutputError
+from dubious_sim.figures import (
+    BELIEF_PANEL_IN,
+    DPI,
+    MAX_SNAPSHOT_PANELS,
+    NEGATIVE_COLOR,
+    POSITIVE_COLOR,
+    WIDTH_IN,
+    plan_figure,
+    snapshot_figure,
+)
+from dubious_sim.scenario import Scenario, load
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def synthetic_plan(scenario: Scenario) -> tuple[dict, dict, np.ndarray, dict]:
+    """Straight and bent paths, snapshots, and fake beliefs (sum to 1 once seen) over 12 s."""
+    start, goal = np.asarray(scenario.start), scenario.goal_position
+    s = np.linspace(0.0, 1.0, 40)[:, None]
+    straight = start + s * (goal - start)
+    bend = np.sin(np.pi * s) * np.array([0.0, 2.5])
+    paths = {"dubious": straight + bend, "straight": straight, "max-decoy": straight + 1.5 * bend}
+    snapshots = {k: straight + bend * k / 1000 for k in (80, 480, 700, 1000)}
+    times = np.linspace(0.0, 12.0, 601)
+    n = len(scenario.goals)
+    beliefs = {}
+    for k, obs in enumerate(scenario.observers):
+        logits = 3.0 * (times / 12.0)[:, None] * (np.arange(n) - k)
+        belief = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+        belief[times < 2.0] = 0.0
+        beliefs[obs.name] = belief
+    return paths, snapshots, times, beliefs
+
+
+def read_png(path: Path) -> np.ndarray:
+    """The decoded image (H, W, 3 or 4) in [0, 1], after checking the PNG signature."""
+    assert path.read_bytes()[:8] == PNG_SIGNATURE
+    return mpimg.imread(path)
+
+
+def has_colour(image: np.ndarray, hex_color: str, *, tol: float = 0.08) -> bool:
+    """True if some pixel is close to `hex_color` (outline pixels are drawn at full strength)."""
+    rgb = np.array([int(hex_color[i:i + 2], 16) / 255 for i in (1, 3, 5)])
+    return bool(np.any(np.all(np.abs(image[..., :3] - rgb) < tol, axis=-1)))
+
+
+@pytest.fixture(scope="module")
+def fig4() -> Scenario:
+    return load("fig4-decoy")
+
+
+def test_plan_figure_is_a_valid_png_of_the_documented_width(tmp_path: Path,
+                                                            fig4: Scenario) -> None:
+    paths, _, times, beliefs = synthetic_plan(fig4)
+    out = tmp_path / "figure.png"
+    plan_figure(out, fig4, paths, beliefs, times)
+    image = read_png(out)
+    height, width = image.shape[:2]
+    assert width == round(WIDTH_IN * DPI)
+    # The map is at least as tall as the two belief panels together, and they are all there.
+    assert height > 2 * 2 * BELIEF_PANEL_IN * DPI
+    assert image[..., :3].std() > 0.1  # not blank
+    assert has_colour(image, POSITIVE_COLOR) and has_colour(image, NEGATIVE_COLOR)
+    assert [p.name for p in tmp_path.iterdir()] == ["figure.png"]  # no temporary left
+
+
+def test_plan_figure_grows_one_panel_per_observer(tmp_path: Path) -> None:
+    one = load("fig3a")
+    two = load("fig4-decoy")
+    heights = []
+    for scenario in (one, two):
+        # Same map size in both: both scenarios share the paper's bounds.
+        paths, _, times, beliefs = synthetic_plan(scenario)
+        out = tmp_path / f"{scenario.name}.png"
+        plan_figure(out, scenario, paths, beliefs, times)
+        heights.append(read_png(out).shape[0])
+    assert heights[1] - heights[0] == pytest.approx(BELIEF_PANEL_IN * DPI, abs=2)
+
+
+def test_plan_figure_is_reproducible(tmp_path: Path, fig4: Scenario) -> None:
+    paths, _, times, beliefs = synthetic_plan(fig4)
+    first, second = tmp_path / "a.png", tmp_path / "b.png"
+    plan_figure(first, fig4, paths, beliefs, times, title="fig. 4a")
+    plan_figure(second, fig4, paths, beliefs, times, title="fig. 4a")
+    assert first.read_bytes() == second.read_bytes()
+    assert b"Software" not in first.read_bytes()  # no tool or date stamp in the metadata
+
+
+def test_plan_figure_overwrites_an_existing_file(tmp_path: Path, fig4: Scenario) -> None:
+    paths, _, times, beliefs = synthetic_plan(fig4)
+    out = tmp_path / "figure.png"
+    out.write_bytes(b"old")
+    plan_figure(out, fig4, paths, beliefs, times)
+    read_png(out)
+
+
+def test_snapshot_figure_has_one_panel_per_iteration(tmp_path: Path, fig4: Scenario) -> None:
+    _, snapshots, _, _ = synthetic_plan(fig4)
+    sizes = {}
+    for count in (1, 3, 4):
+        out = tmp_path / f"snapshots{count}.png"
+        snapshot_figure(out, fig4, dict(list(snapshots.items())[:count]))
+        image = read_png(out)
+        sizes[count] = image.shape[:2]
+        assert image.shape[1] == round(WIDTH_IN * DPI)
+        assert image[..., :3].std() > 0.1
+        assert has_colour(image, POSITIVE_COLOR) and has_colour(image, NEGATIVE_COLOR)
+    # Three side by side are a row of thirds; four are 2 x 2, two rows of halves, taller than
+    # one full-width panel.
+    assert sizes[3][0] < sizes[1][0] < sizes[4][0]
+
+
+def test_snapshot_figure_caps_the_panels(tmp_path: Path, fig4: Scenario) -> None:
+    _, snapshots, _, _ = synthetic_plan(fig4)
+    path = snapshots[1000]
+    many, capped = tmp_path / "many.png", tmp_path / "capped.png"
+    snapshot_figure(many, fig4, {k: path for k in range(0, 1001, 20)})  # 51 snapshots
+    snapshot_figure(capped, fig4, {k: path for k in range(MAX_SNAPSHOT_PANELS)})
+    assert read_png(many).shape == read_png(capped).shape  # 3 x 3 panels, not 17 rows
+
+
+def test_snapshot_figure_needs_a_snapshot(tmp_path: Path, fig4: Scenario) -> None:
+    with pytest.raises(ValueError, match="snapshots: none given"):
+        snapshot_figure(tmp_path / "s.png", fig4, {})
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"beliefs": {"blue": np.zeros((601, 3))}},
+     r"unknown observer 'blue' \(observers: green, red\)"),
+    ({"beliefs": {"green": np.zeros((600, 3))}},
+     r"beliefs\['green'\]: shape \(600, 3\); expected \(601, 3\)"),
+    ({"paths": {"dubious": np.zeros((40, 3))}}, r"paths\['dubious'\]: shape \(40, 3\)"),
+    ({"times": np.full(601, np.inf)}, r"times: expected finite numbers"),
+])
+def test_plan_figure_rejects_bad_input(tmp_path: Path, fig4: Scenario, change: dict,
+                                       message: str) -> None:
+    paths, _, times, beliefs = synthetic_plan(fig4)
+    args = {"paths": paths, "beliefs": beliefs, "times": times, **change}
+    with pytest.raises(ValueError, match=message):
+        plan_figure(tmp_path / "f.png", fig4, **args)
+    assert not list(tmp_path.iterdir())
+
+
+def test_unwritable_folder_is_an_output_error(tmp_path: Path, fig4: Scenario) -> None:
+    paths, snapshots, times, beliefs = synthetic_plan(fig4)
+    missing = tmp_path / "no" / "figure.png"
+    with pytest.raises(OutputError, match="cannot write the figure"):
+        plan_figure(missing, fig4, paths, beliefs, times)
+    with pytest.raises(OutputError, match="cannot write the figure"):
+        snapshot_figure(missing, fig4, snapshots)
+
+
+def test_subset_of_observers_and_many_goals(tmp_path: Path) -> None:
+    scenario = load("fig5-decoy")  # 4 goals, one full-observability observer
+    paths, _, times, beliefs = synthetic_plan(scenario)
+    out = tmp_path / "fig5.png"
+    plan_figure(out, scenario, paths, beliefs, times)
+    no_beliefs = tmp_path / "fig5-map-only.png"
+    plan_figure(no_beliefs, dataclasses.replace(scenario), paths, {}, times)
+    assert read_png(out).shape[0] - read_png(no_beliefs).shape[0] == pytest.approx(
+        BELIEF_PANEL_IN * DPI, abs=2)

@@ -1,0 +1,299 @@
+"""Tests of the Rerun review recording: read the .rrd back with rerun.chunk.RrdReader."""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from dubious_sim.errors import OutputError
+from dubious_sim.recording import Review, goal_labels, observer_color, write_recording
+from dubious_sim.scenario import Observer, Scenario, load
+
+RATE_HZ = 500.0
+SNAPSHOT_ITERATIONS = (80, 480, 700, 1000)
+
+
+def synthetic_review(scenario: Scenario, duration: float = 12.0) -> Review:
+    """A review with straight / bent paths, a wobbly tracking and fake beliefs that sum to 1."""
+    start, goal = np.asarray(scenario.start), scenario.goal_position
+    s = np.linspace(0.0, 1.0, 40)[:, None]
+    straight = start + s * (goal - start)
+    bend = np.sin(np.pi * s) * np.array([0.0, 2.5])
+    paths = {"dubious": straight + bend, "straight": straight,
+             "max-legible": straight - 0.5 * bend, "max-decoy": straight + 1.5 * bend}
+    snapshots = {k: straight + bend * k / 1000 for k in SNAPSHOT_ITERATIONS}
+    t = np.arange(round(duration * RATE_HZ)) / RATE_HZ
+    u = (t / t[-1])[:, None]
+    reference = start + u * (goal - start) + np.sin(np.pi * u) * np.array([0.0, 2.5])
+    executed = reference + 0.01 * np.column_stack([np.sin(7 * t), np.cos(5 * t)])
+    n = len(scenario.goals)
+    beliefs = {}
+    for k, obs in enumerate(scenario.observers):
+        logits = 3.0 * u * (np.arange(n) - k)
+        belief = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
+        belief[t < 1.0 + k] = 0.0  # not seen yet
+        beliefs[obs.name] = belief
+    return Review(scenario=scenario, paths=paths, snapshots=snapshots, sim_time=t,
+                  reference=reference, executed=executed, beliefs=beliefs,
+                  tracking_error=np.linalg.norm(executed - reference, axis=1))
+
+
+def read_recording(path: Path) -> dict[str, dict]:
+    """The data recording of an .rrd as entity path -> {"static": {component: value},
+    timeline: {"times": (rows,) array, component: [row values]}}, rows sorted by time.
+
+    Chunk boundaries and row ids (which depend on batching) are left out on purpose.
+    """
+    content: dict[str, dict] = {}
+    for chunk in RrdReader(path).store().stream():
+        batch = chunk.to_record_batch()
+        entity = content.setdefault(chunk.entity_path.lstrip("/"), {})
+        data = [f.name for f in batch.schema if f.metadata.get(b"rerun:kind") == b"data"]
+        if chunk.is_static:
+            for name in data:
+                entity.setdefault("static", {})[name] = batch.column(name).to_pylist()[-1]
+            continue
+        (timeline,) = chunk.timeline_names
+        series = entity.setdefault(timeline, {"times": []})
+        series["times"].extend(batch.column(timeline).cast("int64").to_pylist())
+        for name in data:
+            series.setdefault(name, []).extend(batch.column(name).to_pylist())
+    for entity in content.values():
+        for key, series in entity.items():
+            if key == "static":
+                continue
+            order = np.argsort(series["times"], kind="stable")
+            for name in series:
+                series[name] = [series[name][i] for i in order]
+            series["times"] = np.asarray(series["times"])
+    return content
+
+
+@pytest.fixture(scope="module")
+def fig4() -> Scenario:
+    return load("fig4-decoy")
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory: pytest.TempPathFactory, fig4: Scenario) -> tuple[Review, Path]:
+    review = synthetic_review(fig4)
+    path = tmp_path_factory.mktemp("rec") / "recording.rrd"
+    write_recording(path, review)
+    return review, path
+
+
+@pytest.fixture(scope="module")
+def content(written: tuple[Review, Path]) -> dict[str, dict]:
+    return read_recording(written[1])
+
+
+def test_entities_follow_spec_9(content: dict[str, dict], fig4: Scenario) -> None:
+    expected = {"world/bounds", "world/goals", "world/start", "world/robot", "world/robot/trail",
+                "world/stomp", "tracking/error"}
+    expected |= {f"world/observers/{o.name}" for o in fig4.observers}
+    expected |= {f"world/plan/{label}" for label in ("dubious", "straight", "max-legible",
+                                                     "max-decoy")}
+    expected |= {f"belief/{o.name}/{g}" for o in fig4.observers for g in fig4.goal_names}
+    assert expected <= set(content)
+
+
+def test_no_wall_clock_timelines(content: dict[str, dict]) -> None:
+    timelines = {key for entity in content.values() for key in entity if key != "static"}
+    assert timelines == {"sim_time", "stomp_iter"}
+
+
+def test_belief_series_equal_the_input(content: dict[str, dict], written: tuple[Review, Path],
+                                       fig4: Scenario) -> None:
+    review, _ = written
+    t_ns = np.round(review.sim_time * 1e9).astype(np.int64)
+    for obs in fig4.observers:
+        for i, goal in enumerate(fig4.goal_names):
+            series = content[f"belief/{obs.name}/{goal}"]["sim_time"]
+            assert len(series["times"]) == review.sim_time.size == 6000
+            np.testing.assert_allclose(series["times"], t_ns, rtol=0, atol=1)
+            # Scalars are stored as float64: the values are the input, bit for bit.
+            values = np.array(series["Scalars:scalars"]).ravel()
+            np.testing.assert_array_equal(values, review.beliefs[obs.name][:, i])
+
+
+def test_belief_series_are_named_and_coloured_per_goal(content: dict[str, dict],
+                                                        fig4: Scenario) -> None:
+    for obs in fig4.observers:
+        styles = [content[f"belief/{obs.name}/{g}"]["static"] for g in fig4.goal_names]
+        assert [s["SeriesLines:names"] for s in styles] == [[x] for x in goal_labels(fig4)]
+        assert len({s["SeriesLines:colors"][0] for s in styles}) == len(fig4.goals)
+
+
+def test_robot_and_tracking_series(content: dict[str, dict], written: tuple[Review, Path]) -> None:
+    review, _ = written
+    robot = content["world/robot"]["sim_time"]
+    assert len(robot["times"]) == review.sim_time.size
+    np.testing.assert_array_equal(np.array([row[0] for row in robot["Points2D:positions"]]),
+                                  review.executed.astype(np.float32))
+    error = content["tracking/error"]["sim_time"]
+    np.testing.assert_array_equal(np.array(error["Scalars:scalars"]).ravel(),
+                                  review.tracking_error)
+    # The trail: consecutive segments at 50 Hz that join up and follow the executed path.
+    trail = np.array(content["world/robot/trail"]["sim_time"]["LineStrips2D:strips"])
+    assert trail.shape == (600, 1, 2, 2)
+    np.testing.assert_array_equal(trail[1:, 0, 0], trail[:-1, 0, 1])
+    np.testing.assert_array_equal(trail[-1, 0, 1], review.executed[-1].astype(np.float32))
+
+
+def test_stomp_snapshots_over_stomp_iter(content: dict[str, dict],
+                                         written: tuple[Review, Path]) -> None:
+    review, _ = written
+    stomp = content["world/stomp"]["stomp_iter"]
+    assert stomp["times"].tolist() == list(SNAPSHOT_ITERATIONS)
+    for k, strip in zip(SNAPSHOT_ITERATIONS, stomp["LineStrips2D:strips"], strict=True):
+        np.testing.assert_array_equal(np.array(strip[0]), review.snapshots[k].astype(np.float32))
+    assert stomp["LineStrips2D:labels"][0] == ["iteration 80"]
+
+
+def test_map_geometry(content: dict[str, dict], written: tuple[Review, Path],
+                      fig4: Scenario) -> None:
+    review, _ = written
+    (bounds,) = content["world/bounds"]["static"]["LineStrips2D:strips"]
+    xmin, ymin, xmax, ymax = fig4.bounds
+    assert bounds[0] == bounds[-1] and len(bounds) == 5
+    assert {tuple(p) for p in bounds} == {(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)}
+    for obs in fig4.observers:
+        ring = content[f"world/observers/{obs.name}"]["static"]["LineStrips2D:strips"][0]
+        assert ring[0] == ring[-1]
+        np.testing.assert_array_equal(np.array(ring[:-1]), obs.region_array)
+        name = content[f"world/observers/{obs.name}"]["static"]["Points2D:labels"]
+        assert name == [f"{obs.name} (M={obs.motive:+.2f})"]
+    goals = content["world/goals"]["static"]
+    np.testing.assert_array_equal(np.array(goals["Points2D:positions"]), fig4.goal_positions)
+    assert goals["Points2D:labels"] == ["G1 (decoy)", "G2", "G3 (true)"]
+    radii = goals["Points2D:radii"]
+    assert radii[fig4.true_index] == max(radii) > min(radii)  # the true goal stands out
+    for label, waypoints in review.paths.items():
+        (strip,) = content[f"world/plan/{label}"]["static"]["LineStrips2D:strips"]
+        np.testing.assert_array_equal(np.array(strip), waypoints.astype(np.float32))
+    # The DUBIOUS plan is drawn thicker than every baseline (radii < 0 are UI points).
+    widths = {label: -content[f"world/plan/{label}"]["static"]["LineStrips2D:radii"][0]
+              for label in review.paths}
+    assert widths["dubious"] > max(w for k, w in widths.items() if k != "dubious")
+
+
+def test_observer_colours_by_motive(content: dict[str, dict], fig4: Scenario) -> None:
+    def rgb(color: int) -> tuple[int, int, int]:  # Rerun stores 0xRRGGBBAA
+        return (color >> 24) & 255, (color >> 16) & 255, (color >> 8) & 255
+
+    green = rgb(content["world/observers/green"]["static"]["LineStrips2D:colors"][0])
+    red = rgb(content["world/observers/red"]["static"]["LineStrips2D:colors"][0])
+    assert green[1] > green[0] and green[1] > green[2]
+    assert red[0] > red[1] and red[0] > red[2]
+    square = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0))
+    for sign in (1.0, -1.0):
+        whiteness = [sum(observer_color(Observer("o", sign * m, square)))
+                     for m in (0.0, 0.25, 0.5, 1.0)]
+        assert whiteness == sorted(whiteness, reverse=True)  # stronger with |motive|
+        assert len(set(whiteness)) == 4
+
+
+def test_blueprint_has_the_map_and_one_plot_per_observer(written: tuple[Review, Path],
+                                                          fig4: Scenario) -> None:
+    reader = RrdReader(written[1])
+    (recording,) = reader.recordings()
+    assert recording.application_id == "dubious-sim"
+    (blueprint,) = reader.blueprints()
+    views = {}
+    for chunk in reader.store(store=blueprint).stream():
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            kind = batch.column("ViewBlueprint:class_identifier").to_pylist()[-1][0]
+            origin = batch.column("ViewBlueprint:space_origin").to_pylist()[-1][0]
+            views[origin] = kind
+    expected = {f"belief/{o.name}": "TimeSeries" for o in fig4.observers}
+    assert views == {"/": "2D", "tracking": "TimeSeries", **expected}
+
+
+def test_two_writes_hold_the_same_content(tmp_path: Path, written: tuple[Review, Path],
+                                          content: dict[str, dict]) -> None:
+    review, first = written
+    second = tmp_path / "again.rrd"
+    write_recording(second, review)
+    assert RrdReader(second).recordings() == RrdReader(first).recordings()  # same recording id
+    again = read_recording(second)
+    assert again.keys() == content.keys()
+    for entity, data in content.items():
+        for key, value in data.items():
+            if key == "static":
+                assert again[entity][key] == value, entity
+            else:
+                for name, column in value.items():
+                    np.testing.assert_array_equal(np.asarray(again[entity][key][name]),
+                                                  np.asarray(column), err_msg=entity)
+
+
+def test_escapes_user_names_into_one_path_part(tmp_path: Path, fig4: Scenario) -> None:
+    odd = dataclasses.replace(fig4.observers[0], name="north/gate 1")
+    scenario = dataclasses.replace(fig4, observers=(odd, fig4.observers[1]))
+    path = tmp_path / "odd.rrd"
+    write_recording(path, synthetic_review(scenario, duration=1.0))
+    entities = set(read_recording(path))
+    assert r"world/observers/north\/gate\ 1" in entities
+    assert r"belief/north\/gate\ 1/G1" in entities
+
+
+def test_replaces_atomically_and_leaves_no_temporary(tmp_path: Path, fig4: Scenario) -> None:
+    path = tmp_path / "recording.rrd"
+    path.write_bytes(b"old")
+    write_recording(path, synthetic_review(fig4, duration=1.0))
+    assert [p.name for p in tmp_path.iterdir()] == ["recording.rrd"]
+    assert len(read_recording(path)["world/robot"]["sim_time"]["times"]) == 500
+
+
+def test_unwritable_folder_is_an_output_error(tmp_path: Path, fig4: Scenario) -> None:
+    missing = tmp_path / "no" / "such" / "folder" / "recording.rrd"
+    with pytest.raises(OutputError, match="cannot write the recording"):
+        write_recording(missing, synthetic_review(fig4, duration=1.0))
+    assert not (tmp_path / "no").exists()
+
+
+@pytest.mark.parametrize(("field", "value", "message"), [
+    ("executed", np.zeros((10, 2)), r"Review.executed: shape \(10, 2\); expected \(6000, 2\)"),
+    ("tracking_error", np.full(6000, np.nan), r"Review.tracking_error: expected finite numbers"),
+    ("beliefs", {"blue": np.zeros((6000, 3))},
+     r"unknown observer 'blue' \(observers: green, red\)"),
+    ("beliefs", {"green": np.zeros((6000, 2))}, r"beliefs\['green'\]: shape \(6000, 2\)"),
+    ("sim_time", np.zeros(6000), r"Review.sim_time: expected strictly increasing"),
+    ("snapshots", {"80": np.zeros((40, 2))}, r"Review.snapshots: key '80'"),
+])
+def test_bad_review_is_rejected_up_front(fig4: Scenario, field: str, value: object,
+                                         message: str) -> None:
+    review = synthetic_review(fig4)
+    with pytest.raises(ValueError, match=message):
+        dataclasses.replace(review, **{field: value})
+
+
+def test_size_and_speed_of_a_full_run(tmp_path: Path) -> None:
+    # The budget of SPEC 9's brief: 12 s at 500 Hz, 3 observers x 4 goals, < 5 MB, < 0.5 s.
+    base = load("fig5-decoy")
+    square = ((-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0))
+    observers = (*base.observers, Observer("ally", 1.0, square),
+                 Observer("bystander", 0.25, square))
+    review = synthetic_review(dataclasses.replace(base, observers=observers))
+    path = tmp_path / "full.rrd"
+    elapsed = []
+    for _ in range(3):
+        start = time.perf_counter()
+        write_recording(path, review)
+        elapsed.append(time.perf_counter() - start)
+    assert path.stat().st_size < 5_000_000
+    assert min(elapsed) < 0.5
+
+
+def test_disabled_rerun_is_an_output_error(tmp_path: Path, fig4: Scenario,
+                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("RERUN", "off")
+    with pytest.raises(OutputError, match="Rerun is disabled"):
+        write_recording(tmp_path / "recording.rrd", synthetic_review(fig4, duration=1.0))
+    assert not list(tmp_path.iterdir())
