@@ -33,6 +33,14 @@ def _count(low: int, high: int, what: str):
     return parse
 
 
+def _choice(names: tuple[str, ...]):
+    def parse(text: str) -> str:
+        if text not in names:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected one of {', '.join(names)}")
+        return text
+    return parse
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="dubious-sim", description="DUBIOUS (il)legible motion planning for "
                      "mixed-motive, limited-observability observers.")
@@ -50,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--waypoints", required=True, type=Path,
                    help="a JSON list of [x, y] or a plan.json")
 
-    seed = _count(0, 2**63 - 1, "seed >= 0")
+    seed = _count(0, 2**63 - 1, "seed")
     iterations = _count(1, MAX_ITERATIONS, "number of iterations")
     for name, text in (("plan", "plan a path; write DIR/plan.json"),
                        ("run", "plan, time, simulate and record")):
@@ -65,8 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--seed", type=seed, default=None, help="override planner.seed")
         p.add_argument("--iterations", type=iterations, default=None,
                        help="override planner.iterations")
-        p.add_argument("--strategy", choices=STRATEGIES, default=None,
-                       help="override task.strategy")
+        p.add_argument("--strategy", type=_choice(STRATEGIES), default=None,
+                       metavar="{" + ",".join(STRATEGIES) + "}", help="override task.strategy")
         p.add_argument("--force", action="store_true", help="replace an existing --out folder")
         p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 

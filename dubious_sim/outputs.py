@@ -38,17 +38,23 @@ def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
     Raises:
         InputError: one line naming the file, the entry and what was expected.
     """
-    label = str(path)
+    label = str(path) if str(path).isprintable() else repr(str(path))
     try:
         text = Path(path).read_text("utf-8")
     except FileNotFoundError:
         raise InputError(f"{label}: no such file; expected a JSON waypoints file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{label}: cannot read: {exc}") from None
+    except OSError as exc:
+        raise InputError(f"{label}: cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{label}: not UTF-8 text; expected a JSON waypoints file") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"{label}: not valid JSON: {exc}") from None
+    except RecursionError:
+        raise InputError(f"{label}: not valid JSON: nested too deeply") from None
+    except ValueError:  # int() past sys.get_int_max_str_digits()
+        raise InputError(f"{label}: not valid JSON: a number has too many digits") from None
     where = "waypoints"
     if isinstance(data, dict):
         if "waypoints" not in data:
@@ -63,9 +69,7 @@ def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
                          f"{MAX_WAYPOINTS} [x, y] pairs")
     points = np.empty((len(data), 2))
     for i, item in enumerate(data):
-        ok = (isinstance(item, list) and len(item) == 2
-              and all(isinstance(v, int | float) and not isinstance(v, bool) for v in item)
-              and all(math.isfinite(v) for v in item))
+        ok = isinstance(item, list) and len(item) == 2 and all(_finite(v) for v in item)
         if not ok:
             raise InputError(f"{label}: waypoints[{i}] = {json.dumps(item)}: expected [x, y] "
                              "with finite numbers")
@@ -84,8 +88,14 @@ def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
     return points
 
 
-def _number(value: float) -> float | None:
-    return float(value) if math.isfinite(value) else None
+def _finite(value: Any) -> bool:
+    """A JSON number that is a finite float (an int past float range is not)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = ()) -> dict:

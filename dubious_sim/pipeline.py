@@ -43,7 +43,8 @@ def load_with_overrides(args: argparse.Namespace) -> Scenario:
 
 
 def default_out(args: argparse.Namespace, s: Scenario, suffix: str = "") -> Path:
-    return args.out if args.out is not None else Path("runs") / f"{s.name}{suffix}"
+    # Path(...).name keeps the default inside runs/ whatever the scenario's name holds.
+    return args.out if args.out is not None else Path("runs") / Path(f"{s.name}{suffix}").name
 
 
 def list_scenarios(args: argparse.Namespace) -> int:
@@ -77,6 +78,62 @@ def plan(args: argparse.Namespace) -> int:
         outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
     print(f"{out / 'plan.json'}: J = {record['objective']:.3f} with strategy {found.strategy} "
           f"in {found.elapsed_s:.2f} s")
+    return 0
+
+
+SNAPSHOT_COUNT = 50
+"""STOMP snapshots kept for the recording's `stomp_iter` timeline (evenly spaced)."""
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan, time, simulate, record: the main job (SPEC 8, 9)."""
+    from dubious_sim import belief, figures, recording, timing, tracking, visibility
+
+    s = load_with_overrides(args)
+    out = default_out(args, s)
+    show = progress_printer(args)
+    with outputs.output_folder(out, force=args.force) as work:
+        iterations = s.planner.iterations
+        snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
+                            for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
+                           & set(range(iterations + 1)))
+        show(f"planning {s.name} ({iterations} STOMP iterations)")
+        found = planner.plan(s, snapshots=snapshots)
+        paths = {"dubious": found.waypoints}
+        for label in planner.BASELINES:
+            show(f"planning baseline {label}")
+            base = planner.baseline(s, label)
+            if base is not None:
+                paths[label] = base.waypoints
+        show("timing with ruckig")
+        trajectory = timing.time_parameterize(found.waypoints, s.robot)
+        show("simulating in MuJoCo")
+        log = tracking.track(tracking.build_model(s), trajectory)
+        seen = visibility.visibility(log.executed, s.observers)
+        live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions, s.log_prior,
+                                   duration=trajectory.duration,
+                                   n_waypoints=s.planner.waypoints)
+        live_by_name = {o.name: live[i] for i, o in enumerate(s.observers)}
+        show("writing results")
+        record = outputs.plan_record(s, found, scores.evaluate(s, found.waypoints))
+        outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
+        tracking.write_trajectory_csv(work / "trajectory.csv", log)
+        summary = tracking.tracking_summary(log, trajectory, found.waypoints)
+        outputs.write_text_atomic(work / "tracking.json", outputs.dumps(summary))
+        assert found.result is not None
+        error = np.linalg.norm(log.executed - log.reference, axis=1)
+        recording.write_recording(work / "recording.rrd", recording.Review(
+            scenario=s, paths=paths, snapshots=found.result.snapshots, sim_time=log.time,
+            reference=log.reference, executed=log.executed, beliefs=live_by_name,
+            tracking_error=error))
+        figures.plan_figure(work / "figure.png", s, paths, live_by_name, log.time,
+                            title=f"{s.name}: {s.description}")
+        show("")
+    print(f"{s.name}: J = {record['objective']:.3f} (strategy {found.strategy}), "
+          f"{summary['duration_s']:.2f} s trajectory, max tracking error "
+          f"{summary['max_error_m'] * 1e3:.3f} mm")
+    print(f"results in {out}/: plan.json trajectory.csv tracking.json recording.rrd figure.png")
+    print(f"open the recording with: rerun {out / 'recording.rrd'}")
     return 0
 
 
@@ -131,6 +188,7 @@ COMMANDS = {
     "validate": validate,
     "evaluate": evaluate,
     "plan": plan,
+    "run": run,
     "reproduce": reproduce,
     "bench": bench,
 }

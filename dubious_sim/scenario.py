@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -28,6 +29,11 @@ MAX_WAYPOINTS = 1000
 MAX_ROLLOUTS = 5000
 MAX_ITERATIONS = 1_000_000
 MAX_ROLLOUT_CELLS = 20_000_000  # rollouts * waypoints * (observers + 2)
+MAX_NAME_LENGTH = 100  # names are quoted in messages, labels and entity paths
+
+# The scenario name is an id: it names the default output folder runs/<name>, so no "/", "..",
+# spaces or a leading dot (an absolute name would make runs/<name> point anywhere).
+SCENARIO_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
 
 
 @dataclass(frozen=True)
@@ -188,23 +194,29 @@ def load(source: str | Path) -> Scenario:
         ScenarioError: one line naming the file, the field and what was expected.
     """
     path = Path(source)
-    if path.is_file():
-        label = str(source)
+    label = _label(str(source))
+    try:
+        is_file, is_dir, exists = path.is_file(), path.is_dir(), path.exists()
+    except OSError as exc:  # e.g. a name too long; is_file() only swallows "not found" errors
+        raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
+    if is_file:
         try:
             raw = path.read_bytes()
         except OSError as exc:
             raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
         try:
-            text = raw.decode("utf-8")
+            text = raw.decode("utf-8-sig")  # a byte-order mark (Windows editors) is harmless
         except UnicodeDecodeError:
             raise ScenarioError(f"{label}: not UTF-8 text; expected a TOML scenario") from None
         return loads(text, label=label)
-    if path.is_dir():
-        raise ScenarioError(f"{source}: is a folder; expected a TOML scenario file")
+    if is_dir:
+        raise ScenarioError(f"{label}: is a folder; expected a TOML scenario file")
+    if exists:
+        raise ScenarioError(f"{label}: not a regular file; expected a TOML scenario file")
     if str(source) in shipped_ids():
         return loads(shipped_text(str(source)), label=f"{source}.toml")
     raise ScenarioError(
-        f"{source}: no such file or shipped scenario (shipped: {', '.join(shipped_ids())})"
+        f"{label}: no such file or shipped scenario (shipped: {', '.join(shipped_ids())})"
     )
 
 
@@ -214,6 +226,12 @@ def loads(text: str, *, label: str = "<string>") -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{label}: not valid TOML: arrays or tables nested too "
+                            "deeply") from None
+    except ValueError:  # int() refuses literals past sys.get_int_max_str_digits()
+        raise ScenarioError(f"{label}: not valid TOML: an integer has too many "
+                            "digits") from None
     return _Parser(label).scenario(data)
 
 
@@ -237,9 +255,8 @@ class _Parser:
         unknown = [k for k in data if k not in keys]
         if unknown:
             prefix = f"{where}." if where else ""
-            raise ScenarioError(
-                f"{self.label}: unknown key '{prefix}{unknown[0]}' (valid keys: {', '.join(keys)})"
-            )
+            raise ScenarioError(f"{self.label}: unknown key '{prefix}{_key(unknown[0])}' "
+                                f"(valid keys: {', '.join(keys)})")
         return data
 
     def string(self, data: dict[str, Any], key: str, where: str, *, default: str | None = None,
@@ -259,12 +276,16 @@ class _Parser:
         value = self.string(data, "name", where)
         if not value.strip():
             raise self.fail(where, value, "expected a non-empty name")
+        if not value.isprintable():
+            raise self.fail(where, value, "expected a name without control characters")
+        if len(value) > MAX_NAME_LENGTH:
+            raise self.fail(where, value, f"expected at most {MAX_NAME_LENGTH} characters")
         return value
 
     def number(self, value: Any, where: str) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(where, value, "expected a number")
-        if not math.isfinite(value):
+        if isinstance(value, float) and not math.isfinite(value):
             raise self.fail(where, value, "expected a finite number")
         if abs(value) > MAX_COORDINATE:
             raise self.fail(where, value, f"expected a magnitude of at most {MAX_COORDINATE:g}")
@@ -317,6 +338,9 @@ class _Parser:
         top = self.table(data, "", ("name", "description", "environment", "goals", "task",
                                     "observers", "planner", "robot"))
         name = self.name(top, "name")
+        if not SCENARIO_ID.fullmatch(name):
+            raise self.fail("name", name, "expected an id of letters, digits, '.', '_' and '-' "
+                            "(it names the output folder runs/<name>)")
         description = self.string(top, "description", "description", default="")
         if "environment" not in top:
             raise self.missing("environment", "an [environment] table with bounds and start")
@@ -392,6 +416,8 @@ class _Parser:
         return tuple(goals)
 
     def goal_name(self, task: dict[str, Any], key: str, names: tuple[str, ...]) -> str:
+        if key not in task:
+            raise self.missing(f"task.{key}", f"a goal name (goals: {', '.join(names)})")
         value = self.string(task, key, f"task.{key}")
         if value not in names:
             raise self.fail(f"task.{key}", value, f"unknown goal (goals: {', '.join(names)})")
@@ -435,8 +461,8 @@ class _Parser:
         if not isinstance(raw, list) or not raw:
             raise self.fail(field_name, raw, "expected a list of [x, y] vertices (at least 3)")
         if len(raw) > MAX_REGION_VERTICES:
-            raise self.fail(field_name, f"<{len(raw)} vertices>",
-                            f"at most {MAX_REGION_VERTICES} vertices (hard cap)")
+            raise ScenarioError(f"{self.label}: {field_name}: {len(raw)} vertices given; at most "
+                                f"{MAX_REGION_VERTICES} (hard cap)")
         pts: list[tuple[float, float]] = []
         for k, v in enumerate(raw):
             if not isinstance(v, list) or len(v) != 2:
@@ -449,12 +475,15 @@ class _Parser:
             raise self.fail(field_name, raw, "expected at least 3 distinct vertices")
         if len(set(pts)) != len(pts):
             raise self.fail(field_name, raw, "repeated vertex; expected a simple polygon")
-        ring = shapely.LinearRing(pts)
-        if not ring.is_simple:
+        xmin, ymin, xmax, ymax = shapely.MultiPoint(pts).bounds
+        tiny = 1e-12 * max(xmax - xmin, ymax - ymin, 1.0) ** 2
+        # Collinear vertices first: their ring doubles back on itself, which is not the
+        # self-intersection a user should be told about.
+        if shapely.MultiPoint(pts).convex_hull.area <= tiny:
+            raise self.fail(field_name, raw, "degenerate (no area); expected a simple polygon")
+        if not shapely.LinearRing(pts).is_simple:
             raise self.fail(field_name, raw, "self-intersecting; expected a simple polygon")
-        poly = shapely.Polygon(pts)
-        xmin, ymin, xmax, ymax = poly.bounds
-        if poly.area <= 1e-12 * max(xmax - xmin, ymax - ymin, 1.0) ** 2:
+        if shapely.Polygon(pts).area <= tiny:
             raise self.fail(field_name, raw, "degenerate (no area); expected a simple polygon")
         return tuple(pts)
 
@@ -510,16 +539,44 @@ class _Parser:
         return RobotLimits(**values)
 
 
-def _show(value: Any) -> str:
-    """A short rendering of a user value for a message (TOML-like, one line)."""
+def _label(text: str) -> str:
+    """A file name for a message: as given, or escaped when it would break the line."""
+    return text if text.isprintable() else repr(text)
+
+
+def _key(key: str) -> str:
+    """A TOML key for a message: escaped when not printable (a quoted key may hold a newline)."""
+    text = key if key.isprintable() else repr(key)[1:-1]
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _show(value: Any, depth: int = 0) -> str:
+    """A short rendering of a user value for a message (TOML-like, one line).
+
+    Bounded work whatever the value: lists deeper than a few levels show as [...], and a list
+    stops rendering once the line is long (a region may hold 1000 vertices, and TOML arrays
+    nest as deep as the parser's stack allows).
+    """
     if isinstance(value, str):
         return repr(value) if len(value) <= 60 else repr(value[:57] + "...")
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float) and value.is_integer() and abs(value) < 1e15:
         return f"{value:.1f}"
+    if isinstance(value, int) and abs(value) >= 10**24:  # TOML integers may have 4300 digits
+        digits = len(str(abs(value)))
+        return f"{str(value)[:12]}...({digits} digits)"
     if isinstance(value, list):
-        text = "[" + ", ".join(_show(v) for v in value) + "]"
+        if depth >= 4:
+            return "[...]"
+        parts: list[str] = []
+        size = 0
+        for v in value:
+            parts.append(_show(v, depth + 1))
+            size += len(parts[-1]) + 2
+            if size > 80:
+                break
+        text = "[" + ", ".join(parts) + "]"
         return text if len(text) <= 80 else text[:77] + "..."
     if isinstance(value, dict):
         return "{...}"

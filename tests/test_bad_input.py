@@ -1,0 +1,700 @@
+"""SPEC 11's catalogue of bad input, through the command line: each case pins the exact one-line
+message on stderr, exit status 2, nothing on stdout and no file or folder left behind."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tomllib
+
+import pytest
+
+from dubious_sim import pipeline
+from dubious_sim.scenario import (
+    MAX_GOALS,
+    MAX_OBSERVERS,
+    MAX_REGION_VERTICES,
+    MAX_ROLLOUT_CELLS,
+    shipped_ids,
+)
+
+ENV = "[environment]\nbounds = [-8.0, -6.0, 8.0, 6.0]\nstart = [-6.0, 0.0]\n\n"
+G1 = '[[goals]]\nname = "G1"\nposition = [4.0, 4.0]\n\n'
+G2 = '[[goals]]\nname = "G2"\nposition = [4.0, 0.0]\n\n'
+G3 = '[[goals]]\nname = "G3"\nposition = [4.0, -4.0]\n\n'
+TASK = '[task]\ntrue_goal = "G3"\ndecoy_goal = "G1"\nstrategy = "decoy"\n\n'
+GREEN = '[[observers]]\nname = "green"\nmotive = 1.0\nbox = [-3.0, -5.0, 1.0, 5.0]\n\n'
+RED_REGION = "region = [[-1.0, -4.0], [3.0, -4.0], [3.0, 4.0], [-1.0, 4.0]]"
+RED = f'[[observers]]\nname = "red"\nmotive = -1.0\n{RED_REGION}\n\n'
+PLANNER_HEADER = "[planner]\n"
+TOP = 'description = "A valid scenario; each bad-input test breaks it in one place."\n'
+VALID_TOP = "name, description, environment, goals, task, observers, planner, robot"
+VALID_PLANNER = ("waypoints, iterations, rollouts, temperature, noise_divisor, weighting, "
+                 "normalize, seed, tolerance")
+BOUNDS = "[-8.0, -6.0, 8.0, 6.0]"
+ID_RULE = ("expected an id of letters, digits, '.', '_' and '-' (it names the output folder "
+           "runs/<name>)")
+NEITHER = ("expected exactly one of box = [xmin, ymin, xmax, ymax] or region = [[x, y], ...]")
+
+
+def assert_fails(result: tuple[int, str, str], message: str) -> None:
+    """Exit 2, nothing on stdout, exactly `message` as the one line on stderr."""
+    status, out, err = result
+    assert "Traceback" not in err
+    assert "\n" not in message
+    assert err == message + "\n"
+    assert (status, out) == (2, "")
+
+
+def region(points: str) -> tuple[str, str]:
+    return (RED_REGION, f"region = {points}")
+
+
+# (edits to the base scenario, message after "s.toml: ")
+SCENARIO_CASES = [
+    # unknown keys, at every level: named with the valid keys
+    pytest.param([(TOP, TOP + 'nmae = "x"\n')], f"unknown key 'nmae' (valid keys: {VALID_TOP})",
+                 id="unknown-top"),
+    pytest.param([("start = [-6.0, 0.0]\n", "start = [-6.0, 0.0]\nstrat = 1\n")],
+                 "unknown key 'environment.strat' (valid keys: bounds, start)",
+                 id="unknown-environment"),
+    pytest.param([("position = [4.0, 0.0]\n", "position = [4.0, 0.0]\npriro = 2.0\n")],
+                 "unknown key 'goals[1].priro' (valid keys: name, position, prior)",
+                 id="unknown-goal"),
+    pytest.param([('strategy = "decoy"\n', 'strategy = "decoy"\ntrue_gaol = "G3"\n')],
+                 "unknown key 'task.true_gaol' (valid keys: true_goal, decoy_goal, strategy)",
+                 id="unknown-task"),
+    pytest.param([('name = "red"\n', 'name = "red"\nmotiv = 1\n')],
+                 "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region)",
+                 id="unknown-observer"),
+    pytest.param([("seed = 0\n", "seed = 0\niteration = 5\n")],
+                 f"unknown key 'planner.iteration' (valid keys: {VALID_PLANNER})",
+                 id="unknown-planner"),
+    pytest.param([("max_jerk = [10.0, 10.0]\n", "max_jerk = [10.0, 10.0]\nmax_speed = 1\n")],
+                 "unknown key 'robot.max_speed' (valid keys: max_velocity, max_acceleration, "
+                 "max_jerk)", id="unknown-robot"),
+    pytest.param([(TOP, TOP + '"a\\nb" = 1\n')],
+                 f"unknown key 'a\\nb' (valid keys: {VALID_TOP})", id="unknown-key-newline"),
+    pytest.param([(TOP, TOP + '"' + "k" * 100 + '" = 1\n')],
+                 f"unknown key '{'k' * 57}...' (valid keys: {VALID_TOP})", id="unknown-key-long"),
+    pytest.param([(TOP, TOP + "[extra]\nx = 1\n\n")],
+                 f"unknown key 'extra' (valid keys: {VALID_TOP})", id="unknown-table"),
+    # missing required fields
+    pytest.param([('name = "base"\n', "")], "name: missing; expected a string", id="no-name"),
+    pytest.param([(ENV, "")],
+                 "environment: missing; expected an [environment] table with bounds and start",
+                 id="no-environment"),
+    pytest.param([("bounds = [-8.0, -6.0, 8.0, 6.0]\n", "")],
+                 "environment.bounds: missing; expected a list of 4 numbers", id="no-bounds"),
+    pytest.param([("start = [-6.0, 0.0]\n", "")],
+                 "environment.start: missing; expected a list of 2 numbers", id="no-start"),
+    pytest.param([(G1 + G2 + G3, "")], "goals: missing; expected one or more [[goals]] tables",
+                 id="no-goals"),
+    pytest.param([('name = "G1"\n', "")], "goals[0].name: missing; expected a string",
+                 id="no-goal-name"),
+    pytest.param([("position = [4.0, -4.0]\n", "")],
+                 "goals[2].position: missing; expected a list of 2 numbers",
+                 id="no-goal-position"),
+    pytest.param([(TASK, "")], "task: missing; expected a [task] table with true_goal",
+                 id="no-task"),
+    pytest.param([('true_goal = "G3"\n', "")],
+                 "task.true_goal: missing; expected a goal name (goals: G1, G2, G3)",
+                 id="no-true-goal"),
+    pytest.param([(GREEN + RED, "")],
+                 "observers: missing; expected one or more [[observers]] tables",
+                 id="no-observers"),
+    pytest.param([('name = "green"\n', "")], "observers[0].name: missing; expected a string",
+                 id="no-observer-name"),
+    pytest.param([("motive = -1.0\n", "")],
+                 "observers[1].motive: missing; expected a number in [-1, 1]", id="no-motive"),
+    pytest.param([("box = [-3.0, -5.0, 1.0, 5.0]\n", "")], f"observers[0]: {NEITHER}",
+                 id="neither-box-nor-region"),
+    pytest.param([(RED_REGION, RED_REGION + "\nbox = [-1.0, -4.0, 3.0, 4.0]")],
+                 f"observers[1]: {NEITHER}", id="both-box-and-region"),
+    # wrongly typed fields
+    pytest.param([("motive = 1.0", 'motive = "1.0"')],
+                 "observers[0].motive = '1.0': expected a number", id="string-for-number"),
+    pytest.param([("temperature = 0.1", "temperature = true")],
+                 "planner.temperature = true: expected a number", id="bool-for-number"),
+    pytest.param([("start = [-6.0, 0.0]", "start = [false, 0.0]")],
+                 "environment.start[0] = false: expected a number", id="bool-in-point"),
+    pytest.param([("waypoints = 40", "waypoints = 40.0")],
+                 "planner.waypoints = 40.0: expected an integer", id="float-for-integer"),
+    pytest.param([("rollouts = 100", "rollouts = 1.5")],
+                 "planner.rollouts = 1.5: expected an integer", id="fraction-for-integer"),
+    pytest.param([("seed = 0", 'seed = "0"')], "planner.seed = '0': expected an integer",
+                 id="string-for-integer"),
+    pytest.param([("bounds = [-8.0, -6.0, 8.0, 6.0]", "bounds = {xmin = -8.0}")],
+                 "environment.bounds = {...}: expected a list of 4 numbers",
+                 id="table-for-list"),
+    pytest.param([("start = [-6.0, 0.0]", "start = [-6.0]")],
+                 "environment.start = [-6.0]: expected a list of 2 numbers", id="short-list"),
+    pytest.param([("position = [4.0, 0.0]", 'position = [4.0, "0"]')],
+                 "goals[1].position[1] = '0': expected a number", id="string-in-list"),
+    pytest.param([("start = [-6.0, 0.0]", "start = [1979-05-27, 0.0]")],
+                 "environment.start[0] = 1979-05-27: expected a number", id="date-for-number"),
+    pytest.param([('strategy = "decoy"', 'strategy = ["decoy"]')],
+                 "task.strategy = ['decoy']: expected a string", id="list-for-string"),
+    pytest.param([('name = "base"', "name = 5")], "name = 5: expected a string",
+                 id="number-for-name"),
+    *(pytest.param([('name = "base"', f'name = "{bad}"')], f"name = '{bad}': {ID_RULE}",
+                   id=f"scenario-name-{bad}") for bad in ("/tmp/x", "a/b", "..", "my scenario")),
+    pytest.param([(TOP, "description = 5\n")],
+                 "description = 5: expected a string", id="number-for-description"),
+    pytest.param([(ENV, ""), (TOP, TOP + "environment = 5\n")],
+                 "environment = 5: expected a table", id="number-for-table"),
+    pytest.param([(G1 + G2 + G3, '[goals]\nname = "G1"\n\n')],
+                 "goals = {...}: expected one or more [[goals]] tables", id="table-for-goals"),
+    pytest.param([(G1 + G2 + G3, ""), (TOP, TOP + "goals = [1, 2]\n")],
+                 "goals[0] = 1: expected a table", id="number-for-goal"),
+    pytest.param([(GREEN + RED, ""), (TOP, TOP + 'observers = "all"\n')],
+                 "observers = 'all': expected one or more [[observers]] tables",
+                 id="string-for-observers"),
+    pytest.param([(PLANNER_HEADER, "[planner.sub]\n")],
+                 f"unknown key 'planner.sub' (valid keys: {VALID_PLANNER})", id="nested-table"),
+    pytest.param([("max_velocity = [1.0, 1.0]", "max_velocity = 1.0")],
+                 "robot.max_velocity = 1.0: expected a list of 2 numbers",
+                 id="number-for-limits"),
+    # NaN and infinity (TOML allows nan and inf)
+    pytest.param([("motive = 1.0", "motive = nan")],
+                 "observers[0].motive = nan: expected a finite number", id="nan-motive"),
+    pytest.param([("bounds = [-8.0", "bounds = [-inf")],
+                 "environment.bounds[0] = -inf: expected a finite number", id="inf-bounds"),
+    pytest.param([("temperature = 0.1", "temperature = +inf")],
+                 "planner.temperature = inf: expected a finite number", id="inf-temperature"),
+    pytest.param([region("[[nan, -4.0], [3.0, -4.0], [3.0, 4.0]]")],
+                 "observers[1].region[0][0] = nan: expected a finite number", id="nan-region"),
+    pytest.param([("start = [-6.0, 0.0]", "start = [-6.0, 1e400]")],
+                 "environment.start[1] = inf: expected a finite number", id="overflowing-float"),
+    pytest.param([("max_jerk = [10.0, 10.0]", "max_jerk = [10.0, nan]")],
+                 "robot.max_jerk[1] = nan: expected a finite number", id="nan-limit"),
+    # observers
+    pytest.param([("motive = 1.0", "motive = 1.5")],
+                 "observers[0].motive = 1.5: must lie in [-1, 1]", id="motive-above-1"),
+    pytest.param([("motive = -1.0", "motive = -1.0001")],
+                 "observers[1].motive = -1.0001: must lie in [-1, 1]", id="motive-below-1"),
+    pytest.param([('name = "red"', 'name = "green"')],
+                 "observers[1].name = 'green': duplicate of observers[0].name",
+                 id="duplicate-observer"),
+    pytest.param([('name = "green"', 'name = " "')],
+                 "observers[0].name = ' ': expected a non-empty name", id="blank-observer-name"),
+    # goals and task
+    pytest.param([(G2 + G3, ""), ('true_goal = "G3"', 'true_goal = "G1"')],
+                 "goals: 1 given; expected at least 2", id="one-goal"),
+    pytest.param([(G1 + G2 + G3, ""), (TOP, TOP + "goals = []\n")],
+                 "goals: 0 given; expected at least 2", id="zero-goals"),
+    pytest.param([('name = "G2"', 'name = "G1"')],
+                 "goals[1].name = 'G1': duplicate of goals[0].name", id="duplicate-goal-name"),
+    pytest.param([("position = [4.0, 0.0]", "position = [4.0, 4.0]")],
+                 "goals[1].position = [4.0, 4.0]: must differ from goals[0] (G1)",
+                 id="duplicate-goal-position"),
+    pytest.param([('name = "G1"', 'name = ""')], "goals[0].name = '': expected a non-empty name",
+                 id="empty-goal-name"),
+    pytest.param([('name = "G1"', 'name = "G\\n1"')],
+                 "goals[0].name = 'G\\n1': expected a name without control characters",
+                 id="goal-name-newline"),
+    pytest.param([('name = "G1"', 'name = "' + "G" * 101 + '"')],
+                 f"goals[0].name = '{'G' * 57}...': expected at most 100 characters",
+                 id="goal-name-too-long"),
+    pytest.param([('true_goal = "G3"', 'true_goal = "G9"')],
+                 "task.true_goal = 'G9': unknown goal (goals: G1, G2, G3)", id="unknown-true"),
+    pytest.param([('decoy_goal = "G1"', 'decoy_goal = "g1"')],
+                 "task.decoy_goal = 'g1': unknown goal (goals: G1, G2, G3)", id="unknown-decoy"),
+    pytest.param([('decoy_goal = "G1"', 'decoy_goal = "G3"')],
+                 "task.decoy_goal = 'G3': must differ from task.true_goal", id="decoy-is-true"),
+    pytest.param([('decoy_goal = "G1"\n', "")],
+                 "task.decoy_goal: missing; expected a goal name, since observers[1] (red) has "
+                 "a negative motive", id="negative-observer-without-decoy"),
+    pytest.param([('strategy = "decoy"', 'strategy = "bogus"')],
+                 "task.strategy = 'bogus': expected one of decoy, ambiguous, auto",
+                 id="unknown-strategy"),
+    pytest.param([("position = [4.0, 4.0]", "position = [4.0, 4.0]\nprior = 0.0")],
+                 "goals[0].prior = 0.0: must be > 0", id="zero-prior"),
+    # geometry
+    pytest.param([("start = [-6.0, 0.0]", "start = [-9.0, 0.0]")],
+                 f"environment.start = [-9.0, 0.0]: must lie inside environment.bounds {BOUNDS}",
+                 id="start-outside"),
+    pytest.param([("position = [4.0, 4.0]", "position = [4.0, 6.5]")],
+                 f"goals[0].position = [4.0, 6.5]: must lie inside environment.bounds {BOUNDS}",
+                 id="goal-outside"),
+    pytest.param([("start = [-6.0, 0.0]", "start = [4.0, -4.0]")],
+                 "environment.start = [4.0, -4.0]: must differ from the true goal G3's position",
+                 id="start-is-true-goal"),
+    pytest.param([("bounds = [-8.0, -6.0, 8.0, 6.0]", "bounds = [8.0, -6.0, -8.0, 6.0]")],
+                 "environment.bounds = [8.0, -6.0, -8.0, 6.0]: expected xmin < xmax in "
+                 "[xmin, ymin, xmax, ymax]", id="bounds-xmin-above-xmax"),
+    pytest.param([("bounds = [-8.0, -6.0, 8.0, 6.0]", "bounds = [-8.0, 6.0, 8.0, 6.0]")],
+                 "environment.bounds = [-8.0, 6.0, 8.0, 6.0]: expected ymin < ymax in "
+                 "[xmin, ymin, xmax, ymax]", id="bounds-ymin-equals-ymax"),
+    pytest.param([("box = [-3.0, -5.0, 1.0, 5.0]", "box = [1.0, -5.0, 1.0, 5.0]")],
+                 "observers[0].box = [1.0, -5.0, 1.0, 5.0]: expected xmin < xmax and ymin < ymax "
+                 "(a box with area)", id="box-xmin-equals-xmax"),
+    pytest.param([("box = [-3.0, -5.0, 1.0, 5.0]", "box = [-3.0, 5.0, 1.0, -5.0]")],
+                 "observers[0].box = [-3.0, 5.0, 1.0, -5.0]: expected xmin < xmax and ymin < ymax "
+                 "(a box with area)", id="box-ymin-above-ymax"),
+    pytest.param([region("[]")],
+                 "observers[1].region = []: expected a list of [x, y] vertices (at least 3)",
+                 id="empty-region"),
+    pytest.param([region("5")],
+                 "observers[1].region = 5: expected a list of [x, y] vertices (at least 3)",
+                 id="number-for-region"),
+    pytest.param([region("[[0.0, 0.0], [1.0, 0.0]]")],
+                 "observers[1].region = [[0.0, 0.0], [1.0, 0.0]]: expected at least 3 distinct "
+                 "vertices", id="two-vertex-region"),
+    pytest.param([region("[[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]]")],
+                 "observers[1].region = [[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]]: expected at least 3 "
+                 "distinct vertices", id="closed-two-vertex-region"),
+    pytest.param([region("[[0.0, 0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]")],
+                 "observers[1].region[0] = [0.0, 0.0, 0.0]: expected [x, y]",
+                 id="three-number-vertex"),
+    pytest.param([region('[[0.0, 0.0], [1.0, 0.0], [0.0, "1"]]')],
+                 "observers[1].region[2][1] = '1': expected a number", id="string-vertex"),
+    pytest.param([region("[[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]")],
+                 "observers[1].region = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0]]: degenerate (no "
+                 "area); expected a simple polygon", id="collinear-region"),
+    pytest.param([region("[[0.0, 0.0], [1.0, 0.0], [3.0, 0.0], [2.0, 0.0]]")],
+                 "observers[1].region = [[0.0, 0.0], [1.0, 0.0], [3.0, 0.0], [2.0, 0.0]]: "
+                 "degenerate (no area); expected a simple polygon", id="collinear-4-region"),
+    pytest.param([region("[[0.0, 0.0], [2.0, 2.0], [2.0, 0.0], [0.0, 2.0]]")],
+                 "observers[1].region = [[0.0, 0.0], [2.0, 2.0], [2.0, 0.0], [0.0, 2.0]]: "
+                 "self-intersecting; expected a simple polygon", id="bow-tie-region"),
+    pytest.param([region("[[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [2.0, -1.0], [0.0, 2.0]]")],
+                 "observers[1].region = [[0.0, 0.0], [4.0, 0.0], [4.0, 2.0], [2.0, -1.0], "
+                 "[0.0, 2.0]]: self-intersecting; expected a simple polygon",
+                 id="folded-region"),
+    pytest.param([region("[[0.0, 0.0], [2.0, 0.0], [0.0, 0.0], [0.0, 2.0]]")],
+                 "observers[1].region = [[0.0, 0.0], [2.0, 0.0], [0.0, 0.0], [0.0, 2.0]]: "
+                 "repeated vertex; expected a simple polygon", id="repeated-vertex"),
+    # planner settings
+    pytest.param([("waypoints = 40", "waypoints = 2")], "planner.waypoints = 2: must be >= 3",
+                 id="waypoints-2"),
+    pytest.param([("iterations = 1000", "iterations = 0")],
+                 "planner.iterations = 0: must be >= 1", id="iterations-0"),
+    pytest.param([("rollouts = 100", "rollouts = -5")], "planner.rollouts = -5: must be >= 1",
+                 id="rollouts-negative"),
+    pytest.param([("temperature = 0.1", "temperature = 0.0")],
+                 "planner.temperature = 0.0: must be > 0", id="temperature-0"),
+    pytest.param([("temperature = 0.1", "temperature = -0.1")],
+                 "planner.temperature = -0.1: must be > 0", id="temperature-negative"),
+    pytest.param([("noise_divisor = 10000.0", "noise_divisor = 0")],
+                 "planner.noise_divisor = 0: must be > 0", id="noise-divisor-0"),
+    pytest.param([('weighting = "softmax"', 'weighting = "uniform"')],
+                 "planner.weighting = 'uniform': expected one of softmax, minmax",
+                 id="unknown-weighting"),
+    pytest.param([('normalize = "count"', 'normalize = "sum"')],
+                 "planner.normalize = 'sum': expected one of count, motive",
+                 id="unknown-normalize"),
+    pytest.param([("seed = 0", "seed = -1")], "planner.seed = -1: must be >= 0",
+                 id="seed-negative"),
+    pytest.param([("seed = 0", "seed = 0\ntolerance = -1.0")],
+                 "planner.tolerance = -1.0: must be >= 0", id="tolerance-negative"),
+    pytest.param([("max_velocity = [1.0, 1.0]", "max_velocity = [0.0, 1.0]")],
+                 "robot.max_velocity = [0.0, 1.0]: every limit must be > 0", id="velocity-0"),
+    pytest.param([("max_acceleration = [2.0, 2.0]", "max_acceleration = [2.0, -2.0]")],
+                 "robot.max_acceleration = [2.0, -2.0]: every limit must be > 0",
+                 id="acceleration-negative"),
+    pytest.param([("max_jerk = [10.0, 10.0]", "max_jerk = [0, 0]")],
+                 "robot.max_jerk = [0, 0]: every limit must be > 0", id="jerk-0"),
+    # hard caps
+    pytest.param([("waypoints = 40", "waypoints = 1001")],
+                 "planner.waypoints = 1001: must be <= 1000 (hard cap)", id="cap-waypoints"),
+    pytest.param([("rollouts = 100", "rollouts = 5001")],
+                 "planner.rollouts = 5001: must be <= 5000 (hard cap)", id="cap-rollouts"),
+    pytest.param([("iterations = 1000", "iterations = 1000001")],
+                 "planner.iterations = 1000001: must be <= 1000000 (hard cap)",
+                 id="cap-iterations"),
+    pytest.param([("seed = 0", "seed = 9223372036854775808")],
+                 "planner.seed = 9223372036854775808: must be <= 9223372036854775807 (hard cap)",
+                 id="cap-seed"),
+    pytest.param([("bounds = [-8.0", "bounds = [-2e9")],
+                 "environment.bounds[0] = -2000000000.0: expected a magnitude of at most 1e+09",
+                 id="cap-coordinate"),
+    pytest.param([("position = [4.0, 4.0]", "position = [4.0, 1000000001]")],
+                 "goals[0].position[1] = 1000000001: expected a magnitude of at most 1e+09",
+                 id="cap-integer-coordinate"),
+    pytest.param([("start = [-6.0, 0.0]", "start = [-6.0, " + "9" * 400 + "]")],
+                 "environment.start[1] = 999999999999...(400 digits): expected a magnitude of at "
+                 "most 1e+09", id="cap-400-digit-integer"),
+    pytest.param([("noise_divisor = 10000.0", "noise_divisor = 1e10")],
+                 "planner.noise_divisor = 10000000000.0: expected a magnitude of at most 1e+09",
+                 id="cap-noise-divisor"),
+]
+
+
+@pytest.mark.parametrize("edits, message", SCENARIO_CASES)
+def test_a_bad_scenario_file_fails_validate(run_cli, scenario_file, edits, message) -> None:
+    assert_fails(run_cli("validate", scenario_file(*edits)), f"s.toml: {message}")
+
+
+@pytest.mark.parametrize("edits, message", SCENARIO_CASES[:3] + SCENARIO_CASES[-3:])
+def test_a_bad_scenario_file_fails_evaluate_before_reading_the_path(run_cli, scenario_file,
+                                                                     edits, message) -> None:
+    assert_fails(run_cli("evaluate", scenario_file(*edits), "--waypoints", "missing.json"),
+                 f"s.toml: {message}")
+
+
+def test_the_base_scenario_is_valid(run_cli, scenario_file) -> None:
+    """The control for every case above: the unedited file passes."""
+    assert run_cli("validate", scenario_file()) == (
+        0, "s.toml: ok (3 goals, 2 observers, strategy decoy)\n", "")
+
+
+# --- unreadable or non-TOML files -------------------------------------------------------------
+
+
+def test_a_folder(run_cli, workdir) -> None:
+    (workdir / "d").mkdir()
+    assert_fails(run_cli("validate", "d"), "d: is a folder; expected a TOML scenario file")
+
+
+def test_a_missing_file(run_cli) -> None:
+    assert_fails(run_cli("validate", "nope.toml"), "nope.toml: no such file or shipped scenario "
+                 f"(shipped: {', '.join(shipped_ids())})")
+
+
+def test_a_missing_file_with_a_newline_in_its_name(run_cli) -> None:
+    assert_fails(run_cli("validate", "a\nb.toml"), "'a\\nb.toml': no such file or shipped "
+                 f"scenario (shipped: {', '.join(shipped_ids())})")
+
+
+def test_a_file_name_too_long(run_cli) -> None:
+    name = "n" * 300 + ".toml"
+    assert_fails(run_cli("validate", name), f"{name}: cannot read: File name too long")
+
+
+def test_not_a_regular_file(run_cli) -> None:
+    assert_fails(run_cli("validate", os.devnull),
+                 f"{os.devnull}: not a regular file; expected a TOML scenario file")
+
+
+def test_non_utf8_bytes(run_cli, workdir) -> None:
+    (workdir / "s.toml").write_bytes(b'name = "\xff\xfe"\n')
+    assert_fails(run_cli("validate", "s.toml"), "s.toml: not UTF-8 text; expected a TOML scenario")
+
+
+def test_an_unreadable_file(run_cli) -> None:
+    # A regular file whose read fails even for root (CI runs as root, so chmod 0 proves nothing).
+    assert_fails(run_cli("validate", "/proc/self/mem"),
+                 "/proc/self/mem: cannot read: Input/output error")
+
+
+@pytest.mark.parametrize("text, message", [
+    ("this is not toml\n", "Expected '=' after a key in a key/value pair (at line 1, column 6)"),
+    ('name = "a"\nname = "b"\n', "Cannot overwrite a value (at line 2, column 11)"),
+    ("x = [1, 2\n", "Unclosed array (at end of document)"),
+    ("x = \x00\n", "Invalid value (at line 1, column 5)"),
+], ids=["prose", "duplicate-key", "unclosed", "nul"])
+def test_not_toml(run_cli, workdir, text: str, message: str) -> None:
+    (workdir / "s.toml").write_text(text, encoding="utf-8")
+    assert_fails(run_cli("validate", "s.toml"), f"s.toml: not valid TOML: {message}")
+
+
+def test_an_empty_file(run_cli, workdir) -> None:
+    (workdir / "s.toml").write_text("", encoding="utf-8")
+    assert_fails(run_cli("validate", "s.toml"), "s.toml: name: missing; expected a string")
+
+
+def test_nesting_too_deep_for_the_toml_parser(run_cli, scenario_file, base_toml) -> None:
+    deep = "x = " + "[" * 3000 + "]" * 3000 + "\n"
+    name = scenario_file((TOP, TOP + deep))
+    assert_fails(run_cli("validate", name),
+                 "s.toml: not valid TOML: arrays or tables nested too deeply")
+
+
+def deepest_toml_array() -> int:
+    """The deepest array nesting tomllib parses from here (it recurses, so it depends on the
+    stack already in use)."""
+    low, high = 1, 5000
+    while low < high:
+        mid = (low + high + 1) // 2
+        try:
+            tomllib.loads("x = " + "[" * mid + "]" * mid)
+            low = mid
+        except RecursionError:
+            high = mid - 1
+    return low
+
+
+def test_a_value_nested_as_deep_as_toml_allows(run_cli, scenario_file) -> None:
+    """The message renders a few levels only: rendering recursively would overflow the stack
+    at the depth the parser just managed."""
+    depth = deepest_toml_array() - 5
+    name = scenario_file(("bounds = [-8.0, -6.0, 8.0, 6.0]",
+                          "bounds = " + "[" * depth + "1" + "]" * depth))
+    assert_fails(run_cli("validate", name),
+                 "s.toml: environment.bounds = [[[[[...]]]]]: expected a list of 4 numbers")
+
+
+def test_a_long_value_is_cut_in_the_message(run_cli, scenario_file) -> None:
+    line = "[" + ", ".join(f"[{k}.0, 0.0]" for k in range(MAX_REGION_VERTICES)) + "]"
+    assert_fails(run_cli("validate", scenario_file(region(line))),
+                 "s.toml: observers[1].region = [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [3.0, 0.0], "
+                 "[4.0, 0.0], [5.0, 0.0], [6.0...: degenerate (no area); expected a simple polygon")
+
+
+def test_an_integer_too_long_for_python(run_cli, scenario_file) -> None:
+    name = scenario_file(("seed = 0", "seed = " + "1" * 5000))
+    assert_fails(run_cli("validate", name), "s.toml: not valid TOML: an integer has too many "
+                 "digits")
+
+
+# --- hard caps that need a generated file -----------------------------------------------------
+
+
+def goal_blocks(count: int) -> str:
+    return "".join(f'[[goals]]\nname = "G{i + 1}"\nposition = [4.0, {-5.0 + 10.0 * i / count}]\n\n'
+                   for i in range(count))
+
+
+def observer_blocks(count: int) -> str:
+    return "".join(f'[[observers]]\nname = "o{i}"\nmotive = 0.5\nbox = [-1.0, -1.0, 1.0, 1.0]\n\n'
+                   for i in range(count))
+
+
+def circle(vertices: int) -> str:
+    pts = (f"[{3 * math.cos(2 * math.pi * k / vertices):.9f}, "
+           f"{3 * math.sin(2 * math.pi * k / vertices):.9f}]" for k in range(vertices))
+    return "[" + ", ".join(pts) + "]"
+
+
+def test_too_many_goals(run_cli, scenario_file) -> None:
+    edits = [(G1 + G2 + G3, goal_blocks(MAX_GOALS)), ('decoy_goal = "G1"', 'decoy_goal = "G2"')]
+    assert run_cli("validate", scenario_file(*edits))[0] == 0
+    edits[0] = (G1 + G2 + G3, goal_blocks(MAX_GOALS + 1))
+    assert_fails(run_cli("validate", scenario_file(*edits)),
+                 f"s.toml: goals: {MAX_GOALS + 1} given; at most {MAX_GOALS} (hard cap)")
+
+
+def test_too_many_observers(run_cli, scenario_file) -> None:
+    assert run_cli("validate", scenario_file((GREEN, observer_blocks(MAX_OBSERVERS - 1))))[0] == 0
+    assert_fails(run_cli("validate", scenario_file((GREEN, observer_blocks(MAX_OBSERVERS)))),
+                 f"s.toml: observers: {MAX_OBSERVERS + 1} given; at most {MAX_OBSERVERS} "
+                 "(hard cap)")
+
+
+def test_too_many_region_vertices(run_cli, scenario_file) -> None:
+    assert run_cli("validate", scenario_file(region(circle(MAX_REGION_VERTICES))))[0] == 0
+    assert_fails(run_cli("validate", scenario_file(region(circle(MAX_REGION_VERTICES + 1)))),
+                 f"s.toml: observers[1].region: {MAX_REGION_VERTICES + 1} vertices given; at "
+                 f"most {MAX_REGION_VERTICES} (hard cap)")
+
+
+def test_too_many_rollout_cells(run_cli, scenario_file) -> None:
+    # 3 observers: rollouts x waypoints x 5; 5000 x 800 x 5 is exactly the cap
+    assert MAX_ROLLOUT_CELLS == 5000 * 800 * 5
+    edits = [(GREEN, GREEN + observer_blocks(1)), ("rollouts = 100", "rollouts = 5000"),
+             ("waypoints = 40", "waypoints = 800")]
+    assert run_cli("validate", scenario_file(*edits))[0] == 0
+    edits[2] = ("waypoints = 40", "waypoints = 801")
+    assert_fails(run_cli("validate", scenario_file(*edits)),
+                 "s.toml: planner.rollouts = 5000: rollouts x waypoints x (observers + 2) = "
+                 "20025000 exceeds the hard cap 20000000")
+
+
+# --- waypoints files for `evaluate` -----------------------------------------------------------
+
+STRAIGHT = [[-6, 0], [-1, -2], [4, -4]]  # fig4-decoy: start [-6, 0], true goal G3 [4, -4]
+
+
+def evaluate(run_cli, workdir, content: object, *, raw: bool = False):
+    path = workdir / "w.json"
+    if raw:
+        path.write_bytes(content if isinstance(content, bytes) else str(content).encode())
+    else:
+        path.write_text(json.dumps(content), encoding="utf-8")
+    return run_cli("evaluate", "fig4-decoy", "--waypoints", "w.json")
+
+
+def test_a_good_waypoints_file_scores(run_cli, workdir) -> None:
+    for content in (STRAIGHT, {"scenario": "fig4-decoy", "waypoints": STRAIGHT}):
+        status, out, err = evaluate(run_cli, workdir, content)
+        assert (status, err) == (0, "")
+        report = json.loads(out)
+        assert [o["name"] for o in report["observers"]] == ["green", "red"]
+
+
+WAYPOINT_CASES = [
+    pytest.param(5, "<top level>: got int; expected a list of 3 to 1000 [x, y] pairs",
+                 id="number"),
+    pytest.param("path", "<top level>: got str; expected a list of 3 to 1000 [x, y] pairs",
+                 id="string"),
+    pytest.param([[-6, 0], [4, -4]], "<top level>: got 2; expected a list of 3 to 1000 [x, y] "
+                 "pairs", id="two-waypoints"),
+    pytest.param([[-6, 0]] + [[0, 0]] * 999 + [[4, -4]],
+                 "<top level>: got 1001; expected a list of 3 to 1000 [x, y] pairs",
+                 id="cap-waypoints"),
+    pytest.param({"waypoints": 5}, "waypoints: got int; expected a list of 3 to 1000 [x, y] "
+                 "pairs", id="plan-waypoints-number"),
+    pytest.param({"path": STRAIGHT}, "no 'waypoints' key; expected a JSON list of [x, y] or a "
+                 "plan.json", id="dict-without-waypoints"),
+    pytest.param([[-6, 0, 0], [-1, -2, 0], [4, -4, 0]],
+                 "waypoints[0] = [-6, 0, 0]: expected [x, y] with finite numbers",
+                 id="three-numbers"),
+    pytest.param([["-6", "0"], [-1, -2], [4, -4]],
+                 'waypoints[0] = ["-6", "0"]: expected [x, y] with finite numbers',
+                 id="strings"),
+    pytest.param([[-6, 0], [True, -2], [4, -4]],
+                 "waypoints[1] = [true, -2]: expected [x, y] with finite numbers", id="bool"),
+    pytest.param([[-6, 0], 5, [4, -4]], "waypoints[1] = 5: expected [x, y] with finite numbers",
+                 id="number-entry"),
+    pytest.param([[-6, 0], {"x": 1, "y": 2}, [4, -4]],
+                 'waypoints[1] = {"x": 1, "y": 2}: expected [x, y] with finite numbers',
+                 id="dict-entry"),
+    pytest.param([[-6, 0], [0, 7], [4, -4]],
+                 "waypoints[1] = [0, 7]: must lie inside the bounds [-8.0, -6.0, 8.0, 6.0]",
+                 id="outside-bounds"),
+    pytest.param([[-5, 0], [-1, -2], [4, -4]],
+                 "waypoints[0] = [-5, 0]: must equal the start [-6, 0]", id="first-not-start"),
+    pytest.param([[-6, 0], [-1, -2], [4, 4]],
+                 "waypoints[2] = [4, 4]: must equal the true goal [4, -4]", id="last-not-goal"),
+]
+
+
+@pytest.mark.parametrize("content, message", WAYPOINT_CASES)
+def test_a_bad_waypoints_file(run_cli, workdir, content, message) -> None:
+    assert_fails(evaluate(run_cli, workdir, content), f"w.json: {message}")
+
+
+@pytest.mark.parametrize("literal", ["NaN", "Infinity", "-Infinity"])
+def test_a_non_finite_json_literal(run_cli, workdir, literal: str) -> None:
+    text = f"[[-6, 0], [{literal}, -2], [4, -4]]"
+    assert_fails(evaluate(run_cli, workdir, text, raw=True),
+                 f"w.json: waypoints[1] = [{literal}, -2]: expected [x, y] with finite numbers")
+
+
+def test_a_missing_waypoints_file(run_cli) -> None:
+    assert_fails(run_cli("evaluate", "fig4-decoy", "--waypoints", "w.json"),
+                 "w.json: no such file; expected a JSON waypoints file")
+
+
+def test_a_waypoints_folder(run_cli, workdir) -> None:
+    (workdir / "w.json").mkdir()
+    assert_fails(run_cli("evaluate", "fig4-decoy", "--waypoints", "w.json"),
+                 "w.json: cannot read: Is a directory")
+
+
+def test_a_non_utf8_waypoints_file(run_cli, workdir) -> None:
+    assert_fails(evaluate(run_cli, workdir, b"\xff[]", raw=True),
+                 "w.json: not UTF-8 text; expected a JSON waypoints file")
+
+
+def test_a_waypoints_file_that_is_not_json(run_cli, workdir) -> None:
+    assert_fails(evaluate(run_cli, workdir, "[[-6, 0], [4, -4]", raw=True),
+                 "w.json: not valid JSON: Expecting ',' delimiter: line 1 column 18 (char 17)")
+
+
+# json.loads raises a plain ValueError past 4300 digits and RecursionError when nested deeply,
+# and math.isfinite raises OverflowError on an integer beyond float range: each one line, exit 2.
+
+
+def test_a_waypoint_integer_beyond_float_range(run_cli, workdir) -> None:
+    text = "[[-6, 0], [" + "1" * 400 + ", -2], [4, -4]]"
+    assert_fails(evaluate(run_cli, workdir, text, raw=True),
+                 "w.json: waypoints[1] = [" + "1" * 400 + ", -2]: expected [x, y] with finite "
+                 "numbers")
+
+
+def test_a_waypoint_integer_too_long_for_python(run_cli, workdir) -> None:
+    text = "[[-6, 0], [" + "1" * 5000 + ", -2], [4, -4]]"
+    assert_fails(evaluate(run_cli, workdir, text, raw=True),
+                 "w.json: not valid JSON: a number has too many digits")
+
+
+def test_a_waypoints_file_nested_too_deeply(run_cli, workdir) -> None:
+    assert_fails(evaluate(run_cli, workdir, "[" * 100_000 + "]" * 100_000, raw=True),
+                 "w.json: not valid JSON: nested too deeply")
+
+
+# --- command-line values ----------------------------------------------------------------------
+
+
+def choice_error(prog: str, argument: str, value: str, choices: tuple[str, ...]) -> set[str]:
+    """argparse's invalid-choice line: choices quoted (3.11, 3.15) or not (3.12.7 to 3.14)."""
+    quoted, bare = ", ".join(map(repr, choices)), ", ".join(choices)
+    return {f"{prog}: argument {argument}: invalid choice: {value!r} (choose from {c}) "
+            f"(see {prog} --help)" for c in (quoted, bare)}
+
+
+SEED_RANGE = "[0, 9223372036854775807]"
+
+
+@pytest.mark.parametrize("command", ["plan", "run"])
+@pytest.mark.parametrize("args, message", [
+    (["--seed", "-1"], f"argument --seed: -1: expected an integer seed in {SEED_RANGE}"),
+    (["--seed", "9223372036854775808"],
+     f"argument --seed: 9223372036854775808: expected an integer seed in {SEED_RANGE}"),
+    (["--seed", "abc"], "argument --seed: 'abc': expected an integer seed"),
+    (["--iterations", "0"],
+     "argument --iterations: 0: expected an integer number of iterations in [1, 1000000]"),
+    (["--iterations", "1000001"],
+     "argument --iterations: 1000001: expected an integer number of iterations in [1, 1000000]"),
+    (["--iterations", "1.5"], "argument --iterations: '1.5': expected an integer number of "
+     "iterations"),
+    (["--iterations"], "argument --iterations: expected one argument"),
+], ids=["seed-negative", "seed-too-big", "seed-text", "iterations-0", "iterations-too-many",
+        "iterations-fraction", "iterations-missing"])
+def test_a_bad_plan_or_run_option(run_cli, workdir, command, args, message) -> None:
+    assert_fails(run_cli(command, "fig4-decoy", "--out", "out", *args),
+                 f"dubious-sim {command}: {message} (see dubious-sim {command} --help)")
+    assert not (workdir / "out").exists()
+
+
+@pytest.mark.parametrize("command", ["plan", "run"])
+def test_an_unknown_strategy(run_cli, workdir, command) -> None:
+    assert_fails(run_cli(command, "fig4-decoy", "--out", "out", "--strategy", "bogus"),
+                 f"dubious-sim {command}: argument --strategy: 'bogus': expected one of decoy, "
+                 f"ambiguous, auto (see dubious-sim {command} --help)")
+    assert not (workdir / "out").exists()
+
+
+def test_an_unknown_command(run_cli) -> None:
+    status, out, err = run_cli("bogus")
+    assert (status, out) == (2, "")
+    commands = ("scenarios", "validate", "evaluate", "plan", "run", "reproduce", "bench")
+    assert err.removesuffix("\n") in choice_error("dubious-sim", "COMMAND", "bogus", commands)
+
+
+@pytest.mark.parametrize("args, message", [
+    ([], "dubious-sim: the following arguments are required: COMMAND (see dubious-sim --help)"),
+    (["validate"], "dubious-sim validate: the following arguments are required: scenario "
+     "(see dubious-sim validate --help)"),
+    (["evaluate", "fig4-decoy"], "dubious-sim evaluate: the following arguments are required: "
+     "--waypoints (see dubious-sim evaluate --help)"),
+    (["validate", "fig4-decoy", "--bogus"],
+     "dubious-sim: unrecognized arguments: --bogus (see dubious-sim --help)"),
+    (["bench", "--repeats", "0"], "dubious-sim bench: argument --repeats: 0: expected an "
+     "integer number of repeats in [1, 1000] (see dubious-sim bench --help)"),
+], ids=["no-command", "validate-no-file", "evaluate-no-waypoints", "unknown-option",
+        "bench-repeats-0"])
+def test_bad_command_line(run_cli, args, message) -> None:
+    assert_fails(run_cli(*args), message)
+
+
+PLAN_MISSING = "plan" not in pipeline.COMMANDS
+
+
+@pytest.mark.skipif(PLAN_MISSING, reason="`plan` is not wired into pipeline.COMMANDS yet")
+@pytest.mark.parametrize("edits, message", SCENARIO_CASES[:2] + SCENARIO_CASES[-2:])
+def test_plan_with_a_bad_scenario_writes_nothing(run_cli, scenario_file, workdir, edits,
+                                                 message) -> None:
+    assert_fails(run_cli("plan", scenario_file(*edits), "--out", "out"), f"s.toml: {message}")
+    assert not (workdir / "out").exists()
+
+
+@pytest.mark.skipif("run" not in pipeline.COMMANDS, reason="`run` is not wired in yet")
+def test_run_with_a_bad_scenario_writes_nothing(run_cli, scenario_file, workdir) -> None:
+    name = scenario_file(("motive = 1.0", "motive = 1.5"))
+    assert_fails(run_cli("run", name, "--out", "out"),
+                 "s.toml: observers[0].motive = 1.5: must lie in [-1, 1]")
+    assert not (workdir / "out").exists()
+
+
+
+@pytest.mark.skipif(PLAN_MISSING, reason="`plan` is not wired into pipeline.COMMANDS yet")
+def test_plan_refuses_an_existing_out_folder(run_cli, workdir) -> None:
+    (workdir / "out").mkdir()
+    (workdir / "out" / "keep.txt").write_text("mine", encoding="utf-8")
+    assert_fails(run_cli("plan", "fig4-decoy", "--out", "out"),
+                 "out: already exists; choose another --out or pass --force to replace it")
+    assert [p.name for p in (workdir / "out").iterdir()] == ["keep.txt"]
