@@ -14,8 +14,8 @@ import tracemalloc
 
 import numpy as np
 
-from dubious_sim import cost, planner, scores
-from dubious_sim.scenario import Scenario
+from dubious_sim import cost, planner, scenario, scores
+from dubious_sim.scenario import Goal, Observer, Scenario
 
 
 def _times(fn, repeats: int) -> list[float]:
@@ -39,6 +39,63 @@ def scoring_scenario(s: Scenario, n_observers: int = 4) -> Scenario:
     observers = [dataclasses.replace(o, name=f"{o.name}{i}")
                  for i in range(n_observers) for o in s.observers][:n_observers]
     return dataclasses.replace(s, observers=tuple(observers))
+
+
+def scale_scenario(*, iterations: int = 1000) -> Scenario:
+    """Issue 6's limit of scale: 20 observers, 8 goals, 200 waypoints, 500 rollouts.
+
+    Goals on an arc, observers alternating +/- with boxes and hexagons spread over the map.
+    """
+    base = scenario.load("fig4-decoy")
+    angles = np.linspace(-0.9, 0.9, 8)
+    goals = tuple(Goal(f"G{i + 1}", (float(5 + 2 * np.cos(a)), float(5 * np.sin(a))))
+                  for i, a in enumerate(angles))
+    rng = np.random.default_rng(20)
+    observers = []
+    for i in range(20):
+        cx, cy = float(rng.uniform(-6, 5)), float(rng.uniform(-4, 4))
+        if i % 2:
+            region = tuple((cx + 1.5 * np.cos(t), cy + 1.5 * np.sin(t))
+                           for t in np.linspace(0, 2 * np.pi, 6, endpoint=False))
+        else:
+            region = ((cx - 1.5, cy - 2), (cx + 1.5, cy - 2), (cx + 1.5, cy + 2),
+                      (cx - 1.5, cy + 2))
+        motive = round(float(rng.uniform(0.2, 1.0)) * (1 if i % 3 else -1), 3)
+        observers.append(Observer(f"o{i:02d}", motive, tuple((float(x), float(y))
+                                                            for x, y in region)))
+    settings = dataclasses.replace(base.planner, waypoints=200, rollouts=500,
+                                   iterations=iterations)
+    return dataclasses.replace(base, name="scale", goals=goals, true_goal="G3", decoy_goal="G6",
+                               observers=tuple(observers), planner=settings)
+
+
+def run_scale(*, iterations: int = 1000) -> dict:
+    """One plan of `scale_scenario`: wall time and peak memory."""
+    s = scale_scenario(iterations=iterations)
+    planner.plan(dataclasses.replace(s, planner=dataclasses.replace(s.planner, iterations=1)))
+    tracemalloc.start()
+    start = time.perf_counter()
+    found = planner.plan(s)
+    elapsed = time.perf_counter() - start
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return {"observers": len(s.observers), "goals": len(s.goals),
+            "waypoints": s.planner.waypoints, "rollouts": s.planner.rollouts,
+            "iterations": iterations, "plan_s": elapsed,
+            "objective": float(scores.evaluate(s, found.waypoints).objective),
+            "straight_objective": float(scores.evaluate(s, scores.straight_line(
+                s.start, s.goal_position, s.planner.waypoints)).objective),
+            "plan_traced_peak_mb": peak / 2**20,
+            "process_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def format_scale(r: dict) -> str:
+    return (f"scale: {r['observers']} observers, {r['goals']} goals, N = {r['waypoints']}, "
+            f"K = {r['rollouts']}, {r['iterations']} iterations\n"
+            f"  one plan          {r['plan_s']:.2f} s, J {r['objective']:.3f} (straight line "
+            f"{r['straight_objective']:.3f})\n"
+            f"  memory            planner peak {r['plan_traced_peak_mb']:.1f} MB (tracemalloc), "
+            f"process peak RSS {r['process_peak_rss_mb']:.0f} MB")
 
 
 def run(s: Scenario, *, repeats: int = 7) -> dict:

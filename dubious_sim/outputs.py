@@ -166,13 +166,28 @@ def write_text_atomic(path: Path, text: str) -> None:
         raise
 
 
+def _remove_stale_partials(parent: Path, name: str) -> None:
+    """Delete `.<name>.partial-<pid>-*` folders left by runs that were killed (pid gone)."""
+    for stale in parent.glob(f".{name}.partial-*-*"):
+        pid = stale.name.removeprefix(f".{name}.partial-").split("-", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(stale, ignore_errors=True)
+        except PermissionError:
+            pass  # alive, someone else's
+
+
 @contextmanager
 def output_folder(out: Path, *, force: bool = False) -> Iterator[Path]:
     """Build a result folder completely in a hidden sibling, then move it into place.
 
-    A run killed at any point leaves either the complete folder or nothing at `out` (the
-    partial sibling `.<name>.partial-*` is removed on any error and ignored otherwise). An
-    existing `out` is refused unless `force`, and then replaced only once the new one is whole.
+    A run killed at any point leaves either the complete folder or nothing at `out`; the hidden
+    `.<name>.partial-<pid>-*` sibling it was building is removed on any error, and by the next
+    run if the process was killed. An existing `out` is refused unless `force`, and then
+    replaced only once the new one is whole.
 
     Yields:
         The temporary folder to write into.
@@ -184,7 +199,8 @@ def output_folder(out: Path, *, force: bool = False) -> Iterator[Path]:
     parent = out.parent if str(out.parent) else Path(".")
     try:
         parent.mkdir(parents=True, exist_ok=True)
-        work = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.partial-"))
+        _remove_stale_partials(parent, out.name)
+        work = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.partial-{os.getpid()}-"))
         os.chmod(work, 0o777 & ~_umask())
     except OSError as exc:
         raise OutputError(f"{out}: cannot create the output folder: {exc.strerror}") from None

@@ -177,6 +177,9 @@ def reproduce(args: argparse.Namespace) -> int:
 def bench(args: argparse.Namespace) -> int:
     from dubious_sim import benchmark
 
+    if args.scale:
+        print(benchmark.format_scale(benchmark.run_scale(iterations=args.iterations)))
+        return 0
     s = scenario.load(args.scenario)
     report = benchmark.run(s, repeats=args.repeats)
     print(benchmark.format_report(report))
