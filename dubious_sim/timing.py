@@ -1,0 +1,460 @@
+"""ruckig, offline, state to state, one segment per waypoint pair -> TimedTrajectory (SPEC 8).
+
+The only module that imports ruckig. Never `intermediate_positions` (a cloud call in the
+community build): each segment is its own `Ruckig.calculate` from the previous segment's end
+state to the next waypoint's state, so position, velocity and acceleration are continuous.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import ruckig
+
+from dubious_sim.errors import TimingError
+from dubious_sim.scenario import RobotLimits
+
+DEFAULT_MAX_DEVIATION = 0.009
+"""Default bound on each segment's distance from its chord, [m] (SPEC asks <= 1 cm overall)."""
+
+_SAME_POINT = 1e-9  # consecutive waypoints closer than this [m] are one point
+_STOP_SPEED = 0.02  # a vertex speed cap below this [m/s] becomes a full stop
+_SPEED_MARGIN = 0.95  # planned speeds use this share of each axis' velocity limit
+_TANGENTIAL_SHARE = 0.5  # share of the acceleration limit planned for speeding up and slowing
+_LATERAL_SHARE = 0.5  # share of the acceleration limit allowed for turning, v^2 * curvature
+_STRETCH_TOLERANCE = 0.05  # ruckig may take this much longer than planned before we slow down
+_JERK_SHARE = 0.6  # budget for the planned jerk: waypoint acceleration change / duration
+_SLOWEST_STEP = 0.6  # one re-timing pass slows a segment by at most this factor
+_MAX_PASSES = 40  # then the last resort: rest to rest at every waypoint
+_ON_LINE = 1e-6  # states this close to a chord's line [m/s, m/s^2] are on it (ruckig's precision)
+_CHECK_SAMPLES = 16  # samples per segment for the deviation check
+
+
+@dataclass(frozen=True)
+class TimedTrajectory:
+    """A jerk-limited trajectory through every waypoint: piecewise constant jerk in x and y.
+
+    Sections are the union of both axes' ruckig phases, so one knot vector serves both axes.
+    """
+
+    waypoints: np.ndarray
+    """Waypoints q_j, shape (N, 2), [m]."""
+    waypoint_times: np.ndarray
+    """Time at which the path passes each waypoint, shape (N,), [s]; repeats share one."""
+    knots: np.ndarray
+    """Section boundaries, shape (K + 1,), [s], from 0 to the duration."""
+    coefficients: np.ndarray
+    """State at the start of each section and its jerk, shape (K, 4, 2): rows position [m],
+    velocity [m/s], acceleration [m/s^2], jerk [m/s^3]; columns x, y."""
+
+    def __post_init__(self) -> None:
+        for value in vars(self).values():
+            value.setflags(write=False)
+
+    @property
+    def duration(self) -> float:
+        """Total duration, [s]."""
+        return float(self.knots[-1])
+
+    def sample(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The state at any times, clamped to [0, duration] (at rest before and after).
+
+        Args:
+            times: shape (T,), [s].
+
+        Returns:
+            Position (T, 2) [m], velocity (T, 2) [m/s], acceleration (T, 2) [m/s^2].
+        """
+        t = np.clip(np.asarray(times, dtype=float).reshape(-1), 0.0, self.duration)
+        index = np.clip(np.searchsorted(self.knots, t, side="right") - 1, 0, len(self.knots) - 2)
+        state = _advance(self.coefficients[index], t - self.knots[index])
+        return state[:, 0], state[:, 1], state[:, 2]
+
+    def sample_uniform(self, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Samples every `dt` [s] from 0 to the first sample at or past the end.
+
+        Returns:
+            Times (T,) [s], then position, velocity and acceleration (T, 2) as `sample`.
+        """
+        if not (math.isfinite(dt) and dt > 0):
+            raise TimingError(f"sample_uniform: dt = {dt}: must be a finite number > 0")
+        times = np.arange(math.ceil(self.duration / dt - 1e-9) + 1) * dt
+        return (times, *self.sample(times))
+
+
+def duration_lower_bound(waypoints: np.ndarray, limits: RobotLimits) -> float:
+    """A true lower bound on the duration of any motion through the waypoints in order, [s].
+
+    Each axis covers each segment's displacement at most at its own velocity limit, so segment
+    i takes at least max(|dx_i| / vmax_x, |dy_i| / vmax_y). The sum is never below, and on
+    diagonal paths well above, polyline length / ||vmax|| (the planar speed limit).
+    """
+    steps = np.abs(np.diff(np.asarray(waypoints, dtype=float), axis=0))
+    return float(np.max(steps / np.asarray(limits.max_velocity, dtype=float), axis=1).sum())
+
+
+def deviation_from_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance of each point (T, 2) to the polyline (N, 2), N >= 1, shape (T,), [m]."""
+    a, d = polyline[:-1], np.diff(polyline, axis=0)
+    if len(d) == 0:
+        return np.linalg.norm(points - polyline[0], axis=1)
+    rel = points[:, None, :] - a[None]  # (T, S, 2)
+    s = np.einsum("tsk,sk->ts", rel, d) / np.maximum(np.einsum("sk,sk->s", d, d), 1e-300)
+    gap = rel - np.clip(s, 0.0, 1.0)[..., None] * d[None]
+    return np.sqrt(np.einsum("tsk,tsk->ts", gap, gap).min(axis=1))
+
+
+def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
+                      max_deviation: float = DEFAULT_MAX_DEVIATION) -> TimedTrajectory:
+    """Time a waypoint path with ruckig, segment by segment (SPEC 8).
+
+    A speed profile along the polyline (cruise near each axis' velocity limit, slow for turns,
+    stop at cusps and at both ends) gives each segment a duration; the cubic spline through
+    the timed waypoints gives each a velocity and acceleration consistent with those
+    durations; ruckig times each segment from the previous one's actual end state to the next
+    waypoint's state, held to the planned duration. Segments that ruckig had to stretch or
+    that need too much jerk are slowed down; a curved segment straying more than
+    `max_deviation` from its chord gets a stop at its sharper corner (slowing does not
+    straighten it); then everything is timed again.
+
+    Args:
+        waypoints: shape (N, 2), [m], N >= 2; consecutive repeats share one time.
+        limits: per-axis velocity, acceleration and jerk limits.
+        max_deviation: bound on each segment's distance from its chord, [m].
+
+    Raises:
+        TimingError: bad waypoints or limits, or ruckig rejected a segment (named in the message).
+    """
+    points = _checked_waypoints(waypoints)
+    vmax, amax, jmax = _checked_limits(limits)
+    if not (math.isfinite(max_deviation) and max_deviation > 0):
+        raise TimingError(f"max_deviation = {max_deviation}: must be a finite number > 0")
+    moved = np.linalg.norm(np.diff(points, axis=0), axis=1) > _SAME_POINT
+    first = np.flatnonzero(np.r_[True, moved])  # the first waypoint of each run of repeats
+    run = np.cumsum(np.r_[True, moved]) - 1  # each waypoint's index into `first`
+    unique = points[first]
+    if len(unique) == 1:
+        coefficients = np.zeros((1, 4, 2))
+        coefficients[0, 0] = unique[0]
+        return TimedTrajectory(points, np.zeros(len(points)), np.zeros(2), coefficients)
+
+    path = _Polyline(unique, amax)
+    caps = path.turn_caps(_LATERAL_SHARE * float(np.min(amax)))
+    cruise = _SPEED_MARGIN * path.along(vmax)
+    names = [f"segment {f - 1} (waypoint {f - 1} -> {f})" for f in first[1:]]
+    for attempt in range(_MAX_PASSES + 1):
+        if attempt == _MAX_PASSES:
+            caps[1:-1] = 0.0  # last resort: rest to rest everywhere, always straight
+        speeds = path.vertex_speeds(caps, cruise)
+        planned = path.segment_durations(speeds, cruise)
+        stops, velocity, acceleration = _waypoint_states(unique, planned, speeds, path.directions)
+        velocity, acceleration = _within_limits(velocity, acceleration, vmax, amax, jmax)
+        targets = np.stack([unique, velocity, acceleration], axis=1)  # (M, 3, 2)
+        segments = _time_segments(targets, (vmax, amax, jmax), planned, names)
+        ends = np.r_[0.0, np.cumsum([s.trajectory.duration for s in segments])]
+        trajectory = _assemble(points, ends[run], segments)
+
+        actual = np.diff(ends)
+        stretched = actual > planned * (1 + _STRETCH_TOLERANCE)
+        jerk = np.max(np.abs(np.diff(acceleration, axis=0)) / jmax, axis=1) / planned
+        strayed = _segment_deviation(trajectory, unique, ends) > max_deviation
+        straight = np.array([s.unit is not None for s in segments])
+        factor = np.maximum(_SLOWEST_STEP, np.minimum.reduce([  # jerk ~ speed^3
+            np.where(stretched, planned / actual, 1.0),
+            np.where(jerk > _JERK_SHARE, np.cbrt(_JERK_SHARE / np.maximum(jerk, 1e-300)), 1.0),
+            np.where(strayed & straight, _SLOWEST_STEP, 1.0)]))  # overshoots its end
+        corners = np.flatnonzero(strayed & ~stretched & ~straight)
+        if attempt == _MAX_PASSES or (factor.min() == 1.0 and len(corners) == 0):
+            break
+        cruise = cruise * factor
+        caps = np.minimum(caps, speeds) * np.minimum(np.r_[factor, 1.0], np.r_[1.0, factor])
+        first_end = (path.turns[corners] >= path.turns[corners + 1]) & ~stops[corners]
+        caps[np.where(first_end | stops[corners + 1], corners, corners + 1)] = 0.0
+        caps[caps < _STOP_SPEED] = 0.0
+    for segment in segments:
+        segment.check()
+    return trajectory
+
+
+class _Polyline:
+    """The de-duplicated waypoint polyline (M vertices, S = M - 1 chords) and its speed profile."""
+
+    def __init__(self, points: np.ndarray, amax: np.ndarray) -> None:
+        chords = np.diff(points, axis=0)
+        self.lengths = np.linalg.norm(chords, axis=1)  # (S,) [m]
+        self.directions = chords / self.lengths[:, None]  # (S, 2) unit chords
+        u = self.directions
+        cos = np.einsum("ij,ij->i", u[:-1], u[1:])
+        sin = np.abs(u[:-1, 0] * u[1:, 1] - u[:-1, 1] * u[1:, 0])
+        self.turns = np.r_[0.0, np.arctan2(sin, cos), 0.0]  # (M,) turn angle [rad]
+        self.tangential = _TANGENTIAL_SHARE * self.along(amax)  # (S,) [m/s^2]
+
+    def along(self, per_axis: np.ndarray) -> np.ndarray:
+        """The largest magnitude along each chord (S,) that keeps every axis within its limit."""
+        with np.errstate(divide="ignore"):
+            return np.min(per_axis / np.abs(self.directions), axis=1)
+
+    def turn_caps(self, lateral: float) -> np.ndarray:
+        """Vertex speed caps (M,): sqrt(a_lat / curvature), curvature ~ turn / arc length;
+        0 at both ends and at cusps (turns of 90 degrees or more)."""
+        arc = np.r_[1.0, (self.lengths[:-1] + self.lengths[1:]) / 2, 1.0]
+        with np.errstate(divide="ignore"):
+            caps = np.sqrt(lateral * arc / self.turns)
+        caps[self.turns >= math.pi / 2] = 0.0
+        caps[[0, -1]] = 0.0
+        return caps
+
+    def vertex_speeds(self, caps: np.ndarray, cruise: np.ndarray) -> np.ndarray:
+        """Forward-backward pass: the fastest vertex speeds (M,) within caps and ramp limits."""
+        speeds = caps.copy()
+        speeds[1:-1] = np.minimum(speeds[1:-1], np.minimum(cruise[:-1], cruise[1:]))
+        reach = 2 * self.tangential * self.lengths
+        for i in range(len(reach)):
+            speeds[i + 1] = min(speeds[i + 1], math.sqrt(speeds[i] ** 2 + reach[i]))
+        for i in reversed(range(len(reach))):
+            speeds[i] = min(speeds[i], math.sqrt(speeds[i + 1] ** 2 + reach[i]))
+        speeds[speeds < _STOP_SPEED] = 0.0
+        return speeds
+
+    def segment_durations(self, speeds: np.ndarray, cruise: np.ndarray) -> np.ndarray:
+        """Duration of each segment (S,), [s], for a trapezoidal speed between its vertex speeds."""
+        w0, w1, a, length = speeds[:-1], speeds[1:], self.tangential, self.lengths
+        peak = np.minimum(cruise, np.sqrt(a * length + (w0**2 + w1**2) / 2))
+        ramps = (2 * peak**2 - w0**2 - w1**2) / (2 * a)
+        return (2 * peak - w0 - w1) / a + np.maximum(length - ramps, 0.0) / peak
+
+
+def _waypoint_states(points: np.ndarray, durations: np.ndarray, speeds: np.ndarray,
+                     directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stops (M,), velocities and accelerations (M, 2) at the waypoints.
+
+    Stops are the waypoints of zero planned speed, and any squeezed between two stops. Between
+    two stops, the derivatives of the C2 cubic spline through the timed waypoints, at rest at
+    both stops: a state that is consistent with the timing, segment by segment (each spline
+    piece is a constant-jerk motion of exactly the planned duration), so that ruckig need not
+    stretch. A waypoint next to a stop keeps only the component along the chord to that stop,
+    so that the segment to or from rest is a straight line.
+    """
+    stops = speeds == 0.0
+    stops[1:-1] |= stops[:-2] & stops[2:]
+    velocity, acceleration = np.zeros_like(points), np.zeros_like(points)
+    for a, b in itertools.pairwise(np.flatnonzero(stops)):
+        if b - a > 1:
+            velocity[a:b + 1], acceleration[a:b + 1] = _spline(points[a:b + 1], durations[a:b])
+    acceleration[stops] = 0.0
+    for j in np.flatnonzero(~stops):
+        u = directions[j - 1] if stops[j - 1] else directions[j] if stops[j + 1] else None
+        if u is not None:
+            velocity[j] = max(float(velocity[j] @ u), 0.0) * u
+            acceleration[j] = float(acceleration[j] @ u) * u
+    return stops, velocity, acceleration
+
+
+def _spline(points: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Velocities and accelerations (n + 1, 2) of the C2 cubic spline through points (n + 1, 2)
+    at intervals h (n,) [s], with zero velocity at both ends (clamped); tridiagonal solve."""
+    n = len(h)
+    slope = np.diff(points, axis=0) / h[:, None]
+    lower, upper = np.r_[0.0, h], np.r_[h, 0.0]
+    diagonal = 2 * (lower + upper)
+    rhs = 6 * (np.r_[slope, np.zeros((1, 2))] - np.r_[np.zeros((1, 2)), slope])
+    for i in range(1, n + 1):  # Thomas algorithm: forward sweep, then back substitution
+        ratio = lower[i] / diagonal[i - 1]
+        diagonal[i] -= ratio * upper[i - 1]
+        rhs[i] -= ratio * rhs[i - 1]
+    acceleration = np.empty_like(points)
+    acceleration[n] = rhs[n] / diagonal[n]
+    for i in reversed(range(n)):
+        acceleration[i] = (rhs[i] - upper[i] * acceleration[i + 1]) / diagonal[i]
+    velocity = np.zeros_like(points)
+    velocity[:-1] = slope - h[:, None] * (2 * acceleration[:-1] + acceleration[1:]) / 6
+    velocity[0] = 0.0
+    return velocity, acceleration
+
+
+def _within_limits(velocity: np.ndarray, acceleration: np.ndarray, vmax: np.ndarray,
+                   amax: np.ndarray, jmax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Scale each waypoint's velocity and acceleration, keeping directions, until ruckig takes
+    them: per axis |v| <= 0.95 vmax, |a| <= 0.9 amax and |v| + a^2 / (2 jmax) <= 0.99 vmax
+    (ruckig rejects a target from which the velocity limit will inevitably be exceeded)."""
+    v = velocity * _shrink(velocity, _SPEED_MARGIN * vmax)
+    room = np.sqrt(2 * jmax * np.maximum(0.99 * vmax - np.abs(v), 0.0))
+    return v, acceleration * _shrink(acceleration, np.minimum(0.9 * amax, room))
+
+
+def _shrink(vectors: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """Per row the factor in [0, 1] that brings every |component| (R, 2) within bound, (R, 1)."""
+    magnitude = np.abs(vectors)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(magnitude > bound, bound / magnitude, 1.0).min(axis=1, keepdims=True)
+
+
+@dataclass(frozen=True)
+class _Segment:
+    """One segment's ruckig trajectory: 2 DoF, or 1 DoF along the chord of a straight one."""
+
+    trajectory: ruckig.Trajectory
+    name: str
+    origin: np.ndarray | None = None  # start of a straight segment (2,) [m]
+    unit: np.ndarray | None = None  # its chord direction (2,)
+
+    def in_plane(self, rows: np.ndarray) -> np.ndarray:
+        """States (..., R, dofs), rows p, v, a[, j], in the plane (..., R, 2)."""
+        if self.unit is None:
+            return rows
+        plane = rows[..., :1] * self.unit
+        plane[..., 0, :] += self.origin
+        return plane
+
+    def state(self, t: float) -> np.ndarray:
+        """Position, velocity and acceleration at local time t [s], shape (3, 2)."""
+        return self.in_plane(np.array(self.trajectory.at_time(t)[:3], dtype=float))
+
+    def sections(self) -> tuple[np.ndarray, np.ndarray]:
+        """Every axis' constant-jerk phases on one knot vector: (K + 1,) [s] and (K, 4, 2)."""
+        duration = self.trajectory.duration
+        phases = [_phases(profile, duration) for profile in self.trajectory.profiles[0]]
+        knots = np.unique(np.concatenate([np.r_[0.0, np.cumsum(t)] for t, _ in phases]))
+        knots = np.r_[knots[knots < duration - 1e-12], duration]
+        rows = np.empty((len(knots) - 1, 4, len(phases)))
+        for axis, (t, start) in enumerate(phases):
+            begin = np.r_[0.0, np.cumsum(t)[:-1]]
+            index = np.clip(np.searchsorted(begin, knots[:-1], side="right") - 1, 0, len(t) - 1)
+            rows[:, :, axis] = _advance(start[index], knots[:-1] - begin[index])
+        return knots, self.in_plane(rows)
+
+    def check(self) -> None:
+        """Guard against misreading ruckig's profile layout: compare with its own at_time."""
+        knots, coefficients = self.sections()
+        middle = (knots[:-1] + knots[1:]) / 2
+        ours = _advance(coefficients, middle - knots[:-1])[:, :3]
+        if not np.allclose(ours, [self.state(t) for t in middle], rtol=1e-7, atol=1e-9):
+            raise TimingError(f"internal: {self.name}: ruckig's profile phases do not match its "
+                              "own trajectory (has ruckig's layout changed?)")
+
+
+def _time_segments(targets: np.ndarray, limits: tuple[np.ndarray, ...], planned: np.ndarray,
+                   names: list[str]) -> list[_Segment]:
+    """Time each segment with its own ruckig instance, from the previous segment's end state."""
+    segments, state = [], np.zeros((3, 2))
+    state[0] = targets[0, 0]
+    for i, minimum in enumerate(planned):
+        segments.append(_time_segment(names[i], state, targets[i + 1], limits, float(minimum)))
+        state = segments[-1].state(segments[-1].trajectory.duration)
+    return segments
+
+
+def _time_segment(name: str, state: np.ndarray, target: np.ndarray,
+                  limits: tuple[np.ndarray, ...], minimum: float) -> _Segment:
+    """One ruckig call from state to target (3, 2) (rows p, v, a).
+
+    When both states lie on the chord's line the segment is timed in 1 DoF along it, at
+    ruckig's shortest duration: the straight line that phase synchronisation would give, which
+    ruckig only finds for exactly collinear input and its own duration. Otherwise both axes are
+    time-synchronised in 2 DoF and held to the planned duration `minimum` [s].
+    """
+    chord = target[0] - state[0]
+    unit = chord / np.linalg.norm(chord)
+    straight = all(abs(unit[0] * x[1] - unit[1] * x[0]) <= _ON_LINE * (1 + abs(x).max())
+                   for x in (*state[1:], *target[1:]))
+    straight = straight and min(unit @ state[1], unit @ target[1]) >= -_ON_LINE
+    if straight:
+        vmax, amax, jmax = (float(np.min(x / np.maximum(np.abs(unit), 1e-300))) for x in limits)
+        v, a = float(target[1] @ unit), float(target[2] @ unit)
+        a = math.copysign(min(abs(a), 0.9 * amax,  # as _within_limits, for the chord's limits
+                              math.sqrt(2 * jmax * max(0.99 * vmax - abs(v), 0.0))), a)
+        inp = ruckig.InputParameter(1)
+        inp.current_position = [0.0]
+        inp.current_velocity, inp.current_acceleration = [state[1] @ unit], [state[2] @ unit]
+        inp.target_position = [float(np.linalg.norm(chord))]
+        inp.target_velocity, inp.target_acceleration = [v], [a]
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = [vmax], [amax], [jmax]
+    else:
+        inp = ruckig.InputParameter(2)
+        inp.current_position, inp.current_velocity, inp.current_acceleration = state.tolist()
+        inp.target_position, inp.target_velocity, inp.target_acceleration = target.tolist()
+        inp.max_velocity, inp.max_acceleration, inp.max_jerk = (x.tolist() for x in limits)
+        inp.minimum_duration = minimum
+    trajectory = ruckig.Trajectory(inp.degrees_of_freedom)
+    try:
+        result = ruckig.Ruckig(inp.degrees_of_freedom).calculate(inp, trajectory)
+    except ruckig.RuckigError as exc:
+        message = str(exc).strip().removeprefix("[ruckig]").strip()
+        raise TimingError(f"{name}: ruckig rejected the input: {message}") from None
+    except ValueError:  # a Result code the binding cannot name, e.g. -101 (duration too long)
+        raise TimingError(f"{name}: ruckig failed (trajectory duration out of range)") from None
+    if result != ruckig.Result.Working:
+        raise TimingError(f"{name}: ruckig returned {result.name}")
+    return _Segment(trajectory, name, state[0].copy(), unit) if straight else \
+        _Segment(trajectory, name)
+
+
+def _phases(profile: ruckig.Profile, duration: float) -> tuple[np.ndarray, np.ndarray]:
+    """One axis' phases: durations (P,) [s] and start states, rows (p, v, a, j), shape (P, 4)."""
+    t, rows = [], []
+    accel = getattr(profile, "accel", None)  # a post-profile, in recent ruckig only
+    parts = [(profile.brake, 2)] if profile.brake.duration > 0 else []
+    parts += [(profile, 7)] + ([(accel, 2)] if accel is not None and accel.duration > 0 else [])
+    for part, count in parts:
+        for k in range(count):
+            if part.t[k] > 0:
+                t.append(part.t[k])
+                rows.append((part.p[k], part.v[k], part.a[k], part.j[k]))
+    rest = duration - sum(t)
+    if rest > 1e-12 or not t:  # ruckig holds the final acceleration past an axis' own profile
+        t.append(max(rest, 0.0))
+        rows.append((profile.pf, profile.vf, profile.af, 0.0))
+    return np.array(t), np.array(rows, dtype=float)
+
+
+def _advance(rows: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Constant-jerk states (K, 4, D), rows p, v, a, j, advanced by h (K,) [s]."""
+    h = h.reshape(-1, *([1] * (rows.ndim - 2)))
+    p, v, a, j = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
+    return np.stack([p + h * (v + h * (a / 2 + h * j / 6)), v + h * (a + h * j / 2),
+                     a + h * j, j], axis=1)
+
+
+def _assemble(points: np.ndarray, times: np.ndarray, segments: list[_Segment]) -> TimedTrajectory:
+    """One TimedTrajectory from the chained segments."""
+    knots, blocks, offset = [np.zeros(1)], [], 0.0
+    for segment in segments:
+        local, coefficients = segment.sections()
+        knots.append(offset + local[1:])
+        blocks.append(coefficients)
+        offset += segment.trajectory.duration
+    return TimedTrajectory(points, times, np.concatenate(knots), np.concatenate(blocks))
+
+
+def _segment_deviation(trajectory: TimedTrajectory, points: np.ndarray,
+                       ends: np.ndarray) -> np.ndarray:
+    """Largest distance of each segment's timed path to its own chord, shape (S,), [m]."""
+    times = ends[:-1, None] + np.diff(ends)[:, None] * np.linspace(0.0, 1.0, _CHECK_SAMPLES)
+    position = trajectory.sample(times.reshape(-1))[0].reshape(len(ends) - 1, -1, 2)
+    a, d = points[:-1, None], np.diff(points, axis=0)[:, None]
+    s = np.clip(np.sum((position - a) * d, axis=2) / np.sum(d * d, axis=2), 0.0, 1.0)
+    return np.linalg.norm(position - a - s[..., None] * d, axis=2).max(axis=1)
+
+
+def _checked_waypoints(waypoints: np.ndarray) -> np.ndarray:
+    points = np.array(waypoints, dtype=float)  # a copy: the record freezes it
+    if points.ndim != 2 or points.shape[1] != 2 or len(points) < 2:
+        raise TimingError(f"waypoints: shape {points.shape}: expected (N, 2) with N >= 2")
+    if not np.isfinite(points).all():
+        raise TimingError("waypoints: contains NaN or infinite values: expected finite numbers")
+    return points
+
+
+def _checked_limits(limits: RobotLimits) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    values = []
+    for name in ("max_velocity", "max_acceleration", "max_jerk"):
+        raw = getattr(limits, name)
+        vec = np.asarray(raw, dtype=float)
+        if vec.shape != (2,) or not np.isfinite(vec).all() or (vec <= 0).any():
+            raise TimingError(f"robot.{name} = {list(raw) if vec.ndim else raw}: "
+                              "expected 2 finite numbers > 0 (x, y)")
+        values.append(vec)
+    return values[0], values[1], values[2]

@@ -1,0 +1,272 @@
+"""Headless MuJoCo tracking of a timed path -> TrackingLog (SPEC 8, 10; the only mujoco import)."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from dubious_sim.errors import OutputError, SimulationError
+from dubious_sim.scenario import Scenario
+from dubious_sim.timing import TimedTrajectory, deviation_from_polyline
+
+AXES = ("x", "y")
+"""Joint names of the point robot, in column order."""
+SERVOS = ("x_servo", "y_servo")
+"""Its PID actuators, inputs [pos, vel, ff]."""
+FORCE_SENSORS = ("x_force", "y_force")
+"""Its actuator-force sensors."""
+CSV_HEADER = "t,x_ref,y_ref,vx_ref,vy_ref,ax_ref,ay_ref,x,y,vx,vy"
+"""Columns of trajectory.csv (SPEC 10)."""
+SUMMARY_DT = 0.001
+"""Sampling period of the reference for the deviation and the peaks of `tracking_summary`, [s]."""
+
+_LINE = 0.03  # radius of the drawn outlines, [m]
+_HEIGHT = 0.01  # height of the drawn outlines above the floor, [m]
+_GOAL_COLOURS = {"true": (0.1, 0.4, 1.0, 1.0), "decoy": (1.0, 0.6, 0.0, 1.0),
+                 "other": (0.6, 0.6, 0.6, 1.0)}
+
+
+@dataclass(frozen=True)
+class TrackingLog:
+    """What the simulated robot did, sampled at the simulation rate."""
+
+    time: np.ndarray
+    """Simulation time, shape (T,), [s]."""
+    reference: np.ndarray
+    """Reference position from the timed trajectory, shape (T, 2), [m]."""
+    reference_velocity: np.ndarray
+    """Reference velocity, shape (T, 2), [m/s]."""
+    reference_acceleration: np.ndarray
+    """Reference acceleration, shape (T, 2), [m/s^2]."""
+    executed: np.ndarray
+    """Executed position (joints x, y), shape (T, 2), [m]."""
+    executed_velocity: np.ndarray
+    """Executed velocity, shape (T, 2), [m/s]."""
+    effort: np.ndarray
+    """Actuator force applied from each sample to the next, shape (T, 2), [N]."""
+    wall_time: float
+    """Wall-clock time of the simulation (the rollout), [s]."""
+
+    def __post_init__(self) -> None:
+        for value in vars(self).values():
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error ||executed - reference||, shape (T,), [m]."""
+        return np.linalg.norm(self.executed - self.reference, axis=1)
+
+
+def scene_path() -> Path:
+    """Path of the shipped scene.xml (it includes point_robot.xml)."""
+    return Path(str(resources.files("dubious_sim") / "models" / "scene.xml"))
+
+
+def build_model(scenario: Scenario) -> mujoco.MjModel:
+    """The scene with the scenario's bounds, goals and observer regions drawn in (SPEC 8).
+
+    All additions are sites (no mass, no contacts): outlines as thin capsules at floor level,
+    goals as discs (true goal blue, decoy orange), regions green for M_o >= 0 and red for
+    M_o < 0, more opaque with |M_o|.
+
+    Raises:
+        SimulationError: the scene does not compile.
+    """
+    try:
+        spec = mujoco.MjSpec.from_file(str(scene_path()))
+    except ValueError as exc:
+        raise SimulationError(f"{scene_path()}: cannot load the scene: {exc}") from None
+    xmin, ymin, xmax, ymax = scenario.bounds
+    corners = [(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)]
+    _outline(spec, "bounds", corners, (0.9, 0.9, 0.9, 1.0))
+    for observer in scenario.observers:
+        strength = 0.35 + 0.65 * abs(observer.motive)
+        colour = (0.1, 0.8, 0.2, strength) if observer.positive else (0.9, 0.1, 0.1, strength)
+        _outline(spec, f"observer_{observer.name}", observer.region, colour)
+    for goal in scenario.goals:
+        kind = ("true" if goal.name == scenario.true_goal
+                else "decoy" if goal.name == scenario.decoy_goal else "other")
+        spec.worldbody.add_site(name=f"goal_{goal.name}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                                pos=[*goal.position, _HEIGHT], size=[0.25, _HEIGHT, 0],
+                                rgba=_GOAL_COLOURS[kind])
+    spec.worldbody.add_site(name="start", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                            pos=[*scenario.start, _HEIGHT], size=[0.15, _HEIGHT, 0],
+                            rgba=(1.0, 1.0, 1.0, 1.0))
+    centre, extent = [(xmin + xmax) / 2, (ymin + ymax) / 2], max(xmax - xmin, ymax - ymin)
+    spec.geom("floor").pos = [*centre, 0.0]
+    spec.geom("floor").size = [(xmax - xmin) / 2 + 1.0, (ymax - ymin) / 2 + 1.0, 0.05]
+    spec.stat.center, spec.stat.extent = [*centre, 0.0], extent
+    spec.worldbody.add_camera(name="overview", pos=[*centre, 1.1 * extent], quat=[1, 0, 0, 0],
+                              fovy=60.0)
+    try:
+        return spec.compile()
+    except ValueError as exc:
+        raise SimulationError(f"scenario {scenario.name}: the scene does not compile: {exc}") \
+            from None
+
+
+def _outline(spec: mujoco.MjSpec, name: str, vertices: Any, rgba: tuple[float, ...]) -> None:
+    """A closed outline of capsule sites named <name>_<k>, one per edge."""
+    ring = [tuple(v) for v in vertices]
+    for k, (a, b) in enumerate(zip(ring, ring[1:] + ring[:1], strict=True)):
+        spec.worldbody.add_site(name=f"{name}_{k}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                                fromto=[*a, _HEIGHT, *b, _HEIGHT], size=[_LINE, 0, 0], rgba=rgba)
+
+
+def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
+    """Simulate the point robot tracking the trajectory, headless, at the model's timestep.
+
+    Each PID actuator gets the reference position and velocity as setpoints and the
+    feed-forward force M a_ref (M the joint-space inertia; plus dt kv under an implicit
+    integrator), so feedback only corrects the discretisation error. One `mujoco.rollout`
+    call runs the whole control sequence. The log has a sample every timestep from 0 to the
+    first sample at or past the end of the trajectory.
+
+    Raises:
+        SimulationError: the model is not the point robot, or MuJoCo raised a warning or diverged.
+    """
+    joints, servos, ctrl, sensors = _robot_addresses(model)
+    data = mujoco.MjData(model)
+    dt = model.opt.timestep
+    times = np.arange(math.ceil(trajectory.duration / dt - 1e-9) + 1) * dt
+    position, velocity, acceleration = trajectory.sample(times)
+    data.qpos[joints[0]] = position[0]
+    data.qvel[joints[1]] = velocity[0]
+    mujoco.mj_forward(model, data)
+    inertia = _effective_inertia(model, data, joints[1], servos)
+    feed_forward = acceleration @ inertia.T
+    control = np.zeros((1, len(times), model.nu))
+    for axis in range(2):  # each servo's inputs, in MuJoCo's canonical order: pos, vel, ff
+        control[0, :, ctrl[axis]:ctrl[axis] + 3] = np.column_stack(
+            [position[:, axis], velocity[:, axis], feed_forward[:, axis]])
+    initial = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, initial, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    with _quiet_mujoco():
+        start = time.perf_counter()
+        state, sensordata = rollout.rollout(model, data, initial[None], control)
+        wall = time.perf_counter() - start
+    _raise_on_warning(data, state[0, :, 0], times)
+    # state[k] is the state after step k: prepend the initial one and drop the last. A full
+    # physics state starts with time (1), qpos (nq), qvel (nv).
+    states = np.r_[initial[None], state[0, :-1]]
+    qpos, qvel = states[:, 1:1 + model.nq], states[:, 1 + model.nq:1 + model.nq + model.nv]
+    return TrackingLog(time=times, reference=position, reference_velocity=velocity,
+                       reference_acceleration=acceleration, executed=qpos[:, joints[0]],
+                       executed_velocity=qvel[:, joints[1]], effort=sensordata[0][:, sensors],
+                       wall_time=wall)
+
+
+def _robot_addresses(model: mujoco.MjModel) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray,
+                                                      np.ndarray, np.ndarray]:
+    """qpos and dof addresses of joints x, y; servo ids and first ctrl index; force sensors."""
+    try:
+        joints = [model.joint(name) for name in AXES]
+        servos = [model.actuator(name) for name in SERVOS]
+        sensors = [model.sensor(name) for name in FORCE_SENSORS]
+    except KeyError as exc:
+        raise SimulationError(f"model: no {exc.args[0]}; expected the point robot of "
+                              "models/point_robot.xml") from None
+    if any(model.actuator_ctrlnum[s.id] != 3 for s in servos):
+        raise SimulationError("model: actuators x_servo, y_servo must be <pid input=\"pos vel "
+                              "ff\"> (3 inputs each)")
+    qpos = np.array([model.jnt_qposadr[j.id] for j in joints])
+    dof = np.array([model.jnt_dofadr[j.id] for j in joints])
+    ids = np.array([s.id for s in servos])
+    return (qpos, dof), ids, model.actuator_ctrladr[ids], model.sensor_adr[[s.id for s in sensors]]
+
+
+def _effective_inertia(model: mujoco.MjModel, data: mujoco.MjData, dofs: np.ndarray,
+                       servos: np.ndarray) -> np.ndarray:
+    """The 2 x 2 matrix that turns a reference acceleration into the feed-forward force.
+
+    With the implicit integrators a step solves (M + dt D) dv = dt f, D = -d(force)/d(qvel):
+    the servos' kv (gear^2 kv in joint space) acts as added inertia.
+    """
+    inertia = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, inertia)
+    inertia = inertia[np.ix_(dofs, dofs)]
+    implicit = (mujoco.mjtIntegrator.mjINT_IMPLICIT, mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+    if model.opt.integrator in implicit:
+        kv = -model.actuator_biasprm[servos, 2] * model.actuator_gear[servos, 0] ** 2
+        inertia = inertia + model.opt.timestep * np.diag(kv)
+    return inertia
+
+
+@contextlib.contextmanager
+def _quiet_mujoco() -> Iterator[None]:
+    """MuJoCo's default handler neither prints nor writes MUJOCO_LOG.TXT into the working
+    folder: its warnings reach the caller as a SimulationError instead."""
+    saved = mujoco.MjLogConfig.get()
+    quiet = mujoco.MjLogConfig.get()
+    quiet.logto_console = quiet.logto_file = False
+    quiet.set()
+    try:
+        yield
+    finally:
+        saved.set()
+
+
+def _raise_on_warning(data: mujoco.MjData, sim_time: np.ndarray, times: np.ndarray) -> None:
+    """SimulationError on any MuJoCo warning counter, or if the rollout stopped (diverged)."""
+    raised = [f"{mujoco.mju_warningText(i, w.lastinfo)} ({mujoco.mjtWarning(i).name}, "
+              f"count {w.number})" for i, w in enumerate(data.warning) if w.number > 0]
+    if raised:
+        raise SimulationError(f"MuJoCo warned while tracking: {'; '.join(raised)}")
+    expected = times + times[1] - times[0] if len(times) > 1 else sim_time
+    if not np.allclose(sim_time, expected, rtol=0, atol=1e-9):
+        at = times[int(np.argmax(~np.isclose(sim_time, expected, rtol=0, atol=1e-9)))]
+        raise SimulationError(f"MuJoCo diverged while tracking (at t = {at:.3f} s)")
+
+
+def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory,
+                     waypoints: np.ndarray) -> dict[str, Any]:
+    """The tracking.json fields of SPEC 10.
+
+    Errors come from the log; the deviation (distance of the reference to the waypoint
+    polyline) and the per-axis peaks [x, y] of velocity, acceleration and jerk (finite
+    differences of the acceleration) from the reference sampled every `SUMMARY_DT`.
+    """
+    _, position, velocity, acceleration = trajectory.sample_uniform(SUMMARY_DT)
+    jerk = np.diff(acceleration, axis=0) / SUMMARY_DT
+    error = log.error
+    polyline = np.asarray(waypoints, dtype=float)
+    return {
+        "duration_s": trajectory.duration,
+        "max_error_m": float(error.max()),
+        "rms_error_m": float(np.sqrt(np.mean(error**2))),
+        "max_deviation_m": float(deviation_from_polyline(position, polyline).max()),
+        "peak_velocity": np.abs(velocity).max(axis=0).tolist(),
+        "peak_acceleration": np.abs(acceleration).max(axis=0).tolist(),
+        "peak_jerk": np.abs(jerk).max(axis=0).tolist() if len(jerk) else [0.0, 0.0],
+        "sim_wall_s": log.wall_time,
+    }
+
+
+def write_trajectory_csv(path: str | Path, log: TrackingLog) -> None:
+    """Write trajectory.csv (SPEC 10) at the simulation rate: to a temporary name, then rename.
+
+    Raises:
+        OutputError: the file cannot be written.
+    """
+    target = Path(path)
+    columns = np.column_stack([log.time, log.reference, log.reference_velocity,
+                               log.reference_acceleration, log.executed, log.executed_velocity])
+    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        np.savetxt(temporary, columns, fmt="%.10g", delimiter=",", header=CSV_HEADER, comments="")
+        os.replace(temporary, target)
+    except OSError as exc:
+        temporary.unlink(missing_ok=True)
+        raise OutputError(f"{target}: cannot write: {exc.strerror or exc}") from None
