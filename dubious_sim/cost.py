@@ -191,5 +191,5 @@ def _cost_rows(paths, polygons, counts, tolerances, boxes, rectangles, goals, lo
 # faster on one thread than the pool can start).
 PARALLEL_CELLS = 100_000
 """Use the multi-threaded build when rollouts x waypoints x observers exceeds this."""
-_cost_serial = numba.njit(cache=True)(_cost_rows)
-_cost_parallel = numba.njit(cache=True, parallel=True)(_cost_rows)
+_cost_serial = numba.njit(cache=True, nogil=True)(_cost_rows)
+_cost_parallel = numba.njit(cache=True, nogil=True, parallel=True)(_cost_rows)

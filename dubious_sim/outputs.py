@@ -167,9 +167,9 @@ def write_text_atomic(path: Path, text: str) -> None:
 
 
 def _remove_stale_partials(parent: Path, name: str) -> None:
-    """Delete `.<name>.partial-<pid>-*` folders left by runs that were killed (pid gone)."""
-    for stale in parent.glob(f".{name}.partial-*-*"):
-        pid = stale.name.removeprefix(f".{name}.partial-").split("-", 1)[0]
+    """Delete `.<name>.partial-<pid>-*` and `.<name>.old-<pid>-*` folders left by killed runs."""
+    for stale in [*parent.glob(f".{name}.partial-*-*"), *parent.glob(f".{name}.old-*-*")]:
+        pid = stale.name.removeprefix(f".{name}.").split("-", 2)[1]
         if not pid.isdigit() or int(pid) == os.getpid():
             continue
         try:
@@ -207,7 +207,7 @@ def output_folder(out: Path, *, force: bool = False) -> Iterator[Path]:
     try:
         yield work
         if out.exists():
-            trash = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.old-"))
+            trash = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.old-{os.getpid()}-"))
             os.replace(out, trash / out.name)
             os.replace(work, out)
             shutil.rmtree(trash, ignore_errors=True)

@@ -87,8 +87,6 @@ SNAPSHOT_COUNT = 50
 
 def run(args: argparse.Namespace) -> int:
     """Plan, time, simulate, record: the main job (SPEC 8, 9)."""
-    from dubious_sim import belief, figures, recording, timing, tracking, visibility
-
     s = load_with_overrides(args)
     out = default_out(args, s)
     show = progress_printer(args)
@@ -97,29 +95,32 @@ def run(args: argparse.Namespace) -> int:
         snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
                             for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
                            & set(range(iterations + 1)))
-        show(f"planning {s.name} ({iterations} STOMP iterations)")
-        found = planner.plan(s, snapshots=snapshots)
-        paths = {"dubious": found.waypoints}
-        for label in planner.BASELINES:
-            show(f"planning baseline {label}")
-            base = planner.baseline(s, label)
-            if base is not None:
-                paths[label] = base.waypoints
-        show("timing with ruckig")
-        trajectory = timing.time_parameterize(found.waypoints, s.robot)
-        show("simulating in MuJoCo")
-        log = tracking.track(tracking.build_model(s), trajectory)
-        seen = visibility.visibility(log.executed, s.observers)
-        live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions, s.log_prior,
-                                   duration=trajectory.duration,
-                                   n_waypoints=s.planner.waypoints)
+        show(f"planning {s.name} and its baselines ({iterations} STOMP iterations)")
+        with planner.baselines_in_background(s) as baselines:
+            found = planner.plan(s, snapshots=snapshots)
+            # Imported after the baselines' process forked (no engine threads get forked), and
+            # the timing and simulation below overlap its planning.
+            from dubious_sim import belief, figures, recording, timing, tracking, visibility
+
+            show("timing with ruckig")
+            trajectory = timing.time_parameterize(found.waypoints, s.robot)
+            show("simulating in MuJoCo")
+            log = tracking.track(tracking.build_model(s), trajectory)
+            seen = visibility.visibility(log.executed, s.observers)
+            live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions,
+                                       s.log_prior, duration=trajectory.duration,
+                                       n_waypoints=s.planner.waypoints)
+            show("writing results")
+            record = outputs.plan_record(s, found, scores.evaluate(s, found.waypoints))
+            outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
+            tracking.write_trajectory_csv(work / "trajectory.csv", log)
+            summary = tracking.tracking_summary(log, trajectory, found.waypoints)
+            outputs.write_text_atomic(work / "tracking.json", outputs.dumps(summary))
+            show("waiting for the baselines")
+            paths = {"dubious": found.waypoints} | {k: p.waypoints
+                                                    for k, p in baselines().items()}
+        show("recording")
         live_by_name = {o.name: live[i] for i, o in enumerate(s.observers)}
-        show("writing results")
-        record = outputs.plan_record(s, found, scores.evaluate(s, found.waypoints))
-        outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
-        tracking.write_trajectory_csv(work / "trajectory.csv", log)
-        summary = tracking.tracking_summary(log, trajectory, found.waypoints)
-        outputs.write_text_atomic(work / "tracking.json", outputs.dumps(summary))
         assert found.result is not None
         error = np.linalg.norm(log.executed - log.reference, axis=1)
         recording.write_recording(work / "recording.rrd", recording.Review(

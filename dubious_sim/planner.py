@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
 import dataclasses
+import multiprocessing
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,3 +148,29 @@ def baseline(scenario: Scenario, label: str) -> Plan | None:
         return None
     found = plan(target)
     return dataclasses.replace(found, label=label, elapsed_s=time.perf_counter() - start)
+
+
+def _planned_baselines(scenario: Scenario) -> dict[str, Plan]:
+    found = {label: baseline(scenario, label) for label in BASELINES}
+    return {label: p for label, p in found.items() if p is not None}
+
+
+@contextlib.contextmanager
+def baselines_in_background(scenario: Scenario) -> Iterator[Callable[[], dict[str, Plan]]]:
+    """Plan every defined baseline in a second process while the caller does other work.
+
+    The baselines' STOMP runs are independent of the DUBIOUS one, so on two cores they overlap
+    it; each plan seeds its own generator, so the paths are the same as planned in-process.
+    Falls back to planning on demand where fork is unavailable.
+
+    Yields:
+        A function that waits for and returns {label: Plan}.
+    """
+    try:
+        context = multiprocessing.get_context("fork")
+    except ValueError:
+        yield lambda: _planned_baselines(scenario)
+        return
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=context) as pool:
+        pending = pool.submit(_planned_baselines, scenario)
+        yield pending.result

@@ -1,0 +1,146 @@
+"""Hardening (issue 6): killed runs, determinism end to end, limits of scale, odd geometry."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dubious_sim import benchmark, cli, planner, scenario, scores
+from dubious_sim.scenario import Goal, Observer
+
+RUN_FILES = ["figure.png", "plan.json", "recording.rrd", "tracking.json", "trajectory.csv"]
+WALL_CLOCK = {"elapsed_s", "sim_wall_s"}  # SPEC 10: the only fields allowed to differ
+
+
+def without_wall_clock(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k not in WALL_CLOCK}
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    for name in ("a", "b"):
+        assert cli.main(["run", "fig3b-decoy", "--out", str(root / name), "--quiet"]) == 0
+    return root / "a", root / "b"
+
+
+def test_run_writes_every_result(two_runs):
+    a, _ = two_runs
+    assert sorted(p.name for p in a.iterdir()) == RUN_FILES
+    with open(a / "trajectory.csv") as handle:
+        header = next(csv.reader(handle))
+    assert header == ["t", "x_ref", "y_ref", "vx_ref", "vy_ref", "ax_ref", "ay_ref", "x", "y",
+                      "vx", "vy"]
+    summary = json.loads((a / "tracking.json").read_text())
+    for key in ("duration_s", "max_error_m", "rms_error_m", "max_deviation_m", "peak_velocity",
+                "peak_acceleration", "peak_jerk", "sim_wall_s"):
+        assert key in summary
+
+
+def test_same_scenario_and_seed_give_identical_results(two_runs):
+    a, b = two_runs
+    assert (a / "trajectory.csv").read_bytes() == (b / "trajectory.csv").read_bytes()
+    for name in ("plan.json", "tracking.json"):
+        ra, rb = (json.loads((d / name).read_text()) for d in (a, b))
+        assert without_wall_clock(ra) == without_wall_clock(rb), name
+
+
+def test_a_killed_run_leaves_all_or_nothing(tmp_path):
+    """SIGKILL `dubious-sim run` at several moments, replacing the same folder with --force:
+    the folder is always whole (this run's or the previous one's) or absent."""
+    out = tmp_path / "k"
+    outcomes = []
+    for delay in (0.5, 1.2, 2.0, 60.0, 1.6, 2.4):
+        proc = subprocess.Popen([sys.executable, "-m", "dubious_sim.cli", "run", "fig3a",
+                                 "--out", str(out), "--quiet", "--force"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            proc.wait(timeout=delay)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+        outcomes.append(proc.returncode == 0)
+        if out.exists():
+            assert sorted(p.name for p in out.iterdir()) == RUN_FILES
+            json.loads((out / "plan.json").read_text())
+            json.loads((out / "tracking.json").read_text())
+        else:
+            assert not any(outcomes), "a finished result disappeared"
+    assert outcomes[3], "the unhurried run must finish"
+    assert not all(outcomes), "no run was killed mid-way"
+    # The next run clears what the killed ones left half-built beside the folder.
+    assert cli.main(["run", "fig3a", "--out", str(out), "--quiet", "--force",
+                     "--iterations", "20"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["k"]
+
+
+def test_limits_of_scale_plan_correctly():
+    s = benchmark.scale_scenario(iterations=15)
+    assert (len(s.observers), len(s.goals), s.planner.waypoints, s.planner.rollouts) == \
+        (20, 8, 200, 500)
+    found = planner.plan(s)
+    path = found.waypoints
+    assert path.shape == (200, 2)
+    np.testing.assert_array_equal(path[0], s.start)
+    np.testing.assert_array_equal(path[-1], s.goal_position)
+    xmin, ymin, xmax, ymax = s.bounds
+    assert np.all((path >= [xmin, ymin]) & (path <= [xmax, ymax]))
+    assert found.result is not None and np.all(np.isfinite(found.result.costs))
+    e = scores.evaluate(s, path)
+    assert np.all(np.isfinite(e.objective)) and np.all(np.isfinite(e.beliefs))
+    np.testing.assert_array_equal(planner.plan(s).waypoints, path)
+
+
+def shifted(s: scenario.Scenario, dx: float, dy: float) -> scenario.Scenario:
+    def f(p):
+        return (p[0] + dx, p[1] + dy)
+    xmin, ymin, xmax, ymax = s.bounds
+    return dataclasses.replace(
+        s, bounds=(xmin + dx, ymin + dy, xmax + dx, ymax + dy), start=f(s.start),
+        goals=tuple(Goal(g.name, f(g.position)) for g in s.goals),
+        observers=tuple(Observer(o.name, o.motive, tuple(f(p) for p in o.region))
+                        for o in s.observers))
+
+
+def test_far_away_scenario_plans_like_the_original():
+    s = scenario.load("fig3a")
+    s = dataclasses.replace(s, planner=dataclasses.replace(s.planner, iterations=300))
+    far = shifted(s, 1e6, -1e6)
+    near_j = float(scores.evaluate(s, planner.plan(s).waypoints).objective)
+    far_j = float(scores.evaluate(far, planner.plan(far).waypoints).objective)
+    assert np.isfinite(far_j)
+    assert far_j == pytest.approx(near_j, abs=0.02)
+
+
+def test_regions_touching_start_and_goal_and_paths_along_edges():
+    s = scenario.load("fig1-legible")
+    line = scores.straight_line(s.start, s.goal_position, 40)
+    # A region whose edge runs exactly along the straight line and whose corners are S and G_R.
+    touching = Observer("edge", 1.0, ((-6.0, 0.0), (4.0, -4.0), (4.0, 6.0), (-6.0, 6.0)))
+    e = scores.evaluate(dataclasses.replace(s, observers=(touching,)), line)
+    assert int(e.scores.visible_steps[0]) == 40  # every waypoint lies on the closed boundary
+    full = scores.evaluate(s, line)
+    assert float(e.scores.legibility[0]) == pytest.approx(float(full.scores.legibility[0]))
+    # A box that only touches the start.
+    corner = Observer("corner", 1.0, ((-7.0, 0.0), (-6.0, 0.0), (-6.0, 1.0), (-7.0, 1.0)))
+    e = scores.evaluate(dataclasses.replace(s, observers=(corner,)), line)
+    assert int(e.scores.visible_steps[0]) == 1
+    assert float(e.scores.legibility[0]) == pytest.approx(1 / 3)
+
+
+def test_default_output_folder_is_never_overwritten_silently(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["plan", "fig3a", "--iterations", "10", "--quiet"]) == 0
+    first = Path("runs/fig3a-plan/plan.json").read_bytes()
+    assert cli.main(["plan", "fig3a", "--iterations", "20", "--quiet"]) == 2
+    assert Path("runs/fig3a-plan/plan.json").read_bytes() == first
+    assert os.listdir("runs") == ["fig3a-plan"]
