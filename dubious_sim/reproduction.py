@@ -85,7 +85,7 @@ class Claim:
 def run(ids: tuple[str, ...] = SCENARIOS, *,
         progress: Callable[[str], None] | None = None) -> list[Experiment]:
     """Plan every scenario and its baselines; baselines shared by scenarios are planned once."""
-    cache: dict[Scenario, Plan | None] = {}
+    cache: dict[Scenario | None, Plan | None] = {}
     experiments = []
     for scenario_id in ids:
         s = scenario.load(scenario_id)
@@ -113,6 +113,9 @@ def run(ids: tuple[str, ...] = SCENARIOS, *,
     return experiments
 
 
+_Add = Callable[[str, str, bool, str], None]
+
+
 def claims(experiments: list[Experiment]) -> list[Claim]:
     """Check SPEC 7's relations on the experiments (those whose scenarios were run)."""
     by_id = {e.scenario.name: e for e in experiments}
@@ -121,6 +124,13 @@ def claims(experiments: list[Experiment]) -> list[Claim]:
     def claim(figure: str, text: str, holds: bool, detail: str) -> None:
         out.append(Claim(figure, text, bool(holds), detail))
 
+    for check in (_claims_fig3a, _claims_fig3b_decoy, _claims_fig3b_ambiguous, _claims_fig4,
+                  _claims_fig5, _claims_fig6):
+        check(by_id, claim)
+    return out
+
+
+def _claims_fig3a(by_id: dict[str, Experiment], claim: _Add) -> None:
     if "fig3a" in by_id:
         e = by_id["fig3a"]
         leg = {k: e.value(k, "green", "legibility") for k in ("dubious", "straight",
@@ -134,6 +144,9 @@ def claims(experiments: list[Experiment]) -> list[Claim]:
         claim("3a", "DUBIOUS stays longer in view than straight",
               seen["dubious"] > seen["straight"],
               f"visible steps dubious {seen['dubious']}, straight {seen['straight']}")
+
+
+def _claims_fig3b_decoy(by_id: dict[str, Experiment], claim: _Add) -> None:
     if "fig3b-decoy" in by_id:
         e = by_id["fig3b-decoy"]
         dec = {k: e.value(k, "red", "illeg_decoy") for k in ("dubious", "max-decoy", "straight")}
@@ -142,6 +155,9 @@ def claims(experiments: list[Experiment]) -> list[Claim]:
         leg = {k: e.value(k, "red", "legibility") for k in ("dubious", "straight")}
         claim("3b", "DUBIOUS-decoy legibility < straight (red)",
               leg["dubious"] < leg["straight"], _fmt(leg))
+
+
+def _claims_fig3b_ambiguous(by_id: dict[str, Experiment], claim: _Add) -> None:
     if "fig3b-ambiguous" in by_id:
         e = by_id["fig3b-ambiguous"]
         seen = int(e.value("dubious", "red", "visible_steps"))
@@ -150,6 +166,9 @@ def claims(experiments: list[Experiment]) -> list[Claim]:
         claim("3b", "DUBIOUS-ambiguous never enters the region (legibility 0, illeg_ambiguous 1)",
               seen == 0 and leg == 0.0 and amb == 1.0,
               f"visible {seen}, legibility {leg:.3f}, illeg_ambiguous {amb:.3f}")
+
+
+def _claims_fig4(by_id: dict[str, Experiment], claim: _Add) -> None:
     if "fig4-decoy" in by_id and "fig4-ambiguous" in by_id:
         dec, amb = by_id["fig4-decoy"], by_id["fig4-ambiguous"]
         straight = dec.value("straight", "green", "legibility")
@@ -165,6 +184,9 @@ def claims(experiments: list[Experiment]) -> list[Claim]:
         claim("4", "the ambiguous path is the best of all for the +1 observer",
               all(legs["ambiguous"] > v for v in rivals.values()),
               _fmt({"dubious-ambiguous": legs["ambiguous"], **rivals}))
+
+
+def _claims_fig5(by_id: dict[str, Experiment], claim: _Add) -> None:
     if "fig5-decoy" in by_id:
         e = by_id["fig5-decoy"]
         leg = {k: e.value(k, "all", "legibility") for k in ("dubious", "straight")}
@@ -173,6 +195,9 @@ def claims(experiments: list[Experiment]) -> list[Claim]:
               leg["dubious"] < 0.5 * leg["straight"], _fmt(leg))
         claim("5", "DUBIOUS-decoy illeg_decoy above straight's", dec["dubious"] > dec["straight"],
               _fmt(dec))
+
+
+def _claims_fig6(by_id: dict[str, Experiment], claim: _Add) -> None:
     for fig, rise in (("fig6a", 0.02), ("fig6b", 0.0)):
         if fig not in by_id:
             continue
@@ -188,7 +213,6 @@ def claims(experiments: list[Experiment]) -> list[Claim]:
                 if rise else "the negative observer's illeg_decoy does not fall below straight's")
         claim(fig[3:], text, dec["dubious"] - dec["straight"] > rise if rise
               else dec["dubious"] >= dec["straight"], _fmt(dec))
-    return out
 
 
 def _fmt(values: dict[str, float]) -> str:
