@@ -68,8 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
                            help=f"{scenario_help}; default {DEFAULT_SCENARIO}")
         else:
             p.add_argument("scenario", help=scenario_help)
+        default = "runs/<scenario>" + ("-plan" if name == "plan" else "")
         p.add_argument("--out", type=Path, default=None,
-                       help="output folder (default runs/<scenario>)")
+                       help=f"output folder (default {default}); refused if it exists")
         p.add_argument("--seed", type=seed, default=None, help="override planner.seed")
         p.add_argument("--iterations", type=iterations, default=None,
                        help="override planner.iterations")
