@@ -13,7 +13,9 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
+from dubious_sim import palette
 from dubious_sim.errors import OutputError
+from dubious_sim.palette import checked_array, goal_labels, hex_color
 from dubious_sim.scenario import Observer, Scenario
 
 DPI = 150
@@ -25,18 +27,20 @@ BELIEF_PANEL_IN = 1.5
 MAX_SNAPSHOT_PANELS = 9
 """Most STOMP snapshots drawn in one figure (3 x 3 panels)."""
 
-# The same goal colours as recording.py (kept in both so neither engine imports the other).
-GOAL_COLORS = ("#1f77b4", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf",
-               "#7f7f7f")
-PLAN_STYLES: dict[str, dict[str, Any]] = {
-    "dubious": {"color": "#141414", "lw": 2.6, "ls": "-", "zorder": 6},
-    "straight": {"color": "#828282", "lw": 1.3, "ls": "--", "zorder": 4},
-    "max-legible": {"color": "#008b8b", "lw": 1.3, "ls": "--", "zorder": 4},
-    "max-decoy": {"color": "#cd853f", "lw": 1.3, "ls": "-.", "zorder": 4},
+_LINES: dict[str, dict[str, Any]] = {
+    "dubious": {"lw": 2.6, "ls": "-", "zorder": 6},
+    "straight": {"lw": 1.3, "ls": "--", "zorder": 4},
+    "max-legible": {"lw": 1.3, "ls": "--", "zorder": 4},
+    "max-decoy": {"lw": 1.3, "ls": "-.", "zorder": 4},
 }
-OTHER_PLAN_STYLE: dict[str, Any] = {"color": "#5a5aa0", "lw": 1.3, "ls": ":", "zorder": 4}
-POSITIVE_COLOR = "#228b22"
-NEGATIVE_COLOR = "#d62728"
+PLAN_STYLES: dict[str, dict[str, Any]] = {
+    label: {"color": hex_color(palette.PLAN_COLORS[label]), **line}
+    for label, line in _LINES.items()}
+OTHER_PLAN_STYLE: dict[str, Any] = {"color": hex_color(palette.OTHER_PLAN_COLOR), "lw": 1.3,
+                                    "ls": ":", "zorder": 4}
+GOAL_COLORS = tuple(hex_color(c) for c in palette.GOAL_COLORS)
+POSITIVE_COLOR = hex_color(palette.POSITIVE_COLOR)
+NEGATIVE_COLOR = hex_color(palette.NEGATIVE_COLOR)
 # Fixed style, whatever the user's matplotlibrc says: figures are compared across machines.
 RC: dict[Any, Any] = {"font.size": 8.0, "axes.titlesize": 8.5, "legend.fontsize": 7.0,
                       "axes.linewidth": 0.8, "font.family": "DejaVu Sans",
@@ -65,9 +69,9 @@ def plan_figure(path: Path, scenario: Scenario, paths: dict[str, np.ndarray],
         ValueError: an array has the wrong shape, or an observer name is unknown.
         OutputError: the file cannot be written.
     """
-    t = _finite(times, "times", (None,))
+    t = checked_array(times, "times", (None,))
     for label, waypoints in paths.items():
-        _finite(waypoints, f"paths[{label!r}]", (None, 2))
+        checked_array(waypoints, f"paths[{label!r}]", (None, 2))
     shown = _observers_with_beliefs(scenario, beliefs, (t.size, len(scenario.goals)))
     map_in = _map_height(scenario, WIDTH_IN * 0.62)
     height = map_in + BELIEF_PANEL_IN * len(shown)
@@ -119,7 +123,7 @@ def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndar
         picks = np.round(np.linspace(0, len(iterations) - 1, MAX_SNAPSHOT_PANELS)).astype(int)
         iterations = [iterations[i] for i in picks]
     for k in iterations:
-        _finite(snapshots[k], f"snapshots[{k}]", (None, 2))
+        checked_array(snapshots[k], f"snapshots[{k}]", (None, 2))
     columns = 2 if len(iterations) == 4 else min(3, len(iterations))
     rows = -(-len(iterations) // columns)
     panel_h = _map_height(scenario, WIDTH_IN / columns * 0.8) + 0.25
@@ -160,7 +164,7 @@ def _draw_map(ax: Axes, scenario: Scenario) -> None:
                              zorder=2, label=f"{obs.name} (M={obs.motive:+.2f})"))
     ax.plot(*scenario.start, marker="s", ms=6, color="black", ls="none", zorder=7, label="start")
     size = max(xmax - xmin, ymax - ymin)
-    for i, (goal, text) in enumerate(zip(scenario.goals, _goal_labels(scenario), strict=True)):
+    for i, (goal, text) in enumerate(zip(scenario.goals, goal_labels(scenario), strict=True)):
         true = i == scenario.true_index
         ax.plot(*goal.position, marker="*" if true else "o", ms=13 if true else 7, mec="black",
                 mew=0.6, color=GOAL_COLORS[i % len(GOAL_COLORS)], ls="none", zorder=7)
@@ -191,7 +195,7 @@ def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
     if unseen.any():
         ax.fill_between(t, 0.0, 1.0, where=unseen, color="#e6e6e6", lw=0,
                         transform=ax.get_xaxis_transform(), label="not seen yet")
-    for i, text in enumerate(_goal_labels(scenario)):
+    for i, text in enumerate(goal_labels(scenario)):
         true = i == scenario.true_index
         ax.plot(t, belief[:, i], color=GOAL_COLORS[i % len(GOAL_COLORS)], lw=2.0 if true else 1.3,
                 label=text)
@@ -227,14 +231,6 @@ def _map_height(scenario: Scenario, map_width_in: float) -> float:
     return map_width_in * (ymax - ymin) / (xmax - xmin) + 0.6
 
 
-def _goal_labels(scenario: Scenario) -> list[str]:
-    """Goal names, with the true goal and the decoy marked."""
-    marks = {scenario.true_goal: " (true)"}
-    if scenario.decoy_goal is not None:
-        marks[scenario.decoy_goal] = " (decoy)"
-    return [g.name + marks.get(g.name, "") for g in scenario.goals]
-
-
 def _observers_with_beliefs(scenario: Scenario, beliefs: dict[str, np.ndarray],
                             shape: tuple[int, int]) -> list[Observer]:
     """The scenario's observers that have beliefs, in scenario order; checks names and shapes."""
@@ -242,17 +238,5 @@ def _observers_with_beliefs(scenario: Scenario, beliefs: dict[str, np.ndarray],
     for name, belief in beliefs.items():
         if name not in names:
             raise ValueError(f"beliefs: unknown observer {name!r} (observers: {', '.join(names)})")
-        _finite(belief, f"beliefs[{name!r}]", shape)
+        checked_array(belief, f"beliefs[{name!r}]", shape)
     return [o for o in scenario.observers if o.name in beliefs]
-
-
-def _finite(value: np.ndarray, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
-    """`value` as a float array of `shape` (None: any length) with finite entries."""
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, arr.shape,
-                                                                              strict=True)):
-        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
-        raise ValueError(f"{field}: shape {arr.shape}; expected {want}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{field}: expected finite numbers (found NaN or infinity)")
-    return arr

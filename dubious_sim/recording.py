@@ -12,7 +12,15 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from dubious_sim.errors import OutputError
-from dubious_sim.scenario import Observer, Scenario
+from dubious_sim.palette import (
+    OTHER_PLAN_COLOR,
+    PLAN_COLORS,
+    checked_array,
+    goal_colors,
+    goal_labels,
+    observer_color,
+)
+from dubious_sim.scenario import Scenario
 
 SIM_TIME = "sim_time"
 """Timeline of the simulation, a duration [s]."""
@@ -20,17 +28,6 @@ STOMP_ITER = "stomp_iter"
 """Timeline of the STOMP snapshots, a sequence (iteration number)."""
 TRAIL_RATE_HZ = 50.0
 """Rate of the robot's trail segments [Hz]; the position itself keeps the full rate."""
-
-# Goal colours, one per goal in file order (cycled); figures.py uses the same ones so that a goal
-# has one colour on the map and in every belief plot.
-GOAL_COLORS = ((31, 119, 180), (255, 127, 14), (148, 103, 189), (140, 86, 75),
-               (227, 119, 194), (188, 189, 34), (23, 190, 207), (127, 127, 127))
-PLAN_COLORS = {"dubious": (20, 20, 20), "straight": (130, 130, 130),
-               "max-legible": (0, 139, 139), "max-decoy": (205, 133, 63)}
-OTHER_PLAN_COLOR = (90, 90, 160)
-POSITIVE_COLOR = (34, 139, 34)
-NEGATIVE_COLOR = (214, 39, 40)
-
 
 @dataclass(frozen=True)
 class Review:
@@ -267,39 +264,10 @@ def _up_to_cursor(timeline: str) -> rrb.VisibleTimeRanges:
 # Helpers
 
 
-def observer_color(obs: Observer) -> tuple[int, int, int]:
-    """Green for M_o >= 0, red for M_o < 0, paler towards M_o = 0 (RGB 0-255)."""
-    base = np.array(POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR, dtype=float)
-    strength = 0.35 + 0.65 * abs(obs.motive)
-    rgb = [float(c) for c in 255.0 + strength * (base - 255.0)]
-    return (round(rgb[0]), round(rgb[1]), round(rgb[2]))
-
-
-def goal_colors(scenario: Scenario) -> list[tuple[int, int, int]]:
-    """One colour per goal, in file order (RGB 0-255)."""
-    return [GOAL_COLORS[i % len(GOAL_COLORS)] for i in range(len(scenario.goals))]
-
-
-def goal_labels(scenario: Scenario) -> list[str]:
-    """Goal names, with the true goal and the decoy marked."""
-    marks = {scenario.true_goal: " (true)"}
-    if scenario.decoy_goal is not None:
-        marks[scenario.decoy_goal] = " (decoy)"
-    return [g.name + marks.get(g.name, "") for g in scenario.goals]
-
-
 def _part(name: str) -> str:
     """One entity-path part for a user-chosen name (escapes '/', spaces, ...)."""
     return rr.escape_entity_path_part(name)
 
 
 def _finite(value: np.ndarray, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
-    """`value` as a float array of `shape` (None: any length) with finite entries."""
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, arr.shape,
-                                                                              strict=True)):
-        want = "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
-        raise ValueError(f"Review.{field}: shape {arr.shape}; expected {want}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"Review.{field}: expected finite numbers (found NaN or infinity)")
-    return arr
+    return checked_array(value, f"Review.{field}", shape)

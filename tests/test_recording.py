@@ -11,7 +11,8 @@ import pytest
 from rerun.chunk import RrdReader
 
 from dubious_sim.errors import OutputError
-from dubious_sim.recording import Review, goal_labels, observer_color, write_recording
+from dubious_sim.palette import goal_labels, observer_color
+from dubious_sim.recording import Review, write_recording
 from dubious_sim.scenario import Observer, Scenario, load
 
 RATE_HZ = 500.0
