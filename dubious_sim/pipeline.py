@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dubious_sim import outputs, planner, reproduction, scenario, scores
+from dubious_sim import outputs, planner, reproduction, scenario, scores, stomp
 from dubious_sim.scenario import Scenario
 
 
@@ -19,15 +19,42 @@ def dispatch(args: argparse.Namespace) -> int:
     return COMMANDS[args.command](args)
 
 
-def progress_printer(args: argparse.Namespace) -> Callable[[str], None]:
-    """Progress lines on stderr for long work, only when interactive and not --quiet."""
-    if getattr(args, "quiet", False) or not sys.stderr.isatty():
-        return lambda text: None
+class Progress:
+    """A progress bar and stage line on stderr, drawn only when stderr is a terminal and the
+    command was not given --quiet; otherwise every call does nothing."""
 
-    def show(text: str) -> None:
-        print(f"\r\033[K{text}", end="", file=sys.stderr, flush=True)
+    WIDTH = 30
 
-    return show
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.enabled = not getattr(args, "quiet", False) and sys.stderr.isatty()
+        self.stage = ""
+
+    def show(self, stage: str, done: int = 0, total: int = 0) -> None:
+        """Draw `stage`, with a bar when `total` > 0."""
+        if not self.enabled:
+            return
+        self.stage = stage
+        line = stage
+        if total > 0:
+            filled = self.WIDTH * done // total
+            line = f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {done}/{total} {stage}"
+        print(f"\r\033[K{line}", end="", file=sys.stderr, flush=True)
+
+    def stomp(self, total: int) -> Callable[[stomp.IterLog], None] | None:
+        """A STOMP callback that advances the bar every 2 % of `total` iterations."""
+        if not self.enabled:
+            return None
+        stage, step = self.stage, max(total // 50, 1)
+
+        def advance(log: stomp.IterLog) -> None:
+            if log.iteration % step == 0 or log.iteration == total:
+                self.show(stage, log.iteration, total)
+
+        return advance
+
+    def close(self) -> None:
+        if self.enabled:
+            print("\r\033[K", end="", file=sys.stderr, flush=True)
 
 
 def load_with_overrides(args: argparse.Namespace) -> Scenario:
@@ -72,8 +99,11 @@ def evaluate(args: argparse.Namespace) -> int:
 def plan(args: argparse.Namespace) -> int:
     s = load_with_overrides(args)
     out = default_out(args, s, "-plan")
+    progress = Progress(args)
     with outputs.output_folder(out, force=args.force) as work:
-        found = planner.plan(s)
+        progress.show(f"STOMP on {s.name}")
+        found = planner.plan(s, callback=progress.stomp(s.planner.iterations))
+        progress.close()
         record = outputs.plan_record(s, found, scores.evaluate(s, found.waypoints))
         outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
     print(f"{out / 'plan.json'}: J = {record['objective']:.3f} with strategy {found.strategy} "
@@ -89,15 +119,16 @@ def run(args: argparse.Namespace) -> int:
     """Plan, time, simulate, record: the main job (SPEC 8, 9)."""
     s = load_with_overrides(args)
     out = default_out(args, s)
-    show = progress_printer(args)
+    progress = Progress(args)
+    show = progress.show
     with outputs.output_folder(out, force=args.force) as work:
         iterations = s.planner.iterations
         snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
                             for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
                            & set(range(iterations + 1)))
-        show(f"planning {s.name} and its baselines ({iterations} STOMP iterations)")
+        show(f"STOMP on {s.name} (baselines alongside)")
         with planner.baselines_in_background(s) as baselines:
-            found = planner.plan(s, snapshots=snapshots)
+            found = planner.plan(s, snapshots=snapshots, callback=progress.stomp(iterations))
             # Imported after the baselines' process forked (no engine threads get forked), and
             # the timing and simulation below overlap its planning.
             from dubious_sim import belief, figures, recording, timing, tracking, visibility
@@ -129,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
             tracking_error=error))
         figures.plan_figure(work / "figure.png", s, paths, live_by_name, log.time,
                             title=f"{s.name}: {s.description}")
-        show("")
+        progress.close()
     print(f"{s.name}: J = {record['objective']:.3f} (strategy {found.strategy}), "
           f"{summary['duration_s']:.2f} s trajectory, max tracking error "
           f"{summary['max_error_m'] * 1e3:.3f} mm")
@@ -141,12 +172,13 @@ def run(args: argparse.Namespace) -> int:
 def reproduce(args: argparse.Namespace) -> int:
     from dubious_sim import figures  # matplotlib only where figures are drawn
 
-    show = progress_printer(args)
+    progress = Progress(args)
+    show = progress.show
     with outputs.output_folder(args.out, force=args.force) as work:
         total = len(reproduction.SCENARIOS)
-        done = iter(range(1, total + 1))
+        done = iter(range(total))
         experiments = reproduction.run(
-            progress=lambda name: show(f"[{next(done)}/{total}] planning {name}"))
+            progress=lambda name: show(f"planning {name}", next(done), total))
         found = reproduction.claims(experiments)
         outputs.write_text_atomic(work / "table.md",
                                   reproduction.table_markdown(experiments, found))
@@ -166,7 +198,7 @@ def reproduce(args: argparse.Namespace) -> int:
         assert result is not None
         figures.snapshot_figure(work / "over-optimisation.png", snap.scenario, result.snapshots,
                                 title=f"STOMP over-optimisation ({snap_id})")
-        show("")
+        progress.close()
     held = sum(c.holds for c in found)
     print(f"{args.out / 'table.md'}: {held} of {len(found)} of the paper's claims hold")
     for c in found:

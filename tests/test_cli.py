@@ -120,3 +120,14 @@ def test_console_script_runs_without_a_traceback():
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
     assert done.stderr.startswith("nope: no such file or shipped scenario (shipped: fig1-decoy")
+
+
+def test_progress_bar_only_on_a_terminal(capsys, tmp_path, monkeypatch):
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert cli.main(["plan", "fig3a", "--iterations", "100", "--out", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert "[" + "#" * 30 + "] 100/100 STOMP on fig3a" in err and "50/100" in err
+    assert err.endswith("\r\033[K")  # the bar is wiped before the result line
+    assert cli.main(["plan", "fig3a", "--iterations", "100", "--out", str(tmp_path / "b"),
+                     "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
