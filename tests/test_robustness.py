@@ -144,3 +144,31 @@ def test_default_output_folder_is_never_overwritten_silently(tmp_path, monkeypat
     assert cli.main(["plan", "fig3a", "--iterations", "20", "--quiet"]) == 2
     assert Path("runs/fig3a-plan/plan.json").read_bytes() == first
     assert os.listdir("runs") == ["fig3a-plan"]
+
+
+def test_run_recording_holds_the_beliefs_of_the_executed_path(two_runs):
+    """End to end: recompute the live beliefs (SPEC 8) from trajectory.csv's executed positions
+    and find them, value for value, in recording.rrd's belief series."""
+    from test_recording import read_recording
+
+    from dubious_sim import belief, visibility
+
+    a, _ = two_runs
+    s = scenario.load("fig3b-decoy")
+    data = np.loadtxt(a / "trajectory.csv", delimiter=",", skiprows=1)
+    t, executed = data[:, 0], data[:, 7:9]
+    duration = json.loads((a / "tracking.json").read_text())["duration_s"]
+    live = belief.live_beliefs(executed, t, visibility.visibility(executed, s.observers),
+                               s.goal_positions, s.log_prior, duration=duration, n_waypoints=40)
+    content = read_recording(a / "recording.rrd")
+    for o, obs in enumerate(s.observers):
+        for g, goal in enumerate(s.goal_names):
+            series = content[f"belief/{obs.name}/{goal}"]["sim_time"]
+            assert len(series["times"]) == len(t)
+            # The CSV rounds positions to 10 significant digits, so compare to 1e-6.
+            np.testing.assert_allclose(np.ravel(series["Scalars:scalars"]), live[o, :, g],
+                                       atol=1e-6)
+    for entity in ("world/bounds", "world/goals", "world/robot", "tracking/error",
+                   "world/stomp", "world/plan/dubious", "world/plan/straight",
+                   "world/plan/max-legible", "world/plan/max-decoy", "world/observers/red"):
+        assert entity in content, entity
