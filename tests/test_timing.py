@@ -294,3 +294,23 @@ def test_smooth_random_paths_keep_every_promise(ends, harmonics, n, vmax, amax, 
     assert deviation_from_polyline(position, path).max() <= 0.01
     np.testing.assert_allclose(trajectory.sample(trajectory.waypoint_times)[0], path, atol=1e-6)
     assert trajectory.duration >= duration_lower_bound(path, limits)
+
+
+def test_ruckig_is_used_offline_state_to_state_never_with_intermediate_positions(monkeypatch):
+    """SPEC 8: intermediate_positions sends waypoints to a cloud service; it must never be set,
+    and every calculate() call must be a plain state-to-state problem."""
+    import ruckig
+
+    calls = []
+
+    class Guarded(ruckig.Ruckig):
+        def calculate(self, inp, trajectory):
+            assert not list(getattr(inp, "intermediate_positions", []) or []), \
+                "intermediate_positions was set"
+            calls.append(inp.degrees_of_freedom)
+            return super().calculate(inp, trajectory)
+
+    monkeypatch.setattr(timing.ruckig, "Ruckig", Guarded)
+    path = np.linspace([-6.0, 0.0], [4.0, -4.0], 12) + np.sin(np.linspace(0, np.pi, 12))[:, None]
+    time_parameterize(path, RobotLimits())
+    assert len(calls) >= 11  # at least one state-to-state call per segment
