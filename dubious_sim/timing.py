@@ -3,11 +3,12 @@
 The only module that imports ruckig. Never `intermediate_positions` (a cloud call in the
 community build): each segment is its own `Ruckig.calculate` from the previous segment's end
 state to the next waypoint's state, so position, velocity and acceleration are continuous.
+The speed profile and the waypoint states that set each segment's target come from
+`speed_profile`; this module times them and slows down what ruckig could not keep to.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -16,15 +17,19 @@ import ruckig
 
 from dubious_sim.errors import TimingError
 from dubious_sim.scenario import RobotLimits
+from dubious_sim.speed_profile import (
+    LATERAL_SHARE,
+    SPEED_MARGIN,
+    STOP_SPEED,
+    Polyline,
+    waypoint_states,
+    within_limits,
+)
 
 DEFAULT_MAX_DEVIATION = 0.009
 """Default bound on each segment's distance from its chord, [m] (SPEC asks <= 1 cm overall)."""
 
 _SAME_POINT = 1e-9  # consecutive waypoints closer than this [m] are one point
-_STOP_SPEED = 0.02  # a vertex speed cap below this [m/s] becomes a full stop
-_SPEED_MARGIN = 0.95  # planned speeds use this share of each axis' velocity limit
-_TANGENTIAL_SHARE = 0.5  # share of the acceleration limit planned for speeding up and slowing
-_LATERAL_SHARE = 0.5  # share of the acceleration limit allowed for turning, v^2 * curvature
 _STRETCH_TOLERANCE = 0.05  # ruckig may take this much longer than planned before we slow down
 _JERK_SHARE = 0.6  # budget for the planned jerk: waypoint acceleration change / duration
 _SLOWEST_STEP = 0.6  # one re-timing pass slows a segment by at most this factor
@@ -141,17 +146,17 @@ def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
         coefficients[0, 0] = unique[0]
         return TimedTrajectory(points, np.zeros(len(points)), np.zeros(2), coefficients)
 
-    path = _Polyline(unique, amax)
-    caps = path.turn_caps(_LATERAL_SHARE * float(np.min(amax)))
-    cruise = _SPEED_MARGIN * path.along(vmax)
+    path = Polyline(unique, amax)
+    caps = path.turn_caps(LATERAL_SHARE * float(np.min(amax)))
+    cruise = SPEED_MARGIN * path.along(vmax)
     names = [f"segment {f - 1} (waypoint {f - 1} -> {f})" for f in first[1:]]
     for attempt in range(_MAX_PASSES + 1):
         if attempt == _MAX_PASSES:
             caps[1:-1] = 0.0  # last resort: rest to rest everywhere, always straight
         speeds = path.vertex_speeds(caps, cruise)
         planned = path.segment_durations(speeds, cruise)
-        stops, velocity, acceleration = _waypoint_states(unique, planned, speeds, path.directions)
-        velocity, acceleration = _within_limits(velocity, acceleration, vmax, amax, jmax)
+        stops, velocity, acceleration = waypoint_states(unique, planned, speeds, path.directions)
+        velocity, acceleration = within_limits(velocity, acceleration, vmax, amax, jmax)
         targets = np.stack([unique, velocity, acceleration], axis=1)  # (M, 3, 2)
         segments = _time_segments(targets, (vmax, amax, jmax), planned, names)
         ends = np.r_[0.0, np.cumsum([s.trajectory.duration for s in segments])]
@@ -173,123 +178,10 @@ def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
         caps = np.minimum(caps, speeds) * np.minimum(np.r_[factor, 1.0], np.r_[1.0, factor])
         first_end = (path.turns[corners] >= path.turns[corners + 1]) & ~stops[corners]
         caps[np.where(first_end | stops[corners + 1], corners, corners + 1)] = 0.0
-        caps[caps < _STOP_SPEED] = 0.0
+        caps[caps < STOP_SPEED] = 0.0
     for segment in segments:
         segment.check()
     return trajectory
-
-
-class _Polyline:
-    """The de-duplicated waypoint polyline (M vertices, S = M - 1 chords) and its speed profile."""
-
-    def __init__(self, points: np.ndarray, amax: np.ndarray) -> None:
-        chords = np.diff(points, axis=0)
-        self.lengths = np.linalg.norm(chords, axis=1)  # (S,) [m]
-        self.directions = chords / self.lengths[:, None]  # (S, 2) unit chords
-        u = self.directions
-        cos = np.einsum("ij,ij->i", u[:-1], u[1:])
-        sin = np.abs(u[:-1, 0] * u[1:, 1] - u[:-1, 1] * u[1:, 0])
-        self.turns = np.r_[0.0, np.arctan2(sin, cos), 0.0]  # (M,) turn angle [rad]
-        self.tangential = _TANGENTIAL_SHARE * self.along(amax)  # (S,) [m/s^2]
-
-    def along(self, per_axis: np.ndarray) -> np.ndarray:
-        """The largest magnitude along each chord (S,) that keeps every axis within its limit."""
-        with np.errstate(divide="ignore"):
-            return np.min(per_axis / np.abs(self.directions), axis=1)
-
-    def turn_caps(self, lateral: float) -> np.ndarray:
-        """Vertex speed caps (M,): sqrt(a_lat / curvature), curvature ~ turn / arc length;
-        0 at both ends and at cusps (turns of 90 degrees or more)."""
-        arc = np.r_[1.0, (self.lengths[:-1] + self.lengths[1:]) / 2, 1.0]
-        with np.errstate(divide="ignore"):
-            caps = np.sqrt(lateral * arc / self.turns)
-        caps[self.turns >= math.pi / 2] = 0.0
-        caps[[0, -1]] = 0.0
-        return caps
-
-    def vertex_speeds(self, caps: np.ndarray, cruise: np.ndarray) -> np.ndarray:
-        """Forward-backward pass: the fastest vertex speeds (M,) within caps and ramp limits."""
-        speeds = caps.copy()
-        speeds[1:-1] = np.minimum(speeds[1:-1], np.minimum(cruise[:-1], cruise[1:]))
-        reach = 2 * self.tangential * self.lengths
-        for i in range(len(reach)):
-            speeds[i + 1] = min(speeds[i + 1], math.sqrt(speeds[i] ** 2 + reach[i]))
-        for i in reversed(range(len(reach))):
-            speeds[i] = min(speeds[i], math.sqrt(speeds[i + 1] ** 2 + reach[i]))
-        speeds[speeds < _STOP_SPEED] = 0.0
-        return speeds
-
-    def segment_durations(self, speeds: np.ndarray, cruise: np.ndarray) -> np.ndarray:
-        """Duration of each segment (S,), [s], for a trapezoidal speed between its vertex speeds."""
-        w0, w1, a, length = speeds[:-1], speeds[1:], self.tangential, self.lengths
-        peak = np.minimum(cruise, np.sqrt(a * length + (w0**2 + w1**2) / 2))
-        ramps = (2 * peak**2 - w0**2 - w1**2) / (2 * a)
-        return (2 * peak - w0 - w1) / a + np.maximum(length - ramps, 0.0) / peak
-
-
-def _waypoint_states(points: np.ndarray, durations: np.ndarray, speeds: np.ndarray,
-                     directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Stops (M,), velocities and accelerations (M, 2) at the waypoints.
-
-    Stops are the waypoints of zero planned speed, and any squeezed between two stops. Between
-    two stops, the derivatives of the C2 cubic spline through the timed waypoints, at rest at
-    both stops: a state that is consistent with the timing, segment by segment (each spline
-    piece is a constant-jerk motion of exactly the planned duration), so that ruckig need not
-    stretch. A waypoint next to a stop keeps only the component along the chord to that stop,
-    so that the segment to or from rest is a straight line.
-    """
-    stops = speeds == 0.0
-    stops[1:-1] |= stops[:-2] & stops[2:]
-    velocity, acceleration = np.zeros_like(points), np.zeros_like(points)
-    for a, b in itertools.pairwise(np.flatnonzero(stops)):
-        if b - a > 1:
-            velocity[a:b + 1], acceleration[a:b + 1] = _spline(points[a:b + 1], durations[a:b])
-    acceleration[stops] = 0.0
-    for j in np.flatnonzero(~stops):
-        u = directions[j - 1] if stops[j - 1] else directions[j] if stops[j + 1] else None
-        if u is not None:
-            velocity[j] = max(float(velocity[j] @ u), 0.0) * u
-            acceleration[j] = float(acceleration[j] @ u) * u
-    return stops, velocity, acceleration
-
-
-def _spline(points: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Velocities and accelerations (n + 1, 2) of the C2 cubic spline through points (n + 1, 2)
-    at intervals h (n,) [s], with zero velocity at both ends (clamped); tridiagonal solve."""
-    n = len(h)
-    slope = np.diff(points, axis=0) / h[:, None]
-    lower, upper = np.r_[0.0, h], np.r_[h, 0.0]
-    diagonal = 2 * (lower + upper)
-    rhs = 6 * (np.r_[slope, np.zeros((1, 2))] - np.r_[np.zeros((1, 2)), slope])
-    for i in range(1, n + 1):  # Thomas algorithm: forward sweep, then back substitution
-        ratio = lower[i] / diagonal[i - 1]
-        diagonal[i] -= ratio * upper[i - 1]
-        rhs[i] -= ratio * rhs[i - 1]
-    acceleration = np.empty_like(points)
-    acceleration[n] = rhs[n] / diagonal[n]
-    for i in reversed(range(n)):
-        acceleration[i] = (rhs[i] - upper[i] * acceleration[i + 1]) / diagonal[i]
-    velocity = np.zeros_like(points)
-    velocity[:-1] = slope - h[:, None] * (2 * acceleration[:-1] + acceleration[1:]) / 6
-    velocity[0] = 0.0
-    return velocity, acceleration
-
-
-def _within_limits(velocity: np.ndarray, acceleration: np.ndarray, vmax: np.ndarray,
-                   amax: np.ndarray, jmax: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Scale each waypoint's velocity and acceleration, keeping directions, until ruckig takes
-    them: per axis |v| <= 0.95 vmax, |a| <= 0.9 amax and |v| + a^2 / (2 jmax) <= 0.99 vmax
-    (ruckig rejects a target from which the velocity limit will inevitably be exceeded)."""
-    v = velocity * _shrink(velocity, _SPEED_MARGIN * vmax)
-    room = np.sqrt(2 * jmax * np.maximum(0.99 * vmax - np.abs(v), 0.0))
-    return v, acceleration * _shrink(acceleration, np.minimum(0.9 * amax, room))
-
-
-def _shrink(vectors: np.ndarray, bound: np.ndarray) -> np.ndarray:
-    """Per row the factor in [0, 1] that brings every |component| (R, 2) within bound, (R, 1)."""
-    magnitude = np.abs(vectors)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(magnitude > bound, bound / magnitude, 1.0).min(axis=1, keepdims=True)
 
 
 @dataclass(frozen=True)
@@ -364,7 +256,7 @@ def _time_segment(name: str, state: np.ndarray, target: np.ndarray,
     if straight:
         vmax, amax, jmax = (float(np.min(x / np.maximum(np.abs(unit), 1e-300))) for x in limits)
         v, a = float(target[1] @ unit), float(target[2] @ unit)
-        a = math.copysign(min(abs(a), 0.9 * amax,  # as _within_limits, for the chord's limits
+        a = math.copysign(min(abs(a), 0.9 * amax,  # as within_limits, for the chord's limits
                               math.sqrt(2 * jmax * max(0.99 * vmax - abs(v), 0.0))), a)
         inp = ruckig.InputParameter(1)
         inp.current_position = [0.0]

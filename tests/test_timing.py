@@ -250,7 +250,7 @@ def test_a_ruckig_error_is_translated_and_names_the_segment(monkeypatch):
     def too_fast(velocity, acceleration, *limits):
         return velocity + 5.0, acceleration  # beyond the velocity limit: ruckig refuses
 
-    monkeypatch.setattr(timing, "_within_limits", too_fast)
+    monkeypatch.setattr(timing, "within_limits", too_fast)  # where timing looks it up
     path = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [2.0, 1.0]])
     with pytest.raises(TimingError) as info:
         time_parameterize(path, LIMITS)
