@@ -69,6 +69,16 @@ def load_with_overrides(args: argparse.Namespace) -> Scenario:
     return dataclasses.replace(s, planner=settings, strategy=strategy)
 
 
+def _title(s: Scenario) -> str:
+    return f"{s.name}: {s.description}" if s.description else s.name
+
+
+def _strategy_text(s: Scenario, found: planner.Plan) -> str:
+    if s.strategy != "auto":
+        return found.strategy
+    return f"{found.strategy}, decoy {found.decoy_goal}: auto's best of {len(found.candidates)}"
+
+
 def default_out(args: argparse.Namespace, s: Scenario, suffix: str = "") -> Path:
     # Path(...).name keeps the default inside runs/ whatever the scenario's name holds.
     return args.out if args.out is not None else Path("runs") / Path(f"{s.name}{suffix}").name
@@ -106,7 +116,8 @@ def plan(args: argparse.Namespace) -> int:
         progress.close()
         record = outputs.plan_record(s, found, scores.evaluate(s, found.waypoints))
         outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
-    print(f"{out / 'plan.json'}: J = {record['objective']:.3f} with strategy {found.strategy} "
+    print(f"{out / 'plan.json'}: J = {record['objective']:.3f} with strategy "
+          f"{_strategy_text(s, found)} "
           f"in {found.elapsed_s:.2f} s")
     return 0
 
@@ -159,9 +170,9 @@ def run(args: argparse.Namespace) -> int:
             reference=log.reference, executed=log.executed, beliefs=live_by_name,
             tracking_error=error))
         figures.plan_figure(work / "figure.png", s, paths, live_by_name, log.time,
-                            title=f"{s.name}: {s.description}")
+                            title=_title(s))
         progress.close()
-    print(f"{s.name}: J = {record['objective']:.3f} (strategy {found.strategy}), "
+    print(f"{s.name}: J = {record['objective']:.3f} (strategy {_strategy_text(s, found)}), "
           f"{summary['duration_s']:.2f} s trajectory, max tracking error "
           f"{summary['max_error_m'] * 1e3:.3f} mm")
     print(f"results in {out}/: plan.json trajectory.csv tracking.json recording.rrd figure.png")
@@ -191,7 +202,7 @@ def reproduce(args: argparse.Namespace) -> int:
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
             figures.plan_figure(work / f"{e.scenario.name}.png", e.scenario,
                                 {k: p.waypoints for k, p in e.plans.items()}, beliefs, steps,
-                                title=f"{e.scenario.name}: {e.scenario.description}")
+                                title=_title(e.scenario))
         snap_id, _ = reproduction.OVER_OPTIMISATION
         snap = next(e for e in experiments if e.scenario.name == snap_id)
         result = snap.plans["dubious"].result
