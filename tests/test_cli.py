@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -131,3 +132,13 @@ def test_progress_bar_only_on_a_terminal(capsys, tmp_path, monkeypatch):
     assert cli.main(["plan", "fig3a", "--iterations", "100", "--out", str(tmp_path / "b"),
                      "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_the_api_example_script_runs():
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, str(root / "scripts" / "api_example.py"), "fig3a",
+                           "--iterations", "50"], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("dubious   J = ") and lines[1].startswith("straight  J = 0.385")
+    assert "tracked with max error" in lines[2]
