@@ -166,6 +166,20 @@ def write_text_atomic(path: Path, text: str) -> None:
         raise
 
 
+RESULT_FILES = frozenset({"plan.json", "trajectory.csv", "tracking.json", "recording.rrd",
+                          "figure.png", "table.md", "table.json"})
+"""What a result folder may hold (besides *.png figures) for --force to replace it."""
+
+
+def _is_result_folder(path: Path) -> bool:
+    """A folder holding only files this tool writes: --force never deletes anything else."""
+    if not path.is_dir() or path.is_symlink():
+        return False
+    return all(entry.is_file() and not entry.is_symlink()
+               and (entry.name in RESULT_FILES or entry.suffix == ".png")
+               for entry in path.iterdir())
+
+
 def _remove_stale_partials(parent: Path, name: str) -> None:
     """Delete `.<name>.partial-<pid>-*` and `.<name>.old-<pid>-*` folders left by killed runs."""
     for stale in [*parent.glob(f".{name}.partial-*-*"), *parent.glob(f".{name}.old-*-*")]:
@@ -196,6 +210,9 @@ def output_folder(out: Path, *, force: bool = False) -> Iterator[Path]:
     if out.exists() and not force:
         raise OutputError(f"{out}: already exists; choose another --out or pass --force to "
                           "replace it")
+    if out.exists() and not _is_result_folder(out):
+        raise OutputError(f"{out}: exists and is not a dubious-sim result folder; refusing to "
+                          "replace it, even with --force")
     parent = out.parent if str(out.parent) else Path(".")
     try:
         parent.mkdir(parents=True, exist_ok=True)

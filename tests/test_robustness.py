@@ -172,3 +172,29 @@ def test_run_recording_holds_the_beliefs_of_the_executed_path(two_runs):
                    "world/stomp", "world/plan/dubious", "world/plan/straight",
                    "world/plan/max-legible", "world/plan/max-decoy", "world/observers/red"):
         assert entity in content, entity
+
+
+@pytest.mark.parametrize("content", ["notes.txt", "subfolder", "figure.png/"])
+def test_force_never_replaces_a_folder_that_is_not_a_result(capsys, tmp_path, content):
+    """--force replaces a result folder, never a folder holding anything else (e.g. --out ~)."""
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "plan.json").write_text("{}")
+    target = out / content.rstrip("/")
+    if content.endswith("/") or "." not in content:
+        target.mkdir()
+    else:
+        target.write_text("keep me")
+    assert cli.main(["plan", "fig3a", "--iterations", "10", "--out", str(out), "--force",
+                     "--quiet"]) == 2
+    assert capsys.readouterr().err == (f"{out}: exists and is not a dubious-sim result folder; "
+                                       "refusing to replace it, even with --force\n")
+    assert target.exists() and (out / "plan.json").read_text() == "{}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]
+
+
+def test_force_refuses_a_file(capsys, tmp_path):
+    out = tmp_path / "a-file"
+    out.write_text("keep me")
+    assert cli.main(["plan", "fig3a", "--iterations", "10", "--out", str(out), "--force"]) == 2
+    assert out.read_text() == "keep me"
