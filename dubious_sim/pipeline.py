@@ -202,7 +202,7 @@ def reproduce(args: argparse.Namespace) -> int:
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
             figures.plan_figure(work / f"{e.scenario.name}.png", e.scenario,
                                 {k: p.waypoints for k, p in e.plans.items()}, beliefs, steps,
-                                title=_title(e.scenario))
+                                title=_title(e.scenario), time_label="waypoint step")
         snap_id, _ = reproduction.OVER_OPTIMISATION
         snap = next(e for e in experiments if e.scenario.name == snap_id)
         result = snap.plans["dubious"].result
