@@ -14,7 +14,6 @@ import shapely
 from dubious_sim.errors import ScenarioError
 
 STRATEGIES = ("decoy", "ambiguous", "auto")
-WEIGHTINGS = ("softmax", "minmax")
 NORMALIZATIONS = ("count", "motive")
 
 # Hard caps (documented in the README): beyond them a clear error instead of exhausting memory

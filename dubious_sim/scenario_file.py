@@ -25,13 +25,13 @@ from dubious_sim.scenario import (
     NORMALIZATIONS,
     SCENARIO_ID,
     STRATEGIES,
-    WEIGHTINGS,
     Goal,
     Observer,
     PlannerSettings,
     RobotLimits,
     Scenario,
 )
+from dubious_sim.stomp import WEIGHTINGS
 
 
 class ScenarioParser:

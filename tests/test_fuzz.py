@@ -17,7 +17,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dubious_sim import cli, scenario
-from dubious_sim.scenario import NORMALIZATIONS, STRATEGIES, WEIGHTINGS
+from dubious_sim.scenario import NORMALIZATIONS, STRATEGIES
+from dubious_sim.stomp import WEIGHTINGS
 
 SOURCES = ["base", *scenario.shipped_ids()]
 FUZZ = settings(derandomize=True, deadline=None, database=None, max_examples=60)

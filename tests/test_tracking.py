@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from paths import START, arc, cusp, straight
 
 from dubious_sim import scenario as scenarios
 from dubious_sim.errors import OutputError, SimulationError
@@ -19,26 +20,6 @@ from dubious_sim.tracking import (
     tracking_summary,
     write_trajectory_csv,
 )
-
-START, GOAL = np.array([-6.0, 0.0]), np.array([4.0, -4.0])
-
-
-def straight(n: int = 40) -> np.ndarray:
-    return np.linspace(START, GOAL, n)
-
-
-def arc(n: int = 40, bulge: float = 2.5) -> np.ndarray:
-    s = np.linspace(0.0, 1.0, n)[:, None]
-    d = GOAL - START
-    normal = np.array([-d[1], d[0]]) / np.linalg.norm(d)
-    return START + s * d + bulge * np.sin(np.pi * s) * normal
-
-
-def cusp() -> np.ndarray:
-    out = np.linspace([0.0, 0.0], [2.0, 0.5], 8)
-    back = np.linspace([2.0, 0.5], [-0.4, -0.1], 9)[1:]
-    return np.vstack([out, back, [[-0.1, 0.3], [0.2, -0.1], [0.5, 0.3]]])
-
 
 PATHS = {"straight": straight(), "arc": arc(), "cusp": cusp()}
 SCENARIO = scenarios.load("fig4-decoy")
