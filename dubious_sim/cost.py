@@ -99,11 +99,9 @@ def dubious_cost(model: CostModel, paths: np.ndarray) -> np.ndarray:
     """
     paths = np.ascontiguousarray(paths, dtype=float)
     remaining = remaining_steps(paths.shape[1])
-    cells = paths.shape[0] * paths.shape[1] * len(model.weights)
-    kernel = _cost_parallel if cells > PARALLEL_CELLS else _cost_serial
-    return kernel(paths, model.polygons, model.vertex_counts, model.tolerances, model.boxes,
-                  model.is_box, model.goals, model.log_prior, model.targets, model.weights,
-                  model.divisors, remaining)
+    return _cost_serial(paths, model.polygons, model.vertex_counts, model.tolerances,
+                        model.boxes, model.is_box, model.goals, model.log_prior, model.targets,
+                        model.weights, model.divisors, remaining)
 
 
 @numba.njit(cache=True)
@@ -121,8 +119,8 @@ def _in_polygon(px, py, poly, count, tol):  # pragma: no cover - compiled
         if ey != 0.0:
             if ((ay > py) != (by > py)) and (rx < ry * (ex / ey)):
                 inside = not inside
-        s = (rx * ex + ry * ey) / (ex * ex + ey * ey)
-        s = min(max(s, 0.0), 1.0)
+        length2 = ex * ex + ey * ey
+        s = min(max((rx * ex + ry * ey) / length2, 0.0), 1.0) if length2 > 0.0 else 0.0
         dx, dy = rx - s * ex, ry - s * ey
         if dx * dx + dy * dy <= tol2:
             on_edge = True
@@ -134,9 +132,7 @@ def _cost_rows(paths, polygons, counts, tolerances, boxes, rectangles, goals, lo
     n_paths, n_steps = paths.shape[0], paths.shape[1]
     n_obs, n_goals = polygons.shape[0], goals.shape[0]
     total = np.zeros((n_paths, n_steps))
-    # Rollouts are independent: each gets its own scratch, so the parallel build (prange) and
-    # the serial one give the same numbers, bit for bit.
-    for k in numba.prange(n_paths):
+    for k in range(n_paths):
         norm = np.zeros(n_steps)
         seen = np.zeros(n_steps, dtype=np.bool_)
         first_cost = np.empty(n_goals)
@@ -187,9 +183,6 @@ def _cost_rows(paths, polygons, counts, tolerances, boxes, rectangles, goals, lo
     return total
 
 
-# One source, two builds: threads only pay off on big batches (the paper's 101 x 40 x 2 runs
-# faster on one thread than the pool can start).
-PARALLEL_CELLS = 100_000
-"""Use the multi-threaded build when rollouts x waypoints x observers exceeds this."""
+# One thread: the paper's batches (101 x 40 x 2) are too small for a thread pool to pay off, and
+# `run` forks a process for the baselines, which an OpenMP pool would not survive.
 _cost_serial = numba.njit(cache=True, nogil=True)(_cost_rows)
-_cost_parallel = numba.njit(cache=True, nogil=True, parallel=True)(_cost_rows)

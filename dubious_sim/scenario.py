@@ -143,8 +143,8 @@ class Scenario:
     @property
     def log_prior(self) -> np.ndarray:
         """log P(G), normalised, shape (n,)."""
-        p = np.array([g.prior for g in self.goals], dtype=float)
-        return np.log(p / p.sum())
+        logs = np.log(np.array([g.prior for g in self.goals], dtype=float))
+        return logs - np.logaddexp.reduce(logs)  # finite even when p / sum(p) would underflow
 
     @property
     def true_index(self) -> int:

@@ -219,13 +219,17 @@ def _unnormalised_weights(S: np.ndarray, config: StompConfig) -> np.ndarray:
     """
     low = S.min(axis=0)
     Z = low - S
-    if config.weighting == "softmax":
-        # P = softmax_k(-S / lambda), shifted by the column minimum of S: no overflow.
-        Z *= 1.0 / config.temperature
-    else:  # minmax: P ~ exp(-(S - min S) / (lambda (max S - min S)))
-        span = S.max(axis=0) - low
-        # Where max == min every rollout gets exp(0): uniform weights.
-        Z /= config.temperature * np.where(span > 0.0, span, 1.0)
+    # Z <= 0; dividing by a tiny lambda may overflow to -inf, whose exp is the right weight 0.
+    with np.errstate(over="ignore"):
+        if config.weighting == "softmax":
+            # P = softmax_k(-S / lambda), shifted by the column minimum of S: no overflow.
+            Z /= config.temperature  # not *= 1/lambda: that is inf for a tiny lambda
+        else:  # minmax: P ~ exp(-(S - min S) / (lambda (max S - min S)))
+            span = S.max(axis=0) - low
+            # Where max == min every rollout gets exp(0): uniform weights. To [-1, 0] first:
+            # lambda * span may underflow.
+            Z /= np.where(span > 0.0, span, 1.0)
+            Z /= config.temperature
     return np.exp(Z, out=Z)
 
 

@@ -63,7 +63,8 @@ def in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
             straddles = (ay > py) != (by > py)
             inside ^= straddles & (rx < ry * (ex / ey))
         # On the edge: squared distance to the segment within tolerance.
-        s = np.clip((rx * ex + ry * ey) / (ex * ex + ey * ey), 0.0, 1.0)
+        length2 = ex * ex + ey * ey  # 0 for a repeated vertex: the distance to it
+        s = np.clip((rx * ex + ry * ey) / length2, 0.0, 1.0) if length2 > 0.0 else 0.0
         dx, dy = rx - s * ex, ry - s * ey
         on_edge |= dx * dx + dy * dy <= tol2
     # Outside the tolerance-widened bounding box nothing is inside or near an edge.

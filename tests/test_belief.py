@@ -55,6 +55,10 @@ def test_prior_shifts_the_belief():
     prior = np.log(np.array([0.6, 0.2, 0.2]))
     b = belief.beliefs(straight(), np.ones(40, dtype=bool), GOALS, prior)
     np.testing.assert_allclose(b[0], [0.6, 0.2, 0.2])
+    # Later: P(G) exp(C*_G(f) - C*_G(m)), normalised (SPEC 2).
+    uniform = belief.beliefs(straight(), np.ones(40, dtype=bool), GOALS, UNIFORM)
+    expected = np.array([0.6, 0.2, 0.2]) * uniform[20]
+    np.testing.assert_allclose(b[20], expected / expected.sum(), rtol=1e-12)
 
 
 def test_batch_equals_one_path_at_a_time():

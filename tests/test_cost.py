@@ -92,7 +92,9 @@ def test_kernel_visibility_agrees_with_visibility_module():
         t = rng.random((200, 1))
         seg = rng.integers(0, len(o.region), 200)
         on = ring[seg] + t * (ring[seg + 1] - ring[seg])
-        pts.append(on + rng.normal(0, 1e-9, on.shape))
+        # Jitter across the whole boundary band, inside and outside the tolerance.
+        tol = visibility.edge_tolerance(o.region_array)
+        pts.append(on + rng.uniform(-3 * tol, 3 * tol, on.shape))
     points = np.concatenate(pts)[: 40 * (len(pts) * 200 // 40)].reshape(-1, 40, 2)
     expected = visibility.visibility(points, s.observers)
     for o in range(len(s.observers)):
@@ -134,15 +136,25 @@ def test_negative_observer_without_decoy_is_refused():
         cost.cost_model(s, alpha=1.0, normalize="count")
 
 
-def test_parallel_and_serial_builds_agree_bit_for_bit():
-    s = random_scenario(11)
-    rng = np.random.default_rng(2)
-    line = scores.straight_line(s.start, s.goal_position, 60)
-    paths = np.clip(line + rng.normal(0, 1.5, (64, 60, 2)), [-8, -6], [8, 6])
-    model = cost.cost_model(s, alpha=-1.0, normalize="motive")
-    args = (paths, model.polygons, model.vertex_counts, model.tolerances, model.boxes,
-            model.is_box, model.goals, model.log_prior, model.targets, model.weights,
-            model.divisors, np.maximum(59.0 - np.arange(60), 1.0))
-    serial, parallel = cost._cost_serial(*args), cost._cost_parallel(*args)
-    np.testing.assert_array_equal(serial, parallel)
-    np.testing.assert_array_equal(serial, cost.dubious_cost(model, paths))
+def test_a_repeated_vertex_is_a_zero_length_edge_not_a_crash():
+    s = scenario.load("fig3a")
+    ring = s.observers[0].region
+    closed = dataclasses.replace(s.observers[0], region=(*ring, ring[0]))  # API, not TOML
+    s2 = dataclasses.replace(s, observers=(closed,))
+    line = scores.straight_line(s.start, s.goal_position, 40)[None]
+    expected = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="count"), line)
+    got = cost.dubious_cost(cost.cost_model(s2, alpha=1.0, normalize="count"), line)
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(visibility.visibility(line, s2.observers),
+                                  visibility.visibility(line, s.observers))
+
+
+def test_extreme_priors_stay_finite():
+    s = scenario.load("fig4-decoy")
+    goals = tuple(dataclasses.replace(g, prior=p) for g, p in zip(s.goals, (5e-324, 5e-324, 1e9),
+                                                                  strict=True))
+    s = dataclasses.replace(s, goals=goals)
+    assert np.all(np.isfinite(s.log_prior))
+    line = scores.straight_line(s.start, s.goal_position, 40)[None]
+    assert np.all(np.isfinite(cost.dubious_cost(cost.cost_model(s, alpha=1.0,
+                                                                 normalize="count"), line)))

@@ -372,3 +372,12 @@ def test_legacy_random_state_is_rejected():
     with pytest.raises(TypeError) as error:
         optimise(STRAIGHT, bump_cost, FAST, np.random.RandomState(0), bounds=BOUNDS)
     assert str(error.value) == "rng is a RandomState: must be a numpy.random.Generator"
+
+
+@pytest.mark.parametrize("weighting", ["softmax", "minmax"])
+def test_a_tiny_temperature_gives_a_finite_path(weighting):
+    """lambda = 1e-310 is > 0, so a scenario may ask for it: no inf * 0 = NaN in the weights."""
+    config = StompConfig(iterations=5, rollouts=8, temperature=5e-324 if weighting == "minmax"
+                         else 1e-310, weighting=weighting)
+    result = optimise(STRAIGHT, bump_cost, config, np.random.default_rng(0), bounds=BOUNDS)
+    assert np.all(np.isfinite(result.path))
