@@ -12,11 +12,17 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+# Headless: nothing here renders. By default `import mujoco` loads its GLFW rendering backend,
+# whose loader probes the library in a child Python process and depends on the display setup;
+# MUJOCO_GL=disable (read by mujoco/rendering/classic/gl_context.py) loads no GL backend at all.
+# A MUJOCO_GL set by the user is kept.
+os.environ.setdefault("MUJOCO_GL", "disable")
+
 import mujoco
 import numpy as np
 from mujoco import rollout
 
-from dubious_sim.errors import OutputError, SimulationError
+from dubious_sim.errors import InputError, OutputError, SimulationError
 from dubious_sim.scenario import Scenario
 from dubious_sim.timing import TimedTrajectory, deviation_from_polyline
 
@@ -30,6 +36,10 @@ CSV_HEADER = "t,x_ref,y_ref,vx_ref,vy_ref,ax_ref,ay_ref,x,y,vx,vy"
 """Columns of trajectory.csv (SPEC 10)."""
 SUMMARY_DT = 0.001
 """Sampling period of the reference for the deviation and the peaks of `tracking_summary`, [s]."""
+MAX_SIM_SECONDS = 600.0
+"""Hard cap on the simulated time of one `track` call, [s]: 300 000 samples at the 2 ms
+timestep. Every sample costs memory in the control, state and log arrays (and downstream in
+trajectory.csv and the recording), so a trajectory lasting longer is refused up front."""
 
 _LINE = 0.03  # radius of the drawn outlines, [m]
 _HEIGHT = 0.01  # height of the drawn outlines above the floor, [m]
@@ -125,6 +135,19 @@ def _outline(spec: mujoco.MjSpec, name: str, vertices: Any, rgba: tuple[float, .
                                 fromto=[*a, _HEIGHT, *b, _HEIGHT], size=[_LINE, 0, 0], rgba=rgba)
 
 
+def check_duration(seconds: float, *, at_least: bool = False) -> None:
+    """Refuse a simulation longer than `MAX_SIM_SECONDS` (also NaN), one line, exit status 2.
+
+    Args:
+        seconds: the trajectory's duration [s], or a lower bound on it with `at_least`.
+        at_least: say "at least": lets the pipeline refuse before planning.
+    """
+    if not seconds <= MAX_SIM_SECONDS:
+        raise InputError(f"trajectory lasts {'at least ' if at_least else ''}{seconds:.10g} s: "
+                         f"longer than the {MAX_SIM_SECONDS:g} s cap on simulated time; raise "
+                         "robot.max_velocity or use a smaller map")
+
+
 def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
     """Simulate the point robot tracking the trajectory, headless, at the model's timestep.
 
@@ -135,8 +158,11 @@ def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
     first sample at or past the end of the trajectory.
 
     Raises:
+        InputError: the trajectory lasts longer than `MAX_SIM_SECONDS` (checked before any
+            per-sample array is allocated).
         SimulationError: the model is not the point robot, or MuJoCo raised a warning or diverged.
     """
+    check_duration(trajectory.duration)
     joints, servos, ctrl, sensors = _robot_addresses(model)
     data = mujoco.MjData(model)
     dt = model.opt.timestep
@@ -157,7 +183,7 @@ def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
         start = time.perf_counter()
         state, sensordata = rollout.rollout(model, data, initial[None], control)
         wall = time.perf_counter() - start
-    _raise_on_warning(data, state[0, :, 0], times)
+    _check_rollout(data, state[0], times, dt)
     # state[k] is the state after step k: prepend the initial one and drop the last. A full
     # physics state starts with time (1), qpos (nq), qvel (nv).
     states = np.r_[initial[None], state[0, :-1]]
@@ -218,16 +244,45 @@ def _quiet_mujoco() -> Iterator[None]:
         saved.set()
 
 
-def _raise_on_warning(data: mujoco.MjData, sim_time: np.ndarray, times: np.ndarray) -> None:
-    """SimulationError on any MuJoCo warning counter, or if the rollout stopped (diverged)."""
-    raised = [f"{mujoco.mju_warningText(i, w.lastinfo)} ({mujoco.mjtWarning(i).name}, "
-              f"count {w.number})" for i, w in enumerate(data.warning) if w.number > 0]
+_DIVERGED = (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+             mujoco.mjtWarning.mjWARN_BADQACC)  # NaN, Inf or huge: MuJoCo reset the data
+_TIME_TOLERANCE = 0.25  # of a timestep: the rollout's accumulated time may drift this far
+
+
+def _check_rollout(data: mujoco.MjData, state: np.ndarray, times: np.ndarray, dt: float) -> None:
+    """A one-line SimulationError if MuJoCo warned or diverged during the rollout.
+
+    `state` (T, nstate) holds the full physics state after each step; step k starts at
+    `times[k]`. `mujoco.rollout` stops stepping at the first warning and repeats the state
+    reached to the end, so the warned step is the first of that repeated tail. Without a
+    warning, a non-finite state or a simulation time more than a quarter step away from the
+    plan (a stopped or reset rollout; rounding in MuJoCo's accumulated time stays far below
+    that) also counts as divergence.
+    """
+    raised = [(mujoco.mjtWarning(i), w) for i, w in enumerate(data.warning) if w.number > 0]
     if raised:
-        raise SimulationError(f"MuJoCo warned while tracking: {'; '.join(raised)}")
-    expected = times + times[1] - times[0] if len(times) > 1 else sim_time
-    if not np.allclose(sim_time, expected, rtol=0, atol=1e-9):
-        at = times[int(np.argmax(~np.isclose(sim_time, expected, rtol=0, atol=1e-9)))]
-        raise SimulationError(f"MuJoCo diverged while tracking (at t = {at:.3f} s)")
+        repeated = np.all(state[1:] == state[:-1], axis=1)
+        fresh = np.flatnonzero(~repeated)
+        step = int(fresh[-1]) + 1 if len(fresh) else 0
+        what = "diverged" if any(kind in _DIVERGED for kind, _ in raised) else "warned"
+        details = "; ".join(f"{kind.name}, count {w.number}: "
+                            f"{_one_line(mujoco.mju_warningText(int(kind), w.lastinfo))}"
+                            for kind, w in raised)
+        raise SimulationError(f"MuJoCo {what} while tracking at t = {times[step]:.3f} s "
+                              f"({details})")
+    finite = np.isfinite(state).all(axis=1)
+    on_time = np.abs(state[:, 0] - (times + dt)) <= _TIME_TOLERANCE * dt
+    if not (finite.all() and on_time.all()):
+        step = int(np.argmax(~(finite & on_time)))
+        reason = ("non-finite state" if not finite[step] else
+                  f"simulation time {state[step, 0]:.6g} s instead of {times[step] + dt:.6g} s")
+        raise SimulationError(f"MuJoCo diverged while tracking at t = {times[step]:.3f} s "
+                              f"({reason})")
+
+
+def _one_line(text: str) -> str:
+    """MuJoCo's text with every run of whitespace (newlines included) collapsed to one space."""
+    return " ".join(text.split())
 
 
 def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory,
@@ -261,8 +316,10 @@ def write_trajectory_csv(path: str | Path, log: TrackingLog) -> None:
         OutputError: the file cannot be written.
     """
     target = Path(path)
+    # + 0.0 turns -0.0 into 0.0 (IEEE 754) and changes nothing else: no "-0" fields.
     columns = np.column_stack([log.time, log.reference, log.reference_velocity,
-                               log.reference_acceleration, log.executed, log.executed_velocity])
+                               log.reference_acceleration, log.executed,
+                               log.executed_velocity]) + 0.0
     temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
     try:
         np.savetxt(temporary, columns, fmt="%.10g", delimiter=",", header=CSV_HEADER, comments="")

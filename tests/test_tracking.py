@@ -4,16 +4,22 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import subprocess
+import sys
 
+import mujoco
 import numpy as np
 import pytest
 from paths import START, arc, cusp, straight
 
 from dubious_sim import scenario as scenarios
-from dubious_sim.errors import OutputError, SimulationError
+from dubious_sim import tracking
+from dubious_sim.errors import InputError, OutputError, SimulationError
 from dubious_sim.timing import TimedTrajectory, time_parameterize
 from dubious_sim.tracking import (
     CSV_HEADER,
+    MAX_SIM_SECONDS,
     TrackingLog,
     build_model,
     track,
@@ -29,6 +35,18 @@ _CACHE: dict[str, tuple[TimedTrajectory, TrackingLog]] = {}
 @pytest.fixture(scope="module")
 def model():
     return build_model(SCENARIO)
+
+
+def at_rest(duration: float, point=(1.0, 2.0), nan_from: float | None = None) -> TimedTrajectory:
+    """A trajectory built by hand that stays at `point` for `duration` s (x NaN from `nan_from`)."""
+    knots = [0.0, duration] if nan_from is None else [0.0, nan_from, duration]
+    coefficients = np.zeros((len(knots) - 1, 4, 2))
+    coefficients[:, 0] = point
+    if nan_from is not None:
+        coefficients[1, 0, 0] = np.nan
+    return TimedTrajectory(waypoints=np.array([point, point]),
+                           waypoint_times=np.array([0.0, duration]), knots=np.array(knots),
+                           coefficients=coefficients)
 
 
 def tracked(model, name: str) -> tuple[TimedTrajectory, TrackingLog]:
@@ -95,10 +113,93 @@ def test_a_mujoco_warning_raises_a_simulation_error_and_leaves_no_log_file(
     unstable.actuator_gainprm[:, 0] = 0.0
     unstable.actuator_biasprm[:, 1] = -1e9  # kp far beyond what a 2 ms step can integrate
     trajectory = time_parameterize(straight(5), SCENARIO.robot)
-    with pytest.raises(SimulationError, match=r"^MuJoCo warned while tracking: .*mjWARN_BADQACC"):
+    with pytest.raises(SimulationError) as raised:
         track(unstable, trajectory)
+    # Step 4 (from t = 8 ms) is the one whose acceleration blew up: MuJoCo reset the data.
+    assert str(raised.value) == (
+        "MuJoCo diverged while tracking at t = 0.008 s (mjWARN_BADQACC, count 1: Nan, Inf or "
+        "huge value in QACC at DOF 0. The simulation is unstable.)")
+    assert raised.value.exit_status == 1
     assert list(tmp_path.iterdir()) == []  # no MUJOCO_LOG.TXT
     assert capfd.readouterr().err == ""  # the message is in the error, not printed
+
+
+def test_a_warning_that_is_not_divergence_names_itself_and_its_time(model):
+    with pytest.raises(SimulationError, match=r"^MuJoCo warned while tracking at t = 0\.500 s "
+                       r"\(mjWARN_BADCTRL, count 1: Nan, Inf or huge value in CTRL at ACTUATOR 0"
+                       r"\. The simulation is unstable\.\)$"):
+        track(model, at_rest(1.0, nan_from=0.5))
+
+
+def test_a_multi_line_mujoco_warning_text_becomes_one_line(model, monkeypatch):
+    unstable = build_model(SCENARIO)
+    unstable.actuator_gainprm[:, 0] = 0.0
+    unstable.actuator_biasprm[:, 1] = -1e9
+    monkeypatch.setattr(mujoco, "mju_warningText",
+                        lambda warning, info: "Nan, Inf or huge value in QACC.\n  Details:\r\n  ")
+    with pytest.raises(SimulationError) as raised:
+        track(unstable, time_parameterize(straight(5), SCENARIO.robot))
+    assert str(raised.value) == ("MuJoCo diverged while tracking at t = 0.008 s (mjWARN_BADQACC, "
+                                 "count 1: Nan, Inf or huge value in QACC. Details:)")
+
+
+def test_a_rollout_gone_wrong_without_a_warning_is_still_divergence(model):
+    # The backstop behind MuJoCo's warnings: a non-finite state, or a rollout whose clock
+    # stopped or jumped by more than a quarter step.
+    dt = model.opt.timestep
+    times = np.arange(5) * dt
+    good = np.column_stack([times + dt, np.ones((5, 4))])
+    tracking._check_rollout(mujoco.MjData(model), good, times, dt)  # passes
+    drifted = good.copy()
+    drifted[:, 0] += 0.2 * dt  # accumulated rounding is far smaller, but within tolerance anyway
+    tracking._check_rollout(mujoco.MjData(model), drifted, times, dt)
+    nan = good.copy()
+    nan[2, 3] = np.nan
+    with pytest.raises(SimulationError, match=r"^MuJoCo diverged while tracking at t = 0\.004 s "
+                       r"\(non-finite state\)$"):
+        tracking._check_rollout(mujoco.MjData(model), nan, times, dt)
+    stalled = good.copy()
+    stalled[3:, 0] = stalled[2, 0]
+    with pytest.raises(SimulationError, match=r"^MuJoCo diverged while tracking at t = 0\.006 s "
+                       r"\(simulation time 0\.006 s instead of 0\.008 s\)$"):
+        tracking._check_rollout(mujoco.MjData(model), stalled, times, dt)
+
+
+def test_a_400_s_trajectory_is_tracked_without_a_false_divergence_alarm(model):
+    # MuJoCo accumulates time += dt: after ~181 000 steps that drifts past 1e-9 s from the
+    # planned k dt, which once raised "MuJoCo diverged" at t = 361.926 s.
+    slow = dataclasses.replace(SCENARIO.robot, max_velocity=(0.025, 0.025))
+    trajectory = time_parameterize(np.linspace([-5.0, 0.0], [5.0, 0.0], 20), slow)
+    assert 380.0 < trajectory.duration < MAX_SIM_SECONDS
+    log = track(model, trajectory)
+    assert log.time[-1] >= trajectory.duration
+    assert log.error.max() <= 1e-3
+    np.testing.assert_allclose(log.executed[-1], [5.0, 0.0], atol=1e-3)
+
+
+def test_simulated_time_is_capped_at_600_s(model):
+    assert MAX_SIM_SECONDS == 600.0
+    assert len(track(model, at_rest(MAX_SIM_SECONDS)).time) == 300_001  # the cap itself is fine
+    with pytest.raises(InputError) as raised:
+        track(model, at_rest(1234.5))
+    assert str(raised.value) == ("trajectory lasts 1234.5 s: longer than the 600 s cap on "
+                                 "simulated time; raise robot.max_velocity or use a smaller map")
+    assert raised.value.exit_status == 2
+    # Refused before anything is allocated per sample: 5e14 samples would not fit in memory.
+    with pytest.raises(InputError, match=r"^trajectory lasts 1e\+12 s: longer than the 600 s cap"):
+        track(model, at_rest(1e12))
+    with pytest.raises(InputError, match=r"^trajectory lasts 600\.0001 s: "):
+        track(model, at_rest(600.0001))
+
+
+def test_importing_tracking_loads_no_rendering_backend():
+    # Headless: `import mujoco` would otherwise load GLFW, which probes it in a child process.
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    code = ("import os, sys; import dubious_sim.tracking; "
+            "print(os.environ['MUJOCO_GL'], 'glfw' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         check=True).stdout
+    assert out.split() == ["disable", "False"]
 
 
 def test_a_path_that_never_moves_is_tracked_in_one_sample(model):
@@ -145,6 +246,18 @@ def test_trajectory_csv_has_the_spec_columns_at_the_simulation_rate(model, tmp_p
     np.testing.assert_allclose(table[:, 7:9], log.executed, atol=1e-8)
     np.testing.assert_allclose(table[:, 5:7], log.reference_acceleration, atol=1e-8)
     assert [p.name for p in tmp_path.iterdir()] == ["trajectory.csv"]  # no temporary left
+
+
+def test_trajectory_csv_writes_no_negative_zero(tmp_path):
+    zero, row = np.array([[-0.0, -0.0], [0.0, -0.0]]), np.array([[-0.0, 1.5], [-2e-12, -0.0]])
+    log = TrackingLog(time=np.array([0.0, 0.002]), reference=row, reference_velocity=zero,
+                      reference_acceleration=zero, executed=row, executed_velocity=zero,
+                      effort=zero, wall_time=0.0)
+    path = tmp_path / "trajectory.csv"
+    write_trajectory_csv(path, log)
+    assert path.read_text() == (f"{CSV_HEADER}\n"
+                                "0,0,1.5,0,0,0,0,0,1.5,0,0\n"
+                                "0.002,-2e-12,0,0,0,0,0,-2e-12,0,0,0\n")
 
 
 def test_trajectory_csv_into_a_missing_folder_is_an_output_error(model, tmp_path):
