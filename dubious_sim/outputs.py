@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from dubious_sim.errors import InputError, OutputError
+from dubious_sim.errors import DubiousError, InputError, OutputError
 from dubious_sim.scenario import MAX_WAYPOINTS, Scenario
 from dubious_sim.scores import Evaluation
 
@@ -166,18 +166,22 @@ def write_text_atomic(path: Path, text: str) -> None:
         raise
 
 
-RESULT_FILES = frozenset({"plan.json", "trajectory.csv", "tracking.json", "recording.rrd",
-                          "figure.png", "table.md", "table.json"})
-"""What a result folder may hold (besides *.png figures) for --force to replace it."""
+MANIFEST = ".dubious-sim"
+"""Written last into every result folder: the names of the files this tool put there."""
 
 
 def _is_result_folder(path: Path) -> bool:
-    """A folder holding only files this tool writes: --force never deletes anything else."""
-    if not path.is_dir() or path.is_symlink():
+    """A folder exactly as this tool left it: its manifest lists every other entry, all plain
+    files. --force replaces nothing else, so it can never delete a user's own files."""
+    if path.is_symlink() or not path.is_dir():
         return False
-    return all(entry.is_file() and not entry.is_symlink()
-               and (entry.name in RESULT_FILES or entry.suffix == ".png")
-               for entry in path.iterdir())
+    try:
+        listed = set((path / MANIFEST).read_text("utf-8").splitlines())
+    except (OSError, UnicodeDecodeError):
+        return False
+    entries = list(path.iterdir())
+    return {e.name for e in entries} == listed | {MANIFEST} and all(
+        e.is_file() and not e.is_symlink() for e in entries)
 
 
 def _remove_stale_partials(parent: Path, name: str) -> None:
@@ -194,45 +198,95 @@ def _remove_stale_partials(parent: Path, name: str) -> None:
             pass  # alive, someone else's
 
 
+def _check_target(out: Path, force: bool, shown: Path) -> None:
+    if not os.path.lexists(out):
+        return
+    if not force:
+        raise OutputError(f"{shown}: already exists; choose another --out or pass --force to "
+                          "replace it")
+    if not _is_result_folder(out):
+        raise OutputError(f"{shown}: exists and is not a dubious-sim result folder; refusing "
+                          "to replace it, even with --force")
+
+
+def _make_parents(parent: Path, shown: Path) -> list[Path]:
+    """Create the missing folders above `out`; returns them, deepest first."""
+    missing = []
+    for folder in (parent, *parent.parents):
+        if os.path.lexists(folder):
+            if not folder.is_dir():
+                raise OutputError(f"{shown}: {folder} is not a folder")
+            break
+        missing.append(folder)
+    try:
+        for folder in reversed(missing):
+            folder.mkdir()
+    except OSError as exc:
+        _remove_empty(missing)
+        raise OutputError(f"{shown}: cannot create the output folder: {exc.strerror}") from None
+    return missing
+
+
 @contextmanager
 def output_folder(out: Path, *, force: bool = False) -> Iterator[Path]:
     """Build a result folder completely in a hidden sibling, then move it into place.
 
     A run killed at any point leaves either the complete folder or nothing at `out`; the hidden
     `.<name>.partial-<pid>-*` sibling it was building is removed on any error, and by the next
-    run if the process was killed. An existing `out` is refused unless `force`, and then
-    replaced only once the new one is whole.
+    run into the same `out` if the process was killed. An existing `out` is refused unless
+    `force`, and even then only a folder this tool wrote and nobody changed is replaced, once
+    the new one is whole. The check is made again at the end, so a folder that appeared at
+    `out` meanwhile is not replaced either. Folders created above `out` are removed on failure.
 
     Yields:
         The temporary folder to write into.
     """
-    out = Path(out)
-    if out.exists() and not force:
-        raise OutputError(f"{out}: already exists; choose another --out or pass --force to "
-                          "replace it")
-    if out.exists() and not _is_result_folder(out):
-        raise OutputError(f"{out}: exists and is not a dubious-sim result folder; refusing to "
-                          "replace it, even with --force")
-    parent = out.parent if str(out.parent) else Path(".")
+    shown, out = Path(out), Path(os.path.abspath(out))
+    if str(shown) in (".", "..") or shown.name in ("", ".", "..") or out == out.parent:
+        raise OutputError(f"{shown}: expected the name of a folder to create, not '.', '..' or "
+                          "a root")
+    _check_target(out, force, shown)
+    parent = out.parent
+    created = _make_parents(parent, shown)
     try:
-        parent.mkdir(parents=True, exist_ok=True)
         _remove_stale_partials(parent, out.name)
         work = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.partial-{os.getpid()}-"))
         os.chmod(work, 0o777 & ~_umask())
     except OSError as exc:
-        raise OutputError(f"{out}: cannot create the output folder: {exc.strerror}") from None
+        _remove_empty(created)
+        raise OutputError(f"{shown}: cannot create the output folder: {exc.strerror}") from None
     try:
-        yield work
-        if out.exists():
+        try:
+            yield work
+        except DubiousError as exc:  # name the user's folder, not the hidden one
+            raise type(exc)(str(exc).replace(str(work), str(shown))) from None
+        write_text_atomic(work / MANIFEST, "".join(f"{p.name}\n" for p in sorted(
+            work.iterdir())))
+        _check_target(out, force, shown)  # again: something may have appeared meanwhile
+        if os.path.lexists(out):
             trash = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.old-{os.getpid()}-"))
             os.replace(out, trash / out.name)
-            os.replace(work, out)
+            os.rename(work, out)
             shutil.rmtree(trash, ignore_errors=True)
         else:
-            os.replace(work, out)
+            try:
+                os.rename(work, out)  # fails rather than replace a non-empty folder or a file
+            except OSError:
+                raise OutputError(f"{shown}: appeared while this command was running; left "
+                                  "it alone") from None
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
+        _remove_empty(created)
         raise
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    """Remove the folders this command created, deepest first, if they are still empty."""
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            break
 
 
 def plan_record(scenario: Scenario, plan: Any, evaluation: Evaluation) -> dict:

@@ -14,10 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dubious_sim import benchmark, cli, planner, scenario, scores
+from dubious_sim import benchmark, cli, outputs, planner, scenario, scores
+from dubious_sim.errors import OutputError
 from dubious_sim.scenario import Goal, Observer
 
-RUN_FILES = ["figure.png", "plan.json", "recording.rrd", "tracking.json", "trajectory.csv"]
+RUN_FILES = [".dubious-sim", "figure.png", "plan.json", "recording.rrd", "tracking.json",
+             "trajectory.csv"]  # the manifest first (sorted)
 WALL_CLOCK = {"elapsed_s", "sim_wall_s"}  # SPEC 10: the only fields allowed to differ
 
 
@@ -54,6 +56,30 @@ def test_same_scenario_and_seed_give_identical_results(two_runs):
         assert without_wall_clock(ra) == without_wall_clock(rb), name
 
 
+def processes_with(text: str) -> list[int]:
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and int(entry.name) != os.getpid():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            except OSError:
+                continue
+            if text in cmdline:
+                found.append(int(entry.name))
+    return found
+
+
+def wait_for_no_process_with(text: str, timeout: float = 10.0) -> bool:
+    import time
+
+    deadline = time.monotonic() + timeout
+    while processes_with(text):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    return True
+
+
 def test_a_killed_run_leaves_all_or_nothing(tmp_path):
     """SIGKILL `dubious-sim run` at several moments, replacing the same folder with --force:
     the folder is always whole (this run's or the previous one's) or absent."""
@@ -76,6 +102,8 @@ def test_a_killed_run_leaves_all_or_nothing(tmp_path):
         else:
             assert not any(outcomes), "a finished result disappeared"
     assert outcomes[3], "the unhurried run must finish"
+    # The forked baseline planner dies with its parent (same command line: it was forked).
+    assert wait_for_no_process_with(str(out)), "a killed run left a process behind"
     assert not all(outcomes), "no run was killed mid-way"
     # The next run clears what the killed ones left half-built beside the folder.
     assert cli.main(["run", "fig3a", "--out", str(out), "--quiet", "--force",
@@ -198,3 +226,85 @@ def test_force_refuses_a_file(capsys, tmp_path):
     out.write_text("keep me")
     assert cli.main(["plan", "fig3a", "--iterations", "10", "--out", str(out), "--force"]) == 2
     assert out.read_text() == "keep me"
+
+
+# --- output folders (outputs.output_folder) ------------------------------------------------------
+
+def make_result(out: Path) -> None:
+    with outputs.output_folder(out) as work:
+        (work / "plan.json").write_text("{}")
+
+
+def test_force_replaces_only_an_unchanged_result_folder(tmp_path):
+    out = tmp_path / "r"
+    make_result(out)
+    with outputs.output_folder(out, force=True) as work:  # unchanged: replaced
+        (work / "plan.json").write_text('{"new": 1}')
+    assert (out / "plan.json").read_text() == '{"new": 1}'
+    (out / "holiday.png").write_bytes(b"\x89PNG")  # the user adds a file: now it is theirs
+    with pytest.raises(OutputError, match="is not a dubious-sim result folder"):
+        with outputs.output_folder(out, force=True):
+            pass
+    assert (out / "holiday.png").exists()
+
+
+def test_force_refuses_a_folder_of_look_alike_files(tmp_path):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    (photos / "holiday.png").write_bytes(b"\x89PNG")
+    (photos / "table.json").write_text("{}")
+    with pytest.raises(OutputError, match="not a dubious-sim result folder"):
+        with outputs.output_folder(photos, force=True):
+            pass
+    assert sorted(p.name for p in photos.iterdir()) == ["holiday.png", "table.json"]
+
+
+def test_a_folder_that_appears_meanwhile_is_left_alone(tmp_path):
+    out = tmp_path / "race"
+    with pytest.raises(OutputError, match="race: already exists"):  # checked again at the end
+        with outputs.output_folder(out) as work:
+            (work / "plan.json").write_text("{}")
+            out.mkdir()
+            (out / "theirs.txt").write_text("keep")
+    assert [p.name for p in out.iterdir()] == ["theirs.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["race"]  # no partial left
+
+
+def test_failure_removes_the_folders_it_created_and_names_the_real_path(tmp_path):
+    out = tmp_path / "new" / "deeper" / "r"
+    with pytest.raises(OutputError) as caught:
+        with outputs.output_folder(out) as work:
+            raise OutputError(f"{work / 'figure.png'}: cannot write: No space left on device")
+    assert str(caught.value) == f"{out / 'figure.png'}: cannot write: No space left on device"
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("name", [".", ".."])
+def test_dot_is_not_an_output_folder(tmp_path, monkeypatch, name):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(OutputError, match="expected the name of a folder to create"):
+        with outputs.output_folder(Path(name), force=True):
+            pass
+
+
+def test_a_broken_symlink_or_a_file_in_the_way(tmp_path):
+    (tmp_path / "link").symlink_to(tmp_path / "missing")
+    with pytest.raises(OutputError, match="link: already exists"):
+        with outputs.output_folder(tmp_path / "link"):
+            pass
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(OutputError, match=r"afile/sub: .*afile is not a folder"):
+        with outputs.output_folder(tmp_path / "afile" / "sub"):
+            pass
+
+
+def test_a_run_too_long_to_simulate_is_refused_before_planning(capsys, tmp_path):
+    text = scenario.shipped_text("fig3a").replace("max_velocity = [1.0, 1.0]",
+                                                  "max_velocity = [0.01, 0.01]")
+    (tmp_path / "slow.toml").write_text(text)
+    out = tmp_path / "o"
+    assert cli.main(["run", str(tmp_path / "slow.toml"), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err == ("trajectory lasts at least 1000 s: longer than the 600 s cap on simulated "
+                   "time; raise robot.max_velocity or use a smaller map\n")
+    assert list(tmp_path.iterdir()) == [tmp_path / "slow.toml"]
