@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-import concurrent.futures
 import contextlib
+import ctypes
 import dataclasses
 import multiprocessing
+import os
+import signal
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -111,6 +114,14 @@ def plan(scenario: Scenario, *, snapshots: Sequence[int] = (),
                 candidates=tuple(tried) if scenario.strategy == "auto" else ())
 
 
+def as_planned(scenario: Scenario, found: Plan) -> Scenario:
+    """The scenario with the decoy goal the plan used ("auto" may pick another), so that
+    illeg_decoy and the "(decoy)" labels refer to the goal the robot actually used."""
+    if found.strategy not in ALPHA:  # the straight line: nothing was chosen
+        return scenario
+    return dataclasses.replace(scenario, decoy_goal=found.decoy_goal)
+
+
 def full_observer(scenario: Scenario, name: str, motive: float) -> Observer:
     """An observer whose region is all of E."""
     xmin, ymin, xmax, ymax = scenario.bounds
@@ -155,13 +166,35 @@ def _planned_baselines(scenario: Scenario) -> dict[str, Plan]:
     return {label: p for label, p in found.items() if p is not None}
 
 
+def _die_with_parent() -> None:
+    """In the forked planner: end when the parent ends, even by SIGKILL; leave Ctrl-C to it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:  # Linux: PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() == 1:  # the parent died before prctl took effect
+        os._exit(1)
+
+
+def _baseline_worker(scenario: Scenario, conn: Any) -> None:
+    _die_with_parent()
+    try:
+        conn.send(("ok", _planned_baselines(scenario)))
+    except BaseException as exc:  # reported to the parent, which raises it
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    finally:
+        conn.close()
+
+
 @contextlib.contextmanager
 def baselines_in_background(scenario: Scenario) -> Iterator[Callable[[], dict[str, Plan]]]:
-    """Plan every defined baseline in a second process while the caller does other work.
+    """Plan every defined baseline in a forked process while the caller does other work.
 
     The baselines' STOMP runs are independent of the DUBIOUS one, so on two cores they overlap
     it; each plan seeds its own generator, so the paths are the same as planned in-process.
-    Falls back to planning on demand where fork is unavailable.
+    The helper dies with this process (even on SIGKILL) and is killed when the block exits
+    early. Falls back to planning on demand where fork is unavailable.
 
     Yields:
         A function that waits for and returns {label: Plan}.
@@ -171,6 +204,25 @@ def baselines_in_background(scenario: Scenario) -> Iterator[Callable[[], dict[st
     except ValueError:
         yield lambda: _planned_baselines(scenario)
         return
-    with concurrent.futures.ProcessPoolExecutor(1, mp_context=context) as pool:
-        pending = pool.submit(_planned_baselines, scenario)
-        yield pending.result
+    receiver, sender = context.Pipe(duplex=False)
+    worker = context.Process(target=_baseline_worker, args=(scenario, sender), daemon=True)
+    worker.start()
+    sender.close()
+
+    def result() -> dict[str, Plan]:
+        try:
+            status, value = receiver.recv()
+        except EOFError:
+            raise RuntimeError(f"the baseline planner process died (exit code "
+                               f"{worker.exitcode})") from None
+        if status != "ok":
+            raise RuntimeError(f"planning the baselines failed: {value}")
+        return value
+
+    try:
+        yield result
+    finally:
+        receiver.close()
+        if worker.is_alive():
+            worker.kill()
+        worker.join()
