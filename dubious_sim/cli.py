@@ -97,6 +97,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def one_line(message: str) -> str:
+    """SPEC 11's one line: an engine's multi-line text (e.g. ruckig's input dump) joined up."""
+    return "; ".join(line.strip() for line in message.splitlines() if line.strip())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: returns the exit status (0 ok, 2 bad input, 1 internal failure)."""
     try:
@@ -105,13 +110,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return pipeline.dispatch(args)
     except DubiousError as exc:
-        print(exc, file=sys.stderr)  # the message names the file or argument itself
+        print(one_line(str(exc)), file=sys.stderr)  # the message names the file or field
         return exc.exit_status
     except KeyboardInterrupt:
         print("dubious-sim: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:
-        print(f"dubious-sim: internal error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        print(one_line(f"dubious-sim: internal error: {type(exc).__name__}: {exc}"),
+              file=sys.stderr)
         return 1
 
 

@@ -76,7 +76,12 @@ def _title(s: Scenario) -> str:
 def _strategy_text(s: Scenario, found: planner.Plan) -> str:
     if s.strategy != "auto":
         return found.strategy
-    return f"{found.strategy}, decoy {found.decoy_goal}: auto's best of {len(found.candidates)}"
+    decoy = f", decoy {found.decoy_goal}" if found.decoy_goal is not None else ""
+    return f"{found.strategy}{decoy}: auto's best of {_count(len(found.candidates), 'candidate')}"
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def default_out(args: argparse.Namespace, s: Scenario, suffix: str = "") -> Path:
@@ -93,8 +98,8 @@ def list_scenarios(args: argparse.Namespace) -> int:
 
 def validate(args: argparse.Namespace) -> int:
     s = scenario.load(args.scenario)
-    print(f"{args.scenario}: ok ({len(s.goals)} goals, {len(s.observers)} observers, "
-          f"strategy {s.strategy})")
+    print(f"{args.scenario}: ok ({_count(len(s.goals), 'goal')}, "
+          f"{_count(len(s.observers), 'observer')}, strategy {s.strategy})")
     return 0
 
 
@@ -114,7 +119,8 @@ def plan(args: argparse.Namespace) -> int:
         progress.show(f"STOMP on {s.name}")
         found = planner.plan(s, callback=progress.stomp(s.planner.iterations))
         progress.close()
-        record = outputs.plan_record(s, found, scores.evaluate(s, found.waypoints))
+        used = planner.as_planned(s, found)
+        record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
         outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
     print(f"{out / 'plan.json'}: J = {record['objective']:.3f} with strategy "
           f"{_strategy_text(s, found)} "
@@ -139,10 +145,16 @@ def run(args: argparse.Namespace) -> int:
                            & set(range(iterations + 1)))
         show(f"STOMP on {s.name} (baselines alongside)")
         with planner.baselines_in_background(s) as baselines:
-            found = planner.plan(s, snapshots=snapshots, callback=progress.stomp(iterations))
-            # Imported after the baselines' process forked (no engine threads get forked), and
-            # the timing and simulation below overlap its planning.
+            # Imported after the baselines' process forked (no engine threads get forked); the
+            # planning, timing and simulation below overlap the baselines' planning.
             from dubious_sim import belief, figures, recording, timing, tracking, visibility
+
+            recording.check_enabled()  # before the work, not after it
+            tracking.check_duration(timing.duration_lower_bound(  # no plan is faster than this
+                scores.straight_line(s.start, s.goal_position, s.planner.waypoints), s.robot),
+                at_least=True)
+            found = planner.plan(s, snapshots=snapshots, callback=progress.stomp(iterations))
+            used = planner.as_planned(s, found)
 
             show("timing with ruckig")
             trajectory = timing.time_parameterize(found.waypoints, s.robot)
@@ -153,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
                                        s.log_prior, duration=trajectory.duration,
                                        n_waypoints=s.planner.waypoints)
             show("writing results")
-            record = outputs.plan_record(s, found, scores.evaluate(s, found.waypoints))
+            record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
             outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
             tracking.write_trajectory_csv(work / "trajectory.csv", log)
             summary = tracking.tracking_summary(log, trajectory, found.waypoints)
@@ -166,10 +178,10 @@ def run(args: argparse.Namespace) -> int:
         assert found.result is not None
         error = np.linalg.norm(log.executed - log.reference, axis=1)
         recording.write_recording(work / "recording.rrd", recording.Review(
-            scenario=s, paths=paths, snapshots=found.result.snapshots, sim_time=log.time,
+            scenario=used, paths=paths, snapshots=found.result.snapshots, sim_time=log.time,
             reference=log.reference, executed=log.executed, beliefs=live_by_name,
             tracking_error=error))
-        figures.plan_figure(work / "figure.png", s, paths, live_by_name, log.time,
+        figures.plan_figure(work / "figure.png", used, paths, live_by_name, log.time,
                             title=_title(s))
         progress.close()
     print(f"{s.name}: J = {record['objective']:.3f} (strategy {_strategy_text(s, found)}), "

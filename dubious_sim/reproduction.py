@@ -48,6 +48,12 @@ PAPER_TABLE: dict[tuple[str, str, str], tuple[float | None, float | None, float 
     ("fig6b", "dubious", "green"): (0.369, None, None),
     ("fig6b", "dubious", "red"): (0.368, 0.152, None),
 }
+# The paper prints one block per figure: the straight and max-decoy rows of figure 3b and the
+# straight rows of figure 4 belong to both strategies' scenarios (the paths are the same).
+PAPER_TABLE |= {("fig3b-ambiguous", label, "red"): PAPER_TABLE[("fig3b-decoy", label, "red")]
+                for label in ("straight", "max-decoy")}
+PAPER_TABLE |= {("fig4-ambiguous", "straight", o): PAPER_TABLE[("fig4-decoy", "straight", o)]
+                for o in ("green", "red")}
 
 
 @dataclass(frozen=True)

@@ -41,7 +41,7 @@ def test_validate_by_id_and_by_path(capsys, tmp_path):
     for source in ("fig3a", str(path)):
         status, out, err = run_cli(capsys, "validate", source)
         assert (status, err) == (0, "")
-        assert out.startswith(f"{source}: ok (3 goals, 1 observers")
+        assert out.startswith(f"{source}: ok (3 goals, 1 observer, strategy decoy)")
 
 
 def test_evaluate_prints_the_spec_12_fixture(capsys, tmp_path):
@@ -65,7 +65,8 @@ def test_plan_writes_plan_json_and_evaluate_reads_it_back(capsys, tmp_path):
     status, stdout, err = run_cli(capsys, "plan", "fig4-decoy", "--out", str(out),
                                   "--iterations", "200", "--seed", "3")
     assert (status, err) == (0, "")
-    assert sorted(p.name for p in out.iterdir()) == ["plan.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".dubious-sim", "plan.json"]
+    assert (out / ".dubious-sim").read_text() == "plan.json\n"  # what --force may replace
     record = json.loads((out / "plan.json").read_text())
     for key in ("scenario", "settings", "seed", "elapsed_s", "waypoints", "objective",
                 "strategy", "observers", "beliefs"):
@@ -142,3 +143,34 @@ def test_the_api_example_script_runs():
     lines = done.stdout.splitlines()
     assert lines[0].startswith("dubious   J = ") and lines[1].startswith("straight  J = 0.385")
     assert "tracked with max error" in lines[2]
+
+
+def test_an_engine_error_with_many_lines_is_printed_as_one(capsys, monkeypatch):
+    from dubious_sim import pipeline
+    from dubious_sim.errors import TimingError
+
+    def fail(args):
+        raise TimingError("segment 3 (waypoint 3 -> 4): ruckig refused:\n  input dump\n  more\n")
+
+    monkeypatch.setitem(pipeline.COMMANDS, "validate", fail)
+    assert cli.main(["validate", "fig3a"]) == 1
+    assert capsys.readouterr().err == \
+        "segment 3 (waypoint 3 -> 4): ruckig refused:; input dump; more\n"
+
+
+def test_auto_scores_illeg_decoy_against_the_decoy_it_chose(capsys, tmp_path):
+    out = tmp_path / "auto"
+    assert cli.main(["plan", "fig3b-decoy", "--strategy", "auto", "--iterations", "60",
+                     "--out", str(out)]) == 0
+    record = json.loads((out / "plan.json").read_text())
+    s = scenario.load("fig3b-decoy")
+    assert record["decoy_goal"] == "G2" != s.decoy_goal  # auto chose another decoy
+    import dataclasses
+
+    import numpy as np
+
+    from dubious_sim import scores
+    chosen = dataclasses.replace(s, decoy_goal=record["decoy_goal"])
+    e = scores.evaluate(chosen, np.array(record["waypoints"]))
+    assert [o["illeg_decoy"] for o in record["observers"]] == pytest.approx(
+        e.scores.illeg_decoy.tolist(), abs=1e-12)
