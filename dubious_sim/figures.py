@@ -8,6 +8,7 @@ from typing import Any
 
 import matplotlib
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
@@ -26,6 +27,12 @@ BELIEF_PANEL_IN = 1.5
 """Height of one belief panel under the map [in]."""
 MAX_SNAPSHOT_PANELS = 9
 """Most STOMP snapshots drawn in one figure (3 x 3 panels)."""
+MAX_MAP_TALLNESS = 1.5
+"""A map panel is at most this many times as tall as its column of the figure is wide; a
+taller map is drawn narrower (equal axes), not the figure taller."""
+MIN_MAP_TALLNESS = 0.25
+"""A map panel is at least this many times as tall as its column is wide; a flatter map leaves
+room above and below, so the panel still holds its legend and labels."""
 
 _LINES: dict[str, dict[str, Any]] = {
     "dubious": {"lw": 2.6, "ls": "-", "zorder": 6},
@@ -44,7 +51,8 @@ NEGATIVE_COLOR = hex_color(palette.NEGATIVE_COLOR)
 # Fixed style, whatever the user's matplotlibrc says: figures are compared across machines.
 RC: dict[Any, Any] = {"font.size": 8.0, "axes.titlesize": 8.5, "legend.fontsize": 7.0,
                       "axes.linewidth": 0.8, "font.family": "DejaVu Sans",
-                      "figure.facecolor": "white", "savefig.facecolor": "white"}
+                      "figure.facecolor": "white", "savefig.facecolor": "white",
+                      "text.usetex": False}  # _literal escapes for matplotlib's own mathtext
 
 
 def plan_figure(path: Path, scenario: Scenario, paths: dict[str, np.ndarray],
@@ -52,9 +60,11 @@ def plan_figure(path: Path, scenario: Scenario, paths: dict[str, np.ndarray],
                 time_label: str = "time [s]") -> None:
     """The map with regions, goals and paths, and under it P(G_i) over time per observer.
 
-    The figure is `WIDTH_IN` wide at `DPI`; its height is the map's (equal axes) plus
-    `BELIEF_PANEL_IN` per observer that has beliefs. Belief panels follow the scenario's
-    observer order and shade in grey the time before the observer first sees the robot.
+    The figure is `WIDTH_IN` wide at `DPI`; its height is the map's (equal axes; between
+    `MIN_MAP_TALLNESS` and `MAX_MAP_TALLNESS` times the figure's width, however tall or flat the
+    map) plus `BELIEF_PANEL_IN` per observer that has beliefs. Belief panels follow the
+    scenario's observer order and shade in grey the time before the observer first sees the
+    robot. Every text (names, labels, title) is drawn as it is, never as math markup.
 
     Args:
         path: the PNG to write; a temporary file in the same folder is renamed onto it.
@@ -73,25 +83,27 @@ def plan_figure(path: Path, scenario: Scenario, paths: dict[str, np.ndarray],
     for label, waypoints in paths.items():
         checked_array(waypoints, f"paths[{label!r}]", (None, 2))
     shown = _observers_with_beliefs(scenario, beliefs, (t.size, len(scenario.goals)))
-    map_in = _map_height(scenario, WIDTH_IN * 0.62)
+    map_in = _map_height(scenario, WIDTH_IN * 0.62, WIDTH_IN)
     height = map_in + BELIEF_PANEL_IN * len(shown)
     with matplotlib.rc_context(RC):
         fig = Figure(figsize=(WIDTH_IN, height), dpi=DPI, layout="constrained")
         grid = fig.add_gridspec(1 + len(shown), 1,
                                 height_ratios=[map_in] + [BELIEF_PANEL_IN] * len(shown))
         ax = fig.add_subplot(grid[0])
-        _draw_map(ax, scenario)
+        handles = _draw_map(ax, scenario)
         for label, waypoints in paths.items():
-            _draw_path(ax, label, np.asarray(waypoints, dtype=float))
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
-        fig.suptitle(title if title is not None else scenario.name, wrap=True)
+            handles.append(_draw_path(ax, label, np.asarray(waypoints, dtype=float)))
+        # The handles given: matplotlib would leave out a label that starts with "_".
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                  borderaxespad=0.0)
+        fig.suptitle(_literal(title if title is not None else scenario.name), wrap=True)
         first = None
         for k, obs in enumerate(shown):
             panel = fig.add_subplot(grid[1 + k], sharex=first)
             first = first or panel
             _draw_belief(panel, scenario, obs, t, np.asarray(beliefs[obs.name], dtype=float))
             if k == len(shown) - 1:
-                panel.set_xlabel(time_label)
+                panel.set_xlabel(_literal(time_label))
             else:
                 panel.tick_params(labelbottom=False)
         _save(fig, Path(path))
@@ -102,7 +114,8 @@ def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndar
     """STOMP's over-optimisation: the map with the DUBIOUS path at each snapshot iteration.
 
     One panel per iteration in increasing order (up to 3 per row; 4 as a 2 x 2 grid), the figure
-    `WIDTH_IN` wide at `DPI`; the straight line STOMP starts from is drawn faint for reference.
+    `WIDTH_IN` wide at `DPI`, each map between `MIN_MAP_TALLNESS` and `MAX_MAP_TALLNESS` times its
+    column's width tall; the straight line STOMP starts from is drawn faint for reference.
     Of more than `MAX_SNAPSHOT_PANELS` snapshots, that many evenly spaced ones are drawn, the
     first and the last included (the recording keeps them all).
 
@@ -126,7 +139,7 @@ def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndar
         checked_array(snapshots[k], f"snapshots[{k}]", (None, 2))
     columns = 2 if len(iterations) == 4 else min(3, len(iterations))
     rows = -(-len(iterations) // columns)
-    panel_h = _map_height(scenario, WIDTH_IN / columns * 0.8) + 0.25
+    panel_h = _map_height(scenario, WIDTH_IN / columns * 0.8, WIDTH_IN / columns) + 0.25
     straight = np.array([scenario.start, scenario.goal_position])
     with matplotlib.rc_context(RC):
         fig = Figure(figsize=(WIDTH_IN, panel_h * rows + 0.25), dpi=DPI, layout="constrained")
@@ -141,7 +154,8 @@ def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndar
             ax.label_outer()
         for ax in list(axes.flat)[len(iterations):]:
             ax.set_visible(False)
-        fig.suptitle(title if title is not None else f"{scenario.name}: STOMP iterations")
+        fig.suptitle(_literal(title if title is not None
+                              else f"{scenario.name}: STOMP iterations"))
         _save(fig, Path(path))
 
 
@@ -149,20 +163,26 @@ def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndar
 # Drawing
 
 
-def _draw_map(ax: Axes, scenario: Scenario) -> None:
-    """Bounds, observer regions (green / red, stronger with |M_o|), start and goals."""
+def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
+    """Bounds, observer regions (green / red, stronger with |M_o|), start and goals.
+
+    Returns:
+        The artists for the legend: one per observer region, and the start.
+    """
     xmin, ymin, xmax, ymax = scenario.bounds
     pad = 0.03 * max(xmax - xmin, ymax - ymin)
     ax.add_patch(Polygon([(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)], closed=True,
                          fill=False, ec="#3c3c3c", lw=1.2, zorder=1))
+    handles: list[Artist] = []
     for obs in scenario.observers:
         color = POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR
         strength = abs(obs.motive)
-        ax.add_patch(Polygon(obs.region_array, closed=True,
-                             fc=to_rgba(color, 0.06 + 0.16 * strength),
-                             ec=to_rgba(color, 0.45 + 0.55 * strength), lw=0.8 + 1.4 * strength,
-                             zorder=2, label=f"{obs.name} (M={obs.motive:+.2f})"))
-    ax.plot(*scenario.start, marker="s", ms=6, color="black", ls="none", zorder=7, label="start")
+        handles.append(ax.add_patch(Polygon(
+            obs.region_array, closed=True, fc=to_rgba(color, 0.06 + 0.16 * strength),
+            ec=to_rgba(color, 0.45 + 0.55 * strength), lw=0.8 + 1.4 * strength, zorder=2,
+            label=_literal(f"{obs.name} (M={obs.motive:+.2f})"))))
+    handles += ax.plot(*scenario.start, marker="s", ms=6, color="black", ls="none", zorder=7,
+                       label="start")
     size = max(xmax - xmin, ymax - ymin)
     for i, (goal, text) in enumerate(zip(scenario.goals, goal_labels(scenario), strict=True)):
         true = i == scenario.true_index
@@ -170,42 +190,50 @@ def _draw_map(ax: Axes, scenario: Scenario) -> None:
                 mew=0.6, color=GOAL_COLORS[i % len(GOAL_COLORS)], ls="none", zorder=7)
         # Labels to the right of the goal, or to its left near the right edge of the map.
         left = goal.position[0] > xmax - 0.2 * (xmax - xmin)
-        ax.text(goal.position[0] + (-0.025 if left else 0.025) * size, goal.position[1], text,
-                fontsize=7.5, va="center", ha="right" if left else "left", zorder=8)
+        ax.text(goal.position[0] + (-0.025 if left else 0.025) * size, goal.position[1],
+                _literal(text), fontsize=7.5, va="center", ha="right" if left else "left",
+                zorder=8)
     ax.set_xlim(xmin - pad, xmax + pad)
     ax.set_ylim(ymin - pad, ymax + pad)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
+    return handles
 
 
-def _draw_path(ax: Axes, label: str, waypoints: np.ndarray) -> None:
-    """One plan; DUBIOUS bold with its waypoints dotted, baselines thin and dashed."""
+def _draw_path(ax: Axes, label: str, waypoints: np.ndarray) -> Artist:
+    """One plan; DUBIOUS bold with its waypoints dotted, baselines thin and dashed.
+
+    Returns:
+        The artist for the legend.
+    """
     style = PLAN_STYLES.get(label, OTHER_PLAN_STYLE)
-    ax.plot(waypoints[:, 0], waypoints[:, 1], label=label, **style)
+    (line,) = ax.plot(waypoints[:, 0], waypoints[:, 1], label=_literal(label), **style)
     if label == "dubious":
         ax.plot(waypoints[:, 0], waypoints[:, 1], ls="none", marker="o", ms=2.2,
                 color=style["color"], zorder=style["zorder"])
+    return line
 
 
 def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
                  belief: np.ndarray) -> None:
     """P(G_i) over time, one line per goal; grey where the observer has seen nothing yet."""
     unseen = ~np.any(belief > 0, axis=1)
+    handles: list[Artist] = []
     if unseen.any():
-        ax.fill_between(t, 0.0, 1.0, where=unseen, color="#e6e6e6", lw=0,
-                        transform=ax.get_xaxis_transform(), label="not seen yet")
+        handles.append(ax.fill_between(t, 0.0, 1.0, where=unseen, color="#e6e6e6", lw=0,
+                                       transform=ax.get_xaxis_transform(), label="not seen yet"))
     for i, text in enumerate(goal_labels(scenario)):
         true = i == scenario.true_index
-        ax.plot(t, belief[:, i], color=GOAL_COLORS[i % len(GOAL_COLORS)], lw=2.0 if true else 1.3,
-                label=text)
+        handles += ax.plot(t, belief[:, i], color=GOAL_COLORS[i % len(GOAL_COLORS)],
+                           lw=2.0 if true else 1.3, label=_literal(text))
     ax.set_ylim(-0.03, 1.03)
     ax.set_ylabel("P(G)")
     if t.size:
         ax.set_xlim(t[0], t[-1])
-    ax.set_title(f"{obs.name} (M={obs.motive:+.2f})", loc="left", color=(
+    ax.set_title(_literal(f"{obs.name} (M={obs.motive:+.2f})"), loc="left", color=(
         POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR))
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.grid(alpha=0.3, lw=0.5)
 
 
@@ -225,10 +253,25 @@ def _save(fig: Figure, path: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def _map_height(scenario: Scenario, map_width_in: float) -> float:
-    """Height of a map of the given width with equal axes, labels included [in]."""
+def _literal(text: str) -> str:
+    """`text` escaped so that matplotlib draws it as it is, not as math ("$...$" markup).
+
+    Every "$" becomes a backslash and "$", which matplotlib draws as "$" (a backslash already
+    before a "$" stays drawn too).
+    """
+    return text.replace("$", r"\$")
+
+
+def _map_height(scenario: Scenario, map_width_in: float, column_in: float) -> float:
+    """Height of a map panel, labels included [in].
+
+    The height of a map `map_width_in` wide with equal axes, kept between `MIN_MAP_TALLNESS`
+    and `MAX_MAP_TALLNESS` times `column_in`, the width of the figure's column that holds it:
+    a very tall map is then drawn narrower, a very flat one with room around it.
+    """
     xmin, ymin, xmax, ymax = scenario.bounds
-    return map_width_in * (ymax - ymin) / (xmax - xmin) + 0.6
+    height = map_width_in * (ymax - ymin) / (xmax - xmin)
+    return float(np.clip(height, MIN_MAP_TALLNESS * column_in, MAX_MAP_TALLNESS * column_in)) + 0.6
 
 
 def _observers_with_beliefs(scenario: Scenario, beliefs: dict[str, np.ndarray],

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import uuid
 from dataclasses import dataclass
@@ -28,6 +29,11 @@ STOMP_ITER = "stomp_iter"
 """Timeline of the STOMP snapshots, a sequence (iteration number)."""
 TRAIL_RATE_HZ = 50.0
 """Rate of the robot's trail segments [Hz]; the position itself keeps the full rate."""
+RERUN_ENV = "RERUN"
+"""Environment variable with which Rerun turns logging on or off."""
+_RERUN_OFF = frozenset({"0", "false", "off"})
+"""Values of `RERUN_ENV` (any case) that disable Rerun; any other value leaves it on."""
+
 
 @dataclass(frozen=True)
 class Review:
@@ -74,6 +80,22 @@ class Review:
             _finite(belief, f"beliefs[{name!r}]", (n_steps, len(sc.goals)))
 
 
+def check_enabled() -> None:
+    """Fail now, before any work, if Rerun is disabled and no recording could be written.
+
+    Rerun decides per recording stream from the `RERUN` environment variable: 0, false or off
+    (any case) disable it, and a disabled stream ignores every call, the writing of the file
+    included. The variable is read here the way Rerun reads it, without making a stream (a
+    disabled one prints Rerun's own warnings, on every call and at exit).
+
+    Raises:
+        OutputError: Rerun is disabled.
+    """
+    reason = _disabled()
+    if reason is not None:
+        raise OutputError(f"{reason}; unset it to write recording.rrd")
+
+
 def write_recording(path: Path, review: Review, *, application_id: str = "dubious-sim",
                     recording_id: str | None = None) -> None:
     """Write the review of one run to a Rerun .rrd file, atomically.
@@ -86,6 +108,9 @@ def write_recording(path: Path, review: Review, *, application_id: str = "dubiou
     they are; a static mirror transform on `world` makes y point up in Rerun's 2-D view (which
     draws y downwards).
 
+    The recording is made in memory and written by this function, not by Rerun's file sink
+    (whose writer thread fails with its own log lines, or hangs, when the disk fills up).
+
     Args:
         path: the .rrd to write; a temporary file in the same folder is renamed onto it.
         review: what to record.
@@ -94,37 +119,58 @@ def write_recording(path: Path, review: Review, *, application_id: str = "dubiou
             that rewriting a run replaces it in a viewer instead of adding a copy.
 
     Raises:
-        OutputError: the file cannot be written, or Rerun is disabled (`RERUN=off`).
+        OutputError: the file cannot be written (no folder, disk full, ...), or Rerun is
+            disabled (`RERUN=off`); nothing is left behind, an existing file is kept whole.
     """
     path = Path(path)
+    reason = _disabled()
+    if reason is not None:
+        raise OutputError(f"{path}: cannot write the recording: {reason}; unset it")
     if recording_id is None:
         recording_id = str(uuid.uuid5(uuid.NAMESPACE_URL, f"dubious-sim/{review.scenario.name}"))
     if not path.parent.is_dir():
         raise OutputError(f"{path}: cannot write the recording: no folder {path.parent}")
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     rec = rr.RecordingStream(application_id, recording_id=recording_id, send_properties=False)
-    if not rr.is_enabled(rec):
-        raise OutputError(f"{path}: cannot write the recording: Rerun is disabled (RERUN=off)")
+    if not rr.is_enabled(rec):  # disabled some other way than RERUN: calls would be ignored
+        raise OutputError(f"{path}: cannot write the recording: Rerun is disabled")
     try:
         rec.set_log_time_enabled(False)
         rec.set_log_tick_enabled(False)
-        try:
-            rec.save(tmp, default_blueprint=_blueprint(review))
-        except RuntimeError as exc:  # Rerun's "Failed to create file: ..."
-            raise OutputError(f"{path}: cannot write the recording: {exc}") from None
+        memory = rec.memory_recording()
+        # Made active, not only the default: in memory the recording comes before its blueprint
+        # (a file sink writes the blueprint first), and a viewer that meets the recording first
+        # lays it out by its own heuristics and keeps that. Active, every file opens with the
+        # layout of its own scenario (bounds, one plot per observer).
+        rec.send_blueprint(_blueprint(review), make_active=True, make_default=True)
         rec.send_recording_name(review.scenario.name)
         _log_map(rec, review)
         _log_run(rec, review)
-        rec.flush()
-        rec.disconnect()  # closes the file, footer included
-        if not tmp.is_file():
-            raise OutputError(f"{path}: cannot write the recording: Rerun wrote nothing")
+        data = memory.drain_as_bytes()  # flushes the stream first
+    finally:
+        rec.disconnect()
+    _write_atomic(path, data)
+
+
+def _disabled() -> str | None:
+    """Why Rerun is disabled by the environment (as Rerun reads it), or None if it is not."""
+    value = os.environ.get(RERUN_ENV)
+    if value is None or value.lower() not in _RERUN_OFF:
+        return None
+    return f"Rerun is disabled ({RERUN_ENV}={value} in the environment)"
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    """Write `data` to a temporary file next to `path`, then rename it onto `path`."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as file:
+            file.write(data)
         os.replace(tmp, path)
     except OSError as exc:
         raise OutputError(f"{path}: cannot write the recording: {exc.strerror or exc}") from None
     finally:
-        rec.disconnect()  # also on failure: no writer left behind on the deleted temporary
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -7,8 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from matplotlib import cbook
 from matplotlib import image as mpimg
+from matplotlib.figure import Figure
+from matplotlib.text import Text
 
+from dubious_sim import figures
 from dubious_sim.errors import OutputError
 from dubious_sim.figures import (
     BELIEF_PANEL_IN,
@@ -172,3 +176,139 @@ def test_subset_of_observers_and_many_goals(tmp_path: Path) -> None:
     plan_figure(no_beliefs, dataclasses.replace(scenario), paths, {}, times)
     assert read_png(out).shape[0] - read_png(no_beliefs).shape[0] == pytest.approx(
         BELIEF_PANEL_IN * DPI, abs=2)
+
+
+MARKUP = r"$\undefinedcmd$"
+"""A name in matplotlib's math markup that its parser rejects (a multi-line exception)."""
+
+
+def renamed(scenario: Scenario, observer: str, goal: str) -> Scenario:
+    """`scenario` with its first observer and its true goal renamed."""
+    first = dataclasses.replace(scenario.observers[0], name=observer)
+    goals = tuple(dataclasses.replace(g, name=goal) if g.name == scenario.true_goal else g
+                  for g in scenario.goals)
+    return dataclasses.replace(scenario, observers=(first, *scenario.observers[1:]), goals=goals,
+                               true_goal=goal)
+
+
+@pytest.fixture
+def drawn(monkeypatch: pytest.MonkeyPatch) -> list[Figure]:
+    """The figures saved while the test runs (saved as usual)."""
+    saved: list[Figure] = []
+    save = figures._save
+
+    def keep(fig: Figure, path: Path) -> None:
+        saved.append(fig)
+        save(fig, path)
+
+    monkeypatch.setattr(figures, "_save", keep)
+    return saved
+
+
+def shown_texts(fig: Figure) -> list[str]:
+    """Every non-empty text of `fig` as drawn; fails if one would be parsed as math."""
+    shown = []
+    for text in fig.findobj(Text):
+        raw = text.get_text()
+        if not raw:
+            continue
+        assert not (text.get_parse_math() and cbook.is_math_text(raw)), raw
+        shown.append(raw.replace(r"\$", "$") if text.get_parse_math() else raw)
+    return shown
+
+
+@pytest.mark.parametrize("name", [MARKUP, "$x$ and $y$", "cost $5", r"a\$b"])
+def test_user_text_is_drawn_literally(tmp_path: Path, fig4: Scenario, drawn: list[Figure],
+                                      name: str) -> None:
+    scenario = renamed(dataclasses.replace(fig4, description=name), f"obs {name}",
+                       f"goal {name}")
+    paths, snapshots, times, beliefs = synthetic_plan(scenario)
+    paths[f"path {name}"] = paths.pop("max-decoy")
+    plan_figure(tmp_path / "plan.png", scenario, paths, beliefs, times, title=f"title {name}")
+    snapshot_figure(tmp_path / "snapshots.png", scenario, snapshots, title=f"title {name}")
+    snapshot_figure(tmp_path / "default.png", scenario, snapshots)
+    plan, snaps, default = (shown_texts(fig) for fig in drawn)
+    for expected in (f"title {name}", f"obs {name} (M=+1.00)", f"goal {name} (true)",
+                     f"path {name}"):
+        assert expected in plan, expected
+    assert sum(text == f"obs {name} (M=+1.00)" for text in plan) == 2  # map legend, panel title
+    assert f"title {name}" in snaps and f"goal {name} (true)" in snaps
+    assert f"{scenario.name}: STOMP iterations" in default
+    for out in ("plan.png", "snapshots.png", "default.png"):
+        assert read_png(tmp_path / out)[..., :3].std() > 0.1
+
+
+def test_markup_in_a_name_is_no_parse_error(tmp_path: Path, fig4: Scenario) -> None:
+    scenario = renamed(fig4, MARKUP, MARKUP)
+    paths, snapshots, times, beliefs = synthetic_plan(scenario)
+    plan_figure(tmp_path / "plan.png", scenario, paths, beliefs, times)
+    snapshot_figure(tmp_path / "snapshots.png", scenario, snapshots)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plan.png", "snapshots.png"]
+
+
+def test_names_starting_with_an_underscore_stay_in_the_legends(tmp_path: Path, fig4: Scenario,
+                                                               drawn: list[Figure]) -> None:
+    # matplotlib leaves a label that starts with "_" out of a legend it collects itself.
+    scenario = renamed(fig4, "_north", "_exit")
+    paths, _, times, beliefs = synthetic_plan(scenario)
+    paths["_detour"] = paths.pop("max-decoy")
+    plan_figure(tmp_path / "plan.png", scenario, paths, beliefs, times)
+    (fig,) = drawn
+    legends = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
+    assert legends[0] == ["_north (M=+1.00)", "red (M=-1.00)", "start", "dubious", "straight",
+                          "_detour"]
+    for legend in legends[1:]:
+        assert legend == ["not seen yet", "G1 (decoy)", "G2", "_exit (true)"]
+
+
+def squeezed(scenario: Scenario, bounds: tuple[float, float, float, float]) -> Scenario:
+    """`scenario` mapped affinely onto `bounds` (start, goals and regions alike)."""
+    x0, y0, x1, y1 = scenario.bounds
+    u0, v0, u1, v1 = bounds
+
+    def move(p: tuple[float, float]) -> tuple[float, float]:
+        return (u0 + (p[0] - x0) / (x1 - x0) * (u1 - u0), v0 + (p[1] - y0) / (y1 - y0) * (v1 - v0))
+
+    return dataclasses.replace(
+        scenario, bounds=bounds, start=move(scenario.start),
+        goals=tuple(dataclasses.replace(g, position=move(g.position)) for g in scenario.goals),
+        observers=tuple(dataclasses.replace(o, region=tuple(move(p) for p in o.region))
+                        for o in scenario.observers))
+
+
+MAX_PIXELS = 2500
+"""Most pixels a figure may have in either direction, whatever the map's shape."""
+
+
+@pytest.mark.parametrize("bounds", [(0.0, 0.0, 1.0, 1000.0), (0.0, 0.0, 1000.0, 1.0),
+                                    (0.0, 0.0, 1.0, 1e7), (0.0, 0.0, 1e7, 1.0)])
+def test_very_tall_or_wide_maps_give_sensible_figures(tmp_path: Path, fig4: Scenario,
+                                                      drawn: list[Figure],
+                                                      bounds: tuple[float, ...]) -> None:
+    scenario = squeezed(fig4, bounds)
+    paths, snapshots, times, beliefs = synthetic_plan(scenario)
+    plan_figure(tmp_path / "plan.png", scenario, paths, beliefs, times)
+    shapes = [read_png(tmp_path / "plan.png").shape]
+    for count in (1, 4, 9):
+        out = tmp_path / f"snapshots{count}.png"
+        snapshot_figure(out, scenario, {k: snapshots[1000] for k in range(count)})
+        shapes.append(read_png(out).shape)
+    for height, width, *_ in shapes:
+        assert width == round(WIDTH_IN * DPI)
+        assert 0.25 * width <= height <= MAX_PIXELS
+    # The map keeps equal axes (it just gets narrower or flatter): one metre is as many pixels
+    # across as up.
+    for fig in drawn:
+        ax = fig.axes[0]
+        box = ax.get_window_extent()
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        assert box.width / (x1 - x0) == pytest.approx(box.height / (y1 - y0), rel=0.02)
+
+
+def test_usual_maps_keep_their_size(tmp_path: Path, fig4: Scenario) -> None:
+    # The paper's 16 m x 12 m map: the clamp on the map's height does not touch it.
+    paths, _, times, beliefs = synthetic_plan(fig4)
+    plan_figure(tmp_path / "plan.png", fig4, paths, beliefs, times)
+    map_in = WIDTH_IN * 0.62 * 12.0 / 16.0 + 0.6
+    expected = (map_in + 2 * BELIEF_PANEL_IN) * DPI
+    assert read_png(tmp_path / "plan.png").shape[0] == pytest.approx(expected, abs=2)

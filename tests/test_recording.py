@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import dataclasses
+import errno
+import json
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 import pytest
+import rerun as rr
 from rerun.chunk import RrdReader
 
+from dubious_sim import recording
 from dubious_sim.errors import OutputError
 from dubious_sim.palette import goal_labels, observer_color
 from dubious_sim.recording import Review, write_recording
@@ -298,3 +306,145 @@ def test_disabled_rerun_is_an_output_error(tmp_path: Path, fig4: Scenario,
     with pytest.raises(OutputError, match="Rerun is disabled"):
         write_recording(tmp_path / "recording.rrd", synthetic_review(fig4, duration=1.0))
     assert not list(tmp_path.iterdir())
+
+
+def test_disabled_rerun_prints_nothing_and_leaves_nothing(tmp_path: Path) -> None:
+    # In a fresh interpreter: a disabled Rerun stream prints coloured warnings (on disconnect,
+    # flush and at exit); write_recording must fail with its one line before making one.
+    code = ("import sys\n"
+            "sys.path.insert(0, sys.argv[2])\n"
+            "from pathlib import Path\n"
+            "from test_recording import synthetic_review\n"
+            "from dubious_sim.errors import OutputError\n"
+            "from dubious_sim.recording import write_recording\n"
+            "from dubious_sim.scenario import load\n"
+            "try:\n"
+            "    write_recording(Path(sys.argv[1]), synthetic_review(load('fig4-decoy'), 1.0))\n"
+            "except OutputError as exc:\n"
+            "    print(exc)\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    done = subprocess.run([sys.executable, "-c", code, str(out / "recording.rrd"),
+                           str(Path(__file__).parent)], capture_output=True, text=True,
+                          env={**os.environ, "RERUN": "off"}, timeout=120, check=True)
+    assert done.stderr == ""
+    (line,) = done.stdout.splitlines()
+    assert line.startswith(f"{out / 'recording.rrd'}: cannot write the recording: "
+                           "Rerun is disabled")
+    assert not list(out.iterdir())
+
+
+@pytest.mark.parametrize("value", ["off", "OFF", "0", "false", "False"])
+def test_check_enabled_fails_up_front_when_rerun_is_off(monkeypatch: pytest.MonkeyPatch,
+                                                        value: str) -> None:
+    monkeypatch.setenv("RERUN", value)
+    with pytest.raises(OutputError) as caught:
+        recording.check_enabled()
+    message = str(caught.value)
+    assert "\n" not in message
+    assert message.startswith(f"Rerun is disabled (RERUN={value} in the environment)")
+    assert "recording.rrd" in message
+
+
+@pytest.mark.parametrize("value", [None, "on", "1", "TRUE"])
+def test_check_enabled_passes_when_rerun_is_on(monkeypatch: pytest.MonkeyPatch,
+                                               value: str | None) -> None:
+    if value is None:
+        monkeypatch.delenv("RERUN", raising=False)
+    else:
+        monkeypatch.setenv("RERUN", value)
+    recording.check_enabled()
+
+
+def test_check_enabled_agrees_with_rerun() -> None:
+    # Rerun decides per stream from the environment; check_enabled must decide the same way.
+    # In a fresh interpreter: disabled streams print warnings at exit.
+    values = ["off", "OFF", "0", "false", "FaLsE", "on", "1", "true", "", "bogus", "no"]
+    code = ("import json, os, sys\n"
+            "import rerun as rr\n"
+            "from dubious_sim.errors import OutputError\n"
+            "from dubious_sim.recording import check_enabled\n"
+            "result = {}\n"
+            "for value in json.loads(sys.argv[1]):\n"
+            "    os.environ['RERUN'] = value\n"
+            "    stream = rr.RecordingStream('probe', send_properties=False)\n"
+            "    try:\n"
+            "        check_enabled()\n"
+            "        ours = True\n"
+            "    except OutputError:\n"
+            "        ours = False\n"
+            "    result[value] = [rr.is_enabled(stream), ours]\n"
+            "print(json.dumps(result))\n")
+    done = subprocess.run([sys.executable, "-c", code, json.dumps(values)], capture_output=True,
+                          text=True, timeout=120, check=True)
+    result = json.loads(done.stdout.splitlines()[-1])
+    assert {value: theirs for value, (theirs, _) in result.items()} == {
+        value: value.lower() not in ("off", "0", "false") for value in values}
+    assert all(theirs == ours for theirs, ours in result.values()), result
+
+
+class _FullDisk:
+    """A file that takes the first bytes written to it, then reports a full disk."""
+
+    def __init__(self, file: BinaryIO) -> None:
+        self.file = file
+
+    def __enter__(self) -> _FullDisk:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.file.close()
+
+    def write(self, data: bytes) -> int:
+        self.file.write(bytes(data[:1000]))
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def close(self) -> None:
+        self.file.close()
+
+
+def test_full_disk_is_one_line_and_leaves_nothing(tmp_path: Path, fig4: Scenario,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    calls = []
+
+    def full_open(file: Path, mode: str) -> _FullDisk:
+        assert mode == "wb"
+        calls.append(Path(file))
+        return _FullDisk(open(file, mode))  # closed by _FullDisk
+
+    monkeypatch.setattr(recording, "open", full_open, raising=False)
+    path = tmp_path / "recording.rrd"
+    path.write_bytes(b"old")
+    with pytest.raises(OutputError) as caught:
+        write_recording(path, synthetic_review(fig4, duration=1.0))
+    assert str(caught.value) == f"{path}: cannot write the recording: No space left on device"
+    assert calls and all(file.parent == tmp_path and file != path for file in calls)
+    assert [p.name for p in tmp_path.iterdir()] == ["recording.rrd"]  # temporary removed
+    assert path.read_bytes() == b"old"  # the previous recording is kept whole
+
+
+def test_recording_is_made_in_memory(tmp_path: Path, fig4: Scenario,
+                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    # Rerun's file sink hangs or fails with its own log lines on a full disk; the recording is
+    # built in memory and written here. A written file must still open as a full recording.
+    def no_file_sink(*args: object, **kwargs: object) -> None:
+        raise AssertionError("Rerun's file sink was used")
+
+    monkeypatch.setattr(rr.RecordingStream, "save", no_file_sink)
+    monkeypatch.setattr(rr.RecordingStream, "set_sinks", no_file_sink)
+    path = tmp_path / "recording.rrd"
+    write_recording(path, synthetic_review(fig4, duration=1.0))
+    reader = RrdReader(path)
+    assert len(reader.recordings()) == len(reader.blueprints()) == 1
+    assert len(read_recording(path)["world/robot"]["sim_time"]["times"]) == 500
+
+
+def test_blueprint_is_made_active(written: tuple[Review, Path]) -> None:
+    # A viewer reading the recording before its blueprint lays it out by its own heuristics
+    # unless the blueprint is made active (a default one is then ignored).
+    rerun_cli = Path(sys.executable).with_name("rerun")
+    done = subprocess.run([str(rerun_cli), "rrd", "print", str(written[1])], capture_output=True,
+                          text=True, timeout=120, check=True)
+    (command,) = [line for line in done.stdout.splitlines()
+                  if line.startswith("BlueprintActivationCommand")]
+    assert "make_active: true" in command and "make_default: true" in command
