@@ -87,13 +87,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("bench", help="time the planner on the paper's settings")
-    p.add_argument("--repeats", type=_count(1, 1000, "number of repeats"), default=7,
-                   help="timed repeats (default 7)")
-    p.add_argument("--scenario", default="fig4-decoy", help=scenario_help)
+    p.add_argument("--repeats", type=_count(1, 1000, "number of repeats"), default=None,
+                   help="timed repeats (default 7; not with --scale)")
+    p.add_argument("--scenario", default=None,
+                   help=f"{scenario_help}; default fig4-decoy (not with --scale)")
     p.add_argument("--scale", action="store_true", help="instead, one plan at the limits of "
                    "scale: 20 observers, 8 goals, 200 waypoints, 500 rollouts")
-    p.add_argument("--iterations", type=iterations, default=1000,
-                   help="STOMP iterations for --scale (default 1000)")
+    p.add_argument("--iterations", type=iterations, default=None,
+                   help="STOMP iterations, only with --scale (default 1000)")
     return parser
 
 

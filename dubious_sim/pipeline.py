@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from dubious_sim import outputs, planner, reproduction, scenario, scores, stomp
+from dubious_sim.errors import InputError
 from dubious_sim.scenario import Scenario
 
 
@@ -234,10 +235,17 @@ def bench(args: argparse.Namespace) -> int:
     from dubious_sim import benchmark
 
     if args.scale:
-        print(benchmark.format_scale(benchmark.run_scale(iterations=args.iterations)))
+        if args.repeats is not None or args.scenario is not None:
+            raise InputError("dubious-sim bench: --repeats and --scenario do not apply with "
+                             "--scale (see dubious-sim bench --help)")
+        iterations = 1000 if args.iterations is None else args.iterations
+        print(benchmark.format_scale(benchmark.run_scale(iterations=iterations)))
         return 0
-    s = scenario.load(args.scenario)
-    report = benchmark.run(s, repeats=args.repeats)
+    if args.iterations is not None:
+        raise InputError("dubious-sim bench: --iterations applies only with --scale (the "
+                         "benchmark uses the scenario's own; see dubious-sim bench --help)")
+    s = scenario.load(args.scenario or "fig4-decoy")
+    report = benchmark.run(s, repeats=7 if args.repeats is None else args.repeats)
     print(benchmark.format_report(report))
     return 0
 

@@ -174,3 +174,14 @@ def test_auto_scores_illeg_decoy_against_the_decoy_it_chose(capsys, tmp_path):
     e = scores.evaluate(chosen, np.array(record["waypoints"]))
     assert [o["illeg_decoy"] for o in record["observers"]] == pytest.approx(
         e.scores.illeg_decoy.tolist(), abs=1e-12)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--iterations", "5"], "dubious-sim bench: --iterations applies only with --scale (the "
+     "benchmark uses the scenario's own; see dubious-sim bench --help)"),
+    (["--scale", "--repeats", "2"], "dubious-sim bench: --repeats and --scenario do not apply "
+     "with --scale (see dubious-sim bench --help)"),
+])
+def test_bench_refuses_options_it_would_ignore(capsys, args, message):
+    assert cli.main(["bench", *args]) == 2
+    assert capsys.readouterr().err == message + "\n"
