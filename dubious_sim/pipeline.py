@@ -144,17 +144,18 @@ def run(args: argparse.Namespace) -> int:
         snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
                             for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
                            & set(range(iterations + 1)))
-        show(f"STOMP on {s.name} (baselines alongside)")
-        with planner.baselines_in_background(s) as baselines:
-            # Imported after the baselines' process forked (no engine threads get forked); the
-            # planning, timing and simulation below overlap the baselines' planning.
+        show(f"STOMP on {s.name} (a helper process; the baselines follow)")
+        with planner.plans_in_background(s, snapshots=snapshots,
+                                         callback=progress.stomp(iterations)) as background:
+            # Imported after the planner process forked (no engine threads get forked), while
+            # it plans on the other core.
             from dubious_sim import belief, figures, recording, timing, tracking, visibility
 
             recording.check_enabled()  # before the work, not after it
             tracking.check_duration(timing.duration_lower_bound(  # no plan is faster than this
                 scores.straight_line(s.start, s.goal_position, s.planner.waypoints), s.robot),
                 at_least=True)
-            found = planner.plan(s, snapshots=snapshots, callback=progress.stomp(iterations))
+            found = background.plan()
             used = planner.as_planned(s, found)
 
             show("timing with ruckig")
@@ -173,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
             outputs.write_text_atomic(work / "tracking.json", outputs.dumps(summary))
             show("waiting for the baselines")
             paths = {"dubious": found.waypoints} | {k: p.waypoints
-                                                    for k, p in baselines().items()}
+                                                    for k, p in background.baselines().items()}
         show("recording")
         live_by_name = {o.name: live[i] for i, o in enumerate(s.observers)}
         assert found.result is not None

@@ -177,50 +177,80 @@ def _die_with_parent() -> None:
         os._exit(1)
 
 
-def _baseline_worker(scenario: Scenario, conn: Any) -> None:
+def _worker(scenario: Scenario, snapshots: Sequence[int],
+            callback: Callable[[stomp.IterLog], None] | None, conn: Any) -> None:
+    """The helper process: the DUBIOUS plan first, then the baselines, each sent when done."""
     _die_with_parent()
     try:
+        conn.send(("ok", plan(scenario, snapshots=snapshots, callback=callback)))
         conn.send(("ok", _planned_baselines(scenario)))
-    except BaseException as exc:  # reported to the parent, which raises it
-        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    except BaseException as exc:  # re-raised in the parent
+        try:
+            conn.send(("error", exc))
+        except Exception:  # an exception that does not pickle: its text then
+            conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
     finally:
         conn.close()
 
 
+class Background:
+    """Plans made in a helper process, in order: the DUBIOUS plan, then the baselines."""
+
+    def __init__(self, receive: Callable[[], Any]) -> None:
+        self._receive = receive
+        self._results: list[Any] = []
+
+    def _result(self, index: int) -> Any:
+        while len(self._results) <= index:
+            self._results.append(self._receive())
+        return self._results[index]
+
+    def plan(self) -> Plan:
+        """Wait for the DUBIOUS plan (as `plan(scenario, snapshots=..., callback=...)`)."""
+        return self._result(0)
+
+    def baselines(self) -> dict[str, Plan]:
+        """Wait for every defined baseline, {label: Plan}."""
+        return self._result(1)
+
+
 @contextlib.contextmanager
-def baselines_in_background(scenario: Scenario) -> Iterator[Callable[[], dict[str, Plan]]]:
-    """Plan every defined baseline in a forked process while the caller does other work.
+def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
+                        callback: Callable[[stomp.IterLog], None] | None = None,
+                        ) -> Iterator[Background]:
+    """Plan DUBIOUS and the baselines in a forked process while the caller does other work.
 
-    The baselines' STOMP runs are independent of the DUBIOUS one, so on two cores they overlap
-    it; each plan seeds its own generator, so the paths are the same as planned in-process.
-    The helper dies with this process (even on SIGKILL) and is killed when the block exits
-    early. Falls back to planning on demand where fork is unavailable.
-
-    Yields:
-        A function that waits for and returns {label: Plan}.
+    On two cores the caller's own start-up (importing the engines, say) overlaps the planning.
+    Each plan seeds its own generator, so the paths are the same as planned in-process; the
+    callback runs in the helper (it may draw a progress bar on the inherited stderr). The
+    helper dies with this process (even on SIGKILL) and is killed when the block exits early.
+    Falls back to planning on demand where fork is unavailable.
     """
     try:
         context = multiprocessing.get_context("fork")
     except ValueError:
-        yield lambda: _planned_baselines(scenario)
+        pending = iter((lambda: plan(scenario, snapshots=snapshots, callback=callback),
+                        lambda: _planned_baselines(scenario)))
+        yield Background(lambda: next(pending)())
         return
     receiver, sender = context.Pipe(duplex=False)
-    worker = context.Process(target=_baseline_worker, args=(scenario, sender), daemon=True)
+    worker = context.Process(target=_worker, args=(scenario, snapshots, callback, sender),
+                             daemon=True)
     worker.start()
     sender.close()
 
-    def result() -> dict[str, Plan]:
+    def receive() -> Any:
         try:
             status, value = receiver.recv()
         except EOFError:
-            raise RuntimeError(f"the baseline planner process died (exit code "
-                               f"{worker.exitcode})") from None
+            raise RuntimeError(f"the planner process died (exit code {worker.exitcode})") \
+                from None
         if status != "ok":
-            raise RuntimeError(f"planning the baselines failed: {value}")
+            raise value
         return value
 
     try:
-        yield result
+        yield Background(receive)
     finally:
         receiver.close()
         if worker.is_alive():

@@ -12,8 +12,8 @@ import numpy as np
 
 from dubious_sim.scenario import Observer
 
-# Points this close to an edge count as on it (closed regions, SPEC 1), relative to the scale
-# of the coordinates, so that rotating or translating a scenario cannot flip a boundary point.
+# Points this close to an edge count as on it (closed regions, SPEC 1): relative to the size of
+# the region, so that moving a scenario rigidly does not change what counts as the boundary.
 BOUNDARY_TOLERANCE = 1e-9
 
 
@@ -28,8 +28,15 @@ def is_box(polygon: np.ndarray) -> bool:
 
 
 def edge_tolerance(polygon: np.ndarray) -> float:
-    """Distance within which a point counts as on the boundary, [m]."""
-    return BOUNDARY_TOLERANCE * (1.0 + float(np.max(np.abs(polygon))))
+    """Distance within which a point counts as on the boundary, [m].
+
+    1e-9 of the region's extent, plus a few ulps of its coordinates so that a boundary point
+    moved far away (rounded there) stays on the boundary; the second term changes with a
+    translation only by rounding-sized amounts.
+    """
+    a = np.asarray(polygon, dtype=float)
+    extent = float(np.max(a.max(axis=0) - a.min(axis=0)))
+    return BOUNDARY_TOLERANCE * (1.0 + extent) + 8 * np.finfo(float).eps * float(np.max(np.abs(a)))
 
 
 def in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:

@@ -3,10 +3,12 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from dubious_sim import cli
 
@@ -122,3 +124,10 @@ def run_cli(workdir: Path, capsys: pytest.CaptureFixture[str]) -> Callable[..., 
         return status, out, err
 
     return run
+
+
+# CI runs hypothesis derandomized: the same examples every run, so a green run stays green;
+# locally each run explores new examples.
+settings.register_profile("ci", derandomize=True, database=None)
+if os.environ.get("CI"):
+    settings.load_profile("ci")

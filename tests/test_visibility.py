@@ -41,3 +41,13 @@ def test_agrees_with_shapely_on_random_points(poly, seed):
 def test_batch_shapes():
     points = np.zeros((3, 5, 2))
     assert visibility.in_polygon(points, L_SHAPE).shape == (3, 5)
+
+
+def test_the_boundary_band_does_not_grow_with_a_translation():
+    """Found by hypothesis: the band was relative to |coordinates|, so moving a scenario by
+    250 m made a point 2.6e-7 m outside an edge visible."""
+    point = np.array([2.63740401, -3.00000026])
+    for shift in ([0.0, 0.0], [0.0, 250.0], [1e6, -1e6]):
+        assert not visibility.in_polygon(point + shift, BOX + shift)
+        assert visibility.in_polygon(np.array([2.6, -3.0]) + shift, BOX + shift)
+    assert visibility.edge_tolerance(BOX + 250.0) - visibility.edge_tolerance(BOX) < 1e-12
