@@ -178,11 +178,10 @@ def run(args: argparse.Namespace) -> int:
         show("recording")
         live_by_name = {o.name: live[i] for i, o in enumerate(s.observers)}
         assert found.result is not None
-        error = np.linalg.norm(log.executed - log.reference, axis=1)
         recording.write_recording(work / "recording.rrd", recording.Review(
             scenario=used, paths=paths, snapshots=found.result.snapshots, sim_time=log.time,
             reference=log.reference, executed=log.executed, beliefs=live_by_name,
-            tracking_error=error))
+            tracking_error=log.error))
         figures.plan_figure(work / "figure.png", used, paths, live_by_name, log.time,
                             title=_title(s))
         progress.close()

@@ -55,7 +55,7 @@ def test_paper_plan_is_timed_within_the_limits(executed, scenario_id):
 @pytest.mark.parametrize("scenario_id", reproduction.SCENARIOS)
 def test_paper_plan_is_tracked_within_1_mm(executed, scenario_id):
     _, _, _, log = executed[scenario_id]
-    error = np.linalg.norm(log.executed - log.reference, axis=1)
+    error = log.error
     assert error.max() <= 1e-3
     assert np.sqrt(np.mean(error**2)) <= 0.3e-3
 
