@@ -8,6 +8,10 @@ and the README's comparison must be updated.
 
 from __future__ import annotations
 
+import hashlib
+import json
+from pathlib import Path
+
 import pytest
 
 from dubious_sim import reproduction
@@ -65,3 +69,22 @@ def test_table_lists_every_path_and_the_failing_claim(experiments):
     data = reproduction.table_json(experiments, found)
     assert len(data["rows"]) == n_obs
     assert len(data["waypoints"]["fig4-decoy"]["dubious"]) == 40
+
+
+PINNED = Path(__file__).parent / "data" / "paper_plans.json"
+
+
+def test_paper_plans_are_unchanged_bit_for_bit(experiments):
+    """Every paper plan (DUBIOUS and baselines, seed 0) hashes as it did when the paper's part
+    was finished: a change anywhere in the stages that alters one bit of one path fails here."""
+    pinned = json.loads(PINNED.read_text("utf-8"))
+    found = {}
+    for e in experiments:
+        for label, p in e.plans.items():
+            found[f"{e.scenario.name}/{label}"] = {
+                "sha256": hashlib.sha256(p.waypoints.astype("<f8").tobytes()).hexdigest(),
+                "objective": float(e.evaluations[label].objective)}
+    assert set(found) == set(pinned)
+    changed = [k for k in pinned if found[k]["sha256"] != pinned[k]["sha256"]]
+    assert not changed, f"paths changed: {changed}"
+    assert all(found[k]["objective"] == pinned[k]["objective"] for k in pinned)
