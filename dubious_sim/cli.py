@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from dubious_sim.errors import DubiousError, InputError
-from dubious_sim.scenario import MAX_ITERATIONS, STRATEGIES
+from dubious_sim.world.scenario import MAX_ITERATIONS, STRATEGIES
 
 DEFAULT_SCENARIO = "fig4-decoy"
 

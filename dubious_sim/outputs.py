@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from dubious_sim.errors import DubiousError, InputError, OutputError
-from dubious_sim.scenario import MAX_WAYPOINTS, Scenario
-from dubious_sim.scores import Evaluation
+from dubious_sim.observers.scores import Evaluation
+from dubious_sim.world.scenario import MAX_WAYPOINTS, Scenario
 
 ENDPOINT_TOLERANCE = 1e-6
 """A path's first and last waypoints may differ from S and G_R by this much, relative, [m]."""

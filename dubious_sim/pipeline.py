@@ -10,9 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from dubious_sim import outputs, planner, reproduction, scenario, scores, stomp
+from dubious_sim import outputs
 from dubious_sim.errors import InputError
-from dubious_sim.scenario import Scenario
+from dubious_sim.experiments import reproduction
+from dubious_sim.observers import scores
+from dubious_sim.planning import planner, stomp
+from dubious_sim.world import scenario
+from dubious_sim.world.scenario import Scenario
 
 
 def dispatch(args: argparse.Namespace) -> int:
@@ -149,7 +153,9 @@ def run(args: argparse.Namespace) -> int:
                                          callback=progress.stomp(iterations)) as background:
             # Imported after the planner process forked (no engine threads get forked), while
             # it plans on the other core.
-            from dubious_sim import belief, figures, recording, timing, tracking, visibility
+            from dubious_sim.execution import timing, tracking
+            from dubious_sim.observers import belief, visibility
+            from dubious_sim.review import figures, recording
 
             recording.check_enabled()  # before the work, not after it
             tracking.check_duration(timing.duration_lower_bound(  # no plan is faster than this
@@ -232,7 +238,7 @@ def reproduce(args: argparse.Namespace) -> int:
 
 
 def bench(args: argparse.Namespace) -> int:
-    from dubious_sim import benchmark
+    from dubious_sim.experiments import benchmark
 
     if args.scale:
         if args.repeats is not None or args.scenario is not None:

@@ -8,7 +8,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-from dubious_sim import planner, scenario, scores, timing, tracking
+from dubious_sim.execution import timing, tracking
+from dubious_sim.observers import scores
+from dubious_sim.planning import planner
+from dubious_sim.world import scenario
 
 
 def main() -> None:

@@ -11,7 +11,7 @@ import tomllib
 import pytest
 
 from dubious_sim import pipeline
-from dubious_sim.scenario import (
+from dubious_sim.world.scenario import (
     MAX_GOALS,
     MAX_OBSERVERS,
     MAX_REGION_VERTICES,

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dubious_sim import belief, scenario, scores
+from dubious_sim.observers import belief, scores
+from dubious_sim.world import scenario
 
 GOALS = np.array([[4.0, 4.0], [4.0, 0.0], [4.0, -4.0]])
 UNIFORM = np.log(np.full(3, 1 / 3))

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from dubious_sim import cli, scenario
+from dubious_sim import cli
+from dubious_sim.world import scenario
 
 COMMANDS = ["scenarios", "validate", "evaluate", "plan", "run", "reproduce", "bench"]
 
@@ -169,7 +170,7 @@ def test_auto_scores_illeg_decoy_against_the_decoy_it_chose(capsys, tmp_path):
 
     import numpy as np
 
-    from dubious_sim import scores
+    from dubious_sim.observers import scores
     chosen = dataclasses.replace(s, decoy_goal=record["decoy_goal"])
     e = scores.evaluate(chosen, np.array(record["waypoints"]))
     assert [o["illeg_decoy"] for o in record["observers"]] == pytest.approx(

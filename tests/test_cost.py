@@ -9,8 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dubious_sim import cost, scenario, scores, visibility
-from dubious_sim.scenario import Observer, Scenario
+from dubious_sim.observers import scores, visibility
+from dubious_sim.planning import cost
+from dubious_sim.world import scenario
+from dubious_sim.world.scenario import Observer, Scenario
 
 
 def c_star(path: np.ndarray, i: int, goal: np.ndarray) -> float:

@@ -9,16 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dubious_sim import (
-    belief,
-    planner,
-    reproduction,
-    scenario,
-    scores,
-    timing,
-    tracking,
-    visibility,
-)
+from dubious_sim.execution import timing, tracking
+from dubious_sim.experiments import reproduction
+from dubious_sim.observers import belief, scores, visibility
+from dubious_sim.planning import planner
+from dubious_sim.world import scenario
 
 DT = 0.002  # the scene's timestep [s]
 

@@ -12,9 +12,9 @@ from matplotlib import image as mpimg
 from matplotlib.figure import Figure
 from matplotlib.text import Text
 
-from dubious_sim import figures
 from dubious_sim.errors import OutputError
-from dubious_sim.figures import (
+from dubious_sim.review import figures
+from dubious_sim.review.figures import (
     BELIEF_PANEL_IN,
     DPI,
     MAX_SNAPSHOT_PANELS,
@@ -24,7 +24,7 @@ from dubious_sim.figures import (
     plan_figure,
     snapshot_figure,
 )
-from dubious_sim.scenario import Scenario, load
+from dubious_sim.world.scenario import Scenario, load
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -16,9 +16,10 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dubious_sim import cli, scenario
-from dubious_sim.scenario import NORMALIZATIONS, STRATEGIES
-from dubious_sim.stomp import WEIGHTINGS
+from dubious_sim import cli
+from dubious_sim.planning.stomp import WEIGHTINGS
+from dubious_sim.world import scenario
+from dubious_sim.world.scenario import NORMALIZATIONS, STRATEGIES
 
 SOURCES = ["base", *scenario.shipped_ids()]
 FUZZ = settings(derandomize=True, deadline=None, database=None, max_examples=60)

@@ -7,7 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from dubious_sim import planner, scenario, scores
+from dubious_sim.observers import scores
+from dubious_sim.planning import planner
+from dubious_sim.world import scenario
 
 
 def short(scenario_id: str, iterations: int = 150, **changes) -> scenario.Scenario:

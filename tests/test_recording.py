@@ -17,11 +17,11 @@ import pytest
 import rerun as rr
 from rerun.chunk import RrdReader
 
-from dubious_sim import recording
 from dubious_sim.errors import OutputError
-from dubious_sim.palette import goal_labels, observer_color
-from dubious_sim.recording import Review, write_recording
-from dubious_sim.scenario import Observer, Scenario, load
+from dubious_sim.review import recording
+from dubious_sim.review.palette import goal_labels, observer_color
+from dubious_sim.review.recording import Review, write_recording
+from dubious_sim.world.scenario import Observer, Scenario, load
 
 RATE_HZ = 500.0
 SNAPSHOT_ITERATIONS = (80, 480, 700, 1000)
@@ -316,8 +316,8 @@ def test_disabled_rerun_prints_nothing_and_leaves_nothing(tmp_path: Path) -> Non
             "from pathlib import Path\n"
             "from test_recording import synthetic_review\n"
             "from dubious_sim.errors import OutputError\n"
-            "from dubious_sim.recording import write_recording\n"
-            "from dubious_sim.scenario import load\n"
+            "from dubious_sim.review.recording import write_recording\n"
+            "from dubious_sim.world.scenario import load\n"
             "try:\n"
             "    write_recording(Path(sys.argv[1]), synthetic_review(load('fig4-decoy'), 1.0))\n"
             "except OutputError as exc:\n"
@@ -363,7 +363,7 @@ def test_check_enabled_agrees_with_rerun() -> None:
     code = ("import json, os, sys\n"
             "import rerun as rr\n"
             "from dubious_sim.errors import OutputError\n"
-            "from dubious_sim.recording import check_enabled\n"
+            "from dubious_sim.review.recording import check_enabled\n"
             "result = {}\n"
             "for value in json.loads(sys.argv[1]):\n"
             "    os.environ['RERUN'] = value\n"

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from dubious_sim import reproduction
+from dubious_sim.experiments import reproduction
 
 EXPECTED = {
     ("3a", "DUBIOUS legibility > straight > max-legible (green)"): True,

@@ -14,9 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dubious_sim import benchmark, cli, outputs, planner, scenario, scores
+from dubious_sim import cli, outputs
 from dubious_sim.errors import OutputError
-from dubious_sim.scenario import Goal, Observer
+from dubious_sim.experiments import benchmark
+from dubious_sim.observers import scores
+from dubious_sim.planning import planner
+from dubious_sim.world import scenario
+from dubious_sim.world.scenario import Goal, Observer
 
 RUN_FILES = [".dubious-sim", "figure.png", "plan.json", "recording.rrd", "tracking.json",
              "trajectory.csv"]  # the manifest first (sorted)
@@ -179,7 +183,7 @@ def test_run_recording_holds_the_beliefs_of_the_executed_path(two_runs):
     and find them, value for value, in recording.rrd's belief series."""
     from test_recording import read_recording
 
-    from dubious_sim import belief, visibility
+    from dubious_sim.observers import belief, visibility
 
     a, _ = two_runs
     s = scenario.load("fig3b-decoy")

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dubious_sim import scenario
-from dubious_sim.scenario import Observer, Scenario, load, loads, shipped_ids
+from dubious_sim.world import scenario
+from dubious_sim.world.scenario import Observer, Scenario, load, loads, shipped_ids
 
 PAPER_BOUNDS = (-8.0, -6.0, 8.0, 6.0)
 PAPER_GOALS = {"G1": (4.0, 4.0), "G2": (4.0, 0.0), "G3": (4.0, -4.0)}

@@ -9,8 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dubious_sim import scenario, scores
-from dubious_sim.scenario import Goal, Observer, Scenario
+from dubious_sim.observers import scores
+from dubious_sim.world import scenario
+from dubious_sim.world.scenario import Goal, Observer, Scenario
 
 
 def straight(s: Scenario, n: int = 40) -> np.ndarray:

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dubious_sim.stomp import (
+from dubious_sim.planning.stomp import (
     WEIGHTINGS,
     IterLog,
     Status,

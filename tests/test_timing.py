@@ -11,15 +11,15 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from paths import GOAL, START, arc, cusp, repeated, skewed, straight
 
-from dubious_sim import timing
 from dubious_sim.errors import TimingError
-from dubious_sim.scenario import RobotLimits
-from dubious_sim.timing import (
+from dubious_sim.execution import timing
+from dubious_sim.execution.timing import (
     TimedTrajectory,
     deviation_from_polyline,
     duration_lower_bound,
     time_parameterize,
 )
+from dubious_sim.world.scenario import RobotLimits
 
 LIMITS = RobotLimits()
 UNEVEN = RobotLimits(max_velocity=(0.5, 1.5), max_acceleration=(1.0, 3.0), max_jerk=(5.0, 20.0))

@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 from paths import START, arc, cusp, straight
 
-from dubious_sim import scenario as scenarios
-from dubious_sim import tracking
 from dubious_sim.errors import InputError, OutputError, SimulationError
-from dubious_sim.timing import TimedTrajectory, time_parameterize
-from dubious_sim.tracking import (
+from dubious_sim.execution import tracking
+from dubious_sim.execution.timing import TimedTrajectory, time_parameterize
+from dubious_sim.execution.tracking import (
     CSV_HEADER,
     MAX_SIM_SECONDS,
     TrackingLog,
@@ -26,6 +25,7 @@ from dubious_sim.tracking import (
     tracking_summary,
     write_trajectory_csv,
 )
+from dubious_sim.world import scenario as scenarios
 
 PATHS = {"straight": straight(), "arc": arc(), "cusp": cusp()}
 SCENARIO = scenarios.load("fig4-decoy")
@@ -195,7 +195,7 @@ def test_simulated_time_is_capped_at_600_s(model):
 def test_importing_tracking_loads_no_rendering_backend():
     # Headless: `import mujoco` would otherwise load GLFW, which probes it in a child process.
     env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
-    code = ("import os, sys; import dubious_sim.tracking; "
+    code = ("import os, sys; import dubious_sim.execution.tracking; "
             "print(os.environ['MUJOCO_GL'], 'glfw' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                          check=True).stdout

@@ -7,7 +7,7 @@ import shapely
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dubious_sim import visibility
+from dubious_sim.observers import visibility
 
 L_SHAPE = np.array([[0, 0], [4, 0], [4, 1], [1, 1], [1, 3], [0, 3]], dtype=float)
 BOX = np.array([[-4, -3], [4, -3], [4, 6], [-4, 6]], dtype=float)

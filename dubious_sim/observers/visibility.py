@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from dubious_sim.scenario import Observer
+from dubious_sim.world.scenario import Observer
 
 # Points this close to an edge count as on it (closed regions, SPEC 1): relative to the size of
 # the region, so that moving a scenario rigidly does not change what counts as the boundary.

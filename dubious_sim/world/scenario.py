@@ -190,7 +190,7 @@ def load(source: str | Path) -> Scenario:
     Raises:
         ScenarioError: one line naming the file, the field and what was expected.
     """
-    from dubious_sim.scenario_file import printable_label
+    from dubious_sim.world.scenario_file import printable_label
 
     path = Path(source)
     label = printable_label(str(source))
@@ -231,6 +231,6 @@ def loads(text: str, *, label: str = "<string>") -> Scenario:
     except ValueError:  # int() refuses literals past sys.get_int_max_str_digits()
         raise ScenarioError(f"{label}: not valid TOML: an integer has too many "
                             "digits") from None
-    from dubious_sim.scenario_file import ScenarioParser  # it builds this module's records
+    from dubious_sim.world.scenario_file import ScenarioParser  # it builds this module's records
 
     return ScenarioParser(label).scenario(data)

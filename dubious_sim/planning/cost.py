@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from dubious_sim.belief import remaining_steps
-from dubious_sim.scenario import NORMALIZATIONS, Scenario
-from dubious_sim.visibility import edge_tolerance, is_box
+from dubious_sim.observers.belief import remaining_steps
+from dubious_sim.observers.visibility import edge_tolerance, is_box
+from dubious_sim.world.scenario import NORMALIZATIONS, Scenario
 
 
 @dataclass(frozen=True)

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dubious_sim.belief import beliefs, goal_max, goal_sum
-from dubious_sim.scenario import Scenario
-from dubious_sim.visibility import visibility
+from dubious_sim.observers.belief import beliefs, goal_max, goal_sum
+from dubious_sim.observers.visibility import visibility
+from dubious_sim.world.scenario import Scenario
 
 FIRST_CORRECT_MARGIN = 0.05
 """first_correct_step needs b[G_R] to beat the runner-up by more than this (SPEC 3)."""

@@ -23,8 +23,8 @@ import numpy as np
 from mujoco import rollout
 
 from dubious_sim.errors import InputError, OutputError, SimulationError
-from dubious_sim.scenario import Scenario
-from dubious_sim.timing import TimedTrajectory, deviation_from_polyline
+from dubious_sim.execution.timing import TimedTrajectory, deviation_from_polyline
+from dubious_sim.world.scenario import Scenario
 
 AXES = ("x", "y")
 """Joint names of the point robot, in column order."""

@@ -16,8 +16,7 @@ import numpy as np
 import ruckig
 
 from dubious_sim.errors import TimingError
-from dubious_sim.scenario import RobotLimits
-from dubious_sim.speed_profile import (
+from dubious_sim.execution.speed_profile import (
     LATERAL_SHARE,
     SPEED_MARGIN,
     STOP_SPEED,
@@ -25,6 +24,7 @@ from dubious_sim.speed_profile import (
     waypoint_states,
     within_limits,
 )
+from dubious_sim.world.scenario import RobotLimits
 
 DEFAULT_MAX_DEVIATION = 0.009
 """Default bound on each segment's distance from its chord, [m] (SPEC asks <= 1 cm overall)."""

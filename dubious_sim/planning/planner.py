@@ -15,8 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from dubious_sim import cost, scores, stomp
-from dubious_sim.scenario import Observer, Scenario
+from dubious_sim.observers import scores
+from dubious_sim.planning import cost, stomp
+from dubious_sim.world.scenario import Observer, Scenario
 
 ALPHA = {"decoy": 1.0, "ambiguous": -1.0}
 """alpha_neg of paper eq. 12 per strategy (SPEC 4)."""

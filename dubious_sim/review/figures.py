@@ -14,10 +14,10 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
-from dubious_sim import palette
 from dubious_sim.errors import OutputError
-from dubious_sim.palette import checked_array, goal_labels, hex_color
-from dubious_sim.scenario import Observer, Scenario
+from dubious_sim.review import palette
+from dubious_sim.review.palette import checked_array, goal_labels, hex_color
+from dubious_sim.world.scenario import Observer, Scenario
 
 DPI = 150
 """Resolution of every figure [dots per inch]."""

@@ -14,8 +14,10 @@ import tracemalloc
 
 import numpy as np
 
-from dubious_sim import cost, planner, scenario, scores
-from dubious_sim.scenario import Goal, Observer, Scenario
+from dubious_sim.observers import scores
+from dubious_sim.planning import cost, planner
+from dubious_sim.world import scenario
+from dubious_sim.world.scenario import Goal, Observer, Scenario
 
 
 def _times(fn, repeats: int) -> list[float]:

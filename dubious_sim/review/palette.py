@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dubious_sim.scenario import Observer, Scenario
+from dubious_sim.world.scenario import Observer, Scenario
 
 RGB = tuple[int, int, int]
 

@@ -12,7 +12,8 @@ from typing import Any
 import shapely
 
 from dubious_sim.errors import ScenarioError
-from dubious_sim.scenario import (
+from dubious_sim.planning.stomp import WEIGHTINGS
+from dubious_sim.world.scenario import (
     MAX_COORDINATE,
     MAX_GOALS,
     MAX_ITERATIONS,
@@ -31,7 +32,6 @@ from dubious_sim.scenario import (
     RobotLimits,
     Scenario,
 )
-from dubious_sim.stomp import WEIGHTINGS
 
 
 class ScenarioParser:

@@ -13,7 +13,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from dubious_sim.errors import OutputError
-from dubious_sim.palette import (
+from dubious_sim.review.palette import (
     OTHER_PLAN_COLOR,
     PLAN_COLORS,
     checked_array,
@@ -21,7 +21,7 @@ from dubious_sim.palette import (
     goal_labels,
     observer_color,
 )
-from dubious_sim.scenario import Scenario
+from dubious_sim.world.scenario import Scenario
 
 SIM_TIME = "sim_time"
 """Timeline of the simulation, a duration [s]."""

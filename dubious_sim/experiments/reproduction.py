@@ -6,9 +6,11 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dubious_sim import planner, scenario, scores
-from dubious_sim.planner import Plan
-from dubious_sim.scenario import Scenario
+from dubious_sim.observers import scores
+from dubious_sim.planning import planner
+from dubious_sim.planning.planner import Plan
+from dubious_sim.world import scenario
+from dubious_sim.world.scenario import Scenario
 
 SCENARIOS = ("fig1-legible", "fig1-decoy", "fig3a", "fig3b-decoy", "fig3b-ambiguous",
              "fig4-decoy", "fig4-ambiguous", "fig5-decoy", "fig6a", "fig6b")

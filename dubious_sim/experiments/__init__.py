@@ -1,0 +1,1 @@
+"""The experiments: the paper's reproduction and the benchmark."""

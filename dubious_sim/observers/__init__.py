@@ -1,0 +1,1 @@
+"""What observers see and infer: visibility, beliefs, scores."""

@@ -1,0 +1,1 @@
+"""How a path is made: the DUBIOUS cost, STOMP, strategies and baselines."""

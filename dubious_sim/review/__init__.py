@@ -1,0 +1,1 @@
+"""How a run is shown: the Rerun recording and the figures."""
