@@ -10,12 +10,12 @@ from pathlib import Path
 
 import numpy as np
 
-from dubious_sim import outputs
+from dubious_sim import background, outputs
 from dubious_sim.errors import InputError
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner, stomp
-from dubious_sim.world import scenario
+from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
 
@@ -64,7 +64,7 @@ class Progress:
 
 def load_with_overrides(args: argparse.Namespace) -> Scenario:
     """The scenario with --seed, --iterations and --strategy applied."""
-    s = scenario.load(args.scenario)
+    s = scenario_file.load(args.scenario)
     settings = s.planner
     if args.seed is not None:
         settings = dataclasses.replace(settings, seed=args.seed)
@@ -95,21 +95,21 @@ def default_out(args: argparse.Namespace, s: Scenario, suffix: str = "") -> Path
 
 
 def list_scenarios(args: argparse.Namespace) -> int:
-    for scenario_id in scenario.shipped_ids():
-        s = scenario.load(scenario_id)
+    for scenario_id in scenario_file.shipped_ids():
+        s = scenario_file.load(scenario_id)
         print(f"{scenario_id:18s} {s.description}")
     return 0
 
 
 def validate(args: argparse.Namespace) -> int:
-    s = scenario.load(args.scenario)
+    s = scenario_file.load(args.scenario)
     print(f"{args.scenario}: ok ({_count(len(s.goals), 'goal')}, "
           f"{_count(len(s.observers), 'observer')}, strategy {s.strategy})")
     return 0
 
 
 def evaluate(args: argparse.Namespace) -> int:
-    s = scenario.load(args.scenario)
+    s = scenario_file.load(args.scenario)
     path = outputs.read_waypoints(args.waypoints, s)
     report = {"scenario": s.name, **outputs.metrics(s, scores.evaluate(s, path))}
     sys.stdout.write(outputs.dumps(report))
@@ -149,8 +149,8 @@ def run(args: argparse.Namespace) -> int:
                             for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
                            & set(range(iterations + 1)))
         show(f"STOMP on {s.name} (a helper process; the baselines follow)")
-        with planner.plans_in_background(s, snapshots=snapshots,
-                                         callback=progress.stomp(iterations)) as background:
+        with background.plans_in_background(s, snapshots=snapshots,
+                                         callback=progress.stomp(iterations)) as helper:
             # Imported after the planner process forked (no engine threads get forked), while
             # it plans on the other core.
             from dubious_sim.execution import timing, tracking
@@ -159,9 +159,9 @@ def run(args: argparse.Namespace) -> int:
 
             recording.check_enabled()  # before the work, not after it
             tracking.check_duration(timing.duration_lower_bound(  # no plan is faster than this
-                scores.straight_line(s.start, s.goal_position, s.planner.waypoints), s.robot),
+                planner.straight_line(s.start, s.goal_position, s.planner.waypoints), s.robot),
                 at_least=True)
-            found = background.plan()
+            found = helper.plan()
             used = planner.as_planned(s, found)
 
             show("timing with ruckig")
@@ -180,7 +180,7 @@ def run(args: argparse.Namespace) -> int:
             outputs.write_text_atomic(work / "tracking.json", outputs.dumps(summary))
             show("waiting for the baselines")
             paths = {"dubious": found.waypoints} | {k: p.waypoints
-                                                    for k, p in background.baselines().items()}
+                                                    for k, p in helper.baselines().items()}
         show("recording")
         live_by_name = {o.name: live[i] for i, o in enumerate(s.observers)}
         assert found.result is not None
@@ -250,7 +250,7 @@ def bench(args: argparse.Namespace) -> int:
     if args.iterations is not None:
         raise InputError("dubious-sim bench: --iterations applies only with --scale (the "
                          "benchmark uses the scenario's own; see dubious-sim bench --help)")
-    s = scenario.load(args.scenario or "fig4-decoy")
+    s = scenario_file.load(args.scenario or "fig4-decoy")
     report = benchmark.run(s, repeats=7 if args.repeats is None else args.repeats)
     print(benchmark.format_report(report))
     return 0

@@ -11,7 +11,7 @@ import dataclasses
 from dubious_sim.execution import timing, tracking
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner
-from dubious_sim.world import scenario
+from dubious_sim.world import scenario_file
 
 
 def main() -> None:
@@ -20,7 +20,7 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=None)
     args = parser.parse_args()
 
-    s = scenario.load(args.scenario)
+    s = scenario_file.load(args.scenario)
     if args.iterations is not None:
         s = dataclasses.replace(s, planner=dataclasses.replace(s.planner,
                                                                iterations=args.iterations))

@@ -16,8 +16,8 @@ from dubious_sim.world.scenario import (
     MAX_OBSERVERS,
     MAX_REGION_VERTICES,
     MAX_ROLLOUT_CELLS,
-    shipped_ids,
 )
+from dubious_sim.world.scenario_file import shipped_ids
 
 ENV = "[environment]\nbounds = [-8.0, -6.0, 8.0, 6.0]\nstart = [-6.0, 0.0]\n\n"
 G1 = '[[goals]]\nname = "G1"\nposition = [4.0, 4.0]\n\n'
@@ -29,13 +29,15 @@ RED_REGION = "region = [[-1.0, -4.0], [3.0, -4.0], [3.0, 4.0], [-1.0, 4.0]]"
 RED = f'[[observers]]\nname = "red"\nmotive = -1.0\n{RED_REGION}\n\n'
 PLANNER_HEADER = "[planner]\n"
 TOP = 'description = "A valid scenario; each bad-input test breaks it in one place."\n'
-VALID_TOP = "name, description, environment, goals, task, observers, planner, robot"
+VALID_TOP = ("name, description, environment, goals, task, observers, obstacles, planner, "
+             "robot")
 VALID_PLANNER = ("waypoints, iterations, rollouts, temperature, noise_divisor, weighting, "
-                 "normalize, seed, tolerance")
+                 "normalize, seed, tolerance, method, max_length_ratio")
 BOUNDS = "[-8.0, -6.0, 8.0, 6.0]"
 ID_RULE = ("expected an id of letters, digits, '.', '_' and '-' (it names the output folder "
            "runs/<name>)")
-NEITHER = ("expected exactly one of box = [xmin, ymin, xmax, ymax] or region = [[x, y], ...]")
+NEITHER = ("expected exactly one of box = [xmin, ymin, xmax, ymax], region = [[x, y], ...] or "
+           "sensor = {position, heading_deg, fov_deg, range}")
 
 
 def assert_fails(result: tuple[int, str, str], message: str) -> None:
@@ -63,17 +65,18 @@ SCENARIO_CASES = [
                  "unknown key 'goals[1].priro' (valid keys: name, position, prior)",
                  id="unknown-goal"),
     pytest.param([('strategy = "decoy"\n', 'strategy = "decoy"\ntrue_gaol = "G3"\n')],
-                 "unknown key 'task.true_gaol' (valid keys: true_goal, decoy_goal, strategy)",
+                 "unknown key 'task.true_gaol' (valid keys: true_goal, decoy_goal, strategy, duration, "
+                 "observer_knowledge, replan_period)",
                  id="unknown-task"),
     pytest.param([('name = "red"\n', 'name = "red"\nmotiv = 1\n')],
-                 "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region)",
+                 "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region, sensor)",
                  id="unknown-observer"),
     pytest.param([("seed = 0\n", "seed = 0\niteration = 5\n")],
                  f"unknown key 'planner.iteration' (valid keys: {VALID_PLANNER})",
                  id="unknown-planner"),
     pytest.param([("max_jerk = [10.0, 10.0]\n", "max_jerk = [10.0, 10.0]\nmax_speed = 1\n")],
                  "unknown key 'robot.max_speed' (valid keys: max_velocity, max_acceleration, "
-                 "max_jerk)", id="unknown-robot"),
+                 "max_jerk, radius)", id="unknown-robot"),
     pytest.param([(TOP, TOP + '"a\\nb" = 1\n')],
                  f"unknown key 'a\\nb' (valid keys: {VALID_TOP})", id="unknown-key-newline"),
     pytest.param([(TOP, TOP + '"' + "k" * 100 + '" = 1\n')],

@@ -7,15 +7,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dubious_sim.observers import belief, scores
-from dubious_sim.world import scenario
+from dubious_sim.observers import belief
+from dubious_sim.planning import planner
+from dubious_sim.world import scenario_file
 
 GOALS = np.array([[4.0, 4.0], [4.0, 0.0], [4.0, -4.0]])
 UNIFORM = np.log(np.full(3, 1 / 3))
 
 
 def straight(n: int = 40) -> np.ndarray:
-    return scores.straight_line(np.array([-6.0, 0.0]), GOALS[2], n)
+    return planner.straight_line(np.array([-6.0, 0.0]), GOALS[2], n)
 
 
 def test_reference_beliefs_of_spec_12():
@@ -107,8 +108,8 @@ def test_live_beliefs_equal_waypoint_beliefs_at_waypoint_times():
 @pytest.mark.parametrize("scenario_id", ["fig1-legible", "fig5-decoy"])
 def test_far_away_coordinates_give_the_same_beliefs(scenario_id):
     """Translating everything by 1e6 m changes nothing beyond rounding (log-space, SPEC 2)."""
-    s = scenario.load(scenario_id)
-    path = scores.straight_line(s.start, s.goal_position, 40)
+    s = scenario_file.load(scenario_id)
+    path = planner.straight_line(s.start, s.goal_position, 40)
     visible = np.ones(40, dtype=bool)
     near = belief.beliefs(path, visible, s.goal_positions, s.log_prior)
     far = belief.beliefs(path + 1e6, visible, s.goal_positions + 1e6, s.log_prior)

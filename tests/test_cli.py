@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from dubious_sim import cli
-from dubious_sim.world import scenario
+from dubious_sim.world import scenario_file
 
 COMMANDS = ["scenarios", "validate", "evaluate", "plan", "run", "reproduce", "bench"]
 
@@ -24,8 +24,8 @@ def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
 def test_scenarios_lists_every_shipped_id(capsys):
     status, out, _ = run_cli(capsys, "scenarios")
     assert status == 0
-    assert [line.split()[0] for line in out.splitlines()] == scenario.shipped_ids()
-    assert len(scenario.shipped_ids()) == 10
+    assert [line.split()[0] for line in out.splitlines()] == scenario_file.shipped_ids()
+    assert len(scenario_file.shipped_ids()) == 10
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -38,7 +38,7 @@ def test_every_command_has_help(command, capsys):
 
 def test_validate_by_id_and_by_path(capsys, tmp_path):
     path = tmp_path / "mine.toml"
-    path.write_text(scenario.shipped_text("fig3a"))
+    path.write_text(scenario_file.shipped_text("fig3a"))
     for source in ("fig3a", str(path)):
         status, out, err = run_cli(capsys, "validate", source)
         assert (status, err) == (0, "")
@@ -164,7 +164,7 @@ def test_auto_scores_illeg_decoy_against_the_decoy_it_chose(capsys, tmp_path):
     assert cli.main(["plan", "fig3b-decoy", "--strategy", "auto", "--iterations", "60",
                      "--out", str(out)]) == 0
     record = json.loads((out / "plan.json").read_text())
-    s = scenario.load("fig3b-decoy")
+    s = scenario_file.load("fig3b-decoy")
     assert record["decoy_goal"] == "G2" != s.decoy_goal  # auto chose another decoy
     import dataclasses
 

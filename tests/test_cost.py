@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dubious_sim.observers import scores, visibility
-from dubious_sim.planning import cost
-from dubious_sim.world import scenario
+from dubious_sim.observers import visibility
+from dubious_sim.planning import cost, planner
+from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Observer, Scenario
 
 
@@ -56,7 +56,7 @@ def reference_cost(s: Scenario, paths: np.ndarray, *, alpha: float, normalize: s
 def random_scenario(seed: int) -> Scenario:
     """A shipped scenario with random observers (boxes and general polygons) and goals."""
     rng = np.random.default_rng(seed)
-    base = scenario.load("fig4-decoy")
+    base = scenario_file.load("fig4-decoy")
     observers = []
     for i in range(rng.integers(1, 4)):
         cx, cy = rng.uniform(-5, 3), rng.uniform(-4, 4)
@@ -77,7 +77,7 @@ def random_scenario(seed: int) -> Scenario:
 def test_kernel_matches_the_loop_reference(seed, alpha, normalize):
     s = random_scenario(seed)
     rng = np.random.default_rng(seed)
-    line = scores.straight_line(s.start, s.goal_position, 40)
+    line = planner.straight_line(s.start, s.goal_position, 40)
     paths = np.clip(line + rng.normal(0, 1.5, (5, 40, 2)), [-8, -6], [8, 6])
     fast = cost.dubious_cost(cost.cost_model(s, alpha=alpha, normalize=normalize), paths)
     slow = reference_cost(s, paths, alpha=alpha, normalize=normalize)
@@ -109,16 +109,16 @@ def test_kernel_visibility_agrees_with_visibility_module():
 
 def test_straight_line_cost_is_minus_running_legibility():
     """One +1 full observer: F at the last step is minus the legibility (SPEC 3, 4)."""
-    s = scenario.load("fig1-legible")
-    line = scores.straight_line(s.start, s.goal_position, 40)[None]
+    s = scenario_file.load("fig1-legible")
+    line = planner.straight_line(s.start, s.goal_position, 40)[None]
     f = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="count"), line)
     assert f[0, -1] == pytest.approx(-0.422422, abs=1e-6)
     assert np.all(f <= 0)
 
 
 def test_unseen_waypoints_cost_nothing_and_motive_normalisation():
-    s = scenario.load("fig6b")  # +0.25 outer box, -1 inner box
-    line = scores.straight_line(s.start, s.goal_position, 40)[None]
+    s = scenario_file.load("fig6b")  # +0.25 outer box, -1 inner box
+    line = planner.straight_line(s.start, s.goal_position, 40)[None]
     vis = visibility.visibility(line[0], s.observers)
     for normalize in ("count", "motive"):
         f = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize=normalize), line)[0]
@@ -133,17 +133,17 @@ def test_unseen_waypoints_cost_nothing_and_motive_normalisation():
 
 
 def test_negative_observer_without_decoy_is_refused():
-    s = dataclasses.replace(scenario.load("fig1-decoy"), decoy_goal=None)
+    s = dataclasses.replace(scenario_file.load("fig1-decoy"), decoy_goal=None)
     with pytest.raises(ValueError, match="no decoy"):
         cost.cost_model(s, alpha=1.0, normalize="count")
 
 
 def test_a_repeated_vertex_is_a_zero_length_edge_not_a_crash():
-    s = scenario.load("fig3a")
+    s = scenario_file.load("fig3a")
     ring = s.observers[0].region
     closed = dataclasses.replace(s.observers[0], region=(*ring, ring[0]))  # API, not TOML
     s2 = dataclasses.replace(s, observers=(closed,))
-    line = scores.straight_line(s.start, s.goal_position, 40)[None]
+    line = planner.straight_line(s.start, s.goal_position, 40)[None]
     expected = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="count"), line)
     got = cost.dubious_cost(cost.cost_model(s2, alpha=1.0, normalize="count"), line)
     np.testing.assert_array_equal(got, expected)
@@ -152,11 +152,11 @@ def test_a_repeated_vertex_is_a_zero_length_edge_not_a_crash():
 
 
 def test_extreme_priors_stay_finite():
-    s = scenario.load("fig4-decoy")
+    s = scenario_file.load("fig4-decoy")
     goals = tuple(dataclasses.replace(g, prior=p) for g, p in zip(s.goals, (5e-324, 5e-324, 1e9),
                                                                   strict=True))
     s = dataclasses.replace(s, goals=goals)
     assert np.all(np.isfinite(s.log_prior))
-    line = scores.straight_line(s.start, s.goal_position, 40)[None]
+    line = planner.straight_line(s.start, s.goal_position, 40)[None]
     assert np.all(np.isfinite(cost.dubious_cost(cost.cost_model(s, alpha=1.0,
                                                                  normalize="count"), line)))

@@ -13,7 +13,7 @@ from dubious_sim.execution import timing, tracking
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import belief, scores, visibility
 from dubious_sim.planning import planner
-from dubious_sim.world import scenario
+from dubious_sim.world import scenario_file
 
 DT = 0.002  # the scene's timestep [s]
 
@@ -22,7 +22,7 @@ DT = 0.002  # the scene's timestep [s]
 def executed():
     out = {}
     for scenario_id in reproduction.SCENARIOS:
-        s = scenario.load(scenario_id)
+        s = scenario_file.load(scenario_id)
         found = planner.plan(s)
         trajectory = timing.time_parameterize(found.waypoints, s.robot)
         log = tracking.track(tracking.build_model(s), trajectory)

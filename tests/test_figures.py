@@ -24,7 +24,8 @@ from dubious_sim.review.figures import (
     plan_figure,
     snapshot_figure,
 )
-from dubious_sim.world.scenario import Scenario, load
+from dubious_sim.world.scenario import Scenario
+from dubious_sim.world.scenario_file import load
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -17,11 +17,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dubious_sim import cli
-from dubious_sim.planning.stomp import WEIGHTINGS
-from dubious_sim.world import scenario
-from dubious_sim.world.scenario import NORMALIZATIONS, STRATEGIES
+from dubious_sim.world import scenario, scenario_file
+from dubious_sim.world.scenario import NORMALIZATIONS, STRATEGIES, WEIGHTINGS
 
-SOURCES = ["base", *scenario.shipped_ids()]
+SOURCES = ["base", *scenario_file.shipped_ids()]
 FUZZ = settings(derandomize=True, deadline=None, database=None, max_examples=60)
 
 KEYS = ["name", "description", "environment", "bounds", "start", "goals", "position", "prior",
@@ -35,7 +34,7 @@ ASSIGNMENT = re.compile(r"^(\s*[A-Za-z0-9_\"'.-]+\s*=\s*)(.*)$")
 
 
 def source_text(source: str, base_toml: str) -> str:
-    return base_toml if source == "base" else scenario.shipped_text(source)
+    return base_toml if source == "base" else scenario_file.shipped_text(source)
 
 
 def toml_float(x: float) -> str:
@@ -114,7 +113,7 @@ def check(path: Path) -> None:
     assert "Traceback" not in err
     if status == 0:
         assert err == "" and out.startswith(f"{path}: ok (")
-        check_loaded(scenario.load(path))
+        check_loaded(scenario_file.load(path))
         return
     assert status == 2, err
     assert out == ""

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from dubious_sim.observers import scores
+from dubious_sim.observers.visibility import sees_everything
 from dubious_sim.planning import planner
-from dubious_sim.world import scenario
+from dubious_sim.world import scenario, scenario_file
 
 
 def short(scenario_id: str, iterations: int = 150, **changes) -> scenario.Scenario:
-    s = scenario.load(scenario_id)
+    s = scenario_file.load(scenario_id)
     return dataclasses.replace(s, planner=dataclasses.replace(s.planner, iterations=iterations),
                                **changes)
 
@@ -68,7 +69,7 @@ def test_baselines_are_planned_with_one_full_observer():
     decoy = planner.baseline(s, "max-decoy")
     assert legible is not None and decoy is not None
     full = planner.baseline_scenario(s, "max-legible")
-    assert full is not None and full.is_full_observability(full.observers[0])
+    assert full is not None and sees_everything(full.observers[0], full.bounds)
     # Same as planning the +1 full-observer scenario directly.
     np.testing.assert_array_equal(planner.plan(full).waypoints, legible.waypoints)
     # The max-decoy path leans towards the decoy G1 (up), the max-legible one away (down).

@@ -21,7 +21,8 @@ from dubious_sim.errors import OutputError
 from dubious_sim.review import recording
 from dubious_sim.review.palette import goal_labels, observer_color
 from dubious_sim.review.recording import Review, write_recording
-from dubious_sim.world.scenario import Observer, Scenario, load
+from dubious_sim.world.scenario import Observer, Scenario
+from dubious_sim.world.scenario_file import load
 
 RATE_HZ = 500.0
 SNAPSHOT_ITERATIONS = (80, 480, 700, 1000)
@@ -317,7 +318,7 @@ def test_disabled_rerun_prints_nothing_and_leaves_nothing(tmp_path: Path) -> Non
             "from test_recording import synthetic_review\n"
             "from dubious_sim.errors import OutputError\n"
             "from dubious_sim.review.recording import write_recording\n"
-            "from dubious_sim.world.scenario import load\n"
+            "from dubious_sim.world.scenario_file import load\n"
             "try:\n"
             "    write_recording(Path(sys.argv[1]), synthetic_review(load('fig4-decoy'), 1.0))\n"
             "except OutputError as exc:\n"

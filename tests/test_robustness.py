@@ -19,7 +19,7 @@ from dubious_sim.errors import OutputError
 from dubious_sim.experiments import benchmark
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner
-from dubious_sim.world import scenario
+from dubious_sim.world import scenario, scenario_file
 from dubious_sim.world.scenario import Goal, Observer
 
 RUN_FILES = [".dubious-sim", "figure.png", "plan.json", "recording.rrd", "tracking.json",
@@ -144,7 +144,7 @@ def shifted(s: scenario.Scenario, dx: float, dy: float) -> scenario.Scenario:
 
 
 def test_far_away_scenario_plans_like_the_original():
-    s = scenario.load("fig3a")
+    s = scenario_file.load("fig3a")
     s = dataclasses.replace(s, planner=dataclasses.replace(s.planner, iterations=300))
     far = shifted(s, 1e6, -1e6)
     near_j = float(scores.evaluate(s, planner.plan(s).waypoints).objective)
@@ -154,8 +154,8 @@ def test_far_away_scenario_plans_like_the_original():
 
 
 def test_regions_touching_start_and_goal_and_paths_along_edges():
-    s = scenario.load("fig1-legible")
-    line = scores.straight_line(s.start, s.goal_position, 40)
+    s = scenario_file.load("fig1-legible")
+    line = planner.straight_line(s.start, s.goal_position, 40)
     # A region whose edge runs exactly along the straight line and whose corners are S and G_R.
     touching = Observer("edge", 1.0, ((-6.0, 0.0), (4.0, -4.0), (4.0, 6.0), (-6.0, 6.0)))
     e = scores.evaluate(dataclasses.replace(s, observers=(touching,)), line)
@@ -186,7 +186,7 @@ def test_run_recording_holds_the_beliefs_of_the_executed_path(two_runs):
     from dubious_sim.observers import belief, visibility
 
     a, _ = two_runs
-    s = scenario.load("fig3b-decoy")
+    s = scenario_file.load("fig3b-decoy")
     data = np.loadtxt(a / "trajectory.csv", delimiter=",", skiprows=1)
     t, executed = data[:, 0], data[:, 7:9]
     duration = json.loads((a / "tracking.json").read_text())["duration_s"]
@@ -303,7 +303,7 @@ def test_a_broken_symlink_or_a_file_in_the_way(tmp_path):
 
 
 def test_a_run_too_long_to_simulate_is_refused_before_planning(capsys, tmp_path):
-    text = scenario.shipped_text("fig3a").replace("max_velocity = [1.0, 1.0]",
+    text = scenario_file.shipped_text("fig3a").replace("max_velocity = [1.0, 1.0]",
                                                   "max_velocity = [0.01, 0.01]")
     (tmp_path / "slow.toml").write_text(text)
     out = tmp_path / "o"

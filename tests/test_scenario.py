@@ -9,8 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dubious_sim.world import scenario
-from dubious_sim.world.scenario import Observer, Scenario, load, loads, shipped_ids
+from dubious_sim.observers.visibility import sees_everything
+from dubious_sim.world import scenario_file
+from dubious_sim.world.scenario import Observer, Scenario
+from dubious_sim.world.scenario_file import load, loads, shipped_ids
 
 PAPER_BOUNDS = (-8.0, -6.0, 8.0, 6.0)
 PAPER_GOALS = {"G1": (4.0, 4.0), "G2": (4.0, 0.0), "G3": (4.0, -4.0)}
@@ -187,7 +189,7 @@ def test_loading_by_path_equals_loading_by_id(tmp_path: Path) -> None:
     for scenario_id in ("fig4-decoy", "fig5-decoy"):
         by_id = load(scenario_id)
         path = tmp_path / f"{scenario_id}.toml"
-        path.write_text(scenario.shipped_text(scenario_id), encoding="utf-8")
+        path.write_text(scenario_file.shipped_text(scenario_id), encoding="utf-8")
         assert load(path) == by_id
         assert load(str(path)) == by_id
 
@@ -216,23 +218,23 @@ def test_validate_accepts_a_good_file(run_cli, scenario_file) -> None:
 def test_full_observability_means_the_region_covers_all_of_e(edited, box: str,
                                                              full: bool) -> None:
     s = loads(edited(("box = [-3.0, -5.0, 1.0, 5.0]", f"box = {box}")))
-    assert s.is_full_observability(s.observers[0]) is full
-    assert s.is_full_observability(s.observers[1]) is False
+    assert sees_everything(s.observers[0], s.bounds) is full
+    assert sees_everything(s.observers[1], s.bounds) is False
 
 
 def test_full_observability_of_a_polygon_region(edited) -> None:
     big = "region = [[-20.0, -7.0], [20.0, -7.0], [0.0, 40.0]]"  # a triangle around E
     s = loads(edited(("region = [[-1.0, -4.0], [3.0, -4.0], [3.0, 4.0], [-1.0, 4.0]]", big)))
-    assert s.is_full_observability(s.observers[1]) is True
+    assert sees_everything(s.observers[1], s.bounds) is True
 
 
 def test_the_shipped_full_observability_scenarios() -> None:
     for scenario_id in ("fig1-legible", "fig1-decoy", "fig5-decoy"):
         s = load(scenario_id)
-        assert s.is_full_observability(s.observers[0]), scenario_id
+        assert sees_everything(s.observers[0], s.bounds), scenario_id
     for scenario_id in ("fig3a", "fig4-decoy", "fig6a"):
         s = load(scenario_id)
-        assert not any(s.is_full_observability(o) for o in s.observers), scenario_id
+        assert not any(sees_everything(o, s.bounds) for o in s.observers), scenario_id
 
 
 def test_values_at_the_hard_caps_load(edited) -> None:

@@ -10,12 +10,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dubious_sim.observers import scores
-from dubious_sim.world import scenario
+from dubious_sim.planning import planner
+from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Goal, Observer, Scenario
 
 
 def straight(s: Scenario, n: int = 40) -> np.ndarray:
-    return scores.straight_line(s.start, s.goal_position, n)
+    return planner.straight_line(s.start, s.goal_position, n)
 
 
 def one(evaluation: scores.Evaluation, field: str, o: int = 0) -> float:
@@ -23,7 +24,7 @@ def one(evaluation: scores.Evaluation, field: str, o: int = 0) -> float:
 
 
 def test_full_observability_fixture_of_spec_12():
-    s = scenario.load("fig1-legible")
+    s = scenario_file.load("fig1-legible")
     e = scores.evaluate(s, straight(s))
     assert one(e, "legibility") == pytest.approx(0.422422, abs=1e-6)
     assert one(e, "illeg_decoy") == pytest.approx(0.238544, abs=1e-6)
@@ -33,7 +34,7 @@ def test_full_observability_fixture_of_spec_12():
 
 
 def test_partial_box_fixture_of_spec_12():
-    s = scenario.load("fig3a")
+    s = scenario_file.load("fig3a")
     e = scores.evaluate(s, straight(s))
     assert np.flatnonzero(e.visible[0]).tolist() == list(range(8, 30))
     assert one(e, "legibility") == pytest.approx(0.384931, abs=1e-6)
@@ -48,7 +49,7 @@ def test_weights_count_down_over_the_visible_steps():
 
 
 def test_region_never_entered():
-    s = scenario.load("fig3a")
+    s = scenario_file.load("fig3a")
     far = dataclasses.replace(s.observers[0], region=((-8, 5), (-7, 5), (-7, 6), (-8, 6)))
     e = scores.evaluate(dataclasses.replace(s, observers=(far,)), straight(s))
     assert int(e.scores.visible_steps[0]) == 0
@@ -76,7 +77,7 @@ def test_objective_weights_motives_and_flips_negatives():
 
 # --- properties over random paths ------------------------------------------------------------
 
-SHIPPED = scenario.shipped_ids()
+SHIPPED = scenario_file.shipped_ids()
 
 
 def random_paths(s: Scenario, seed: int, k: int = 6) -> np.ndarray:
@@ -90,7 +91,7 @@ def random_paths(s: Scenario, seed: int, k: int = 6) -> np.ndarray:
 @settings(max_examples=60, deadline=None)
 @given(st.sampled_from(SHIPPED), st.integers(0, 10_000))
 def test_scores_lie_in_their_ranges(scenario_id, seed):
-    s = scenario.load(scenario_id)
+    s = scenario_file.load(scenario_id)
     e = scores.evaluate(s, random_paths(s, seed))
     sc = e.scores
     for field in (sc.legibility, sc.illegibility, sc.illeg_decoy, sc.illeg_ambiguous):
@@ -125,7 +126,7 @@ def transform(s: Scenario, angle: float, shift: tuple[float, float], mirror: boo
        st.tuples(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3)), st.booleans(), st.randoms())
 def test_scores_are_invariant_under_rigid_motion_mirroring_and_goal_order(
         scenario_id, seed, angle, shift, mirror, random):
-    s = scenario.load(scenario_id)
+    s = scenario_file.load(scenario_id)
     order = list(range(len(s.goals)))
     random.shuffle(order)
     moved = transform(s, angle, shift, mirror, order)
@@ -143,14 +144,14 @@ def test_scores_are_invariant_under_rigid_motion_mirroring_and_goal_order(
 
 
 def test_far_away_coordinates_keep_the_fixture():
-    s = scenario.load("fig3a")
+    s = scenario_file.load("fig3a")
     far = transform(s, 0.0, (1e6, -1e6), False, [0, 1, 2])
     e = scores.evaluate(far, straight(far))
     assert one(e, "legibility") == pytest.approx(0.384931, abs=1e-6)
 
 
 def test_nearly_coincident_goals_split_the_belief():
-    s = scenario.load("fig1-legible")
+    s = scenario_file.load("fig1-legible")
     g = list(s.goals)
     g[1] = Goal("G2", (4.0, -4.0 + 1e-9))  # next to the true goal G3
     e = scores.evaluate(dataclasses.replace(s, goals=tuple(g)), straight(s))

@@ -10,20 +10,19 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from dubious_sim.planning.stomp import (
-    WEIGHTINGS,
     IterLog,
     Status,
-    StompConfig,
     optimise,
     smoothing_matrices,
 )
+from dubious_sim.world.scenario import WEIGHTINGS, PlannerSettings
 
 N = 40
 BOUNDS = (-1.0, -1.0, 5.0, 3.0)
 S = np.linspace(0.0, 1.0, N)
 STRAIGHT = np.column_stack([4.0 * S, np.zeros(N)])
 BUMP = 2.0 * np.sin(np.pi * S)
-FAST = StompConfig(iterations=50, rollouts=30)
+FAST = PlannerSettings(iterations=50, rollouts=30)
 
 
 def bump_cost(paths: np.ndarray) -> np.ndarray:
@@ -99,12 +98,14 @@ def test_matrices_are_cached_and_read_only():
 
 
 def test_noise_has_covariance_r_inverse_over_divisor():
-    n_waypoints, K, divisor = 8, 20000, 4.0
+    n_waypoints, K, divisor = 8, 5000, 4.0
     initial = np.column_stack([np.linspace(0.0, 1.0, n_waypoints), np.zeros(n_waypoints)])
     cost = Recorder(lambda p: np.zeros(p.shape[:2]))
-    config = StompConfig(iterations=1, rollouts=K, noise_divisor=divisor)
+    config = PlannerSettings(iterations=4, rollouts=K, noise_divisor=divisor)
     optimise(initial, cost, config, np.random.default_rng(3), bounds=(-1e3, -1e3, 1e3, 1e3))
-    eps = cost.inputs[0][:K, 1:-1] - initial[1:-1]  # (K, n, 2), no clipping this far inside
+    # Each batch's last row is the path the noise was added to; no clipping this far inside.
+    eps = np.concatenate([batch[:K, 1:-1] - batch[K, 1:-1] for batch in cost.inputs])
+    K = len(eps)
     expected = smoothing_matrices(n_waypoints).R_inv / divisor
     for d in range(2):
         sample = eps[:, :, d].T @ eps[:, :, d] / K
@@ -122,7 +123,7 @@ def test_update_follows_spec_formula(weighting, bounds):
     noise = np.random.default_rng(99)
     cost = Recorder(lambda p: noise.random(p.shape[:2]))
     seen = []
-    config = StompConfig(iterations=3, rollouts=16, weighting=weighting, temperature=0.3)
+    config = PlannerSettings(iterations=3, rollouts=16, weighting=weighting, temperature=0.3)
     optimise(STRAIGHT, cost, config, np.random.default_rng(0), bounds=bounds, callback=seen.append)
     clipped = np.concatenate(cost.inputs)[:, :, 1]
     assert (np.abs(clipped) == 0.05).any() == (bounds[1] == -0.05)  # tight bounds do clip
@@ -140,7 +141,7 @@ def test_update_follows_spec_formula(weighting, bounds):
 def test_minmax_with_equal_costs_moves_by_m_times_mean_noise():
     cost = Recorder(lambda p: np.full(p.shape[:2], 7.0))
     seen = []
-    config = StompConfig(iterations=1, rollouts=25, weighting="minmax")
+    config = PlannerSettings(iterations=1, rollouts=25, weighting="minmax")
     result = optimise(
         STRAIGHT, cost, config, np.random.default_rng(5), bounds=BOUNDS, callback=seen.append
     )
@@ -201,7 +202,8 @@ def test_waypoints_stay_inside_bounds_when_the_cost_pushes_out():
 def test_endpoints_and_bounds_hold_for_any_setting(n_waypoints, rollouts, seed, weighting, push):
     initial = np.column_stack([np.linspace(0.0, 1.0, n_waypoints), np.zeros(n_waypoints)])
     bounds = (0.0, -0.05, 1.0, 0.05)
-    config = StompConfig(iterations=5, rollouts=rollouts, weighting=weighting, noise_divisor=1e3)
+    config = PlannerSettings(iterations=5, rollouts=rollouts, weighting=weighting,
+                             noise_divisor=1e3)
     result = optimise(
         initial, lambda p: p @ np.array(push), config, np.random.default_rng(seed), bounds=bounds
     )
@@ -241,7 +243,7 @@ def test_cost_decreases_towards_the_bump(weighting):
 def test_cost_called_once_per_iteration_on_rollouts_plus_current_path():
     cost = Recorder(bump_cost)
     seen: list[IterLog] = []
-    config = StompConfig(iterations=6, rollouts=9)
+    config = PlannerSettings(iterations=6, rollouts=9)
     result = optimise(
         STRAIGHT, cost, config, np.random.default_rng(0), bounds=BOUNDS, callback=seen.append
     )
@@ -288,7 +290,7 @@ def test_callback_paths_are_copies():
 
 
 def test_tolerance_stops_early_with_converged():
-    config = StompConfig(iterations=1000, rollouts=30, tolerance=2e-3)
+    config = PlannerSettings(iterations=1000, rollouts=30, tolerance=2e-3)
     result = optimise(
         STRAIGHT, bump_cost, config, np.random.default_rng(0), bounds=BOUNDS, snapshots=(0, 1000)
     )
@@ -311,19 +313,21 @@ def test_zero_tolerance_runs_every_iteration():
 @pytest.mark.parametrize(
     ("field", "value", "message"),
     [
-        ("iterations", 0, "StompConfig.iterations = 0: must be an integer > 0"),
-        ("iterations", True, "StompConfig.iterations = True: must be an integer > 0"),
-        ("rollouts", 2.5, "StompConfig.rollouts = 2.5: must be an integer > 0"),
-        ("temperature", 0.0, "StompConfig.temperature = 0.0: must be > 0"),
-        ("temperature", float("nan"), "StompConfig.temperature = nan: must be a finite number"),
-        ("noise_divisor", -1.0, "StompConfig.noise_divisor = -1.0: must be > 0"),
-        ("tolerance", -0.1, "StompConfig.tolerance = -0.1: must be >= 0"),
-        ("weighting", "max", "StompConfig.weighting = 'max': must be one of softmax, minmax"),
+        ("iterations", 0, "planner.iterations = 0: must be >= 1"),
+        ("iterations", True, "planner.iterations = True: expected an integer"),
+        ("rollouts", 2.5, "planner.rollouts = 2.5: expected an integer"),
+        ("temperature", 0.0, "planner.temperature = 0.0: must be > 0"),
+        ("temperature", float("nan"), "planner.temperature = nan: expected a finite number"),
+        ("noise_divisor", -1.0, "planner.noise_divisor = -1.0: must be > 0"),
+        ("tolerance", -0.1, "planner.tolerance = -0.1: must be >= 0"),
+        ("weighting", "max", "planner.weighting = 'max': expected one of softmax, minmax"),
+        ("method", "cem", "planner.method = 'cem': expected one of dubious, direct"),
+        ("max_length_ratio", 1.0, "planner.max_length_ratio = 1.0: must be > 1"),
     ],
 )
 def test_bad_config_is_rejected(field, value, message):
     with pytest.raises(ValueError) as error:
-        StompConfig(**{field: value})
+        PlannerSettings(**{field: value})
     assert str(error.value) == message
 
 
@@ -377,7 +381,7 @@ def test_legacy_random_state_is_rejected():
 @pytest.mark.parametrize("weighting", ["softmax", "minmax"])
 def test_a_tiny_temperature_gives_a_finite_path(weighting):
     """lambda = 1e-310 is > 0, so a scenario may ask for it: no inf * 0 = NaN in the weights."""
-    config = StompConfig(iterations=5, rollouts=8, temperature=5e-324 if weighting == "minmax"
+    config = PlannerSettings(iterations=5, rollouts=8, temperature=5e-324 if weighting == "minmax"
                          else 1e-310, weighting=weighting)
     result = optimise(STRAIGHT, bump_cost, config, np.random.default_rng(0), bounds=BOUNDS)
     assert np.all(np.isfinite(result.path))

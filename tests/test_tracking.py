@@ -25,7 +25,7 @@ from dubious_sim.execution.tracking import (
     tracking_summary,
     write_trajectory_csv,
 )
-from dubious_sim.world import scenario as scenarios
+from dubious_sim.world import scenario_file as scenarios
 
 PATHS = {"straight": straight(), "arc": arc(), "cusp": cusp()}
 SCENARIO = scenarios.load("fig4-decoy")

@@ -16,7 +16,7 @@ import numpy as np
 
 from dubious_sim.observers import scores
 from dubious_sim.planning import cost, planner
-from dubious_sim.world import scenario
+from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Goal, Observer, Scenario
 
 
@@ -48,7 +48,7 @@ def scale_scenario(*, iterations: int = 1000) -> Scenario:
 
     Goals on an arc, observers alternating +/- with boxes and hexagons spread over the map.
     """
-    base = scenario.load("fig4-decoy")
+    base = scenario_file.load("fig4-decoy")
     angles = np.linspace(-0.9, 0.9, 8)
     goals = tuple(Goal(f"G{i + 1}", (float(5 + 2 * np.cos(a)), float(5 * np.sin(a))))
                   for i, a in enumerate(angles))
@@ -85,7 +85,7 @@ def run_scale(*, iterations: int = 1000) -> dict:
             "waypoints": s.planner.waypoints, "rollouts": s.planner.rollouts,
             "iterations": iterations, "plan_s": elapsed,
             "objective": float(scores.evaluate(s, found.waypoints).objective),
-            "straight_objective": float(scores.evaluate(s, scores.straight_line(
+            "straight_objective": float(scores.evaluate(s, planner.straight_line(
                 s.start, s.goal_position, s.planner.waypoints)).objective),
             "plan_traced_peak_mb": peak / 2**20,
             "process_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
@@ -110,7 +110,7 @@ def run(s: Scenario, *, repeats: int = 7) -> dict:
     tracemalloc.stop()
 
     rng = np.random.default_rng(0)
-    line = scores.straight_line(s.start, s.goal_position, settings.waypoints)
+    line = planner.straight_line(s.start, s.goal_position, settings.waypoints)
     rollouts = line + rng.normal(0, 0.3, (settings.rollouts + 1, settings.waypoints, 2))
     alpha = planner.ALPHA["ambiguous" if s.strategy == "ambiguous" else "decoy"]
     model = cost.cost_model(s, alpha=alpha, normalize=settings.normalize)

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner
 from dubious_sim.planning.planner import Plan
-from dubious_sim.world import scenario
+from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
 SCENARIOS = ("fig1-legible", "fig1-decoy", "fig3a", "fig3b-decoy", "fig3b-ambiguous",
@@ -96,7 +96,7 @@ def run(ids: tuple[str, ...] = SCENARIOS, *,
     cache: dict[Scenario | None, Plan | None] = {}
     experiments = []
     for scenario_id in ids:
-        s = scenario.load(scenario_id)
+        s = scenario_file.load(scenario_id)
         if progress is not None:
             progress(scenario_id)
         snaps = OVER_OPTIMISATION[1] if scenario_id == OVER_OPTIMISATION[0] else ()

@@ -8,7 +8,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from dubious_sim.observers.belief import beliefs, goal_max, goal_sum
 from dubious_sim.observers.visibility import visibility
@@ -119,9 +118,3 @@ def evaluate(scenario: Scenario, paths: np.ndarray) -> Evaluation:
     motives = np.array([o.motive for o in scenario.observers])
     return Evaluation(objective=objective(motives, scores.legibility), scores=scores,
                       beliefs=belief, visible=visible)
-
-
-def straight_line(start: ArrayLike, goal: ArrayLike, n_waypoints: int) -> np.ndarray:
-    """Evenly spaced straight line from start to goal, shape (N, 2), [m]."""
-    s = np.linspace(0.0, 1.0, n_waypoints)[:, None]
-    return (1.0 - s) * np.asarray(start, dtype=float) + s * np.asarray(goal, dtype=float)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import shapely
 
 from dubious_sim.world.scenario import Observer
 
@@ -89,3 +90,11 @@ def visibility(points: np.ndarray, observers: Sequence[Observer]) -> np.ndarray:
         Boolean array, shape (O, ...).
     """
     return np.stack([in_polygon(points, o.region_array) for o in observers])
+
+
+def sees_everything(observer: Observer, bounds: tuple[float, float, float, float]) -> bool:
+    """True for a "full-observability" observer: its region covers all of E (docs/method.md
+    section 3). A sensor never counts: obstacles and its range bound what it sees."""
+    if observer.region is None:
+        return False
+    return bool(shapely.Polygon(observer.region).covers(shapely.box(*bounds)))

@@ -2,18 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import dataclasses
-import multiprocessing
-import os
-import signal
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from dubious_sim.observers import scores
 from dubious_sim.planning import cost, stomp
@@ -57,14 +52,6 @@ class Plan:
     """For strategy "auto": every candidate tried, in order; the kept one has the highest J."""
 
 
-def stomp_config(scenario: Scenario) -> stomp.StompConfig:
-    """STOMP settings from the scenario's [planner] section."""
-    p = scenario.planner
-    return stomp.StompConfig(iterations=p.iterations, rollouts=p.rollouts,
-                             temperature=p.temperature, noise_divisor=p.noise_divisor,
-                             weighting=p.weighting, tolerance=p.tolerance)
-
-
 def optimise(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
              snapshots: Sequence[int] = (),
              callback: Callable[[stomp.IterLog], None] | None = None) -> stomp.StompResult:
@@ -75,11 +62,17 @@ def optimise(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     """
     target = dataclasses.replace(scenario, decoy_goal=decoy_goal)
     model = cost.cost_model(target, alpha=ALPHA[strategy], normalize=scenario.planner.normalize)
-    initial = scores.straight_line(scenario.start, scenario.goal_position,
+    initial = straight_line(scenario.start, scenario.goal_position,
                                    scenario.planner.waypoints)
     return stomp.optimise(initial, lambda paths: cost.dubious_cost(model, paths),
-                          stomp_config(scenario), np.random.default_rng(scenario.planner.seed),
+                          scenario.planner, np.random.default_rng(scenario.planner.seed),
                           bounds=scenario.bounds, snapshots=snapshots, callback=callback)
+
+
+def straight_line(start: ArrayLike, goal: ArrayLike, n_waypoints: int) -> np.ndarray:
+    """Evenly spaced straight line from start to goal, shape (N, 2), [m]."""
+    s = np.linspace(0.0, 1.0, n_waypoints)[:, None]
+    return (1.0 - s) * np.asarray(start, dtype=float) + s * np.asarray(goal, dtype=float)
 
 
 def candidates(scenario: Scenario) -> list[tuple[str, str | None]]:
@@ -151,7 +144,7 @@ def baseline(scenario: Scenario, label: str) -> Plan | None:
     """
     start = time.perf_counter()
     if label == "straight":
-        path = scores.straight_line(scenario.start, scenario.goal_position,
+        path = straight_line(scenario.start, scenario.goal_position,
                                     scenario.planner.waypoints)
         return Plan(label=label, waypoints=path, strategy="straight", decoy_goal=None,
                     result=None, elapsed_s=time.perf_counter() - start)
@@ -162,98 +155,7 @@ def baseline(scenario: Scenario, label: str) -> Plan | None:
     return dataclasses.replace(found, label=label, elapsed_s=time.perf_counter() - start)
 
 
-def _planned_baselines(scenario: Scenario) -> dict[str, Plan]:
+def planned_baselines(scenario: Scenario) -> dict[str, Plan]:
+    """Every baseline defined for the scenario, {label: Plan}."""
     found = {label: baseline(scenario, label) for label in BASELINES}
     return {label: p for label, p in found.items() if p is not None}
-
-
-def _die_with_parent() -> None:
-    """In the forked planner: end when the parent ends, even by SIGKILL; leave Ctrl-C to it."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:  # Linux: PR_SET_PDEATHSIG = 1
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)
-    except (OSError, AttributeError):
-        pass
-    if os.getppid() == 1:  # the parent died before prctl took effect
-        os._exit(1)
-
-
-def _worker(scenario: Scenario, snapshots: Sequence[int],
-            callback: Callable[[stomp.IterLog], None] | None, conn: Any) -> None:
-    """The helper process: the DUBIOUS plan first, then the baselines, each sent when done."""
-    _die_with_parent()
-    try:
-        conn.send(("ok", plan(scenario, snapshots=snapshots, callback=callback)))
-        conn.send(("ok", _planned_baselines(scenario)))
-    except BaseException as exc:  # re-raised in the parent
-        try:
-            conn.send(("error", exc))
-        except Exception:  # an exception that does not pickle: its text then
-            conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
-    finally:
-        conn.close()
-
-
-class Background:
-    """Plans made in a helper process, in order: the DUBIOUS plan, then the baselines."""
-
-    def __init__(self, receive: Callable[[], Any]) -> None:
-        self._receive = receive
-        self._results: list[Any] = []
-
-    def _result(self, index: int) -> Any:
-        while len(self._results) <= index:
-            self._results.append(self._receive())
-        return self._results[index]
-
-    def plan(self) -> Plan:
-        """Wait for the DUBIOUS plan (as `plan(scenario, snapshots=..., callback=...)`)."""
-        return self._result(0)
-
-    def baselines(self) -> dict[str, Plan]:
-        """Wait for every defined baseline, {label: Plan}."""
-        return self._result(1)
-
-
-@contextlib.contextmanager
-def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
-                        callback: Callable[[stomp.IterLog], None] | None = None,
-                        ) -> Iterator[Background]:
-    """Plan DUBIOUS and the baselines in a forked process while the caller does other work.
-
-    On two cores the caller's own start-up (importing the engines, say) overlaps the planning.
-    Each plan seeds its own generator, so the paths are the same as planned in-process; the
-    callback runs in the helper (it may draw a progress bar on the inherited stderr). The
-    helper dies with this process (even on SIGKILL) and is killed when the block exits early.
-    Falls back to planning on demand where fork is unavailable.
-    """
-    try:
-        context = multiprocessing.get_context("fork")
-    except ValueError:
-        pending = iter((lambda: plan(scenario, snapshots=snapshots, callback=callback),
-                        lambda: _planned_baselines(scenario)))
-        yield Background(lambda: next(pending)())
-        return
-    receiver, sender = context.Pipe(duplex=False)
-    worker = context.Process(target=_worker, args=(scenario, snapshots, callback, sender),
-                             daemon=True)
-    worker.start()
-    sender.close()
-
-    def receive() -> Any:
-        try:
-            status, value = receiver.recv()
-        except EOFError:
-            raise RuntimeError(f"the planner process died (exit code {worker.exitcode})") \
-                from None
-        if status != "ok":
-            raise value
-        return value
-
-    try:
-        yield Background(receive)
-    finally:
-        receiver.close()
-        if worker.is_alive():
-            worker.kill()
-        worker.join()

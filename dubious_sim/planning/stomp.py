@@ -7,54 +7,20 @@ import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from numbers import Integral, Real
+from numbers import Integral
 
 import numpy as np
 
-WEIGHTINGS = ("softmax", "minmax")
-
-
-@dataclass(frozen=True)
-class StompConfig:
-    """STOMP settings; the defaults are the paper's (SPEC 5). Validated on construction."""
-
-    iterations: int = 1000
-    """Maximum number of updates, > 0."""
-    rollouts: int = 100
-    """Noisy rollouts K per iteration, > 0."""
-    temperature: float = 0.1
-    """Temperature lambda of the rollout weights, > 0."""
-    noise_divisor: float = 10000.0
-    """The noise covariance is R^-1 / noise_divisor, > 0."""
-    weighting: str = "softmax"
-    """"softmax" (the authors' code) or "minmax" (Kalakrishnan et al.)."""
-    tolerance: float = 0.0
-    """Stop after an update that moves every waypoint by less than this, [m]; 0 disables."""
-
-    def __post_init__(self) -> None:
-        for name in ("iterations", "rollouts"):
-            value = getattr(self, name)
-            if not isinstance(value, Integral) or isinstance(value, bool) or value <= 0:
-                raise ValueError(f"StompConfig.{name} = {value!r}: must be an integer > 0")
-        for name, strict in (("temperature", True), ("noise_divisor", True), ("tolerance", False)):
-            value = getattr(self, name)
-            if not isinstance(value, Real) or isinstance(value, bool) or not math.isfinite(value):
-                raise ValueError(f"StompConfig.{name} = {value!r}: must be a finite number")
-            if value < 0 or (strict and value == 0):
-                expected = "> 0" if strict else ">= 0"
-                raise ValueError(f"StompConfig.{name} = {value!r}: must be {expected}")
-        if self.weighting not in WEIGHTINGS:
-            names = ", ".join(WEIGHTINGS)
-            raise ValueError(f"StompConfig.weighting = {self.weighting!r}: must be one of {names}")
+from dubious_sim.world.scenario import PlannerSettings
 
 
 class Status(enum.Enum):
     """Why `optimise` stopped."""
 
     COMPLETED = enum.auto()
-    """Ran all `StompConfig.iterations`."""
+    """Ran all `PlannerSettings.iterations`."""
     CONVERGED = enum.auto()
-    """An update moved no waypoint by `StompConfig.tolerance` or more."""
+    """An update moved no waypoint by `PlannerSettings.tolerance` or more."""
 
 
 @dataclass(frozen=True)
@@ -126,7 +92,7 @@ def smoothing_matrices(n_waypoints: int) -> SmoothingMatrices:
 def optimise(
     initial: np.ndarray,
     cost: Callable[[np.ndarray], np.ndarray],
-    config: StompConfig,
+    settings: PlannerSettings,
     rng: np.random.Generator,
     *,
     bounds: tuple[float, float, float, float],
@@ -143,10 +109,10 @@ def optimise(
             waypoints stay fixed.
         cost: Maps paths (K + 1, N, 2) [m] to finite per-waypoint costs (K + 1, N). It may keep
             the array it is given: each call gets a fresh one.
-        config: STOMP settings.
+        settings: STOMP settings.
         rng: The only source of randomness; the same state gives the same path, bit for bit.
         bounds: The environment (xmin, ymin, xmax, ymax), [m]; every waypoint is kept inside.
-        snapshots: Iterations in [0, config.iterations] at which to keep a copy of the path.
+        snapshots: Iterations in [0, settings.iterations] at which to keep a copy of the path.
         callback: Called with an `IterLog` after every update.
 
     Returns:
@@ -160,24 +126,24 @@ def optimise(
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng is a {type(rng).__name__}: must be a numpy.random.Generator")
     path = _validated_path(initial, bounds)
-    wanted = _validated_snapshots(snapshots, config.iterations)
-    n_waypoints, K = path.shape[0], config.rollouts
+    wanted = _validated_snapshots(snapshots, settings.iterations)
+    n_waypoints, K = path.shape[0], settings.rollouts
     n = n_waypoints - 2
     matrices = smoothing_matrices(n_waypoints)
     # Inside the loop x and y are kept as planes, shape (..., 2, n), so that every array
     # operation runs along the waypoints; only the cost's input is laid out as (K + 1, N, 2).
     # Rows of a (2K, n) standard-normal draw times L^T are samples of N(0, R^-1 / divisor).
-    noise_factor_t = matrices.noise_factor.T / math.sqrt(config.noise_divisor)  # SPEC 5
+    noise_factor_t = matrices.noise_factor.T / math.sqrt(settings.noise_divisor)  # SPEC 5
     smoothing_t = np.ascontiguousarray(matrices.M.T)
     lower = np.broadcast_to(np.array(bounds[:2], dtype=float)[:, None], (K, 2, n)).copy()
     upper = np.broadcast_to(np.array(bounds[2:], dtype=float)[:, None], (K, 2, n)).copy()
     theta = path[1:-1].T.copy()
-    costs = np.empty(config.iterations)
-    steps = np.empty(config.iterations)
+    costs = np.empty(settings.iterations)
+    steps = np.empty(settings.iterations)
     kept = {0: path.copy()} if 0 in wanted else {}
     status, iteration = Status.COMPLETED, 0
 
-    while iteration < config.iterations:
+    while iteration < settings.iterations:
         z = rng.standard_normal((K, 2, n))
         noisy = theta + (z.reshape(2 * K, n) @ noise_factor_t).reshape(K, 2, n)  # SPEC 5
         np.minimum(np.maximum(noisy, lower, out=noisy), upper, out=noisy)  # clip into E
@@ -186,7 +152,7 @@ def optimise(
         paths[:, 0], paths[:, -1], paths[K, 1:-1] = path[0], path[-1], path[1:-1]
         paths[:K, 1:-1, 0], paths[:K, 1:-1, 1] = noisy[:, 0], noisy[:, 1]
         F = _evaluated(cost, paths, iteration)
-        weights = _unnormalised_weights(F[:K, 1:-1], config)
+        weights = _unnormalised_weights(F[:K, 1:-1], settings)
         # sum_k P_k eps_k, normalising P after the sum: (2, n) divisions instead of (K, n).
         weighted_eps = np.einsum("kn,kdn->dn", weights, eps) / weights.sum(axis=0)
         previous = theta
@@ -201,7 +167,7 @@ def optimise(
             kept[iteration] = path.copy()
         if callback is not None:
             callback(IterLog(iteration, path.copy(), float(costs[iteration - 1]), step))
-        if step < config.tolerance:
+        if step < settings.tolerance:
             status = Status.CONVERGED
             break
 
@@ -210,26 +176,26 @@ def optimise(
     )
 
 
-def _unnormalised_weights(S: np.ndarray, config: StompConfig) -> np.ndarray:
+def _unnormalised_weights(S: np.ndarray, settings: PlannerSettings) -> np.ndarray:
     """Rollout weights per waypoint, shape (K, n), up to a positive factor per column (SPEC 5).
 
     Args:
         S: Costs of the K rollouts at the n interior waypoints, shape (K, n).
-        config: Gives the weighting and the temperature lambda.
+        settings: Gives the weighting and the temperature lambda.
     """
     low = S.min(axis=0)
     Z = low - S
     # Z <= 0; dividing by a tiny lambda may overflow to -inf, whose exp is the right weight 0.
     with np.errstate(over="ignore"):
-        if config.weighting == "softmax":
+        if settings.weighting == "softmax":
             # P = softmax_k(-S / lambda), shifted by the column minimum of S: no overflow.
-            Z /= config.temperature  # not *= 1/lambda: that is inf for a tiny lambda
+            Z /= settings.temperature  # not *= 1/lambda: that is inf for a tiny lambda
         else:  # minmax: P ~ exp(-(S - min S) / (lambda (max S - min S)))
             span = S.max(axis=0) - low
             # Where max == min every rollout gets exp(0): uniform weights. To [-1, 0] first:
             # lambda * span may underflow.
             Z /= np.where(span > 0.0, span, 1.0)
-            Z /= config.temperature
+            Z /= settings.temperature
     return np.exp(Z, out=Z)
 
 

@@ -1,36 +1,50 @@
-"""What the world is: frozen Scenario, Goal and Observer records, and loading them (SPEC 10)."""
+"""What the world is: frozen Scenario records and the names of their valid choices.
+
+docs/formats.md section 1 describes the file these records come from (`scenario_file` parses
+and checks it); numpy only, so every stage can import the records cheaply.
+"""
 
 from __future__ import annotations
 
+import math
 import re
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
+from numbers import Integral, Real
 
 import numpy as np
-import shapely
-
-from dubious_sim.errors import ScenarioError
 
 STRATEGIES = ("decoy", "ambiguous", "auto")
+"""task.strategy: the decoy (alpha = +1) or ambiguous (alpha = -1) cost, or every one (auto)."""
+METHODS = ("dubious", "direct")
+"""planner.method: DUBIOUS's per-waypoint cost (the paper), or the objective itself."""
+WEIGHTINGS = ("softmax", "minmax")
+"""planner.weighting: STOMP's rollout weights (the authors' code, or Kalakrishnan's form)."""
 NORMALIZATIONS = ("count", "motive")
+"""planner.normalize: the DUBIOUS cost's divisor D(j) (paper eq. 13, or the authors' code)."""
+KNOWLEDGE = ("full", "current")
+"""task.observer_knowledge: what the planner knows of moving observers' future poses."""
 
-# Hard caps (documented in the README): beyond them a clear error instead of exhausting memory
+# Hard caps (docs/formats.md section 6): beyond them a clear error instead of exhausting memory
 # or time. The planner holds K x N x (2 + observers) floats per iteration.
 MAX_COORDINATE = 1e9
 MAX_GOALS = 64
 MAX_OBSERVERS = 64
+MAX_OBSTACLES = 64
 MAX_REGION_VERTICES = 1000
+MAX_KEYFRAMES = 1000
 MAX_WAYPOINTS = 1000
 MAX_ROLLOUTS = 5000
 MAX_ITERATIONS = 1_000_000
 MAX_ROLLOUT_CELLS = 20_000_000  # rollouts * waypoints * (observers + 2)
 MAX_NAME_LENGTH = 100  # names are quoted in messages, labels and entity paths
+MAX_DESCRIPTION_LENGTH = 2000  # drawn as a figure title and printed by `scenarios`
 
 # The scenario name is an id: it names the default output folder runs/<name>, so no "/", "..",
 # spaces or a leading dot (an absolute name would make runs/<name> point anywhere).
 SCENARIO_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*")
+
+Polygon = tuple[tuple[float, float], ...]
+"""Vertices of a simple polygon, shape (V, 2), [m]; the ring is not repeated at the end."""
 
 
 @dataclass(frozen=True)
@@ -46,15 +60,85 @@ class Goal:
 
 
 @dataclass(frozen=True)
+class Keyframe:
+    """A moving sensor's pose at one time (docs/method.md section 9)."""
+
+    t: float
+    """Time from the start of the motion, [s]."""
+    position: tuple[float, float]
+    """Sensor position (2,), [m]."""
+    heading_deg: float
+    """Direction of the centre of the field of view, [deg], counter-clockwise from +x."""
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """A field-of-view observer: a cone of `fov_deg` and `range` that obstacles occlude.
+
+    Static unless `path` holds keyframes; then the pose is interpolated linearly in time
+    (heading along the shorter arc) and held after the last keyframe.
+    """
+
+    position: tuple[float, float]
+    """Position c (2,), [m] (the first keyframe's when `path` is given)."""
+    heading_deg: float
+    """Heading, [deg], counter-clockwise from +x (the first keyframe's when `path` is given)."""
+    fov_deg: float
+    """Full opening angle of the cone, in (0, 360], [deg]."""
+    range: float
+    """Sensing range, > 0, [m]."""
+    path: tuple[Keyframe, ...] = ()
+    """Keyframes, t strictly increasing from 0; empty for a static sensor."""
+
+    @property
+    def moving(self) -> bool:
+        """True when the sensor has a keyframe path."""
+        return len(self.path) > 0
+
+    def poses(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The pose at each time.
+
+        Args:
+            times: shape (T,), [s].
+
+        Returns:
+            Positions (T, 2) [m] and headings (T,) [rad].
+        """
+        t = np.asarray(times, dtype=float).reshape(-1)
+        if not self.moving:
+            return (np.broadcast_to(np.asarray(self.position, dtype=float), (len(t), 2)).copy(),
+                    np.full(len(t), math.radians(self.heading_deg)))
+        key_t = np.array([k.t for k in self.path])
+        xy = np.array([k.position for k in self.path], dtype=float)
+        heading = np.radians([k.heading_deg for k in self.path])
+        # Unwrapped: consecutive headings differ by at most pi, so interpolation takes the
+        # shorter arc between keyframes.
+        heading = np.unwrap(heading)
+        x = np.interp(t, key_t, xy[:, 0])
+        y = np.interp(t, key_t, xy[:, 1])
+        return np.column_stack([x, y]), np.interp(t, key_t, heading)
+
+
+@dataclass(frozen=True)
 class Observer:
-    """An observer with a motive and a closed polygonal visibility region (SPEC 1)."""
+    """An observer with a motive and a visibility model: a region, or a sensor.
+
+    Exactly one of `region` (the paper's model: the region is what it sees, obstacles
+    notwithstanding) and `sensor` (a field-of-view cone occluded by obstacles) is set.
+    """
 
     name: str
     """Unique name, e.g. "green"."""
     motive: float
     """Motive M_o in [-1, 1]; >= 0 is positive (friend), < 0 negative (adversary)."""
-    region: tuple[tuple[float, float], ...]
-    """Vertices of a simple polygon, shape (V, 2), [m]; the ring is not repeated at the end."""
+    region: Polygon | None = None
+    """Visibility region, a simple polygon inside E, (V, 2), [m]; None for a sensor."""
+    sensor: Sensor | None = None
+    """Field-of-view sensor; None for a region observer."""
+
+    def __post_init__(self) -> None:
+        if (self.region is None) == (self.sensor is None):
+            raise ValueError(f"Observer {self.name!r}: expected exactly one of region, sensor")
 
     @property
     def positive(self) -> bool:
@@ -62,19 +146,94 @@ class Observer:
         return self.motive >= 0.0
 
     @property
+    def moving(self) -> bool:
+        """True for a sensor with a keyframe path."""
+        return self.sensor is not None and self.sensor.moving
+
+    @property
     def region_array(self) -> np.ndarray:
-        """Region vertices, shape (V, 2), [m]."""
+        """Region vertices, shape (V, 2), [m] (region observers only)."""
+        if self.region is None:
+            raise ValueError(f"observer {self.name!r} is a sensor; it has no fixed region")
         return np.asarray(self.region, dtype=float)
 
 
 @dataclass(frozen=True)
+class Obstacle:
+    """A static obstacle: the robot may not enter it; a view-blocking one occludes sensors."""
+
+    name: str
+    """Unique name, e.g. "wall"."""
+    polygon: Polygon
+    """A simple polygon inside E, (V, 2), [m] (a box becomes its four corners)."""
+    blocks_view: bool = True
+    """False for an obstacle that sensors see over (a low table, say)."""
+
+    @property
+    def array(self) -> np.ndarray:
+        """Vertices, shape (V, 2), [m]."""
+        return np.asarray(self.polygon, dtype=float)
+
+
+# --- planner settings: one record, one set of rules --------------------------------------------
+
+_INTEGER_RULES = {"waypoints": (3, MAX_WAYPOINTS), "iterations": (1, MAX_ITERATIONS),
+                  "rollouts": (1, MAX_ROLLOUTS), "seed": (0, 2**63 - 1)}
+"""Integer planner fields: inclusive [low, high]; `high` is a hard cap."""
+_NUMBER_RULES = {"temperature": (0, True), "noise_divisor": (0, True), "tolerance": (0, False),
+                 "max_length_ratio": (1, True)}
+"""Real planner fields: (bound, strict): value > bound when strict, else value >= bound."""
+_CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "method": METHODS}
+"""Planner fields that name a choice, and the valid names."""
+
+
+def planner_problem(name: str, value: object) -> str | None:
+    """What is wrong with one planner field's value, or None: the rules every path (a TOML file,
+    the command line, a Python caller) is held to.
+
+    Args:
+        name: a field of `PlannerSettings`.
+        value: its value.
+
+    Returns:
+        The expectation the value fails, e.g. "must be >= 3", or None.
+    """
+    if name in _INTEGER_RULES:
+        low, high = _INTEGER_RULES[name]
+        if isinstance(value, bool) or not isinstance(value, Integral):
+            return "expected an integer"
+        if value < low:
+            return f"must be >= {low}"
+        if value > high:
+            return f"must be <= {high} (hard cap)"
+        return None
+    if name in _NUMBER_RULES:
+        if isinstance(value, bool) or not isinstance(value, Real):
+            return "expected a number"
+        if not math.isfinite(value):
+            return "expected a finite number"
+        bound, strict = _NUMBER_RULES[name]
+        if value > bound or (not strict and value == bound):
+            return None
+        return f"must be {'>' if strict else '>='} {bound}"
+    if name in _CHOICE_RULES:
+        choices = _CHOICE_RULES[name]
+        return None if value in choices else f"expected one of {', '.join(choices)}"
+    raise KeyError(name)
+
+
+@dataclass(frozen=True)
 class PlannerSettings:
-    """STOMP settings; the defaults are the paper's (SPEC 5)."""
+    """How to plan: the paper's STOMP settings by default (docs/method.md sections 5, 7).
+
+    The one record of planner settings: STOMP reads its fields directly. Validated on
+    construction by `planner_problem`, the rules the scenario file is checked with.
+    """
 
     waypoints: int = 40
     """Number of waypoints N, start and goal included."""
     iterations: int = 1000
-    """STOMP iterations."""
+    """STOMP iterations (for "direct": the budget of its search, see docs/method.md)."""
     rollouts: int = 100
     """Noisy rollouts K per iteration."""
     temperature: float = 0.1
@@ -89,11 +248,21 @@ class PlannerSettings:
     """Seed of numpy.random.default_rng."""
     tolerance: float = 0.0
     """Stop early when the path moves less than this between iterations, [m]; 0 disables."""
+    method: str = "dubious"
+    """"dubious" (the paper's per-waypoint cost) or "direct" (the strategy's objective)."""
+    max_length_ratio: float = 1.6
+    """Length budget of a plan: L / L_0 <= this (L_0 the shortest path's length), > 1."""
+
+    def __post_init__(self) -> None:
+        for name in self.__dataclass_fields__:
+            problem = planner_problem(name, getattr(self, name))
+            if problem is not None:
+                raise ValueError(f"planner.{name} = {getattr(self, name)!r}: {problem}")
 
 
 @dataclass(frozen=True)
 class RobotLimits:
-    """Per-axis kinematic limits for the time parameterisation (SPEC 8)."""
+    """The robot: its collision radius and per-axis kinematic limits (docs/method.md section 8)."""
 
     max_velocity: tuple[float, float] = (1.0, 1.0)
     """Velocity limits (x, y), [m/s]."""
@@ -101,6 +270,8 @@ class RobotLimits:
     """Acceleration limits (x, y), [m/s^2]."""
     max_jerk: tuple[float, float] = (10.0, 10.0)
     """Jerk limits (x, y), [m/s^3]."""
+    radius: float = 0.15
+    """Radius of the robot's body, [m]: free space is E minus the obstacles grown by it."""
 
 
 @dataclass(frozen=True)
@@ -122,13 +293,23 @@ class Scenario:
     decoy_goal: str | None = None
     """Name of the decoy goal G_D (required when any observer is negative)."""
     strategy: str = "decoy"
-    """"decoy", "ambiguous" or "auto" (SPEC 6)."""
+    """"decoy", "ambiguous" or "auto" (docs/method.md section 6)."""
     description: str = ""
     """Free text."""
     planner: PlannerSettings = field(default_factory=PlannerSettings)
-    """STOMP settings."""
+    """Planner settings."""
     robot: RobotLimits = field(default_factory=RobotLimits)
-    """Kinematic limits."""
+    """The robot's radius and kinematic limits."""
+    obstacles: tuple[Obstacle, ...] = ()
+    """Static obstacles, in file order."""
+    duration: float | None = None
+    """task.duration T, [s]: waypoint j is planned at t_j = j T / (N - 1); None: 1.3 x the
+    minimum-time duration of the initial path (used when an observer moves)."""
+    observer_knowledge: str = "full"
+    """"full" (the planner knows every keyframe) or "current" (it assumes each observer holds
+    its pose at planning time)."""
+    replan_period: float | None = None
+    """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
 
     @property
     def goal_names(self) -> tuple[str, ...]:
@@ -161,76 +342,12 @@ class Scenario:
         """Position of the true goal G_R, shape (2,), [m]."""
         return np.asarray(self.goals[self.true_index].position, dtype=float)
 
-    def is_full_observability(self, observer: Observer) -> bool:
-        """True when the observer's region covers all of E (SPEC 3)."""
-        return bool(shapely.Polygon(observer.region).covers(shapely.box(*self.bounds)))
+    @property
+    def motives(self) -> np.ndarray:
+        """M_o per observer, shape (O,)."""
+        return np.array([o.motive for o in self.observers], dtype=float)
 
-
-# ----------------------------------------------------------------------------------------------
-# Loading
-
-
-def shipped_ids() -> list[str]:
-    """Ids of the scenarios shipped inside the package, sorted."""
-    folder = resources.files("dubious_sim") / "scenarios"
-    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
-
-
-def shipped_text(scenario_id: str) -> str:
-    """The TOML text of a shipped scenario."""
-    return (resources.files("dubious_sim") / "scenarios" / f"{scenario_id}.toml").read_text("utf-8")
-
-
-def load(source: str | Path) -> Scenario:
-    """Load and validate a scenario from a file path or a shipped id.
-
-    Args:
-        source: a path to a TOML file, or the id of a shipped scenario (see `shipped_ids`).
-
-    Raises:
-        ScenarioError: one line naming the file, the field and what was expected.
-    """
-    from dubious_sim.world.scenario_file import printable_label
-
-    path = Path(source)
-    label = printable_label(str(source))
-    try:
-        is_file, is_dir, exists = path.is_file(), path.is_dir(), path.exists()
-    except OSError as exc:  # e.g. a name too long; is_file() only swallows "not found" errors
-        raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
-    if is_file:
-        try:
-            raw = path.read_bytes()
-        except OSError as exc:
-            raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
-        try:
-            text = raw.decode("utf-8-sig")  # a byte-order mark (Windows editors) is harmless
-        except UnicodeDecodeError:
-            raise ScenarioError(f"{label}: not UTF-8 text; expected a TOML scenario") from None
-        return loads(text, label=label)
-    if is_dir:
-        raise ScenarioError(f"{label}: is a folder; expected a TOML scenario file")
-    if exists:
-        raise ScenarioError(f"{label}: not a regular file; expected a TOML scenario file")
-    if str(source) in shipped_ids():
-        return loads(shipped_text(str(source)), label=f"{source}.toml")
-    raise ScenarioError(
-        f"{label}: no such file or shipped scenario (shipped: {', '.join(shipped_ids())})"
-    )
-
-
-def loads(text: str, *, label: str = "<string>") -> Scenario:
-    """Parse and validate scenario TOML text; `label` names the file in messages."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ScenarioError(f"{label}: not valid TOML: arrays or tables nested too "
-                            "deeply") from None
-    except ValueError:  # int() refuses literals past sys.get_int_max_str_digits()
-        raise ScenarioError(f"{label}: not valid TOML: an integer has too many "
-                            "digits") from None
-    from dubious_sim.world.scenario_file import ScenarioParser  # it builds this module's records
-
-    return ScenarioParser(label).scenario(data)
+    @property
+    def moving_observers(self) -> bool:
+        """True when any observer moves: the plan then keeps a schedule (t_j = j dt)."""
+        return any(o.moving for o in self.observers)

@@ -1,41 +1,126 @@
-"""Checks a parsed scenario TOML document field by field (SPEC 10, 11) into `scenario` records.
+"""Reading a scenario file: parse the TOML, check it field by field, build `scenario` records.
 
-Split from `scenario.py` (which holds the records and the `load` entry points) because the
-checks are most of the code: one method per section, each message naming the field.
+docs/formats.md section 1 is the schema, section 5 the error messages: one line naming the file,
+the field and what was expected, before any work is done.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import tomllib
+from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import shapely
 
 from dubious_sim.errors import ScenarioError
-from dubious_sim.planning.stomp import WEIGHTINGS
 from dubious_sim.world.scenario import (
+    KNOWLEDGE,
     MAX_COORDINATE,
+    MAX_DESCRIPTION_LENGTH,
     MAX_GOALS,
-    MAX_ITERATIONS,
+    MAX_KEYFRAMES,
     MAX_NAME_LENGTH,
     MAX_OBSERVERS,
+    MAX_OBSTACLES,
     MAX_REGION_VERTICES,
     MAX_ROLLOUT_CELLS,
-    MAX_ROLLOUTS,
-    MAX_WAYPOINTS,
-    NORMALIZATIONS,
     SCENARIO_ID,
     STRATEGIES,
     Goal,
+    Keyframe,
     Observer,
+    Obstacle,
     PlannerSettings,
+    Polygon,
     RobotLimits,
     Scenario,
+    Sensor,
+    planner_problem,
 )
+
+MAX_FILE_BYTES = 8 * 2**20
+"""A scenario file larger than this is refused before it is parsed (every cap together stays
+well below it: 64 observers of 1000 vertices take about 2 MB)."""
+
+
+def shipped_ids() -> list[str]:
+    """Ids of the scenarios shipped inside the package, sorted."""
+    folder = resources.files("dubious_sim") / "scenarios"
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def shipped_text(scenario_id: str) -> str:
+    """The TOML text of a shipped scenario."""
+    return (resources.files("dubious_sim") / "scenarios" / f"{scenario_id}.toml").read_text("utf-8")
+
+
+def load(source: str | Path) -> Scenario:
+    """Load and validate a scenario from a file path or a shipped id.
+
+    Args:
+        source: a path to a TOML file, or the id of a shipped scenario (see `shipped_ids`).
+
+    Raises:
+        ScenarioError: one line naming the file, the field and what was expected.
+    """
+    path = Path(source)
+    label = printable_label(str(source))
+    try:
+        is_file, is_dir, exists = path.is_file(), path.is_dir(), path.exists()
+    except OSError as exc:  # e.g. a name too long; is_file() only swallows "not found" errors
+        raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
+    if is_file:
+        try:
+            with open(path, "rb") as handle:
+                size = os.fstat(handle.fileno()).st_size
+                if size > MAX_FILE_BYTES:
+                    raise ScenarioError(f"{label}: {size} bytes; a scenario file may hold at "
+                                        f"most {MAX_FILE_BYTES} bytes (hard cap)")
+                raw = handle.read(MAX_FILE_BYTES + 1)  # the file may grow meanwhile
+        except OSError as exc:
+            raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
+        if len(raw) > MAX_FILE_BYTES:
+            raise ScenarioError(f"{label}: more than {MAX_FILE_BYTES} bytes; a scenario file may "
+                                "hold at most that many (hard cap)")
+        try:
+            text = raw.decode("utf-8-sig")  # a byte-order mark (Windows editors) is harmless
+        except UnicodeDecodeError:
+            raise ScenarioError(f"{label}: not UTF-8 text; expected a TOML scenario") from None
+        return loads(text, label=label)
+    if is_dir:
+        raise ScenarioError(f"{label}: is a folder; expected a TOML scenario file")
+    if exists:
+        raise ScenarioError(f"{label}: not a regular file; expected a TOML scenario file")
+    if str(source) in shipped_ids():
+        return loads(shipped_text(str(source)), label=f"{source}.toml")
+    raise ScenarioError(
+        f"{label}: no such file or shipped scenario (shipped: {', '.join(shipped_ids())})"
+    )
+
+
+def loads(text: str, *, label: str = "<string>") -> Scenario:
+    """Parse and validate scenario TOML text; `label` names the file in messages."""
+    if len(text) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{label}: {len(text)} characters; a scenario may hold at most "
+                            f"{MAX_FILE_BYTES} (hard cap)")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{label}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{label}: not valid TOML: arrays or tables nested too "
+                            "deeply") from None
+    except ValueError:  # int() refuses literals past sys.get_int_max_str_digits()
+        raise ScenarioError(f"{label}: not valid TOML: an integer has too many "
+                            "digits") from None
+    return ScenarioParser(label).scenario(data)
 
 
 class ScenarioParser:
-    """Checks one parsed TOML document field by field (SPEC 11), once, before any loop."""
+    """Checks one parsed TOML document field by field, once, before any loop."""
 
     def __init__(self, label: str) -> None:
         self.label = label
@@ -98,19 +183,6 @@ class ScenarioParser:
             raise self.fail(where, data[key], "must be > 0")
         return value
 
-    def integer(self, data: dict[str, Any], key: str, where: str, default: int, *,
-                low: int, high: int) -> int:
-        if key not in data:
-            return default
-        value = data[key]
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(where, value, "expected an integer")
-        if value < low:
-            raise self.fail(where, value, f"must be >= {low}")
-        if value > high:
-            raise self.fail(where, value, f"must be <= {high} (hard cap)")
-        return value
-
     def vector(self, data: dict[str, Any], key: str, where: str, length: int) -> tuple[float, ...]:
         if key not in data:
             raise self.missing(where, f"a list of {length} numbers")
@@ -135,22 +207,30 @@ class ScenarioParser:
 
     def scenario(self, data: dict[str, Any]) -> Scenario:
         top = self.table(data, "", ("name", "description", "environment", "goals", "task",
-                                    "observers", "planner", "robot"))
+                                    "observers", "obstacles", "planner", "robot"))
         name = self.name(top, "name")
         if not SCENARIO_ID.fullmatch(name):
             raise self.fail("name", name, "expected an id of letters, digits, '.', '_' and '-' "
                             "(it names the output folder runs/<name>)")
         description = self.string(top, "description", "description", default="")
+        if len(description) > MAX_DESCRIPTION_LENGTH:
+            raise ScenarioError(f"{self.label}: description: {len(description)} characters; at "
+                                f"most {MAX_DESCRIPTION_LENGTH} (hard cap)")
         if "environment" not in top:
             raise self.missing("environment", "an [environment] table with bounds and start")
         env = self.table(top["environment"], "environment", ("bounds", "start"))
         bounds = self.bounds(env)
+        robot = self.robot(top.get("robot", {}))
+        obstacles = self.obstacles(top, bounds)
         start = self.point(env, "start", "environment.start")
         self.inside(bounds, start, "environment.start")
-        goals = self.goals(top, bounds)
+        self.in_free_space(obstacles, robot.radius, start, "environment.start")
+        goals = self.goals(top, bounds, obstacles, robot.radius)
         if "task" not in top:
             raise self.missing("task", "a [task] table with true_goal")
-        task = self.table(top["task"], "task", ("true_goal", "decoy_goal", "strategy"))
+        task = self.table(top["task"], "task", ("true_goal", "decoy_goal", "strategy",
+                                                "duration", "observer_knowledge",
+                                                "replan_period"))
         names = tuple(g.name for g in goals)
         true_goal = self.goal_name(task, "true_goal", names)
         decoy_goal = self.goal_name(task, "decoy_goal", names) if "decoy_goal" in task else None
@@ -161,7 +241,7 @@ class ScenarioParser:
                             f"must differ from the true goal {true_goal}'s position")
         strategy = self.string(task, "strategy", "task.strategy", default="decoy",
                                choices=STRATEGIES)
-        observers = self.observers(top)
+        observers = self.observers(top, bounds, obstacles)
         if decoy_goal is None:
             for i, obs in enumerate(observers):
                 if not obs.positive:
@@ -170,10 +250,21 @@ class ScenarioParser:
                         f"a goal name, since observers[{i}] ({obs.name}) has a negative motive",
                     )
         planner = self.planner(top.get("planner", {}), len(observers))
-        robot = self.robot(top.get("robot", {}))
+        duration = self.optional_positive(task, "duration", "task.duration")
+        knowledge = self.string(task, "observer_knowledge", "task.observer_knowledge",
+                                default="full", choices=KNOWLEDGE)
+        replan = self.optional_positive(task, "replan_period", "task.replan_period")
+        if duration is not None and replan is not None:
+            step = duration / (planner.waypoints - 1)
+            if replan < step:
+                raise self.fail("task.replan_period", task["replan_period"],
+                                f"must be at least one waypoint step, task.duration / "
+                                f"(planner.waypoints - 1) = {step:.6g} s")
         return Scenario(name=name, description=description, bounds=bounds, start=start,
                         goals=goals, true_goal=true_goal, decoy_goal=decoy_goal,
-                        strategy=strategy, observers=observers, planner=planner, robot=robot)
+                        strategy=strategy, observers=observers, planner=planner, robot=robot,
+                        obstacles=obstacles, duration=duration, observer_knowledge=knowledge,
+                        replan_period=replan)
 
     def bounds(self, env: dict[str, Any]) -> tuple[float, float, float, float]:
         xmin, ymin, xmax, ymax = self.vector(env, "bounds", "environment.bounds", 4)
@@ -190,7 +281,19 @@ class ScenarioParser:
         if not (xmin <= p[0] <= xmax and ymin <= p[1] <= ymax):
             raise self.fail(where, list(p), f"must lie inside environment.bounds {list(bounds)}")
 
-    def goals(self, top: dict[str, Any], bounds: tuple[float, ...]) -> tuple[Goal, ...]:
+    def in_free_space(self, obstacles: tuple[Obstacle, ...], radius: float,
+                      p: tuple[float, float], where: str) -> None:
+        """The robot's body at p (a disc of `radius`) overlaps no obstacle."""
+        point = shapely.Point(p)
+        for k, obstacle in enumerate(obstacles):
+            gap = shapely.Polygon(obstacle.polygon).distance(point)
+            if gap < radius:
+                raise self.fail(where, list(p), f"inside obstacles[{k}] ({obstacle.name}) grown "
+                                f"by robot.radius = {radius:g} m; expected a point in free "
+                                f"space (it is {gap:.3g} m from the obstacle)")
+
+    def goals(self, top: dict[str, Any], bounds: tuple[float, ...],
+              obstacles: tuple[Obstacle, ...], radius: float) -> tuple[Goal, ...]:
         raw = self.items(top, "goals", "goals")
         if len(raw) < 2:
             raise ScenarioError(f"{self.label}: goals: {len(raw)} given; expected at least 2")
@@ -204,6 +307,7 @@ class ScenarioParser:
             name = self.name(g, f"{where}.name")
             position = self.point(g, "position", f"{where}.position")
             self.inside(bounds, position, f"{where}.position")
+            self.in_free_space(obstacles, radius, position, f"{where}.position")
             prior = self.positive(g, "prior", f"{where}.prior", 1.0)
             for j, other in enumerate(goals):
                 if other.name == name:
@@ -222,7 +326,41 @@ class ScenarioParser:
             raise self.fail(f"task.{key}", value, f"unknown goal (goals: {', '.join(names)})")
         return value
 
-    def observers(self, top: dict[str, Any]) -> tuple[Observer, ...]:
+    def obstacles(self, top: dict[str, Any], bounds: tuple[float, ...]) -> tuple[Obstacle, ...]:
+        if "obstacles" not in top:
+            return ()
+        raw = top["obstacles"]
+        if not isinstance(raw, list):
+            raise self.fail("obstacles", raw, "expected zero or more [[obstacles]] tables")
+        if len(raw) > MAX_OBSTACLES:
+            raise ScenarioError(f"{self.label}: obstacles: {len(raw)} given; at most "
+                                f"{MAX_OBSTACLES} (hard cap)")
+        environment = shapely.box(*bounds)
+        obstacles: list[Obstacle] = []
+        for i, item in enumerate(raw):
+            where = f"obstacles[{i}]"
+            o = self.table(item, where, ("name", "box", "polygon", "blocks_view"))
+            name = self.name(o, f"{where}.name")
+            for j, other in enumerate(obstacles):
+                if other.name == name:
+                    raise self.fail(f"{where}.name", name, f"duplicate of obstacles[{j}].name")
+            if ("box" in o) == ("polygon" in o):
+                raise ScenarioError(f"{self.label}: {where}: expected exactly one of box = "
+                                    "[xmin, ymin, xmax, ymax] or polygon = [[x, y], ...]")
+            key = "box" if "box" in o else "polygon"
+            vertices = self.box(o, where) if key == "box" else self.polygon(o["polygon"],
+                                                                            f"{where}.polygon")
+            if not shapely.Polygon(vertices).covered_by(environment):
+                raise self.fail(f"{where}.{key}", o[key],
+                                f"must lie inside environment.bounds {list(bounds)}")
+            blocks = o.get("blocks_view", True)
+            if not isinstance(blocks, bool):
+                raise self.fail(f"{where}.blocks_view", blocks, "expected true or false")
+            obstacles.append(Obstacle(name=name, polygon=vertices, blocks_view=blocks))
+        return tuple(obstacles)
+
+    def observers(self, top: dict[str, Any], bounds: tuple[float, ...],
+                  obstacles: tuple[Obstacle, ...]) -> tuple[Observer, ...]:
         raw = self.items(top, "observers", "observers")
         if not raw:
             raise ScenarioError(f"{self.label}: observers: none given; expected at least 1")
@@ -232,7 +370,7 @@ class ScenarioParser:
         observers: list[Observer] = []
         for i, item in enumerate(raw):
             where = f"observers[{i}]"
-            o = self.table(item, where, ("name", "motive", "box", "region"))
+            o = self.table(item, where, ("name", "motive", "box", "region", "sensor"))
             name = self.name(o, f"{where}.name")
             for j, other in enumerate(observers):
                 if other.name == name:
@@ -242,21 +380,50 @@ class ScenarioParser:
             motive = self.number(o["motive"], f"{where}.motive")
             if not -1.0 <= motive <= 1.0:
                 raise self.fail(f"{where}.motive", o["motive"], "must lie in [-1, 1]")
-            observers.append(Observer(name=name, motive=motive, region=self.region(o, where)))
+            if sum(k in o for k in ("box", "region", "sensor")) != 1:
+                raise ScenarioError(f"{self.label}: {where}: expected exactly one of box = "
+                                    "[xmin, ymin, xmax, ymax], region = [[x, y], ...] or "
+                                    "sensor = {position, heading_deg, fov_deg, range}")
+            if "sensor" in o:
+                sensor = self.sensor(o["sensor"], f"{where}.sensor", bounds, obstacles)
+                observers.append(Observer(name=name, motive=motive, sensor=sensor))
+            else:
+                region = self.region(o, where, bounds)
+                observers.append(Observer(name=name, motive=motive, region=region))
         return tuple(observers)
 
-    def region(self, o: dict[str, Any], where: str) -> tuple[tuple[float, float], ...]:
-        if ("box" in o) == ("region" in o):
-            raise ScenarioError(f"{self.label}: {where}: expected exactly one of box = [xmin, "
-                                "ymin, xmax, ymax] or region = [[x, y], ...]")
-        if "box" in o:
-            xmin, ymin, xmax, ymax = self.vector(o, "box", f"{where}.box", 4)
-            if xmin >= xmax or ymin >= ymax:
-                raise self.fail(f"{where}.box", o["box"],
-                                "expected xmin < xmax and ymin < ymax (a box with area)")
-            return ((xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax))
-        raw = o["region"]
-        field_name = f"{where}.region"
+    def box(self, o: dict[str, Any], where: str) -> Polygon:
+        xmin, ymin, xmax, ymax = self.vector(o, "box", f"{where}.box", 4)
+        if xmin >= xmax or ymin >= ymax:
+            raise self.fail(f"{where}.box", o["box"],
+                            "expected xmin < xmax and ymin < ymax (a box with area)")
+        return ((xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax))
+
+    def region(self, o: dict[str, Any], where: str, bounds: tuple[float, ...]) -> Polygon:
+        """A region observer's polygon, clipped to E (docs/formats.md section 1).
+
+        A region that covers no area of E is an error. One that reaches outside E is cut to
+        E where the cut leaves one polygon; a non-convex region that E cuts into several parts
+        is kept as given, which sees exactly the same points of E.
+        """
+        key = "box" if "box" in o else "region"
+        vertices = self.box(o, where) if key == "box" else self.polygon(o["region"],
+                                                                        f"{where}.region")
+        environment = shapely.box(*bounds)
+        polygon = shapely.Polygon(vertices)
+        if polygon.covered_by(environment):
+            return vertices
+        seen = polygon.intersection(environment)
+        if seen.area <= 1e-12 * environment.area:
+            raise self.fail(f"{where}.{key}", o[key], "covers no part of environment.bounds "
+                            f"{list(bounds)}; an observer must see some of the map")
+        if isinstance(seen, shapely.Polygon):
+            ring = shapely.remove_repeated_points(seen.exterior)
+            return tuple((float(x), float(y)) for x, y in ring.coords[:-1])
+        return vertices
+
+    def polygon(self, raw: Any, field_name: str) -> Polygon:
+        """A simple polygon with area from a list of [x, y] (a closing vertex is dropped)."""
         if not isinstance(raw, list) or not raw:
             raise self.fail(field_name, raw, "expected a list of [x, y] vertices (at least 3)")
         if len(raw) > MAX_REGION_VERTICES:
@@ -286,28 +453,80 @@ class ScenarioParser:
             raise self.fail(field_name, raw, "degenerate (no area); expected a simple polygon")
         return tuple(pts)
 
+    def sensor(self, raw: Any, where: str, bounds: tuple[float, ...],
+               obstacles: tuple[Obstacle, ...]) -> Sensor:
+        s = self.table(raw, where, ("position", "heading_deg", "fov_deg", "range", "path"))
+        if "fov_deg" not in s:
+            raise self.missing(f"{where}.fov_deg", "a number in (0, 360]")
+        fov = self.number(s["fov_deg"], f"{where}.fov_deg")
+        if not 0.0 < fov <= 360.0:
+            raise self.fail(f"{where}.fov_deg", s["fov_deg"], "must lie in (0, 360]")
+        if "range" not in s:
+            raise self.missing(f"{where}.range", "a number > 0 [m]")
+        reach = self.number(s["range"], f"{where}.range")
+        if reach <= 0:
+            raise self.fail(f"{where}.range", s["range"], "must be > 0")
+        if "path" in s:
+            for key in ("position", "heading_deg"):
+                if key in s:
+                    raise ScenarioError(f"{self.label}: {where}.{key}: not allowed with "
+                                        f"{where}.path (its first keyframe is the start pose)")
+            path = self.keyframes(s["path"], f"{where}.path")
+        else:
+            position = self.point(s, "position", f"{where}.position")
+            if "heading_deg" not in s:
+                raise self.missing(f"{where}.heading_deg", "a number [deg]")
+            heading = self.number(s["heading_deg"], f"{where}.heading_deg")
+            path = (Keyframe(0.0, position, heading),)
+        for k, key in enumerate(path):
+            at = f"{where}.path[{k}]" if "path" in s else f"{where}.position"
+            self.inside(bounds, key.position, at)
+            for m, obstacle in enumerate(obstacles):
+                if shapely.Polygon(obstacle.polygon).contains(shapely.Point(key.position)):
+                    raise self.fail(at, list(key.position), f"inside obstacles[{m}] "
+                                    f"({obstacle.name}); a sensor must stand in the open")
+        sensor = Sensor(position=path[0].position, heading_deg=path[0].heading_deg,
+                        fov_deg=fov, range=reach, path=path if "path" in s else ())
+        return sensor
+
+    def keyframes(self, raw: Any, where: str) -> tuple[Keyframe, ...]:
+        expected = "expected a list of [t, x, y, heading_deg] keyframes"
+        if not isinstance(raw, list) or not raw:
+            raise self.fail(where, raw, expected)
+        if len(raw) > MAX_KEYFRAMES:
+            raise ScenarioError(f"{self.label}: {where}: {len(raw)} keyframes given; at most "
+                                f"{MAX_KEYFRAMES} (hard cap)")
+        frames: list[Keyframe] = []
+        for k, item in enumerate(raw):
+            if not isinstance(item, list) or len(item) != 4:
+                raise self.fail(f"{where}[{k}]", item, "expected [t, x, y, heading_deg]")
+            t, x, y, heading = (self.number(v, f"{where}[{k}][{m}]") for m, v in enumerate(item))
+            if k == 0 and t != 0.0:
+                raise self.fail(f"{where}[0][0]", item[0], "the first keyframe must be at t = 0")
+            if k > 0 and t <= frames[-1].t:
+                raise self.fail(f"{where}[{k}][0]", item[0], f"must be later than the "
+                                f"previous keyframe's t = {frames[-1].t:g} (strictly increasing)")
+            frames.append(Keyframe(t, (x, y), heading))
+        return tuple(frames)
+
     def planner(self, raw: Any, n_observers: int) -> PlannerSettings:
-        keys = ("waypoints", "iterations", "rollouts", "temperature", "noise_divisor",
-                "weighting", "normalize", "seed", "tolerance")
+        keys = tuple(PlannerSettings.__dataclass_fields__)
         p = self.table(raw, "planner", keys)
-        d = PlannerSettings()
-        settings = PlannerSettings(
-            waypoints=self.integer(p, "waypoints", "planner.waypoints", d.waypoints,
-                                   low=3, high=MAX_WAYPOINTS),
-            iterations=self.integer(p, "iterations", "planner.iterations", d.iterations,
-                                    low=1, high=MAX_ITERATIONS),
-            rollouts=self.integer(p, "rollouts", "planner.rollouts", d.rollouts,
-                                  low=1, high=MAX_ROLLOUTS),
-            temperature=self.positive(p, "temperature", "planner.temperature", d.temperature),
-            noise_divisor=self.positive(p, "noise_divisor", "planner.noise_divisor",
-                                        d.noise_divisor),
-            weighting=self.string(p, "weighting", "planner.weighting", default=d.weighting,
-                                  choices=WEIGHTINGS),
-            normalize=self.string(p, "normalize", "planner.normalize", default=d.normalize,
-                                  choices=NORMALIZATIONS),
-            seed=self.integer(p, "seed", "planner.seed", d.seed, low=0, high=2**63 - 1),
-            tolerance=self.non_negative(p, "tolerance", "planner.tolerance", d.tolerance),
-        )
+        values: dict[str, Any] = {}
+        defaults = PlannerSettings()
+        for key in keys:
+            if key not in p:
+                continue
+            where, value = f"planner.{key}", p[key]
+            if isinstance(getattr(defaults, key), str):
+                value = self.string(p, key, where)
+            elif isinstance(getattr(defaults, key), float):
+                value = self.number(value, where)
+            problem = planner_problem(key, value)
+            if problem is not None:
+                raise self.fail(where, p[key], problem)
+            values[key] = value
+        settings = PlannerSettings(**values)
         cells = settings.rollouts * settings.waypoints * (n_observers + 2)
         if cells > MAX_ROLLOUT_CELLS:
             raise self.fail("planner.rollouts", settings.rollouts,
@@ -315,26 +534,26 @@ class ScenarioParser:
                             f"cap {MAX_ROLLOUT_CELLS}")
         return settings
 
-    def non_negative(self, data: dict[str, Any], key: str, where: str, default: float) -> float:
+    def optional_positive(self, data: dict[str, Any], key: str, where: str) -> float | None:
         if key not in data:
-            return default
+            return None
         value = self.number(data[key], where)
-        if value < 0:
-            raise self.fail(where, data[key], "must be >= 0")
+        if value <= 0:
+            raise self.fail(where, data[key], "must be > 0")
         return value
 
     def robot(self, raw: Any) -> RobotLimits:
-        r = self.table(raw, "robot", ("max_velocity", "max_acceleration", "max_jerk"))
+        r = self.table(raw, "robot", ("max_velocity", "max_acceleration", "max_jerk", "radius"))
         d = RobotLimits()
-        values = {}
+        values: dict[str, Any] = {}
         for key in ("max_velocity", "max_acceleration", "max_jerk"):
             if key not in r:
-                values[key] = getattr(d, key)
                 continue
             vec = self.point(r, key, f"robot.{key}")
             if min(vec) <= 0:
                 raise self.fail(f"robot.{key}", r[key], "every limit must be > 0")
             values[key] = vec
+        values["radius"] = self.positive(r, "radius", "robot.radius", d.radius)
         return RobotLimits(**values)
 
 
