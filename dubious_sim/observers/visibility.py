@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 import shapely
 
-from dubious_sim.world.scenario import Observer
+from dubious_sim.world.scenario import Observer, Scenario
 
 # Points this close to an edge count as on it (closed regions, SPEC 1): relative to the size of
 # the region, so that moving a scenario rigidly does not change what counts as the boundary.
@@ -77,6 +77,27 @@ def in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
         on_edge |= dx * dx + dy * dy <= tol2
     # Outside the tolerance-widened bounding box nothing is inside or near an edge.
     return in_box & (inside | on_edge)
+
+
+def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = None
+          ) -> np.ndarray:
+    """The visibility stage: which observer sees which point (docs/method.md section 2).
+
+    Every consumer (beliefs, scores, the DUBIOUS cost, the direct planner, live beliefs) takes
+    its masks from here: one definition per observer model.
+
+    Args:
+        scenario: the observers (and obstacles, which occlude sensors).
+        points: shape (..., N, 2), [m].
+        times: when each of the N points is passed, shape (N,), [s]; needed only when an
+            observer moves (its pose is taken at each point's time).
+
+    Returns:
+        Boolean array, shape (O, ..., N).
+    """
+    if any(o.sensor is not None for o in scenario.observers):
+        raise NotImplementedError("sensor observers: visibility model not built yet")
+    return visibility(points, scenario.observers)
 
 
 def visibility(points: np.ndarray, observers: Sequence[Observer]) -> np.ndarray:
