@@ -28,3 +28,11 @@ def goal_sq_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
     dx = points[..., :, 0, None] - goals[:, 0]
     dy = points[..., :, 1, None] - goals[:, 1]
     return dx * dx + dy * dy
+
+
+def reference_length(scenario: Scenario) -> float:
+    """L_0, the length of the shortest path S -> G_R in free space, [m] (docs/method.md
+    section 4): the straight line's without obstacles. A plan's length_ratio is L / L_0."""
+    if scenario.obstacles:
+        raise NotImplementedError("shortest path around obstacles: not built yet")
+    return float(np.hypot(*(scenario.goal_position - np.asarray(scenario.start, dtype=float))))

@@ -61,7 +61,7 @@ class Goal:
 
 @dataclass(frozen=True)
 class Keyframe:
-    """A moving sensor's pose at one time (docs/method.md section 9)."""
+    """A moving sensor's pose at one time (docs/method.md section 10)."""
 
     t: float
     """Time from the start of the motion, [s]."""
@@ -224,7 +224,7 @@ def planner_problem(name: str, value: object) -> str | None:
 
 @dataclass(frozen=True)
 class PlannerSettings:
-    """How to plan: the paper's STOMP settings by default (docs/method.md sections 5, 7).
+    """How to plan: the paper's STOMP settings by default (docs/method.md sections 6, 8).
 
     The one record of planner settings: STOMP reads its fields directly. Validated on
     construction by `planner_problem`, the rules the scenario file is checked with.
@@ -262,7 +262,7 @@ class PlannerSettings:
 
 @dataclass(frozen=True)
 class RobotLimits:
-    """The robot: its collision radius and per-axis kinematic limits (docs/method.md section 8)."""
+    """The robot: its collision radius and per-axis kinematic limits (docs/method.md sections 9, 11)."""
 
     max_velocity: tuple[float, float] = (1.0, 1.0)
     """Velocity limits (x, y), [m/s]."""
@@ -293,7 +293,7 @@ class Scenario:
     decoy_goal: str | None = None
     """Name of the decoy goal G_D (required when any observer is negative)."""
     strategy: str = "decoy"
-    """"decoy", "ambiguous" or "auto" (docs/method.md section 6)."""
+    """"decoy", "ambiguous" or "auto" (docs/method.md section 7)."""
     description: str = ""
     """Free text."""
     planner: PlannerSettings = field(default_factory=PlannerSettings)
