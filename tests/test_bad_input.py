@@ -65,8 +65,8 @@ SCENARIO_CASES = [
                  "unknown key 'goals[1].priro' (valid keys: name, position, prior)",
                  id="unknown-goal"),
     pytest.param([('strategy = "decoy"\n', 'strategy = "decoy"\ntrue_gaol = "G3"\n')],
-                 "unknown key 'task.true_gaol' (valid keys: true_goal, decoy_goal, strategy, duration, "
-                 "observer_knowledge, replan_period)",
+                 "unknown key 'task.true_gaol' (valid keys: true_goal, decoy_goal, strategy, "
+                 "duration, observer_knowledge, replan_period)",
                  id="unknown-task"),
     pytest.param([('name = "red"\n', 'name = "red"\nmotiv = 1\n')],
                  "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region, sensor)",

@@ -262,7 +262,7 @@ class PlannerSettings:
 
 @dataclass(frozen=True)
 class RobotLimits:
-    """The robot: its collision radius and per-axis kinematic limits (docs/method.md sections 9, 11)."""
+    """The robot: collision radius and per-axis limits (docs/method.md sections 9, 11)."""
 
     max_velocity: tuple[float, float] = (1.0, 1.0)
     """Velocity limits (x, y), [m/s]."""
