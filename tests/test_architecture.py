@@ -75,7 +75,9 @@ def test_imports_point_down_the_flow(path: Path):
         if parts[0] != "dubious_sim" or len(parts) < 2:
             continue
         target = parts[1]
-        if target in LAYERS and LAYERS[target] > here:
+        if target not in LAYERS:
+            wrong.append(f"line {line}: {name}: no such part of the package")
+        elif LAYERS[target] > here:
             wrong.append(f"line {line}: {name} ({target} comes after {top(path)})")
     assert not wrong, "\n".join(wrong)
 
