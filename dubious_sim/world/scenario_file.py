@@ -478,16 +478,49 @@ class ScenarioParser:
                 raise self.missing(f"{where}.heading_deg", "a number [deg]")
             heading = self.number(s["heading_deg"], f"{where}.heading_deg")
             path = (Keyframe(0.0, position, heading),)
-        for k, key in enumerate(path):
-            at = f"{where}.path[{k}]" if "path" in s else f"{where}.position"
-            self.inside(bounds, key.position, at)
-            for m, obstacle in enumerate(obstacles):
-                if shapely.Polygon(obstacle.polygon).contains(shapely.Point(key.position)):
-                    raise self.fail(at, list(key.position), f"inside obstacles[{m}] "
-                                    f"({obstacle.name}); a sensor must stand in the open")
+        if "path" in s:
+            self.path_in_the_open(path, s["path"], f"{where}.path", bounds, obstacles)
+        else:
+            self.inside(bounds, path[0].position, f"{where}.position")
+            inside = self.obstacle_containing(path[0].position, obstacles)
+            if inside is not None:
+                raise self.fail(f"{where}.position", list(path[0].position),
+                                f"inside {inside}; a sensor must stand in the open")
         sensor = Sensor(position=path[0].position, heading_deg=path[0].heading_deg,
                         fov_deg=fov, range=reach, path=path if "path" in s else ())
         return sensor
+
+    def path_in_the_open(self, path: tuple[Keyframe, ...], raw: list[Any], where: str,
+                         bounds: tuple[float, ...], obstacles: tuple[Obstacle, ...]) -> None:
+        """Every pose a moving sensor takes lies in E and outside every obstacle: the keyframes,
+        and the straight way between consecutive ones, along which the position is
+        interpolated (docs/method.md section 10). A message names the keyframe as written."""
+        xmin, ymin, xmax, ymax = bounds
+        for k, key in enumerate(path):
+            at, (x, y) = f"{where}[{k}]", key.position
+            if not (xmin <= x <= xmax and ymin <= y <= ymax):
+                raise self.fail(at, raw[k], f"must lie inside environment.bounds {list(bounds)}")
+            inside = self.obstacle_containing(key.position, obstacles)
+            if inside is not None:
+                raise self.fail(at, raw[k], f"inside {inside}; a sensor must stand in the open")
+            if k == 0 or key.position == path[k - 1].position:
+                continue
+            way = shapely.LineString([path[k - 1].position, key.position])
+            for m, obstacle in enumerate(obstacles):
+                # Through the interior: a sensor may move along an obstacle's edge.
+                if shapely.relate_pattern(way, shapely.Polygon(obstacle.polygon), "T********"):
+                    raise self.fail(at, raw[k], f"the way from {where}[{k - 1}] crosses "
+                                    f"obstacles[{m}] ({obstacle.name}); a sensor must stand in "
+                                    "the open")
+
+    @staticmethod
+    def obstacle_containing(p: tuple[float, float], obstacles: tuple[Obstacle, ...]) -> str | None:
+        """'obstacles[m] (name)' for the first obstacle whose interior holds p, or None (a
+        sensor on an obstacle's edge, a camera on a wall, stands in the open)."""
+        for m, obstacle in enumerate(obstacles):
+            if shapely.Polygon(obstacle.polygon).contains(shapely.Point(p)):
+                return f"obstacles[{m}] ({obstacle.name})"
+        return None
 
     def keyframes(self, raw: Any, where: str) -> tuple[Keyframe, ...]:
         expected = "expected a list of [t, x, y, heading_deg] keyframes"
