@@ -1,5 +1,6 @@
-"""Scenario loading: the shipped paper scenarios (SPEC 7), defaults (SPEC 5, 8), regions, priors,
-loading by path and by id, full observability (SPEC 3)."""
+"""Scenario loading: the shipped paper scenarios (docs/method.md section 13), the defaults
+(docs/method.md sections 6, 11), regions, priors, loading by path and by id, full observability
+(docs/method.md section 2). The schema beyond the paper is tested in test_scenario_schema.py."""
 
 from __future__ import annotations
 
@@ -19,8 +20,9 @@ PAPER_GOALS = {"G1": (4.0, 4.0), "G2": (4.0, 0.0), "G3": (4.0, -4.0)}
 PARTIAL = (-4.0, -3.0, 4.0, 6.0)
 FIG4 = [("green", 1.0, (-3.0, -5.0, 1.0, 5.0)), ("red", -1.0, (-1.0, -4.0, 3.0, 4.0))]
 
-# SPEC 7, row by row: id -> (bounds, start, goals, true, decoy, [(name, motive, box)], strategy)
-SPEC7 = {
+# docs/method.md section 13, row by row:
+# id -> (bounds, start, goals, true, decoy, [(name, motive, box)], strategy)
+PAPER_SCENARIOS = {
     "fig1-legible": (PAPER_BOUNDS, (-6.0, 0.0), PAPER_GOALS, "G3", "G1",
                      [("all", 1.0, PAPER_BOUNDS)], "decoy"),
     "fig1-decoy": (PAPER_BOUNDS, (-6.0, 0.0), PAPER_GOALS, "G3", "G1",
@@ -62,13 +64,13 @@ def without_section(text: str, header: str) -> str:
     return text[:start] + (text[end:] if end >= 0 else "\n")
 
 
-def test_the_shipped_ids_are_the_rows_of_spec_7() -> None:
-    assert shipped_ids() == sorted(SPEC7)
+def test_the_shipped_ids_are_the_paper_scenarios() -> None:
+    assert shipped_ids() == sorted(PAPER_SCENARIOS)
 
 
-@pytest.mark.parametrize("scenario_id", sorted(SPEC7))
-def test_a_shipped_scenario_matches_its_row_of_spec_7(scenario_id: str) -> None:
-    bounds, start, goals, true_goal, decoy_goal, observers, strategy = SPEC7[scenario_id]
+@pytest.mark.parametrize("scenario_id", sorted(PAPER_SCENARIOS))
+def test_a_shipped_scenario_matches_its_row_of_the_paper_table(scenario_id: str) -> None:
+    bounds, start, goals, true_goal, decoy_goal, observers, strategy = PAPER_SCENARIOS[scenario_id]
     s = load(scenario_id)
     assert s.name == scenario_id
     assert s.bounds == bounds
@@ -81,7 +83,7 @@ def test_a_shipped_scenario_matches_its_row_of_spec_7(scenario_id: str) -> None:
     assert s.description
 
 
-@pytest.mark.parametrize("scenario_id", sorted(SPEC7))
+@pytest.mark.parametrize("scenario_id", sorted(PAPER_SCENARIOS))
 def test_a_shipped_scenario_uses_the_paper_settings(scenario_id: str) -> None:
     s = load(scenario_id)
     p = s.planner
@@ -95,7 +97,7 @@ def test_a_shipped_scenario_uses_the_paper_settings(scenario_id: str) -> None:
 def test_the_shipped_scenarios_list_through_the_command_line(run_cli) -> None:
     status, out, err = run_cli("scenarios")
     assert (status, err) == (0, "")
-    assert [line.split()[0] for line in out.splitlines()] == sorted(SPEC7)
+    assert [line.split()[0] for line in out.splitlines()] == sorted(PAPER_SCENARIOS)
 
 
 def test_omitted_planner_and_robot_sections_give_the_paper_defaults(base_toml: str) -> None:
@@ -103,11 +105,12 @@ def test_omitted_planner_and_robot_sections_give_the_paper_defaults(base_toml: s
     assert "[planner]" not in text and "[robot]" not in text
     s = loads(text)
     p = s.planner
-    # SPEC 5: N = 40, 1000 iterations, K = 100, lambda = 0.1, noise_divisor 10000, softmax, count
+    # docs/method.md section 6: N = 40, 1000 iterations, K = 100, lambda = 0.1, noise_divisor
+    # 10000, softmax, count
     assert (p.waypoints, p.iterations, p.rollouts, p.temperature, p.noise_divisor,
             p.weighting, p.normalize, p.seed, p.tolerance) == (40, 1000, 100, 0.1, 10000.0,
                                                                "softmax", "count", 0, 0.0)
-    # SPEC 8: 1 m/s, 2 m/s^2, 10 m/s^3 per axis
+    # docs/method.md section 11: 1 m/s, 2 m/s^2, 10 m/s^3 per axis
     assert (s.robot.max_velocity, s.robot.max_acceleration, s.robot.max_jerk) == (
         (1.0, 1.0), (2.0, 2.0), (10.0, 10.0))
 
@@ -150,7 +153,7 @@ def test_a_motive_at_either_end_of_its_range_loads(edited) -> None:
                                                           "motive = 1.0\nregion")))
     assert [o.motive for o in s.observers] == [-1.0, 1.0]
     zero = loads(edited(("motive = 1.0", "motive = 0.0")))
-    assert zero.observers[0].positive  # SPEC 1: M_o >= 0 is positive
+    assert zero.observers[0].positive  # docs/method.md section 1: M_o >= 0 is positive
 
 
 @pytest.mark.parametrize("closing", [False, True], ids=["open", "closed"])
