@@ -531,6 +531,14 @@ def test_a_static_sensor_holds_its_pose() -> None:
     np.testing.assert_allclose(heading, [math.radians(30.0)] * 3)
 
 
+def test_a_single_keyframe_is_a_fixed_pose() -> None:
+    s = moving((0.0, 1.0, -2.0, 30.0))
+    assert not s.moving
+    xy, heading = s.poses(np.array([0.0, 7.0]))
+    np.testing.assert_array_equal(xy, [[1.0, -2.0]] * 2)
+    np.testing.assert_allclose(heading, [math.radians(30.0)] * 2)
+
+
 def test_a_moving_sensor_interpolates_its_position_linearly_in_time() -> None:
     s = moving((0.0, 0.0, 0.0, 0.0), (2.0, 4.0, 2.0, 0.0), (6.0, 4.0, -6.0, 0.0))
     xy, _ = s.poses(np.array([0.0, 0.5, 2.0, 3.0, 6.0]))

@@ -88,12 +88,12 @@ class Sensor:
     range: float
     """Sensing range, > 0, [m]."""
     path: tuple[Keyframe, ...] = ()
-    """Keyframes, t strictly increasing from 0; empty for a static sensor."""
+    """Keyframes, t strictly increasing from 0; empty (or one keyframe) for a static sensor."""
 
     @property
     def moving(self) -> bool:
-        """True when the sensor has a keyframe path."""
-        return len(self.path) > 0
+        """True when the sensor's keyframes move it (two or more; one keyframe is a fixed pose)."""
+        return len(self.path) > 1
 
     def poses(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The pose at each time.
