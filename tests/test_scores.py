@@ -44,8 +44,19 @@ def test_partial_box_fixture_of_spec_12():
 
 
 def test_weights_count_down_over_the_visible_steps():
+    """w_k = T_o - k over the visible steps only: 3, 2, 1 here."""
     visible = np.array([False, True, False, True, True, False])
-    np.testing.assert_array_equal(scores.visible_weights(visible), [0, 3, 0, 2, 1, 0])
+    belief = np.full((6, 3), 1 / 3)
+    belief[[1, 3, 4], 2] = [0.2, 0.5, 0.9]
+    belief[[1, 3, 4], 0] = [0.5, 0.3, 0.05]
+    belief[[1, 3, 4], 1] = 1 - belief[[1, 3, 4], 0] - belief[[1, 3, 4], 2]
+    s = scores.score(belief, visible, 2, 0)
+    assert float(s.legibility) == pytest.approx((3 * 0.2 + 2 * 0.5 + 0.9) / 6, abs=1e-15)
+    assert float(s.illeg_decoy) == pytest.approx((3 * 0.5 + 2 * 0.3 + 0.05) / 6, abs=1e-15)
+    gap = np.abs(belief[:, 2:3] - belief).sum(axis=1)
+    ambiguous = (3 * (1 - gap[1] / 3) + 2 * (1 - gap[3] / 3) + (1 - gap[4] / 3)) / 6
+    assert float(s.illeg_ambiguous) == pytest.approx(ambiguous, abs=1e-15)
+    assert int(s.visible_steps) == 3
 
 
 def test_region_never_entered():

@@ -1,83 +1,109 @@
-"""Legibility, illegibility, decoy, ambiguous, first correct step and the objective J (SPEC 3).
+"""Scores of paths per observer, over what it saw, and the objectives they give
+(docs/method.md section 4).
 
-Batch-first: every score is computed for any leading axes (observers, paths) at once.
+One scoring path: `evaluate` (planned waypoints, rollout batches), `executed_evaluation`
+(an executed trajectory at N uniform times) and `live_evaluation` (every sample of it) take
+the masks of `visibility.masks` and the distances of `distances.goal_sq_distances`, then
+`belief.goal_beliefs` and `score`, both compiled. The direct planner maximises exactly what
+`evaluate` reports.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from dubious_sim.observers.belief import beliefs, goal_max, goal_sum
-from dubious_sim.observers.visibility import visibility
+from dubious_sim.observers import objectives as objectives_
+from dubious_sim.observers.belief import (
+    goal_beliefs,
+    kernel_rows,
+    remaining_steps,
+    timed_remaining_steps,
+)
+from dubious_sim.observers.objectives import Objectives
+from dubious_sim.observers.visibility import masks
+from dubious_sim.world.distances import goal_sq_distances, reference_length
 from dubious_sim.world.scenario import Scenario
 
 FIRST_CORRECT_MARGIN = 0.05
-"""first_correct_step needs b[G_R] to beat the runner-up by more than this (SPEC 3)."""
+"""first_correct_step needs b[G_R] to beat the runner-up by more than this."""
 
 
 @dataclass(frozen=True)
 class Scores:
-    """Scores of paths for observers; every field has the same leading shape (...) (SPEC 3)."""
+    """Scores of paths for observers; every field has the same leading shape (...)
+    (docs/method.md section 4). "Never seen" is -1 for the step fields and NaN for the
+    fractions; `metrics` turns both into None."""
 
     visible_steps: np.ndarray
     """T_o, the number of visible waypoints, int, shape (...)."""
     legibility: np.ndarray
-    """Weighted mean of b[G_R] over the visible steps, in [0, 1], shape (...)."""
+    """Weighted mean of b[G_R] over the visible steps (w_k = T_o - k), in [0, 1]; 0 if never
+    seen, shape (...)."""
     illegibility: np.ndarray
     """1 - legibility, shape (...)."""
     illeg_decoy: np.ndarray | None
-    """Weighted mean of b[G_D], shape (...); None without a decoy goal."""
+    """Weighted mean of b[G_D]; 0 if never seen, shape (...); None without a decoy goal."""
     illeg_ambiguous: np.ndarray
-    """Weighted mean of 1 - (1/n) sum_{G != G_R} |b[G_R] - b[G]|, shape (...)."""
+    """Weighted mean of 1 - (1/n) sum_{G != G_R} |b[G_R] - b[G]|; 1 if never seen,
+    shape (...)."""
     first_correct_step: np.ndarray
-    """First step whose argmax is G_R by a margin > 0.05; -1 if never, int, shape (...)."""
-
-
-def visible_weights(visible: np.ndarray) -> np.ndarray:
-    """w at each step: T_o - k at the k-th visible step, 0 where unseen (SPEC 3), shape (..., N)."""
-    visible = np.asarray(visible, dtype=bool)
-    rank = np.cumsum(visible, axis=-1) - 1  # k at visible steps
-    total = visible.sum(axis=-1, keepdims=True)  # T_o
-    return np.where(visible, total - rank, 0).astype(float)
-
-
-def weighted_mean(values: np.ndarray, weights: np.ndarray, *, empty: float) -> np.ndarray:
-    """sum w v / sum w over the last axis, `empty` where sum w = 0."""
-    total = weights.sum(axis=-1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = (weights * values).sum(axis=-1) / total
-    return np.where(total > 0, mean, empty)
+    """First step whose b[G_R] beats every other goal by more than 0.05; -1 if never, int,
+    shape (...)."""
+    last_visible_step: np.ndarray
+    """Index of the last visible step, -1 if never seen, int, shape (...)."""
+    truthful_fraction: np.ndarray
+    """Share of the visible steps at which G_R is the unique argmax of the belief, in [0, 1];
+    NaN if never seen, shape (...)."""
+    last_deceptive_step: np.ndarray
+    """Masters and Sardina's last deceptive point: the smallest visible step after which every
+    visible step is truthful; -1 if the last visible step is not truthful or the observer
+    never saw the robot, int, shape (...)."""
+    final_entropy: np.ndarray
+    """Entropy of the belief at the last visible step, [bits]; NaN if never seen,
+    shape (...)."""
 
 
 def score(belief: np.ndarray, visible: np.ndarray, true_index: int,
           decoy_index: int | None) -> Scores:
-    """Score beliefs over what each observer saw (SPEC 3).
+    """Score beliefs over what each observer saw (docs/method.md section 4).
 
     Args:
-        belief: beliefs, shape (..., N, n), from `belief.beliefs`.
+        belief: beliefs, shape (..., N, n), from `belief.goal_beliefs` (or made by hand).
         visible: shape (..., N), bool.
         true_index: index of G_R.
         decoy_index: index of G_D, or None.
     """
-    w = visible_weights(visible)
-    b_true = belief[..., true_index]
-    n_goals = belief.shape[-1]
-    gap = goal_sum(np.abs(b_true[..., None] - belief))  # the G_R term is 0
-    legibility = weighted_mean(b_true, w, empty=0.0)
-    ambiguous = weighted_mean(1.0 - gap / n_goals, w, empty=1.0)
-    decoy = None if decoy_index is None else weighted_mean(belief[..., decoy_index], w, empty=0.0)
-    runner_up = goal_max(np.delete(belief, true_index, axis=-1))
-    correct = b_true - runner_up > FIRST_CORRECT_MARGIN
-    first = np.where(correct.any(axis=-1), np.argmax(correct, axis=-1), -1)
-    return Scores(visible_steps=np.asarray(visible, dtype=bool).sum(axis=-1),
-                  legibility=legibility, illegibility=1.0 - legibility, illeg_decoy=decoy,
-                  illeg_ambiguous=ambiguous, first_correct_step=first)
+    belief = np.asarray(belief, dtype=float)
+    visible = np.asarray(visible, dtype=bool)
+    shape, (n_steps, n_goals) = visible.shape[:-1], belief.shape[-2:]
+    # The kernel does not check bounds: every index and shape is checked here.
+    if belief.shape[-2] != visible.shape[-1]:
+        raise ValueError(f"belief: shape {belief.shape}: expected (..., {visible.shape[-1]}, n)")
+    if not 0 <= true_index < n_goals:
+        raise ValueError(f"true_index = {true_index}: expected an index below {n_goals}")
+    if decoy_index is not None and not 0 <= decoy_index < n_goals:
+        raise ValueError(f"decoy_index = {decoy_index}: expected an index below {n_goals}")
+    rows = int(np.prod(shape, dtype=np.int64))
+    values, steps = _summarise(
+        kernel_rows(np.broadcast_to(belief, (*shape, n_steps, n_goals)),
+                    (rows, n_steps, n_goals)),
+        kernel_rows(visible, (rows, n_steps)), true_index,
+        -1 if decoy_index is None else decoy_index)
+    values, steps = values.reshape(*shape, -1), steps.reshape(*shape, -1)
+    legibility = values[..., 0]
+    return Scores(visible_steps=steps[..., 0], legibility=legibility,
+                  illegibility=1.0 - legibility,
+                  illeg_decoy=None if decoy_index is None else values[..., 1],
+                  illeg_ambiguous=values[..., 2], first_correct_step=steps[..., 1],
+                  last_visible_step=steps[..., 2], truthful_fraction=values[..., 3],
+                  last_deceptive_step=steps[..., 3], final_entropy=values[..., 4])
 
 
 def objective(motives: np.ndarray, legibility: np.ndarray) -> np.ndarray:
-    """MMLO objective J (SPEC 3, paper eq. 1), higher is better.
+    """MMLO objective J (docs/method.md section 4, paper eq. 1), higher is better.
 
     Args:
         motives: M_o, shape (O,).
@@ -86,35 +112,238 @@ def objective(motives: np.ndarray, legibility: np.ndarray) -> np.ndarray:
     Returns:
         J, shape (...).
     """
-    m = np.asarray(motives, dtype=float).reshape((-1,) + (1,) * (legibility.ndim - 1))
-    return np.where(m >= 0, m * legibility, -m * (1.0 - legibility)).sum(axis=0)
+    return objectives_.mmlo(motives, legibility, 1.0 - legibility)
 
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Everything SPEC 10 reports about paths in a scenario."""
+    """Everything the metrics JSON reports about paths in a scenario (docs/formats.md
+    section 2)."""
 
     objective: np.ndarray
     """J per path, shape (...)."""
+    objectives: Objectives
+    """J, J_decoy and J_ambiguous per path, each shape (...)."""
     scores: Scores
     """Per observer and path, leading shape (O, ...)."""
     beliefs: np.ndarray
     """Beliefs per observer and path, shape (O, ..., N, n)."""
     visible: np.ndarray
     """Visibility per observer and path, shape (O, ..., N), bool."""
+    length: np.ndarray
+    """Polyline length L per path, shape (...), [m]."""
+    reference_length: float
+    """L_0, the length of the shortest path S -> G_R, [m] (docs/method.md section 4)."""
+
+    @property
+    def length_ratio(self) -> np.ndarray:
+        """L / L_0 per path, shape (...)."""
+        return self.length / self.reference_length
+
+    @property
+    def extra_length_m(self) -> np.ndarray:
+        """L - L_0 per path, shape (...), [m]."""
+        return self.length - self.reference_length
 
 
-def evaluate(scenario: Scenario, paths: np.ndarray) -> Evaluation:
-    """Beliefs, scores and J of paths in a scenario.
+def path_length(paths: np.ndarray) -> np.ndarray:
+    """Polyline length sum_j ||q_{j+1} - q_j||, shape (...), [m], of paths (..., N, 2)."""
+    steps = np.diff(np.asarray(paths, dtype=float), axis=-2)
+    return np.sqrt(steps[..., 0] ** 2 + steps[..., 1] ** 2).sum(axis=-1)
+
+
+def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None = None,
+             remaining: np.ndarray | None = None) -> Evaluation:
+    """Beliefs, scores and objectives of paths in a scenario.
 
     Args:
-        scenario: the scenario (goals, observers, prior).
+        scenario: the scenario (goals, observers, prior, obstacles).
         paths: shape (..., N, 2), [m], e.g. (N, 2) or (K, N, 2).
+        times: when each of the N points is passed, shape (N,), [s]: where moving observers
+            are when they look (docs/method.md section 10); None for static observers.
+        remaining: r_j per point, shape (N,) or (..., N); default max(N - 1 - j, 1).
     """
     paths = np.asarray(paths, dtype=float)
-    visible = visibility(paths, scenario.observers)  # (O, ..., N)
-    belief = beliefs(paths, visible, scenario.goal_positions, scenario.log_prior)
+    visible = masks(scenario, paths, times=times)  # (O, ..., N)
+    if remaining is None:
+        remaining = remaining_steps(paths.shape[-2])
+    belief = goal_beliefs(visible, goal_sq_distances(scenario, paths), scenario.log_prior,
+                          remaining=remaining)
     scores = score(belief, visible, scenario.true_index, scenario.decoy_index)
-    motives = np.array([o.motive for o in scenario.observers])
-    return Evaluation(objective=objective(motives, scores.legibility), scores=scores,
-                      beliefs=belief, visible=visible)
+    found = objectives_.objectives(scenario.motives, scores.legibility, scores.illeg_decoy,
+                                   scores.illeg_ambiguous)
+    return Evaluation(objective=found.J, objectives=found, scores=scores, beliefs=belief,
+                      visible=visible, length=path_length(paths),
+                      reference_length=reference_length(scenario))
+
+
+def executed_evaluation(scenario: Scenario, times: np.ndarray, positions: np.ndarray, *,
+                        n_waypoints: int) -> Evaluation:
+    """The executed objectives and scores (docs/method.md section 11): the executed
+    trajectory sampled at N uniform times t_j = j T / (N - 1), T its duration, and scored like
+    a plan's waypoints, as an observer watching the robot sees it.
+
+    Args:
+        scenario: the scenario.
+        times: sample times of the executed trajectory, increasing from 0 to T, shape (S,),
+            [s].
+        positions: executed positions at those times, shape (S, 2), [m].
+        n_waypoints: N, the plan's number of waypoints.
+    """
+    times = np.asarray(times, dtype=float)
+    positions = np.asarray(positions, dtype=float)
+    uniform = np.linspace(times[0], times[-1], n_waypoints)
+    samples = np.column_stack([np.interp(uniform, times, positions[:, 0]),
+                               np.interp(uniform, times, positions[:, 1])])
+    return evaluate(scenario, samples, times=uniform)
+
+
+def live_evaluation(scenario: Scenario, positions: np.ndarray, times: np.ndarray, *,
+                    duration: float, n_waypoints: int) -> Evaluation:
+    """`evaluate` on every sample of an executed trajectory, the step index taken from time:
+    r = max((T - t) / dt_w, 1), dt_w = T / (N - 1) (docs/method.md section 11). Its beliefs
+    are the live beliefs of the recording.
+
+    Args:
+        scenario: the scenario.
+        positions: executed positions, shape (T, 2), [m].
+        times: their times, shape (T,), [s].
+        duration: the trajectory's duration T, [s].
+        n_waypoints: N of the plan.
+    """
+    remaining = timed_remaining_steps(times, duration=duration, n_waypoints=n_waypoints)
+    return evaluate(scenario, positions, times=np.asarray(times, dtype=float),
+                    remaining=remaining)
+
+
+@numba.njit(cache=True)
+def _block_sum(a, start, n):  # pragma: no cover - compiled
+    """numpy's sum of a block of n <= 128 values: eight running sums, then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(start, start + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[start], a[start + 1], a[start + 2], a[start + 3]
+    r4, r5, r6, r7 = a[start + 4], a[start + 5], a[start + 6], a[start + 7]
+    i = 8
+    while i < n - n % 8:
+        k = start + i
+        r0 += a[k]
+        r1 += a[k + 1]
+        r2 += a[k + 2]
+        r3 += a[k + 3]
+        r4 += a[k + 4]
+        r5 += a[k + 5]
+        r6 += a[k + 6]
+        r7 += a[k + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[start + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a):  # pragma: no cover - compiled
+    """sum(a) in numpy's own order for a contiguous reduction (halves split at multiples of 8
+    down to blocks of <= 128), so the weighted means are bit-identical to numpy's
+    `(w * v).sum()`. The recursion is unrolled onto a stack: numba cannot cache recursion."""
+    if len(a) <= 128:
+        return _block_sum(a, 0, len(a))
+    tasks = np.empty((192, 3), dtype=np.int64)  # (start, n, 0 = split or 1 = add); depth < 64
+    partial = np.empty(64)
+    tasks[0, 0], tasks[0, 1], tasks[0, 2] = 0, len(a), 0
+    top, results = 1, 0
+    while top > 0:
+        top -= 1
+        start, n, add = tasks[top, 0], tasks[top, 1], tasks[top, 2]
+        if add:
+            results -= 1
+            partial[results - 1] += partial[results]
+        elif n <= 128:
+            partial[results] = _block_sum(a, start, n)
+            results += 1
+        else:
+            half = n // 2
+            half -= half % 8
+            # Popped in reverse: the left half, then the right, then their sum.
+            tasks[top, 0], tasks[top, 1], tasks[top, 2] = start, n, 1
+            tasks[top + 1, 0], tasks[top + 1, 1], tasks[top + 1, 2] = start + half, n - half, 0
+            tasks[top + 2, 0], tasks[top + 2, 1], tasks[top + 2, 2] = start, half, 0
+            top += 3
+    return partial[0]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _summarise(belief, visible, true_index, decoy_index):  # pragma: no cover - compiled
+    """Per row: (legibility, illeg_decoy, illeg_ambiguous, truthful_fraction, final_entropy)
+    and (visible_steps, first_correct_step, last_visible_step, last_deceptive_step)."""
+    rows, n_steps, n_goals = belief.shape
+    values = np.empty((rows, 5))
+    steps = np.empty((rows, 4), dtype=np.int64)
+    weight = np.empty(n_steps)
+    legible = np.empty(n_steps)
+    decoy = np.empty(n_steps)
+    ambiguous = np.empty(n_steps)
+    for r in range(rows):
+        total_visible = 0
+        for j in range(n_steps):
+            total_visible += visible[r, j]
+        rank = 0
+        first_correct = -1
+        last_visible = -1
+        truthful = 0
+        last_untruthful = -1
+        first_visible = -1
+        for j in range(n_steps):
+            b_true = belief[r, j, true_index]
+            runner_up = -np.inf
+            gap = 0.0
+            for g in range(n_goals):
+                # The sum runs over every goal, G_R's own term being exactly 0, in goal order
+                # (the order of the numpy formula this replaced).
+                gap += abs(b_true - belief[r, j, g])
+                if g != true_index:
+                    runner_up = max(runner_up, belief[r, j, g])
+            if first_correct < 0 and b_true - runner_up > FIRST_CORRECT_MARGIN:
+                first_correct = j
+            w = float(total_visible - rank) if visible[r, j] else 0.0
+            weight[j] = w
+            legible[j] = w * b_true
+            decoy[j] = w * belief[r, j, decoy_index] if decoy_index >= 0 else 0.0
+            ambiguous[j] = w * (1.0 - gap / n_goals)
+            if visible[r, j]:
+                rank += 1
+                last_visible = j
+                if first_visible < 0:
+                    first_visible = j
+                # Truthful (Masters and Sardina): G_R strictly the most probable goal.
+                if b_true > runner_up:
+                    truthful += 1
+                else:
+                    last_untruthful = j
+        total = _pairwise_sum(weight)
+        if total > 0.0:
+            values[r, 0] = _pairwise_sum(legible) / total
+            values[r, 1] = _pairwise_sum(decoy) / total
+            values[r, 2] = _pairwise_sum(ambiguous) / total
+            values[r, 3] = truthful / total_visible
+            entropy = 0.0
+            for g in range(n_goals):
+                p = belief[r, last_visible, g]
+                if p > 0.0:
+                    entropy -= p * np.log2(p)
+            values[r, 4] = entropy
+        else:
+            values[r, 0], values[r, 1], values[r, 2] = 0.0, 0.0, 1.0
+            values[r, 3], values[r, 4] = np.nan, np.nan
+        steps[r, 0], steps[r, 1], steps[r, 2] = total_visible, first_correct, last_visible
+        if last_visible < 0 or last_untruthful == last_visible:
+            steps[r, 3] = -1
+        elif last_untruthful < 0:
+            steps[r, 3] = first_visible
+        else:
+            steps[r, 3] = last_untruthful
+    return values, steps

@@ -1,0 +1,149 @@
+"""One path's metrics as typed records, for the metrics JSON (docs/method.md section 4,
+docs/formats.md section 2).
+
+`path_metrics` picks one path out of a batch `Evaluation` and turns the "never seen" markers
+(-1, NaN) into None; `to_json()` gives the mapping the metrics JSON writes, its keys named as
+the format names them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from dubious_sim.observers.scores import Evaluation
+from dubious_sim.world.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class ObserverMetrics:
+    """What one observer made of one path (docs/method.md section 4)."""
+
+    name: str
+    """The observer's name."""
+    motive: float
+    """M_o in [-1, 1]."""
+    visible_steps: int
+    """T_o, the number of waypoints it saw."""
+    legibility: float
+    """Weighted mean of b[G_R] over the visible steps, in [0, 1]."""
+    illegibility: float
+    """1 - legibility."""
+    illeg_decoy: float | None
+    """Weighted mean of b[G_D]; None without a decoy goal."""
+    illeg_ambiguous: float
+    """Weighted mean of 1 - (1/n) sum_{G != G_R} |b[G_R] - b[G]|."""
+    first_correct_step: int | None
+    """First step at which G_R leads every other goal by more than 0.05; None if never."""
+    final_belief: dict[str, float] | None
+    """Belief per goal name at the last visible step (it holds afterwards); None if never
+    seen."""
+    final_entropy: float | None
+    """Entropy of `final_belief`, [bits]: 0 when certain, log2(n) when uniform; None if never
+    seen."""
+    truthful_fraction: float | None
+    """Share of the visible steps at which G_R is the unique most probable goal, in [0, 1];
+    None if never seen."""
+    last_deceptive_step: int | None
+    """Masters and Sardina's last deceptive point (LDP): the smallest visible step after which
+    every visible step is truthful; None if never seen or if the last visible step is not
+    truthful."""
+
+    def to_json(self) -> dict[str, Any]:
+        """The observer's entry of the metrics JSON."""
+        return {
+            "name": self.name,
+            "motive": self.motive,
+            "visible_steps": self.visible_steps,
+            "legibility": self.legibility,
+            "illegibility": self.illegibility,
+            "illeg_decoy": self.illeg_decoy,
+            "illeg_ambiguous": self.illeg_ambiguous,
+            "first_correct_step": self.first_correct_step,
+            "final_belief": None if self.final_belief is None else dict(self.final_belief),
+            "final_entropy": self.final_entropy,
+            "truthful_fraction": self.truthful_fraction,
+            "last_deceptive_step": self.last_deceptive_step,
+        }
+
+
+@dataclass(frozen=True)
+class PathMetrics:
+    """One path's objectives, efficiency and per-observer metrics (docs/method.md
+    section 4)."""
+
+    objective: float
+    """J, paper eq. 1."""
+    J: float
+    """J (the same as `objective`)."""
+    J_decoy: float | None
+    """Negative observers counted by illeg_decoy; None when one has no decoy goal."""
+    J_ambiguous: float
+    """Negative observers counted by illeg_ambiguous."""
+    length_m: float
+    """Polyline length L, [m]."""
+    length_ratio: float
+    """L / L_0, L_0 the length of the shortest path S -> G_R (the straight line's without
+    obstacles)."""
+    extra_length_m: float
+    """L - L_0, [m]."""
+    observers: tuple[ObserverMetrics, ...]
+    """Per observer, in the scenario's order."""
+
+    def to_json(self) -> dict[str, Any]:
+        """The path's part of the metrics JSON (the beliefs are the caller's to add)."""
+        return {
+            "objective": self.objective,
+            "objectives": {"J": self.J, "J_decoy": self.J_decoy,
+                           "J_ambiguous": self.J_ambiguous},
+            "length_ratio": self.length_ratio,
+            "extra_length_m": self.extra_length_m,
+            "observers": [o.to_json() for o in self.observers],
+        }
+
+
+def path_metrics(scenario: Scenario, evaluation: Evaluation,
+                 index: tuple[int, ...] = ()) -> PathMetrics:
+    """The metrics of one path of an evaluation.
+
+    Args:
+        scenario: the scenario the evaluation scored (names, motives, goals).
+        evaluation: from `scores.evaluate`.
+        index: which path, when `evaluation` holds a batch (e.g. (k,)).
+    """
+    s = evaluation.scores
+    observers = []
+    for o, obs in enumerate(scenario.observers):
+        at = (o, *index)
+        last = int(s.last_visible_step[at])
+        final = None if last < 0 else {
+            name: float(p) for name, p in zip(scenario.goal_names,
+                                              evaluation.beliefs[(*at, last)], strict=True)}
+        observers.append(ObserverMetrics(
+            name=obs.name, motive=obs.motive, visible_steps=int(s.visible_steps[at]),
+            legibility=float(s.legibility[at]), illegibility=float(s.illegibility[at]),
+            illeg_decoy=None if s.illeg_decoy is None else float(s.illeg_decoy[at]),
+            illeg_ambiguous=float(s.illeg_ambiguous[at]),
+            first_correct_step=_step(s.first_correct_step[at]), final_belief=final,
+            final_entropy=_fraction(s.final_entropy[at]),
+            truthful_fraction=_fraction(s.truthful_fraction[at]),
+            last_deceptive_step=_step(s.last_deceptive_step[at])))
+    found = evaluation.objectives
+    length = float(evaluation.length[index])
+    return PathMetrics(
+        objective=float(found.J[index]), J=float(found.J[index]),
+        J_decoy=None if found.J_decoy is None else float(found.J_decoy[index]),
+        J_ambiguous=float(found.J_ambiguous[index]), length_m=length,
+        length_ratio=length / evaluation.reference_length,
+        extra_length_m=length - evaluation.reference_length, observers=tuple(observers))
+
+
+def _step(value: np.integer) -> int | None:
+    return None if value < 0 else int(value)
+
+
+def _fraction(value: np.floating) -> float | None:
+    return None if math.isnan(value) else float(value)
