@@ -90,7 +90,12 @@ def candidates(scenario: Scenario) -> list[tuple[str, str | None]]:
 
 def plan(scenario: Scenario, *, snapshots: Sequence[int] = (),
          callback: Callable[[stomp.IterLog], None] | None = None) -> Plan:
-    """Plan with the scenario's strategy; "auto" keeps the candidate with the highest J."""
+    """Plan with the scenario's strategy; "auto" keeps the candidate with the highest J.
+    `[planner] method = "direct"` plans with the direct planner instead (docs/method.md
+    section 8)."""
+    if scenario.planner.method == "direct":
+        from dubious_sim.planning import direct  # direct builds on this module's plans
+        return direct.plan(scenario)
     start = time.perf_counter()
     best: tuple[float, str, str | None, stomp.StompResult] | None = None
     tried = []
