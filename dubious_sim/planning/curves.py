@@ -99,7 +99,9 @@ def control_points(f: Frame, coordinates: np.ndarray) -> np.ndarray:
 def curves(f: Frame, coordinates: np.ndarray, n_samples: int) -> np.ndarray:
     """Dense samples of the curves, shape (K, n_samples, 2), [m]; the ends are S and G_R."""
     points = control_points(f, coordinates)
-    return np.matmul(basis(points.shape[1], n_samples), points)
+    out = np.matmul(basis(points.shape[1], n_samples), points)
+    # Inside E by the convex hull property, and exactly so despite rounding.
+    return np.clip(out, f.bounds[:2], f.bounds[2:], out=out)
 
 
 def fit(f: Frame, path: np.ndarray, n_interior: int) -> np.ndarray:

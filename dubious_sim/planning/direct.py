@@ -249,7 +249,9 @@ class _Problem:
         dense = curves.curves(self.frame, coordinates, SAMPLES_PER_WAYPOINT * n)
         timed, _, deviation = pacing.uniform_time_waypoints(dense, limits, n,
                                                             laws=TIME_LAWS[:1])
-        waypoints = timed[0]
+        # On the chords of a curve inside E, and exactly inside despite rounding.
+        bounds = self.scenario.bounds
+        waypoints = np.clip(timed[0], bounds[:2], bounds[2:])
         value, ratio = self.objective(waypoints)
         violation = self.constraint(waypoints, ratio)
         # Unassessed: a candidate infeasible anyway ranks by its other violations, a feasible

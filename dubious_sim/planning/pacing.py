@@ -86,7 +86,7 @@ def executed_samples(waypoints: np.ndarray, deviation: np.ndarray, limits: Robot
     `uniform_time_waypoints`: the same speed profile on the waypoint polyline, with the stops
     the timing adds at the sharper corner of every curved chord that strays more than
     `max_deviation` (judged by the curve's own distance from the chord). Where no chord strays
-    this returns the waypoints themselves, up to rounding.
+    this is within millimetres of the waypoints (the polyline's profile is the curve's).
 
     Args:
         waypoints: shape (K, N, 2), [m].
