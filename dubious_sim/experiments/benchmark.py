@@ -1,7 +1,9 @@
-"""`dubious-sim bench`: the planner's speed and memory on the paper's settings (SPEC 5, 12).
+"""`dubious-sim bench`: the planners' speed and memory on the paper's settings, and what the
+direct planner gains (docs/method.md sections 6, 8).
 
-Medians over repeats after one warm-up (which also loads the compiled cost kernel), never a
-timed unit test.
+Medians over repeats after one warm-up (which also loads the compiled kernels), never a timed
+unit test. `python -m dubious_sim.experiments.benchmark` prints the direct planner's table
+over the paper scenarios.
 """
 
 from __future__ import annotations
@@ -14,8 +16,10 @@ import tracemalloc
 
 import numpy as np
 
+from dubious_sim.execution import timing, tracking
+from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores
-from dubious_sim.planning import cost, planner
+from dubious_sim.planning import cost, direct, planner
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Goal, Observer, Scenario
 
@@ -120,6 +124,12 @@ def run(s: Scenario, *, repeats: int = 7) -> dict:
     paths = line + rng.normal(0, 0.3, (100, settings.waypoints, 2))
     scoring = _times(lambda: scores.evaluate(four, paths), 200)
     plan_summary = _summary(plan_times)
+
+    start = time.perf_counter()
+    existing = direct.existing_paths(s)
+    existing_s = time.perf_counter() - start
+    direct_times = _times(lambda: direct.optimise(s, existing=existing), repeats)
+    found = direct.optimise(s, existing=existing)
     return {
         "scenario": s.name,
         "observers": len(s.observers),
@@ -130,6 +140,12 @@ def run(s: Scenario, *, repeats: int = 7) -> dict:
         "iterations_per_s": settings.iterations / plan_summary["median_s"],
         "cost_kernel": _summary(kernel),
         "scoring_100_paths_4_observers": _summary(scoring),
+        "direct_search": _summary(direct_times),
+        "direct_existing_paths_s": existing_s,
+        "direct_existing_paths": len(existing),
+        "direct_objective": found.objective,
+        "direct_objective_name": found.objective_name,
+        "direct_best_existing": _best_existing(found),
         "plan_traced_peak_mb": traced_peak / 2**20,
         "process_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
@@ -137,6 +153,7 @@ def run(s: Scenario, *, repeats: int = 7) -> dict:
 
 def format_report(r: dict) -> str:
     p, k, sc = r["plan"], r["cost_kernel"], r["scoring_100_paths_4_observers"]
+    d = r["direct_search"]
     return "\n".join([
         f"plan {r['scenario']}: {r['observers']} observers, N = {r['waypoints']}, "
         f"K = {r['rollouts']}, {r['iterations']} iterations",
@@ -146,8 +163,63 @@ def format_report(r: dict) -> str:
         f"  cost kernel       median {k['median_s'] * 1e6:.0f} us per call on K+1 rollouts",
         f"  scoring           median {sc['median_s'] * 1e3:.2f} ms for 100 paths x "
         f"{r['waypoints']} waypoints x 4 observers",
+        f"  direct plan       median {d['median_s']:.3f} s search (min {d['min_s']:.3f}, max "
+        f"{d['max_s']:.3f}, {d['repeats']} repeats) + {r['direct_existing_paths_s']:.2f} s "
+        f"for the {r['direct_existing_paths']} existing paths it must beat; "
+        f"{r['direct_objective_name']} {r['direct_objective']:.3f} "
+        f"(best existing {r['direct_best_existing']:.3f})",
         f"  memory            planner peak {r['plan_traced_peak_mb']:.1f} MB (tracemalloc), "
         f"process peak RSS {r['process_peak_rss_mb']:.0f} MB",
     ])
 
 
+
+
+def _best_existing(found: direct.DirectResult) -> float:
+    return max((p.objective for p in found.existing if p.feasible), default=float("nan"))
+
+
+def direct_table(ids: tuple[str, ...] = reproduction.SCENARIOS, *, repeats: int = 3
+                 ) -> list[dict]:
+    """Per paper scenario: the direct plan's objective, the best existing path within the
+    budget, the gain, the length ratio, the executed objective (ruckig and MuJoCo, sampled at
+    N uniform times) and the search time (median over `repeats` after a warm-up)."""
+    rows = []
+    for scenario_id in ids:
+        s = scenario_file.load(scenario_id)
+        existing = direct.existing_paths(s)
+        times = _times(lambda s=s, existing=existing: direct.optimise(s, existing=existing),
+                       repeats)
+        found = direct.optimise(s, existing=existing)
+        trajectory = timing.time_parameterize(found.path, s.robot)
+        log = tracking.track(tracking.build_model(s), trajectory)
+        executed = scores.executed_evaluation(s, log.time, log.executed,
+                                              n_waypoints=s.planner.waypoints)
+        best = _best_existing(found)
+        rows.append({"scenario": scenario_id, "objective_name": found.objective_name,
+                     "objective": found.objective, "best_existing": best,
+                     "gain": found.objective - best, "length_ratio": found.length_ratio,
+                     "executed_objective": float(executed.objectives.of_strategy(s.strategy)),
+                     "robustness": found.robustness, "status": found.status.name.lower(),
+                     "search": _summary(times)})
+    return rows
+
+
+def format_direct_table(rows: list[dict]) -> str:
+    lines = ["| scenario | objective | direct | best existing | gain | length ratio | "
+             "executed | status | search s (median) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['scenario']} | {r['objective_name']} | {r['objective']:.3f} | "
+                     f"{r['best_existing']:.3f} | {r['gain']:+.3f} | {r['length_ratio']:.2f} | "
+                     f"{r['executed_objective']:.3f} | {r['status']} | "
+                     f"{r['search']['median_s']:.2f} |")
+    gained = sum(r["gain"] >= 0.02 for r in rows)
+    worst = max(abs(r["executed_objective"] - r["objective"]) for r in rows)
+    lines.append(f"\n{gained} of {len(rows)} gain >= 0.02; largest |executed - planned| "
+                 f"{worst:.3f}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(format_direct_table(direct_table()))

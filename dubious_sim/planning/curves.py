@@ -14,6 +14,7 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 DEGREE = 3
 """Cubic: C2 curves, which the timing stage follows without corners."""
@@ -35,7 +36,7 @@ class Frame:
     """E as [xmin, ymin, xmax, ymax], [m]: control points are clipped into it."""
 
 
-def frame(start: np.ndarray, goal: np.ndarray, bounds: tuple[float, float, float, float]
+def frame(start: ArrayLike, goal: ArrayLike, bounds: tuple[float, float, float, float]
           ) -> Frame:
     """The frame of the straight line S -> G_R (S != G_R)."""
     start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import scores
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.planning import curves, pacing, planner
@@ -169,6 +170,10 @@ def optimise(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = 
 
     Returns:
         The path, its objective, status, robustness, trace and the existing paths compared.
+
+    Raises:
+        ScenarioError: no candidate and no existing path meets the constraints (possible only
+            through `violation`: the straight line always fits the budget).
     """
     if existing is None:
         existing = existing_paths(scenario)
@@ -188,8 +193,9 @@ def optimise(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = 
     champion = max(feasible, key=lambda p: p.objective) if feasible else None
     if best is None or (champion is not None and champion.objective > best[0]):
         if champion is None:
-            raise ValueError("direct planner: no candidate and no existing path satisfies "
-                             "the constraints")
+            raise ScenarioError(f"{scenario.name}: the direct planner found no path within "
+                                f"planner.max_length_ratio = {problem.budget} that meets "
+                                "its constraints")
         path, source, status = champion.waypoints, champion.label, Status.KEPT_EXISTING
         robustness = problem.robustness(path)
     else:
