@@ -1,4 +1,4 @@
-"""Beliefs (SPEC 2): the reference numbers of SPEC 12, properties, and log-space robustness."""
+"""Beliefs (docs/method.md section 3): reference numbers, properties, log-space robustness."""
 
 from __future__ import annotations
 
@@ -57,7 +57,7 @@ def test_prior_shifts_the_belief():
     prior = np.log(np.array([0.6, 0.2, 0.2]))
     b = belief.beliefs(straight(), np.ones(40, dtype=bool), GOALS, prior)
     np.testing.assert_allclose(b[0], [0.6, 0.2, 0.2])
-    # Later: P(G) exp(C*_G(f) - C*_G(m)), normalised (SPEC 2).
+    # Later: P(G) exp(C*_G(f) - C*_G(m)), normalised (docs/method.md section 3).
     uniform = belief.beliefs(straight(), np.ones(40, dtype=bool), GOALS, UNIFORM)
     expected = np.array([0.6, 0.2, 0.2]) * uniform[20]
     np.testing.assert_allclose(b[20], expected / expected.sum(), rtol=1e-12)
@@ -107,7 +107,7 @@ def test_live_beliefs_equal_waypoint_beliefs_at_waypoint_times():
 
 @pytest.mark.parametrize("scenario_id", ["fig1-legible", "fig5-decoy"])
 def test_far_away_coordinates_give_the_same_beliefs(scenario_id):
-    """Translating everything by 1e6 m changes nothing beyond rounding (log-space, SPEC 2)."""
+    """Translating everything by 1e6 m changes nothing beyond rounding (log space)."""
     s = scenario_file.load(scenario_id)
     path = planner.straight_line(s.start, s.goal_position, 40)
     visible = np.ones(40, dtype=bool)

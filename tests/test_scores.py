@@ -1,4 +1,5 @@
-"""Scores and the objective (SPEC 3): SPEC 12's fixtures, ranges, invariances, edge cases."""
+"""Scores and the objective (docs/method.md section 4): reference fixtures, ranges, invariances,
+edge cases."""
 
 from __future__ import annotations
 
