@@ -198,3 +198,13 @@ def test_planner_plan_dispatches_on_the_method():
     found = planner.plan(dataclasses.replace(s, planner=settings))
     assert found.label == "direct" and found.result is None
     assert found.waypoints.shape == (40, 2)
+
+
+def test_auto_maximises_j_itself(planned):
+    s, existing, _ = planned["fig6b"]
+    auto = dataclasses.replace(s, strategy="auto")
+    found = direct.optimise(auto, existing=existing)
+    assert found.objective_name == "J"
+    assert found.objective == float(scores.evaluate(auto, found.path).objective)
+    assert found.objective >= max(p.objective for p in found.existing if p.feasible) + 0.02
+    assert executed_objective(auto, found.path) == pytest.approx(found.objective, abs=RULE_3)
