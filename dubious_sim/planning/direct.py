@@ -34,7 +34,6 @@ from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import scores
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.planning import curves, pacing, planner
-from dubious_sim.world.distances import reference_length
 from dubious_sim.world.scenario import Scenario
 
 LEVELS = ((6, 30, 0.12), (12, 20, 0.05), (24, 20, 0.03))
@@ -118,7 +117,9 @@ class DirectResult:
     source: str
     """"direct", or the label of the existing path returned."""
     robustness: float
-    """Largest change of the objective under the other time laws (rule 3's check)."""
+    """Largest change of the objective under the other time laws (rule 3's check; at most
+    `ROBUSTNESS` for the search's own path; for a kept existing path a bound that also counts
+    running its polyline at uniform time)."""
     length_ratio: float
     """L / L_0 of `path`."""
     trace: np.ndarray
@@ -226,7 +227,6 @@ class _Problem:
         self.frame = curves.frame(scenario.start, scenario.goal_position, scenario.bounds)
         self.n_waypoints = scenario.planner.waypoints
         self.budget = scenario.planner.max_length_ratio
-        self.reference = reference_length(scenario)
         self.violation = violation
 
     def objective(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -299,15 +299,15 @@ class _Problem:
         return out
 
     def robustness(self, path: np.ndarray) -> float:
-        """How much a path's objective moves when the robot runs along its polyline under the
-        time laws (uniform time first), against the objective of its own waypoints."""
+        """A bound on how much a path's objective moves when the robot runs along its
+        polyline: |uniform time - its own waypoints| + the spread under the other time laws."""
         value, _ = self.objective(path[None])
         dense = _polyline_samples(path, SAMPLES_PER_WAYPOINT)[None]
         timed, _, deviation = pacing.uniform_time_waypoints(dense, self.scenario.robot,
                                                             self.n_waypoints, laws=TIME_LAWS[:1])
         own, _ = self.objective(timed[0])
         laws = self.spread(dense, timed[0], deviation, own)
-        return float(max(abs(own[0] - value[0]), abs(own[0] - value[0]) + laws[0]))
+        return float(abs(own[0] - value[0]) + laws[0])
 
 
 def _sideways(paths: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
