@@ -168,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
             trajectory = timing.time_parameterize(found.waypoints, s.robot)
             show("simulating in MuJoCo")
             log = tracking.track(tracking.build_model(s), trajectory)
-            seen = visibility.visibility(log.executed, s.observers)
+            seen = visibility.masks(s, log.executed, times=log.time)
             live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions,
                                        s.log_prior, duration=trajectory.duration,
                                        n_waypoints=s.planner.waypoints)

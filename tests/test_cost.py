@@ -1,4 +1,5 @@
-"""The DUBIOUS cost F (SPEC 4): the compiled kernel against a plain loop of the formulas."""
+"""The DUBIOUS cost F (docs/method.md section 5): the compiled kernel against a plain loop of the
+formulas, on the masks of the visibility stage and the goal distances."""
 
 from __future__ import annotations
 
@@ -11,8 +12,15 @@ from hypothesis import strategies as st
 
 from dubious_sim.observers import visibility
 from dubious_sim.planning import cost, planner
-from dubious_sim.world import scenario_file
-from dubious_sim.world.scenario import Observer, Scenario
+from dubious_sim.world import distances, scenario_file
+from dubious_sim.world.scenario import Observer, Obstacle, Scenario, Sensor
+
+
+def cost_of(s: Scenario, paths: np.ndarray, *, alpha: float = 1.0,
+            normalize: str = "count") -> np.ndarray:
+    """F as the planner computes it: masks and distances from their stages, then the kernel."""
+    return cost.dubious_cost(cost.cost_model(s, alpha=alpha, normalize=normalize),
+                             visibility.masks(s, paths), distances.goal_sq_distances(s, paths))
 
 
 def c_star(path: np.ndarray, i: int, goal: np.ndarray) -> float:
@@ -33,8 +41,12 @@ def reference_cost(s: Scenario, paths: np.ndarray, *, alpha: float, normalize: s
         for o in s.observers:
             target = s.true_index if o.positive else s.decoy_index
             a = o.motive if o.positive else alpha * abs(o.motive)
-            seen = [j for j in range(n_steps)
-                    if visibility.in_polygon(paths[k, j], o.region_array)]
+            if o.sensor is None:
+                seen = [j for j in range(n_steps)
+                        if visibility.in_polygon(paths[k, j], o.region_array)]
+            else:  # the sensor's rule is tested against geometry in test_visibility.py
+                row = list(s.observers).index(o)
+                seen = [j for j in range(n_steps) if visibility.masks(s, paths)[row, k, j]]
             t_o = len(seen)
             num = den = 0.0
             for rank, j in enumerate(seen):
@@ -79,39 +91,66 @@ def test_kernel_matches_the_loop_reference(seed, alpha, normalize):
     rng = np.random.default_rng(seed)
     line = planner.straight_line(s.start, s.goal_position, 40)
     paths = np.clip(line + rng.normal(0, 1.5, (5, 40, 2)), [-8, -6], [8, 6])
-    fast = cost.dubious_cost(cost.cost_model(s, alpha=alpha, normalize=normalize), paths)
+    fast = cost_of(s, paths, alpha=alpha, normalize=normalize)
     slow = reference_cost(s, paths, alpha=alpha, normalize=normalize)
     np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-12)
 
 
-def test_kernel_visibility_agrees_with_visibility_module():
-    """Points on and next to region edges are seen by both, or by neither."""
-    s = random_scenario(3)
+def test_kernel_matches_the_loop_reference_with_sensors_and_obstacles():
+    base = random_scenario(7)
+    guard = Observer("guard", -0.7, sensor=Sensor((0.0, 4.0), -80.0, 120.0, 9.0))
+    ally = Observer("ally", 0.6, sensor=Sensor((-2.0, -5.0), 60.0, 360.0, 6.0))
+    s = dataclasses.replace(base, observers=(*base.observers, guard, ally), obstacles=(
+        Obstacle("wall", ((-1.0, 0.5), (0.0, 0.5), (0.0, 3.0), (-1.0, 3.0))),))
+    rng = np.random.default_rng(1)
+    line = planner.straight_line(s.start, s.goal_position, 40)
+    paths = np.clip(line + rng.normal(0, 1.5, (6, 40, 2)), [-8, -6], [8, 6])
+    seen = visibility.masks(s, paths)
+    assert seen[-2:].any() and not seen[-2:].all()  # the sensors see part of the paths
+    # Straight-line goal distances, as the reference computes them: this test is about what the
+    # sensors see (around obstacles the distances become geodesic, tested with them).
+    sq = distances.goal_sq_distances(dataclasses.replace(s, obstacles=()), paths)
+    for alpha in (1.0, -1.0):
+        fast = cost.dubious_cost(cost.cost_model(s, alpha=alpha, normalize="count"), seen, sq)
+        np.testing.assert_allclose(fast, reference_cost(s, paths, alpha=alpha, normalize="count"),
+                                   rtol=0, atol=1e-12)
+
+
+def test_the_cost_takes_what_each_observer_sees_from_the_masks():
+    """No geometry of its own: a mask that hides an observer removes exactly its terms."""
+    s = scenario_file.load("fig4-decoy")
     rng = np.random.default_rng(0)
-    pts = []
-    for o in s.observers:
-        ring = np.vstack([o.region_array, o.region_array[:1]])
-        t = rng.random((200, 1))
-        seg = rng.integers(0, len(o.region), 200)
-        on = ring[seg] + t * (ring[seg + 1] - ring[seg])
-        # Jitter across the whole boundary band, inside and outside the tolerance.
-        tol = visibility.edge_tolerance(o.region_array)
-        pts.append(on + rng.uniform(-3 * tol, 3 * tol, on.shape))
-    points = np.concatenate(pts)[: 40 * (len(pts) * 200 // 40)].reshape(-1, 40, 2)
-    expected = visibility.visibility(points, s.observers)
-    for o in range(len(s.observers)):
-        single = dataclasses.replace(s, observers=(s.observers[o],))
-        model = cost.cost_model(single, alpha=1.0, normalize="count")
-        seen = cost.dubious_cost(model, points) != 0.0
-        if s.observers[o].motive != 0.0:
-            np.testing.assert_array_equal(seen, expected[o])
+    line = planner.straight_line(s.start, s.goal_position, 40)
+    paths = line + rng.normal(0, 0.5, (4, 40, 2))
+    model = cost.cost_model(s, alpha=1.0, normalize="count")
+    sq = distances.goal_sq_distances(s, paths)
+    seen = visibility.masks(s, paths)
+    hidden = seen.copy()
+    hidden[1] = False
+    alone = dataclasses.replace(s, observers=s.observers[:1])
+    np.testing.assert_array_equal(
+        cost.dubious_cost(model, hidden, sq),
+        cost.dubious_cost(cost.cost_model(alone, alpha=1.0, normalize="count"), seen[:1], sq))
+    assert not np.array_equal(cost.dubious_cost(model, hidden, sq),
+                              cost.dubious_cost(model, seen, sq))
+    assert np.all(cost.dubious_cost(model, np.zeros_like(seen), sq) == 0.0)
+
+
+def test_masks_and_distances_of_the_wrong_shape_are_refused():
+    s = scenario_file.load("fig4-decoy")
+    model = cost.cost_model(s, alpha=1.0, normalize="count")
+    with pytest.raises(ValueError, match=r"visible: shape \(1, 3, 40\); expected \(2, K, N\)"):
+        cost.dubious_cost(model, np.zeros((1, 3, 40), bool), np.zeros((3, 40, 3)))
+    with pytest.raises(ValueError, match=r"sq_distances: shape \(3, 40, 2\); expected "
+                                         r"\(3, 40, 3\)"):
+        cost.dubious_cost(model, np.zeros((2, 3, 40), bool), np.zeros((3, 40, 2)))
 
 
 def test_straight_line_cost_is_minus_running_legibility():
     """One +1 full observer: F at the last step is minus the legibility (SPEC 3, 4)."""
     s = scenario_file.load("fig1-legible")
     line = planner.straight_line(s.start, s.goal_position, 40)[None]
-    f = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="count"), line)
+    f = cost_of(s, line)
     assert f[0, -1] == pytest.approx(-0.422422, abs=1e-6)
     assert np.all(f <= 0)
 
@@ -119,12 +158,12 @@ def test_straight_line_cost_is_minus_running_legibility():
 def test_unseen_waypoints_cost_nothing_and_motive_normalisation():
     s = scenario_file.load("fig6b")  # +0.25 outer box, -1 inner box
     line = planner.straight_line(s.start, s.goal_position, 40)[None]
-    vis = visibility.visibility(line[0], s.observers)
+    vis = visibility.masks(s, line[0])
     for normalize in ("count", "motive"):
-        f = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize=normalize), line)[0]
+        f = cost_of(s, line, normalize=normalize)[0]
         assert np.all(f[~vis.any(axis=0)] == 0.0)
-    count = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="count"), line)[0]
-    motive = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="motive"), line)[0]
+    count = cost_of(s, line, normalize="count")[0]
+    motive = cost_of(s, line, normalize="motive")[0]
     only_outer = vis[0] & ~vis[1]
     both = vis[0] & vis[1]
     # Seen by the +0.25 observer alone: D = 1 (count) or 0.25 (motive).
@@ -144,11 +183,10 @@ def test_a_repeated_vertex_is_a_zero_length_edge_not_a_crash():
     closed = dataclasses.replace(s.observers[0], region=(*ring, ring[0]))  # API, not TOML
     s2 = dataclasses.replace(s, observers=(closed,))
     line = planner.straight_line(s.start, s.goal_position, 40)[None]
-    expected = cost.dubious_cost(cost.cost_model(s, alpha=1.0, normalize="count"), line)
-    got = cost.dubious_cost(cost.cost_model(s2, alpha=1.0, normalize="count"), line)
+    expected = cost_of(s, line)
+    got = cost_of(s2, line)
     np.testing.assert_array_equal(got, expected)
-    np.testing.assert_array_equal(visibility.visibility(line, s2.observers),
-                                  visibility.visibility(line, s.observers))
+    np.testing.assert_array_equal(visibility.masks(s2, line), visibility.masks(s, line))
 
 
 def test_extreme_priors_stay_finite():
@@ -158,5 +196,4 @@ def test_extreme_priors_stay_finite():
     s = dataclasses.replace(s, goals=goals)
     assert np.all(np.isfinite(s.log_prior))
     line = planner.straight_line(s.start, s.goal_position, 40)[None]
-    assert np.all(np.isfinite(cost.dubious_cost(cost.cost_model(s, alpha=1.0,
-                                                                 normalize="count"), line)))
+    assert np.all(np.isfinite(cost_of(s, line)))

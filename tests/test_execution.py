@@ -59,7 +59,7 @@ def test_paper_plan_is_tracked_within_1_mm(executed, scenario_id):
 def test_live_beliefs_on_the_executed_path(executed, scenario_id):
     """SPEC 8: beliefs on the executed path, with the step index t / dt_w."""
     s, waypoints, trajectory, log = executed[scenario_id]
-    seen = visibility.visibility(log.executed, s.observers)
+    seen = visibility.masks(s, log.executed, times=log.time)
     live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions, s.log_prior,
                                duration=trajectory.duration, n_waypoints=len(waypoints))
     sums = live.sum(axis=-1)

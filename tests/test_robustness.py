@@ -190,7 +190,7 @@ def test_run_recording_holds_the_beliefs_of_the_executed_path(two_runs):
     data = np.loadtxt(a / "trajectory.csv", delimiter=",", skiprows=1)
     t, executed = data[:, 0], data[:, 7:9]
     duration = json.loads((a / "tracking.json").read_text())["duration_s"]
-    live = belief.live_beliefs(executed, t, visibility.visibility(executed, s.observers),
+    live = belief.live_beliefs(executed, t, visibility.masks(s, executed),
                                s.goal_positions, s.log_prior, duration=duration, n_waypoints=40)
     content = read_recording(a / "recording.rrd")
     for o, obs in enumerate(s.observers):

@@ -14,9 +14,9 @@ import tracemalloc
 
 import numpy as np
 
-from dubious_sim.observers import scores
+from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import cost, planner
-from dubious_sim.world import scenario_file
+from dubious_sim.world import distances, scenario_file
 from dubious_sim.world.scenario import Goal, Observer, Scenario
 
 
@@ -114,7 +114,10 @@ def run(s: Scenario, *, repeats: int = 7) -> dict:
     rollouts = line + rng.normal(0, 0.3, (settings.rollouts + 1, settings.waypoints, 2))
     alpha = planner.ALPHA["ambiguous" if s.strategy == "ambiguous" else "decoy"]
     model = cost.cost_model(s, alpha=alpha, normalize=settings.normalize)
-    kernel = _times(lambda: cost.dubious_cost(model, rollouts), 200)
+    view = visibility.view_model(s)
+    # The cost as the planner calls it: the masks, the goal distances and the kernel.
+    kernel = _times(lambda: cost.dubious_cost(model, visibility.model_masks(view, rollouts),
+                                              distances.goal_sq_distances(s, rollouts)), 200)
 
     four = scoring_scenario(s)
     paths = line + rng.normal(0, 0.3, (100, settings.waypoints, 2))

@@ -1,20 +1,23 @@
-"""Which points each observer sees: closed point-in-polygon tests, vectorised (numpy only).
+"""The visibility stage: which observer sees which point, as boolean masks (docs/method.md
+section 2).
 
-Kept apart from `scenario.py` (which uses shapely to validate regions) so the planner's hot path
-never touches shapely objects; `tests/test_visibility.py` checks it against shapely.
+`masks` is the one entry point: beliefs, scores, the DUBIOUS cost, the direct planner and the
+live beliefs all take their masks from it, and the rules themselves live once, compiled, in
+`view_rules`. A hot loop packs the scenario once (`view_model`) and calls `model_masks`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import shapely
 
-from dubious_sim.world.scenario import Observer, Scenario
+from dubious_sim.observers import view_rules
+from dubious_sim.world.scenario import Observer, Obstacle, Scenario, Sensor
 
-# Points this close to an edge count as on it (closed regions, SPEC 1): relative to the size of
-# the region, so that moving a scenario rigidly does not change what counts as the boundary.
+# Points this close to an edge count as on it (closed regions): relative to the size of the
+# shape, so that moving a scenario rigidly does not change what counts as the boundary.
 BOUNDARY_TOLERANCE = 1e-9
 
 
@@ -31,7 +34,7 @@ def is_box(polygon: np.ndarray) -> bool:
 def edge_tolerance(polygon: np.ndarray) -> float:
     """Distance within which a point counts as on the boundary, [m].
 
-    1e-9 of the region's extent, plus a few ulps of its coordinates so that a boundary point
+    1e-9 of the shape's extent, plus a few ulps of its coordinates so that a boundary point
     moved far away (rounded there) stays on the boundary; the second term changes with a
     translation only by rounding-sized amounts.
     """
@@ -40,82 +43,262 @@ def edge_tolerance(polygon: np.ndarray) -> float:
     return BOUNDARY_TOLERANCE * (1.0 + extent) + 8 * np.finfo(float).eps * float(np.max(np.abs(a)))
 
 
+def sensor_tolerance(sensor: Sensor) -> float:
+    """The band of a sensor's range circle and cone edges, [m]: as `edge_tolerance`, with the
+    range as the extent and the positions it takes as the coordinates."""
+    positions = np.array([k.position for k in sensor.path] or [sensor.position], dtype=float)
+    return (BOUNDARY_TOLERANCE * (1.0 + sensor.range)
+            + 8 * np.finfo(float).eps * float(np.max(np.abs(positions))))
+
+
+@dataclass(frozen=True)
+class ViewModel:
+    """A scenario's observers and view-blocking obstacles packed into arrays for `view_rules`.
+
+    Rows of the masks follow the scenario's observer order; region observers and sensors are
+    each evaluated by one kernel call.
+    """
+
+    names: tuple[str, ...]
+    """Observer names in scenario order, (O,): the rows of every mask."""
+    region_rows: np.ndarray
+    """Mask row of each region observer, int, shape (R,)."""
+    polygons: np.ndarray
+    """Region vertices, zero-padded, shape (R, V_max, 2), [m]."""
+    counts: np.ndarray
+    """Vertices used per region, int, shape (R,)."""
+    tolerances: np.ndarray
+    """Boundary band per region, shape (R,), [m] (`edge_tolerance`)."""
+    boxes: np.ndarray
+    """Bounding box widened by the band per region, (R, 4) [xmin, ymin, xmax, ymax], [m]."""
+    rectangles: np.ndarray
+    """True where the region is an axis-aligned rectangle (the box decides), bool, (R,)."""
+    sensors: tuple[Sensor, ...]
+    """The sensors, in scenario order, (S,)."""
+    sensor_rows: np.ndarray
+    """Mask row of each sensor, int, shape (S,)."""
+    static_poses: np.ndarray
+    """Pose at t = 0: c_x, c_y [m], cos, sin of the heading, shape (S, 1, 1, 4)."""
+    ranges: np.ndarray
+    """Range per sensor, shape (S,), [m]."""
+    half_sin: np.ndarray
+    """sin(fov / 2) per sensor, shape (S,)."""
+    half_cos: np.ndarray
+    """cos(fov / 2) per sensor, shape (S,)."""
+    full: np.ndarray
+    """True where fov = 360 deg, bool, shape (S,)."""
+    sensor_tolerances: np.ndarray
+    """Band of range and cone per sensor, shape (S,), [m] (`sensor_tolerance`)."""
+    obstacle_polygons: np.ndarray
+    """View-blocking obstacles' vertices, zero-padded, shape (Q, W_max, 2), [m]."""
+    obstacle_counts: np.ndarray
+    """Vertices used per obstacle, int, shape (Q,)."""
+    obstacle_convex: np.ndarray
+    """True where the obstacle is convex (half-plane clipping decides), bool, shape (Q,)."""
+    obstacle_normals: np.ndarray
+    """Inward unit edge normals (0 for a zero-length edge), shape (Q, W_max, 2)."""
+    obstacle_offsets: np.ndarray
+    """n_e . a_e + band per edge (-inf for a zero-length edge), shape (Q, W_max), [m]."""
+    obstacle_tolerances: np.ndarray
+    """Band per obstacle, shape (Q,), [m] (`edge_tolerance`)."""
+    obstacle_boxes: np.ndarray
+    """Bounding box per obstacle, (Q, 4) [xmin, ymin, xmax, ymax], [m]."""
+
+    @property
+    def n_observers(self) -> int:
+        """O, the number of observers."""
+        return len(self.names)
+
+    @property
+    def moving(self) -> bool:
+        """True when some sensor moves: masks then need the points' times."""
+        return any(s.moving for s in self.sensors)
+
+
+def _padded(polygons: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Polygons (V_i, 2) as one zero-padded (P, V_max, 2) array and the counts (P,)."""
+    v_max = max((len(p) for p in polygons), default=1)
+    out = np.zeros((len(polygons), v_max, 2))
+    for i, p in enumerate(polygons):
+        out[i, : len(p)] = p
+    return out, np.array([len(p) for p in polygons], dtype=np.int64)
+
+
+def _half_planes(polygon: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Inward unit normals, offsets n . a + tol, and whether the polygon is convex."""
+    a = np.asarray(polygon, dtype=float)
+    e = np.roll(a, -1, axis=0) - a
+    length = np.hypot(e[:, 0], e[:, 1])
+    turns = e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1)
+    turns = turns[(length > 0) & (np.roll(length, -1) > 0)]
+    convex = bool(np.all(turns >= 0) or np.all(turns <= 0))
+    area2 = float(np.sum(a[:, 0] * np.roll(a[:, 1], -1) - np.roll(a[:, 0], -1) * a[:, 1]))
+    sign = 1.0 if area2 > 0 else -1.0  # counter-clockwise: the interior is on the left
+    with np.errstate(invalid="ignore", divide="ignore"):
+        normals = sign * np.column_stack([-e[:, 1], e[:, 0]]) / length[:, None]
+    normals[length == 0] = 0.0
+    offsets = np.einsum("ij,ij->i", normals, a) + tol
+    offsets[length == 0] = -np.inf
+    return normals, offsets, convex
+
+
+def view_model(scenario: Scenario) -> ViewModel:
+    """Pack a scenario's observers and view-blocking obstacles for `model_masks`."""
+    return pack(scenario.observers, scenario.obstacles)
+
+
+def pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> ViewModel:
+    """Pack observers and the obstacles among which they look for `model_masks`."""
+    regions = [(i, o.region_array) for i, o in enumerate(observers) if o.sensor is None]
+    sensors = [(i, o.sensor) for i, o in enumerate(observers) if o.sensor is not None]
+    polygons, counts = _padded([r for _, r in regions])
+    tolerances = np.array([edge_tolerance(r) for _, r in regions], dtype=float)
+    lows = np.array([r.min(axis=0) for _, r in regions], dtype=float).reshape(-1, 2)
+    highs = np.array([r.max(axis=0) for _, r in regions], dtype=float).reshape(-1, 2)
+    boxes = np.hstack([lows - tolerances[:, None], highs + tolerances[:, None]])
+
+    blocking = [o.array for o in obstacles if o.blocks_view]
+    obstacle_polygons, obstacle_counts = _padded(blocking)
+    obstacle_tolerances = np.array([edge_tolerance(p) for p in blocking], dtype=float)
+    normals = np.zeros(obstacle_polygons.shape)
+    offsets = np.full(obstacle_polygons.shape[:2], -np.inf)
+    convex = np.zeros(len(blocking), dtype=bool)
+    for q, p in enumerate(blocking):
+        normals[q, : len(p)], offsets[q, : len(p)], convex[q] = _half_planes(
+            p, obstacle_tolerances[q])
+    obstacle_boxes = np.array([[*p.min(axis=0), *p.max(axis=0)] for p in blocking],
+                              dtype=float).reshape(-1, 4)
+
+    half = np.radians([s.fov_deg for _, s in sensors]) / 2
+    return ViewModel(
+        names=tuple(o.name for o in observers),
+        region_rows=np.array([i for i, _ in regions], dtype=np.int64),
+        polygons=polygons, counts=counts, tolerances=tolerances, boxes=boxes,
+        rectangles=np.array([is_box(r) for _, r in regions], dtype=bool),
+        sensors=tuple(s for _, s in sensors),
+        sensor_rows=np.array([i for i, _ in sensors], dtype=np.int64),
+        static_poses=_poses([s for _, s in sensors], np.zeros(1)).reshape(-1, 1, 1, 4),
+        ranges=np.array([s.range for _, s in sensors], dtype=float),
+        half_sin=np.sin(half), half_cos=np.cos(half),
+        full=np.array([s.fov_deg >= 360.0 for _, s in sensors], dtype=bool),
+        sensor_tolerances=np.array([sensor_tolerance(s) for _, s in sensors], dtype=float),
+        obstacle_polygons=obstacle_polygons, obstacle_counts=obstacle_counts,
+        obstacle_convex=convex, obstacle_normals=normals, obstacle_offsets=offsets,
+        obstacle_tolerances=obstacle_tolerances, obstacle_boxes=obstacle_boxes)
+
+
+def _poses(sensors: list[Sensor] | tuple[Sensor, ...], times: np.ndarray) -> np.ndarray:
+    """Each sensor's pose at each time: c_x, c_y, cos, sin of the heading, (S, T, 4)."""
+    out = np.empty((len(sensors), times.size, 4))
+    for s, sensor in enumerate(sensors):
+        position, heading = sensor.poses(times)
+        out[s, :, :2] = position
+        out[s, :, 2], out[s, :, 3] = np.cos(heading), np.sin(heading)
+    return out
+
+
+def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = None
+          ) -> np.ndarray:
+    """Which observer sees which point (docs/method.md section 2).
+
+    A region observer sees the points of its closed region. A sensor sees p iff |p - c| <=
+    range, the angle between p - c and its heading is <= fov / 2, and the sight line c -> p
+    passes through no view-blocking obstacle's interior (touching its boundary or running
+    along an edge does not block). A moving sensor is taken at its pose at each point's time.
+
+    Args:
+        scenario: the observers, and the obstacles that occlude sensors.
+        points: shape (..., N, 2), [m].
+        times: when each point is passed, shape (N,) or broadcastable to points.shape[:-1],
+            [s]; required when a sensor moves, checked and otherwise unused.
+
+    Returns:
+        Boolean array, shape (O, ..., N).
+
+    Raises:
+        ValueError: points or times of the wrong shape, non-finite times, or a moving sensor
+            and no times.
+    """
+    return model_masks(view_model(scenario), points, times=times)
+
+
+def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | None = None
+                ) -> np.ndarray:
+    """`masks` on a packed scenario (`view_model`): for loops that ask again and again.
+
+    Args:
+        model: from `view_model`.
+        points: shape (..., N, 2), [m].
+        times: as in `masks`.
+
+    Returns:
+        Boolean array, shape (O, ..., N).
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim < 1 or points.shape[-1] != 2:
+        raise ValueError(f"points: shape {points.shape}; expected (..., N, 2)")
+    leading = points.shape[:-1]
+    n_steps = leading[-1] if leading else 1
+    batch = points.reshape(-1, n_steps, 2)
+    if not batch.flags.c_contiguous:
+        batch = np.ascontiguousarray(batch)
+    out = np.empty((model.n_observers, batch.shape[0], n_steps), dtype=bool)
+    if len(model.region_rows):
+        view_rules.region_masks(batch, model.polygons, model.counts, model.tolerances,
+                                model.boxes, model.rectangles, model.region_rows, out)
+    poses = None if times is None else _timed_poses(model, times, leading)
+    if model.moving and poses is None:
+        name = model.names[model.sensor_rows[[s.moving for s in model.sensors].index(True)]]
+        raise ValueError(f"observer {name!r} moves (sensor.path): masks need times, when "
+                         "each point is passed [s]")
+    if len(model.sensor_rows):
+        view_rules.sensor_masks(
+            batch, model.static_poses if poses is None else poses, model.ranges,
+            model.half_sin, model.half_cos, model.full, model.sensor_tolerances,
+            model.sensor_rows, model.obstacle_polygons, model.obstacle_counts,
+            model.obstacle_convex, model.obstacle_normals, model.obstacle_offsets,
+            model.obstacle_tolerances, model.obstacle_boxes, out)
+    return out.reshape((model.n_observers, *leading))
+
+
+def _timed_poses(model: ViewModel, times: np.ndarray, leading: tuple[int, ...]
+                 ) -> np.ndarray | None:
+    """Sensor poses at the points' times, (S, B_p, N_p, 4); None when no sensor moves."""
+    t = np.asarray(times, dtype=float)
+    if np.broadcast_shapes(t.shape, leading) != leading:
+        raise ValueError(f"times: shape {t.shape}; expected (N,) or a shape that broadcasts "
+                         f"to the points' {leading}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("times: expected finite times [s] (found NaN or infinity)")
+    if not model.moving:
+        return None
+    n_steps = leading[-1] if leading else 1
+    # One pose per step when every path has the same times (a schedule), else one per point.
+    rows = (np.broadcast_to(t, (1, n_steps)) if t.ndim <= 1
+            else np.broadcast_to(t, leading).reshape(-1, n_steps))
+    poses = _poses(model.sensors, np.ascontiguousarray(rows).reshape(-1))
+    return poses.reshape(len(model.sensors), rows.shape[0], n_steps, 4)
+
+
 def in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """Closed point-in-polygon test.
+    """The closed point-in-polygon rule of a region observer, for one polygon.
 
     Args:
         points: query points, shape (..., 2), [m].
         polygon: vertices of a simple polygon, shape (V, 2), [m], ring not repeated.
 
     Returns:
-        Boolean array, shape (...): True inside or on the boundary.
+        Boolean array, shape (...): True inside or on the boundary (within its band).
     """
-    p = np.asarray(points, dtype=float)
-    px, py = p[..., 0], p[..., 1]
-    a = np.asarray(polygon, dtype=float)
-    tol = edge_tolerance(a)
-    (xmin, ymin), (xmax, ymax) = a.min(axis=0) - tol, a.max(axis=0) + tol
-    in_box = (px >= xmin) & (px <= xmax) & (py >= ymin) & (py <= ymax)
-    if is_box(a):
-        # A rectangle with its boundary band: the same rule as the compiled cost kernel.
-        return in_box
-    tol2 = tol * tol
-    inside = np.zeros(px.shape, dtype=bool)
-    on_edge = np.zeros(px.shape, dtype=bool)
-    # A loop over the few edges, each step vectorised over every point.
-    for (ax, ay), (bx, by) in zip(a, np.roll(a, -1, axis=0), strict=True):
-        ex, ey = bx - ax, by - ay
-        rx, ry = px - ax, py - ay
-        # Crossing number (even-odd rule), half-open in y so a vertex counts once.
-        if ey != 0.0:
-            straddles = (ay > py) != (by > py)
-            inside ^= straddles & (rx < ry * (ex / ey))
-        # On the edge: squared distance to the segment within tolerance.
-        length2 = ex * ex + ey * ey  # 0 for a repeated vertex: the distance to it
-        s = np.clip((rx * ex + ry * ey) / length2, 0.0, 1.0) if length2 > 0.0 else 0.0
-        dx, dy = rx - s * ex, ry - s * ey
-        on_edge |= dx * dx + dy * dy <= tol2
-    # Outside the tolerance-widened bounding box nothing is inside or near an edge.
-    return in_box & (inside | on_edge)
-
-
-def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = None
-          ) -> np.ndarray:
-    """The visibility stage: which observer sees which point (docs/method.md section 2).
-
-    Every consumer (beliefs, scores, the DUBIOUS cost, the direct planner, live beliefs) takes
-    its masks from here: one definition per observer model.
-
-    Args:
-        scenario: the observers (and obstacles, which occlude sensors).
-        points: shape (..., N, 2), [m].
-        times: when each of the N points is passed, shape (N,), [s]; needed only when an
-            observer moves (its pose is taken at each point's time).
-
-    Returns:
-        Boolean array, shape (O, ..., N).
-    """
-    if any(o.sensor is not None for o in scenario.observers):
-        raise NotImplementedError("sensor observers: visibility model not built yet")
-    return visibility(points, scenario.observers)
-
-
-def visibility(points: np.ndarray, observers: Sequence[Observer]) -> np.ndarray:
-    """Which observer sees which point.
-
-    Args:
-        points: shape (..., 2), [m].
-        observers: O observers.
-
-    Returns:
-        Boolean array, shape (O, ...).
-    """
-    return np.stack([in_polygon(points, o.region_array) for o in observers])
+    region = tuple((float(x), float(y)) for x, y in np.asarray(polygon, dtype=float))
+    model = pack((Observer(name="region", motive=0.0, region=region),), ())
+    points = np.asarray(points, dtype=float)
+    return model_masks(model, points.reshape(*points.shape[:-1], 1, 2))[0, ..., 0]
 
 
 def sees_everything(observer: Observer, bounds: tuple[float, float, float, float]) -> bool:
     """True for a "full-observability" observer: its region covers all of E (docs/method.md
-    section 3). A sensor never counts: obstacles and its range bound what it sees."""
+    section 4). A sensor never counts: obstacles and its range bound what it sees."""
     if observer.region is None:
         return False
     return bool(shapely.Polygon(observer.region).covers(shapely.box(*bounds)))

@@ -10,8 +10,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dubious_sim.observers import scores
+from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import cost, stomp
+from dubious_sim.world import distances
 from dubious_sim.world.scenario import Observer, Scenario
 
 ALPHA = {"decoy": 1.0, "ambiguous": -1.0}
@@ -62,11 +63,27 @@ def optimise(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     """
     target = dataclasses.replace(scenario, decoy_goal=decoy_goal)
     model = cost.cost_model(target, alpha=ALPHA[strategy], normalize=scenario.planner.normalize)
+    view = visibility.view_model(target)
+    times = schedule(scenario)
     initial = straight_line(scenario.start, scenario.goal_position,
                                    scenario.planner.waypoints)
-    return stomp.optimise(initial, lambda paths: cost.dubious_cost(model, paths),
+
+    def dubious(paths: np.ndarray) -> np.ndarray:
+        return cost.dubious_cost(model, visibility.model_masks(view, paths, times=times),
+                                 distances.goal_sq_distances(target, paths))
+
+    return stomp.optimise(initial, dubious,
                           scenario.planner, np.random.default_rng(scenario.planner.seed),
                           bounds=scenario.bounds, snapshots=snapshots, callback=callback)
+
+
+def schedule(scenario: Scenario) -> np.ndarray | None:
+    """When waypoint j is to be passed, t_j = j T / (N - 1) [s], shape (N,), once any observer
+    moves and the scenario gives its duration T (docs/method.md section 10); None otherwise."""
+    if not scenario.moving_observers or scenario.duration is None:
+        return None
+    return np.arange(scenario.planner.waypoints) * (scenario.duration
+                                                     / (scenario.planner.waypoints - 1))
 
 
 def straight_line(start: ArrayLike, goal: ArrayLike, n_waypoints: int) -> np.ndarray:

@@ -6,6 +6,7 @@ shortest path in free space.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from dubious_sim.world.scenario import Scenario
@@ -24,15 +25,24 @@ def goal_sq_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
     if scenario.obstacles:
         raise NotImplementedError("geodesic distances around obstacles: not built yet")
     points = np.asarray(points, dtype=float)
+    if points.ndim < 2 or points.shape[-1] != 2:
+        raise ValueError(f"points: shape {points.shape}; expected (..., N, 2)")
     goals = scenario.goal_positions
-    dx = points[..., :, 0, None] - goals[:, 0]
-    dy = points[..., :, 1, None] - goals[:, 1]
-    return dx * dx + dy * dy
+    flat = np.ascontiguousarray(points).reshape(-1, 2)
+    return _euclidean_sq(flat, goals).reshape(*points.shape[:-1], len(goals))
 
 
-def reference_length(scenario: Scenario) -> float:
-    """L_0, the length of the shortest path S -> G_R in free space, [m] (docs/method.md
-    section 4): the straight line's without obstacles. A plan's length_ratio is L / L_0."""
-    if scenario.obstacles:
-        raise NotImplementedError("shortest path around obstacles: not built yet")
-    return float(np.hypot(*(scenario.goal_position - np.asarray(scenario.start, dtype=float))))
+@numba.njit(cache=True, nogil=True)
+def _euclidean_sq(points, goals):  # pragma: no cover - compiled
+    # Compiled because the planner asks at every iteration (K x N x n values); numpy's
+    # broadcasting took several times as long. One goal at a time, so the loop over the points
+    # runs in SIMD lanes; the same operations, in the same order, as before.
+    out = np.empty((points.shape[0], goals.shape[0]))
+    xs, ys = points[:, 0], points[:, 1]
+    for g in range(goals.shape[0]):
+        gx, gy = goals[g, 0], goals[g, 1]
+        for i in range(points.shape[0]):
+            dx = xs[i] - gx
+            dy = ys[i] - gy
+            out[i, g] = dx * dx + dy * dy
+    return out
