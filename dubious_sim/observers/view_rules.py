@@ -18,23 +18,10 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from dubious_sim.observers import occlusion
+
 # ----------------------------------------------------------------------------------------------
 # Region observers: the paper's model, a closed simple polygon.
-
-
-@numba.njit(cache=True)
-def crossing_inside(px, py, poly, count):  # pragma: no cover - compiled
-    """Even-odd crossing number of (px, py) against the first `count` vertices of `poly`."""
-    inside = False
-    for e in range(count):
-        ax, ay = poly[e, 0], poly[e, 1]
-        f = e + 1 if e + 1 < count else 0
-        bx, by = poly[f, 0], poly[f, 1]
-        ey = by - ay
-        # Half-open in y so that a vertex counts once.
-        if ey != 0.0 and ((ay > py) != (by > py)) and (px - ax < (py - ay) * ((bx - ax) / ey)):
-            inside = not inside
-    return inside
 
 
 @numba.njit(cache=True)
@@ -106,158 +93,6 @@ def region_masks(points, polygons, counts, tolerances, boxes, rectangles, rows,
 
 
 # ----------------------------------------------------------------------------------------------
-# Occlusion: does the sight line c -> p pass deeper than the band inside an obstacle?
-
-
-@numba.njit(cache=True)
-def convex_blocks(cx, cy, dx, dy, normals, offsets, count):  # pragma: no cover - compiled
-    """Some point c + t d, t in [0, 1], lies in a convex obstacle deeper than its band.
-
-    Inside a convex polygon the distance to the boundary is the smallest distance to an edge's
-    line, so "deeper than tol" is the intersection of the edges' inner half-planes, each moved
-    inwards by tol: n_e . q > n_e . a_e + tol. Clipping the segment by them (Cyrus-Beck) gives
-    an open interval of t; it must meet [0, 1].
-
-    Args:
-        cx, cy: the sensor, [m]; dx, dy: p - c, [m].
-        normals: inward unit normals (V_max, 2); zero for a zero-length edge.
-        offsets: n_e . a_e + tol, (V_max,), [m]; -inf for a zero-length edge.
-        count: number of edges.
-    """
-    low, high = -np.inf, np.inf
-    for e in range(count):
-        nx, ny = normals[e, 0], normals[e, 1]
-        rate = nx * dx + ny * dy
-        gap = offsets[e] - (nx * cx + ny * cy)  # n.(c + t d) > offset  <=>  t * rate > gap
-        if rate > 0.0:
-            low = max(low, gap / rate)
-        elif rate < 0.0:
-            high = min(high, gap / rate)
-        elif gap >= 0.0:
-            return False  # parallel to the edge and not deeper than the band: never inside
-        if low >= high or low >= 1.0 or high <= 0.0:
-            return False
-    return True
-
-
-@numba.njit(cache=True)
-def _slab(value, rate, lower, upper):  # pragma: no cover - compiled
-    """The t with lower <= value + t * rate <= upper, as (low, high); empty if low > high."""
-    if rate == 0.0:
-        return (-np.inf, np.inf) if lower <= value <= upper else (np.inf, -np.inf)
-    t0, t1 = (lower - value) / rate, (upper - value) / rate
-    return (t0, t1) if t0 <= t1 else (t1, t0)
-
-
-@numba.njit(cache=True)
-def _disc(cx, cy, dx, dy, qx, qy, tol):  # pragma: no cover - compiled
-    """The t with |c + t d - q| <= tol, as (low, high); empty if low > high."""
-    rx, ry = cx - qx, cy - qy
-    a = dx * dx + dy * dy
-    c = rx * rx + ry * ry - tol * tol
-    if a == 0.0:
-        return (-np.inf, np.inf) if c <= 0.0 else (np.inf, -np.inf)
-    half_b = dx * rx + dy * ry
-    disc = half_b * half_b - a * c
-    if disc < 0.0:
-        return (np.inf, -np.inf)
-    root = np.sqrt(disc)
-    return ((-half_b - root) / a, (-half_b + root) / a)
-
-
-@numba.njit(cache=True)
-def _capsule(cx, cy, dx, dy, ax, ay, bx, by, tol):  # pragma: no cover - compiled
-    """The t at which c + t d lies within tol of the edge [a, b] (a convex capsule, so an
-    interval): the union of the two end discs and the band along the edge."""
-    low, high = _disc(cx, cy, dx, dy, ax, ay, tol)
-    l1, h1 = _disc(cx, cy, dx, dy, bx, by, tol)
-    if l1 <= h1:
-        low, high = min(low, l1), max(high, h1)
-    ex, ey = bx - ax, by - ay
-    length = np.sqrt(ex * ex + ey * ey)
-    if length > 0.0:
-        nx, ny = -ey / length, ex / length
-        rx, ry = cx - ax, cy - ay
-        l2, h2 = _slab(nx * rx + ny * ry, nx * dx + ny * dy, -tol, tol)
-        l3, h3 = _slab((ex * rx + ey * ry) / length, (ex * dx + ey * dy) / length, 0.0, length)
-        l2, h2 = max(l2, l3), min(h2, h3)
-        if l2 <= h2:
-            low, high = min(low, l2), max(high, h2)
-    return low, high
-
-
-@numba.njit(cache=True)
-def general_blocks(cx, cy, dx, dy, poly, count, tol, lows, highs):  # pragma: no cover
-    """Some point c + t d, t in [0, 1], lies in a simple polygon deeper than its band.
-
-    Exact for any simple polygon: the t within tol of some edge form a union of intervals (one
-    capsule per edge); every gap between them is a piece of the segment that meets no edge, so
-    it lies wholly inside or wholly outside, and its midpoint (farther than tol from every edge)
-    decides by the crossing number.
-
-    Args:
-        cx, cy: the sensor, [m]; dx, dy: p - c, [m].
-        poly: vertices (V_max, 2), [m]; count: number of vertices.
-        tol: the obstacle's band, [m].
-        lows, highs: scratch space, (V_max,) each.
-    """
-    m = 0
-    for e in range(count):
-        f = e + 1 if e + 1 < count else 0
-        low, high = _capsule(cx, cy, dx, dy, poly[e, 0], poly[e, 1], poly[f, 0], poly[f, 1], tol)
-        low, high = max(low, 0.0), min(high, 1.0)
-        if low > high:
-            continue
-        # Insertion sort by the start of the interval: a handful of edges.
-        i = m
-        while i > 0 and lows[i - 1] > low:
-            lows[i], highs[i] = lows[i - 1], highs[i - 1]
-            i -= 1
-        lows[i], highs[i] = low, high
-        m += 1
-    # The gaps between the sorted intervals, and after the last one: [0, 1] minus the band.
-    covered = 0.0
-    for i in range(m):
-        if lows[i] > covered:
-            t = 0.5 * (covered + lows[i])
-            if crossing_inside(cx + t * dx, cy + t * dy, poly, count):
-                return True
-        covered = max(covered, highs[i])
-    if covered < 1.0:
-        t = 0.5 * (covered + 1.0)
-        if crossing_inside(cx + t * dx, cy + t * dy, poly, count):
-            return True
-    return False
-
-
-@numba.njit(cache=True)
-def occluded(cx, cy, px, py, polygons, counts, convex, normals, offsets, tolerances, boxes,
-             lows, highs):  # pragma: no cover - compiled
-    """The sight line c -> p passes deeper than the band inside some view-blocking obstacle.
-
-    Args:
-        cx, cy: the sensor, [m]; px, py: the point, [m].
-        polygons: view-blocking obstacles (Q, V_max, 2); counts (Q,); convex (Q,) bool;
-            normals (Q, V_max, 2) and offsets (Q, V_max) for the convex ones (`convex_blocks`);
-            tolerances (Q,), [m]; boxes (Q, 4) bounding boxes [xmin, ymin, xmax, ymax].
-        lows, highs: scratch space, (V_max,) each.
-    """
-    dx, dy = px - cx, py - cy
-    xlo, xhi = min(cx, px), max(cx, px)
-    ylo, yhi = min(cy, py), max(cy, py)
-    for q in range(polygons.shape[0]):
-        # Outside its bounding box the segment cannot be inside the obstacle.
-        if xhi < boxes[q, 0] or xlo > boxes[q, 2] or yhi < boxes[q, 1] or ylo > boxes[q, 3]:
-            continue
-        if convex[q]:
-            if convex_blocks(cx, cy, dx, dy, normals[q], offsets[q], counts[q]):
-                return True
-        elif general_blocks(cx, cy, dx, dy, polygons[q], counts[q], tolerances[q], lows, highs):
-            return True
-    return False
-
-
-# ----------------------------------------------------------------------------------------------
 # Sensors: a cone of fov and range, occluded by obstacles.
 
 
@@ -291,12 +126,12 @@ def in_cone(vx, vy, ux, uy, reach, half_sin, half_cos, full, tol):  # pragma: no
 
 @numba.njit(cache=True, nogil=True)
 def sensor_masks(points, poses, ranges, half_sin, half_cos, full, tolerances, rows,
-                 polygons, counts, convex, normals, offsets, obstacle_tolerances, boxes,
+                 polygons, counts, convex, normals, offsets, obstacle_tolerances,
                  out):  # pragma: no cover - compiled
     """out[rows[s], b, j] = sensor s sees point (b, j) (docs/method.md section 2).
 
-    Visible iff |p - c| <= range, angle(p - c, heading) <= fov / 2 and the sight line c -> p is
-    not occluded (`occluded`), each with its band.
+    Visible iff |p - c| <= range, angle(p - c, heading) <= fov / 2 (`in_cone`) and no
+    view-blocking obstacle blocks the sight line c -> p (`occlusion`), each with its band.
 
     Args:
         points: (B, N, 2), [m].
@@ -305,25 +140,65 @@ def sensor_masks(points, poses, ranges, half_sin, half_cos, full, tolerances, ro
             step, or per point).
         ranges, half_sin, half_cos, full, tolerances: per sensor (S,) (see `in_cone`).
         rows: row of each sensor in `out`, (S,) int.
-        polygons, counts, convex, normals, offsets, obstacle_tolerances, boxes: the
-            view-blocking obstacles (see `occluded`).
+        polygons, counts, convex, normals, offsets, obstacle_tolerances: the view-blocking
+            obstacles (see `occlusion.convex_blocks`, `occlusion.general_blocks`).
         out: (O, B, N) bool, written in place.
     """
-    lows = np.empty(polygons.shape[1])
-    highs = np.empty(polygons.shape[1])
+    n_paths, n_steps = points.shape[0], points.shape[1]
+    n_obstacles, v_max = polygons.shape[0], polygons.shape[1]
     per_path, per_step = poses.shape[1] > 1, poses.shape[2] > 1
+    # Angular bins pay off when a pose serves many points; a pose per point gets one bin.
+    n_bins = 1 if per_path or n_obstacles == 0 else occlusion.ANGULAR_BINS
+    near2 = np.empty(n_obstacles)
+    starts = np.empty(n_bins + 1, dtype=np.int64)
+    items = np.empty(n_bins * n_obstacles, dtype=np.int64)
+    bin_near2 = np.empty(n_bins)
+    bin_far2 = np.full(n_bins, np.inf)
+    lo = np.empty(n_obstacles, dtype=np.int64)
+    span = np.empty(n_obstacles, dtype=np.int64)
+    passes = np.empty(n_bins, dtype=np.bool_)
+    cursor = np.empty(n_bins, dtype=np.int64)
+    gaps = np.empty((n_obstacles, v_max))
+    lows, highs, angles = np.empty(v_max), np.empty(v_max), np.empty(v_max)
     for s in range(poses.shape[0]):
         row, tol = rows[s], tolerances[s]
         reach = ranges[s] + tol
-        for b in range(points.shape[0]):
-            bp = b if per_path else 0
-            for j in range(points.shape[1]):
-                jp = j if per_step else 0
+        built = -1  # the pose the bins were built for, as bp * N_p + jp
+        for j in range(n_steps):
+            jp = j if per_step else 0
+            for b in range(n_paths):
+                bp = b if per_path else 0
                 cx, cy = poses[s, bp, jp, 0], poses[s, bp, jp, 1]
-                px, py = points[b, j, 0], points[b, j, 1]
-                seen = in_cone(px - cx, py - cy, poses[s, bp, jp, 2], poses[s, bp, jp, 3],
-                               reach, half_sin[s], half_cos[s], full[s], tol)
-                if seen:
-                    seen = not occluded(cx, cy, px, py, polygons, counts, convex, normals,
-                                        offsets, obstacle_tolerances, boxes, lows, highs)
+                dx, dy = points[b, j, 0] - cx, points[b, j, 1] - cy
+                seen = in_cone(dx, dy, poses[s, bp, jp, 2], poses[s, bp, jp, 3], reach,
+                               half_sin[s], half_cos[s], full[s], tol)
+                if seen and n_obstacles > 0:
+                    if bp * poses.shape[2] + jp != built:
+                        occlusion.sight_bins(cx, cy, polygons, counts, n_bins, near2, starts,
+                                             items, bin_near2, lo, span, angles, cursor)
+                        occlusion.pose_gaps(cx, cy, normals, offsets, counts, gaps)
+                        if not per_step:  # a static pose: worth finding the deep shadows
+                            occlusion.deep_shadows(cx, cy, polygons, counts, convex, normals,
+                                                   gaps, n_bins, lo, span, bin_far2, passes)
+                        built = bp * poses.shape[2] + jp
+                    # occlusion's rule, written out here: a call with this many arrays per
+                    # point costs more than the test.
+                    d2 = dx * dx + dy * dy
+                    k = occlusion.angular_bin(occlusion.pseudo_angle(dx, dy), n_bins)
+                    if d2 > bin_far2[k]:  # behind an obstacle that fills the bin
+                        seen = False
+                    elif d2 >= bin_near2[k]:  # else shorter than the way to any obstacle there
+                        for i in range(starts[k], starts[k + 1]):
+                            q = items[i]
+                            if d2 < near2[q]:
+                                continue
+                            if convex[q]:
+                                hit = occlusion.convex_blocks(dx, dy, normals, gaps, q, counts[q])
+                            else:
+                                hit = occlusion.general_blocks(cx, cy, dx, dy, polygons[q],
+                                                               counts[q], obstacle_tolerances[q],
+                                                               lows, highs)
+                            if hit:
+                                seen = False
+                                break
                 out[row, b, j] = seen

@@ -101,8 +101,6 @@ class ViewModel:
     """n_e . a_e + band per edge (-inf for a zero-length edge), shape (Q, W_max), [m]."""
     obstacle_tolerances: np.ndarray
     """Band per obstacle, shape (Q,), [m] (`edge_tolerance`)."""
-    obstacle_boxes: np.ndarray
-    """Bounding box per obstacle, (Q, 4) [xmin, ymin, xmax, ymax], [m]."""
 
     @property
     def n_observers(self) -> int:
@@ -166,8 +164,6 @@ def pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> Vi
     for q, p in enumerate(blocking):
         normals[q, : len(p)], offsets[q, : len(p)], convex[q] = _half_planes(
             p, obstacle_tolerances[q])
-    obstacle_boxes = np.array([[*p.min(axis=0), *p.max(axis=0)] for p in blocking],
-                              dtype=float).reshape(-1, 4)
 
     half = np.radians([s.fov_deg for _, s in sensors]) / 2
     return ViewModel(
@@ -184,7 +180,7 @@ def pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> Vi
         sensor_tolerances=np.array([sensor_tolerance(s) for _, s in sensors], dtype=float),
         obstacle_polygons=obstacle_polygons, obstacle_counts=obstacle_counts,
         obstacle_convex=convex, obstacle_normals=normals, obstacle_offsets=offsets,
-        obstacle_tolerances=obstacle_tolerances, obstacle_boxes=obstacle_boxes)
+        obstacle_tolerances=obstacle_tolerances)
 
 
 def _poses(sensors: list[Sensor] | tuple[Sensor, ...], times: np.ndarray) -> np.ndarray:
@@ -257,7 +253,7 @@ def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | Non
             model.half_sin, model.half_cos, model.full, model.sensor_tolerances,
             model.sensor_rows, model.obstacle_polygons, model.obstacle_counts,
             model.obstacle_convex, model.obstacle_normals, model.obstacle_offsets,
-            model.obstacle_tolerances, model.obstacle_boxes, out)
+            model.obstacle_tolerances, out)
     return out.reshape((model.n_observers, *leading))
 
 
@@ -265,7 +261,11 @@ def _timed_poses(model: ViewModel, times: np.ndarray, leading: tuple[int, ...]
                  ) -> np.ndarray | None:
     """Sensor poses at the points' times, (S, B_p, N_p, 4); None when no sensor moves."""
     t = np.asarray(times, dtype=float)
-    if np.broadcast_shapes(t.shape, leading) != leading:
+    try:
+        fits = np.broadcast_shapes(t.shape, leading) == leading
+    except ValueError:
+        fits = False
+    if not fits:
         raise ValueError(f"times: shape {t.shape}; expected (N,) or a shape that broadcasts "
                          f"to the points' {leading}")
     if not np.all(np.isfinite(t)):
