@@ -86,11 +86,17 @@ def sensor_sees(c, heading_deg, fov_deg, reach, obstacles, p) -> bool:
 
 
 def star(rng, centre, r_min, r_max, n) -> tuple[tuple[float, float], ...]:
-    """A simple polygon: vertices at sorted angles around `centre` (convex or not)."""
-    angles = np.sort(rng.uniform(0, 2 * np.pi, n))
+    """A simple polygon (convex or not): vertices at sorted angles around `centre`, no gap
+    between them of a half turn or more (else the closing edge could cross the others)."""
+    while True:
+        angles = np.sort(rng.uniform(0, 2 * np.pi, n))
+        if np.max(np.diff(np.r_[angles, angles[0] + 2 * np.pi])) < 0.9 * np.pi:
+            break
     radii = rng.uniform(r_min, r_max, n)
-    return tuple((float(centre[0] + r * np.cos(t)), float(centre[1] + r * np.sin(t)))
-                 for r, t in zip(radii, angles, strict=True))
+    polygon = tuple((float(centre[0] + r * np.cos(t)), float(centre[1] + r * np.sin(t)))
+                    for r, t in zip(radii, angles, strict=True))
+    assert shapely.Polygon(polygon).is_valid
+    return polygon
 
 
 def random_world(seed: int) -> tuple[Scenario, np.ndarray]:
