@@ -12,9 +12,12 @@ from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
-from matplotlib.patches import Polygon
+from matplotlib.patches import PathPatch, Polygon
+from matplotlib.path import Path as MplPath
+from shapely.geometry.polygon import orient
 
 from dubious_sim.errors import OutputError
+from dubious_sim.observers.visible_set import visible_set
 from dubious_sim.review import palette
 from dubious_sim.review.palette import checked_array, goal_labels, hex_color
 from dubious_sim.world.scenario import Observer, Scenario
@@ -175,12 +178,7 @@ def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
                          fill=False, ec="#3c3c3c", lw=1.2, zorder=1))
     handles: list[Artist] = []
     for obs in scenario.observers:
-        color = POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR
-        strength = abs(obs.motive)
-        handles.append(ax.add_patch(Polygon(
-            obs.region_array, closed=True, fc=to_rgba(color, 0.06 + 0.16 * strength),
-            ec=to_rgba(color, 0.45 + 0.55 * strength), lw=0.8 + 1.4 * strength, zorder=2,
-            label=_literal(f"{obs.name} (M={obs.motive:+.2f})"))))
+        handles.append(_draw_observer(ax, scenario, obs))
     handles += ax.plot(*scenario.start, marker="s", ms=6, color="black", ls="none", zorder=7,
                        label="start")
     size = max(xmax - xmin, ymax - ymin)
@@ -199,6 +197,54 @@ def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     return handles
+
+
+def _draw_observer(ax: Axes, scenario: Scenario, obs: Observer) -> Artist:
+    """What the observer sees, filled in its colour (green / red, stronger with |M_o|); a
+    sensor also shows its position and heading, at t = 0 when it moves.
+
+    Returns:
+        The artist for the legend.
+    """
+    color = POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR
+    strength = abs(obs.motive)
+    style = {"fc": to_rgba(color, 0.06 + 0.16 * strength),
+             "ec": to_rgba(color, 0.45 + 0.55 * strength), "lw": 0.8 + 1.4 * strength,
+             "zorder": 2, "label": _literal(f"{obs.name} (M={obs.motive:+.2f})")}
+    if obs.sensor is None:
+        return ax.add_patch(Polygon(obs.region_array, closed=True, **style))
+    patch = ax.add_patch(PathPatch(_shape_path(visible_set(obs, scenario)), **style))
+    position, heading = obs.sensor.poses(np.zeros(1))
+    (x, y), angle = position[0], float(heading[0])
+    xmin, ymin, xmax, ymax = scenario.bounds
+    # The heading as an arrow of a tenth of the map (or of the range, if shorter).
+    length = min(obs.sensor.range, 0.1 * max(xmax - xmin, ymax - ymin))
+    ax.annotate("", xy=(x + length * np.cos(angle), y + length * np.sin(angle)), xytext=(x, y),
+                arrowprops={"arrowstyle": "-|>", "color": to_rgba(color, 1.0), "lw": 1.4,
+                            "shrinkA": 0.0, "shrinkB": 0.0}, zorder=7)
+    ax.plot(x, y, marker="o", ms=6, mfc="white", mec=to_rgba(color, 1.0), mew=1.6, ls="none",
+            zorder=7)
+    return patch
+
+
+def _shape_path(shape: Any) -> MplPath:
+    """A shapely (Multi)Polygon as one matplotlib path: every ring closed, holes wound the
+    other way round from their exterior so that they stay unfilled."""
+    vertices: list[np.ndarray] = []
+    codes: list[np.ndarray] = []
+    for part in getattr(shape, "geoms", [shape]):
+        if part.is_empty or part.geom_type != "Polygon":
+            continue
+        part = orient(part, sign=1.0)
+        for ring in [part.exterior, *part.interiors]:
+            xy = np.asarray(ring.coords)
+            vertices.append(xy)
+            kinds = np.full(len(xy), MplPath.LINETO, dtype=MplPath.code_type)
+            kinds[0], kinds[-1] = MplPath.MOVETO, MplPath.CLOSEPOLY
+            codes.append(kinds)
+    if not vertices:
+        return MplPath(np.zeros((0, 2)))
+    return MplPath(np.concatenate(vertices), np.concatenate(codes))
 
 
 def _draw_path(ax: Axes, label: str, waypoints: np.ndarray) -> Artist:

@@ -13,6 +13,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from dubious_sim.errors import OutputError
+from dubious_sim.observers.visible_set import visible_set
 from dubious_sim.review.palette import (
     OTHER_PLAN_COLOR,
     PLAN_COLORS,
@@ -21,7 +22,7 @@ from dubious_sim.review.palette import (
     goal_labels,
     observer_color,
 )
-from dubious_sim.world.scenario import Scenario
+from dubious_sim.world.scenario import Observer, Scenario
 
 SIM_TIME = "sim_time"
 """Timeline of the simulation, a duration [s]."""
@@ -188,19 +189,7 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
                                             radii=rr.Radius.ui_points(1.5), draw_order=5.0),
             static=True, strict=True)
     for obs in sc.observers:
-        region = obs.region_array
-        # The name sits at the region's top-left vertex, not at its centre: nested regions
-        # (fig. 6) share a centre and their labels would overlap there.
-        corner = region[np.lexsort((region[:, 0], -region[:, 1]))[0]]
-        rec.log(f"world/observers/{_part(obs.name)}",
-                rr.LineStrips2D([np.vstack([region, region[:1]])], colors=[observer_color(obs)],
-                                radii=rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive)),
-                                draw_order=10.0),
-                rr.Points2D([corner], colors=[observer_color(obs)],
-                            radii=rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive)),
-                            labels=[f"{obs.name} (M={obs.motive:+.2f})"], show_labels=True,
-                            draw_order=10.0),
-                static=True, strict=True)
+        _log_observer(rec, sc, obs)
     rec.log("world/goals", rr.Points2D(sc.goal_positions, colors=goal_colors(sc),
                                        radii=[0.35 if i == sc.true_index else 0.22
                                               for i in range(len(sc.goals))],
@@ -216,6 +205,46 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
                                 radii=rr.Radius.ui_points(2.5 if bold else 1.2), labels=[label],
                                 draw_order=25.0 if bold else 20.0),
                 static=True, strict=True)
+
+
+def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer) -> None:
+    """What the observer sees, as closed outlines: its region, or a sensor's occluded cone (its
+    rings, holes included); a sensor also shows its position and heading under `/sensor`, at
+    t = 0 when it moves."""
+    entity = f"world/observers/{_part(obs.name)}"
+    if obs.sensor is None:
+        rings = [obs.region_array]
+    else:
+        shape = visible_set(obs, sc)
+        rings = [np.asarray(ring.coords)[:-1] for part in getattr(shape, "geoms", [shape])
+                 if part.geom_type == "Polygon" and not part.is_empty
+                 for ring in (part.exterior, *part.interiors)]
+    color, radius = observer_color(obs), rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive))
+    label = f"{obs.name} (M={obs.motive:+.2f})"
+    archetypes: list = []
+    if rings:
+        every = np.vstack(rings)
+        # The name sits at the top-left vertex, not at the centre: nested regions (fig. 6)
+        # share a centre and their labels would overlap there.
+        corner = every[np.lexsort((every[:, 0], -every[:, 1]))[0]]
+        archetypes = [rr.LineStrips2D([np.vstack([r, r[:1]]) for r in rings], colors=[color],
+                                      radii=radius, draw_order=10.0),
+                      rr.Points2D([corner], colors=[color], radii=radius, labels=[label],
+                                  show_labels=True, draw_order=10.0)]
+    if archetypes:
+        rec.log(entity, *archetypes, static=True, strict=True)
+    if obs.sensor is None:
+        return
+    position, heading = obs.sensor.poses(np.zeros(1))
+    xmin, ymin, xmax, ymax = sc.bounds
+    length = min(obs.sensor.range, 0.1 * max(xmax - xmin, ymax - ymin))
+    rec.log(f"{entity}/sensor",
+            rr.Points2D(position, colors=[color], radii=rr.Radius.ui_points(6.0),
+                        labels=[obs.name], show_labels=not rings, draw_order=45.0),
+            rr.Arrows2D(origins=position, vectors=length * np.column_stack(
+                [np.cos(heading), np.sin(heading)]), colors=[color],
+                        radii=rr.Radius.ui_points(2.0), draw_order=45.0),
+            static=True, strict=True)
 
 
 def _log_run(rec: rr.RecordingStream, review: Review) -> None:
