@@ -393,3 +393,16 @@ def test_moving_sensor_masks_match_the_pointwise_definition(seed):
             expected = [sensor_sees(positions[j], math.degrees(headings[j]), o.sensor.fov_deg,
                                     o.sensor.range, s.obstacles, p) for p in points[:, j]]
             np.testing.assert_array_equal(got[row, :, j], expected)
+
+
+def test_a_sensor_passing_through_an_obstacle_sees_nothing_meanwhile():
+    """Only a moving sensor can be inside an obstacle (the file refuses a static one there):
+    every sight line then starts inside it."""
+    through = Sensor((-1.0, 0.5), 0.0, 360.0, 10.0, path=(
+        Keyframe(0.0, (-1.0, 0.5), 0.0), Keyframe(2.0, (4.0, 0.5), 0.0)))
+    s = scene([Observer("walker", 1.0, sensor=through)], [BLOCK])
+    points = np.array([[[-3.0, 0.5], [-2.0, 3.0], [1.5, 0.5]]])
+    # t = 0.8: at (1, 0.5), on the block's face; t = 1: at (1.5, 0.5), inside it.
+    assert visibility.masks(s, points, times=np.full(3, 1.0)).tolist() == [[[False] * 3]]
+    assert visibility.masks(s, points, times=np.full(3, 0.8)).tolist() == [[[True, True,
+                                                                              False]]]
