@@ -3,7 +3,7 @@
 `python -m dubious_sim.experiments.visibility_bench [--repeats N]` prints the median time of
 `visibility.model_masks` on 101 x 40 points (the paper's K + 1 rollouts of N waypoints) for 4
 sensors among 8 view-blocking boxes, and for the paper's two region observers; medians over
-repeats after a warm-up, never a timed unit test.
+repeats after a warm-up (wall time and this thread's CPU time), never a timed unit test.
 """
 
 from __future__ import annotations
@@ -41,15 +41,18 @@ def sensor_scenario() -> Scenario:
                                obstacles=obstacles)
 
 
-def _median_s(fn, repeats: int, number: int) -> float:
+def _medians_s(fn, repeats: int, number: int) -> tuple[float, float]:
+    """Median wall time and median CPU time of this thread per call, [s]. On a shared machine
+    the wall time includes waiting for a core; the CPU time does not."""
     fn()  # warm-up: loads the compiled kernels
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         for _ in range(number):
             fn()
-        times.append((time.perf_counter() - start) / number)
-    return statistics.median(times)
+        wall.append((time.perf_counter() - start) / number)
+        cpu.append((time.thread_time() - start_cpu) / number)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def run(*, repeats: int = 21, number: int = 50) -> dict:
@@ -62,10 +65,11 @@ def run(*, repeats: int = 21, number: int = 50) -> dict:
         points = line + rng.normal(0, 0.3, (s.planner.rollouts + 1, s.planner.waypoints, 2))
         model = visibility.view_model(s)
         seen = visibility.model_masks(model, points)
-        out[label] = {"median_s": _median_s(lambda m=model, p=points: visibility.model_masks(m, p),
-                                            repeats, number),
-                      "observers": len(s.observers), "obstacles": len(s.obstacles),
-                      "points": int(points.size // 2), "visible_fraction": float(seen.mean())}
+        wall, cpu = _medians_s(lambda m=model, p=points: visibility.model_masks(m, p), repeats,
+                               number)
+        out[label] = {"median_s": wall, "cpu_median_s": cpu, "observers": len(s.observers),
+                      "obstacles": len(s.obstacles), "points": int(points.size // 2),
+                      "visible_fraction": float(seen.mean())}
     return out
 
 
@@ -73,8 +77,9 @@ def format_report(r: dict) -> str:
     lines = []
     for label, x in r.items():
         lines.append(f"masks, {label:8s} {x['points']} points x {x['observers']} observers x "
-                     f"{x['obstacles']} obstacles: median {x['median_s'] * 1e3:.3f} ms "
-                     f"({x['visible_fraction']:.0%} visible)")
+                     f"{x['obstacles']} obstacles: median {x['median_s'] * 1e3:.3f} ms wall, "
+                     f"{x['cpu_median_s'] * 1e3:.3f} ms CPU ({x['visible_fraction']:.0%} "
+                     "visible)")
     return "\n".join(lines)
 
 

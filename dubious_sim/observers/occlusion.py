@@ -7,9 +7,11 @@ algorithms: half-plane clipping for convex obstacles (boxes among them) and caps
 for any simple polygon; they agree on convex obstacles (tested).
 
 The sensor kernel (`view_rules.sensor_masks`) asks this for every point in a cone. To keep that
-cheap, the obstacles are sorted once per sensor pose into angular bins around c (`sight_bins`)
-and the half-planes are moved to c (`pose_gaps`): a point is tested only against the
-obstacles that lie in its direction and no nearer than it.
+cheap, each sensor pose gets a sight table (`sight_table`): per angular bin around c, the
+obstacles in that direction with how near they begin and how far they surely block, so most
+points are decided by one or two comparisons and only those at an obstacle's own depth are
+tested. A static sensor's table is exact and built once, when the scenario is packed; a moving
+sensor's is built for every pose.
 """
 
 from __future__ import annotations
@@ -166,18 +168,24 @@ def general_blocks(cx, cy, dx, dy, poly, count, tol, lows, highs):  # pragma: no
 
 
 # ----------------------------------------------------------------------------------------------
-# Angular bins: which obstacles a sight line in a given direction can meet.
+# Sight tables: which obstacles a sight line in a given direction can meet, and where.
+
+STATIC_BINS = 256
+"""Angular bins of a static sensor's table, built once per packed scenario."""
+MOVING_BINS = 64
+"""Angular bins of a moving sensor's table, built for every pose (each step of a schedule)."""
 
 
 @numba.njit(cache=True)
 def pseudo_angle(dx, dy):  # pragma: no cover - compiled
-    """A cheap monotone stand-in for the direction's angle, in [0, 4) (a quarter turn per unit;
-    opposite directions differ by exactly 2). 0 for the zero vector."""
-    if dx == 0.0 and dy == 0.0:
-        return 0.0
-    if dy >= 0.0:
-        return dy / (dx + dy) if dx >= 0.0 else 1.0 - dx / (dy - dx)
-    return 2.0 - dy / (-dx - dy) if dx < 0.0 else 3.0 + dx / (dx - dy)
+    """A cheap monotone stand-in for the direction's angle, in [0, 4] (a quarter turn per unit,
+    opposite directions 2 apart; 4 only by rounding just below the +x axis, which
+    `angular_bin` puts in the last bin). 0 for the zero vector. Written with selects, not
+    branches: directions come in no order, and mispredicted branches cost more than the rest."""
+    size = abs(dx) + abs(dy)
+    t = dy / size if size > 0.0 else 0.0  # in [-1, 1]
+    half = 2.0 - t if dx < 0.0 else t  # (-1, 3)
+    return half + 4.0 if half < 0.0 else half
 
 
 @numba.njit(cache=True)
@@ -185,83 +193,6 @@ def angular_bin(angle, n_bins):  # pragma: no cover - compiled
     """The bin, 0 to n_bins - 1, of a pseudo-angle."""
     k = int(angle * (n_bins / 4.0))
     return k if k < n_bins else n_bins - 1
-
-
-@numba.njit(cache=True)
-def sight_bins(cx, cy, polygons, counts, n_bins, near2, starts, items, bin_near2, lo, span,
-               angles, cursor):  # pragma: no cover - compiled
-    """Sort the obstacles into angular bins around the sensor at c.
-
-    Bin k lists the obstacles a sight line whose direction falls in bin k can meet (an
-    obstacle's angular extent seen from c, widened by one bin against rounding; every bin when
-    c is inside or on it), and the nearest of their distances from c, squared.
-
-    Args:
-        cx, cy: the sensor, [m].
-        polygons, counts: the view-blocking obstacles (Q, V_max, 2), (Q,).
-        n_bins: M; 1 lists every obstacle in one bin.
-        near2: out, distance from c to each obstacle, squared, (Q,), [m^2].
-        starts: out, (M + 1,): bin k lists items[starts[k]:starts[k + 1]].
-        items: out, obstacle indices, (M * Q,).
-        bin_near2: out, the smallest near2 of each bin's obstacles (inf if none), (M,).
-        lo, span: out, each obstacle's bins: span bins from lo onwards (wrapping), (Q,) int.
-        angles, cursor: scratch, (V_max,) float and (M,) int.
-    """
-    n_obstacles = polygons.shape[0]
-    for q in range(n_obstacles):
-        count = counts[q]
-        nearest = np.inf
-        for e in range(count):  # distance from c to each edge
-            f = e + 1 if e + 1 < count else 0
-            ax, ay = polygons[q, e, 0], polygons[q, e, 1]
-            ex, ey = polygons[q, f, 0] - ax, polygons[q, f, 1] - ay
-            rx, ry = cx - ax, cy - ay
-            length2 = ex * ex + ey * ey
-            s = min(max((rx * ex + ry * ey) / length2, 0.0), 1.0) if length2 > 0.0 else 0.0
-            gx, gy = rx - s * ex, ry - s * ey
-            nearest = min(nearest, gx * gx + gy * gy)
-            angles[e] = pseudo_angle(-rx, -ry)
-        inside = crossing_inside(cx, cy, polygons[q], count)
-        near2[q] = 0.0 if inside else nearest
-        lo[q], span[q] = 0, n_bins
-        if inside or nearest == 0.0 or n_bins == 1:
-            continue
-        # The obstacle's directions: the vertices' arc, the complement of the widest gap
-        # between their sorted angles. A gap wider than a half turn (2) means c sees the whole
-        # obstacle within less than a half turn; otherwise keep every bin.
-        for i in range(1, count):  # insertion sort: a handful of vertices, no allocation
-            a, m = angles[i], i
-            while m > 0 and angles[m - 1] > a:
-                angles[m] = angles[m - 1]
-                m -= 1
-            angles[m] = a
-        widest, after = angles[0] + 4.0 - angles[count - 1], 0
-        for i in range(1, count):
-            if angles[i] - angles[i - 1] > widest:
-                widest, after = angles[i] - angles[i - 1], i
-        if widest <= 2.0:
-            continue
-        first = angular_bin(angles[after], n_bins)
-        last = angular_bin(angles[after - 1 if after > 0 else count - 1], n_bins)
-        lo[q] = (first - 1) % n_bins
-        span[q] = min((last - first) % n_bins + 3, n_bins)
-    # Compressed rows: count per bin (in starts[1:]), prefix sums, then fill with a cursor per
-    # bin (no allocation: this runs once per sensor pose).
-    for k in range(n_bins + 1):
-        starts[k] = 0
-    for q in range(n_obstacles):
-        for i in range(span[q]):
-            starts[(lo[q] + i) % n_bins + 1] += 1
-    for k in range(n_bins):
-        starts[k + 1] += starts[k]
-        cursor[k] = starts[k]
-        bin_near2[k] = np.inf
-    for q in range(n_obstacles):
-        for i in range(span[q]):
-            k = (lo[q] + i) % n_bins
-            items[cursor[k]] = q
-            cursor[k] += 1
-            bin_near2[k] = min(bin_near2[k], near2[q])
 
 
 @numba.njit(cache=True)
@@ -279,39 +210,182 @@ def _direction(angle):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def deep_shadows(cx, cy, polygons, counts, convex, normals, gaps, n_bins, lo, span, bin_far2,
-                 passes):  # pragma: no cover - compiled
-    """For each bin, a distance beyond which every sight line in it is blocked, squared.
+def _extent(cx, cy, poly, count, n_bins, angles):  # pragma: no cover - compiled
+    """An obstacle seen from c: (first bin, number of bins (wrapping), its distance from c
+    squared (0 if c is inside or on it), its farthest vertex's squared distance).
 
-    A convex obstacle blocks every ray of a wedge whose two edge rays it blocks (the rays
-    through its deep interior form a convex cone). Bin k gets the obstacle's farthest vertex
-    distance when the edge rays of bins k - 1, k and k + 1 all pass through it (the neighbours
-    absorb a point put in the next bin by rounding): a point in bin k beyond that distance is
-    blocked, with no further test. The edge rays are tested by `convex_blocks` itself.
+    Its bins are those of its vertices' arc (the complement of the widest gap between their
+    sorted directions), widened by one bin each way against rounding; every bin when c is
+    inside or on it, or when the vertices do not fit in less than a half turn."""
+    nearest, farthest = np.inf, 0.0
+    for e in range(count):
+        f = e + 1 if e + 1 < count else 0
+        ax, ay = poly[e, 0], poly[e, 1]
+        ex, ey = poly[f, 0] - ax, poly[f, 1] - ay
+        rx, ry = cx - ax, cy - ay
+        length2 = ex * ex + ey * ey
+        s = min(max((rx * ex + ry * ey) / length2, 0.0), 1.0) if length2 > 0.0 else 0.0
+        gx, gy = rx - s * ex, ry - s * ey
+        nearest = min(nearest, gx * gx + gy * gy)
+        farthest = max(farthest, rx * rx + ry * ry)
+        angles[e] = pseudo_angle(-rx, -ry)
+    if crossing_inside(cx, cy, poly, count):
+        return 0, n_bins, 0.0, farthest
+    if nearest == 0.0 or n_bins == 1:
+        return 0, n_bins, nearest, farthest
+    for i in range(1, count):  # insertion sort: a handful of vertices
+        a, m = angles[i], i
+        while m > 0 and angles[m - 1] > a:
+            angles[m] = angles[m - 1]
+            m -= 1
+        angles[m] = a
+    widest, after = angles[0] + 4.0 - angles[count - 1], 0
+    for i in range(1, count):
+        if angles[i] - angles[i - 1] > widest:
+            widest, after = angles[i] - angles[i - 1], i
+    if widest <= 2.0:
+        return 0, n_bins, nearest, farthest
+    first = angular_bin(angles[after], n_bins)
+    last = angular_bin(angles[after - 1 if after > 0 else count - 1], n_bins)
+    return (first - 1) % n_bins, min((last - first) % n_bins + 3, n_bins), nearest, farthest
+
+
+@numba.njit(cache=True)
+def _clip_distances(cx, cy, poly, count, ux, uy, vx, vy, a, b):  # pragma: no cover
+    """Nearest and farthest squared distance from c of the obstacle's part in the wedge from
+    direction u counter-clockwise to v (less than a half turn), or (inf, -1) if none.
+
+    Sutherland-Hodgman clipping by the wedge's two half-planes; on a non-convex polygon it may
+    add edges along the wedge's rays, whose points are no nearer or farther from c than their
+    ends, so the distances stay those of the true part.
+
+    Args:
+        a, b: scratch, (2 V_max + 4, 2) each.
+    """
+    n = count
+    for i in range(n):
+        a[i, 0], a[i, 1] = poly[i, 0] - cx, poly[i, 1] - cy
+    for side in range(2):
+        # Keep cross(u, p) >= 0 (left of u), then cross(p, v) >= 0 (right of v).
+        nx, ny = (-uy, ux) if side == 0 else (vy, -vx)
+        m = 0
+        for i in range(n):
+            j = i + 1 if i + 1 < n else 0
+            pi = nx * a[i, 0] + ny * a[i, 1]
+            pj = nx * a[j, 0] + ny * a[j, 1]
+            if pi >= 0.0:
+                b[m, 0], b[m, 1] = a[i, 0], a[i, 1]
+                m += 1
+            if (pi >= 0.0) != (pj >= 0.0):
+                t = pi / (pi - pj)
+                b[m, 0] = a[i, 0] + t * (a[j, 0] - a[i, 0])
+                b[m, 1] = a[i, 1] + t * (a[j, 1] - a[i, 1])
+                m += 1
+        n = m
+        for i in range(n):
+            a[i, 0], a[i, 1] = b[i, 0], b[i, 1]
+        if n == 0:
+            return np.inf, -1.0
+    nearest, farthest = np.inf, 0.0
+    for i in range(n):
+        j = i + 1 if i + 1 < n else 0
+        ex, ey = a[j, 0] - a[i, 0], a[j, 1] - a[i, 1]
+        rx, ry = -a[i, 0], -a[i, 1]
+        length2 = ex * ex + ey * ey
+        s = min(max((rx * ex + ry * ey) / length2, 0.0), 1.0) if length2 > 0.0 else 0.0
+        gx, gy = rx - s * ex, ry - s * ey
+        nearest = min(nearest, gx * gx + gy * gy)
+        farthest = max(farthest, a[i, 0] * a[i, 0] + a[i, 1] * a[i, 1])
+    return nearest, farthest
+
+
+@numba.njit(cache=True)
+def sight_table(cx, cy, polygons, counts, convex, normals, gaps, n_bins, exact, starts,
+                table_q, table_near2, table_far2):  # pragma: no cover - compiled
+    """The obstacles a sight line from c can meet, per angular bin of its direction.
+
+    Bin k lists entries (obstacle q, near2, far2), nearest first: a point of the bin nearer
+    than sqrt(near2) cannot reach q; one farther than sqrt(far2) is surely blocked by q; in
+    between the rule decides (`convex_blocks`, `general_blocks`). The bounds hold for the bin
+    and its two neighbours, so a point that rounding puts in the next bin is still right.
+
+    exact: per bin, the obstacle's part in the bins k - 1 to k + 1 gives near2 and far2, and far2
+    is finite only for a convex obstacle that blocks both edge rays of those bins (then it
+    blocks every ray between them, its deep interior being convex); the rays are tested by
+    `convex_blocks` itself. Not exact: the whole obstacle's distance, and far2 = inf (cheap,
+    for a pose per step).
 
     Args:
         cx, cy: the sensor, [m].
-        polygons, counts, convex, normals: the obstacles; gaps: `pose_gaps` for c.
-        n_bins, lo, span: the bins (`sight_bins`).
-        bin_far2: out, (M,), [m^2]; inf where no obstacle blocks the whole bin.
-        passes: scratch, (M,) bool.
+        polygons, counts, convex, normals: the view-blocking obstacles; gaps: `pose_gaps`.
+        n_bins: M (1 lists every obstacle in one bin); exact: see above (needs M >= 8).
+        starts: out, (M + 1,): bin k is entries starts[k] to starts[k + 1].
+        table_q, table_near2, table_far2: out, (M * Q,) each, [m^2].
     """
+    n_obstacles, v_max = polygons.shape[0], polygons.shape[1]
+    angles = np.empty(v_max)
+    a, b = np.empty((2 * v_max + 4, 2)), np.empty((2 * v_max + 4, 2))
+    lo = np.empty(n_obstacles, dtype=np.int64)
+    span = np.empty(n_obstacles, dtype=np.int64)
+    near_all, far_all = np.empty(n_obstacles), np.empty(n_obstacles)
+    for q in range(n_obstacles):
+        lo[q], span[q], near_all[q], far_all[q] = _extent(cx, cy, polygons[q], counts[q],
+                                                           n_bins, angles)
+    for k in range(n_bins + 1):
+        starts[k] = 0
+    for q in range(n_obstacles):
+        for i in range(span[q]):
+            starts[(lo[q] + i) % n_bins + 1] += 1
     for k in range(n_bins):
-        bin_far2[k] = np.inf
-    for q in range(polygons.shape[0]):
-        if not convex[q] or span[q] >= n_bins:
-            continue
-        far2 = 0.0
-        for e in range(counts[q]):
-            vx, vy = polygons[q, e, 0] - cx, polygons[q, e, 1] - cy
-            far2 = max(far2, vx * vx + vy * vy)
-        reach = 2.0 * np.sqrt(far2)
-        for i in range(span[q] - 1):  # the edge ray between bins lo + i and lo + i + 1
-            ux, uy = _direction(4.0 * ((lo[q] + 1 + i) % n_bins) / n_bins)
-            scale = reach / np.sqrt(ux * ux + uy * uy)
-            passes[i] = convex_blocks(ux * scale, uy * scale, normals, gaps, q, counts[q])
-        far2 *= 1.0 + 1e-9  # a point's |p - c|^2 is rounded too
-        for m in range(2, span[q] - 2):
-            if passes[m - 2] and passes[m - 1] and passes[m] and passes[m + 1]:
-                k = (lo[q] + m) % n_bins
-                bin_far2[k] = min(bin_far2[k], far2)
+        starts[k + 1] += starts[k]
+    fill = starts[:n_bins].copy()
+    for q in range(n_obstacles):
+        reach = 2.0 * np.sqrt(far_all[q])
+        for i in range(span[q]):
+            k = (lo[q] + i) % n_bins
+            near2, far2 = near_all[q], np.inf
+            if exact:
+                ux, uy = _direction(4.0 * ((k - 1) % n_bins) / n_bins)
+                vx, vy = _direction(4.0 * ((k + 2) % n_bins) / n_bins)
+                near2, far_part = _clip_distances(cx, cy, polygons[q], counts[q], ux, uy, vx,
+                                                  vy, a, b)
+                if far_part < 0.0:
+                    continue  # no part of it in these bins
+                if near_all[q] == 0.0:
+                    near2 = 0.0  # c inside or on it
+                if convex[q]:
+                    su = reach / np.sqrt(ux * ux + uy * uy)
+                    sv = reach / np.sqrt(vx * vx + vy * vy)
+                    if (convex_blocks(ux * su, uy * su, normals, gaps, q, counts[q])
+                            and convex_blocks(vx * sv, vy * sv, normals, gaps, q, counts[q])):
+                        far2 = far_part * (1.0 + 1e-9)  # a point's |p - c|^2 is rounded too
+            e = fill[k]  # insertion, nearest first
+            while e > starts[k] and table_near2[e - 1] > near2:
+                table_q[e], table_near2[e], table_far2[e] = (table_q[e - 1], table_near2[e - 1],
+                                                             table_far2[e - 1])
+                e -= 1
+            table_q[e], table_near2[e], table_far2[e] = q, near2, far2
+            fill[k] += 1
+    # Bins whose entries were skipped (no part in them) end early: close the gaps.
+    for k in range(n_bins):
+        for e in range(fill[k], starts[k + 1]):
+            table_q[e], table_near2[e], table_far2[e] = -1, np.inf, np.inf
+
+
+@numba.njit(cache=True)
+def sight_tables(poses, polygons, counts, convex, normals, offsets, exact, gaps, starts,
+                 table_q, table_near2, table_far2):  # pragma: no cover - compiled
+    """`pose_gaps` and a `sight_table` for each of P poses.
+
+    Args:
+        poses: (P, 4), c_x and c_y first, [m].
+        polygons, counts, convex, normals, offsets: the view-blocking obstacles.
+        exact: see `sight_table`.
+        gaps, starts, table_q, table_near2, table_far2: out, (P, ...) each: one table per pose,
+            of starts.shape[1] - 1 bins (see `pose_gaps`, `sight_table`).
+    """
+    for s in range(poses.shape[0]):
+        pose_gaps(poses[s, 0], poses[s, 1], normals, offsets, counts, gaps[s])
+        sight_table(poses[s, 0], poses[s, 1], polygons, counts, convex, normals, gaps[s],
+                    starts.shape[1] - 1, exact, starts[s], table_q[s], table_near2[s],
+                    table_far2[s])

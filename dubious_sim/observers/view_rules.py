@@ -125,8 +125,9 @@ def in_cone(vx, vy, ux, uy, reach, half_sin, half_cos, full, tol):  # pragma: no
 
 
 @numba.njit(cache=True, nogil=True)
-def sensor_masks(points, poses, ranges, half_sin, half_cos, full, tolerances, rows,
-                 polygons, counts, convex, normals, offsets, obstacle_tolerances,
+def sensor_masks(points, poses, ranges, half_sin, half_cos, full, tolerances, sensor_moving,
+                 rows, polygons, counts, convex, normals, offsets, obstacle_tolerances,
+                 static_gaps, static_starts, static_q, static_near2, static_far2,
                  out):  # pragma: no cover - compiled
     """out[rows[s], b, j] = sensor s sees point (b, j) (docs/method.md section 2).
 
@@ -136,69 +137,67 @@ def sensor_masks(points, poses, ranges, half_sin, half_cos, full, tolerances, ro
     Args:
         points: (B, N, 2), [m].
         poses: (S, B_p, N_p, 4): c_x, c_y, cos(heading), sin(heading) per sensor, with B_p in
-            {1, B} and N_p in {1, N} (a static sensor has one pose; a moving one has a pose per
-            step, or per point).
+            {1, B} and N_p in {1, N} (one pose; a pose per step; a pose per point).
         ranges, half_sin, half_cos, full, tolerances: per sensor (S,) (see `in_cone`).
+        sensor_moving: per sensor (S,) bool; a static sensor uses its sight table from the
+            pack, a moving one gets a table per pose here.
         rows: row of each sensor in `out`, (S,) int.
         polygons, counts, convex, normals, offsets, obstacle_tolerances: the view-blocking
             obstacles (see `occlusion.convex_blocks`, `occlusion.general_blocks`).
+        static_gaps, static_starts, static_q, static_near2, static_far2: each static sensor's
+            sight table (`occlusion.static_tables`).
         out: (O, B, N) bool, written in place.
     """
     n_paths, n_steps = points.shape[0], points.shape[1]
     n_obstacles, v_max = polygons.shape[0], polygons.shape[1]
-    per_path, per_step = poses.shape[1] > 1, poses.shape[2] > 1
-    # Angular bins pay off when a pose serves many points; a pose per point gets one bin.
-    n_bins = 1 if per_path or n_obstacles == 0 else occlusion.ANGULAR_BINS
-    near2 = np.empty(n_obstacles)
-    starts = np.empty(n_bins + 1, dtype=np.int64)
-    items = np.empty(n_bins * n_obstacles, dtype=np.int64)
-    bin_near2 = np.empty(n_bins)
-    bin_far2 = np.full(n_bins, np.inf)
-    lo = np.empty(n_obstacles, dtype=np.int64)
-    span = np.empty(n_obstacles, dtype=np.int64)
-    passes = np.empty(n_bins, dtype=np.bool_)
-    cursor = np.empty(n_bins, dtype=np.int64)
-    gaps = np.empty((n_obstacles, v_max))
-    lows, highs, angles = np.empty(v_max), np.empty(v_max), np.empty(v_max)
+    pose_paths, pose_steps = poses.shape[1], poses.shape[2]
+    lows, highs = np.empty(v_max), np.empty(v_max)
     for s in range(poses.shape[0]):
         row, tol = rows[s], tolerances[s]
         reach = ranges[s] + tol
-        built = -1  # the pose the bins were built for, as bp * N_p + jp
-        for j in range(n_steps):
-            jp = j if per_step else 0
-            for b in range(n_paths):
-                bp = b if per_path else 0
+        if sensor_moving[s] and n_obstacles > 0:
+            # A table for each of its poses (each step, or each point: then one bin).
+            bins = occlusion.MOVING_BINS if pose_paths == 1 else 1
+            n_poses = pose_paths * pose_steps
+            g = np.empty((n_poses, n_obstacles, v_max))
+            st = np.empty((n_poses, bins + 1), dtype=np.int64)
+            tq = np.empty((n_poses, bins * n_obstacles), dtype=np.int64)
+            tn = np.empty((n_poses, bins * n_obstacles))
+            tf = np.empty((n_poses, bins * n_obstacles))
+            occlusion.sight_tables(poses[s].reshape(n_poses, 4), polygons, counts, convex,
+                                   normals, offsets, False, g, st, tq, tn, tf)
+        else:
+            bins = static_starts.shape[1] - 1
+            g, st, tq = static_gaps[s:s + 1], static_starts[s:s + 1], static_q[s:s + 1]
+            tn, tf = static_near2[s:s + 1], static_far2[s:s + 1]
+        for b in range(n_paths):
+            bp = b if pose_paths > 1 else 0
+            for j in range(n_steps):
+                jp = j if pose_steps > 1 else 0
                 cx, cy = poses[s, bp, jp, 0], poses[s, bp, jp, 1]
                 dx, dy = points[b, j, 0] - cx, points[b, j, 1] - cy
                 seen = in_cone(dx, dy, poses[s, bp, jp, 2], poses[s, bp, jp, 3], reach,
                                half_sin[s], half_cos[s], full[s], tol)
                 if seen and n_obstacles > 0:
-                    if bp * poses.shape[2] + jp != built:
-                        occlusion.sight_bins(cx, cy, polygons, counts, n_bins, near2, starts,
-                                             items, bin_near2, lo, span, angles, cursor)
-                        occlusion.pose_gaps(cx, cy, normals, offsets, counts, gaps)
-                        if not per_step:  # a static pose: worth finding the deep shadows
-                            occlusion.deep_shadows(cx, cy, polygons, counts, convex, normals,
-                                                   gaps, n_bins, lo, span, bin_far2, passes)
-                        built = bp * poses.shape[2] + jp
-                    # occlusion's rule, written out here: a call with this many arrays per
-                    # point costs more than the test.
+                    # The table's lookup and the rule, written out here: a call with this many
+                    # arrays per point costs more than the test.
+                    t = bp * pose_steps + jp if sensor_moving[s] else 0
                     d2 = dx * dx + dy * dy
-                    k = occlusion.angular_bin(occlusion.pseudo_angle(dx, dy), n_bins)
-                    if d2 > bin_far2[k]:  # behind an obstacle that fills the bin
-                        seen = False
-                    elif d2 >= bin_near2[k]:  # else shorter than the way to any obstacle there
-                        for i in range(starts[k], starts[k + 1]):
-                            q = items[i]
-                            if d2 < near2[q]:
-                                continue
-                            if convex[q]:
-                                hit = occlusion.convex_blocks(dx, dy, normals, gaps, q, counts[q])
-                            else:
-                                hit = occlusion.general_blocks(cx, cy, dx, dy, polygons[q],
-                                                               counts[q], obstacle_tolerances[q],
-                                                               lows, highs)
-                            if hit:
-                                seen = False
-                                break
+                    k = occlusion.angular_bin(occlusion.pseudo_angle(dx, dy), bins)
+                    for e in range(st[t, k], st[t, k + 1]):  # nearest first
+                        if d2 < tn[t, e]:
+                            break  # this obstacle and the rest begin farther than p
+                        if d2 > tf[t, e]:
+                            seen = False  # surely in its shadow
+                            break
+                        q = tq[t, e]
+                        if convex[q]:
+                            hit = occlusion.convex_blocks(dx, dy, normals, g[t], q, counts[q])
+                        else:
+                            hit = occlusion.general_blocks(cx, cy, dx, dy, polygons[q],
+                                                           counts[q], obstacle_tolerances[q],
+                                                           lows, highs)
+                        if hit:
+                            seen = False
+                            break
                 out[row, b, j] = seen

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from dubious_sim.observers import view_rules
+from dubious_sim.observers import occlusion, view_rules
 from dubious_sim.world.scenario import Observer, Obstacle, Scenario, Sensor
 
 # Points this close to an edge count as on it (closed regions): relative to the size of the
@@ -101,6 +101,19 @@ class ViewModel:
     """n_e . a_e + band per edge (-inf for a zero-length edge), shape (Q, W_max), [m]."""
     obstacle_tolerances: np.ndarray
     """Band per obstacle, shape (Q,), [m] (`edge_tolerance`)."""
+    sensor_moving: np.ndarray
+    """True for a sensor with a keyframe path, bool, shape (S,)."""
+    table_gaps: np.ndarray
+    """Each static sensor's half-plane gaps (`occlusion.pose_gaps`), shape (S, Q, W_max), [m]."""
+    table_starts: np.ndarray
+    """Each static sensor's sight table: bin k is entries starts[k] to starts[k + 1], int,
+    shape (S, M + 1) (`occlusion.sight_table`)."""
+    table_q: np.ndarray
+    """Sight-table entries: the obstacle, int, shape (S, M Q)."""
+    table_near2: np.ndarray
+    """Sight-table entries: nearer than this (squared) the obstacle is not met, (S, M Q), [m^2]."""
+    table_far2: np.ndarray
+    """Sight-table entries: farther than this (squared) it surely blocks, (S, M Q), [m^2]."""
 
     @property
     def n_observers(self) -> int:
@@ -110,7 +123,7 @@ class ViewModel:
     @property
     def moving(self) -> bool:
         """True when some sensor moves: masks then need the points' times."""
-        return any(s.moving for s in self.sensors)
+        return bool(self.sensor_moving.any())
 
 
 def _padded(polygons: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -166,6 +179,16 @@ def pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> Vi
             p, obstacle_tolerances[q])
 
     half = np.radians([s.fov_deg for _, s in sensors]) / 2
+    static_poses = _poses([s for _, s in sensors], np.zeros(1)).reshape(-1, 4)
+    n_sensors, n_bins = len(sensors), occlusion.STATIC_BINS
+    tables = (np.zeros((n_sensors, *obstacle_polygons.shape[:2])),
+              np.zeros((n_sensors, n_bins + 1), dtype=np.int64),
+              np.zeros((n_sensors, n_bins * len(blocking)), dtype=np.int64),
+              np.zeros((n_sensors, n_bins * len(blocking))),
+              np.zeros((n_sensors, n_bins * len(blocking))))
+    if n_sensors and blocking:
+        occlusion.sight_tables(static_poses, obstacle_polygons, obstacle_counts, convex,
+                               normals, offsets, True, *tables)
     return ViewModel(
         names=tuple(o.name for o in observers),
         region_rows=np.array([i for i, _ in regions], dtype=np.int64),
@@ -173,14 +196,17 @@ def pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> Vi
         rectangles=np.array([is_box(r) for _, r in regions], dtype=bool),
         sensors=tuple(s for _, s in sensors),
         sensor_rows=np.array([i for i, _ in sensors], dtype=np.int64),
-        static_poses=_poses([s for _, s in sensors], np.zeros(1)).reshape(-1, 1, 1, 4),
+        static_poses=static_poses.reshape(-1, 1, 1, 4),
         ranges=np.array([s.range for _, s in sensors], dtype=float),
         half_sin=np.sin(half), half_cos=np.cos(half),
         full=np.array([s.fov_deg >= 360.0 for _, s in sensors], dtype=bool),
         sensor_tolerances=np.array([sensor_tolerance(s) for _, s in sensors], dtype=float),
         obstacle_polygons=obstacle_polygons, obstacle_counts=obstacle_counts,
         obstacle_convex=convex, obstacle_normals=normals, obstacle_offsets=offsets,
-        obstacle_tolerances=obstacle_tolerances)
+        obstacle_tolerances=obstacle_tolerances,
+        sensor_moving=np.array([s.moving for _, s in sensors], dtype=bool),
+        table_gaps=tables[0], table_starts=tables[1], table_q=tables[2], table_near2=tables[3],
+        table_far2=tables[4])
 
 
 def _poses(sensors: list[Sensor] | tuple[Sensor, ...], times: np.ndarray) -> np.ndarray:
@@ -251,9 +277,10 @@ def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | Non
         view_rules.sensor_masks(
             batch, model.static_poses if poses is None else poses, model.ranges,
             model.half_sin, model.half_cos, model.full, model.sensor_tolerances,
-            model.sensor_rows, model.obstacle_polygons, model.obstacle_counts,
+            model.sensor_moving, model.sensor_rows, model.obstacle_polygons, model.obstacle_counts,
             model.obstacle_convex, model.obstacle_normals, model.obstacle_offsets,
-            model.obstacle_tolerances, out)
+            model.obstacle_tolerances, model.table_gaps, model.table_starts, model.table_q,
+            model.table_near2, model.table_far2, out)
     return out.reshape((model.n_observers, *leading))
 
 
