@@ -170,8 +170,12 @@ def general_blocks(cx, cy, dx, dy, poly, count, tol, lows, highs):  # pragma: no
 # ----------------------------------------------------------------------------------------------
 # Sight tables: which obstacles a sight line in a given direction can meet, and where.
 
-STATIC_BINS = 256
-"""Angular bins of a static sensor's table, built once per packed scenario."""
+STATIC_BINS = 1024
+"""Angular bins of a static sensor's table, built once per packed scenario: fine bins leave
+few points near an obstacle's silhouette, where only the exact test decides."""
+MAX_TABLE_ENTRIES = 2**20
+"""Cap on sensors x bins x obstacles of the static tables (24 bytes each): with many sensors
+and obstacles the bins get coarser (a power of two, at least `MOVING_BINS`)."""
 MOVING_BINS = 64
 """Angular bins of a moving sensor's table, built for every pose (each step of a schedule)."""
 
@@ -251,13 +255,12 @@ def _extent(cx, cy, poly, count, n_bins, angles):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _clip_distances(cx, cy, poly, count, ux, uy, vx, vy, a, b):  # pragma: no cover
-    """Nearest and farthest squared distance from c of the obstacle's part in the wedge from
-    direction u counter-clockwise to v (less than a half turn), or (inf, -1) if none.
+def _clip(cx, cy, poly, count, ux, uy, vx, vy, a, b):  # pragma: no cover - compiled
+    """Sutherland-Hodgman: the polygon's part in the wedge from direction u counter-clockwise to
+    v (less than a half turn) about c, relative to c, left in a[:n]; returns n (0: none).
 
-    Sutherland-Hodgman clipping by the wedge's two half-planes; on a non-convex polygon it may
-    add edges along the wedge's rays, whose points are no nearer or farther from c than their
-    ends, so the distances stay those of the true part.
+    On a non-convex polygon it may add edges along the wedge's rays; their points are no nearer
+    or farther from c than their ends, so distances from c stay those of the true part.
 
     Args:
         a, b: scratch, (2 V_max + 4, 2) each.
@@ -285,7 +288,13 @@ def _clip_distances(cx, cy, poly, count, ux, uy, vx, vy, a, b):  # pragma: no co
         for i in range(n):
             a[i, 0], a[i, 1] = b[i, 0], b[i, 1]
         if n == 0:
-            return np.inf, -1.0
+            return 0
+    return n
+
+
+@numba.njit(cache=True)
+def _near_far(a, n):  # pragma: no cover - compiled
+    """Nearest and farthest squared distance from the origin of the polygon a[:n]."""
     nearest, farthest = np.inf, 0.0
     for i in range(n):
         j = i + 1 if i + 1 < n else 0
@@ -300,8 +309,47 @@ def _clip_distances(cx, cy, poly, count, ux, uy, vx, vy, a, b):  # pragma: no co
 
 
 @numba.njit(cache=True)
-def sight_table(cx, cy, polygons, counts, convex, normals, gaps, n_bins, exact, starts,
-                table_q, table_near2, table_far2):  # pragma: no cover - compiled
+def _front_far(cx, cy, poly, count, ux, uy, vx, vy):  # pragma: no cover - compiled
+    """The farthest squared distance from c of a convex polygon's front (its edges that face c,
+    or are seen edge-on) within the wedge from direction u counter-clockwise to v: every ray of
+    the wedge that meets the polygon has entered it no farther. 0 when c is inside.
+
+    The front is taken from the polygon's own edges, each clipped to the wedge, so that no
+    clipping edge along a ray (which faces c only by rounding) counts."""
+    area2 = 0.0
+    for i in range(count):
+        j = i + 1 if i + 1 < count else 0
+        area2 += poly[i, 0] * poly[j, 1] - poly[j, 0] * poly[i, 1]
+    farthest = 0.0
+    for i in range(count):
+        j = i + 1 if i + 1 < count else 0
+        ax, ay = poly[i, 0] - cx, poly[i, 1] - cy
+        bx, by = poly[j, 0] - cx, poly[j, 1] - cy
+        ex, ey = bx - ax, by - ay
+        if area2 * (ex * -ay - ey * -ax) > 0.0:
+            continue  # c on the inner side of this edge's line: a back edge
+        # The edge's t in [0, 1] with cross(u, p) >= 0 and cross(p, v) >= 0.
+        low, high = 0.0, 1.0
+        for side in range(2):
+            nx, ny = (-uy, ux) if side == 0 else (vy, -vx)
+            at, rate = nx * ax + ny * ay, nx * ex + ny * ey  # at + t rate >= 0
+            if rate > 0.0:
+                low = max(low, -at / rate)
+            elif rate < 0.0:
+                high = min(high, -at / rate)
+            elif at < 0.0:
+                low, high = 1.0, 0.0
+        if low > high:
+            continue
+        for t in (low, high):
+            px, py = ax + t * ex, ay + t * ey
+            farthest = max(farthest, px * px + py * py)
+    return farthest
+
+
+@numba.njit(cache=True)
+def sight_table(cx, cy, polygons, counts, convex, normals, gaps, eroded, n_bins, exact,
+                starts, table_q, table_near2, table_far2):  # pragma: no cover - compiled
     """The obstacles a sight line from c can meet, per angular bin of its direction.
 
     Bin k lists entries (obstacle q, near2, far2), nearest first: a point of the bin nearer
@@ -309,15 +357,18 @@ def sight_table(cx, cy, polygons, counts, convex, normals, gaps, n_bins, exact, 
     between the rule decides (`convex_blocks`, `general_blocks`). The bounds hold for the bin
     and its two neighbours, so a point that rounding puts in the next bin is still right.
 
-    exact: per bin, the obstacle's part in the bins k - 1 to k + 1 gives near2 and far2, and far2
-    is finite only for a convex obstacle that blocks both edge rays of those bins (then it
-    blocks every ray between them, its deep interior being convex); the rays are tested by
-    `convex_blocks` itself. Not exact: the whole obstacle's distance, and far2 = inf (cheap,
-    for a pose per step).
+    exact: near2 is the nearest point of the obstacle's part in bins k - 1 to k + 1. far2 is
+    finite only for a convex obstacle that blocks both edge rays of those bins (then it blocks
+    every ray between them: the directions that meet its deep interior form a convex cone; the
+    rays are tested by `convex_blocks` itself): the farthest point of its deep interior's front
+    in those bins, where every such ray has entered it. Not exact: the whole obstacle's
+    distance, and far2 = inf (cheap, for a pose per step).
 
     Args:
         cx, cy: the sensor, [m].
         polygons, counts, convex, normals: the view-blocking obstacles; gaps: `pose_gaps`.
+        eroded: each convex obstacle's deep interior, its edges moved inwards by its band,
+            (Q, V_max, 2), [m].
         n_bins: M (1 lists every obstacle in one bin); exact: see above (needs M >= 8).
         starts: out, (M + 1,): bin k is entries starts[k] to starts[k + 1].
         table_q, table_near2, table_far2: out, (M * Q,) each, [m^2].
@@ -347,18 +398,18 @@ def sight_table(cx, cy, polygons, counts, convex, normals, gaps, n_bins, exact, 
             if exact:
                 ux, uy = _direction(4.0 * ((k - 1) % n_bins) / n_bins)
                 vx, vy = _direction(4.0 * ((k + 2) % n_bins) / n_bins)
-                near2, far_part = _clip_distances(cx, cy, polygons[q], counts[q], ux, uy, vx,
-                                                  vy, a, b)
-                if far_part < 0.0:
+                n = _clip(cx, cy, polygons[q], counts[q], ux, uy, vx, vy, a, b)
+                if n == 0:
                     continue  # no part of it in these bins
-                if near_all[q] == 0.0:
-                    near2 = 0.0  # c inside or on it
+                near2 = 0.0 if near_all[q] == 0.0 else _near_far(a, n)[0]  # 0: c inside or on
                 if convex[q]:
                     su = reach / np.sqrt(ux * ux + uy * uy)
                     sv = reach / np.sqrt(vx * vx + vy * vy)
                     if (convex_blocks(ux * su, uy * su, normals, gaps, q, counts[q])
                             and convex_blocks(vx * sv, vy * sv, normals, gaps, q, counts[q])):
-                        far2 = far_part * (1.0 + 1e-9)  # a point's |p - c|^2 is rounded too
+                        # A point's |p - c|^2 is rounded too: a margin.
+                        far2 = _front_far(cx, cy, eroded[q], counts[q], ux, uy, vx,
+                                          vy) * (1.0 + 1e-9) + 1e-300
             e = fill[k]  # insertion, nearest first
             while e > starts[k] and table_near2[e - 1] > near2:
                 table_q[e], table_near2[e], table_far2[e] = (table_q[e - 1], table_near2[e - 1],
@@ -373,13 +424,13 @@ def sight_table(cx, cy, polygons, counts, convex, normals, gaps, n_bins, exact, 
 
 
 @numba.njit(cache=True)
-def sight_tables(poses, polygons, counts, convex, normals, offsets, exact, gaps, starts,
-                 table_q, table_near2, table_far2):  # pragma: no cover - compiled
+def sight_tables(poses, polygons, counts, convex, normals, offsets, eroded, exact, gaps,
+                 starts, table_q, table_near2, table_far2):  # pragma: no cover - compiled
     """`pose_gaps` and a `sight_table` for each of P poses.
 
     Args:
         poses: (P, 4), c_x and c_y first, [m].
-        polygons, counts, convex, normals, offsets: the view-blocking obstacles.
+        polygons, counts, convex, normals, offsets, eroded: the view-blocking obstacles.
         exact: see `sight_table`.
         gaps, starts, table_q, table_near2, table_far2: out, (P, ...) each: one table per pose,
             of starts.shape[1] - 1 bins (see `pose_gaps`, `sight_table`).
@@ -387,5 +438,5 @@ def sight_tables(poses, polygons, counts, convex, normals, offsets, exact, gaps,
     for s in range(poses.shape[0]):
         pose_gaps(poses[s, 0], poses[s, 1], normals, offsets, counts, gaps[s])
         sight_table(poses[s, 0], poses[s, 1], polygons, counts, convex, normals, gaps[s],
-                    starts.shape[1] - 1, exact, starts[s], table_q[s], table_near2[s],
-                    table_far2[s])
+                    eroded, starts.shape[1] - 1, exact, starts[s], table_q[s],
+                    table_near2[s], table_far2[s])

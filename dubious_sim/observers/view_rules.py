@@ -165,7 +165,7 @@ def sensor_masks(points, poses, ranges, half_sin, half_cos, full, tolerances, se
             tn = np.empty((n_poses, bins * n_obstacles))
             tf = np.empty((n_poses, bins * n_obstacles))
             occlusion.sight_tables(poses[s].reshape(n_poses, 4), polygons, counts, convex,
-                                   normals, offsets, False, g, st, tq, tn, tf)
+                                   normals, offsets, polygons, False, g, st, tq, tn, tf)
         else:
             bins = static_starts.shape[1] - 1
             g, st, tq = static_gaps[s:s + 1], static_starts[s:s + 1], static_q[s:s + 1]

@@ -153,6 +153,23 @@ def _half_planes(polygon: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarra
     return normals, offsets, convex
 
 
+def _eroded(polygon: np.ndarray, normals: np.ndarray, tol: float, v_max: int) -> np.ndarray:
+    """A convex polygon with every edge moved inwards by tol, zero-padded to (v_max, 2): vertex
+    i where the moved lines of edges i - 1 and i meet (edges in a line: moved along its normal).
+    Used for convex obstacles only, and only where the rule itself has found that a ray meets
+    the moved polygon (so one thinner than 2 tol, which has no deep interior, never is)."""
+    out = np.zeros((v_max, 2))
+    for i, a in enumerate(polygon):
+        n0, n1 = normals[i - 1], normals[i]
+        det = n0[0] * n1[1] - n0[1] * n1[0]
+        # n0 . x = n0 . a + tol and n1 . x = n1 . a + tol, solved for x - a.
+        if abs(det) < 1e-12:
+            out[i] = a + tol * n1
+        else:
+            out[i] = a + tol * np.array([n1[1] - n0[1], n0[0] - n1[0]]) / det
+    return out
+
+
 def view_model(scenario: Scenario) -> ViewModel:
     """Pack a scenario's observers and view-blocking obstacles for `model_masks`."""
     return pack(scenario.observers, scenario.obstacles)
@@ -180,15 +197,22 @@ def pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> Vi
 
     half = np.radians([s.fov_deg for _, s in sensors]) / 2
     static_poses = _poses([s for _, s in sensors], np.zeros(1)).reshape(-1, 4)
-    n_sensors, n_bins = len(sensors), occlusion.STATIC_BINS
+    n_sensors = len(sensors)
+    n_bins = occlusion.STATIC_BINS
+    while n_bins > occlusion.MOVING_BINS and (n_sensors * n_bins * len(blocking)
+                                              > occlusion.MAX_TABLE_ENTRIES):
+        n_bins //= 2
+    v_max = obstacle_polygons.shape[1]
     tables = (np.zeros((n_sensors, *obstacle_polygons.shape[:2])),
               np.zeros((n_sensors, n_bins + 1), dtype=np.int64),
               np.zeros((n_sensors, n_bins * len(blocking)), dtype=np.int64),
               np.zeros((n_sensors, n_bins * len(blocking))),
               np.zeros((n_sensors, n_bins * len(blocking))))
     if n_sensors and blocking:
+        eroded = np.array([_eroded(p, normals[q, : len(p)], obstacle_tolerances[q], v_max)
+                           for q, p in enumerate(blocking)])
         occlusion.sight_tables(static_poses, obstacle_polygons, obstacle_counts, convex,
-                               normals, offsets, True, *tables)
+                               normals, offsets, eroded, True, *tables)
     return ViewModel(
         names=tuple(o.name for o in observers),
         region_rows=np.array([i for i, _ in regions], dtype=np.int64),
