@@ -102,6 +102,8 @@ def build_model(scenario: Scenario) -> mujoco.MjModel:
     corners = [(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)]
     _outline(spec, "bounds", corners, (0.9, 0.9, 0.9, 1.0))
     for observer in scenario.observers:
+        if observer.region is None:
+            continue  # a sensor has no fixed region; review draws its occluded cone
         strength = 0.35 + 0.65 * abs(observer.motive)
         colour = (0.1, 0.8, 0.2, strength) if observer.positive else (0.9, 0.1, 0.1, strength)
         _outline(spec, f"observer_{observer.name}", observer.region, colour)

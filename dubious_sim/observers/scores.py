@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dubious_sim.observers.belief import beliefs, goal_max, goal_sum
-from dubious_sim.observers.visibility import masks
+from dubious_sim.observers.visibility import masks, waypoint_times
 from dubious_sim.world.scenario import Scenario
 
 FIRST_CORRECT_MARGIN = 0.05
@@ -111,10 +111,12 @@ def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None 
     Args:
         scenario: the scenario (goals, observers, prior).
         paths: shape (..., N, 2), [m], e.g. (N, 2) or (K, N, 2).
-        times: when each waypoint is passed, [s] (see `visibility.masks`); needed only when
-            an observer moves.
+        times: when each waypoint is passed, [s] (see `visibility.masks`); by default the
+            schedule `visibility.waypoint_times` (used only when an observer moves).
     """
     paths = np.asarray(paths, dtype=float)
+    if times is None:
+        times = waypoint_times(scenario, paths.shape[-2])
     visible = masks(scenario, paths, times=times)  # (O, ..., N)
     belief = beliefs(paths, visible, scenario.goal_positions, scenario.log_prior)
     scores = score(belief, visible, scenario.true_index, scenario.decoy_index)

@@ -331,6 +331,26 @@ def _timed_poses(model: ViewModel, times: np.ndarray, leading: tuple[int, ...]
     return poses.reshape(len(model.sensors), rows.shape[0], n_steps, 4)
 
 
+def waypoint_times(scenario: Scenario, n_waypoints: int) -> np.ndarray | None:
+    """When each waypoint is planned to be passed: t_j = j T / (N - 1), T = [task] duration,
+    [s], shape (N,) (docs/method.md section 10); None when no observer moves (then nothing
+    depends on time).
+
+    Raises:
+        ValueError: an observer moves and the scenario gives no duration (its default, 1.3 x
+            the minimum-time duration of the initial path, needs the timing stage and is not
+            wired in yet).
+    """
+    if not scenario.moving_observers:
+        return None
+    if scenario.duration is None:
+        name = next(o.name for o in scenario.observers if o.moving)
+        raise ValueError(f"observer {name!r} moves: planning and scoring need [task] duration "
+                         "(the default, 1.3 x the minimum-time duration of the initial path, "
+                         "is not available yet)")
+    return np.arange(n_waypoints) * (scenario.duration / (n_waypoints - 1))
+
+
 def in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """The closed point-in-polygon rule of a region observer, for one polygon.
 

@@ -64,7 +64,7 @@ def optimise(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     target = dataclasses.replace(scenario, decoy_goal=decoy_goal)
     model = cost.cost_model(target, alpha=ALPHA[strategy], normalize=scenario.planner.normalize)
     view = visibility.view_model(target)
-    times = schedule(scenario)
+    times = visibility.waypoint_times(scenario, scenario.planner.waypoints)
     initial = straight_line(scenario.start, scenario.goal_position,
                                    scenario.planner.waypoints)
 
@@ -75,15 +75,6 @@ def optimise(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     return stomp.optimise(initial, dubious,
                           scenario.planner, np.random.default_rng(scenario.planner.seed),
                           bounds=scenario.bounds, snapshots=snapshots, callback=callback)
-
-
-def schedule(scenario: Scenario) -> np.ndarray | None:
-    """When waypoint j is to be passed, t_j = j T / (N - 1) [s], shape (N,), once any observer
-    moves and the scenario gives its duration T (docs/method.md section 10); None otherwise."""
-    if not scenario.moving_observers or scenario.duration is None:
-        return None
-    return np.arange(scenario.planner.waypoints) * (scenario.duration
-                                                     / (scenario.planner.waypoints - 1))
 
 
 def straight_line(start: ArrayLike, goal: ArrayLike, n_waypoints: int) -> np.ndarray:
