@@ -1,6 +1,6 @@
 """The compiled rules of what an observer sees: one numba kernel per observer model.
 
-These are the only definitions of the rules (docs/method.md section 2); `visibility` packs a
+These are the only definitions of the rules (docs/method.md section 2); `view_model` packs a
 scenario for them and every consumer (beliefs, scores, the DUBIOUS cost, the direct planner,
 live beliefs) takes its masks from there. Every kernel works on a batch of paths (B, N, 2) and
 writes into a mask (O, B, N) the caller owns, so one call serves all observers of a model.
@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from dubious_sim.observers import occlusion
+from dubious_sim.observers import occlusion, sight_tables
 
 # ----------------------------------------------------------------------------------------------
 # Region observers: the paper's model, a closed simple polygon.
@@ -145,7 +145,7 @@ def sensor_masks(points, poses, ranges, half_sin, half_cos, full, tolerances, se
         polygons, counts, convex, normals, offsets, obstacle_tolerances: the view-blocking
             obstacles (see `occlusion.convex_blocks`, `occlusion.general_blocks`).
         static_gaps, static_starts, static_q, static_near2, static_far2: each static sensor's
-            sight table (`occlusion.static_tables`).
+            sight table (`sight_tables.sight_tables`).
         out: (O, B, N) bool, written in place.
     """
     n_paths, n_steps = points.shape[0], points.shape[1]
@@ -157,14 +157,14 @@ def sensor_masks(points, poses, ranges, half_sin, half_cos, full, tolerances, se
         reach = ranges[s] + tol
         if sensor_moving[s] and n_obstacles > 0:
             # A table for each of its poses (each step, or each point: then one bin).
-            bins = occlusion.MOVING_BINS if pose_paths == 1 else 1
+            bins = sight_tables.MOVING_BINS if pose_paths == 1 else 1
             n_poses = pose_paths * pose_steps
             g = np.empty((n_poses, n_obstacles, v_max))
             st = np.empty((n_poses, bins + 1), dtype=np.int64)
             tq = np.empty((n_poses, bins * n_obstacles), dtype=np.int64)
             tn = np.empty((n_poses, bins * n_obstacles))
             tf = np.empty((n_poses, bins * n_obstacles))
-            occlusion.sight_tables(poses[s].reshape(n_poses, 4), polygons, counts, convex,
+            sight_tables.sight_tables(poses[s].reshape(n_poses, 4), polygons, counts, convex,
                                    normals, offsets, polygons, False, g, st, tq, tn, tf)
         else:
             bins = static_starts.shape[1] - 1
@@ -183,7 +183,7 @@ def sensor_masks(points, poses, ranges, half_sin, half_cos, full, tolerances, se
                     # arrays per point costs more than the test.
                     t = bp * pose_steps + jp if sensor_moving[s] else 0
                     d2 = dx * dx + dy * dy
-                    k = occlusion.angular_bin(occlusion.pseudo_angle(dx, dy), bins)
+                    k = sight_tables.angular_bin(sight_tables.pseudo_angle(dx, dy), bins)
                     for e in range(st[t, k], st[t, k + 1]):  # nearest first
                         if d2 < tn[t, e]:
                             break  # this obstacle and the rest begin farther than p
