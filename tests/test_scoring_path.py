@@ -32,7 +32,7 @@ def noisy_paths(s: Scenario, seed: int, k: int = 30, n: int = 40) -> np.ndarray:
 
 
 def oracle_evaluation(s: Scenario, paths: np.ndarray) -> tuple[np.ndarray, dict, np.ndarray]:
-    seen = visibility.visibility(paths, s.observers)
+    seen = visibility.masks(s, paths)
     b = oracle.beliefs(paths, seen, s.goal_positions, s.log_prior)
     found = oracle.score(b, seen, s.true_index, s.decoy_index)
     return b, found, oracle.objective(s.motives, found["legibility"])

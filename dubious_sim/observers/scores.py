@@ -23,7 +23,7 @@ from dubious_sim.observers.belief import (
     timed_remaining_steps,
 )
 from dubious_sim.observers.objectives import Objectives
-from dubious_sim.observers.visibility import masks
+from dubious_sim.observers.visibility import masks, waypoint_times
 from dubious_sim.world.distances import goal_sq_distances, reference_length
 from dubious_sim.world.scenario import Scenario
 
@@ -160,10 +160,13 @@ def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None 
         scenario: the scenario (goals, observers, prior, obstacles).
         paths: shape (..., N, 2), [m], e.g. (N, 2) or (K, N, 2).
         times: when each of the N points is passed, shape (N,), [s]: where moving observers
-            are when they look (docs/method.md section 10); None for static observers.
+            are when they look (docs/method.md section 10); by default the schedule
+            `visibility.waypoint_times` (used only when an observer moves).
         remaining: r_j per point, shape (N,) or (..., N); default max(N - 1 - j, 1).
     """
     paths = np.asarray(paths, dtype=float)
+    if times is None:
+        times = waypoint_times(scenario, paths.shape[-2])
     visible = masks(scenario, paths, times=times)  # (O, ..., N)
     if remaining is None:
         remaining = remaining_steps(paths.shape[-2])

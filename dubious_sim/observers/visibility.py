@@ -1,121 +1,161 @@
-"""Which points each observer sees: closed point-in-polygon tests, vectorised (numpy only).
+"""The visibility stage: which observer sees which point, as boolean masks (docs/method.md
+section 2).
 
-Kept apart from `scenario.py` (which uses shapely to validate regions) so the planner's hot path
-never touches shapely objects; `tests/test_visibility.py` checks it against shapely.
+`masks` is the one entry point: beliefs, scores, the DUBIOUS cost, the direct planner and the
+live beliefs all take their masks from it, and the rules themselves live once, compiled, in
+`view_rules`. A hot loop packs the scenario once (`view_model`) and calls `model_masks`.
+The packing's names are re-exported here, the stage's one front door.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import numpy as np
 import shapely
 
+from dubious_sim.observers import view_rules
+from dubious_sim.observers.view_model import (
+    BOUNDARY_TOLERANCE,
+    ViewModel,
+    edge_tolerance,
+    is_box,
+    pack,
+    sensor_poses,
+    sensor_tolerance,
+    view_model,
+)
 from dubious_sim.world.scenario import Observer, Scenario
 
-# Points this close to an edge count as on it (closed regions, SPEC 1): relative to the size of
-# the region, so that moving a scenario rigidly does not change what counts as the boundary.
-BOUNDARY_TOLERANCE = 1e-9
+__all__ = ["BOUNDARY_TOLERANCE", "ViewModel", "edge_tolerance", "in_polygon", "is_box", "masks",
+           "model_masks", "pack", "sees_everything", "sensor_tolerance", "view_model",
+           "waypoint_times"]
 
+def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = None
+          ) -> np.ndarray:
+    """Which observer sees which point (docs/method.md section 2).
 
-def is_box(polygon: np.ndarray) -> bool:
-    """True when the polygon (V, 2) is an axis-aligned rectangle (4 corners, any order/turn)."""
-    a = np.asarray(polygon, dtype=float)
-    if a.shape != (4, 2):
-        return False
-    xs, ys = np.unique(a[:, 0]), np.unique(a[:, 1])
-    corners = {(float(x), float(y)) for x, y in a}
-    return len(xs) == 2 and len(ys) == 2 and corners == {(x, y) for x in xs for y in ys}
+    A region observer sees the points of its closed region. A sensor sees p iff |p - c| <=
+    range, the angle between p - c and its heading is <= fov / 2, and the sight line c -> p
+    passes through no view-blocking obstacle's interior (touching its boundary or running
+    along an edge does not block). A moving sensor is taken at its pose at each point's time.
 
+    Args:
+        scenario: the observers, and the obstacles that occlude sensors.
+        points: shape (..., N, 2), [m].
+        times: when each point is passed, shape (N,) or broadcastable to points.shape[:-1],
+            [s]; required when a sensor moves, checked and otherwise unused.
 
-def edge_tolerance(polygon: np.ndarray) -> float:
-    """Distance within which a point counts as on the boundary, [m].
+    Returns:
+        Boolean array, shape (O, ..., N).
 
-    1e-9 of the region's extent, plus a few ulps of its coordinates so that a boundary point
-    moved far away (rounded there) stays on the boundary; the second term changes with a
-    translation only by rounding-sized amounts.
+    Raises:
+        ValueError: points or times of the wrong shape, non-finite times, or a moving sensor
+            and no times.
     """
-    a = np.asarray(polygon, dtype=float)
-    extent = float(np.max(a.max(axis=0) - a.min(axis=0)))
-    return BOUNDARY_TOLERANCE * (1.0 + extent) + 8 * np.finfo(float).eps * float(np.max(np.abs(a)))
+    return model_masks(view_model(scenario), points, times=times)
+
+
+def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | None = None
+                ) -> np.ndarray:
+    """`masks` on a packed scenario (`view_model`): for loops that ask again and again.
+
+    Args:
+        model: from `view_model`.
+        points: shape (..., N, 2), [m].
+        times: as in `masks`.
+
+    Returns:
+        Boolean array, shape (O, ..., N).
+    """
+    points = np.asarray(points, dtype=float)
+    if points.ndim < 1 or points.shape[-1] != 2:
+        raise ValueError(f"points: shape {points.shape}; expected (..., N, 2)")
+    leading = points.shape[:-1]
+    n_steps = leading[-1] if leading else 1
+    batch = points.reshape(-1, n_steps, 2)
+    if not batch.flags.c_contiguous:
+        batch = np.ascontiguousarray(batch)
+    out = np.empty((model.n_observers, batch.shape[0], n_steps), dtype=bool)
+    if len(model.region_rows):
+        view_rules.region_masks(batch, model.polygons, model.counts, model.tolerances,
+                                model.boxes, model.rectangles, model.region_rows, out)
+    timed = None if times is None else _timed_poses(model, times, leading)
+    if model.moving and timed is None:
+        name = model.names[model.sensor_rows[[s.moving for s in model.sensors].index(True)]]
+        raise ValueError(f"observer {name!r} moves (sensor.path): masks need times, when "
+                         "each point is passed [s]")
+    if len(model.sensor_rows):
+        view_rules.sensor_masks(
+            batch, model.static_poses if timed is None else timed, model.ranges,
+            model.half_sin, model.half_cos, model.full, model.sensor_tolerances,
+            model.sensor_moving, model.sensor_rows, model.obstacle_polygons, model.obstacle_counts,
+            model.obstacle_convex, model.obstacle_normals, model.obstacle_offsets,
+            model.obstacle_tolerances, model.table_gaps, model.table_starts, model.table_q,
+            model.table_near2, model.table_far2, out)
+    return out.reshape((model.n_observers, *leading))
+
+
+def _timed_poses(model: ViewModel, times: np.ndarray, leading: tuple[int, ...]
+                 ) -> np.ndarray | None:
+    """Sensor poses at the points' times, (S, B_p, N_p, 4); None when no sensor moves."""
+    t = np.asarray(times, dtype=float)
+    try:
+        fits = np.broadcast_shapes(t.shape, leading) == leading
+    except ValueError:
+        fits = False
+    if not fits:
+        raise ValueError(f"times: shape {t.shape}; expected (N,) or a shape that broadcasts "
+                         f"to the points' {leading}")
+    if not np.all(np.isfinite(t)):
+        raise ValueError("times: expected finite times [s] (found NaN or infinity)")
+    if not model.moving:
+        return None
+    n_steps = leading[-1] if leading else 1
+    # One pose per step when every path has the same times (a schedule), else one per point.
+    rows = (np.broadcast_to(t, (1, n_steps)) if t.ndim <= 1
+            else np.broadcast_to(t, leading).reshape(-1, n_steps))
+    timed = sensor_poses(model.sensors, np.ascontiguousarray(rows).reshape(-1))
+    return timed.reshape(len(model.sensors), rows.shape[0], n_steps, 4)
+
+
+def waypoint_times(scenario: Scenario, n_waypoints: int) -> np.ndarray | None:
+    """When each waypoint is planned to be passed: t_j = j T / (N - 1), T = [task] duration,
+    [s], shape (N,) (docs/method.md section 10); None when no observer moves (then nothing
+    depends on time).
+
+    Raises:
+        ValueError: an observer moves and the scenario gives no duration (its default, 1.3 x
+            the minimum-time duration of the initial path, needs the timing stage and is not
+            wired in yet).
+    """
+    if not scenario.moving_observers:
+        return None
+    if scenario.duration is None:
+        name = next(o.name for o in scenario.observers if o.moving)
+        raise ValueError(f"observer {name!r} moves: planning and scoring need [task] duration "
+                         "(the default, 1.3 x the minimum-time duration of the initial path, "
+                         "is not available yet)")
+    return np.arange(n_waypoints) * (scenario.duration / (n_waypoints - 1))
 
 
 def in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """Closed point-in-polygon test.
+    """The closed point-in-polygon rule of a region observer, for one polygon.
 
     Args:
         points: query points, shape (..., 2), [m].
         polygon: vertices of a simple polygon, shape (V, 2), [m], ring not repeated.
 
     Returns:
-        Boolean array, shape (...): True inside or on the boundary.
+        Boolean array, shape (...): True inside or on the boundary (within its band).
     """
-    p = np.asarray(points, dtype=float)
-    px, py = p[..., 0], p[..., 1]
-    a = np.asarray(polygon, dtype=float)
-    tol = edge_tolerance(a)
-    (xmin, ymin), (xmax, ymax) = a.min(axis=0) - tol, a.max(axis=0) + tol
-    in_box = (px >= xmin) & (px <= xmax) & (py >= ymin) & (py <= ymax)
-    if is_box(a):
-        # A rectangle with its boundary band: the same rule as the compiled cost kernel.
-        return in_box
-    tol2 = tol * tol
-    inside = np.zeros(px.shape, dtype=bool)
-    on_edge = np.zeros(px.shape, dtype=bool)
-    # A loop over the few edges, each step vectorised over every point.
-    for (ax, ay), (bx, by) in zip(a, np.roll(a, -1, axis=0), strict=True):
-        ex, ey = bx - ax, by - ay
-        rx, ry = px - ax, py - ay
-        # Crossing number (even-odd rule), half-open in y so a vertex counts once.
-        if ey != 0.0:
-            straddles = (ay > py) != (by > py)
-            inside ^= straddles & (rx < ry * (ex / ey))
-        # On the edge: squared distance to the segment within tolerance.
-        length2 = ex * ex + ey * ey  # 0 for a repeated vertex: the distance to it
-        s = np.clip((rx * ex + ry * ey) / length2, 0.0, 1.0) if length2 > 0.0 else 0.0
-        dx, dy = rx - s * ex, ry - s * ey
-        on_edge |= dx * dx + dy * dy <= tol2
-    # Outside the tolerance-widened bounding box nothing is inside or near an edge.
-    return in_box & (inside | on_edge)
-
-
-def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = None
-          ) -> np.ndarray:
-    """The visibility stage: which observer sees which point (docs/method.md section 2).
-
-    Every consumer (beliefs, scores, the DUBIOUS cost, the direct planner, live beliefs) takes
-    its masks from here: one definition per observer model.
-
-    Args:
-        scenario: the observers (and obstacles, which occlude sensors).
-        points: shape (..., N, 2), [m].
-        times: when each of the N points is passed, shape (N,), [s]; needed only when an
-            observer moves (its pose is taken at each point's time).
-
-    Returns:
-        Boolean array, shape (O, ..., N).
-    """
-    if any(o.sensor is not None for o in scenario.observers):
-        raise NotImplementedError("sensor observers: visibility model not built yet")
-    return visibility(points, scenario.observers)
-
-
-def visibility(points: np.ndarray, observers: Sequence[Observer]) -> np.ndarray:
-    """Which observer sees which point.
-
-    Args:
-        points: shape (..., 2), [m].
-        observers: O observers.
-
-    Returns:
-        Boolean array, shape (O, ...).
-    """
-    return np.stack([in_polygon(points, o.region_array) for o in observers])
+    region = tuple((float(x), float(y)) for x, y in np.asarray(polygon, dtype=float))
+    model = pack((Observer(name="region", motive=0.0, region=region),), ())
+    points = np.asarray(points, dtype=float)
+    return model_masks(model, points.reshape(*points.shape[:-1], 1, 2))[0, ..., 0]
 
 
 def sees_everything(observer: Observer, bounds: tuple[float, float, float, float]) -> bool:
     """True for a "full-observability" observer: its region covers all of E (docs/method.md
-    section 3). A sensor never counts: obstacles and its range bound what it sees."""
+    section 4). A sensor never counts: obstacles and its range bound what it sees."""
     if observer.region is None:
         return False
     return bool(shapely.Polygon(observer.region).covers(shapely.box(*bounds)))
