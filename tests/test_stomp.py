@@ -1,4 +1,5 @@
-"""STOMP on toy costs: matrices, endpoints, bounds, determinism, descent, trace, validation."""
+"""STOMP on toy costs: matrices, endpoints, bounds, determinism, descent, trace, validation;
+the compiled loop against the numpy loop it replaced; the fixed prefix of a warm replan."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+import stomp_oracle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -151,6 +153,59 @@ def test_minmax_with_equal_costs_moves_by_m_times_mean_noise():
     assert np.abs(result.path[1:-1] - STRAIGHT[1:-1]).max() > 1e-4  # it did move
     np.testing.assert_allclose(result.path[1:-1], expected, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(seen[0].path, result.path)
+
+
+# --- the compiled loop is the numpy loop it replaced ---------------------------------------
+
+
+def wavy_cost(paths: np.ndarray) -> np.ndarray:
+    """A cost with features everywhere, so that the weights differ between waypoints, (K, N)."""
+    return np.sin(3.0 * paths[..., 0]) * np.cos(2.0 * paths[..., 1]) + 0.1 * paths[..., 1] ** 2
+
+
+def assert_same_as_oracle(initial, config, seed, bounds):
+    result = optimise(initial, wavy_cost, config, np.random.default_rng(seed), bounds=bounds)
+    path, costs, steps = stomp_oracle.optimise(
+        initial, wavy_cost, config, np.random.default_rng(seed), bounds=bounds)
+    np.testing.assert_array_equal(result.path, path)
+    np.testing.assert_array_equal(result.costs, costs)
+    np.testing.assert_array_equal(result.steps, steps)
+    return result
+
+
+@pytest.mark.parametrize("weighting", WEIGHTINGS)
+def test_paper_settings_give_the_numpy_loops_bits(weighting):
+    """N 40, K 100: 80 iterations cross the compiled loop's blocks of standard normals."""
+    config = PlannerSettings(iterations=80, weighting=weighting, noise_divisor=100.0)
+    result = assert_same_as_oracle(STRAIGHT, config, 11, BOUNDS)
+    assert np.abs(result.path - STRAIGHT).max() > 0.1  # it moved: the bits were exercised
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    n_waypoints=st.integers(3, 60),
+    rollouts=st.integers(1, 120),
+    weighting=st.sampled_from(WEIGHTINGS),
+    temperature=st.sampled_from([1e-300, 1e-3, 0.1, 3.0]),
+    tight=st.booleans(),
+    tolerance=st.sampled_from([0.0, 1e-3]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_any_setting_gives_the_numpy_loops_bits(n_waypoints, rollouts, weighting, temperature,
+                                                tight, tolerance, seed):
+    initial = np.column_stack([np.linspace(0.0, 4.0, n_waypoints), np.zeros(n_waypoints)])
+    bounds = (-0.1, -0.05, 4.0, 0.05) if tight else BOUNDS  # tight: the clips are active
+    config = PlannerSettings(iterations=12, rollouts=rollouts, weighting=weighting,
+                             temperature=temperature, noise_divisor=100.0, tolerance=tolerance)
+    assert_same_as_oracle(initial, config, seed, bounds)
+
+
+def test_one_block_of_normals_is_the_stream_of_many_draws():
+    """What drawing the normals in blocks of iterations relies on."""
+    block, single = np.random.default_rng(5), np.random.default_rng(5)
+    drawn = block.standard_normal((7, 100, 2, 38))
+    np.testing.assert_array_equal(drawn, [single.standard_normal((100, 2, 38)) for _ in range(7)])
+    np.testing.assert_array_equal(block.standard_normal(3), single.standard_normal(3))
 
 
 # --- invariants ---------------------------------------------------------------------------

@@ -1,4 +1,8 @@
-"""STOMP: stochastic trajectory optimisation of the interior waypoints of a 2-D path (SPEC 5)."""
+"""STOMP: stochastic trajectory optimisation of the interior waypoints of a 2-D path.
+
+The method is docs/method.md section 6; the compiled arithmetic of an iteration lives in
+`stomp_kernels`.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +15,7 @@ from numbers import Integral
 
 import numpy as np
 
+from dubious_sim.planning import stomp_kernels
 from dubious_sim.world.scenario import PlannerSettings
 
 
@@ -42,7 +47,8 @@ class StompResult:
     """Outcome and trace of one `optimise` run."""
 
     path: np.ndarray
-    """Final path, shape (N, 2), [m]; its endpoints are those of the initial path, bit for bit."""
+    """Final path, shape (N, 2), [m]; its fixed prefix and last waypoint are those of the
+    initial path, bit for bit."""
     status: Status
     """Why the run stopped."""
     iterations: int
@@ -72,17 +78,17 @@ class SmoothingMatrices:
     """R^-1 with each column divided by its maximum and by n, shape (n, n)."""
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=64)  # a closed loop uses one per length of the free block
 def smoothing_matrices(n_waypoints: int) -> SmoothingMatrices:
     """Computes (once per N) the matrices STOMP needs for paths of `n_waypoints` >= 3."""
     n = n_waypoints - 2
     A = np.zeros((n_waypoints, n))
     columns = np.arange(n)
-    A[columns, columns], A[columns + 1, columns], A[columns + 2, columns] = 1.0, -2.0, 1.0  # SPEC 5
-    R = A.T @ A  # SPEC 5
+    A[columns, columns], A[columns + 1, columns], A[columns + 2, columns] = 1.0, -2.0, 1.0
+    R = A.T @ A  # docs/method.md section 6
     R_inv = np.linalg.inv(R)
     R_inv = 0.5 * (R_inv + R_inv.T)  # exactly symmetric, so the Cholesky factor exists
-    M = R_inv / R_inv.max(axis=0) / n  # SPEC 5
+    M = R_inv / R_inv.max(axis=0) / n
     arrays = A, R, R_inv, np.linalg.cholesky(R_inv), M
     for array in arrays:
         array.setflags(write=False)
@@ -96,22 +102,34 @@ def optimise(
     rng: np.random.Generator,
     *,
     bounds: tuple[float, float, float, float],
+    fixed: int = 0,
     snapshots: Sequence[int] = (),
     callback: Callable[[IterLog], None] | None = None,
 ) -> StompResult:
-    """Minimises the summed per-waypoint cost of a path with STOMP (SPEC 5).
+    """Minimises the summed per-waypoint cost of a path with STOMP (docs/method.md section 6).
 
     Each iteration calls `cost` once, on the K noisy rollouts stacked with the current path as
     the last row, so the trace costs nothing extra. Nothing is printed.
 
+    With `fixed` = m > 0 (closed-loop replanning, docs/method.md section 10) waypoints 0..m stay
+    as they are in `initial` and only m+1..N-2 move; the cost still sees whole paths. The free
+    block with its fixed neighbours q_m and q_{N-1} is treated as a path of N - m waypoints:
+    its smoothing matrices are `smoothing_matrices(N - m)`, which is the block of R over the
+    free waypoints, so the noise is STOMP's noise on the whole interior conditioned on zero
+    noise at the fixed waypoints.
+
     Args:
-        initial: Starting path, shape (N, 2), [m], N >= 3, inside `bounds`; its first and last
-            waypoints stay fixed.
+        initial: Starting path, shape (N, 2), [m], N >= 3, inside `bounds`: the straight line,
+            or any feasible path (a warm start, e.g. the previous plan with its executed prefix).
+            Its waypoints 0..fixed and its last one stay fixed, bit for bit.
         cost: Maps paths (K + 1, N, 2) [m] to finite per-waypoint costs (K + 1, N). It may keep
             the array it is given: each call gets a fresh one.
         settings: STOMP settings.
-        rng: The only source of randomness; the same state gives the same path, bit for bit.
+        rng: The only source of randomness; the same state gives the same path, bit for bit. Its
+            standard normals are drawn in blocks of iterations, so after an early stop it may
+            have advanced further than the iterations done needed.
         bounds: The environment (xmin, ymin, xmax, ymax), [m]; every waypoint is kept inside.
+        fixed: m, the last waypoint of the fixed prefix, in [0, N - 3] (0: only the start).
         snapshots: Iterations in [0, settings.iterations] at which to keep a copy of the path.
         callback: Called with an `IterLog` after every update.
 
@@ -119,50 +137,56 @@ def optimise(
         The final path, why the run stopped, the cost and step traces and the snapshots.
 
     Raises:
-        ValueError: On a bad `initial`, `bounds` or `snapshots` (before any iteration), or when
-            `cost` returns the wrong shape or a non-finite value.
+        ValueError: On a bad `initial`, `bounds`, `fixed` or `snapshots` (before any iteration),
+            or when `cost` returns the wrong shape or a non-finite value.
         TypeError: If `rng` is not a `numpy.random.Generator`.
     """
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"rng is a {type(rng).__name__}: must be a numpy.random.Generator")
     path = _validated_path(initial, bounds)
+    first = _validated_fixed(fixed, path.shape[0]) + 1
     wanted = _validated_snapshots(snapshots, settings.iterations)
     n_waypoints, K = path.shape[0], settings.rollouts
-    n = n_waypoints - 2
-    matrices = smoothing_matrices(n_waypoints)
-    # Inside the loop x and y are kept as planes, shape (..., 2, n), so that every array
-    # operation runs along the waypoints; only the cost's input is laid out as (K + 1, N, 2).
+    n = n_waypoints - 1 - first
+    matrices = smoothing_matrices(n_waypoints - first + 1)
     # Rows of a (2K, n) standard-normal draw times L^T are samples of N(0, R^-1 / divisor).
-    noise_factor_t = matrices.noise_factor.T / math.sqrt(settings.noise_divisor)  # SPEC 5
+    noise_factor_t = matrices.noise_factor.T / math.sqrt(settings.noise_divisor)
     smoothing_t = np.ascontiguousarray(matrices.M.T)
-    lower = np.broadcast_to(np.array(bounds[:2], dtype=float)[:, None], (K, 2, n)).copy()
-    upper = np.broadcast_to(np.array(bounds[2:], dtype=float)[:, None], (K, 2, n)).copy()
-    theta = path[1:-1].T.copy()
+    box = np.array(bounds, dtype=float)
+    minmax = settings.weighting == "minmax"
+    theta = path[first:-1].T.copy()
+    eps = np.empty((K, 2, n))
+    Z = np.empty((K, n))
+    weighted = np.empty((2, n))
     costs = np.empty(settings.iterations)
     steps = np.empty(settings.iterations)
     kept = {0: path.copy()} if 0 in wanted else {}
     status, iteration = Status.COMPLETED, 0
+    # One draw of shape (B, K, 2, n) is the same stream as B draws of (K, 2, n); blocks of
+    # about 2 MB save numpy's per-call overhead without holding a whole plan's noise.
+    block = max(1, min(64, 2**18 // (K * 2 * n)))
+    normals = np.empty((0, K, 2, n))
 
     while iteration < settings.iterations:
-        z = rng.standard_normal((K, 2, n))
-        noisy = theta + (z.reshape(2 * K, n) @ noise_factor_t).reshape(K, 2, n)  # SPEC 5
-        np.minimum(np.maximum(noisy, lower, out=noisy), upper, out=noisy)  # clip into E
-        eps = noisy - theta  # the noise actually applied, SPEC 5
+        b = iteration % block
+        if b == 0:
+            normals = rng.standard_normal((min(block, settings.iterations - iteration), K, 2, n))
+        # The two products stay BLAS calls and exp stays numpy's: faster than compiled loops
+        # here, and they keep the roundings of the numpy loop the paper's plans were made with
+        # (numpy's exp is not libm's on every machine); docs/method.md section 13.
+        noise = (normals[b].reshape(2 * K, n) @ noise_factor_t).reshape(K, 2, n)
         paths = np.empty((K + 1, n_waypoints, 2))
-        paths[:, 0], paths[:, -1], paths[K, 1:-1] = path[0], path[-1], path[1:-1]
-        paths[:K, 1:-1, 0], paths[:K, 1:-1, 1] = noisy[:, 0], noisy[:, 1]
-        F = _evaluated(cost, paths, iteration)
-        weights = _unnormalised_weights(F[:K, 1:-1], settings)
-        # sum_k P_k eps_k, normalising P after the sum: (2, n) divisions instead of (K, n).
-        weighted_eps = np.einsum("kn,kdn->dn", weights, eps) / weights.sum(axis=0)
-        previous = theta
-        theta = theta + weighted_eps @ smoothing_t  # SPEC 5: theta += M @ sum_k P_k eps_k
-        np.minimum(np.maximum(theta, lower[0], out=theta), upper[0], out=theta)  # SPEC 5
-        moved = theta - previous
-        step = float(np.hypot(moved[0], moved[1]).max())
-        costs[iteration], steps[iteration] = F[K].sum(), step
+        stomp_kernels.rollouts(theta, noise, box, path, first, paths, eps)
+        F = _evaluated(cost, paths)
+        finite, costs[iteration] = stomp_kernels.shifted_costs(
+            F, first, minmax, settings.temperature, Z)
+        if not finite:
+            raise ValueError(f"cost returned a non-finite value at iteration {iteration + 1}")
+        np.exp(Z, out=Z)
+        stomp_kernels.weighted_noise(Z, eps, weighted)
+        step = stomp_kernels.apply_update(theta, weighted @ smoothing_t, box, path, first)
+        steps[iteration] = step
         iteration += 1
-        path[1:-1] = theta.T
         if iteration in wanted:
             kept[iteration] = path.copy()
         if callback is not None:
@@ -176,36 +200,11 @@ def optimise(
     )
 
 
-def _unnormalised_weights(S: np.ndarray, settings: PlannerSettings) -> np.ndarray:
-    """Rollout weights per waypoint, shape (K, n), up to a positive factor per column (SPEC 5).
-
-    Args:
-        S: Costs of the K rollouts at the n interior waypoints, shape (K, n).
-        settings: Gives the weighting and the temperature lambda.
-    """
-    low = S.min(axis=0)
-    Z = low - S
-    # Z <= 0; dividing by a tiny lambda may overflow to -inf, whose exp is the right weight 0.
-    with np.errstate(over="ignore"):
-        if settings.weighting == "softmax":
-            # P = softmax_k(-S / lambda), shifted by the column minimum of S: no overflow.
-            Z /= settings.temperature  # not *= 1/lambda: that is inf for a tiny lambda
-        else:  # minmax: P ~ exp(-(S - min S) / (lambda (max S - min S)))
-            span = S.max(axis=0) - low
-            # Where max == min every rollout gets exp(0): uniform weights. To [-1, 0] first:
-            # lambda * span may underflow.
-            Z /= np.where(span > 0.0, span, 1.0)
-            Z /= settings.temperature
-    return np.exp(Z, out=Z)
-
-
-def _evaluated(cost: Callable[[np.ndarray], np.ndarray], paths: np.ndarray, iteration: int):
-    """Calls `cost` on paths (K + 1, N, 2) and checks it returned finite costs (K + 1, N)."""
-    F = np.asarray(cost(paths), dtype=float)
+def _evaluated(cost: Callable[[np.ndarray], np.ndarray], paths: np.ndarray) -> np.ndarray:
+    """Calls `cost` on paths (K + 1, N, 2); checks it returned shape (K + 1, N)."""
+    F = np.ascontiguousarray(cost(paths), dtype=float)
     if F.shape != paths.shape[:2]:
         raise ValueError(f"cost returned shape {F.shape}: must be {paths.shape[:2]}")
-    if not np.isfinite(F).all():
-        raise ValueError(f"cost returned a non-finite value at iteration {iteration + 1}")
     return F
 
 
@@ -225,6 +224,17 @@ def _validated_path(initial: np.ndarray, bounds: tuple[float, float, float, floa
             f"initial[{j}] = {path[j].tolist()}: must lie inside bounds {box.tolist()}"
         )
     return path
+
+
+def _validated_fixed(fixed: int, n_waypoints: int) -> int:
+    """Returns `fixed` after checking it leaves at least one free waypoint."""
+    if (
+        not isinstance(fixed, Integral)
+        or isinstance(fixed, bool)
+        or not 0 <= fixed <= n_waypoints - 3
+    ):
+        raise ValueError(f"fixed = {fixed!r}: must be an integer in [0, {n_waypoints - 3}]")
+    return int(fixed)
 
 
 def _validated_snapshots(snapshots: Sequence[int], iterations: int) -> frozenset[int]:
