@@ -362,6 +362,83 @@ def test_zero_tolerance_runs_every_iteration():
     assert result.costs.shape == result.steps.shape == (FAST.iterations,)
 
 
+# --- a fixed prefix and a warm start (closed-loop replanning) ------------------------------
+
+ARC = np.column_stack([4.0 * S, 1.5 * np.sin(np.pi * S)])
+"""A warm start: a curved path, as a previous plan would be."""
+
+
+def test_fixed_prefix_and_last_waypoint_are_kept_bit_for_bit():
+    m = 12
+    cost = Recorder(bump_cost)
+    seen: list[IterLog] = []
+    result = optimise(ARC, cost, FAST, np.random.default_rng(0), bounds=BOUNDS, fixed=m,
+                      snapshots=(0, 10), callback=seen.append)
+    paths = [result.path, *result.snapshots.values()] + [log.path for log in seen]
+    paths += [p for batch in cost.inputs for p in batch]  # the cost sees whole paths
+    for path in paths:
+        np.testing.assert_array_equal(path[: m + 1], ARC[: m + 1])
+        np.testing.assert_array_equal(path[-1], ARC[-1])
+    assert all(batch.shape == (FAST.rollouts + 1, N, 2) for batch in cost.inputs)
+    np.testing.assert_array_equal(cost.inputs[0][-1], ARC)  # it starts where it was told
+    assert np.abs(result.path[m + 1 : -1] - ARC[m + 1 : -1]).min() > 0.0  # every free one moved
+    assert result.iterations == FAST.iterations
+
+
+@pytest.mark.parametrize("m", [0, 1, 5, 9])
+def test_free_block_matrices_are_the_block_of_r_over_the_free_waypoints(m):
+    """STOMP's R for the free block given its fixed neighbours is R's block over the free
+    waypoints, and its inverse is the covariance of the whole interior's noise given zero noise
+    at the fixed waypoints (the Schur complement)."""
+    whole, free = smoothing_matrices(12), smoothing_matrices(12 - m)
+    np.testing.assert_array_equal(free.R, whole.R[m:, m:])
+    S_ff, S_fp, S_pp = whole.R_inv[m:, m:], whole.R_inv[m:, :m], whole.R_inv[:m, :m]
+    conditional = S_ff - S_fp @ np.linalg.solve(S_pp, S_fp.T) if m else S_ff
+    np.testing.assert_allclose(free.R_inv, conditional, rtol=1e-9, atol=1e-9)
+
+
+def test_free_block_noise_has_covariance_of_its_own_r_inverse():
+    n_waypoints, m, K, divisor = 10, 4, 5000, 4.0
+    initial = np.column_stack([np.linspace(0.0, 1.0, n_waypoints), np.zeros(n_waypoints)])
+    cost = Recorder(lambda p: np.zeros(p.shape[:2]))
+    config = PlannerSettings(iterations=4, rollouts=K, noise_divisor=divisor)
+    optimise(initial, cost, config, np.random.default_rng(3), bounds=(-1e3, -1e3, 1e3, 1e3),
+             fixed=m)
+    eps = np.concatenate([batch[:K] - batch[K] for batch in cost.inputs])
+    assert not eps[:, : m + 1].any() and not eps[:, -1].any()
+    eps = eps[:, m + 1 : -1]
+    expected = smoothing_matrices(n_waypoints - m).R_inv / divisor
+    for d in range(2):
+        sample = eps[:, :, d].T @ eps[:, :, d] / len(eps)
+        assert np.linalg.norm(sample - expected) < 0.05 * np.linalg.norm(expected)
+
+
+def test_fixed_prefix_is_deterministic_and_zero_is_the_default():
+    def run(seed, **kwargs):
+        return optimise(ARC, bump_cost, FAST, np.random.default_rng(seed), bounds=BOUNDS,
+                        **kwargs)
+
+    first, again, other = run(7, fixed=20), run(7, fixed=20), run(8, fixed=20)
+    np.testing.assert_array_equal(first.path, again.path)
+    np.testing.assert_array_equal(first.costs, again.costs)
+    assert not np.array_equal(first.path, other.path)
+    np.testing.assert_array_equal(run(7, fixed=0).path, run(7).path)
+
+
+@pytest.mark.parametrize("m", [1, 19, N - 3])
+def test_free_block_descends_towards_the_bump(m):
+    """With the first m + 1 waypoints held. A short free block explores little (its noise
+    variance grows like its length to the fourth), hence the larger noise here."""
+    config = dataclasses.replace(FAST, noise_divisor=100.0)
+    result = optimise(STRAIGHT, bump_cost, config, np.random.default_rng(2), bounds=BOUNDS,
+                      fixed=m)
+    free = slice(m + 1, N - 1)
+    before = bump_cost(STRAIGHT)[free].sum()
+    assert bump_cost(result.path)[free].sum() < 0.25 * before
+    assert result.costs[-1] < result.costs[len(result.costs) // 2] < result.costs[0]
+    assert result.costs[0] == bump_cost(STRAIGHT).sum()
+
+
 # --- validation ---------------------------------------------------------------------------
 
 
@@ -405,6 +482,14 @@ def test_bad_config_is_rejected(field, value, message):
         ),
         ({"snapshots": (0, 51)}, "snapshots[1] = 51: must be an integer in [0, 50]"),
         ({"snapshots": (-1,)}, "snapshots[0] = -1: must be an integer in [0, 50]"),
+        ({"fixed": -1}, "fixed = -1: must be an integer in [0, 37]"),
+        ({"fixed": N - 2}, "fixed = 38: must be an integer in [0, 37]"),
+        ({"fixed": True}, "fixed = True: must be an integer in [0, 37]"),
+        ({"fixed": 2.0}, "fixed = 2.0: must be an integer in [0, 37]"),
+        (
+            {"initial": STRAIGHT[:3], "fixed": 1},
+            "fixed = 1: must be an integer in [0, 0]",
+        ),
     ],
 )
 def test_bad_input_is_rejected_before_any_cost_call(kwargs, message):
