@@ -4,6 +4,7 @@ the compiled loop against the numpy loop it replaced; the fixed prefix of a warm
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import numpy as np
 import pytest
@@ -153,6 +154,27 @@ def test_minmax_with_equal_costs_moves_by_m_times_mean_noise():
     assert np.abs(result.path[1:-1] - STRAIGHT[1:-1]).max() > 1e-4  # it did move
     np.testing.assert_allclose(result.path[1:-1], expected, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(seen[0].path, result.path)
+
+
+def noise_threads():
+    return [t for t in threading.enumerate() if t.name.startswith("stomp-noise")]
+
+
+def test_the_noise_thread_is_gone_when_optimise_returns_or_raises():
+    """The generator is the caller's again as soon as optimise is done with it."""
+    rng = np.random.default_rng(0)
+    optimise(STRAIGHT, bump_cost, FAST, rng, bounds=BOUNDS)
+    assert noise_threads() == []
+    config = PlannerSettings(iterations=1000, rollouts=30, tolerance=2e-3)  # stops early
+    assert optimise(STRAIGHT, bump_cost, config, rng, bounds=BOUNDS).status is Status.CONVERGED
+    assert noise_threads() == []
+
+    def failing(paths):
+        raise RuntimeError("the cost failed")
+
+    with pytest.raises(RuntimeError, match="the cost failed"):
+        optimise(STRAIGHT, failing, FAST, rng, bounds=BOUNDS)
+    assert noise_threads() == []
 
 
 # --- the compiled loop is the numpy loop it replaced ---------------------------------------

@@ -6,6 +6,7 @@ The method is docs/method.md section 6; the compiled arithmetic of an iteration 
 
 from __future__ import annotations
 
+import concurrent.futures
 import enum
 import functools
 import math
@@ -162,42 +163,91 @@ def optimise(
     steps = np.empty(settings.iterations)
     kept = {0: path.copy()} if 0 in wanted else {}
     status, iteration = Status.COMPLETED, 0
-    # One draw of shape (B, K, 2, n) is the same stream as B draws of (K, 2, n); blocks of
-    # about 2 MB save numpy's per-call overhead without holding a whole plan's noise.
-    block = max(1, min(64, 2**18 // (K * 2 * n)))
-    normals = np.empty((0, K, 2, n))
 
-    while iteration < settings.iterations:
-        b = iteration % block
-        if b == 0:
-            normals = rng.standard_normal((min(block, settings.iterations - iteration), K, 2, n))
-        # The two products stay BLAS calls and exp stays numpy's: faster than compiled loops
-        # here, and they keep the roundings of the numpy loop the paper's plans were made with
-        # (numpy's exp is not libm's on every machine); docs/method.md section 13.
-        noise = (normals[b].reshape(2 * K, n) @ noise_factor_t).reshape(K, 2, n)
-        paths = np.empty((K + 1, n_waypoints, 2))
-        stomp_kernels.rollouts(theta, noise, box, path, first, paths, eps)
-        F = _evaluated(cost, paths)
-        finite, costs[iteration] = stomp_kernels.shifted_costs(
-            F, first, minmax, settings.temperature, Z)
-        if not finite:
-            raise ValueError(f"cost returned a non-finite value at iteration {iteration + 1}")
-        np.exp(Z, out=Z)
-        stomp_kernels.weighted_noise(Z, eps, weighted)
-        step = stomp_kernels.apply_update(theta, weighted @ smoothing_t, box, path, first)
-        steps[iteration] = step
-        iteration += 1
-        if iteration in wanted:
-            kept[iteration] = path.copy()
-        if callback is not None:
-            callback(IterLog(iteration, path.copy(), float(costs[iteration - 1]), step))
-        if step < settings.tolerance:
-            status = Status.CONVERGED
-            break
+    with _NoiseAhead(rng, noise_factor_t, K, settings.iterations) as noises:
+        while iteration < settings.iterations:
+            paths = np.empty((K + 1, n_waypoints, 2))
+            stomp_kernels.rollouts(theta, noises.next(), box, path, first, paths, eps)
+            F = _evaluated(cost, paths)
+            finite, costs[iteration] = stomp_kernels.shifted_costs(
+                F, first, minmax, settings.temperature, Z)
+            if not finite:
+                raise ValueError(f"cost returned a non-finite value at iteration {iteration + 1}")
+            np.exp(Z, out=Z)  # numpy's exp: see _NoiseAhead on why BLAS and numpy stay
+            stomp_kernels.weighted_noise(Z, eps, weighted)
+            step = stomp_kernels.apply_update(theta, weighted @ smoothing_t, box, path, first)
+            steps[iteration] = step
+            iteration += 1
+            if iteration in wanted:
+                kept[iteration] = path.copy()
+            if callback is not None:
+                callback(IterLog(iteration, path.copy(), float(costs[iteration - 1]), step))
+            if step < settings.tolerance:
+                status = Status.CONVERGED
+                break
 
     return StompResult(
         path, status, iteration, costs[:iteration].copy(), steps[:iteration].copy(), kept
     )
+
+
+class _NoiseAhead:
+    """Each iteration's noise eps = z L^T / sqrt(divisor), made a block ahead in a helper thread.
+
+    The noise does not depend on the path, so a helper thread can draw the standard normals
+    (numpy's generator: the largest single cost of an iteration) and multiply them while the
+    loop evaluates the cost; numpy releases the GIL for both. Only the helper uses the
+    generator, block after block in iteration order, so the stream is the one a plain loop
+    would draw: one draw of shape (B, K, 2, n) is the same as B draws of (K, 2, n).
+
+    The product stays a BLAS call per iteration, and exp in the loop numpy's: a compiled loop
+    would be slower here, and would match their roundings only for some shapes (OpenBLAS picks
+    its kernel by shape; numpy's exp is Intel SVML's on this project's reference machine,
+    libm's elsewhere), so the plans would not keep the bits of the numpy loop they were made
+    with (docs/method.md section 13).
+    """
+
+    def __init__(self, rng: np.random.Generator, noise_factor_t: np.ndarray, K: int,
+                 iterations: int):
+        self._rng, self._factor, self._K = rng, noise_factor_t, K
+        n = noise_factor_t.shape[0]
+        # Blocks of about 0.5 MB: a short replan waits for little before its first iteration.
+        self._block = max(1, min(iterations, 2**16 // (K * 2 * n)))
+        self._left = iterations
+        self._pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="stomp-noise")
+        self._next_block = self._submit()
+        self._current: np.ndarray = np.empty((0, K, 2, n))
+        self._used = 0
+
+    def _submit(self) -> concurrent.futures.Future[np.ndarray] | None:
+        size = min(self._block, self._left)
+        self._left -= size
+        return self._pool.submit(self._draw, size) if size else None
+
+    def _draw(self, size: int) -> np.ndarray:
+        n = self._factor.shape[0]
+        z = self._rng.standard_normal((size, self._K, 2, n))
+        noise = np.empty_like(z)
+        for b in range(size):  # one (2K, n) product per iteration, as the numpy loop had
+            np.matmul(z[b].reshape(2 * self._K, n), self._factor,
+                      out=noise[b].reshape(2 * self._K, n))
+        return noise
+
+    def next(self) -> np.ndarray:
+        """The noise of the next iteration, shape (K, 2, n), [m]."""
+        if self._used == len(self._current):
+            assert self._next_block is not None, "more iterations than announced"
+            self._current, self._used = self._next_block.result(), 0
+            self._next_block = self._submit()
+        self._used += 1
+        return self._current[self._used - 1]
+
+    def __enter__(self) -> _NoiseAhead:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        # The generator is the caller's again only once the helper has finished with it.
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _evaluated(cost: Callable[[np.ndarray], np.ndarray], paths: np.ndarray) -> np.ndarray:
