@@ -169,12 +169,12 @@ def optimise(
             paths = np.empty((K + 1, n_waypoints, 2))
             stomp_kernels.rollouts(theta, noises.next(), box, path, first, paths, eps)
             F = _evaluated(cost, paths)
-            finite, costs[iteration] = stomp_kernels.shifted_costs(
-                F, first, minmax, settings.temperature, Z)
-            if not finite:
+            if not stomp_kernels.shifted_costs(F, first, minmax, settings.temperature, Z):
                 raise ValueError(f"cost returned a non-finite value at iteration {iteration + 1}")
-            np.exp(Z, out=Z)  # numpy's exp: see _NoiseAhead on why BLAS and numpy stay
-            stomp_kernels.weighted_noise(Z, eps, weighted)
+            costs[iteration] = F[K].sum()
+            # numpy's exp and sum, for their roundings: see _NoiseAhead on why numpy stays.
+            np.exp(Z, out=Z)
+            stomp_kernels.weighted_noise(Z, Z.sum(axis=0), eps, weighted)
             step = stomp_kernels.apply_update(theta, weighted @ smoothing_t, box, path, first)
             steps[iteration] = step
             iteration += 1
