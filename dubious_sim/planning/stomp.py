@@ -126,9 +126,10 @@ def optimise(
         cost: Maps paths (K + 1, N, 2) [m] to finite per-waypoint costs (K + 1, N). It may keep
             the array it is given: each call gets a fresh one.
         settings: STOMP settings.
-        rng: The only source of randomness; the same state gives the same path, bit for bit. Its
-            standard normals are drawn in blocks of iterations, so after an early stop it may
-            have advanced further than the iterations done needed.
+        rng: The only source of randomness; the same state gives the same path, bit for bit.
+            While `optimise` runs, a helper thread draws its standard normals, in blocks of
+            iterations: do not use it elsewhere meanwhile; after an early stop it may have
+            advanced further than the iterations done needed.
         bounds: The environment (xmin, ymin, xmax, ymax), [m]; every waypoint is kept inside.
         fixed: m, the last waypoint of the fixed prefix, in [0, N - 3] (0: only the start).
         snapshots: Iterations in [0, settings.iterations] at which to keep a copy of the path.
