@@ -201,11 +201,11 @@ class _NoiseAhead:
     generator, block after block in iteration order, so the stream is the one a plain loop
     would draw: one draw of shape (B, K, 2, n) is the same as B draws of (K, 2, n).
 
-    The product stays a BLAS call per iteration, and exp in the loop numpy's: a compiled loop
-    would be slower here, and would match their roundings only for some shapes (OpenBLAS picks
-    its kernel by shape; numpy's exp is Intel SVML's on this project's reference machine,
-    libm's elsewhere), so the plans would not keep the bits of the numpy loop they were made
-    with (docs/method.md section 13).
+    The product stays a BLAS call per iteration, and exp and two sums in the loop numpy's: a
+    compiled loop would be slower here, and would match their roundings only for some shapes
+    (OpenBLAS picks its kernel by shape; numpy's exp is Intel SVML's on this project's
+    reference machine, libm's elsewhere), so the plans would not keep the bits of the numpy
+    loop they were made with (docs/method.md section 13).
     """
 
     def __init__(self, rng: np.random.Generator, noise_factor_t: np.ndarray, K: int,
@@ -228,11 +228,9 @@ class _NoiseAhead:
     def _draw(self, size: int) -> np.ndarray:
         n = self._factor.shape[0]
         z = self._rng.standard_normal((size, self._K, 2, n))
-        noise = np.empty_like(z)
-        for b in range(size):  # one (2K, n) product per iteration, as the numpy loop had
-            np.matmul(z[b].reshape(2 * self._K, n), self._factor,
-                      out=noise[b].reshape(2 * self._K, n))
-        return noise
+        # A stacked matmul is one BLAS product of shape (2K, n) per iteration, as the numpy
+        # loop had, in one call: the helper takes the GIL twice per block, not once per product.
+        return np.matmul(z.reshape(size, 2 * self._K, n), self._factor).reshape(z.shape)
 
     def next(self) -> np.ndarray:
         """The noise of the next iteration, shape (K, 2, n), [m]."""
@@ -253,10 +251,10 @@ class _NoiseAhead:
 
 def _evaluated(cost: Callable[[np.ndarray], np.ndarray], paths: np.ndarray) -> np.ndarray:
     """Calls `cost` on paths (K + 1, N, 2); checks it returned shape (K + 1, N)."""
-    F = np.ascontiguousarray(cost(paths), dtype=float)
+    F = np.asarray(cost(paths), dtype=float)
     if F.shape != paths.shape[:2]:
         raise ValueError(f"cost returned shape {F.shape}: must be {paths.shape[:2]}")
-    return F
+    return np.ascontiguousarray(F)
 
 
 def _validated_path(initial: np.ndarray, bounds: tuple[float, float, float, float]):
