@@ -51,7 +51,8 @@ def optimal_costs(points: np.ndarray, goals: np.ndarray, remaining: np.ndarray) 
 
 
 def beliefs(points: np.ndarray, visible: np.ndarray, goals: np.ndarray, log_prior: np.ndarray,
-            *, remaining: np.ndarray | None = None) -> np.ndarray:
+            *, remaining: np.ndarray | None = None,
+            sq_distances: np.ndarray | None = None) -> np.ndarray:
     """Each observer's belief over the goals after every step (SPEC 2, paper eq. 9).
 
     b(t)[G] ∝ P(G) exp(C*_G(f) - C*_G(m)), with f the first and m the latest visible step <= t;
@@ -63,6 +64,8 @@ def beliefs(points: np.ndarray, visible: np.ndarray, goals: np.ndarray, log_prio
         goals: goal positions, shape (n, 2), [m].
         log_prior: log P(G), shape (n,).
         remaining: r_j per step, shape (N,); default `remaining_steps(N)`.
+        sq_distances: d_G(q_j)^2, shape (..., N, n), [m^2] (geodesic around obstacles, from
+            `distances.goal_sq_distances`); default the squared Euclidean distance.
 
     Returns:
         Beliefs, shape (..., N, n): rows sum to 1, or are all 0 before the first visible step.
@@ -74,7 +77,11 @@ def beliefs(points: np.ndarray, visible: np.ndarray, goals: np.ndarray, log_prio
         remaining = remaining_steps(n_steps)
     # C*_G per goal, goal-major and flat: one contiguous row per goal makes the gathers of
     # C*(f) and C*(m) cheap 1-D takes (SPEC 2).
-    costs = np.moveaxis(optimal_costs(points, goals, remaining), -1, 0)  # (n, P..., N)
+    if sq_distances is None:
+        costs = np.moveaxis(optimal_costs(points, goals, remaining), -1, 0)  # (n, P..., N)
+    else:
+        costs = np.moveaxis(np.asarray(sq_distances, dtype=float) / (2.0 * remaining[:, None]),
+                            -1, 0)
     path_shape = costs.shape[1:-1]
     flat = costs.reshape(len(goals), -1)
     shape = np.broadcast_shapes((*path_shape, n_steps), visible.shape)  # (..., N)
@@ -96,7 +103,7 @@ def beliefs(points: np.ndarray, visible: np.ndarray, goals: np.ndarray, log_prio
 
 def live_beliefs(positions: np.ndarray, times: np.ndarray, visible: np.ndarray,
                  goals: np.ndarray, log_prior: np.ndarray, *, duration: float,
-                 n_waypoints: int) -> np.ndarray:
+                 n_waypoints: int, sq_distances: np.ndarray | None = None) -> np.ndarray:
     """Beliefs along an executed, timed path (SPEC 8, last bullet).
 
     The step index is j = t / dt_w with dt_w = duration / (N - 1), so r = max((duration - t) /
@@ -110,10 +117,12 @@ def live_beliefs(positions: np.ndarray, times: np.ndarray, visible: np.ndarray,
         log_prior: shape (n,).
         duration: trajectory duration [s].
         n_waypoints: N of the plan.
+        sq_distances: d_G^2 at the positions, shape (T, n), [m^2]; default Euclidean.
 
     Returns:
         Shape (O, T, n) (or (T, n) for a 1-D `visible`).
     """
     dt_w = duration / (n_waypoints - 1)
     remaining = np.maximum((duration - np.asarray(times, dtype=float)) / dt_w, 1.0)
-    return beliefs(positions, visible, goals, log_prior, remaining=remaining)
+    return beliefs(positions, visible, goals, log_prior, remaining=remaining,
+                   sq_distances=sq_distances)

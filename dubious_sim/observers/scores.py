@@ -11,6 +11,7 @@ import numpy as np
 
 from dubious_sim.observers.belief import beliefs, goal_max, goal_sum
 from dubious_sim.observers.visibility import visibility
+from dubious_sim.world.distances import goal_sq_distances
 from dubious_sim.world.scenario import Scenario
 
 FIRST_CORRECT_MARGIN = 0.05
@@ -113,7 +114,11 @@ def evaluate(scenario: Scenario, paths: np.ndarray) -> Evaluation:
     """
     paths = np.asarray(paths, dtype=float)
     visible = visibility(paths, scenario.observers)  # (O, ..., N)
-    belief = beliefs(paths, visible, scenario.goal_positions, scenario.log_prior)
+    # Geodesic goal distances around obstacles (docs/method.md section 9); without them the
+    # beliefs' own Euclidean arithmetic, so the paper's numbers keep their bits.
+    sq = goal_sq_distances(scenario, paths) if scenario.obstacles else None
+    belief = beliefs(paths, visible, scenario.goal_positions, scenario.log_prior,
+                     sq_distances=sq)
     scores = score(belief, visible, scenario.true_index, scenario.decoy_index)
     motives = np.array([o.motive for o in scenario.observers])
     return Evaluation(objective=objective(motives, scores.legibility), scores=scores,

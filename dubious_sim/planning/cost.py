@@ -87,21 +87,27 @@ def cost_model(scenario: Scenario, *, alpha: float, normalize: str) -> CostModel
     )
 
 
-def dubious_cost(model: CostModel, paths: np.ndarray) -> np.ndarray:
+def dubious_cost(model: CostModel, paths: np.ndarray, *,
+                 sq_distances: np.ndarray | None = None) -> np.ndarray:
     """Per-waypoint DUBIOUS cost F (SPEC 4).
 
     Args:
         model: from `cost_model`.
         paths: rollouts, shape (K, N, 2), [m].
+        sq_distances: d_G(q)^2 per waypoint and goal, shape (K, N, n), [m^2]
+            (`distances.goal_sq_distances`; geodesic around obstacles); None: Euclidean,
+            computed inside the kernel.
 
     Returns:
         F, shape (K, N); 0 where no observer sees the waypoint.
     """
     paths = np.ascontiguousarray(paths, dtype=float)
     remaining = remaining_steps(paths.shape[1])
+    given = sq_distances is not None
+    sq = np.ascontiguousarray(sq_distances, dtype=float) if given else np.zeros((1, 1, 1))
     return _cost_serial(paths, model.polygons, model.vertex_counts, model.tolerances,
                         model.boxes, model.is_box, model.goals, model.log_prior, model.targets,
-                        model.weights, model.divisors, remaining)
+                        model.weights, model.divisors, remaining, sq, given)
 
 
 @numba.njit(cache=True)
@@ -128,7 +134,7 @@ def _in_polygon(px, py, poly, count, tol):  # pragma: no cover - compiled
 
 
 def _cost_rows(paths, polygons, counts, tolerances, boxes, rectangles, goals, log_prior,
-               targets, weights, divisors, remaining):  # pragma: no cover - compiled
+               targets, weights, divisors, remaining, sq, given):  # pragma: no cover
     n_paths, n_steps = paths.shape[0], paths.shape[1]
     n_obs, n_goals = polygons.shape[0], goals.shape[0]
     total = np.zeros((n_paths, n_steps))
@@ -160,9 +166,12 @@ def _cost_rows(paths, polygons, counts, tolerances, boxes, rectangles, goals, lo
                 # target: b = 1 / sum_G exp(l_G - l_target), one exp fewer than a softmax, and an
                 # overflow only gives b = 1 / inf = 0, the right limit, never NaN.
                 for g in range(n_goals):
-                    dx = paths[k, j, 0] - goals[g, 0]
-                    dy = paths[k, j, 1] - goals[g, 1]
-                    c = (dx * dx + dy * dy) / (2.0 * remaining[j])
+                    if given:
+                        c = sq[k, j, g] / (2.0 * remaining[j])
+                    else:
+                        dx = paths[k, j, 0] - goals[g, 0]
+                        dy = paths[k, j, 1] - goals[g, 1]
+                        c = (dx * dx + dy * dy) / (2.0 * remaining[j])
                     if rank == 0:
                         first_cost[g] = c
                     logits[g] = first_cost[g] - c + log_prior[g]

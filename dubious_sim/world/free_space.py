@@ -1,0 +1,138 @@
+"""Free space F = E minus every obstacle grown by the robot's radius, and collision checks
+(docs/method.md section 9).
+
+A point q is in F when it lies in E and its distance to every obstacle is at least r; a path
+is collision-free when every segment [q_j, q_{j+1}] lies in F, which `segment_clearances`
+decides exactly (the distance of each segment to the obstacle polygons, compiled).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+
+from dubious_sim.world import clearance
+from dubious_sim.world.clearance import ObstacleArrays
+from dubious_sim.world.scenario import Obstacle, Scenario
+
+EXECUTION_MARGIN = 0.015
+"""Clearance the planners keep beyond r, [m]: the timed path strays up to 9 mm from the
+waypoint polyline at corners (docs/method.md section 11) and the tracker adds well under 1 mm,
+so a plan with this much room executes without touching an obstacle."""
+DRAWING_QUAD_SEGMENTS = 16
+"""Segments per quarter circle of the grown obstacles drawn or unioned with shapely."""
+
+
+@dataclass(frozen=True, eq=False)  # identity: one cached instance per world
+class FreeSpace:
+    """The world the robot moves in: E, the obstacles and the robot's radius."""
+
+    bounds: tuple[float, float, float, float]
+    """Environment E as [xmin, ymin, xmax, ymax], [m]."""
+    radius: float
+    """Robot radius r, [m]."""
+    obstacles: tuple[Obstacle, ...]
+    """The obstacles, in file order."""
+    arrays: ObstacleArrays
+    """The obstacles packed for the compiled kernels."""
+    tolerance: float
+    """Rounding allowance of clearance comparisons, [m]: 1e-9 of the map's size (plus r)."""
+
+    @property
+    def empty(self) -> bool:
+        """True without obstacles (F = E)."""
+        return not self.obstacles
+
+    def grown(self, margin: float = 0.0) -> shapely.Geometry:
+        """The union of the obstacles grown by r + margin (round corners), for drawing and
+        tests; the kernels use exact distances instead."""
+        polygons = [shapely.Polygon(o.polygon) for o in self.obstacles]
+        return shapely.buffer(shapely.union_all(polygons), self.radius + margin,
+                              quad_segs=DRAWING_QUAD_SEGMENTS)
+
+    def region(self) -> shapely.Geometry:
+        """F as a shapely geometry (holes and several parts allowed), for drawing and tests."""
+        return shapely.box(*self.bounds).difference(self.grown())
+
+
+def free_space(scenario: Scenario) -> FreeSpace:
+    """The scenario's free space (cached per bounds, obstacles and radius)."""
+    return _free_space(scenario.bounds, scenario.obstacles, scenario.robot.radius)
+
+
+@functools.lru_cache(maxsize=32)
+def _free_space(bounds: tuple[float, float, float, float], obstacles: tuple[Obstacle, ...],
+                radius: float) -> FreeSpace:
+    xmin, ymin, xmax, ymax = bounds
+    size = max(xmax - xmin, ymax - ymin, abs(xmin), abs(xmax), abs(ymin), abs(ymax))
+    return FreeSpace(bounds=bounds, radius=radius, obstacles=obstacles,
+                     arrays=clearance.pack(obstacles), tolerance=1e-9 * (size + radius))
+
+
+def clearances(space: FreeSpace, points: np.ndarray, *, cutoff: float = np.inf) -> np.ndarray:
+    """Signed distance of points to the nearest obstacle (negative inside one), [m].
+
+    Args:
+        space: from `free_space`.
+        points: shape (..., 2), [m].
+        cutoff: larger distances are reported as `cutoff`.
+
+    Returns:
+        Shape (...); `cutoff` everywhere without obstacles.
+    """
+    return clearance.point_clearance(space.arrays, points, cutoff=cutoff)
+
+
+def segment_clearances(space: FreeSpace, path: np.ndarray) -> np.ndarray:
+    """Distance of each segment [q_j, q_{j+1}] to the nearest obstacle (0 if it touches one).
+
+    Args:
+        space: from `free_space`.
+        path: waypoints, shape (..., N, 2), [m].
+
+    Returns:
+        Shape (..., N - 1), [m]; inf without obstacles.
+    """
+    return clearance.path_clearance(space.arrays, path)
+
+
+def in_bounds(space: FreeSpace, points: np.ndarray) -> np.ndarray:
+    """Whether each point (..., 2) lies in E (closed), shape (...)."""
+    p = np.asarray(points, dtype=float)
+    xmin, ymin, xmax, ymax = space.bounds
+    return (p[..., 0] >= xmin) & (p[..., 0] <= xmax) & (p[..., 1] >= ymin) & (p[..., 1] <= ymax)
+
+
+def collision_free(space: FreeSpace, path: np.ndarray, *, margin: float = 0.0) -> bool:
+    """Whether every waypoint lies in E and every segment keeps r + margin from the obstacles.
+
+    A segment that starts or ends at the path's first or last waypoint needs only as much room
+    as that waypoint has (at least r for a start and goal in F): the robot is at rest there, so
+    the timed path cannot stray from the segment.
+
+    Args:
+        space: from `free_space`.
+        path: waypoints, shape (N, 2), [m].
+        margin: extra room beyond r, [m]; 0 is the definition of F (docs/method.md section 9).
+    """
+    p = np.asarray(path, dtype=float)
+    if not in_bounds(space, p).all():
+        return False
+    if space.empty:
+        return True
+    return bool(np.all(segment_clearances(space, p) >= required_clearance(space, p, margin)))
+
+
+def required_clearance(space: FreeSpace, path: np.ndarray, margin: float) -> np.ndarray:
+    """Room each segment of `path` (N, 2) must keep from the obstacles, shape (N - 1,), [m]:
+    r + margin, less at the two end segments if the endpoint itself has less (never below r),
+    minus the rounding tolerance."""
+    p = np.asarray(path, dtype=float)
+    need = np.full(len(p) - 1, space.radius + margin)
+    ends = clearances(space, p[[0, -1]])
+    need[0] = min(need[0], max(ends[0], space.radius))
+    need[-1] = min(need[-1], max(ends[1], space.radius))
+    return need - space.tolerance
