@@ -55,7 +55,8 @@ def pack(obstacles: tuple[Obstacle, ...]) -> ObstacleArrays:
 
 def point_clearance(arrays: ObstacleArrays, points: np.ndarray, *,
                     cutoff: float = np.inf) -> np.ndarray:
-    """Signed distance from each point to the nearest obstacle: negative inside one, [m].
+    """Signed distance from each point to the nearest obstacle, [m]: inside one, minus the
+    depth into it (into the deepest one where obstacles overlap).
 
     Args:
         arrays: from `pack`.

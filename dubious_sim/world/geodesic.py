@@ -27,13 +27,16 @@ from dubious_sim.world.free_space import FreeSpace, free_space
 from dubious_sim.world.scenario import Scenario
 from dubious_sim.world.shortest_paths import Graph, graph
 
-MAX_GRID_POINTS = 2**16
+MAX_GRID_POINTS = 2**18
 """Grid points per goal (the grid spacing follows from E's area), about 1 MB of routes."""
 MIN_SPACING = 0.01
 """Finest grid spacing, [m]."""
 UNREACHABLE_FACTOR = 100.0
 """d_G of a point with no path to G (a pocket of F walled off): this many times E's
 diagonal, finite so that beliefs stay finite."""
+COARSE_STEP = 8
+"""Fine grid cells per coarse cell side: routes are found on the coarse grid first, and on the
+fine one only in coarse cells near an obstacle or whose corners disagree."""
 MIXED = -2
 """`GeodesicField.cells` entry of a cell whose corners have different routes."""
 _PROJECTIONS = 4
@@ -52,9 +55,9 @@ class GeodesicField:
     """Grid spacing (hx, hy), [m]."""
     routes: np.ndarray
     """Route of every grid point to each goal: a node index, V for G itself, -1 for no path,
-    int32, shape (ny, nx, n) (a point's routes side by side: one cache line per lookup)."""
+    int16, shape (ny, nx, n) (a point's routes side by side: one cache line per lookup)."""
     cells: np.ndarray
-    """The route all four corners of a grid cell share per goal, or `MIXED`, int32, shape
+    """The route all four corners of a grid cell share per goal, or `MIXED`, int16, shape
     (ny - 1, nx - 1, n): one lookup for most query points."""
     nodes: np.ndarray
     """Visibility-graph nodes, shape (V, 2), [m]."""
@@ -80,25 +83,73 @@ def _field(space: FreeSpace, goals: tuple[tuple[float, float], ...]) -> Geodesic
     xmin, ymin, xmax, ymax = space.bounds
     width, height = xmax - xmin, ymax - ymin
     h = max(math.sqrt(width * height / MAX_GRID_POINTS), MIN_SPACING)
-    nx, ny = max(2, math.ceil(width / h) + 1), max(2, math.ceil(height / h) + 1)
+    # Coarse cells of `step` x `step` fine ones, small enough (diagonal under 1.5 r) that a
+    # shadow of a grown obstacle (at least 2 r wide) cannot pass between their corners.
+    step = 1
+    while step < COARSE_STEP and 2 * step * h * math.sqrt(2.0) <= 1.5 * space.radius:
+        step *= 2
+    mx, my = max(1, math.ceil(width / (h * step))), max(1, math.ceil(height / (h * step)))
+    nx, ny = mx * step + 1, my * step + 1
     spacing = np.array([width / (nx - 1), height / (ny - 1)])
     xs, ys = xmin + spacing[0] * np.arange(nx), ymin + spacing[1] * np.arange(ny)
-    grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    a = space.arrays
-    inside, _ = _projected(grid, a.vertices, a.counts, a.boxes, space.radius, space.tolerance,
-                           np.asarray(space.bounds, dtype=float))
-    routes, _ = _best(inside, g.nodes, D, goal_xy, space.radius - space.tolerance,
-                      a.vertices, a.counts, a.boxes)
-    unreachable = UNREACHABLE_FACTOR * math.hypot(width, height)
-    routes = np.ascontiguousarray(routes.reshape(len(goals), ny, nx).transpose(1, 2, 0))
+    coarse = _routes(space, g, D, goal_xy, xs[::step], ys[::step])  # (my + 1, mx + 1, n)
+    corner = coarse[:-1, :-1]
+    agree = np.all((corner == coarse[1:, :-1]) & (corner == coarse[:-1, 1:])
+                   & (corner == coarse[1:, 1:]) & (corner >= 0), axis=-1)
+    # Where a cell meets the boundary of F, or holds a corner node, routes change on scales
+    # below a coarse cell. (Cells wholly inside a grown obstacle are never looked up: a query
+    # point there is first moved to the nearest point of F.)
+    centres = np.stack(np.meshgrid(xs[::step][:-1] + 0.5 * step * spacing[0],
+                                   ys[::step][:-1] + 0.5 * step * spacing[1]), axis=-1)
+    half_diagonal = 0.5 * step * float(np.hypot(*spacing))
+    room = clearance.point_clearance(space.arrays, centres)
+    near = np.abs(room - space.radius) <= half_diagonal + space.tolerance
+    if len(g.nodes):
+        cells = np.floor((g.nodes - [xmin, ymin]) / (step * spacing)).astype(int)
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                i = np.clip(cells[:, 0] + dx, 0, mx - 1)
+                j = np.clip(cells[:, 1] + dy, 0, my - 1)
+                near[j, i] = True
+    exact = ~agree | near  # (my, mx) coarse cells whose fine points are computed
+    routes = np.repeat(np.repeat(coarse[:-1, :-1], step, axis=0), step, axis=1)
+    routes = np.concatenate([routes, routes[-1:]], axis=0)
+    routes = np.ascontiguousarray(np.concatenate([routes, routes[:, -1:]], axis=1))
+    inner = np.repeat(np.repeat(exact, step, axis=0), step, axis=1)  # fine cells
+    fine = np.zeros((ny, nx), dtype=bool)  # every corner of those cells
+    for dy in (0, 1):
+        for dx in (0, 1):
+            fine[dy:ny - 1 + dy, dx:nx - 1 + dx] |= inner
+    rows, columns = np.nonzero(fine)
+    points = np.column_stack([xs[columns], ys[rows]])
+    routes[rows, columns] = _routes_at(space, g, D, goal_xy, points)
+    routes[::step, ::step] = coarse
     corner = routes[:-1, :-1]
     same = (corner == routes[1:, :-1]) & (corner == routes[:-1, 1:]) & (corner == routes[1:, 1:])
-    cells = np.ascontiguousarray(np.where(same, corner, MIXED).astype(np.int32))
-    out = GeodesicField(bounds=np.array(space.bounds, dtype=float),
-                        origin=np.array([xmin, ymin]), spacing=spacing, routes=routes,
-                        cells=cells, nodes=g.nodes,
-                        node_distances=D, goals=goal_xy, unreachable=unreachable)
-    return out
+    return GeodesicField(bounds=np.array(space.bounds, dtype=float),
+                         origin=np.array([xmin, ymin]), spacing=spacing, routes=routes,
+                         cells=np.ascontiguousarray(np.where(same, corner, MIXED)),
+                         nodes=g.nodes, node_distances=D, goals=goal_xy,
+                         unreachable=UNREACHABLE_FACTOR * math.hypot(width, height))
+
+
+def _routes(space: FreeSpace, g: Graph, D: np.ndarray, goals: np.ndarray, xs: np.ndarray,
+            ys: np.ndarray) -> np.ndarray:
+    """Routes on the grid xs x ys, shape (len(ys), len(xs), n)."""
+    points = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
+    return _routes_at(space, g, D, goals, points).reshape(len(ys), len(xs), len(goals))
+
+
+def _routes_at(space: FreeSpace, g: Graph, D: np.ndarray, goals: np.ndarray,
+               points: np.ndarray) -> np.ndarray:
+    """Route of each point (P, 2) to each goal, int16, shape (P, n); a point inside a grown
+    obstacle takes the route of the point of F it projects to."""
+    a = space.arrays
+    inside, _ = _projected(np.ascontiguousarray(points), a.vertices, a.counts, a.boxes,
+                           space.radius, space.tolerance, np.asarray(space.bounds, dtype=float))
+    routes, _ = _best(inside, g.nodes, D, goals, space.radius - space.tolerance, a.vertices,
+                      a.counts, a.boxes)
+    return routes.T.astype(np.int16)
 
 
 def node_distances(space: FreeSpace, g: Graph, goals: np.ndarray) -> np.ndarray:
@@ -304,16 +355,19 @@ def _query(points, moved, origin, spacing, routes, cells, nodes, node_distances,
                 d = _route_length(common, g, qx, qy, nodes, node_distances, goals,
                                   unreachable)
             else:
-                r00, r10 = routes[j, i, g], routes[j, i + 1, g]
-                r01, r11 = routes[j + 1, i, g], routes[j + 1, i + 1, g]
-                d = ((1.0 - u) * (1.0 - v) * _route_length(r00, g, qx, qy, nodes,
-                                                           node_distances, goals, unreachable)
-                     + u * (1.0 - v) * _route_length(r10, g, qx, qy, nodes, node_distances,
-                                                     goals, unreachable)
-                     + (1.0 - u) * v * _route_length(r01, g, qx, qy, nodes, node_distances,
-                                                     goals, unreachable)
-                     + u * v * _route_length(r11, g, qx, qy, nodes, node_distances, goals,
-                                             unreachable))
+                # Blend the corners' route lengths; a corner without a path (a pocket's
+                # edge) does not pull its neighbours' lengths towards `unreachable`.
+                d, total = 0.0, 0.0
+                for c in range(4):
+                    cx, cy = i + (c & 1), j + (c >> 1)
+                    route = routes[cy, cx, g]
+                    if route < 0:
+                        continue
+                    w = (u if c & 1 else 1.0 - u) * (v if c >> 1 else 1.0 - v)
+                    d += w * _route_length(route, g, qx, qy, nodes, node_distances, goals,
+                                           unreachable)
+                    total += w
+                d = d / total if total > 0.0 else unreachable
             d += extra
             out[p, g] = d * d
     return out

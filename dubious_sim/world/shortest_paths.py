@@ -11,11 +11,13 @@ required distance from every obstacle (the compiled exact test of `clearance`).
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+import shapely
 
 from dubious_sim.errors import ScenarioError
 from dubious_sim.world import clearance
@@ -248,7 +250,8 @@ def homotopy_starts(scenario: Scenario) -> tuple[StartPath, ...]:
     from_start = _distances(space, g, start)
     from_goal = _distances(space, g, goal)
     left = np.array([-(goal - start)[1], (goal - start)[0]])
-    seen = {_route_key(shortest_path(scenario))}
+    anchors = _anchors(scenario)
+    seen = {homotopy_class(first, anchors)}
     for k, obstacle in enumerate(scenario.obstacles):
         mine = np.flatnonzero((g.owners == k) & np.isfinite(from_start[0] + from_goal[0]))
         if not len(mine):
@@ -257,16 +260,14 @@ def homotopy_starts(scenario: Scenario) -> tuple[StartPath, ...]:
         for side, node in (("left", mine[np.argmax(reach)]), ("right", mine[np.argmin(reach)])):
             polyline = np.vstack([_walk(g, from_start, node, start)[:-1],
                                   _walk(g, from_goal, node, goal)[::-1]])
-            key = _route_key(polyline)
-            if key in seen:
-                continue
-            seen.add(key)
             path = resample(polyline, n)
             if _shortfall(space, path) > 0.0 and len(polyline) <= n:
                 path = resample_keeping_corners(polyline, n)
-            if _shortfall(space, path) <= 0.0:
-                starts.append(StartPath(f"{obstacle.name}:{side}", path,
-                                        polyline_length(path)))
+            key = homotopy_class(path, anchors)
+            if key in seen or _shortfall(space, path) > 0.0:
+                continue
+            seen.add(key)
+            starts.append(StartPath(f"{obstacle.name}:{side}", path, polyline_length(path)))
     return (starts[0], *sorted(starts[1:], key=lambda s: s.length))
 
 
@@ -325,9 +326,45 @@ def _route(space: FreeSpace, g: Graph, start: np.ndarray, goal: np.ndarray
     return np.vstack([_walk(g, tree, best, start), goal[None]])
 
 
-def _route_key(polyline: np.ndarray) -> tuple[float, ...]:
-    """A route's identity: its vertices rounded to 0.1 mm."""
-    return tuple(np.round(np.asarray(polyline), 4).ravel().tolist())
+def _anchors(scenario: Scenario) -> np.ndarray:
+    """A point inside each obstacle, shape (M, 2), [m]: where its ray of `homotopy_class`
+    starts."""
+    return np.array([shapely.Polygon(o.polygon).point_on_surface().coords[0]
+                     for o in scenario.obstacles]).reshape(-1, 2)
+
+
+def homotopy_class(path: np.ndarray, anchors: np.ndarray) -> tuple[tuple[int, int], ...]:
+    """Which way a path winds among the obstacles: its reduced word of ray crossings.
+
+    From a point inside each obstacle a ray goes up (tilted slightly, so that no two rays
+    overlap); every crossing of the path with obstacle k's ray adds (k, +1) or (k, -1) by the
+    side it crosses from, and a crossing undone at once cancels. Two collision-free paths with
+    the same endpoints are homotopic in free space exactly when their words are equal.
+
+    Args:
+        path: waypoints, shape (N, 2), [m].
+        anchors: ray origins, shape (M, 2), [m].
+    """
+    direction = np.array([math.sin(0.1), math.cos(0.1)])
+    word: list[tuple[int, int]] = []
+    p = np.asarray(path, dtype=float)
+    for a, b in itertools.pairwise(p):
+        step = b - a
+        for k, o in enumerate(anchors):
+            # a + s (b - a) = o + t d with s in [0, 1), t >= 0, solved by 2 x 2 cross products.
+            denom = step[0] * direction[1] - step[1] * direction[0]
+            if denom == 0.0:
+                continue
+            rel = o - a
+            s = (rel[0] * direction[1] - rel[1] * direction[0]) / denom
+            t = (rel[0] * step[1] - rel[1] * step[0]) / denom
+            if 0.0 <= s < 1.0 and t >= 0.0:
+                sign = 1 if denom > 0.0 else -1
+                if word and word[-1] == (k, -sign):
+                    word.pop()
+                else:
+                    word.append((k, sign))
+    return tuple(word)
 
 
 # ----------------------------------------------------------------------------------------------
