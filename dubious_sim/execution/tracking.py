@@ -24,6 +24,8 @@ from mujoco import rollout
 
 from dubious_sim.errors import InputError, OutputError, SimulationError
 from dubious_sim.execution.timing import TimedTrajectory, deviation_from_polyline
+from dubious_sim.observers.visibility import is_box
+from dubious_sim.world import free_space
 from dubious_sim.world.scenario import Scenario
 
 AXES = ("x", "y")
@@ -45,6 +47,12 @@ _LINE = 0.03  # radius of the drawn outlines, [m]
 _HEIGHT = 0.01  # height of the drawn outlines above the floor, [m]
 _GOAL_COLOURS = {"true": (0.1, 0.4, 1.0, 1.0), "decoy": (1.0, 0.6, 0.0, 1.0),
                  "other": (0.6, 0.6, 0.6, 1.0)}
+ROBOT_COLLISION = "robot_collision"
+"""The robot's collision sphere (radius robot.radius), added when there are obstacles."""
+OBSTACLE_PREFIX = "obstacle_"
+"""Obstacle geoms are named obstacle_<name> (a box) or obstacle_<name>#<k> (convex pieces)."""
+_OBSTACLE_RGBA = (0.55, 0.55, 0.55, 1.0)
+_CONTACT_SCREEN = 1e-3  # steps farther than this beyond r from every obstacle cannot touch one
 
 
 @dataclass(frozen=True)
@@ -85,11 +93,16 @@ def scene_path() -> Path:
 
 
 def build_model(scenario: Scenario) -> mujoco.MjModel:
-    """The scene with the scenario's bounds, goals and observer regions drawn in (SPEC 8).
+    """The scene with the scenario's bounds, goals, observer regions and obstacles (SPEC 8).
 
-    All additions are sites (no mass, no contacts): outlines as thin capsules at floor level,
+    Drawings are sites (no mass, no contacts): outlines as thin capsules at floor level,
     goals as discs (true goal blue, decoy orange), regions green for M_o >= 0 and red for
-    M_o < 0, more opaque with |M_o|.
+    M_o < 0, more opaque with |M_o|. Each obstacle is a static grey geom: a box geom for an
+    axis-aligned box, else one extruded convex mesh per piece of a convex decomposition
+    (docs/method.md section 11). With obstacles the robot gets a collision sphere of radius r
+    and contacts are enabled, between the robot and the obstacles only (contype 1 /
+    conaffinity 0 for the robot, 0 / 1 for obstacles); without obstacles the scene is the
+    paper's, contacts off.
 
     Raises:
         SimulationError: the scene does not compile.
@@ -114,6 +127,8 @@ def build_model(scenario: Scenario) -> mujoco.MjModel:
     spec.worldbody.add_site(name="start", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                             pos=[*scenario.start, _HEIGHT], size=[0.15, _HEIGHT, 0],
                             rgba=(1.0, 1.0, 1.0, 1.0))
+    if scenario.obstacles:
+        _add_obstacles(spec, scenario)
     centre, extent = [(xmin + xmax) / 2, (ymin + ymax) / 2], max(xmax - xmin, ymax - ymin)
     spec.geom("floor").pos = [*centre, 0.0]
     spec.geom("floor").size = [(xmax - xmin) / 2 + 1.0, (ymax - ymin) / 2 + 1.0, 0.05]
@@ -125,6 +140,94 @@ def build_model(scenario: Scenario) -> mujoco.MjModel:
     except ValueError as exc:
         raise SimulationError(f"scenario {scenario.name}: the scene does not compile: {exc}") \
             from None
+
+
+def _add_obstacles(spec: mujoco.MjSpec, scenario: Scenario) -> None:
+    """Obstacle geoms, the robot's collision sphere, and contacts on."""
+    radius = scenario.robot.radius
+    robot = spec.body("robot")
+    height = float(robot.pos[2])  # the sphere's centre: obstacles reach well above and below
+    half = max(height, radius)
+    robot.add_geom(name=ROBOT_COLLISION, type=mujoco.mjtGeom.mjGEOM_SPHERE,
+                   size=[radius, 0, 0], contype=1, conaffinity=0, group=3,
+                   rgba=(0.2, 0.4, 0.9, 0.4))
+    spec.geom("robot_body").size = [radius, 0, 0]  # drawn at the collision size
+    for obstacle in scenario.obstacles:
+        ring = obstacle.array
+        name = f"{OBSTACLE_PREFIX}{obstacle.name}"
+        if is_box(ring):
+            low, high = ring.min(axis=0), ring.max(axis=0)
+            spec.worldbody.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX,
+                                    pos=[*((low + high) / 2), height],
+                                    size=[*((high - low) / 2), half], contype=0, conaffinity=1,
+                                    rgba=_OBSTACLE_RGBA)
+            continue
+        for k, piece in enumerate(free_space.convex_pieces(obstacle)):
+            # A prism over the piece; the mesh's own frame sits at its centroid, so the
+            # vertices are given about the centroid and the geom placed there.
+            centre = piece.mean(axis=0)
+            local = piece - centre
+            vertices = np.vstack([np.column_stack([local, np.full(len(local), -half)]),
+                                  np.column_stack([local, np.full(len(local), half)])])
+            mesh = spec.add_mesh(name=f"{name}#{k}", uservert=vertices.ravel().tolist())
+            spec.worldbody.add_geom(name=f"{name}#{k}", type=mujoco.mjtGeom.mjGEOM_MESH,
+                                    meshname=mesh.name, pos=[*centre, height], contype=0,
+                                    conaffinity=1, rgba=_OBSTACLE_RGBA)
+    disabled = int(spec.option.disableflags)
+    spec.option.disableflags = disabled & ~int(mujoco.mjtDisableBit.mjDSBL_CONTACT) \
+        & ~int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+
+
+def contact_steps(model: mujoco.MjModel, scenario: Scenario, executed: np.ndarray) -> int:
+    """Simulation steps at which the robot touches an obstacle (tracking.json `contacts`).
+
+    MuJoCo's own collision detection on the executed positions, step by step (the positions
+    the rollout visited: contacts depend on them alone). Steps whose exact clearance leaves
+    more than a millimetre beyond r are skipped: nothing can touch there.
+
+    Args:
+        model: from `build_model(scenario)`.
+        scenario: its obstacles and radius.
+        executed: positions, shape (T, 2), [m].
+    """
+    if not scenario.obstacles:
+        return 0
+    space = free_space.free_space(scenario)
+    p = np.asarray(executed, dtype=float)
+    close = np.flatnonzero(free_space.clearances(space, p) < space.radius + _CONTACT_SCREEN)
+    if not len(close):
+        return 0
+    (qpos, _), _, _, _ = _robot_addresses(model)
+    robot = model.geom(ROBOT_COLLISION).id
+    obstacles = {i for i in range(model.ngeom)
+                 if model.geom(i).name.startswith(OBSTACLE_PREFIX)}
+    data = mujoco.MjData(model)
+    touching = 0
+    for step in close:
+        data.qpos[qpos] = p[step]
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_collision(model, data)
+        pairs = data.contact.geom[: data.ncon]
+        touching += any(robot in pair and (set(pair.tolist()) - {robot}) <= obstacles
+                        and dist < 0.0 for pair, dist in zip(pairs, data.contact.dist,
+                                                               strict=True))
+    return touching
+
+
+def min_clearance(scenario: Scenario, executed: np.ndarray) -> float | None:
+    """Smallest distance of the executed positions (T, 2) to an obstacle minus r, [m]
+    (tracking.json `min_clearance_m`; negative inside one); None without obstacles."""
+    if not scenario.obstacles:
+        return None
+    space = free_space.free_space(scenario)
+    return float(free_space.clearances(space, executed).min() - space.radius)
+
+
+def obstacle_summary(model: mujoco.MjModel, scenario: Scenario,
+                     log: TrackingLog) -> dict[str, Any]:
+    """The tracking.json fields about obstacles: `contacts` and `min_clearance_m`."""
+    return {"contacts": contact_steps(model, scenario, log.executed),
+            "min_clearance_m": min_clearance(scenario, log.executed)}
 
 
 def _outline(spec: mujoco.MjSpec, name: str, vertices: Any, rgba: tuple[float, ...]) -> None:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+import shapely.geometry
 
 from dubious_sim.world import clearance
 from dubious_sim.world.clearance import ObstacleArrays
@@ -136,3 +137,51 @@ def required_clearance(space: FreeSpace, path: np.ndarray, margin: float) -> np.
     need[0] = min(need[0], max(ends[0], space.radius))
     need[-1] = min(need[-1], max(ends[1], space.radius))
     return need - space.tolerance
+
+
+MAX_MERGED_TRIANGLES = 256
+"""Polygons with more triangles than this keep their triangles as convex pieces (greedy
+merging costs O(triangles^2) shapely tests)."""
+
+
+def convex_pieces(obstacle: Obstacle) -> list[np.ndarray]:
+    """A decomposition of the obstacle into convex polygons whose union is the obstacle:
+    the polygon itself if convex, else its constrained Delaunay triangles merged greedily
+    across shared edges while the union stays convex (Hertel and Mehlhorn's rule), for the
+    simulator's convex collision shapes.
+
+    Returns:
+        Counter-clockwise rings, each shape (V_i, 2), [m].
+    """
+    polygon = shapely.Polygon(obstacle.polygon)
+    if _convex(polygon):
+        return [_ccw(polygon)]
+    pieces = list(shapely.get_parts(shapely.constrained_delaunay_triangles(polygon)))
+    merged = len(pieces) <= MAX_MERGED_TRIANGLES
+    while merged:
+        merged = False
+        for i in range(len(pieces)):
+            for j in range(i + 1, len(pieces)):
+                shared = pieces[i].intersection(pieces[j])
+                if shared.length <= 0.0:
+                    continue  # no common edge (a shared vertex at most)
+                union = shapely.union(pieces[i], pieces[j])
+                if isinstance(union, shapely.Polygon) and _convex(union):
+                    pieces[i] = shapely.remove_repeated_points(union.normalize())
+                    del pieces[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return [_ccw(p) for p in pieces]
+
+
+def _convex(polygon: shapely.Polygon) -> bool:
+    """Whether a polygon equals its convex hull (up to rounding)."""
+    return bool(polygon.convex_hull.area <= polygon.area * (1.0 + 1e-9))
+
+
+def _ccw(polygon: shapely.Polygon) -> np.ndarray:
+    """The exterior ring, counter-clockwise, without collinear vertices or the closing one."""
+    simple = shapely.simplify(shapely.geometry.polygon.orient(polygon, 1.0), 0.0)
+    return np.asarray(simple.exterior.coords)[:-1]
