@@ -15,7 +15,7 @@ from dubious_sim.errors import InputError
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner, stomp
-from dubious_sim.world import scenario_file
+from dubious_sim.world import distances, scenario_file
 from dubious_sim.world.scenario import Scenario
 
 
@@ -167,16 +167,19 @@ def run(args: argparse.Namespace) -> int:
             show("timing with ruckig")
             trajectory = timing.time_parameterize(found.waypoints, s.robot)
             show("simulating in MuJoCo")
-            log = tracking.track(tracking.build_model(s), trajectory)
+            model = tracking.build_model(s)
+            log = tracking.track(model, trajectory)
             seen = visibility.visibility(log.executed, s.observers)
+            sq = distances.goal_sq_distances(s, log.executed) if s.obstacles else None
             live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions,
                                        s.log_prior, duration=trajectory.duration,
-                                       n_waypoints=s.planner.waypoints)
+                                       n_waypoints=s.planner.waypoints, sq_distances=sq)
             show("writing results")
             record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
             outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
             tracking.write_trajectory_csv(work / "trajectory.csv", log)
             summary = tracking.tracking_summary(log, trajectory, found.waypoints)
+            summary |= tracking.obstacle_summary(model, s, log)
             outputs.write_text_atomic(work / "tracking.json", outputs.dumps(summary))
             show("waiting for the baselines")
             paths = {"dubious": found.waypoints} | {k: p.waypoints
@@ -200,22 +203,27 @@ def run(args: argparse.Namespace) -> int:
 
 
 def reproduce(args: argparse.Namespace) -> int:
-    from dubious_sim import figures  # matplotlib only where figures are drawn
+    from dubious_sim.review import figures  # matplotlib only where figures are drawn
 
     progress = Progress(args)
     show = progress.show
     with outputs.output_folder(args.out, force=args.force) as work:
-        total = len(reproduction.SCENARIOS)
+        total = len(reproduction.SCENARIOS) + len(reproduction.WORLD_SCENARIOS)
         done = iter(range(total))
         experiments = reproduction.run(
             progress=lambda name: show(f"planning {name}", next(done), total))
         found = reproduction.claims(experiments)
-        outputs.write_text_atomic(work / "table.md",
-                                  reproduction.table_markdown(experiments, found))
-        outputs.write_text_atomic(work / "table.json",
-                                  outputs.dumps(reproduction.table_json(experiments, found)))
+        world, skipped = reproduction.run_world(
+            progress=lambda name: show(f"planning {name}", next(done), total))
+        world_found = reproduction.world_claims(world)
+        outputs.write_text_atomic(work / "table.md", "\n".join([
+            reproduction.table_markdown(experiments, found),
+            reproduction.world_table_markdown(world, world_found, skipped)]))
+        table = reproduction.table_json(experiments, found)
+        table["world"] = reproduction.world_table_json(world, world_found, skipped)
+        outputs.write_text_atomic(work / "table.json", outputs.dumps(table))
         show("drawing figures")
-        for e in experiments:
+        for e in [*experiments, *world]:
             dubious = e.evaluations["dubious"]
             beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(e.scenario.observers)}
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
@@ -234,6 +242,14 @@ def reproduce(args: argparse.Namespace) -> int:
     for c in found:
         if not c.holds:
             print(f"  does not hold: fig. {c.figure}: {c.text} ({c.detail})")
+    held = sum(c.holds for c in world_found)
+    print(f"{args.out / 'table.md'}: {held} of {len(world_found)} of the world scenarios' "
+          "claims hold")
+    for c in world_found:
+        if not c.holds:
+            print(f"  does not hold: {c.figure}: {c.text} ({c.detail})")
+    for k in skipped:
+        print(f"  not run: {k.scenario}: {k.reason}")
     return 0
 
 

@@ -25,7 +25,7 @@ def test_scenarios_lists_every_shipped_id(capsys):
     status, out, _ = run_cli(capsys, "scenarios")
     assert status == 0
     assert [line.split()[0] for line in out.splitlines()] == scenario_file.shipped_ids()
-    assert len(scenario_file.shipped_ids()) == 10
+    assert len(scenario_file.shipped_ids()) == 13  # the paper's ten and three world scenarios
 
 
 @pytest.mark.parametrize("command", COMMANDS)

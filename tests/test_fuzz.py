@@ -75,8 +75,13 @@ def validate(path: Path) -> tuple[int, str, str]:
 def check_loaded(s: scenario.Scenario) -> None:
     """What a file that validates must satisfy (SPEC 1, 5, 8): no bad value passes."""
     finite = [*s.bounds, *s.start, *(c for g in s.goals for c in g.position),
-              *(c for o in s.observers for p in o.region for c in p),
-              *s.robot.max_velocity, *s.robot.max_acceleration, *s.robot.max_jerk]
+              *(c for o in s.observers if o.region is not None for p in o.region for c in p),
+              *(c for o in s.observers if o.sensor is not None
+                for c in (*o.sensor.position, o.sensor.heading_deg, o.sensor.fov_deg,
+                          o.sensor.range)),
+              *(c for ob in s.obstacles for p in ob.polygon for c in p),
+              *s.robot.max_velocity, *s.robot.max_acceleration, *s.robot.max_jerk,
+              s.robot.radius]
     assert all(math.isfinite(v) for v in finite)
     assert scenario.SCENARIO_ID.fullmatch(s.name)
     xmin, ymin, xmax, ymax = s.bounds
@@ -98,8 +103,15 @@ def check_loaded(s: scenario.Scenario) -> None:
     assert len({o.name for o in s.observers}) == len(s.observers) >= 1
     for o in s.observers:
         assert -1.0 <= o.motive <= 1.0
+        if o.sensor is not None:  # a field-of-view observer (docs/formats.md section 1)
+            assert 0.0 < o.sensor.fov_deg <= 360.0 and o.sensor.range > 0.0
+            continue
         polygon = shapely.Polygon(o.region)
         assert polygon.is_valid and polygon.area > 0, o.region
+    for ob in s.obstacles:
+        polygon = shapely.Polygon(ob.polygon)
+        assert polygon.is_valid and polygon.area > 0, ob.polygon
+    assert s.robot.radius > 0
     p = s.planner
     assert p.waypoints >= 3 and p.iterations >= 1 and p.rollouts >= 1 and p.seed >= 0
     assert p.temperature > 0 and p.noise_divisor > 0 and p.tolerance >= 0

@@ -10,7 +10,7 @@ import pytest
 from dubious_sim.observers import scores
 from dubious_sim.observers.visibility import sees_everything
 from dubious_sim.planning import planner
-from dubious_sim.world import scenario, scenario_file
+from dubious_sim.world import free_space, scenario, scenario_file, shortest_paths
 
 
 def short(scenario_id: str, iterations: int = 150, **changes) -> scenario.Scenario:
@@ -86,3 +86,78 @@ def test_snapshots_and_callback():
     assert sorted(found.result.snapshots) == [0, 30, 60]
     np.testing.assert_array_equal(found.result.snapshots[60], found.waypoints)
     assert seen == list(range(1, 61))
+
+
+# --- around obstacles (docs/method.md section 9) ----------------------------------------------
+
+def wall_scenario(iterations: int = 150, **changes) -> scenario.Scenario:
+    """fig4-decoy with a wall across the straight line and a triangle near G3."""
+    s = short("fig4-decoy", iterations=iterations)
+    obstacles = (scenario.Obstacle("wall", ((-1.0, -3.0), (-0.5, -3.0), (-0.5, 2.0),
+                                            (-1.0, 2.0))),
+                 scenario.Obstacle("tri", ((1.5, -3.5), (3.0, -1.0), (2.0, -0.5))))
+    return dataclasses.replace(s, obstacles=obstacles, **changes)
+
+
+def test_plan_around_obstacles_is_collision_free_deterministic_and_starts_shortest():
+    s = wall_scenario()
+    seen = []
+    a = planner.plan(s, snapshots=(0,), callback=lambda log: seen.append(log.iteration))
+    b = planner.plan(s)
+    np.testing.assert_array_equal(a.waypoints, b.waypoints)
+    space = free_space.free_space(s)
+    assert free_space.collision_free(space, a.waypoints, margin=free_space.EXECUTION_MARGIN)
+    np.testing.assert_array_equal(a.waypoints[[0, -1]], [s.start, s.goal_position])
+    assert a.result is not None
+    np.testing.assert_array_equal(a.result.snapshots[0], shortest_paths.initial_path(s))
+    assert seen == list(range(1, 151))  # the user's callback still sees every iteration
+    assert (a.status, a.iteration) == (planner.FINAL, 150)
+
+
+def test_a_colliding_final_path_gives_way_to_the_best_collision_free_iterate(monkeypatch):
+    # Without its collision cost STOMP drifts through the wall towards the +1 region's side.
+    s = wall_scenario(iterations=300)
+    monkeypatch.setattr(planner.collision, "collision_cost",
+                        lambda space, paths: np.zeros(paths.shape[:2]))
+    found = planner.plan(s, snapshots=range(301))
+    space = free_space.free_space(s)
+    assert found.result is not None
+    assert not free_space.collision_free(space, found.result.path,
+                                         margin=free_space.EXECUTION_MARGIN)
+    assert found.status == planner.BEST_ITERATE
+    assert found.iteration is not None and found.iteration < 300
+    np.testing.assert_array_equal(found.waypoints, found.result.snapshots[found.iteration])
+    assert free_space.collision_free(space, found.waypoints, margin=free_space.EXECUTION_MARGIN)
+    # It is the cheapest collision-free iterate by the cost STOMP minimised (costs[i] is the
+    # cost of the path after i updates).
+    free = [i for i in range(300) if free_space.collision_free(
+        space, found.result.snapshots[i], margin=free_space.EXECUTION_MARGIN)]
+    assert found.iteration == min(free, key=lambda i: found.result.costs[i])
+
+
+def test_world_baselines_are_shortest_max_legible_and_max_decoy():
+    s = wall_scenario(iterations=60)
+    found = planner.planned_baselines(s)
+    assert list(found) == ["shortest", "max-legible", "max-decoy"]
+    np.testing.assert_array_equal(found["shortest"].waypoints, shortest_paths.initial_path(s))
+    space = free_space.free_space(s)
+    for p in found.values():
+        assert free_space.collision_free(space, p.waypoints, margin=free_space.EXECUTION_MARGIN)
+    with pytest.raises(ValueError, match='efficient baseline is "shortest"'):
+        planner.baseline(s, "straight")
+    # Without obstacles the paper's baselines, and "shortest" is the straight line itself.
+    paper = short("fig4-decoy", iterations=60)
+    assert planner.baseline_labels(paper) == planner.BASELINES
+    line, shortest = planner.baseline(paper, "straight"), planner.baseline(paper, "shortest")
+    assert line is not None and shortest is not None
+    np.testing.assert_array_equal(line.waypoints, shortest.waypoints)
+
+
+def test_goal_inference_around_obstacles_uses_path_length():
+    s = wall_scenario()
+    path = shortest_paths.initial_path(s)
+    flat = dataclasses.replace(s, obstacles=())
+    around, straight = scores.evaluate(s, path), scores.evaluate(flat, path)
+    # Same visibility (region observers), different beliefs: the wall lengthens the way to G1.
+    np.testing.assert_array_equal(around.visible, straight.visible)
+    assert not np.allclose(around.beliefs, straight.beliefs)

@@ -62,8 +62,11 @@ def without_section(text: str, header: str) -> str:
     return text[:start] + (text[end:] if end >= 0 else "\n")
 
 
+WORLD = ("guarded-doorway", "hide-behind-wall", "warehouse")  # docs/method.md section 9
+
+
 def test_the_shipped_ids_are_the_rows_of_spec_7() -> None:
-    assert shipped_ids() == sorted(SPEC7)
+    assert shipped_ids() == sorted([*SPEC7, *WORLD])
 
 
 @pytest.mark.parametrize("scenario_id", sorted(SPEC7))
@@ -95,7 +98,7 @@ def test_a_shipped_scenario_uses_the_paper_settings(scenario_id: str) -> None:
 def test_the_shipped_scenarios_list_through_the_command_line(run_cli) -> None:
     status, out, err = run_cli("scenarios")
     assert (status, err) == (0, "")
-    assert [line.split()[0] for line in out.splitlines()] == sorted(SPEC7)
+    assert [line.split()[0] for line in out.splitlines()] == sorted([*SPEC7, *WORLD])
 
 
 def test_omitted_planner_and_robot_sections_give_the_paper_defaults(base_toml: str) -> None:

@@ -26,6 +26,7 @@ from dubious_sim.execution.tracking import (
     write_trajectory_csv,
 )
 from dubious_sim.world import scenario_file as scenarios
+from dubious_sim.world import shortest_paths
 
 PATHS = {"straight": straight(), "arc": arc(), "cusp": cusp()}
 SCENARIO = scenarios.load("fig4-decoy")
@@ -60,14 +61,20 @@ def tracked(model, name: str) -> tuple[TimedTrajectory, TrackingLog]:
 def test_every_shipped_scene_compiles_and_steps_without_warnings(scenario_id):
     scenario = scenarios.load(scenario_id)
     model = build_model(scenario)
-    # Hold still at the start, then a short step: every warning counter stays at zero.
-    trajectory = time_parameterize(np.array([scenario.start, scenario.goal_position]),
-                                   scenario.robot)
+    # Hold still at the start, then a short step: every warning counter stays at zero. Around
+    # obstacles along the shortest path (the straight line may run into one).
+    path = (shortest_paths.shortest_path(scenario) if scenario.obstacles
+            else np.array([scenario.start, scenario.goal_position]))
+    trajectory = time_parameterize(path, scenario.robot)
     log = track(model, trajectory)
     assert log.error.max() <= 1e-3
     assert model.site(f"goal_{scenario.true_goal}").id >= 0
     for observer in scenario.observers:
-        edges = [model.site(f"observer_{observer.name}_{k}") for k in range(len(observer.region))]
+        if observer.sensor is not None:  # a disc at the sensor
+            edges = [model.site(f"observer_{observer.name}")]
+        else:
+            edges = [model.site(f"observer_{observer.name}_{k}")
+                     for k in range(len(observer.region))]
         green, red = edges[0].rgba[1], edges[0].rgba[0]
         assert (green > red) == observer.positive
 

@@ -26,7 +26,7 @@ from dubious_sim.errors import InputError, OutputError, SimulationError
 from dubious_sim.execution.timing import TimedTrajectory, deviation_from_polyline
 from dubious_sim.observers.visibility import is_box
 from dubious_sim.world import free_space
-from dubious_sim.world.scenario import Scenario
+from dubious_sim.world.scenario import Scenario, Sensor
 
 AXES = ("x", "y")
 """Joint names of the point robot, in column order."""
@@ -93,12 +93,13 @@ def scene_path() -> Path:
 
 
 def build_model(scenario: Scenario) -> mujoco.MjModel:
-    """The scene with the scenario's bounds, goals, observer regions and obstacles (SPEC 8).
+    """The scene with the scenario's bounds, goals, observers and obstacles (SPEC 8).
 
     Drawings are sites (no mass, no contacts): outlines as thin capsules at floor level,
     goals as discs (true goal blue, decoy orange), regions green for M_o >= 0 and red for
-    M_o < 0, more opaque with |M_o|. Each obstacle is a static grey geom: a box geom for an
-    axis-aligned box, else one extruded convex mesh per piece of a convex decomposition
+    M_o < 0, more opaque with |M_o|; a sensor as a disc with a heading line. Each obstacle is
+    a static grey geom: a box geom for an axis-aligned box, else one extruded convex mesh per
+    piece of a convex decomposition
     (docs/method.md section 11). With obstacles the robot gets a collision sphere of radius r
     and contacts are enabled, between the robot and the obstacles only (contype 1 /
     conaffinity 0 for the robot, 0 / 1 for obstacles); without obstacles the scene is the
@@ -117,7 +118,10 @@ def build_model(scenario: Scenario) -> mujoco.MjModel:
     for observer in scenario.observers:
         strength = 0.35 + 0.65 * abs(observer.motive)
         colour = (0.1, 0.8, 0.2, strength) if observer.positive else (0.9, 0.1, 0.1, strength)
-        _outline(spec, f"observer_{observer.name}", observer.region, colour)
+        if observer.sensor is None:
+            _outline(spec, f"observer_{observer.name}", observer.region, colour)
+        else:
+            _sensor(spec, f"observer_{observer.name}", observer.sensor, colour)
     for goal in scenario.goals:
         kind = ("true" if goal.name == scenario.true_goal
                 else "decoy" if goal.name == scenario.decoy_goal else "other")
@@ -228,6 +232,20 @@ def obstacle_summary(model: mujoco.MjModel, scenario: Scenario,
     """The tracking.json fields about obstacles: `contacts` and `min_clearance_m`."""
     return {"contacts": contact_steps(model, scenario, log.executed),
             "min_clearance_m": min_clearance(scenario, log.executed)}
+
+
+def _sensor(spec: mujoco.MjSpec, name: str, sensor: Sensor, rgba: tuple[float, ...]) -> None:
+    """A sensor at its pose at t = 0: a disc site <name> and a 1 m heading line
+    <name>_heading (or its range, if shorter)."""
+    x, y = sensor.position
+    spec.worldbody.add_site(name=name, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                            pos=[x, y, _HEIGHT], size=[0.2, _HEIGHT, 0], rgba=rgba)
+    heading = math.radians(sensor.heading_deg)
+    reach = min(1.0, sensor.range)
+    tip = [x + reach * math.cos(heading), y + reach * math.sin(heading)]
+    spec.worldbody.add_site(name=f"{name}_heading", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                            fromto=[x, y, _HEIGHT, *tip, _HEIGHT], size=[_LINE, 0, 0],
+                            rgba=rgba)
 
 
 def _outline(spec: mujoco.MjSpec, name: str, vertices: Any, rgba: tuple[float, ...]) -> None:

@@ -17,6 +17,7 @@ from matplotlib.patches import Polygon
 from dubious_sim.errors import OutputError
 from dubious_sim.review import palette
 from dubious_sim.review.palette import checked_array, goal_labels, hex_color
+from dubious_sim.world import free_space
 from dubious_sim.world.scenario import Observer, Scenario
 
 DPI = 150
@@ -37,6 +38,7 @@ room above and below, so the panel still holds its legend and labels."""
 _LINES: dict[str, dict[str, Any]] = {
     "dubious": {"lw": 2.6, "ls": "-", "zorder": 6},
     "straight": {"lw": 1.3, "ls": "--", "zorder": 4},
+    "shortest": {"lw": 1.3, "ls": "--", "zorder": 4},
     "max-legible": {"lw": 1.3, "ls": "--", "zorder": 4},
     "max-decoy": {"lw": 1.3, "ls": "-.", "zorder": 4},
 }
@@ -46,6 +48,8 @@ PLAN_STYLES: dict[str, dict[str, Any]] = {
 OTHER_PLAN_STYLE: dict[str, Any] = {"color": hex_color(palette.OTHER_PLAN_COLOR), "lw": 1.3,
                                     "ls": ":", "zorder": 4}
 GOAL_COLORS = tuple(hex_color(c) for c in palette.GOAL_COLORS)
+OBSTACLE_COLOR = hex_color(palette.OBSTACLE_COLOR)
+OBSTACLE_EDGE_COLOR = hex_color(palette.OBSTACLE_EDGE_COLOR)
 POSITIVE_COLOR = hex_color(palette.POSITIVE_COLOR)
 NEGATIVE_COLOR = hex_color(palette.NEGATIVE_COLOR)
 # Fixed style, whatever the user's matplotlibrc says: figures are compared across machines.
@@ -115,7 +119,8 @@ def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndar
 
     One panel per iteration in increasing order (up to 3 per row; 4 as a 2 x 2 grid), the figure
     `WIDTH_IN` wide at `DPI`, each map between `MIN_MAP_TALLNESS` and `MAX_MAP_TALLNESS` times its
-    column's width tall; the straight line STOMP starts from is drawn faint for reference.
+    column's width tall; the path STOMP starts from (iteration 0 if given, else the straight
+    line) is drawn faint for reference.
     Of more than `MAX_SNAPSHOT_PANELS` snapshots, that many evenly spaced ones are drawn, the
     first and the last included (the recording keeps them all).
 
@@ -140,7 +145,9 @@ def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndar
     columns = 2 if len(iterations) == 4 else min(3, len(iterations))
     rows = -(-len(iterations) // columns)
     panel_h = _map_height(scenario, WIDTH_IN / columns * 0.8, WIDTH_IN / columns) + 0.25
-    straight = np.array([scenario.start, scenario.goal_position])
+    # The path STOMP starts from: iteration 0 if kept (the shortest path around obstacles).
+    straight = np.asarray(snapshots[0], dtype=float) if 0 in snapshots else \
+        np.array([scenario.start, scenario.goal_position])
     with matplotlib.rc_context(RC):
         fig = Figure(figsize=(WIDTH_IN, panel_h * rows + 0.25), dpi=DPI, layout="constrained")
         axes = fig.subplots(rows, columns, squeeze=False, sharex=True, sharey=True)
@@ -181,6 +188,7 @@ def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
             obs.region_array, closed=True, fc=to_rgba(color, 0.06 + 0.16 * strength),
             ec=to_rgba(color, 0.45 + 0.55 * strength), lw=0.8 + 1.4 * strength, zorder=2,
             label=_literal(f"{obs.name} (M={obs.motive:+.2f})"))))
+    handles += _draw_obstacles(ax, scenario)
     handles += ax.plot(*scenario.start, marker="s", ms=6, color="black", ls="none", zorder=7,
                        label="start")
     size = max(xmax - xmin, ymax - ymin)
@@ -198,6 +206,33 @@ def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
+    return handles
+
+
+def _draw_obstacles(ax: Axes, scenario: Scenario) -> list[Artist]:
+    """Obstacles filled grey over the regions, and the outline of the obstacles grown by the
+    robot's radius (the edge of free space) dotted (docs/method.md section 12).
+
+    Returns:
+        The artists for the legend: one for the obstacles, one for the grown outline.
+    """
+    if not scenario.obstacles:
+        return []
+    handles: list[Artist] = []
+    for k, obstacle in enumerate(scenario.obstacles):
+        patch = ax.add_patch(Polygon(obstacle.array, closed=True, fc=OBSTACLE_COLOR,
+                                     ec=OBSTACLE_EDGE_COLOR, lw=0.8, zorder=3,
+                                     label="obstacle" if k == 0 else None))
+        if k == 0:
+            handles.append(patch)
+    grown = free_space.free_space(scenario).grown()
+    rings = [r for part in getattr(grown, "geoms", [grown]) for r in (part.exterior,
+                                                                       *part.interiors)]
+    for k, ring in enumerate(rings):
+        (line,) = ax.plot(*np.asarray(ring.coords).T, color=OBSTACLE_EDGE_COLOR, lw=0.7, ls=":",
+                          zorder=3, label=f"grown by r = {scenario.robot.radius:g} m")
+        if k == 0:
+            handles.append(line)
     return handles
 
 

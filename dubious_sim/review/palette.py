@@ -16,7 +16,8 @@ GOAL_COLORS: tuple[RGB, ...] = ((31, 119, 180), (255, 127, 14), (148, 103, 189),
                                 (227, 119, 194), (188, 189, 34), (23, 190, 207), (127, 127, 127))
 """One colour per goal, in file order (cycled), RGB 0-255."""
 PLAN_COLORS: dict[str, RGB] = {"dubious": (20, 20, 20), "straight": (130, 130, 130),
-                               "max-legible": (0, 139, 139), "max-decoy": (205, 133, 63)}
+                               "shortest": (130, 130, 130), "max-legible": (0, 139, 139),
+                               "max-decoy": (205, 133, 63)}
 """Colour of each path label, RGB 0-255."""
 OTHER_PLAN_COLOR: RGB = (90, 90, 160)
 """Colour of a path label not in PLAN_COLORS."""
@@ -24,6 +25,10 @@ POSITIVE_COLOR: RGB = (34, 139, 34)
 """Observers with M_o >= 0 (green)."""
 NEGATIVE_COLOR: RGB = (214, 39, 40)
 """Observers with M_o < 0 (red)."""
+OBSTACLE_COLOR: RGB = (150, 150, 150)
+"""Obstacles, filled (grey)."""
+OBSTACLE_EDGE_COLOR: RGB = (90, 90, 90)
+"""Obstacle outlines, and the outline of the obstacles grown by the robot's radius."""
 
 
 def hex_color(rgb: RGB) -> str:

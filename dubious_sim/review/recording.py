@@ -11,9 +11,12 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+import shapely
 
 from dubious_sim.errors import OutputError
 from dubious_sim.review.palette import (
+    OBSTACLE_COLOR,
+    OBSTACLE_EDGE_COLOR,
     OTHER_PLAN_COLOR,
     PLAN_COLORS,
     checked_array,
@@ -21,7 +24,8 @@ from dubious_sim.review.palette import (
     goal_labels,
     observer_color,
 )
-from dubious_sim.world.scenario import Scenario
+from dubious_sim.world import free_space
+from dubious_sim.world.scenario import Obstacle, Scenario
 
 SIM_TIME = "sim_time"
 """Timeline of the simulation, a duration [s]."""
@@ -201,6 +205,7 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
                             labels=[f"{obs.name} (M={obs.motive:+.2f})"], show_labels=True,
                             draw_order=10.0),
                 static=True, strict=True)
+    _log_obstacles(rec, sc)
     rec.log("world/goals", rr.Points2D(sc.goal_positions, colors=goal_colors(sc),
                                        radii=[0.35 if i == sc.true_index else 0.22
                                               for i in range(len(sc.goals))],
@@ -216,6 +221,60 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
                                 radii=rr.Radius.ui_points(2.5 if bold else 1.2), labels=[label],
                                 draw_order=25.0 if bold else 20.0),
                 static=True, strict=True)
+
+
+OBSTACLE_FILL_STRIPES = 150
+"""Stripes across the map's larger side that fill an obstacle (Rerun's 2-D views draw no
+filled polygons; thick overlapping lines do); finer in an obstacle less than 6 stripes wide."""
+
+
+def _log_obstacles(rec: rr.RecordingStream, sc: Scenario) -> None:
+    """Each obstacle filled grey as `world/obstacles/<name>` (its fill, outline and name), and
+    the obstacles grown by the robot's radius, the edge of free space, as
+    `world/obstacles/grown` (docs/method.md section 12)."""
+    if not sc.obstacles:
+        return
+    xmin, ymin, xmax, ymax = sc.bounds
+    for obstacle in sc.obstacles:
+        ring = obstacle.array
+        size = ring.max(axis=0) - ring.min(axis=0)
+        width = min(max(xmax - xmin, ymax - ymin) / OBSTACLE_FILL_STRIPES, size.min() / 6)
+        stripes = _fill_stripes(obstacle, width)
+        rec.log(f"world/obstacles/{_part(obstacle.name)}",
+                rr.LineStrips2D([*stripes, np.vstack([ring, ring[:1]])],
+                                colors=[OBSTACLE_COLOR] * len(stripes) + [OBSTACLE_EDGE_COLOR],
+                                radii=[0.55 * width] * len(stripes) + [rr.Radius.ui_points(1.0)],
+                                draw_order=15.0),
+                rr.Points2D([ring.mean(axis=0)], colors=[OBSTACLE_EDGE_COLOR],
+                            radii=rr.Radius.ui_points(1.0), labels=[obstacle.name],
+                            show_labels=True, draw_order=15.0),
+                static=True, strict=True)
+    grown = free_space.free_space(sc).grown()
+    rings = [np.asarray(r.coords) for part in getattr(grown, "geoms", [grown])
+             for r in (part.exterior, *part.interiors)]
+    rec.log("world/obstacles/grown", rr.LineStrips2D(rings, colors=[OBSTACLE_EDGE_COLOR],
+                                                     radii=rr.Radius.ui_points(0.6),
+                                                     draw_order=14.0),
+            static=True, strict=True)
+
+
+def _fill_stripes(obstacle: Obstacle, width: float) -> list[np.ndarray]:
+    """Segments `width` apart along the obstacle's longer side, across the obstacle shrunk by
+    their half-thickness, so that drawn `0.55 width` thick they cover it without spilling over
+    its edge (round caps)."""
+    inner = shapely.Polygon(obstacle.polygon).buffer(-0.55 * width)
+    if inner.is_empty:
+        return []
+    x0, y0, x1, y1 = inner.bounds
+    along_x = x1 - x0 >= y1 - y0
+    low, high = (y0, y1) if along_x else (x0, x1)
+    out = []
+    for c in np.arange(low + 0.5 * width, high, width):
+        line = [(x0 - 1, c), (x1 + 1, c)] if along_x else [(c, y0 - 1), (c, y1 + 1)]
+        out += [np.asarray(part.coords) for part in
+                shapely.get_parts(inner.intersection(shapely.LineString(line)))
+                if isinstance(part, shapely.LineString) and part.length > 0.0]
+    return out
 
 
 def _log_run(rec: rr.RecordingStream, review: Review) -> None:
