@@ -49,36 +49,37 @@ def collision_cost(space: FreeSpace, paths: np.ndarray, *, eps: float = CLEARANC
 def _hinge(paths, vertices, counts, boxes, reach, weight):  # pragma: no cover - compiled
     n_paths, n_steps = paths.shape[0], paths.shape[1]
     out = np.zeros((n_paths, n_steps))
-    gaps = np.empty(n_steps)  # signed clearance of each waypoint, capped at `reach`
     spans = np.empty(n_steps)  # clearance of segment [q_j, q_j+1], capped at `reach`
     lengths = np.empty(n_steps)
     for k in range(n_paths):
-        for j in range(n_steps):
+        for j in range(n_steps - 1):
             px, py = paths[k, j, 0], paths[k, j, 1]
-            best = reach
-            for m in range(counts.shape[0]):
-                if clearance.box_gap(px, py, px, py, boxes, m) < best:
-                    best = min(best, clearance.point_polygon_signed(px, py, vertices, m,
-                                                                    counts[m]))
-            gaps[j] = best
-            if j + 1 == n_steps:
-                continue
             qx, qy = paths[k, j + 1, 0], paths[k, j + 1, 1]
             lengths[j] = np.sqrt((qx - px) * (qx - px) + (qy - py) * (qy - py))
             lox, hix, loy, hiy = min(px, qx), max(px, qx), min(py, qy), max(py, qy)
             best = reach
             for m in range(counts.shape[0]):
-                if clearance.box_gap(lox, loy, hix, hiy, boxes, m) < best:
+                if clearance.may_be_nearer(lox, loy, hix, hiy, boxes, m, best):
                     best = min(best, clearance.segment_polygon_distance(px, py, qx, qy,
                                                                         vertices, m,
                                                                         counts[m]))
             spans[j] = best
+        if n_steps == 1 or spans[:n_steps - 1].min() >= reach:
+            continue  # the whole path keeps its distance: no cost
         for j in range(n_steps):
-            d, speed, sides = gaps[j], 0.0, 0
+            # A segment's distance is at most its endpoints': only a waypoint inside an
+            # obstacle (its segments touching it) has a depth to add, its signed distance.
+            d, speed, sides = reach, 0.0, 0
             if j > 0:
                 d, speed, sides = min(d, spans[j - 1]), speed + lengths[j - 1], sides + 1
             if j + 1 < n_steps:
                 d, speed, sides = min(d, spans[j]), speed + lengths[j], sides + 1
-            if d < reach and sides > 0:
+            if d <= 0.0:
+                px, py = paths[k, j, 0], paths[k, j, 1]
+                for m in range(counts.shape[0]):
+                    if clearance.may_be_nearer(px, py, px, py, boxes, m, d):
+                        d = min(d, clearance.point_polygon_signed(px, py, vertices, m,
+                                                                  counts[m]))
+            if d < reach:
                 out[k, j] = weight * (reach - d) * speed / sides
     return out

@@ -56,7 +56,7 @@ def pack(obstacles: tuple[Obstacle, ...]) -> ObstacleArrays:
 def point_clearance(arrays: ObstacleArrays, points: np.ndarray, *,
                     cutoff: float = np.inf) -> np.ndarray:
     """Signed distance from each point to the nearest obstacle, [m]: inside one, minus the
-    depth into it (into the deepest one where obstacles overlap).
+    depth into it (the deepest one where obstacles overlap).
 
     Args:
         arrays: from `pack`.
@@ -142,12 +142,14 @@ def _inside(px, py, vertices, k, count):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def box_gap(lox, loy, hix, hiy, boxes, k):  # pragma: no cover - compiled
-    """Distance between the box [lo, hi] and obstacle k's bounding box: a lower bound on the
-    distance of anything inside [lo, hi] to obstacle k, [m]."""
+def may_be_nearer(lox, loy, hix, hiy, boxes, k, best):  # pragma: no cover - compiled
+    """Whether obstacle k can lie nearer than `best` to anything inside the box [lo, hi]: its
+    bounding box is a lower bound on the distance (squared, no root). With `best` <= 0 (a
+    point inside an obstacle already) only an obstacle whose box holds it can be deeper."""
     gx = max(max(boxes[k, 0] - hix, 0.0), lox - boxes[k, 2])
     gy = max(max(boxes[k, 1] - hiy, 0.0), loy - boxes[k, 3])
-    return np.sqrt(gx * gx + gy * gy)
+    gap2 = gx * gx + gy * gy
+    return gap2 < best * best if best > 0.0 else gap2 == 0.0
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -202,7 +204,7 @@ def _point_clearance(points, vertices, counts, boxes, cutoff):  # pragma: no cov
         px, py = points[i, 0], points[i, 1]
         best = cutoff
         for k in range(counts.shape[0]):
-            if box_gap(px, py, px, py, boxes, k) < best:  # else it cannot be nearer
+            if may_be_nearer(px, py, px, py, boxes, k, best):
                 best = min(best, point_polygon_signed(px, py, vertices, k, counts[k]))
         out[i] = best
     return out
@@ -218,7 +220,7 @@ def _segment_clearance(starts, ends, vertices, counts, boxes,
         loy, hiy = min(ay, by), max(ay, by)
         best = cutoff
         for k in range(counts.shape[0]):
-            if box_gap(lox, loy, hix, hiy, boxes, k) < best:
+            if may_be_nearer(lox, loy, hix, hiy, boxes, k, best):
                 best = min(best, segment_polygon_distance(ax, ay, bx, by, vertices, k,
                                                           counts[k]))
         out[i] = best

@@ -235,7 +235,7 @@ def _projected(points, vertices, counts, boxes, radius, tolerance,
         for _ in range(_PROJECTIONS):
             best, nearest = np.inf, -1
             for k in range(counts.shape[0]):
-                if clearance.box_gap(px, py, px, py, boxes, k) < min(best, radius):
+                if clearance.may_be_nearer(px, py, px, py, boxes, k, min(best, radius)):
                     d = clearance.point_polygon_signed(px, py, vertices, k, counts[k])
                     if d < best:
                         best, nearest = d, k
