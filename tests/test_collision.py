@@ -53,7 +53,7 @@ def test_hinge_is_zero_with_room_and_grows_with_depth_and_speed():
     assert 0.0 < costs[0] < costs[1] < costs[2]  # deeper inside costs more
     # The hinge times the speed sums to an integral over the way: twice the waypoints along
     # the same line, each step half as long, cost about the same in total.
-    dense, sparse = (collision.collision_cost(space, across(1.2, n)).sum() for n in (81, 41))
+    dense, sparse = (collision.collision_cost(space, across(1.2, n)).sum() for n in (321, 161))
     np.testing.assert_allclose(dense, sparse, rtol=0.05)
     none = free_space.free_space(world([]))
     assert collision.collision_cost(none, across(0.5)).max() == 0.0
