@@ -236,3 +236,20 @@ def test_shortest_paths_follow_a_translated_world():
         obstacles=tuple(dataclasses.replace(o, polygon=moved(o.polygon)) for o in s.obstacles))
     a, b = shortest_paths.initial_path(s), shortest_paths.initial_path(t)
     np.testing.assert_allclose(b - shift, a, atol=1e-8)
+
+
+WALLED_OFF = """
+[[obstacles]]
+name = "wall"
+box = [-1.0, -6.0, -0.5, 6.0]
+"""
+
+
+def test_plan_and_run_without_a_way_through_exit_2_with_one_line(run_cli, scenario_file):
+    path = scenario_file(("[planner]", WALLED_OFF + "\n[planner]"))
+    for command in ("plan", "run"):
+        status, out, err = run_cli(command, path, "--iterations", "5", "--quiet")
+        assert status == 2 and out == ""
+        assert err.count("\n") == 1 and err.startswith(
+            "scenario base: no collision-free path from environment.start to the true goal "
+            "G3"), err
