@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import shapely
@@ -96,3 +98,37 @@ def test_reference_length_is_the_shortest_path():
     length = distances.reference_length(s)
     assert length == pytest.approx(shortest_paths.polyline_length(shortest_paths.shortest_path(s)))
     assert length > np.hypot(10.0, 4.0)
+
+
+def moved_world(s, angle: float, shift, mirror: bool):
+    """The whole world moved rigidly (and maybe mirrored): bounds, start, goals, obstacles."""
+    c, d = np.cos(angle), np.sin(angle)
+    rot = np.array([[c, -d], [d, c]]) @ (np.diag([-1.0, 1.0]) if mirror else np.eye(2))
+
+    def f(p):
+        return tuple(float(v) for v in rot @ np.asarray(p, dtype=float) + shift)
+
+    xmin, ymin, xmax, ymax = s.bounds
+    corners = np.array([f(p) for p in ((xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax))])
+    return dataclasses.replace(
+        s, bounds=(*corners.min(axis=0), *corners.max(axis=0)), start=f(s.start),
+        goals=tuple(dataclasses.replace(g, position=f(g.position)) for g in s.goals),
+        obstacles=tuple(dataclasses.replace(o, polygon=tuple(f(p) for p in o.polygon))
+                        for o in s.obstacles)), rot
+
+
+@pytest.mark.parametrize(("angle", "shift", "mirror"), [
+    (0.0, (1000.25, -37.5), False), (0.7, (3.0, -2.0), False), (2.1, (-50.0, 8.0), True),
+    (np.pi / 2, (0.0, 0.0), True)])
+def test_geodesic_distances_follow_a_moved_world(angle, shift, mirror):
+    s = random_world(4)
+    t, rot = moved_world(s, angle, shift, mirror)
+    space = free_space.free_space(s)
+    points = np.random.default_rng(3).uniform([-8.0, -6.0], [8.0, 6.0], (400, 2))
+    points = points[free_space.clearances(space, points) >= space.radius][:200]
+    here = np.sqrt(distances.goal_sq_distances(s, points))
+    there = np.sqrt(distances.goal_sq_distances(t, points @ rot.T + shift))
+    if angle == 0.0 and not mirror:  # a translation moves the grid with the world
+        np.testing.assert_allclose(there, here, atol=1e-6)
+    else:  # each within max(1 %, 2 cm) of the truth
+        assert np.all(np.abs(there - here) <= 2 * np.maximum(0.01 * here, 0.02))
