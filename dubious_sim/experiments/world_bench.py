@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -100,21 +101,21 @@ def run(*, repeats: int = 5) -> list[Timing]:
         label = s.name
         out += [
             measure(f"{label}: free space, graph and geodesic field (cold)",
-                    lambda s=s: geodesic.field(s), repeats, before=clear_caches),
+                    functools.partial(geodesic.field, s), repeats, before=clear_caches),
             measure(f"{label}: goal_sq_distances on 101 x 40 points",
-                    lambda s=s, r=rollouts: distances.goal_sq_distances(s, r), repeats,
+                    functools.partial(distances.goal_sq_distances, s, rollouts), repeats,
                     calls=200),
             measure(f"{label}: collision cost on 101 x 40 points",
-                    lambda sp=space, r=rollouts: collision.collision_cost(sp, r), repeats,
+                    functools.partial(collision.collision_cost, space, rollouts), repeats,
                     calls=200),
             measure(f"{label}: one 1000-iteration plan (world cached)",
-                    lambda s=s: planner.plan(s), repeats),
+                    functools.partial(planner.plan, s), repeats),
             measure(f"{label}: one 1000-iteration plan (cold world)",
-                    lambda s=s: planner.plan(s), repeats, before=clear_caches),
+                    functools.partial(planner.plan, s), repeats, before=clear_caches),
         ]
     paper = scenario_file.load("fig4-decoy")
     out.append(measure("fig4-decoy (no obstacles): one 1000-iteration plan",
-                       lambda: planner.plan(paper), repeats))
+                       functools.partial(planner.plan, paper), repeats))
     return out
 
 
