@@ -27,7 +27,7 @@ from dubious_sim.world.free_space import FreeSpace, free_space
 from dubious_sim.world.scenario import Scenario
 from dubious_sim.world.shortest_paths import Graph, graph
 
-MAX_GRID_POINTS = 2**18
+MAX_GRID_POINTS = 2**17
 """Grid points per goal (the grid spacing follows from E's area), about 1 MB of routes."""
 MIN_SPACING = 0.01
 """Finest grid spacing, [m]."""
@@ -59,6 +59,9 @@ class GeodesicField:
     cells: np.ndarray
     """The route all four corners of a grid cell share per goal, or `MIXED`, int16, shape
     (ny - 1, nx - 1, n): one lookup for most query points."""
+    near: np.ndarray
+    """Whether a grid cell may reach into a grown obstacle, bool, shape (ny - 1, nx - 1):
+    only there does a query point need its clearance."""
     nodes: np.ndarray
     """Visibility-graph nodes, shape (V, 2), [m]."""
     node_distances: np.ndarray
@@ -126,9 +129,14 @@ def _field(space: FreeSpace, goals: tuple[tuple[float, float], ...]) -> Geodesic
     routes[::step, ::step] = coarse
     corner = routes[:-1, :-1]
     same = (corner == routes[1:, :-1]) & (corner == routes[:-1, 1:]) & (corner == routes[1:, 1:])
+    centres = np.stack(np.meshgrid(xs[:-1] + 0.5 * spacing[0], ys[:-1] + 0.5 * spacing[1]),
+                       axis=-1)
+    reach = space.radius + 0.5 * float(np.hypot(*spacing)) + space.tolerance
+    near_cells = clearance.point_clearance(space.arrays, centres, cutoff=2 * reach) < reach
     return GeodesicField(bounds=np.array(space.bounds, dtype=float),
                          origin=np.array([xmin, ymin]), spacing=spacing, routes=routes,
                          cells=np.ascontiguousarray(np.where(same, corner, MIXED)),
+                         near=near_cells,
                          nodes=g.nodes, node_distances=D, goals=goal_xy,
                          unreachable=UNREACHABLE_FACTOR * math.hypot(width, height))
 
@@ -204,10 +212,9 @@ def field_sq_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
     a = space.arrays
     p = np.asarray(points, dtype=float)
     flat = np.ascontiguousarray(p.reshape(-1, 2))
-    inside, moved = _projected(flat, a.vertices, a.counts, a.boxes, space.radius,
-                               space.tolerance, f.bounds)
-    out = _query(inside, moved, f.origin, f.spacing, f.routes, f.cells, f.nodes,
-                 f.node_distances, f.goals, f.unreachable)
+    out = _query(flat, f.origin, f.spacing, f.routes, f.cells, f.near, f.nodes,
+                 f.node_distances, f.goals, f.unreachable, a.vertices, a.counts, a.boxes,
+                 space.radius, space.tolerance, f.bounds)
     return out.reshape(*p.shape[:-1], len(f.goals))
 
 
@@ -222,52 +229,64 @@ def _norm(dx, dy):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _step_out(px, py, vertices, counts, boxes, radius, tolerance,
+              bounds):  # pragma: no cover - compiled
+    """The point of F reached from (px, py) by stepping out of the nearest grown obstacle,
+    repeatedly: exactly the nearest point of F unless grown obstacles overlap there."""
+    for _ in range(_PROJECTIONS):
+        best, nearest = np.inf, -1
+        for k in range(counts.shape[0]):
+            if clearance.may_be_nearer(px, py, px, py, boxes, k, min(best, radius)):
+                d = clearance.point_polygon_signed(px, py, vertices, k, counts[k])
+                if d < best:
+                    best, nearest = d, k
+        if nearest < 0 or best >= radius - tolerance:
+            break
+        # The closest boundary point c of the nearest obstacle, and its edge e.
+        n = counts[nearest]
+        cx, cy, ex, ey, near = px, py, 1.0, 0.0, np.inf
+        for e in range(n):
+            f = e + 1 if e + 1 < n else 0
+            ax, ay = vertices[nearest, e, 0], vertices[nearest, e, 1]
+            dx, dy = vertices[nearest, f, 0] - ax, vertices[nearest, f, 1] - ay
+            length2 = dx * dx + dy * dy
+            s = 0.0
+            if length2 > 0.0:
+                s = min(max(((px - ax) * dx + (py - ay) * dy) / length2, 0.0), 1.0)
+            qx, qy = ax + s * dx, ay + s * dy
+            d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy)
+            if d2 < near:
+                near, cx, cy, ex, ey = d2, qx, qy, dx, dy
+        gap = np.sqrt(near)
+        if gap > 0.0:
+            # Away from the polygon if outside it, through its boundary if inside.
+            sign = 1.0 if best > 0.0 else -1.0
+            ux, uy = sign * (px - cx) / gap, sign * (py - cy) / gap
+        else:  # on the boundary: along the edge's outward normal (rings are CCW)
+            norm = _norm(ex, ey)
+            ux, uy = ey / norm, -ex / norm
+        px = min(max(cx + radius * ux, bounds[0]), bounds[2])
+        py = min(max(cy + radius * uy, bounds[1]), bounds[3])
+    return px, py
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _projected(points, vertices, counts, boxes, radius, tolerance,
                bounds):  # pragma: no cover - compiled
-    """Each point of F as it is; each point inside a grown obstacle moved to the point of F
-    reached by stepping out of the nearest obstacle, repeatedly (exactly the nearest point of
-    F unless grown obstacles overlap there). Returns the points (P, 2) and how far each moved
-    (P,), [m]."""
+    """Each point of F as it is, each point inside a grown obstacle moved by `_step_out`.
+    Returns the points (P, 2) and how far each moved (P,), [m]."""
     out = points.copy()
     moved = np.zeros(points.shape[0])
     for i in range(points.shape[0]):
         px, py = points[i, 0], points[i, 1]
-        for _ in range(_PROJECTIONS):
-            best, nearest = np.inf, -1
-            for k in range(counts.shape[0]):
-                if clearance.may_be_nearer(px, py, px, py, boxes, k, min(best, radius)):
-                    d = clearance.point_polygon_signed(px, py, vertices, k, counts[k])
-                    if d < best:
-                        best, nearest = d, k
-            if nearest < 0 or best >= radius - tolerance:
-                break
-            # The closest boundary point c of the nearest obstacle, and its edge e.
-            n = counts[nearest]
-            cx, cy, ex, ey, near = px, py, 1.0, 0.0, np.inf
-            for e in range(n):
-                f = e + 1 if e + 1 < n else 0
-                ax, ay = vertices[nearest, e, 0], vertices[nearest, e, 1]
-                dx, dy = vertices[nearest, f, 0] - ax, vertices[nearest, f, 1] - ay
-                length2 = dx * dx + dy * dy
-                s = 0.0
-                if length2 > 0.0:
-                    s = min(max(((px - ax) * dx + (py - ay) * dy) / length2, 0.0), 1.0)
-                qx, qy = ax + s * dx, ay + s * dy
-                d2 = (px - qx) * (px - qx) + (py - qy) * (py - qy)
-                if d2 < near:
-                    near, cx, cy, ex, ey = d2, qx, qy, dx, dy
-            gap = np.sqrt(near)
-            if gap > 0.0:
-                # Away from the polygon if outside it, through its boundary if inside.
-                sign = 1.0 if best > 0.0 else -1.0
-                ux, uy = sign * (px - cx) / gap, sign * (py - cy) / gap
-            else:  # on the boundary: along the edge's outward normal (rings are CCW)
-                norm = _norm(ex, ey)
-                ux, uy = ey / norm, -ex / norm
-            px = min(max(cx + radius * ux, bounds[0]), bounds[2])
-            py = min(max(cy + radius * uy, bounds[1]), bounds[3])
-        out[i, 0], out[i, 1] = px, py
-        moved[i] = _norm(px - points[i, 0], py - points[i, 1])
+        room = radius
+        for k in range(counts.shape[0]):
+            if clearance.may_be_nearer(px, py, px, py, boxes, k, room):
+                room = min(room, clearance.point_polygon_signed(px, py, vertices, k, counts[k]))
+        if room < radius - tolerance:
+            qx, qy = _step_out(px, py, vertices, counts, boxes, radius, tolerance, bounds)
+            out[i, 0], out[i, 1] = qx, qy
+            moved[i] = _norm(qx - px, qy - py)
     return out, moved
 
 
@@ -332,18 +351,32 @@ def _route_length(route, g, qx, qy, nodes, node_distances, goals,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _query(points, moved, origin, spacing, routes, cells, nodes, node_distances, goals,
-           unreachable):  # pragma: no cover - compiled
+def _query(points, origin, spacing, routes, cells, near, nodes, node_distances, goals,
+           unreachable, vertices, counts, boxes, radius, tolerance,
+           bounds):  # pragma: no cover - compiled
     n_points, n_goals = points.shape[0], goals.shape[0]
     ny, nx = routes.shape[0], routes.shape[1]
     direct = nodes.shape[0]
     out = np.empty((n_points, n_goals))
     for p in range(n_points):
-        qx, qy, extra = points[p, 0], points[p, 1], moved[p]
+        qx, qy, extra = points[p, 0], points[p, 1], 0.0
         # Cell (i, j) and the position (u, v) in it; points outside E use the edge cells.
         u = min(max((qx - origin[0]) / spacing[0], 0.0), nx - 1.0)
         v = min(max((qy - origin[1]) / spacing[1], 0.0), ny - 1.0)
         i, j = min(int(u), nx - 2), min(int(v), ny - 2)
+        if near[j, i]:  # the cell may reach into a grown obstacle: is the point inside one?
+            room = radius
+            for k in range(counts.shape[0]):
+                if clearance.may_be_nearer(qx, qy, qx, qy, boxes, k, room):
+                    room = min(room, clearance.point_polygon_signed(qx, qy, vertices, k,
+                                                                    counts[k]))
+            if room < radius - tolerance:  # inside: from the nearest point of F
+                fx, fy = _step_out(qx, qy, vertices, counts, boxes, radius, tolerance, bounds)
+                extra = _norm(fx - qx, fy - qy)
+                qx, qy = fx, fy
+                u = min(max((qx - origin[0]) / spacing[0], 0.0), nx - 1.0)
+                v = min(max((qy - origin[1]) / spacing[1], 0.0), ny - 1.0)
+                i, j = min(int(u), nx - 2), min(int(v), ny - 2)
         u, v = u - i, v - j
         for g in range(n_goals):
             common = cells[j, i, g]
