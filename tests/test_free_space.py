@@ -10,7 +10,7 @@ import shapely
 from worlds import Reference, box, random_world, world
 
 from dubious_sim.errors import ScenarioError
-from dubious_sim.world import clearance, free_space, shortest_paths
+from dubious_sim.world import clearance, free_space, homotopy, shortest_paths
 from dubious_sim.world.free_space import EXECUTION_MARGIN
 
 L_SHAPE = ((0.0, 0.0), (2.0, 0.0), (2.0, 0.5), (0.5, 0.5), (0.5, 2.0), (0.0, 2.0))
@@ -178,7 +178,7 @@ def test_initial_path_grows_its_margin_where_resampling_cuts_a_corner():
 def test_homotopy_starts_pass_each_side_of_a_wall():
     s = world([box(-1.0, -3.0, -0.5, 3.0)], goals=((4.0, 4.0), (4.0, 0.0)))
     s = dataclasses.replace(s, true_goal="G2")
-    starts = shortest_paths.homotopy_starts(s)
+    starts = homotopy.homotopy_starts(s)
     labels = [st.label for st in starts]
     assert labels[0] == "shortest"
     assert len(starts) == 2 and labels[1] in ("o0:left", "o0:right")
@@ -197,9 +197,9 @@ def test_homotopy_starts_pass_each_side_of_a_wall():
 @pytest.mark.parametrize("seed", range(3))
 def test_homotopy_starts_are_distinct_classes_and_collision_free(seed):
     s = random_world(seed, count=4)
-    starts = shortest_paths.homotopy_starts(s)
-    anchors = shortest_paths._anchors(s)
-    words = [shortest_paths.homotopy_class(st.waypoints, anchors) for st in starts]
+    starts = homotopy.homotopy_starts(s)
+    anchors = homotopy.anchors_of(s)
+    words = [homotopy.homotopy_class(st.waypoints, anchors) for st in starts]
     assert len(set(words)) == len(words) >= 2
     space = free_space.free_space(s)
     assert all(free_space.collision_free(space, st.waypoints, margin=EXECUTION_MARGIN)
@@ -213,12 +213,12 @@ def test_homotopy_class_words():
     anchors = np.array([[0.0, 0.0]])
     over = np.array([[-2.0, 0.0], [0.0, 2.0], [2.0, 0.0]])
     under = np.array([[-2.0, 0.0], [0.0, -2.0], [2.0, 0.0]])
-    word = shortest_paths.homotopy_class(over, anchors)
+    word = homotopy.homotopy_class(over, anchors)
     assert len(word) == 1 and word[0][0] == 0
-    assert shortest_paths.homotopy_class(over[::-1], anchors) == ((0, -word[0][1]),)
-    assert shortest_paths.homotopy_class(under, anchors) == ()
+    assert homotopy.homotopy_class(over[::-1], anchors) == ((0, -word[0][1]),)
+    assert homotopy.homotopy_class(under, anchors) == ()
     there_and_back = np.array([[-2.0, 0.0], [0.0, 2.0], [-2.0, 0.1], [0.0, -2.0], [2.0, 0.0]])
-    assert shortest_paths.homotopy_class(there_and_back, anchors) == ()
+    assert homotopy.homotopy_class(there_and_back, anchors) == ()
 
 
 def test_shortest_paths_follow_a_translated_world():

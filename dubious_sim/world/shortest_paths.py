@@ -11,13 +11,11 @@ required distance from every obstacle (the compiled exact test of `clearance`).
 from __future__ import annotations
 
 import functools
-import itertools
 import math
 from dataclasses import dataclass
 
 import numba
 import numpy as np
-import shapely
 
 from dubious_sim.errors import ScenarioError
 from dubious_sim.world import clearance
@@ -53,19 +51,6 @@ class Graph:
     """Obstacle index of each node, int, shape (V,)."""
     lengths: np.ndarray
     """Edge lengths, shape (V, V), [m]; inf where the segment comes closer than `distance`."""
-
-
-@dataclass(frozen=True)
-class StartPath:
-    """A collision-free starting path for a planner, in one homotopy class."""
-
-    label: str
-    """"shortest", or "<obstacle>:left" / "<obstacle>:right": the side of that obstacle the
-    path passes on, seen from S looking towards G_R."""
-    waypoints: np.ndarray
-    """Waypoints, shape (N, 2), [m]; q_0 = S, q_{N-1} = G_R."""
-    length: float
-    """Length of the polyline, [m]."""
 
 
 def graph(space: FreeSpace, distance: float) -> Graph:
@@ -212,70 +197,25 @@ def initial_path(scenario: Scenario) -> np.ndarray:
     margin = PATH_MARGIN
     for _ in range(_MARGIN_TRIES):
         path = resample(shortest_path(scenario, margin=margin), n)
-        short = _shortfall(space, path)
+        short = shortfall(space, path)
         if short <= 0.0:
             return path
         margin += short + 0.01
     polyline = shortest_path(scenario)
     if len(polyline) <= n:
         path = resample_keeping_corners(polyline, n)
-        if _shortfall(space, path) <= 0.0:
+        if shortfall(space, path) <= 0.0:
             return path
     raise ScenarioError(f"scenario {scenario.name}: no collision-free path of "
                         f"planner.waypoints = {n} waypoints from environment.start to "
                         f"{scenario.true_goal}; expected more waypoints or a wider way")
 
 
-def homotopy_starts(scenario: Scenario) -> tuple[StartPath, ...]:
-    """Starting paths in several homotopy classes, for a search that cannot cross obstacles.
-
-    The shortest path, then for each obstacle and each side (left, right, seen from S towards
-    G_R) the shortest path forced through that obstacle's outermost node on that side: it
-    passes the obstacle on that side. Each is resampled to N waypoints like `initial_path`
-    and kept only when collision-free with `EXECUTION_MARGIN`; duplicates (the same route) are
-    dropped. Ordered by length, the shortest path first. Without obstacles: the straight line.
-
-    Raises:
-        ScenarioError: no collision-free path at all.
-    """
-    space = free_space(scenario)
-    first = initial_path(scenario)
-    starts = [StartPath("shortest", first, polyline_length(first))]
-    if space.empty:
-        return tuple(starts)
-    n = scenario.planner.waypoints
-    start = np.asarray(scenario.start, dtype=float)
-    goal = scenario.goal_position
-    g = graph(space, space.radius + PATH_MARGIN)
-    from_start = _distances(space, g, start)
-    from_goal = _distances(space, g, goal)
-    left = np.array([-(goal - start)[1], (goal - start)[0]])
-    anchors = _anchors(scenario)
-    seen = {homotopy_class(first, anchors)}
-    for k, obstacle in enumerate(scenario.obstacles):
-        mine = np.flatnonzero((g.owners == k) & np.isfinite(from_start[0] + from_goal[0]))
-        if not len(mine):
-            continue
-        reach = (g.nodes[mine] - start) @ left
-        for side, node in (("left", mine[np.argmax(reach)]), ("right", mine[np.argmin(reach)])):
-            polyline = np.vstack([_walk(g, from_start, node, start)[:-1],
-                                  _walk(g, from_goal, node, goal)[::-1]])
-            path = resample(polyline, n)
-            if _shortfall(space, path) > 0.0 and len(polyline) <= n:
-                path = resample_keeping_corners(polyline, n)
-            key = homotopy_class(path, anchors)
-            if key in seen or _shortfall(space, path) > 0.0:
-                continue
-            seen.add(key)
-            starts.append(StartPath(f"{obstacle.name}:{side}", path, polyline_length(path)))
-    return (starts[0], *sorted(starts[1:], key=lambda s: s.length))
-
-
 # ----------------------------------------------------------------------------------------------
-# Helpers
+# Helpers (also used by `homotopy`)
 
 
-def _shortfall(space: FreeSpace, path: np.ndarray) -> float:
+def shortfall(space: FreeSpace, path: np.ndarray) -> float:
     """How far the path's worst segment falls short of `EXECUTION_MARGIN`'s room, [m]; <= 0
     when the path is collision-free with that margin."""
     if collision_free(space, path, margin=EXECUTION_MARGIN):
@@ -291,15 +231,16 @@ def _end_requirement(space: FreeSpace, g: Graph, point: np.ndarray) -> float:
     return min(g.distance, max(room, space.radius))
 
 
-def _distances(space: FreeSpace, g: Graph, source: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def tree_from(space: FreeSpace, g: Graph, source: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
     """Dijkstra from an endpoint: distance to every node (V,) and each node's predecessor
     (-1: straight from the source)."""
     row = visible_lengths(space, g, source, _end_requirement(space, g, source))
     return dijkstra(np.ascontiguousarray(g.lengths), row)
 
 
-def _walk(g: Graph, tree: tuple[np.ndarray, np.ndarray], node: int,
-          source: np.ndarray) -> np.ndarray:
+def path_along(g: Graph, tree: tuple[np.ndarray, np.ndarray], node: int,
+               source: np.ndarray) -> np.ndarray:
     """The polyline from `source` to `node` along Dijkstra's predecessors, shape (P, 2)."""
     _, previous = tree
     chain = [node]
@@ -317,54 +258,13 @@ def _route(space: FreeSpace, g: Graph, start: np.ndarray, goal: np.ndarray
         return np.vstack([start, goal])
     if not len(g.nodes):
         return None
-    tree = _distances(space, g, start)
+    tree = tree_from(space, g, start)
     into_goal = visible_lengths(space, g, goal, _end_requirement(space, g, goal))
     total = tree[0] + into_goal
     best = int(np.argmin(total))
     if not np.isfinite(total[best]):
         return None
-    return np.vstack([_walk(g, tree, best, start), goal[None]])
-
-
-def _anchors(scenario: Scenario) -> np.ndarray:
-    """A point inside each obstacle, shape (M, 2), [m]: where its ray of `homotopy_class`
-    starts."""
-    return np.array([shapely.Polygon(o.polygon).point_on_surface().coords[0]
-                     for o in scenario.obstacles]).reshape(-1, 2)
-
-
-def homotopy_class(path: np.ndarray, anchors: np.ndarray) -> tuple[tuple[int, int], ...]:
-    """Which way a path winds among the obstacles: its reduced word of ray crossings.
-
-    From a point inside each obstacle a ray goes up (tilted slightly, so that no two rays
-    overlap); every crossing of the path with obstacle k's ray adds (k, +1) or (k, -1) by the
-    side it crosses from, and a crossing undone at once cancels. Two collision-free paths with
-    the same endpoints are homotopic in free space exactly when their words are equal.
-
-    Args:
-        path: waypoints, shape (N, 2), [m].
-        anchors: ray origins, shape (M, 2), [m].
-    """
-    direction = np.array([math.sin(0.1), math.cos(0.1)])
-    word: list[tuple[int, int]] = []
-    p = np.asarray(path, dtype=float)
-    for a, b in itertools.pairwise(p):
-        step = b - a
-        for k, o in enumerate(anchors):
-            # a + s (b - a) = o + t d with s in [0, 1), t >= 0, solved by 2 x 2 cross products.
-            denom = step[0] * direction[1] - step[1] * direction[0]
-            if denom == 0.0:
-                continue
-            rel = o - a
-            s = (rel[0] * direction[1] - rel[1] * direction[0]) / denom
-            t = (rel[0] * step[1] - rel[1] * step[0]) / denom
-            if 0.0 <= s < 1.0 and t >= 0.0:
-                sign = 1 if denom > 0.0 else -1
-                if word and word[-1] == (k, -sign):
-                    word.pop()
-                else:
-                    word.append((k, sign))
-    return tuple(word)
+    return np.vstack([path_along(g, tree, best, start), goal[None]])
 
 
 # ----------------------------------------------------------------------------------------------
