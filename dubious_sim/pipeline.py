@@ -154,7 +154,6 @@ def run(args: argparse.Namespace) -> int:
             # Imported after the planner process forked (no engine threads get forked), while
             # it plans on the other core.
             from dubious_sim.execution import timing, tracking
-            from dubious_sim.observers import belief, visibility
             from dubious_sim.review import figures, recording
 
             recording.check_enabled()  # before the work, not after it
@@ -167,16 +166,17 @@ def run(args: argparse.Namespace) -> int:
             show("timing with ruckig")
             trajectory = timing.time_parameterize(found.waypoints, s.robot)
             show("simulating in MuJoCo")
-            log = tracking.track(tracking.build_model(s), trajectory)
-            seen = visibility.masks(s, log.executed, times=log.time)
-            live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions,
-                                       s.log_prior, duration=trajectory.duration,
-                                       n_waypoints=s.planner.waypoints)
+            model = tracking.build_model(s)
+            log = tracking.track(model, trajectory)
+            live = scores.live_evaluation(s, log.executed, log.time,
+                                          duration=trajectory.duration,
+                                          n_waypoints=s.planner.waypoints).beliefs
             show("writing results")
             record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
             outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
             tracking.write_trajectory_csv(work / "trajectory.csv", log)
             summary = tracking.tracking_summary(log, trajectory, found.waypoints)
+            summary |= tracking.obstacle_summary(model, s, log)
             outputs.write_text_atomic(work / "tracking.json", outputs.dumps(summary))
             show("waiting for the baselines")
             paths = {"dubious": found.waypoints} | {k: p.waypoints
@@ -205,17 +205,22 @@ def reproduce(args: argparse.Namespace) -> int:
     progress = Progress(args)
     show = progress.show
     with outputs.output_folder(args.out, force=args.force) as work:
-        total = len(reproduction.SCENARIOS)
+        total = len(reproduction.SCENARIOS) + len(reproduction.WORLD_SCENARIOS)
         done = iter(range(total))
         experiments = reproduction.run(
             progress=lambda name: show(f"planning {name}", next(done), total))
         found = reproduction.claims(experiments)
-        outputs.write_text_atomic(work / "table.md",
-                                  reproduction.table_markdown(experiments, found))
-        outputs.write_text_atomic(work / "table.json",
-                                  outputs.dumps(reproduction.table_json(experiments, found)))
+        world, skipped = reproduction.run_world(
+            progress=lambda name: show(f"planning {name}", next(done), total))
+        world_found = reproduction.world_claims(world)
+        outputs.write_text_atomic(work / "table.md", "\n".join([
+            reproduction.table_markdown(experiments, found),
+            reproduction.world_table_markdown(world, world_found, skipped)]))
+        table = reproduction.table_json(experiments, found)
+        table["world"] = reproduction.world_table_json(world, world_found, skipped)
+        outputs.write_text_atomic(work / "table.json", outputs.dumps(table))
         show("drawing figures")
-        for e in experiments:
+        for e in [*experiments, *world]:
             dubious = e.evaluations["dubious"]
             beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(e.scenario.observers)}
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
@@ -234,6 +239,14 @@ def reproduce(args: argparse.Namespace) -> int:
     for c in found:
         if not c.holds:
             print(f"  does not hold: fig. {c.figure}: {c.text} ({c.detail})")
+    held = sum(c.holds for c in world_found)
+    print(f"{args.out / 'table.md'}: {held} of {len(world_found)} of the world scenarios' "
+          "claims hold")
+    for c in world_found:
+        if not c.holds:
+            print(f"  does not hold: {c.figure}: {c.text} ({c.detail})")
+    for k in skipped:
+        print(f"  not run: {k.scenario}: {k.reason}")
     return 0
 
 

@@ -25,7 +25,7 @@ def test_scenarios_lists_every_shipped_id(capsys):
     status, out, _ = run_cli(capsys, "scenarios")
     assert status == 0
     assert [line.split()[0] for line in out.splitlines()] == scenario_file.shipped_ids()
-    assert len(scenario_file.shipped_ids()) == 10
+    assert len(scenario_file.shipped_ids()) == 13  # the paper's ten and three world scenarios
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -197,4 +197,5 @@ def test_reproduce_writes_the_table_and_one_figure_per_scenario(capsys, tmp_path
     assert stdout.startswith(f"{out / 'table.md'}: 14 of 15 of the paper's claims hold\n")
     names = {p.name for p in out.iterdir()}
     assert names == {".dubious-sim", "table.md", "table.json", "over-optimisation.png",
-                     *(f"{s}.png" for s in reproduction.SCENARIOS)}
+                     *(f"{s}.png" for s in (*reproduction.SCENARIOS,
+                                            *reproduction.WORLD_SCENARIOS))}

@@ -17,7 +17,7 @@ from functools import partial
 
 import numpy as np
 
-from dubious_sim.planning import cost, planner, stomp
+from dubious_sim.planning import planner, stomp
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
@@ -57,12 +57,9 @@ def run(s: Scenario | None = None, *, repeats: int = 7, fixed: tuple[int, ...] =
     settings = s.planner
     K, N = settings.rollouts, settings.waypoints
     strategy = "ambiguous" if s.strategy == "ambiguous" else "decoy"
-    model = cost.cost_model(s, alpha=planner.ALPHA[strategy], normalize=settings.normalize)
+    dubious = planner.dubious_cost_function(s, strategy=strategy, decoy_goal=s.decoy_goal)
     rng = np.random.default_rng(0)
     ready = rng.standard_normal((K + 1, N))  # what the toy cost returns: no work at all
-
-    def dubious(paths: np.ndarray) -> np.ndarray:
-        return cost.dubious_cost(model, paths)
 
     def toy(paths: np.ndarray) -> np.ndarray:
         return ready
