@@ -55,12 +55,14 @@ def test_plans_among_sensors_are_scored_at_the_planned_times():
 
 
 def test_the_simulation_scene_builds_with_sensors():
-    """MuJoCo draws region outlines only: a sensor has no fixed region."""
+    """A sensor has no fixed region: MuJoCo draws it as a disc at its pose with a heading line,
+    not as an outline."""
     from dubious_sim.execution import tracking
 
     s = sensor_scenario(duration=13.0)
     model = tracking.build_model(s)
     names = [model.site(i).name for i in range(model.nsite)]
-    assert not any(name.startswith("observer_guard") for name in names)
+    assert "observer_guard" in names  # the disc
+    assert not any(name.startswith("observer_guard_") and name[15:].isdigit() for name in names)
     boxed = tracking.build_model(scenario_file.load("fig4-decoy"))
     assert any(boxed.site(i).name.startswith("observer_") for i in range(boxed.nsite))
