@@ -200,7 +200,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def reproduce(args: argparse.Namespace) -> int:
-    from dubious_sim import figures  # matplotlib only where figures are drawn
+    from dubious_sim.review import figures  # matplotlib only where figures are drawn
 
     progress = Progress(args)
     show = progress.show

@@ -186,3 +186,15 @@ def test_auto_scores_illeg_decoy_against_the_decoy_it_chose(capsys, tmp_path):
 def test_bench_refuses_options_it_would_ignore(capsys, args, message):
     assert cli.main(["bench", *args]) == 2
     assert capsys.readouterr().err == message + "\n"
+
+
+def test_reproduce_writes_the_table_and_one_figure_per_scenario(capsys, tmp_path):
+    from dubious_sim.experiments import reproduction
+
+    out = tmp_path / "rep"
+    status, stdout, err = run_cli(capsys, "reproduce", "--out", str(out), "--quiet")
+    assert (status, err) == (0, "")
+    assert stdout.startswith(f"{out / 'table.md'}: 14 of 15 of the paper's claims hold\n")
+    names = {p.name for p in out.iterdir()}
+    assert names == {".dubious-sim", "table.md", "table.json", "over-optimisation.png",
+                     *(f"{s}.png" for s in reproduction.SCENARIOS)}
