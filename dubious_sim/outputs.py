@@ -7,21 +7,22 @@ command reads and writes the same formats the same way.
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import math
 import os
-import shutil
 import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dubious_sim.errors import DubiousError, InputError, OutputError
+from dubious_sim.errors import InputError, OutputError
 from dubious_sim.observers.scores import Evaluation
 from dubious_sim.world.scenario import MAX_WAYPOINTS, Scenario
+
+if TYPE_CHECKING:  # the records only: importing tracking would load MuJoCo
+    from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 
 ENDPOINT_TOLERANCE = 1e-6
 """A path's first and last waypoints may differ from S and G_R by this much, relative, [m]."""
@@ -147,146 +148,76 @@ def _format(data: Any, depth: int) -> str:
     return json.dumps(data, allow_nan=False)
 
 
+CSV_HEADER = "t,x_ref,y_ref,vx_ref,vy_ref,ax_ref,ay_ref,x,y,vx,vy"
+"""Columns of trajectory.csv (docs/formats.md section 4)."""
+
+
+def trajectory_csv(log: TrackingLog) -> str:
+    """trajectory.csv: one row per simulation step, reference (ruckig) then executed (MuJoCo),
+    SI units, 10 significant digits, never "-0".
+
+    Args:
+        log: from `tracking.track`.
+    """
+    # + 0.0 turns -0.0 into 0.0 (IEEE 754) and changes nothing else: no "-0" fields.
+    columns = np.column_stack([log.time, log.reference, log.reference_velocity,
+                               log.reference_acceleration, log.executed,
+                               log.executed_velocity]) + 0.0
+    buffer = io.StringIO()
+    np.savetxt(buffer, columns, fmt="%.10g", delimiter=",", header=CSV_HEADER, comments="")
+    return buffer.getvalue()
+
+
+def tracking_json(summary: TrackingSummary) -> str:
+    """tracking.json: the summary's fields in their order (docs/formats.md section 4)."""
+    return dumps(dataclasses.asdict(summary))
+
+
+def write_atomic(path: str | Path, content: bytes | str) -> None:
+    """The one writer of every output file: a temporary name in the same folder, then a rename.
+
+    A reader (or a run killed meanwhile) sees the old file or the new one, never part of one.
+    Text is written as UTF-8. Every engine (Rerun, matplotlib, the CSV and JSON formats) hands
+    its finished content here instead of writing files itself.
+
+    Raises:
+        OutputError: the file cannot be written (no folder, no permission, disk full, ...);
+            one line naming `path`. Nothing is left behind and an existing file is kept whole.
+    """
+    target = Path(path)
+    data = content.encode("utf-8") if isinstance(content, str) else bytes(content)
+    # The name is shortened so that prefix and suffix never push it past NAME_MAX.
+    try:
+        fd, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:100]}.",
+                                         suffix=".tmp")
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot write: {exc.strerror}") from None
+    try:
+        try:
+            _write_all(fd, data)
+        finally:
+            os.close(fd)
+        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's 0600 would hide results from others
+        os.replace(temporary, target)
+    except OSError as exc:
+        Path(temporary).unlink(missing_ok=True)
+        raise OutputError(f"{target}: cannot write: {exc.strerror or exc}") from None
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """Write every byte (os.write may write fewer than asked)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write a file through a temporary name in the same folder, then rename it into place."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would hide results from others
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-MANIFEST = ".dubious-sim"
-"""Written last into every result folder: the names of the files this tool put there."""
-
-
-def _is_result_folder(path: Path) -> bool:
-    """A folder exactly as this tool left it: its manifest lists every other entry, all plain
-    files. --force replaces nothing else, so it can never delete a user's own files."""
-    if path.is_symlink() or not path.is_dir():
-        return False
-    try:
-        listed = set((path / MANIFEST).read_text("utf-8").splitlines())
-    except (OSError, UnicodeDecodeError):
-        return False
-    entries = list(path.iterdir())
-    return {e.name for e in entries} == listed | {MANIFEST} and all(
-        e.is_file() and not e.is_symlink() for e in entries)
-
-
-def _remove_stale_partials(parent: Path, name: str) -> None:
-    """Delete `.<name>.partial-<pid>-*` and `.<name>.old-<pid>-*` folders left by killed runs."""
-    for stale in [*parent.glob(f".{name}.partial-*-*"), *parent.glob(f".{name}.old-*-*")]:
-        pid = stale.name.removeprefix(f".{name}.").split("-", 2)[1]
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
-        try:
-            os.kill(int(pid), 0)
-        except ProcessLookupError:
-            shutil.rmtree(stale, ignore_errors=True)
-        except PermissionError:
-            pass  # alive, someone else's
-
-
-def _check_target(out: Path, force: bool, shown: Path) -> None:
-    if not os.path.lexists(out):
-        return
-    if not force:
-        raise OutputError(f"{shown}: already exists; choose another --out or pass --force to "
-                          "replace it")
-    if not _is_result_folder(out):
-        raise OutputError(f"{shown}: exists and is not a dubious-sim result folder; refusing "
-                          "to replace it, even with --force")
-
-
-def _make_parents(parent: Path, shown: Path) -> list[Path]:
-    """Create the missing folders above `out`; returns them, deepest first."""
-    missing = []
-    for folder in (parent, *parent.parents):
-        if os.path.lexists(folder):
-            if not folder.is_dir():
-                raise OutputError(f"{shown}: {folder} is not a folder")
-            break
-        missing.append(folder)
-    try:
-        for folder in reversed(missing):
-            folder.mkdir()
-    except OSError as exc:
-        _remove_empty(missing)
-        raise OutputError(f"{shown}: cannot create the output folder: {exc.strerror}") from None
-    return missing
-
-
-@contextmanager
-def output_folder(out: Path, *, force: bool = False) -> Iterator[Path]:
-    """Build a result folder completely in a hidden sibling, then move it into place.
-
-    A run killed at any point leaves either the complete folder or nothing at `out`; the hidden
-    `.<name>.partial-<pid>-*` sibling it was building is removed on any error, and by the next
-    run into the same `out` if the process was killed. An existing `out` is refused unless
-    `force`, and even then only a folder this tool wrote and nobody changed is replaced, once
-    the new one is whole. The check is made again at the end, so a folder that appeared at
-    `out` meanwhile is not replaced either. Folders created above `out` are removed on failure.
-
-    Yields:
-        The temporary folder to write into.
-    """
-    shown, out = Path(out), Path(os.path.abspath(out))
-    if str(shown) in (".", "..") or shown.name in ("", ".", "..") or out == out.parent:
-        raise OutputError(f"{shown}: expected the name of a folder to create, not '.', '..' or "
-                          "a root")
-    _check_target(out, force, shown)
-    parent = out.parent
-    created = _make_parents(parent, shown)
-    try:
-        _remove_stale_partials(parent, out.name)
-        work = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.partial-{os.getpid()}-"))
-        os.chmod(work, 0o777 & ~_umask())
-    except OSError as exc:
-        _remove_empty(created)
-        raise OutputError(f"{shown}: cannot create the output folder: {exc.strerror}") from None
-    try:
-        try:
-            yield work
-        except DubiousError as exc:  # name the user's folder, not the hidden one
-            raise type(exc)(str(exc).replace(str(work), str(shown))) from None
-        write_text_atomic(work / MANIFEST, "".join(f"{p.name}\n" for p in sorted(
-            work.iterdir())))
-        _check_target(out, force, shown)  # again: something may have appeared meanwhile
-        if os.path.lexists(out):
-            trash = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.old-{os.getpid()}-"))
-            os.replace(out, trash / out.name)
-            os.rename(work, out)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            try:
-                os.rename(work, out)  # fails rather than replace a non-empty folder or a file
-            except OSError:
-                raise OutputError(f"{shown}: appeared while this command was running; left "
-                                  "it alone") from None
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        _remove_empty(created)
-        raise
-
-
-def _remove_empty(folders: list[Path]) -> None:
-    """Remove the folders this command created, deepest first, if they are still empty."""
-    for folder in folders:
-        try:
-            folder.rmdir()
-        except OSError:
-            break
 
 
 def plan_record(scenario: Scenario, plan: Any, evaluation: Evaluation) -> dict:

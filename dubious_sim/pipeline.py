@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dubious_sim import background, outputs
+from dubious_sim import background, folders, outputs
 from dubious_sim.errors import InputError
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores
@@ -120,13 +120,13 @@ def plan(args: argparse.Namespace) -> int:
     s = load_with_overrides(args)
     out = default_out(args, s, "-plan")
     progress = Progress(args)
-    with outputs.output_folder(out, force=args.force) as work:
+    with folders.output_folder(out, force=args.force) as work:
         progress.show(f"STOMP on {s.name}")
         found = planner.plan(s, callback=progress.stomp(s.planner.iterations))
         progress.close()
         used = planner.as_planned(s, found)
         record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
-        outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
+        outputs.write_atomic(work / "plan.json", outputs.dumps(record))
     print(f"{out / 'plan.json'}: J = {record['objective']:.3f} with strategy "
           f"{_strategy_text(s, found)} "
           f"in {found.elapsed_s:.2f} s")
@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     out = default_out(args, s)
     progress = Progress(args)
     show = progress.show
-    with outputs.output_folder(out, force=args.force) as work:
+    with folders.output_folder(out, force=args.force) as work:
         iterations = s.planner.iterations
         snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
                             for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
@@ -174,26 +174,26 @@ def run(args: argparse.Namespace) -> int:
                                        n_waypoints=s.planner.waypoints)
             show("writing results")
             record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
-            outputs.write_text_atomic(work / "plan.json", outputs.dumps(record))
-            tracking.write_trajectory_csv(work / "trajectory.csv", log)
+            outputs.write_atomic(work / "plan.json", outputs.dumps(record))
+            outputs.write_atomic(work / "trajectory.csv", outputs.trajectory_csv(log))
             summary = tracking.tracking_summary(log, trajectory, found.waypoints)
-            outputs.write_text_atomic(work / "tracking.json", outputs.dumps(summary))
+            outputs.write_atomic(work / "tracking.json", outputs.tracking_json(summary))
             show("waiting for the baselines")
             paths = {"dubious": found.waypoints} | {k: p.waypoints
                                                     for k, p in helper.baselines().items()}
         show("recording")
         live_by_name = {o.name: live[i] for i, o in enumerate(s.observers)}
         assert found.result is not None
-        recording.write_recording(work / "recording.rrd", recording.Review(
+        outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(recording.Review(
             scenario=used, paths=paths, snapshots=found.result.snapshots, sim_time=log.time,
             reference=log.reference, executed=log.executed, beliefs=live_by_name,
-            tracking_error=log.error))
-        figures.plan_figure(work / "figure.png", used, paths, live_by_name, log.time,
-                            title=_title(s))
+            tracking_error=log.error)))
+        outputs.write_atomic(work / "figure.png", figures.plan_figure(
+            used, paths, live_by_name, log.time, title=_title(s)))
         progress.close()
     print(f"{s.name}: J = {record['objective']:.3f} (strategy {_strategy_text(s, found)}), "
-          f"{summary['duration_s']:.2f} s trajectory, max tracking error "
-          f"{summary['max_error_m'] * 1e3:.3f} mm")
+          f"{summary.duration_s:.2f} s trajectory, max tracking error "
+          f"{summary.max_error_m * 1e3:.3f} mm")
     print(f"results in {out}/: plan.json trajectory.csv tracking.json recording.rrd figure.png")
     print(f"open the recording with: rerun {out / 'recording.rrd'}")
     return 0
@@ -204,30 +204,30 @@ def reproduce(args: argparse.Namespace) -> int:
 
     progress = Progress(args)
     show = progress.show
-    with outputs.output_folder(args.out, force=args.force) as work:
+    with folders.output_folder(args.out, force=args.force) as work:
         total = len(reproduction.SCENARIOS)
         done = iter(range(total))
         experiments = reproduction.run(
             progress=lambda name: show(f"planning {name}", next(done), total))
         found = reproduction.claims(experiments)
-        outputs.write_text_atomic(work / "table.md",
+        outputs.write_atomic(work / "table.md",
                                   reproduction.table_markdown(experiments, found))
-        outputs.write_text_atomic(work / "table.json",
+        outputs.write_atomic(work / "table.json",
                                   outputs.dumps(reproduction.table_json(experiments, found)))
         show("drawing figures")
         for e in experiments:
             dubious = e.evaluations["dubious"]
             beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(e.scenario.observers)}
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
-            figures.plan_figure(work / f"{e.scenario.name}.png", e.scenario,
-                                {k: p.waypoints for k, p in e.plans.items()}, beliefs, steps,
-                                title=_title(e.scenario), time_label="waypoint step")
+            outputs.write_atomic(work / f"{e.scenario.name}.png", figures.plan_figure(
+                e.scenario, {k: p.waypoints for k, p in e.plans.items()}, beliefs, steps,
+                title=_title(e.scenario), time_label="waypoint step"))
         snap_id, _ = reproduction.OVER_OPTIMISATION
         snap = next(e for e in experiments if e.scenario.name == snap_id)
         result = snap.plans["dubious"].result
         assert result is not None
-        figures.snapshot_figure(work / "over-optimisation.png", snap.scenario, result.snapshots,
-                                title=f"STOMP over-optimisation ({snap_id})")
+        outputs.write_atomic(work / "over-optimisation.png", figures.snapshot_figure(
+            snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})"))
         progress.close()
     held = sum(c.holds for c in found)
     print(f"{args.out / 'table.md'}: {held} of {len(found)} of the paper's claims hold")

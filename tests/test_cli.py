@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import subprocess
 import sys
@@ -67,7 +68,10 @@ def test_plan_writes_plan_json_and_evaluate_reads_it_back(capsys, tmp_path):
                                   "--iterations", "200", "--seed", "3")
     assert (status, err) == (0, "")
     assert sorted(p.name for p in out.iterdir()) == [".dubious-sim", "plan.json"]
-    assert (out / ".dubious-sim").read_text() == "plan.json\n"  # what --force may replace
+    manifest = json.loads((out / ".dubious-sim").read_text())  # what --force may replace
+    assert manifest["files"] == {"plan.json": {
+        "size": (out / "plan.json").stat().st_size,
+        "sha256": hashlib.sha256((out / "plan.json").read_bytes()).hexdigest()}}
     record = json.loads((out / "plan.json").read_text())
     for key in ("scenario", "settings", "seed", "elapsed_s", "waypoints", "objective",
                 "strategy", "observers", "beliefs"):

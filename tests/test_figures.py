@@ -12,7 +12,6 @@ from matplotlib import image as mpimg
 from matplotlib.figure import Figure
 from matplotlib.text import Text
 
-from dubious_sim.errors import OutputError
 from dubious_sim.review import figures
 from dubious_sim.review.figures import (
     BELIEF_PANEL_IN,
@@ -21,13 +20,21 @@ from dubious_sim.review.figures import (
     NEGATIVE_COLOR,
     POSITIVE_COLOR,
     WIDTH_IN,
-    plan_figure,
-    snapshot_figure,
 )
 from dubious_sim.world.scenario import Scenario
 from dubious_sim.world.scenario_file import load
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def plan_figure(path: Path, *args, **kwargs) -> None:
+    """figures.plan_figure, its PNG bytes written to `path`."""
+    path.write_bytes(figures.plan_figure(*args, **kwargs))
+
+
+def snapshot_figure(path: Path, *args, **kwargs) -> None:
+    """figures.snapshot_figure, its PNG bytes written to `path`."""
+    path.write_bytes(figures.snapshot_figure(*args, **kwargs))
 
 
 def synthetic_plan(scenario: Scenario) -> tuple[dict, dict, np.ndarray, dict]:
@@ -159,15 +166,6 @@ def test_plan_figure_rejects_bad_input(tmp_path: Path, fig4: Scenario, change: d
     assert not list(tmp_path.iterdir())
 
 
-def test_unwritable_folder_is_an_output_error(tmp_path: Path, fig4: Scenario) -> None:
-    paths, snapshots, times, beliefs = synthetic_plan(fig4)
-    missing = tmp_path / "no" / "figure.png"
-    with pytest.raises(OutputError, match="cannot write the figure"):
-        plan_figure(missing, fig4, paths, beliefs, times)
-    with pytest.raises(OutputError, match="cannot write the figure"):
-        snapshot_figure(missing, fig4, snapshots)
-
-
 def test_subset_of_observers_and_many_goals(tmp_path: Path) -> None:
     scenario = load("fig5-decoy")  # 4 goals, one full-observability observer
     paths, _, times, beliefs = synthetic_plan(scenario)
@@ -196,13 +194,13 @@ def renamed(scenario: Scenario, observer: str, goal: str) -> Scenario:
 def drawn(monkeypatch: pytest.MonkeyPatch) -> list[Figure]:
     """The figures saved while the test runs (saved as usual)."""
     saved: list[Figure] = []
-    save = figures._save
+    png = figures._png
 
-    def keep(fig: Figure, path: Path) -> None:
+    def keep(fig: Figure) -> bytes:
         saved.append(fig)
-        save(fig, path)
+        return png(fig)
 
-    monkeypatch.setattr(figures, "_save", keep)
+    monkeypatch.setattr(figures, "_png", keep)
     return saved
 
 

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import errno
 import json
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import BinaryIO
 
 import numpy as np
 import pytest
@@ -20,11 +18,16 @@ from rerun.chunk import RrdReader
 from dubious_sim.errors import OutputError
 from dubious_sim.review import recording
 from dubious_sim.review.palette import goal_labels, observer_color
-from dubious_sim.review.recording import Review, write_recording
+from dubious_sim.review.recording import Review, rrd_bytes
 from dubious_sim.world.scenario import Observer, Scenario
 from dubious_sim.world.scenario_file import load
 
 RATE_HZ = 500.0
+
+
+def write_recording(path: Path, review: Review) -> None:
+    path.write_bytes(rrd_bytes(review))
+
 SNAPSHOT_ITERATIONS = (80, 480, 700, 1000)
 
 
@@ -253,21 +256,6 @@ def test_escapes_user_names_into_one_path_part(tmp_path: Path, fig4: Scenario) -
     assert r"belief/north\/gate\ 1/G1" in entities
 
 
-def test_replaces_atomically_and_leaves_no_temporary(tmp_path: Path, fig4: Scenario) -> None:
-    path = tmp_path / "recording.rrd"
-    path.write_bytes(b"old")
-    write_recording(path, synthetic_review(fig4, duration=1.0))
-    assert [p.name for p in tmp_path.iterdir()] == ["recording.rrd"]
-    assert len(read_recording(path)["world/robot"]["sim_time"]["times"]) == 500
-
-
-def test_unwritable_folder_is_an_output_error(tmp_path: Path, fig4: Scenario) -> None:
-    missing = tmp_path / "no" / "such" / "folder" / "recording.rrd"
-    with pytest.raises(OutputError, match="cannot write the recording"):
-        write_recording(missing, synthetic_review(fig4, duration=1.0))
-    assert not (tmp_path / "no").exists()
-
-
 @pytest.mark.parametrize(("field", "value", "message"), [
     ("executed", np.zeros((10, 2)), r"Review.executed: shape \(10, 2\); expected \(6000, 2\)"),
     ("tracking_error", np.full(6000, np.nan), r"Review.tracking_error: expected finite numbers"),
@@ -304,9 +292,8 @@ def test_size_and_speed_of_a_full_run(tmp_path: Path) -> None:
 def test_disabled_rerun_is_an_output_error(tmp_path: Path, fig4: Scenario,
                                            monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("RERUN", "off")
-    with pytest.raises(OutputError, match="Rerun is disabled"):
-        write_recording(tmp_path / "recording.rrd", synthetic_review(fig4, duration=1.0))
-    assert not list(tmp_path.iterdir())
+    with pytest.raises(OutputError, match=r"^cannot make the recording: Rerun is disabled"):
+        rrd_bytes(synthetic_review(fig4, duration=1.0))
 
 
 def test_disabled_rerun_prints_nothing_and_leaves_nothing(tmp_path: Path) -> None:
@@ -317,10 +304,10 @@ def test_disabled_rerun_prints_nothing_and_leaves_nothing(tmp_path: Path) -> Non
             "from pathlib import Path\n"
             "from test_recording import synthetic_review\n"
             "from dubious_sim.errors import OutputError\n"
-            "from dubious_sim.review.recording import write_recording\n"
+            "from dubious_sim.review.recording import rrd_bytes\n"
             "from dubious_sim.world.scenario_file import load\n"
             "try:\n"
-            "    write_recording(Path(sys.argv[1]), synthetic_review(load('fig4-decoy'), 1.0))\n"
+            "    rrd_bytes(synthetic_review(load('fig4-decoy'), 1.0))\n"
             "except OutputError as exc:\n"
             "    print(exc)\n")
     out = tmp_path / "out"
@@ -330,8 +317,7 @@ def test_disabled_rerun_prints_nothing_and_leaves_nothing(tmp_path: Path) -> Non
                           env={**os.environ, "RERUN": "off"}, timeout=120, check=True)
     assert done.stderr == ""
     (line,) = done.stdout.splitlines()
-    assert line.startswith(f"{out / 'recording.rrd'}: cannot write the recording: "
-                           "Rerun is disabled")
+    assert line.startswith("cannot make the recording: Rerun is disabled")
     assert not list(out.iterdir())
 
 
@@ -382,46 +368,6 @@ def test_check_enabled_agrees_with_rerun() -> None:
     assert {value: theirs for value, (theirs, _) in result.items()} == {
         value: value.lower() not in ("off", "0", "false") for value in values}
     assert all(theirs == ours for theirs, ours in result.values()), result
-
-
-class _FullDisk:
-    """A file that takes the first bytes written to it, then reports a full disk."""
-
-    def __init__(self, file: BinaryIO) -> None:
-        self.file = file
-
-    def __enter__(self) -> _FullDisk:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.file.close()
-
-    def write(self, data: bytes) -> int:
-        self.file.write(bytes(data[:1000]))
-        raise OSError(errno.ENOSPC, "No space left on device")
-
-    def close(self) -> None:
-        self.file.close()
-
-
-def test_full_disk_is_one_line_and_leaves_nothing(tmp_path: Path, fig4: Scenario,
-                                                  monkeypatch: pytest.MonkeyPatch) -> None:
-    calls = []
-
-    def full_open(file: Path, mode: str) -> _FullDisk:
-        assert mode == "wb"
-        calls.append(Path(file))
-        return _FullDisk(open(file, mode))  # closed by _FullDisk
-
-    monkeypatch.setattr(recording, "open", full_open, raising=False)
-    path = tmp_path / "recording.rrd"
-    path.write_bytes(b"old")
-    with pytest.raises(OutputError) as caught:
-        write_recording(path, synthetic_review(fig4, duration=1.0))
-    assert str(caught.value) == f"{path}: cannot write the recording: No space left on device"
-    assert calls and all(file.parent == tmp_path and file != path for file in calls)
-    assert [p.name for p in tmp_path.iterdir()] == ["recording.rrd"]  # temporary removed
-    assert path.read_bytes() == b"old"  # the previous recording is kept whole
 
 
 def test_recording_is_made_in_memory(tmp_path: Path, fig4: Scenario,

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dubious_sim import cli, outputs
+from dubious_sim import cli, folders
 from dubious_sim.errors import OutputError
 from dubious_sim.experiments import benchmark
 from dubious_sim.observers import scores
@@ -232,23 +232,25 @@ def test_force_refuses_a_file(capsys, tmp_path):
     assert out.read_text() == "keep me"
 
 
-# --- output folders (outputs.output_folder) ------------------------------------------------------
+# --- output folders (folders.output_folder) ------------------------------------------------------
 
 def make_result(out: Path) -> None:
-    with outputs.output_folder(out) as work:
+    with folders.output_folder(out) as work:
         (work / "plan.json").write_text("{}")
 
 
 def test_force_replaces_only_an_unchanged_result_folder(tmp_path):
     out = tmp_path / "r"
     make_result(out)
-    with outputs.output_folder(out, force=True) as work:  # unchanged: replaced
+    with folders.output_folder(out, force=True) as work:  # unchanged: replaced
         (work / "plan.json").write_text('{"new": 1}')
     assert (out / "plan.json").read_text() == '{"new": 1}'
     (out / "holiday.png").write_bytes(b"\x89PNG")  # the user adds a file: now it is theirs
-    with pytest.raises(OutputError, match="is not a dubious-sim result folder"):
-        with outputs.output_folder(out, force=True):
+    with pytest.raises(OutputError) as caught:
+        with folders.output_folder(out, force=True):
             pass
+    assert str(caught.value) == (f"{out}: holds 'holiday.png', which dubious-sim did not "
+                                 "write; refusing to replace it, even with --force")
     assert (out / "holiday.png").exists()
 
 
@@ -258,15 +260,16 @@ def test_force_refuses_a_folder_of_look_alike_files(tmp_path):
     (photos / "holiday.png").write_bytes(b"\x89PNG")
     (photos / "table.json").write_text("{}")
     with pytest.raises(OutputError, match="not a dubious-sim result folder"):
-        with outputs.output_folder(photos, force=True):
+        with folders.output_folder(photos, force=True):
             pass
     assert sorted(p.name for p in photos.iterdir()) == ["holiday.png", "table.json"]
 
 
 def test_a_folder_that_appears_meanwhile_is_left_alone(tmp_path):
     out = tmp_path / "race"
-    with pytest.raises(OutputError, match="race: already exists"):  # checked again at the end
-        with outputs.output_folder(out) as work:
+    with pytest.raises(OutputError, match="race: appeared while this command was running; "
+                       "left it alone"):  # checked again at the end, atomically
+        with folders.output_folder(out) as work:
             (work / "plan.json").write_text("{}")
             out.mkdir()
             (out / "theirs.txt").write_text("keep")
@@ -277,7 +280,7 @@ def test_a_folder_that_appears_meanwhile_is_left_alone(tmp_path):
 def test_failure_removes_the_folders_it_created_and_names_the_real_path(tmp_path):
     out = tmp_path / "new" / "deeper" / "r"
     with pytest.raises(OutputError) as caught:
-        with outputs.output_folder(out) as work:
+        with folders.output_folder(out) as work:
             raise OutputError(f"{work / 'figure.png'}: cannot write: No space left on device")
     assert str(caught.value) == f"{out / 'figure.png'}: cannot write: No space left on device"
     assert list(tmp_path.iterdir()) == []
@@ -287,18 +290,18 @@ def test_failure_removes_the_folders_it_created_and_names_the_real_path(tmp_path
 def test_dot_is_not_an_output_folder(tmp_path, monkeypatch, name):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(OutputError, match="expected the name of a folder to create"):
-        with outputs.output_folder(Path(name), force=True):
+        with folders.output_folder(Path(name), force=True):
             pass
 
 
 def test_a_broken_symlink_or_a_file_in_the_way(tmp_path):
     (tmp_path / "link").symlink_to(tmp_path / "missing")
     with pytest.raises(OutputError, match="link: already exists"):
-        with outputs.output_folder(tmp_path / "link"):
+        with folders.output_folder(tmp_path / "link"):
             pass
     (tmp_path / "afile").write_text("x")
     with pytest.raises(OutputError, match=r"afile/sub: .*afile is not a folder"):
-        with outputs.output_folder(tmp_path / "afile" / "sub"):
+        with folders.output_folder(tmp_path / "afile" / "sub"):
             pass
 
 

@@ -7,23 +7,23 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 from paths import START, arc, cusp, straight
 
-from dubious_sim.errors import InputError, OutputError, SimulationError
+from dubious_sim import outputs
+from dubious_sim.errors import InputError, SimulationError
 from dubious_sim.execution import tracking
 from dubious_sim.execution.timing import TimedTrajectory, time_parameterize
 from dubious_sim.execution.tracking import (
-    CSV_HEADER,
     MAX_SIM_SECONDS,
     TrackingLog,
     build_model,
     track,
     tracking_summary,
-    write_trajectory_csv,
 )
 from dubious_sim.world import scenario_file as scenarios
 
@@ -211,10 +211,12 @@ def test_a_path_that_never_moves_is_tracked_in_one_sample(model):
 
 def test_the_summary_has_the_tracking_json_fields(model):
     trajectory, log = tracked(model, "arc")
-    summary = tracking_summary(log, trajectory, PATHS["arc"])
-    assert set(summary) == {"duration_s", "max_error_m", "rms_error_m", "max_deviation_m",
-                            "peak_velocity", "peak_acceleration", "peak_jerk", "sim_wall_s"}
-    json.dumps(summary)  # plain floats and lists only
+    record = tracking_summary(log, trajectory, PATHS["arc"])
+    summary = json.loads(outputs.tracking_json(record))
+    assert list(summary) == ["duration_s", "max_error_m", "rms_error_m", "max_deviation_m",
+                             "peak_velocity", "peak_acceleration", "peak_jerk", "sim_wall_s"]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        record.max_error_m = 0.0  # type: ignore[misc]
     assert summary["duration_s"] == trajectory.duration
     assert summary["rms_error_m"] <= summary["max_error_m"] <= 1e-3
     assert 0.0 < summary["max_deviation_m"] <= 0.01
@@ -229,43 +231,16 @@ def test_the_summary_has_the_tracking_json_fields(model):
 
 def test_the_summary_measures_deviation_against_the_waypoints(model):
     trajectory, log = tracked(model, "straight")
-    assert tracking_summary(log, trajectory, PATHS["straight"])["max_deviation_m"] <= 1e-9
+    assert tracking_summary(log, trajectory, PATHS["straight"]).max_deviation_m <= 1e-9
     shifted = PATHS["straight"] + [0.0, 0.05]
-    assert tracking_summary(log, trajectory, shifted)["max_deviation_m"] >= 0.04
+    assert tracking_summary(log, trajectory, shifted).max_deviation_m >= 0.04
 
 
-def test_trajectory_csv_has_the_spec_columns_at_the_simulation_rate(model, tmp_path):
-    _, log = tracked(model, "cusp")
-    path = tmp_path / "trajectory.csv"
-    write_trajectory_csv(path, log)
-    lines = path.read_text().splitlines()
-    assert lines[0] == "t,x_ref,y_ref,vx_ref,vy_ref,ax_ref,ay_ref,x,y,vx,vy" == CSV_HEADER
-    table = np.loadtxt(path, delimiter=",", skiprows=1)
-    assert table.shape == (len(log.time), 11)
-    np.testing.assert_allclose(table[:, 0], log.time, atol=1e-9)
-    np.testing.assert_allclose(table[:, 7:9], log.executed, atol=1e-8)
-    np.testing.assert_allclose(table[:, 5:7], log.reference_acceleration, atol=1e-8)
-    assert [p.name for p in tmp_path.iterdir()] == ["trajectory.csv"]  # no temporary left
-
-
-def test_trajectory_csv_writes_no_negative_zero(tmp_path):
-    zero, row = np.array([[-0.0, -0.0], [0.0, -0.0]]), np.array([[-0.0, 1.5], [-2e-12, -0.0]])
-    log = TrackingLog(time=np.array([0.0, 0.002]), reference=row, reference_velocity=zero,
-                      reference_acceleration=zero, executed=row, executed_velocity=zero,
-                      effort=zero, wall_time=0.0)
-    path = tmp_path / "trajectory.csv"
-    write_trajectory_csv(path, log)
-    assert path.read_text() == (f"{CSV_HEADER}\n"
-                                "0,0,1.5,0,0,0,0,0,1.5,0,0\n"
-                                "0.002,-2e-12,0,0,0,0,0,-2e-12,0,0,0\n")
-
-
-def test_trajectory_csv_into_a_missing_folder_is_an_output_error(model, tmp_path):
-    _, log = tracked(model, "cusp")
-    target = tmp_path / "missing" / "trajectory.csv"
-    with pytest.raises(OutputError, match=r"trajectory\.csv: cannot write: "):
-        write_trajectory_csv(target, log)
-    assert not (tmp_path / "missing").exists()
+def test_tracking_writes_no_files():
+    """Tracking makes records; `outputs` writes every file (one writer)."""
+    assert not hasattr(tracking, "write_trajectory_csv")
+    source = Path(tracking.__file__).read_text()
+    assert "open(" not in source and "savetxt" not in source and "os.replace" not in source
 
 
 def test_scenario_geometry_is_drawn_from_the_record():

@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from dubious_sim.errors import InputError, OutputError, SimulationError
+from dubious_sim.errors import InputError, SimulationError
 from dubious_sim.execution.timing import TimedTrajectory, deviation_from_polyline
 from dubious_sim.world.scenario import Scenario
 
@@ -32,8 +32,6 @@ SERVOS = ("x_servo", "y_servo")
 """Its PID actuators, inputs [pos, vel, ff]."""
 FORCE_SENSORS = ("x_force", "y_force")
 """Its actuator-force sensors."""
-CSV_HEADER = "t,x_ref,y_ref,vx_ref,vy_ref,ax_ref,ay_ref,x,y,vx,vy"
-"""Columns of trajectory.csv (SPEC 10)."""
 SUMMARY_DT = 0.001
 """Sampling period of the reference for the deviation and the peaks of `tracking_summary`, [s]."""
 MAX_SIM_SECONDS = 600.0
@@ -285,9 +283,31 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
+@dataclass(frozen=True)
+class TrackingSummary:
+    """What tracking.json reports about one simulated run (docs/formats.md section 4)."""
+
+    duration_s: float
+    """Duration of the timed trajectory, [s]."""
+    max_error_m: float
+    """Largest tracking error ||executed - reference|| over the run, [m]."""
+    rms_error_m: float
+    """Root mean square of the tracking error, [m]."""
+    max_deviation_m: float
+    """Largest distance of the reference from the waypoint polyline, [m]."""
+    peak_velocity: tuple[float, float]
+    """Largest |velocity| of the reference per axis (x, y), [m/s]."""
+    peak_acceleration: tuple[float, float]
+    """Largest |acceleration| of the reference per axis (x, y), [m/s^2]."""
+    peak_jerk: tuple[float, float]
+    """Largest |jerk| of the reference per axis (x, y), [m/s^3] (finite differences)."""
+    sim_wall_s: float
+    """Wall-clock time of the simulation, [s] (differs between identical runs)."""
+
+
 def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory,
-                     waypoints: np.ndarray) -> dict[str, Any]:
-    """The tracking.json fields of SPEC 10.
+                     waypoints: np.ndarray) -> TrackingSummary:
+    """The tracking.json record (docs/formats.md section 4).
 
     Errors come from the log; the deviation (distance of the reference to the waypoint
     polyline) and the per-axis peaks [x, y] of velocity, acceleration and jerk (finite
@@ -297,33 +317,15 @@ def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory,
     jerk = np.diff(acceleration, axis=0) / SUMMARY_DT
     error = log.error
     polyline = np.asarray(waypoints, dtype=float)
-    return {
-        "duration_s": trajectory.duration,
-        "max_error_m": float(error.max()),
-        "rms_error_m": float(np.sqrt(np.mean(error**2))),
-        "max_deviation_m": float(deviation_from_polyline(position, polyline).max()),
-        "peak_velocity": np.abs(velocity).max(axis=0).tolist(),
-        "peak_acceleration": np.abs(acceleration).max(axis=0).tolist(),
-        "peak_jerk": np.abs(jerk).max(axis=0).tolist() if len(jerk) else [0.0, 0.0],
-        "sim_wall_s": log.wall_time,
-    }
 
+    def axes(values: np.ndarray) -> tuple[float, float]:
+        x, y = (np.abs(values).max(axis=0) if len(values) else np.zeros(2)).tolist()
+        return (x, y)
 
-def write_trajectory_csv(path: str | Path, log: TrackingLog) -> None:
-    """Write trajectory.csv (SPEC 10) at the simulation rate: to a temporary name, then rename.
-
-    Raises:
-        OutputError: the file cannot be written.
-    """
-    target = Path(path)
-    # + 0.0 turns -0.0 into 0.0 (IEEE 754) and changes nothing else: no "-0" fields.
-    columns = np.column_stack([log.time, log.reference, log.reference_velocity,
-                               log.reference_acceleration, log.executed,
-                               log.executed_velocity]) + 0.0
-    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    try:
-        np.savetxt(temporary, columns, fmt="%.10g", delimiter=",", header=CSV_HEADER, comments="")
-        os.replace(temporary, target)
-    except OSError as exc:
-        temporary.unlink(missing_ok=True)
-        raise OutputError(f"{target}: cannot write: {exc.strerror or exc}") from None
+    return TrackingSummary(
+        duration_s=trajectory.duration,
+        max_error_m=float(error.max()),
+        rms_error_m=float(np.sqrt(np.mean(error**2))),
+        max_deviation_m=float(deviation_from_polyline(position, polyline).max()),
+        peak_velocity=axes(velocity), peak_acceleration=axes(acceleration),
+        peak_jerk=axes(jerk), sim_wall_s=log.wall_time)

@@ -1,9 +1,10 @@
-"""Paper-style static figures, PNG (SPEC 9); the only matplotlib import."""
+"""Paper-style static figures, PNG (SPEC 9); the only matplotlib import.
+
+Each function returns the file's bytes; `outputs.write_atomic` writes them."""
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
+import io
 from typing import Any
 
 import matplotlib
@@ -14,7 +15,6 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
-from dubious_sim.errors import OutputError
 from dubious_sim.review import palette
 from dubious_sim.review.palette import checked_array, goal_labels, hex_color
 from dubious_sim.world.scenario import Observer, Scenario
@@ -55,9 +55,9 @@ RC: dict[Any, Any] = {"font.size": 8.0, "axes.titlesize": 8.5, "legend.fontsize"
                       "text.usetex": False}  # _literal escapes for matplotlib's own mathtext
 
 
-def plan_figure(path: Path, scenario: Scenario, paths: dict[str, np.ndarray],
+def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
                 beliefs: dict[str, np.ndarray], times: np.ndarray, *, title: str | None = None,
-                time_label: str = "time [s]") -> None:
+                time_label: str = "time [s]") -> bytes:
     """The map with regions, goals and paths, and under it P(G_i) over time per observer.
 
     The figure is `WIDTH_IN` wide at `DPI`; its height is the map's (equal axes; between
@@ -67,7 +67,6 @@ def plan_figure(path: Path, scenario: Scenario, paths: dict[str, np.ndarray],
     robot. Every text (names, labels, title) is drawn as it is, never as math markup.
 
     Args:
-        path: the PNG to write; a temporary file in the same folder is renamed onto it.
         scenario: the map, goals and observers.
         paths: label -> waypoints (N, 2), [m]; "dubious" is drawn bold, the rest thin and dashed.
         beliefs: observer name -> P(G_i) over `times` (len(times), n_goals).
@@ -75,9 +74,11 @@ def plan_figure(path: Path, scenario: Scenario, paths: dict[str, np.ndarray],
         title: figure title; the scenario name by default.
         time_label: label of the time axis.
 
+    Returns:
+        The PNG file's bytes.
+
     Raises:
         ValueError: an array has the wrong shape, or an observer name is unknown.
-        OutputError: the file cannot be written.
     """
     t = checked_array(times, "times", (None,))
     for label, waypoints in paths.items():
@@ -106,11 +107,11 @@ def plan_figure(path: Path, scenario: Scenario, paths: dict[str, np.ndarray],
                 panel.set_xlabel(_literal(time_label))
             else:
                 panel.tick_params(labelbottom=False)
-        _save(fig, Path(path))
+        return _png(fig)
 
 
-def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndarray], *,
-                    title: str | None = None) -> None:
+def snapshot_figure(scenario: Scenario, snapshots: dict[int, np.ndarray], *,
+                    title: str | None = None) -> bytes:
     """STOMP's over-optimisation: the map with the DUBIOUS path at each snapshot iteration.
 
     One panel per iteration in increasing order (up to 3 per row; 4 as a 2 x 2 grid), the figure
@@ -120,14 +121,15 @@ def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndar
     first and the last included (the recording keeps them all).
 
     Args:
-        path: the PNG to write; a temporary file in the same folder is renamed onto it.
         scenario: the map, goals and observers.
         snapshots: STOMP iteration -> path (N, 2), [m]; at least one.
         title: figure title; "<scenario>: STOMP iterations" by default.
 
+    Returns:
+        The PNG file's bytes.
+
     Raises:
         ValueError: no snapshot, or one of the wrong shape.
-        OutputError: the file cannot be written.
     """
     if not snapshots:
         raise ValueError("snapshots: none given; expected at least one iteration -> (N, 2) path")
@@ -156,7 +158,7 @@ def snapshot_figure(path: Path, scenario: Scenario, snapshots: dict[int, np.ndar
             ax.set_visible(False)
         fig.suptitle(_literal(title if title is not None
                               else f"{scenario.name}: STOMP iterations"))
-        _save(fig, Path(path))
+        return _png(fig)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -241,16 +243,11 @@ def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
 # Helpers
 
 
-def _save(fig: Figure, path: Path) -> None:
-    """Write `fig` as a PNG atomically; no timestamp or software tag, so reruns are identical."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": None})
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write the figure: {exc.strerror or exc}") from None
-    finally:
-        tmp.unlink(missing_ok=True)
+def _png(fig: Figure) -> bytes:
+    """`fig` as PNG bytes; no timestamp or software tag, so reruns are identical."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=DPI, metadata={"Software": None})
+    return buffer.getvalue()
 
 
 def _literal(text: str) -> str:

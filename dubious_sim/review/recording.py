@@ -1,12 +1,12 @@
-"""Rerun review: one .rrd per run with an embedded blueprint (SPEC 9); the only rerun import."""
+"""Rerun review: one .rrd per run with an embedded blueprint (SPEC 9); the only rerun import.
+
+It makes the file's bytes; `outputs.write_atomic` writes them."""
 
 from __future__ import annotations
 
-import contextlib
 import os
 import uuid
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import rerun as rr
@@ -96,43 +96,38 @@ def check_enabled() -> None:
         raise OutputError(f"{reason}; unset it to write recording.rrd")
 
 
-def write_recording(path: Path, review: Review, *, application_id: str = "dubious-sim",
-                    recording_id: str | None = None) -> None:
-    """Write the review of one run to a Rerun .rrd file, atomically.
+def rrd_bytes(review: Review, *, application_id: str = "dubious-sim",
+              recording_id: str | None = None) -> bytes:
+    """The review of one run as the bytes of a Rerun .rrd file (written by `outputs`).
 
     The file holds one recording (application `application_id`) and its default blueprint: the
     map (`world/**`) on the left, one belief plot per observer (`belief/<observer>`) and the
     tracking error on the right. Every sample is kept (no downsampling) except the robot's
     trail, drawn with segments at `TRAIL_RATE_HZ`. No wall-clock `log_time` or `log_tick` is
-    recorded, so two writes of the same review hold the same data. Coordinates are logged as
-    they are; a static mirror transform on `world` makes y point up in Rerun's 2-D view (which
-    draws y downwards).
+    recorded, so two recordings of the same review hold the same data. Coordinates are logged
+    as they are; a static mirror transform on `world` makes y point up in Rerun's 2-D view
+    (which draws y downwards).
 
-    The recording is made in memory and written by this function, not by Rerun's file sink
-    (whose writer thread fails with its own log lines, or hangs, when the disk fills up).
+    The recording is made in memory, never with Rerun's file sink (whose writer thread fails
+    with its own log lines, or hangs, when the disk fills up).
 
     Args:
-        path: the .rrd to write; a temporary file in the same folder is renamed onto it.
         review: what to record.
         application_id: Rerun application id; recordings of one id share blueprints in a viewer.
         recording_id: Rerun recording id; by default derived from the scenario name alone, so
             that rewriting a run replaces it in a viewer instead of adding a copy.
 
     Raises:
-        OutputError: the file cannot be written (no folder, disk full, ...), or Rerun is
-            disabled (`RERUN=off`); nothing is left behind, an existing file is kept whole.
+        OutputError: Rerun is disabled (`RERUN=off`).
     """
-    path = Path(path)
     reason = _disabled()
     if reason is not None:
-        raise OutputError(f"{path}: cannot write the recording: {reason}; unset it")
+        raise OutputError(f"cannot make the recording: {reason}; unset it")
     if recording_id is None:
         recording_id = str(uuid.uuid5(uuid.NAMESPACE_URL, f"dubious-sim/{review.scenario.name}"))
-    if not path.parent.is_dir():
-        raise OutputError(f"{path}: cannot write the recording: no folder {path.parent}")
     rec = rr.RecordingStream(application_id, recording_id=recording_id, send_properties=False)
     if not rr.is_enabled(rec):  # disabled some other way than RERUN: calls would be ignored
-        raise OutputError(f"{path}: cannot write the recording: Rerun is disabled")
+        raise OutputError("cannot make the recording: Rerun is disabled")
     try:
         rec.set_log_time_enabled(False)
         rec.set_log_tick_enabled(False)
@@ -145,10 +140,9 @@ def write_recording(path: Path, review: Review, *, application_id: str = "dubiou
         rec.send_recording_name(review.scenario.name)
         _log_map(rec, review)
         _log_run(rec, review)
-        data = memory.drain_as_bytes()  # flushes the stream first
+        return bytes(memory.drain_as_bytes())  # flushes the stream first
     finally:
         rec.disconnect()
-    _write_atomic(path, data)
 
 
 def _disabled() -> str | None:
@@ -157,20 +151,6 @@ def _disabled() -> str | None:
     if value is None or value.lower() not in _RERUN_OFF:
         return None
     return f"Rerun is disabled ({RERUN_ENV}={value} in the environment)"
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Write `data` to a temporary file next to `path`, then rename it onto `path`."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as file:
-            file.write(data)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write the recording: {exc.strerror or exc}") from None
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
 
 
 # ----------------------------------------------------------------------------------------------
