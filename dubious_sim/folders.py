@@ -207,9 +207,9 @@ def _move_into_place(work: Path, out: Path, shown: Path, force: bool) -> None:
         if not force:
             raise OutputError(f"{shown}: appeared while this command was running; left it "
                               "alone")
-        reason = _unchanged_result(out)
-        if reason is not None:
-            raise _refusal(shown, reason)
+        # No check before the swap: another run may be swapping `out` at this very moment.
+        # What was swapped out sits at our own hidden name, where nobody else touches it, and
+        # is checked there; a folder that is not an unchanged result goes straight back.
         ours = os.lstat(work).st_ino
         old = _swap_in(work, out)
         if old is None:
@@ -301,9 +301,20 @@ def _check_target(out: Path, force: bool, shown: Path) -> None:
     if not force:
         raise OutputError(f"{shown}: already exists; choose another --out or pass --force to "
                           "replace it")
-    reason = _unchanged_result(out)
-    if reason is not None:
+    for _ in range(_REPLACE_ATTEMPTS):  # a concurrent run may swap `out` while it is read
+        before = _inode(out)
+        reason = _unchanged_result(out)
+        if _inode(out) == before:
+            break
+    if reason is not None and os.path.lexists(out):
         raise _refusal(shown, reason)
+
+
+def _inode(path: Path) -> int | None:
+    try:
+        return os.lstat(path).st_ino
+    except OSError:
+        return None
 
 
 def _make_parents(parent: Path, shown: Path) -> list[Path]:

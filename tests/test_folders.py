@@ -10,6 +10,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -261,6 +262,34 @@ def test_a_really_full_disk_is_exit_2_naming_the_file(tmp_path):
 
 
 # --- concurrent runs ---------------------------------------------------------------------------
+
+def test_force_replacements_racing_in_threads_all_succeed(tmp_path):
+    """Six replacements of one folder released at the same instant, thirty times over: none
+    may fail with a raw OS error (FileNotFoundError, ENOTEMPTY), nor refuse: each replaces a
+    whole result that another one put there."""
+    out = tmp_path / "r"
+    make_result(out)
+    errors: list[BaseException] = []
+
+    def replace(k: int, barrier: threading.Barrier) -> None:
+        try:
+            with folders.output_folder(out, force=True) as work:
+                outputs.write_atomic(work / "plan.json", str(k))
+                barrier.wait()
+        except BaseException as exc:
+            errors.append(exc)
+
+    for _ in range(30):
+        barrier = threading.Barrier(6)
+        threads = [threading.Thread(target=replace, args=(k, barrier)) for k in range(6)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            thread.join()
+    assert errors == []
+    assert folders._unchanged_result(out) is None
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
+
 
 def test_concurrent_force_runs_into_one_folder_never_fail_with_an_os_error(tmp_path):
     """Issue 14 item 10: several `plan --force` at once into one folder, three times over."""
