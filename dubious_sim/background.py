@@ -11,12 +11,14 @@ import ctypes
 import multiprocessing
 import os
 import signal
+import threading
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from dubious_sim.planning import planner, stomp
-from dubious_sim.planning.planner import Plan
-from dubious_sim.world.scenario import Scenario
+if TYPE_CHECKING:  # the planner is imported where it is used: `cli` imports this module early
+    from dubious_sim.planning import stomp
+    from dubious_sim.planning.planner import Plan
+    from dubious_sim.world.scenario import Scenario
 
 
 def _die_with_parent() -> None:
@@ -30,12 +32,19 @@ def _die_with_parent() -> None:
         os._exit(1)
 
 
-def _worker(scenario: Scenario, snapshots: Sequence[int],
-            callback: Callable[[stomp.IterLog], None] | None, conn: Any) -> None:
-    """The helper process: the DUBIOUS plan first, then the baselines, each sent when done."""
+def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any) -> None:
+    """The helper process: the DUBIOUS plan first, then the baselines, each sent when done;
+    before the plan, its progress every `every` iterations (0: none)."""
     _die_with_parent()
+    from dubious_sim.planning import planner
+
+    def report(log: stomp.IterLog) -> None:
+        if log.iteration % every == 0 or log.iteration == scenario.planner.iterations:
+            conn.send(("progress", log.iteration))
+
     try:
-        conn.send(("ok", planner.plan(scenario, snapshots=snapshots, callback=callback)))
+        conn.send(("ok", planner.plan(scenario, snapshots=snapshots,
+                                      callback=report if every > 0 else None)))
         conn.send(("ok", planner.planned_baselines(scenario)))
     except BaseException as exc:  # re-raised in the parent
         try:
@@ -46,16 +55,42 @@ def _worker(scenario: Scenario, snapshots: Sequence[int],
         conn.close()
 
 
+@contextlib.contextmanager
+def interrupts_deferred() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) back while the block runs and deliver it right after.
+
+    For the moments when a KeyboardInterrupt does harm instead of stopping the command: while
+    an engine's extension module initialises (it may turn the interrupt into an ImportError
+    and print a traceback) and across a fork (Python's at-fork callbacks swallow it, and the
+    command would carry on). Only in the main thread, where Python handles signals.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+
+
 class Background:
     """Plans made in a helper process, in order: the DUBIOUS plan, then the baselines."""
 
-    def __init__(self, receive: Callable[[], Any]) -> None:
+    def __init__(self, receive: Callable[[], tuple[str, Any]],
+                 progress: Callable[[int], None] | None) -> None:
         self._receive = receive
+        self._progress = progress
         self._results: list[Any] = []
 
     def _result(self, index: int) -> Any:
         while len(self._results) <= index:
-            self._results.append(self._receive())
+            kind, value = self._receive()
+            if kind == "progress":
+                if self._progress is not None:
+                    self._progress(value)  # in this process, in order, while waiting
+            else:
+                self._results.append(value)
         return self._results[index]
 
     def plan(self) -> Plan:
@@ -69,41 +104,51 @@ class Background:
 
 @contextlib.contextmanager
 def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
-                        callback: Callable[[stomp.IterLog], None] | None = None,
+                        progress: Callable[[int], None] | None = None, every: int = 1,
                         ) -> Iterator[Background]:
     """Plan DUBIOUS and the baselines in a forked process while the caller does other work.
 
     On two cores the caller's own start-up (importing the engines, say) overlaps the planning.
-    Each plan seeds its own generator, so the paths are the same as planned in-process; the
-    callback runs in the helper (it may draw a progress bar on the inherited stderr). The
-    helper dies with this process (even on SIGKILL) and is killed when the block exits early.
-    Falls back to planning on demand where fork is unavailable.
+    Each plan seeds its own generator, so the paths are the same as planned in-process. The
+    helper reports the plan's progress every `every` STOMP iterations (and at the last);
+    `progress(iteration)` is called with it in this process, while `plan()` waits. The helper
+    dies with this process (even on SIGKILL) and is killed when the block exits early. Falls
+    back to planning on demand where fork is unavailable.
     """
+    from dubious_sim.planning import planner
+
     try:
         context = multiprocessing.get_context("fork")
     except ValueError:
-        pending = iter((lambda: planner.plan(scenario, snapshots=snapshots, callback=callback),
+        def advance(log: stomp.IterLog) -> None:
+            if progress is not None and (log.iteration % every == 0
+                                         or log.iteration == scenario.planner.iterations):
+                progress(log.iteration)
+
+        pending = iter((lambda: planner.plan(scenario, snapshots=snapshots, callback=advance),
                         lambda: planner.planned_baselines(scenario)))
-        yield Background(lambda: next(pending)())
+        yield Background(lambda: ("ok", next(pending)()), None)
         return
     receiver, sender = context.Pipe(duplex=False)
-    worker = context.Process(target=_worker, args=(scenario, snapshots, callback, sender),
-                             daemon=True)
-    worker.start()
+    worker = context.Process(target=_worker, daemon=True,
+                             args=(scenario, snapshots, every if progress else 0, sender))
+    with interrupts_deferred():  # the helper ignores SIGINT from its first instruction on
+        worker.start()
     sender.close()
 
-    def receive() -> Any:
+    def receive() -> tuple[str, Any]:
         try:
             status, value = receiver.recv()
         except EOFError:
+            worker.join()
             raise RuntimeError(f"the planner process died (exit code {worker.exitcode})") \
                 from None
-        if status != "ok":
+        if status == "error":
             raise value
-        return value
+        return status, value
 
     try:
-        yield Background(receive)
+        yield Background(receive, progress)
     finally:
         receiver.close()
         if worker.is_alive():

@@ -3,12 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
+from dubious_sim import __version__
+from dubious_sim.background import interrupts_deferred
 from dubious_sim.errors import DubiousError, InputError
-from dubious_sim.world.scenario import MAX_ITERATIONS, STRATEGIES
+
+if TYPE_CHECKING:
+    from dubious_sim import pipeline
 
 DEFAULT_SCENARIO = "fig4-decoy"
 
@@ -42,13 +49,20 @@ def _choice(names: tuple[str, ...]):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every command."""
+    # Imported here, not at the top: a Ctrl-C while this module loads would escape `main`.
+    from dubious_sim.world.scenario import MAX_ITERATIONS, METHODS, STRATEGIES
+
     parser = _Parser(prog="dubious-sim", description="DUBIOUS (il)legible motion planning for "
                      "mixed-motive, limited-observability observers.")
+    parser.add_argument("--version", action="version", version=f"dubious-sim {version()}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="COMMAND")
     scenario_help = "a scenario TOML file or a shipped scenario id (see `dubious-sim scenarios`)"
 
-    sub.add_parser("scenarios", help="list the shipped scenarios")
+    p = sub.add_parser("scenarios", help="list the shipped scenarios")
+    p.add_argument("--show", metavar="ID", default=None,
+                   help="print the TOML of the shipped scenario ID, to use as a template")
 
     p = sub.add_parser("validate", help="check a scenario file (exit 0 or 2)")
     p.add_argument("scenario", help=scenario_help)
@@ -76,6 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override planner.iterations")
         p.add_argument("--strategy", type=_choice(STRATEGIES), default=None,
                        metavar="{" + ",".join(STRATEGIES) + "}", help="override task.strategy")
+        p.add_argument("--method", type=_choice(METHODS), default=None,
+                       metavar="{" + ",".join(METHODS) + "}", help="override planner.method")
         p.add_argument("--force", action="store_true", help="replace an existing --out folder")
         p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -98,28 +114,241 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def version() -> str:
+    """The installed distribution's version (the package's own when not installed)."""
+    import importlib.metadata  # not at the top: it takes a while to import
+
+    try:
+        return importlib.metadata.version("dubious-sim")
+    except importlib.metadata.PackageNotFoundError:
+        return __version__
+
+
 def one_line(message: str) -> str:
     """SPEC 11's one line: an engine's multi-line text (e.g. ruckig's input dump) joined up."""
     return "; ".join(line.strip() for line in message.splitlines() if line.strip())
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point: returns the exit status (0 ok, 2 bad input, 1 internal failure)."""
-    try:
-        args = build_parser().parse_args(argv)
-        from dubious_sim import pipeline  # imported late: `--help` stays instant
+class ProgressBar:
+    """A progress bar and stage line on stderr, drawn only when stderr is a terminal and the
+    command was not given --quiet; otherwise every call does nothing."""
 
-        return pipeline.dispatch(args)
-    except DubiousError as exc:
-        print(one_line(str(exc)), file=sys.stderr)  # the message names the file or field
-        return exc.exit_status
+    WIDTH = 30
+
+    def __init__(self, enabled: bool, interrupts: _Interrupts | None = None) -> None:
+        self.enabled = enabled
+        self.drawn = False
+        self.interrupts = interrupts
+
+    def __call__(self, event: pipeline.Progress) -> None:
+        """Draw the event's stage, with a bar when it counts its steps.
+
+        Also a checkpoint: a Ctrl-C that some library swallowed stops the command here.
+        """
+        if self.interrupts is not None and self.interrupts.seen:
+            raise KeyboardInterrupt
+        if not self.enabled:
+            return
+        line = event.stage
+        if event.total > 0:
+            filled = self.WIDTH * event.done // event.total
+            line = (f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {event.done}/{event.total} "
+                    f"{event.stage}")
+        print(f"\r\033[K{line}", end="", file=sys.stderr, flush=True)
+        self.drawn = True
+
+    def close(self) -> None:
+        """Wipe the line, so that what is printed next starts at its beginning."""
+        if self.enabled and self.drawn:
+            print("\r\033[K", end="", file=sys.stderr, flush=True)
+            self.drawn = False
+
+
+def _count_of(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
+    if requested != "auto":
+        return found.strategy
+    decoy = f", decoy {found.decoy_goal}" if found.decoy_goal is not None else ""
+    return (f"{found.strategy}{decoy}: auto's best of "
+            f"{_count_of(len(found.candidates), 'candidate')}")
+
+
+def _options(cls: type, args: argparse.Namespace) -> Any:
+    """PlanOptions or RunOptions from the parsed arguments."""
+    return cls(out=args.out, force=args.force, seed=args.seed, iterations=args.iterations,
+               strategy=args.strategy, method=args.method)
+
+
+def _scenarios(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    if args.show is not None:
+        sys.stdout.write(pipeline.shipped_text(args.show))
+        return 0
+    for scenario_id, description in pipeline.shipped():
+        print(f"{scenario_id:18s} {description}")
+    return 0
+
+
+def _validate(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    s = pipeline.load(args.scenario)
+    print(f"{args.scenario}: ok ({_count_of(len(s.goals), 'goal')}, "
+          f"{_count_of(len(s.observers), 'observer')}, strategy {s.strategy})")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    result = pipeline.evaluate(args.scenario, args.waypoints)
+    for warning in result.warnings:
+        print(one_line(warning), file=sys.stderr)
+    sys.stdout.write(pipeline.outputs.dumps(result.report))
+    return 0
+
+
+def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    result = pipeline.plan(args.scenario, _options(pipeline.PlanOptions, args), progress=bar)
+    bar.close()
+    print(f"{result.out / 'plan.json'}: J = {result.record.objective:.3f} with strategy "
+          f"{_strategy_text(result.scenario.strategy, result.plan)} "
+          f"in {result.plan.elapsed_s:.2f} s")
+    return 0
+
+
+def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    result = pipeline.run(args.scenario, _options(pipeline.RunOptions, args), progress=bar)
+    bar.close()
+    out, summary = result.out, result.tracking
+    print(f"{result.scenario.name}: J = {result.record.objective:.3f} (strategy "
+          f"{_strategy_text(result.scenario.strategy, result.plan)}), "
+          f"{summary.duration_s:.2f} s trajectory, max tracking error "
+          f"{summary.max_error_m * 1e3:.3f} mm")
+    print(f"results in {out}/: {' '.join(p.name for p in result.files)}")
+    print(f"open the recording with: rerun {out / 'recording.rrd'}")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    result = pipeline.reproduce(pipeline.ReproduceOptions(out=args.out, force=args.force),
+                                progress=bar)
+    bar.close()
+    held = sum(c.holds for c in result.claims)
+    print(f"{result.out / 'table.md'}: {held} of {len(result.claims)} of the paper's claims "
+          "hold")
+    for c in result.claims:
+        if not c.holds:
+            print(f"  does not hold: fig. {c.figure}: {c.text} ({c.detail})")
+    return 0
+
+
+def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    print(pipeline.bench(args.scenario, repeats=args.repeats, scale=args.scale,
+                         iterations=args.iterations))
+    return 0
+
+
+COMMANDS = {"scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
+            "plan": _plan, "run": _run, "reproduce": _reproduce, "bench": _bench}
+"""What each command does: parse, call `pipeline`, print."""
+
+
+class _Interrupts:
+    """A SIGINT handler that raises KeyboardInterrupt, as Python's own, and remembers it: an
+    engine's C code may print the KeyboardInterrupt and raise an unrelated ImportError, and a
+    callback may swallow it ("Exception ignored in ..."), so the chain alone cannot tell."""
+
+    def __init__(self) -> None:
+        self.seen = False
+
+    def __call__(self, signum: int, frame: object) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+    @contextlib.contextmanager
+    def watching(self) -> Iterator[None]:
+        """Install the handler for the block (main thread, Python's default handler only)."""
+        self.seen = False
+        try:
+            installed = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+            if installed:
+                signal.signal(signal.SIGINT, self)
+        except ValueError:  # not the main thread: signals are not ours to handle
+            installed = False
+        try:
+            yield
+        finally:
+            if installed:
+                signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def interrupted(exc: BaseException) -> bool:
+    """True if Ctrl-C is anywhere in the exception's chain: an engine being imported may turn
+    a KeyboardInterrupt into an error of its own (an ImportError, say)."""
+    seen: set[int] = set()
+    link: BaseException | None = exc
+    while link is not None and id(link) not in seen:
+        if isinstance(link, KeyboardInterrupt):
+            return True
+        seen.add(id(link))
+        link = link.__cause__ or link.__context__
+    return False
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: returns the exit status (0 ok, 2 bad input, 1 internal failure, 130
+    interrupted)."""
+    watch = _Interrupts()
+    bar = ProgressBar(False, watch)
+    try:
+        with watch.watching():
+            args = build_parser().parse_args(argv)
+            bar.enabled = not getattr(args, "quiet", False) and sys.stderr.isatty()
+            status = COMMANDS[args.command](args, bar)
+            if watch.seen:  # swallowed by a library after the last checkpoint
+                raise KeyboardInterrupt
+            return status
     except KeyboardInterrupt:
-        print("dubious-sim: interrupted", file=sys.stderr)
-        return 130
+        return _fail(bar, INTERRUPTED, 130)
+    except DubiousError as exc:
+        if watch.seen or interrupted(exc):
+            return _fail(bar, INTERRUPTED, 130)
+        return _fail(bar, one_line(str(exc)), exc.exit_status)  # names the file or field
     except Exception as exc:
-        print(one_line(f"dubious-sim: internal error: {type(exc).__name__}: {exc}"),
-              file=sys.stderr)
-        return 1
+        if watch.seen or interrupted(exc):
+            return _fail(bar, INTERRUPTED, 130)
+        return _fail(bar, one_line(f"dubious-sim: internal error: {type(exc).__name__}: {exc}"),
+                     1)
+
+
+INTERRUPTED = "dubious-sim: interrupted"
+"""The one line of a command stopped by Ctrl-C (exit status 130)."""
+
+
+def _fail(bar: ProgressBar, message: str, status: int) -> int:
+    bar.close()  # the message starts its own line, not after a half-drawn bar
+    print(message, file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":

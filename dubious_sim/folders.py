@@ -156,6 +156,7 @@ def _remove_stale_siblings(parent: Path, name: str) -> None:
             continue
         manifest = _read_manifest(folder)
         if manifest is None:
+            _remove_if_empty(folder, pid)
             continue
         if manifest.get("state") == _PARTIAL:
             ours = manifest.get("pid") == pid and manifest.get("target") == name
@@ -164,6 +165,23 @@ def _remove_stale_siblings(parent: Path, name: str) -> None:
         elif _alive(pid, None) or _unchanged_result(folder) is not None:
             continue
         shutil.rmtree(folder, ignore_errors=True)
+
+
+def _remove_if_empty(folder: Path, pid: int) -> None:
+    """Remove a hidden sibling whose creator died before its marker was whole: only while it
+    holds nothing, or nothing but an empty or cut-off marker (no data of anyone's)."""
+    if _alive(pid, None):
+        return
+    try:
+        entries = [e.name for e in folder.iterdir()]
+        if entries == [MANIFEST] and os.lstat(folder / MANIFEST).st_size <= MAX_MANIFEST_BYTES:
+            marker = (folder / MANIFEST).read_text("utf-8", errors="replace")
+            if marker and FORMAT not in marker:
+                return
+            (folder / MANIFEST).unlink()
+        folder.rmdir()  # fails unless empty
+    except OSError:
+        pass
 
 
 def _rename(source: Path, target: Path, flags: int) -> bool:
@@ -261,14 +279,25 @@ def _swap_back(old: Path, out: Path, ours: int, shown: Path) -> None:
 
 
 def _new_work_folder(parent: Path, name: str) -> Path:
-    """A fresh hidden sibling with this tool's "partial" marker inside."""
+    """A fresh hidden sibling with this tool's "partial" marker inside.
+
+    The marker is written in place with one small write, not through a temporary name: a run
+    killed meanwhile leaves the folder empty or holding only the marker, both of which a later
+    run may remove (they hold no data).
+    """
     prefix = f".{_stem(name)}.{_PARTIAL}-{os.getpid()}-"
     work = Path(tempfile.mkdtemp(dir=parent, prefix=prefix))
     try:
         os.chmod(work, 0o777 & ~_umask())  # mkdtemp's 0700 would hide results from others
         marker = {"format": FORMAT, "state": _PARTIAL, "folder_inode": os.lstat(work).st_ino,
                   "pid": os.getpid(), "started": _start_time(os.getpid()), "target": name}
-        write_atomic(work / MANIFEST, dumps(marker))
+        fd = os.open(work / MANIFEST, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        try:
+            data = dumps(marker).encode()
+            if os.write(fd, data) != len(data):
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        finally:
+            os.close(fd)
     except BaseException:
         shutil.rmtree(work, ignore_errors=True)
         raise

@@ -12,6 +12,7 @@ import json
 import math
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -19,7 +20,8 @@ import numpy as np
 
 from dubious_sim.errors import InputError, OutputError
 from dubious_sim.observers.scores import Evaluation
-from dubious_sim.world.scenario import MAX_WAYPOINTS, Scenario
+from dubious_sim.planning.planner import Candidate, Plan
+from dubious_sim.world.scenario import MAX_WAYPOINTS, PlannerSettings, Scenario
 
 if TYPE_CHECKING:  # the records only: importing tracking would load MuJoCo
     from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
@@ -28,24 +30,74 @@ ENDPOINT_TOLERANCE = 1e-6
 """A path's first and last waypoints may differ from S and G_R by this much, relative, [m]."""
 
 
+@dataclass(frozen=True)
+class WaypointsFile:
+    """A path read for `evaluate` (docs/formats.md section 2)."""
+
+    waypoints: np.ndarray
+    """Waypoints, shape (N, 2), [m]."""
+    scenario: str | None
+    """The `scenario` a plan.json names (its text, shortened for messages); None for a plain
+    list of [x, y] or a plan.json without one."""
+
+
+def max_waypoints_file_bytes(scenario: Scenario) -> int:
+    """The largest waypoints file `evaluate` reads for `scenario`, [bytes].
+
+    Generous for any plan.json this tool writes for it (every belief row at the waypoint cap,
+    each number at its longest), and checked before the file is parsed, so a huge file costs
+    neither the time nor the memory of parsing it.
+    """
+    numbers = MAX_WAYPOINTS * (2 + len(scenario.observers) * (len(scenario.goals) + 1))
+    return 2**20 + _BYTES_PER_NUMBER * numbers
+
+
+_BYTES_PER_NUMBER = 32  # "-1.2345678901234567e-300, " with room for indentation
+_SHOWN = 60  # an offending value is shown in a message up to this many characters
+
+
+def _shown(value: Any) -> str:
+    """A JSON value for a one-line message, cut short (it may be megabytes long)."""
+    try:
+        text = json.dumps(value)
+    except (ValueError, RecursionError):
+        text = "..."
+    return text if len(text) <= _SHOWN else text[:_SHOWN - 3] + "..."
+
+
 def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
+    """The waypoints of `read_waypoints_file`, shape (N, 2), [m]."""
+    return read_waypoints_file(path, scenario).waypoints
+
+
+def read_waypoints_file(path: str | Path, scenario: Scenario) -> WaypointsFile:
     """Read a path for `evaluate`: a JSON list of [x, y], or a plan.json with "waypoints".
 
-    The path must run from the scenario's start to its true goal inside the bounds (SPEC 1).
-
-    Returns:
-        Waypoints, shape (N, 2), [m].
+    The path must run from the scenario's start to its true goal inside the bounds
+    (docs/method.md section 1). The file's size is checked before it is read
+    (`max_waypoints_file_bytes`).
 
     Raises:
         InputError: one line naming the file, the entry and what was expected.
     """
     label = str(path) if str(path).isprintable() else repr(str(path))
+    limit = max_waypoints_file_bytes(scenario)
     try:
-        text = Path(path).read_text("utf-8")
+        with open(path, "rb") as handle:
+            size = os.fstat(handle.fileno()).st_size
+            if size > limit:
+                raise InputError(f"{label}: {size} bytes; a waypoints file for this scenario "
+                                 f"may hold at most {limit} (hard cap)")
+            raw = handle.read(limit + 1)  # it may grow meanwhile
     except FileNotFoundError:
         raise InputError(f"{label}: no such file; expected a JSON waypoints file") from None
     except OSError as exc:
         raise InputError(f"{label}: cannot read: {exc.strerror}") from None
+    if len(raw) > limit:
+        raise InputError(f"{label}: more than {limit} bytes; a waypoints file for this scenario "
+                         "may hold at most that many (hard cap)")
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{label}: not UTF-8 text; expected a JSON waypoints file") from None
     try:
@@ -56,11 +108,16 @@ def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
         raise InputError(f"{label}: not valid JSON: nested too deeply") from None
     except ValueError:  # int() past sys.get_int_max_str_digits()
         raise InputError(f"{label}: not valid JSON: a number has too many digits") from None
-    where = "waypoints"
+    where, planned_for = "waypoints", None
     if isinstance(data, dict):
         if "waypoints" not in data:
             raise InputError(f"{label}: no 'waypoints' key; expected a JSON list of [x, y] "
                              "or a plan.json")
+        if "scenario" in data:
+            name = data["scenario"]
+            planned_for = name if isinstance(name, str) else _shown(name)
+            if not planned_for.isprintable() or len(planned_for) > 100:
+                planned_for = _shown(planned_for)
         data = data["waypoints"]
     else:
         where = "<top level>"
@@ -72,7 +129,7 @@ def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
     for i, item in enumerate(data):
         ok = isinstance(item, list) and len(item) == 2 and all(_finite(v) for v in item)
         if not ok:
-            raise InputError(f"{label}: waypoints[{i}] = {json.dumps(item)}: expected [x, y] "
+            raise InputError(f"{label}: waypoints[{i}] = {_shown(item)}: expected [x, y] "
                              "with finite numbers")
         points[i] = item
     xmin, ymin, xmax, ymax = scenario.bounds
@@ -86,7 +143,7 @@ def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
         if np.hypot(*(points[i] - target)) > scale:
             raise InputError(f"{label}: waypoints[{i}] = [{points[i][0]:g}, {points[i][1]:g}]: "
                              f"must equal {name} [{target[0]:g}, {target[1]:g}]")
-    return points
+    return WaypointsFile(waypoints=points, scenario=planned_for)
 
 
 def _finite(value: Any) -> bool:
@@ -220,30 +277,100 @@ def _umask() -> int:
     return mask
 
 
-def plan_record(scenario: Scenario, plan: Any, evaluation: Evaluation) -> dict:
-    """plan.json (SPEC 10): the scenario, settings, seed, path, strategy, scores and beliefs.
+@dataclass(frozen=True)
+class StompSummary:
+    """How STOMP's run went, as plan.json reports it."""
+
+    status: str
+    """Why it stopped: "completed" or "converged"."""
+    iterations: int
+    """Updates done."""
+    initial_cost: float
+    """Total DUBIOUS cost of the initial path."""
+    final_cost: float
+    """Total DUBIOUS cost before the last update."""
+
+
+@dataclass(frozen=True)
+class PlanRecord:
+    """plan.json (docs/formats.md section 3): the scenario, settings, path, strategy, scores."""
+
+    scenario: str
+    """The scenario's name."""
+    settings: PlannerSettings
+    """The planner settings used (command-line overrides applied)."""
+    elapsed_s: float
+    """Wall time of planning, [s] (differs between identical runs)."""
+    strategy: str
+    """The strategy used (for "auto", the one that won)."""
+    requested_strategy: str
+    """The strategy asked for."""
+    decoy_goal: str | None
+    """The decoy goal the plan used."""
+    true_goal: str
+    """The true goal's name."""
+    goals: tuple[tuple[str, tuple[float, float]], ...]
+    """(name, position [m]) of every goal, in file order."""
+    stomp: StompSummary | None
+    """STOMP's run; None for a path STOMP did not make."""
+    candidates: tuple[Candidate, ...]
+    """For "auto": every (strategy, decoy) tried, with its J."""
+    waypoints: np.ndarray
+    """The path, shape (N, 2), [m]."""
+    metrics: dict[str, Any]
+    """The metrics JSON of the path (`metrics`): objective, observers, beliefs."""
+
+    @property
+    def seed(self) -> int:
+        """The seed of the plan's generator."""
+        return self.settings.seed
+
+    @property
+    def objective(self) -> float:
+        """J of the path (docs/method.md section 4)."""
+        return float(self.metrics["objective"])
+
+    def as_json(self) -> dict[str, Any]:
+        """The plan.json mapping, keys in file order."""
+        stomp = None if self.stomp is None else dataclasses.asdict(self.stomp)
+        return {
+            "scenario": self.scenario,
+            "settings": dataclasses.asdict(self.settings),
+            "seed": self.seed,
+            "elapsed_s": self.elapsed_s,
+            "strategy": self.strategy,
+            "requested_strategy": self.requested_strategy,
+            "decoy_goal": self.decoy_goal,
+            "true_goal": self.true_goal,
+            "goals": {name: list(position) for name, position in self.goals},
+            "stomp": stomp,
+            "candidates": [dataclasses.asdict(c) for c in self.candidates],
+            "waypoints": self.waypoints.tolist(),
+            **self.metrics,
+        }
+
+
+def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation) -> PlanRecord:
+    """The plan.json record of a plan.
 
     Args:
-        scenario: the scenario as planned (with any command-line overrides applied).
-        plan: a `planner.Plan`.
+        scenario: the scenario as planned (overrides applied, the decoy the plan used).
+        plan: from `planner.plan`.
         evaluation: `scores.evaluate(scenario, plan.waypoints)`.
     """
     result = plan.result
-    record: dict[str, Any] = {
-        "scenario": scenario.name,
-        "settings": dataclasses.asdict(scenario.planner),
-        "seed": scenario.planner.seed,
-        "elapsed_s": plan.elapsed_s,
-        "strategy": plan.strategy,
-        "requested_strategy": scenario.strategy,
-        "decoy_goal": plan.decoy_goal,
-        "true_goal": scenario.true_goal,
-        "goals": {g.name: list(g.position) for g in scenario.goals},
-        "stomp": None if result is None else {
-            "status": result.status.name.lower(), "iterations": result.iterations,
-            "initial_cost": float(result.costs[0]), "final_cost": float(result.costs[-1])},
-        "candidates": [dataclasses.asdict(c) for c in plan.candidates],
-        "waypoints": plan.waypoints.tolist(),
-    }
-    record.update(metrics(scenario, evaluation))
-    return record
+    return PlanRecord(
+        scenario=scenario.name, settings=scenario.planner, elapsed_s=plan.elapsed_s,
+        strategy=plan.strategy, requested_strategy=scenario.strategy,
+        decoy_goal=plan.decoy_goal, true_goal=scenario.true_goal,
+        goals=tuple((g.name, g.position) for g in scenario.goals),
+        stomp=None if result is None else StompSummary(
+            status=result.status.name.lower(), iterations=result.iterations,
+            initial_cost=float(result.costs[0]), final_cost=float(result.costs[-1])),
+        candidates=plan.candidates, waypoints=np.array(plan.waypoints),
+        metrics=metrics(scenario, evaluation))
+
+
+def plan_json(record: PlanRecord) -> str:
+    """plan.json's text."""
+    return dumps(record.as_json())

@@ -1,12 +1,20 @@
-"""Wiring and seeding only: each command of the CLI as a function over the stage modules."""
+"""Wiring and seeding only: every job of the command line as one Python call.
+
+Typed options in, typed results out, progress through a callback; nothing is printed here
+(`cli` prints). For example, the main job on a shipped scenario:
+
+    from dubious_sim import pipeline
+    result = pipeline.run("fig4-decoy", pipeline.RunOptions(out="runs/mine", iterations=300))
+    print(result.record.objective, result.tracking.max_error_m, result.files)
+"""
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -16,146 +24,266 @@ from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner, stomp
 from dubious_sim.world import scenario_file
-from dubious_sim.world.scenario import Scenario
+from dubious_sim.world.scenario import STRATEGIES, Scenario, planner_problem
+
+if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
+    from dubious_sim.execution.timing import TimedTrajectory
+    from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 
 
-def dispatch(args: argparse.Namespace) -> int:
-    """Run the parsed command; returns the exit status."""
-    return COMMANDS[args.command](args)
-
-
+@dataclass(frozen=True)
 class Progress:
-    """A progress bar and stage line on stderr, drawn only when stderr is a terminal and the
-    command was not given --quiet; otherwise every call does nothing."""
+    """What a job is doing, for a progress callback."""
 
-    WIDTH = 30
-
-    def __init__(self, args: argparse.Namespace) -> None:
-        self.enabled = not getattr(args, "quiet", False) and sys.stderr.isatty()
-        self.stage = ""
-
-    def show(self, stage: str, done: int = 0, total: int = 0) -> None:
-        """Draw `stage`, with a bar when `total` > 0."""
-        if not self.enabled:
-            return
-        self.stage = stage
-        line = stage
-        if total > 0:
-            filled = self.WIDTH * done // total
-            line = f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {done}/{total} {stage}"
-        print(f"\r\033[K{line}", end="", file=sys.stderr, flush=True)
-
-    def stomp(self, total: int) -> Callable[[stomp.IterLog], None] | None:
-        """A STOMP callback that advances the bar every 2 % of `total` iterations."""
-        if not self.enabled:
-            return None
-        stage, step = self.stage, max(total // 50, 1)
-
-        def advance(log: stomp.IterLog) -> None:
-            if log.iteration % step == 0 or log.iteration == total:
-                self.show(stage, log.iteration, total)
-
-        return advance
-
-    def close(self) -> None:
-        if self.enabled:
-            print("\r\033[K", end="", file=sys.stderr, flush=True)
+    stage: str
+    """What is being done, in words, e.g. "timing with ruckig"."""
+    done: int = 0
+    """Steps of this stage done so far (STOMP iterations, scenarios)."""
+    total: int = 0
+    """Steps in this stage; 0 when the stage is not counted."""
 
 
-def load_with_overrides(args: argparse.Namespace) -> Scenario:
-    """The scenario with --seed, --iterations and --strategy applied."""
-    s = scenario_file.load(args.scenario)
-    settings = s.planner
-    if args.seed is not None:
-        settings = dataclasses.replace(settings, seed=args.seed)
-    if args.iterations is not None:
-        settings = dataclasses.replace(settings, iterations=args.iterations)
-    strategy = args.strategy if args.strategy is not None else s.strategy
-    return dataclasses.replace(s, planner=settings, strategy=strategy)
+ProgressCallback = Callable[[Progress], None]
+"""Called with each `Progress` event, in the calling process, in order."""
 
-
-def _title(s: Scenario) -> str:
-    return f"{s.name}: {s.description}" if s.description else s.name
-
-
-def _strategy_text(s: Scenario, found: planner.Plan) -> str:
-    if s.strategy != "auto":
-        return found.strategy
-    decoy = f", decoy {found.decoy_goal}" if found.decoy_goal is not None else ""
-    return f"{found.strategy}{decoy}: auto's best of {_count(len(found.candidates), 'candidate')}"
-
-
-def _count(n: int, noun: str) -> str:
-    return f"{n} {noun}{'' if n == 1 else 's'}"
-
-
-def default_out(args: argparse.Namespace, s: Scenario, suffix: str = "") -> Path:
-    # Path(...).name keeps the default inside runs/ whatever the scenario's name holds.
-    return args.out if args.out is not None else Path("runs") / Path(f"{s.name}{suffix}").name
-
-
-def list_scenarios(args: argparse.Namespace) -> int:
-    for scenario_id in scenario_file.shipped_ids():
-        s = scenario_file.load(scenario_id)
-        print(f"{scenario_id:18s} {s.description}")
-    return 0
-
-
-def validate(args: argparse.Namespace) -> int:
-    s = scenario_file.load(args.scenario)
-    print(f"{args.scenario}: ok ({_count(len(s.goals), 'goal')}, "
-          f"{_count(len(s.observers), 'observer')}, strategy {s.strategy})")
-    return 0
-
-
-def evaluate(args: argparse.Namespace) -> int:
-    s = scenario_file.load(args.scenario)
-    path = outputs.read_waypoints(args.waypoints, s)
-    report = {"scenario": s.name, **outputs.metrics(s, scores.evaluate(s, path))}
-    sys.stdout.write(outputs.dumps(report))
-    return 0
-
-
-def plan(args: argparse.Namespace) -> int:
-    s = load_with_overrides(args)
-    out = default_out(args, s, "-plan")
-    progress = Progress(args)
-    with folders.output_folder(out, force=args.force) as work:
-        progress.show(f"STOMP on {s.name}")
-        found = planner.plan(s, callback=progress.stomp(s.planner.iterations))
-        progress.close()
-        used = planner.as_planned(s, found)
-        record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
-        outputs.write_atomic(work / "plan.json", outputs.dumps(record))
-    print(f"{out / 'plan.json'}: J = {record['objective']:.3f} with strategy "
-          f"{_strategy_text(s, found)} "
-          f"in {found.elapsed_s:.2f} s")
-    return 0
-
-
+STOMP_EVENTS = 50
+"""A plan reports its progress about this many times (every 2 % of its iterations)."""
 SNAPSHOT_COUNT = 50
 """STOMP snapshots kept for the recording's `stomp_iter` timeline (evenly spaced)."""
 
 
-def run(args: argparse.Namespace) -> int:
-    """Plan, time, simulate, record: the main job (SPEC 8, 9)."""
-    s = load_with_overrides(args)
-    out = default_out(args, s)
-    progress = Progress(args)
-    show = progress.show
-    with folders.output_folder(out, force=args.force) as work:
-        iterations = s.planner.iterations
-        snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
-                            for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
-                           & set(range(iterations + 1)))
-        show(f"STOMP on {s.name} (a helper process; the baselines follow)")
-        with background.plans_in_background(s, snapshots=snapshots,
-                                         callback=progress.stomp(iterations)) as helper:
+@dataclass(frozen=True)
+class PlanOptions:
+    """Options of `plan`; None keeps the scenario file's own value."""
+
+    out: str | Path | None = None
+    """Output folder; by default runs/<scenario>-plan. Refused if it exists, unless `force`."""
+    force: bool = False
+    """Replace `out` if it is a result folder this tool wrote and nobody has changed since."""
+    seed: int | None = None
+    """Overrides planner.seed."""
+    iterations: int | None = None
+    """Overrides planner.iterations."""
+    strategy: str | None = None
+    """Overrides task.strategy: "decoy", "ambiguous" or "auto"."""
+    method: str | None = None
+    """Overrides planner.method: "dubious" or "direct"."""
+
+    def __post_init__(self) -> None:
+        kind = type(self).__name__
+        for name in ("seed", "iterations", "method"):
+            value = getattr(self, name)
+            problem = None if value is None else planner_problem(name, value)
+            if problem is not None:
+                raise InputError(f"{kind}.{name} = {value!r}: {problem}")
+        if self.strategy is not None and self.strategy not in STRATEGIES:
+            raise InputError(f"{kind}.strategy = {self.strategy!r}: expected one of "
+                             f"{', '.join(STRATEGIES)}")
+
+
+@dataclass(frozen=True)
+class RunOptions(PlanOptions):
+    """Options of `run`; as `PlanOptions`, but `out` is runs/<scenario> by default."""
+
+
+@dataclass(frozen=True)
+class ReproduceOptions:
+    """Options of `reproduce`."""
+
+    out: str | Path = Path("runs/reproduce")
+    """Output folder, refused if it exists, unless `force`."""
+    force: bool = False
+    """Replace `out` if it is a result folder this tool wrote and nobody has changed since."""
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """What `plan` made."""
+
+    scenario: Scenario
+    """The scenario as planned: options applied, the decoy goal the plan used."""
+    plan: planner.Plan
+    """The DUBIOUS plan (for "auto", the best candidate)."""
+    record: outputs.PlanRecord
+    """What plan.json holds."""
+    out: Path
+    """The output folder, as given (or the default)."""
+    files: tuple[Path, ...]
+    """The files written, inside `out`."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What `run` made: the plan, its execution and the files."""
+
+    scenario: Scenario
+    """The scenario as planned: options applied, the decoy goal the plan used."""
+    plan: planner.Plan
+    """The DUBIOUS plan."""
+    baselines: dict[str, planner.Plan]
+    """The baselines, by label ("straight", "max-legible", "max-decoy")."""
+    record: outputs.PlanRecord
+    """What plan.json holds."""
+    trajectory: TimedTrajectory
+    """The plan timed by ruckig."""
+    log: TrackingLog
+    """What the simulated robot did, at the simulation rate."""
+    tracking: TrackingSummary
+    """What tracking.json holds."""
+    out: Path
+    """The output folder, as given (or the default)."""
+    files: tuple[Path, ...]
+    """The files written, inside `out`."""
+
+
+@dataclass(frozen=True)
+class EvaluateResult:
+    """What `evaluate` found for a given path."""
+
+    scenario: Scenario
+    """The scenario the path was scored in."""
+    waypoints: np.ndarray
+    """The path, shape (N, 2), [m]."""
+    evaluation: scores.Evaluation
+    """Beliefs, scores and J."""
+    report: dict
+    """The metrics JSON, with the scenario's name first (what `dubious-sim evaluate` prints)."""
+    warnings: tuple[str, ...]
+    """One line each, e.g. a plan.json made for another scenario."""
+
+
+@dataclass(frozen=True)
+class ReproduceResult:
+    """What `reproduce` made."""
+
+    experiments: list[reproduction.Experiment]
+    """Every paper scenario with its plans and scores."""
+    claims: list[reproduction.Claim]
+    """The paper's claims and whether they hold here."""
+    out: Path
+    """The output folder, as given."""
+    files: tuple[Path, ...]
+    """The files written, inside `out`."""
+
+
+def load(source: str | Path | Scenario, options: PlanOptions | None = None) -> Scenario:
+    """A scenario (a TOML file, a shipped id, or a record) with the options' overrides."""
+    s = source if isinstance(source, Scenario) else scenario_file.load(source)
+    if options is None:
+        return s
+    settings = s.planner
+    for name in ("seed", "iterations", "method"):
+        value = getattr(options, name)
+        if value is not None:
+            settings = dataclasses.replace(settings, **{name: value})
+    strategy = options.strategy if options.strategy is not None else s.strategy
+    return dataclasses.replace(s, planner=settings, strategy=strategy)
+
+
+def default_out(s: Scenario, out: str | Path | None, suffix: str = "") -> Path:
+    """`out`, or runs/<scenario name><suffix>."""
+    # Path(...).name keeps the default inside runs/ whatever the scenario's name holds.
+    return Path(out) if out is not None else Path("runs") / Path(f"{s.name}{suffix}").name
+
+
+def shipped() -> list[tuple[str, str]]:
+    """(id, description) of every shipped scenario."""
+    return [(i, scenario_file.load(i).description) for i in scenario_file.shipped_ids()]
+
+
+def shipped_text(scenario_id: str) -> str:
+    """The TOML text of a shipped scenario, to use as a template.
+
+    Raises:
+        InputError: no shipped scenario has that id (the message lists them).
+    """
+    ids = scenario_file.shipped_ids()
+    if scenario_id not in ids:
+        shown = scenario_file.printable_label(scenario_id)
+        raise InputError(f"{shown}: no shipped scenario of that id (shipped: {', '.join(ids)})")
+    return scenario_file.shipped_text(scenario_id)
+
+
+def evaluate(source: str | Path | Scenario, waypoints: str | Path | np.ndarray) -> EvaluateResult:
+    """Score a given path: a JSON file (a list of [x, y], or a plan.json) or an (N, 2) array.
+
+    A plan.json whose `scenario` is not this scenario's name is scored all the same, with a
+    warning.
+    """
+    s = load(source)
+    warnings: list[str] = []
+    if isinstance(waypoints, np.ndarray):
+        path = np.asarray(waypoints, dtype=float)
+    else:
+        read = outputs.read_waypoints_file(waypoints, s)
+        path = read.waypoints
+        if read.scenario is not None and read.scenario != s.name:
+            shown = scenario_file.printable_label(str(waypoints))
+            warnings.append(f"{shown}: warning: planned for scenario {read.scenario!r}; scored "
+                            f"against {s.name!r}")
+    evaluation = scores.evaluate(s, path)
+    report = {"scenario": s.name, **outputs.metrics(s, evaluation)}
+    return EvaluateResult(scenario=s, waypoints=path, evaluation=evaluation, report=report,
+                          warnings=tuple(warnings))
+
+
+def _stomp_progress(stage: str, total: int, progress: ProgressCallback | None
+                    ) -> tuple[int, Callable[[int], None] | None]:
+    """How often a plan of `total` iterations reports, and what it calls (None: nobody asks)."""
+    every = max(total // STOMP_EVENTS, 1)
+    if progress is None:
+        return every, None
+    return every, lambda iteration: progress(Progress(stage, iteration, total))
+
+
+def plan(source: str | Path | Scenario, options: PlanOptions = PlanOptions(), *,
+         progress: ProgressCallback | None = None) -> PlanResult:
+    """Plan a path and write DIR/plan.json (docs/formats.md section 3)."""
+    s = load(source, options)
+    out = default_out(s, options.out, "-plan")
+    stage = f"STOMP on {s.name}"
+    every, advance = _stomp_progress(stage, s.planner.iterations, progress)
+
+    def callback(log: stomp.IterLog) -> None:
+        if advance is not None and (log.iteration % every == 0
+                                    or log.iteration == s.planner.iterations):
+            advance(log.iteration)
+
+    with folders.output_folder(out, force=options.force) as work:
+        _report(progress, stage)
+        found = planner.plan(s, callback=callback)
+        used = planner.as_planned(s, found)
+        record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
+        outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
+    return PlanResult(scenario=used, plan=found, record=record, out=out,
+                      files=(out / "plan.json",))
+
+
+RUN_FILES = ("plan.json", "trajectory.csv", "tracking.json", "recording.rrd", "figure.png")
+"""What `run` writes into its folder, in order."""
+
+
+def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
+        progress: ProgressCallback | None = None) -> RunResult:
+    """Plan, time, simulate, record: the main job (docs/method.md sections 6-12)."""
+    s = load(source, options)
+    out = default_out(s, options.out)
+    iterations = s.planner.iterations
+    snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
+                        for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
+                       & set(range(iterations + 1)))
+    stage = f"STOMP on {s.name} (a helper process; the baselines follow)"
+    every, advance = _stomp_progress(stage, iterations, progress)
+    with folders.output_folder(out, force=options.force) as work:
+        _report(progress, stage)
+        with background.plans_in_background(s, snapshots=snapshots, progress=advance,
+                                            every=every) as helper:
             # Imported after the planner process forked (no engine threads get forked), while
-            # it plans on the other core.
-            from dubious_sim.execution import timing, tracking
-            from dubious_sim.observers import belief, visibility
-            from dubious_sim.review import figures, recording
+            # it plans on the other core; a Ctrl-C meanwhile stops the command right after.
+            with background.interrupts_deferred():
+                from dubious_sim.execution import timing, tracking
+                from dubious_sim.observers import belief, visibility
+                from dubious_sim.review import figures, recording
 
             recording.check_enabled()  # before the work, not after it
             tracking.check_duration(timing.duration_lower_bound(  # no plan is faster than this
@@ -164,24 +292,24 @@ def run(args: argparse.Namespace) -> int:
             found = helper.plan()
             used = planner.as_planned(s, found)
 
-            show("timing with ruckig")
+            _report(progress, "timing with ruckig")
             trajectory = timing.time_parameterize(found.waypoints, s.robot)
-            show("simulating in MuJoCo")
+            _report(progress, "simulating in MuJoCo")
             log = tracking.track(tracking.build_model(s), trajectory)
             seen = visibility.visibility(log.executed, s.observers)
             live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions,
                                        s.log_prior, duration=trajectory.duration,
                                        n_waypoints=s.planner.waypoints)
-            show("writing results")
+            _report(progress, "writing results")
             record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
-            outputs.write_atomic(work / "plan.json", outputs.dumps(record))
+            outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
             outputs.write_atomic(work / "trajectory.csv", outputs.trajectory_csv(log))
             summary = tracking.tracking_summary(log, trajectory, found.waypoints)
             outputs.write_atomic(work / "tracking.json", outputs.tracking_json(summary))
-            show("waiting for the baselines")
-            paths = {"dubious": found.waypoints} | {k: p.waypoints
-                                                    for k, p in helper.baselines().items()}
-        show("recording")
+            _report(progress, "waiting for the baselines")
+            baselines = helper.baselines()
+        _report(progress, "recording")
+        paths = {"dubious": found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
         live_by_name = {o.name: live[i] for i, o in enumerate(s.observers)}
         assert found.result is not None
         outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(recording.Review(
@@ -189,79 +317,78 @@ def run(args: argparse.Namespace) -> int:
             reference=log.reference, executed=log.executed, beliefs=live_by_name,
             tracking_error=log.error)))
         outputs.write_atomic(work / "figure.png", figures.plan_figure(
-            used, paths, live_by_name, log.time, title=_title(s)))
-        progress.close()
-    print(f"{s.name}: J = {record['objective']:.3f} (strategy {_strategy_text(s, found)}), "
-          f"{summary.duration_s:.2f} s trajectory, max tracking error "
-          f"{summary.max_error_m * 1e3:.3f} mm")
-    print(f"results in {out}/: plan.json trajectory.csv tracking.json recording.rrd figure.png")
-    print(f"open the recording with: rerun {out / 'recording.rrd'}")
-    return 0
+            used, paths, live_by_name, log.time, title=title(s)))
+    return RunResult(scenario=used, plan=found, baselines=baselines, record=record,
+                     trajectory=trajectory, log=log, tracking=summary, out=out,
+                     files=tuple(out / name for name in RUN_FILES))
 
 
-def reproduce(args: argparse.Namespace) -> int:
-    from dubious_sim.review import figures  # matplotlib only where figures are drawn
+def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
+              progress: ProgressCallback | None = None) -> ReproduceResult:
+    """The paper's experiments (docs/method.md section 13): table.md, table.json, figures."""
+    with background.interrupts_deferred():  # matplotlib only where figures are drawn
+        from dubious_sim.review import figures
 
-    progress = Progress(args)
-    show = progress.show
-    with folders.output_folder(args.out, force=args.force) as work:
+    out = Path(options.out)
+    written: list[Path] = []
+    with folders.output_folder(out, force=options.force) as work:
+        def write(name: str, content: str | bytes) -> None:
+            outputs.write_atomic(work / name, content)
+            written.append(out / name)
+
         total = len(reproduction.SCENARIOS)
         done = iter(range(total))
         experiments = reproduction.run(
-            progress=lambda name: show(f"planning {name}", next(done), total))
+            progress=lambda name: _report(progress, f"planning {name}", next(done), total))
         found = reproduction.claims(experiments)
-        outputs.write_atomic(work / "table.md",
-                                  reproduction.table_markdown(experiments, found))
-        outputs.write_atomic(work / "table.json",
-                                  outputs.dumps(reproduction.table_json(experiments, found)))
-        show("drawing figures")
+        write("table.md", reproduction.table_markdown(experiments, found))
+        write("table.json", outputs.dumps(reproduction.table_json(experiments, found)))
+        _report(progress, "drawing figures")
         for e in experiments:
             dubious = e.evaluations["dubious"]
             beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(e.scenario.observers)}
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
-            outputs.write_atomic(work / f"{e.scenario.name}.png", figures.plan_figure(
+            write(f"{e.scenario.name}.png", figures.plan_figure(
                 e.scenario, {k: p.waypoints for k, p in e.plans.items()}, beliefs, steps,
-                title=_title(e.scenario), time_label="waypoint step"))
+                title=title(e.scenario), time_label="waypoint step"))
         snap_id, _ = reproduction.OVER_OPTIMISATION
         snap = next(e for e in experiments if e.scenario.name == snap_id)
         result = snap.plans["dubious"].result
         assert result is not None
-        outputs.write_atomic(work / "over-optimisation.png", figures.snapshot_figure(
+        write("over-optimisation.png", figures.snapshot_figure(
             snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})"))
-        progress.close()
-    held = sum(c.holds for c in found)
-    print(f"{args.out / 'table.md'}: {held} of {len(found)} of the paper's claims hold")
-    for c in found:
-        if not c.holds:
-            print(f"  does not hold: fig. {c.figure}: {c.text} ({c.detail})")
-    return 0
+    return ReproduceResult(experiments=experiments, claims=found, out=out, files=tuple(written))
 
 
-def bench(args: argparse.Namespace) -> int:
+def bench(scenario: str | Path | None = None, *, repeats: int | None = None,
+          scale: bool = False, iterations: int | None = None) -> str:
+    """The benchmark's report: the planner on a scenario (default fig4-decoy, 7 repeats), or
+    with `scale` one plan at the limits of scale (default 1000 iterations).
+
+    Raises:
+        InputError: an option that does not apply (repeats or scenario with scale, iterations
+            without it).
+    """
     from dubious_sim.experiments import benchmark
 
-    if args.scale:
-        if args.repeats is not None or args.scenario is not None:
+    if scale:
+        if repeats is not None or scenario is not None:
             raise InputError("dubious-sim bench: --repeats and --scenario do not apply with "
                              "--scale (see dubious-sim bench --help)")
-        iterations = 1000 if args.iterations is None else args.iterations
-        print(benchmark.format_scale(benchmark.run_scale(iterations=iterations)))
-        return 0
-    if args.iterations is not None:
+        return benchmark.format_scale(benchmark.run_scale(
+            iterations=1000 if iterations is None else iterations))
+    if iterations is not None:
         raise InputError("dubious-sim bench: --iterations applies only with --scale (the "
                          "benchmark uses the scenario's own; see dubious-sim bench --help)")
-    s = scenario_file.load(args.scenario or "fig4-decoy")
-    report = benchmark.run(s, repeats=7 if args.repeats is None else args.repeats)
-    print(benchmark.format_report(report))
-    return 0
+    s = scenario_file.load(scenario or "fig4-decoy")
+    return benchmark.format_report(benchmark.run(s, repeats=7 if repeats is None else repeats))
 
 
-COMMANDS = {
-    "scenarios": list_scenarios,
-    "validate": validate,
-    "evaluate": evaluate,
-    "plan": plan,
-    "run": run,
-    "reproduce": reproduce,
-    "bench": bench,
-}
+def title(s: Scenario) -> str:
+    """A figure's title: the scenario's name and description."""
+    return f"{s.name}: {s.description}" if s.description else s.name
+
+
+def _report(progress: ProgressCallback | None, stage: str, done: int = 0, total: int = 0) -> None:
+    if progress is not None:
+        progress(Progress(stage, done, total))

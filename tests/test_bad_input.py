@@ -10,7 +10,6 @@ import tomllib
 
 import pytest
 
-from dubious_sim import pipeline
 from dubious_sim.world.scenario import (
     MAX_GOALS,
     MAX_OBSERVERS,
@@ -594,8 +593,8 @@ def test_a_waypoints_file_that_is_not_json(run_cli, workdir) -> None:
 def test_a_waypoint_integer_beyond_float_range(run_cli, workdir) -> None:
     text = "[[-6, 0], [" + "1" * 400 + ", -2], [4, -4]]"
     assert_fails(evaluate(run_cli, workdir, text, raw=True),
-                 "w.json: waypoints[1] = [" + "1" * 400 + ", -2]: expected [x, y] with finite "
-                 "numbers")
+                 "w.json: waypoints[1] = [" + "1" * 56 + "...: expected [x, y] with finite "
+                 "numbers")  # the value shown cut short: it may be megabytes long
 
 
 def test_a_waypoint_integer_too_long_for_python(run_cli, workdir) -> None:
@@ -607,6 +606,28 @@ def test_a_waypoint_integer_too_long_for_python(run_cli, workdir) -> None:
 def test_a_waypoints_file_nested_too_deeply(run_cli, workdir) -> None:
     assert_fails(evaluate(run_cli, workdir, "[" * 100_000 + "]" * 100_000, raw=True),
                  "w.json: not valid JSON: nested too deeply")
+
+
+def test_a_huge_waypoint_entry_is_cut_short_in_the_message(run_cli, workdir) -> None:
+    text = "[[-6, 0], [" + ", ".join(["1.5"] * 200_000) + "], [4, -4]]"  # 1 MB, one entry
+    assert_fails(evaluate(run_cli, workdir, text, raw=True),
+                 "w.json: waypoints[1] = [" + "1.5, " * 11 + "1...: expected [x, y] with "
+                 "finite numbers")
+
+
+def test_a_waypoints_file_is_refused_by_its_size_before_it_is_parsed(run_cli, workdir) -> None:
+    """Issue 14 item 6: the cap is what any plan.json of the scenario could need."""
+    from dubious_sim import outputs
+    from dubious_sim.world import scenario_file
+
+    limit = outputs.max_waypoints_file_bytes(scenario_file.load("fig4-decoy"))
+    assert limit == 2**20 + 32 * 1000 * (2 + 2 * 4)
+    path = workdir / "w.json"
+    with open(path, "wb") as handle:  # sparse: 100 MB that costs nothing to make
+        handle.truncate(100 * 2**20)
+    assert_fails(run_cli("evaluate", "fig4-decoy", "--waypoints", "w.json"),
+                 f"w.json: {100 * 2**20} bytes; a waypoints file for this scenario may hold at "
+                 f"most {limit} (hard cap)")
 
 
 # --- command-line values ----------------------------------------------------------------------
@@ -674,10 +695,6 @@ def test_bad_command_line(run_cli, args, message) -> None:
     assert_fails(run_cli(*args), message)
 
 
-PLAN_MISSING = "plan" not in pipeline.COMMANDS
-
-
-@pytest.mark.skipif(PLAN_MISSING, reason="`plan` is not wired into pipeline.COMMANDS yet")
 @pytest.mark.parametrize("edits, message", SCENARIO_CASES[:2] + SCENARIO_CASES[-2:])
 def test_plan_with_a_bad_scenario_writes_nothing(run_cli, scenario_file, workdir, edits,
                                                  message) -> None:
@@ -685,7 +702,6 @@ def test_plan_with_a_bad_scenario_writes_nothing(run_cli, scenario_file, workdir
     assert not (workdir / "out").exists()
 
 
-@pytest.mark.skipif("run" not in pipeline.COMMANDS, reason="`run` is not wired in yet")
 def test_run_with_a_bad_scenario_writes_nothing(run_cli, scenario_file, workdir) -> None:
     name = scenario_file(("motive = 1.0", "motive = 1.5"))
     assert_fails(run_cli("run", name, "--out", "out"),
@@ -693,8 +709,6 @@ def test_run_with_a_bad_scenario_writes_nothing(run_cli, scenario_file, workdir)
     assert not (workdir / "out").exists()
 
 
-
-@pytest.mark.skipif(PLAN_MISSING, reason="`plan` is not wired into pipeline.COMMANDS yet")
 def test_plan_refuses_an_existing_out_folder(run_cli, workdir) -> None:
     (workdir / "out").mkdir()
     (workdir / "out" / "keep.txt").write_text("mine", encoding="utf-8")

@@ -140,24 +140,29 @@ def test_progress_bar_only_on_a_terminal(capsys, tmp_path, monkeypatch):
     assert capsys.readouterr().err == ""
 
 
-def test_the_api_example_script_runs():
+def test_the_api_example_script_runs(tmp_path):
     root = Path(__file__).resolve().parents[1]
     done = subprocess.run([sys.executable, str(root / "scripts" / "api_example.py"), "fig3a",
-                           "--iterations", "50"], capture_output=True, text=True, check=False)
+                           "--iterations", "50", "--out", str(tmp_path / "r")],
+                          capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
-    assert lines[0].startswith("dubious   J = ") and lines[1].startswith("straight  J = 0.385")
-    assert "tracked with max error" in lines[2]
+    assert lines[0] == (f"wrote plan.json, trajectory.csv, tracking.json, recording.rrd, "
+                        f"figure.png to {tmp_path / 'r'}")
+    assert lines[1].startswith("dubious   J = ") and lines[2].startswith("straight  J = 0.385")
+    assert "tracked with max error" in lines[3]
+    assert sorted(p.name for p in (tmp_path / "r").iterdir()) == [
+        ".dubious-sim", "figure.png", "plan.json", "recording.rrd", "tracking.json",
+        "trajectory.csv"]
 
 
 def test_an_engine_error_with_many_lines_is_printed_as_one(capsys, monkeypatch):
-    from dubious_sim import pipeline
     from dubious_sim.errors import TimingError
 
-    def fail(args):
+    def fail(args, bar):
         raise TimingError("segment 3 (waypoint 3 -> 4): ruckig refused:\n  input dump\n  more\n")
 
-    monkeypatch.setitem(pipeline.COMMANDS, "validate", fail)
+    monkeypatch.setitem(cli.COMMANDS, "validate", fail)
     assert cli.main(["validate", "fig3a"]) == 1
     assert capsys.readouterr().err == \
         "segment 3 (waypoint 3 -> 4): ruckig refused:; input dump; more\n"
@@ -202,3 +207,134 @@ def test_reproduce_writes_the_table_and_one_figure_per_scenario(capsys, tmp_path
     names = {p.name for p in out.iterdir()}
     assert names == {".dubious-sim", "table.md", "table.json", "over-optimisation.png",
                      *(f"{s}.png" for s in reproduction.SCENARIOS)}
+
+
+def test_version(capsys):
+    import importlib.metadata
+
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["--version"])
+    assert stop.value.code == 0
+    assert capsys.readouterr().out == f"dubious-sim {importlib.metadata.version('dubious-sim')}\n"
+
+
+def test_scenarios_show_prints_a_template_that_validates(capsys, tmp_path):
+    status, out, err = run_cli(capsys, "scenarios", "--show", "fig4-decoy")
+    assert (status, err) == (0, "")
+    assert out == scenario_file.shipped_text("fig4-decoy")
+    (tmp_path / "mine.toml").write_text(out)
+    assert run_cli(capsys, "validate", str(tmp_path / "mine.toml"))[0] == 0
+
+
+def test_scenarios_show_of_an_unknown_id_is_one_line(capsys):
+    status, out, err = run_cli(capsys, "scenarios", "--show", "fig9")
+    assert (status, out) == (2, "")
+    assert err == f"fig9: no shipped scenario of that id (shipped: " \
+                  f"{', '.join(scenario_file.shipped_ids())})\n"
+
+
+def test_evaluate_warns_when_the_plan_belongs_to_another_scenario(capsys, tmp_path):
+    out = tmp_path / "p"
+    assert run_cli(capsys, "plan", "fig4-decoy", "--out", str(out), "--iterations", "20")[0] == 0
+    status, stdout, err = run_cli(capsys, "evaluate", "fig4-ambiguous", "--waypoints",
+                                  str(out / "plan.json"))
+    assert status == 0
+    assert err == (f"{out / 'plan.json'}: warning: planned for scenario 'fig4-decoy'; scored "
+                   "against 'fig4-ambiguous'\n")
+    assert json.loads(stdout)["scenario"] == "fig4-ambiguous"
+    status, _, err = run_cli(capsys, "evaluate", "fig4-decoy", "--waypoints",
+                             str(out / "plan.json"))
+    assert (status, err) == (0, "")
+
+
+def test_a_scenario_name_in_a_plan_json_is_shown_safely(capsys, tmp_path):
+    record = {"scenario": "x\n" * 200, "waypoints": [[-6, 0], [-1, -2], [4, -4]]}
+    (tmp_path / "p.json").write_text(json.dumps(record))
+    status, _, err = run_cli(capsys, "evaluate", "fig4-decoy", "--waypoints",
+                             str(tmp_path / "p.json"))
+    assert status == 0 and err.count("\n") == 1 and len(err) < 200 + len(str(tmp_path))
+
+
+def test_the_method_option_is_recorded(capsys, tmp_path):
+    out = tmp_path / "p"
+    assert run_cli(capsys, "plan", "fig3a", "--iterations", "5", "--method", "dubious",
+                   "--out", str(out))[0] == 0
+    assert json.loads((out / "plan.json").read_text())["settings"]["method"] == "dubious"
+
+
+def test_the_progress_line_is_wiped_before_an_error(capsys, tmp_path, monkeypatch):
+    """Issue 14: the error starts its own line instead of trailing a half-drawn bar."""
+    text = scenario_file.shipped_text("fig3a").replace("max_velocity = [1.0, 1.0]",
+                                                       "max_velocity = [0.01, 0.01]")
+    (tmp_path / "slow.toml").write_text(text)
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert cli.main(["run", str(tmp_path / "slow.toml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err == ("\r\033[KSTOMP on fig3a (a helper process; the baselines follow)\r\033[K"
+                   "trajectory lasts at least 1000 s: longer than the 600 s cap on simulated "
+                   "time; raise robot.max_velocity or use a smaller map\n")
+
+
+@pytest.mark.parametrize("make", [
+    lambda: ImportError("initialization failed"),  # pybind11: raised from the interrupt
+    lambda: RuntimeError("engine gave up"),
+])
+def test_an_error_caused_by_ctrl_c_is_an_interruption(capsys, monkeypatch, make):
+    def fail(args, bar):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise make() from exc
+
+    monkeypatch.setitem(cli.COMMANDS, "validate", fail)
+    assert cli.main(["validate", "fig3a"]) == 130
+    assert capsys.readouterr().err == "dubious-sim: interrupted\n"
+
+
+def test_a_swallowed_ctrl_c_is_still_an_interruption(capsys, monkeypatch):
+    """An engine's C code may print the interrupt and raise an unrelated ImportError (numba
+    does), or a callback may swallow it: the handler remembers that Ctrl-C came."""
+    import os
+    import signal
+
+    def fail(args, bar):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+        except KeyboardInterrupt:
+            pass
+        raise ImportError("numba._devicearray failed to import")
+
+    monkeypatch.setitem(cli.COMMANDS, "validate", fail)
+    assert cli.main(["validate", "fig3a"]) == 130
+    assert capsys.readouterr().err == "dubious-sim: interrupted\n"
+
+    def swallow(args, bar):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+        except KeyboardInterrupt:
+            pass
+        return 0
+
+    monkeypatch.setitem(cli.COMMANDS, "validate", swallow)
+    assert cli.main(["validate", "fig3a"]) == 130
+
+
+def test_ctrl_c_at_any_moment_of_start_up_is_exit_130(tmp_path):
+    """Real SIGINTs while `run` imports numba, MuJoCo, Rerun and matplotlib and forks its
+    planner: always one line and exit 130 (or, if it was quicker, the finished result)."""
+    import signal
+    import time
+
+    for k, delay in enumerate((0.3, 0.45, 0.6, 0.75, 0.9, 1.05, 1.2, 1.4, 1.7)):
+        out = tmp_path / f"r{k}"
+        proc = subprocess.Popen([sys.executable, "-m", "dubious_sim.cli", "run", "fig3a",
+                                 "--quiet", "--iterations", "100", "--out", str(out)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=120)
+        if proc.returncode == 0:  # it finished before the signal
+            assert stdout.startswith("fig3a: J = ") and stderr == ""
+            continue
+        assert (proc.returncode, stderr) == (130, "dubious-sim: interrupted\n"), delay
+        assert not out.exists() and list(tmp_path.glob(f".r{k}.*")) == []

@@ -94,6 +94,17 @@ def test_a_leftover_is_removed_only_once_its_creator_is_gone(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
 
 
+@pytest.mark.parametrize("content", [None, b"", b'{\n  "format": "dubious-sim result folder 1",'])
+def test_a_leftover_killed_before_its_marker_was_whole_is_removed(tmp_path, content):
+    """Killed between making the hidden folder and finishing its one-write marker."""
+    stale = tmp_path / ".results.partial-999999-abcdefgh"
+    stale.mkdir()
+    if content is not None:
+        (stale / folders.MANIFEST).write_bytes(content)
+    assert plan_into(tmp_path / "results") == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
 def test_a_leftover_whose_pid_was_reused_is_removed(tmp_path):
     """Same pid, another process (its start time differs): the creator is gone."""
     work = folders._new_work_folder(tmp_path, "results")
@@ -204,15 +215,6 @@ def test_a_full_disk_while_writing_any_file_of_run_is_exit_2(tmp_path, capsys, m
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_full_disk_from_the_start_is_exit_2(tmp_path, capsys, monkeypatch):
-    fail_writing(monkeypatch, ".dubious-sim")  # the marker of the hidden sibling
-    out = tmp_path / "r"
-    assert plan_into(out) == 2
-    assert capsys.readouterr().err == f"{out}: cannot create the output folder: No space left " \
-                                      "on device\n"
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_a_full_disk_while_replacing_with_force_keeps_the_old_result(tmp_path, capsys,
                                                                       monkeypatch):
     out = tmp_path / "r"
@@ -231,10 +233,12 @@ def _tmpfs_works(folder: Path) -> bool:
     return probe.returncode == 0
 
 
-def in_small_tmpfs(folder: Path, pages: int, *command: str) -> tuple[int, str, list[str]]:
-    """Run `dubious-sim COMMAND` with `folder` a private tmpfs of `pages` 4 KiB pages; return
-    its status, stderr and what it left in the tmpfs."""
-    script = (f"mount -t tmpfs -o size={pages * 4}k tmpfs \"$1\" || exit 99; shift; "
+def in_small_tmpfs(folder: Path, pages: int, *command: str, inodes: int = 100
+                   ) -> tuple[int, str, list[str]]:
+    """Run `dubious-sim COMMAND` with `folder` a private tmpfs of `pages` 4 KiB pages and
+    `inodes` inodes; return its status, stderr and what it left in the tmpfs."""
+    script = (f"mount -t tmpfs -o size={pages * 4}k,nr_inodes={inodes} tmpfs \"$1\" || exit 99; "
+              "shift; "
               "\"$@\" 2>\"$0.err\"; status=$?; ls -A \"$0\" > \"$0.left\"; exit $status")
     done = subprocess.run(["unshare", "-m", "sh", "-c", script, str(folder), str(folder),
                            sys.executable, "-m", "dubious_sim.cli", *command],
@@ -258,6 +262,10 @@ def test_a_really_full_disk_is_exit_2_naming_the_file(tmp_path):
     pages = -(-(reference / "plan.json").stat().st_size // 4096)
     status, err, left = in_small_tmpfs(disk, 1 + pages, *PLAN, "--out", str(disk / "r"))
     assert (status, err, left) == (2, f"{disk / 'r' / '.dubious-sim'}: cannot write: No space "
+                                      "left on device\n", [])
+    # No inode left for the marker of the hidden folder: the very first write fails.
+    status, err, left = in_small_tmpfs(disk, 100, *PLAN, "--out", str(disk / "r"), inodes=2)
+    assert (status, err, left) == (2, f"{disk / 'r'}: cannot create the output folder: No space "
                                       "left on device\n", [])
 
 
