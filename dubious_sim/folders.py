@@ -355,7 +355,7 @@ def _make_parents(parent: Path, shown: Path) -> list[Path]:
                 raise OutputError(f"{shown}: {folder} is not a folder")
             break
         missing.append(folder)
-    created = []
+    created: list[Path] = []
     for folder in reversed(missing):
         try:
             folder.mkdir()
