@@ -124,9 +124,15 @@ def version() -> str:
         return __version__
 
 
+MAX_MESSAGE_CHARS = 1000
+"""An error line longer than this is cut short (an engine's text may be megabytes long)."""
+
+
 def one_line(message: str) -> str:
-    """SPEC 11's one line: an engine's multi-line text (e.g. ruckig's input dump) joined up."""
-    return "; ".join(line.strip() for line in message.splitlines() if line.strip())
+    """SPEC 11's one line: an engine's multi-line text (e.g. ruckig's input dump) joined up,
+    and cut short past `MAX_MESSAGE_CHARS`."""
+    line = "; ".join(part.strip() for part in message.splitlines() if part.strip())
+    return line if len(line) <= MAX_MESSAGE_CHARS else line[:MAX_MESSAGE_CHARS - 3] + "..."
 
 
 class ProgressBar:

@@ -48,6 +48,17 @@ ProgressCallback = Callable[[Progress], None]
 
 STOMP_EVENTS = 50
 """A plan reports its progress about this many times (every 2 % of its iterations)."""
+MAX_PLAN_WORK = 1e10
+"""Hard cap on the planning a command may do (docs/formats.md section 6): iterations x
+(rollouts + 1) x waypoints x (observers + goals), summed over every plan it makes (each of
+auto's candidates; `run` adds the baselines). STOMP costs 10-30 ns per unit on this 2-core
+machine with today's cost kernel, so the cap is about 5 minutes; recalibrate it (with `bench
+--scale`) when the kernel changes."""
+MAX_REVIEW_VALUES = 4_000_000
+"""Live beliefs a run records and draws: observers x goals x belief samples (docs/formats.md
+section 6). At the simulation rate while that fits (every paper scenario, and most others),
+at evenly thinned steps beyond (64 observers x 64 goals x 600 s: every 300th step, 1.7 Hz);
+the recording then stays below about 70 MB and 0.5 GB of memory."""
 SNAPSHOT_COUNT = 50
 """STOMP snapshots kept for the recording's `stomp_iter` timeline (evenly spaced)."""
 
@@ -204,6 +215,49 @@ def shipped_text(scenario_id: str) -> str:
     return scenario_file.shipped_text(scenario_id)
 
 
+def plan_work(s: Scenario, *, baselines: bool) -> tuple[float, int]:
+    """The planning a command makes for `s` in `MAX_PLAN_WORK` units, and how many plans."""
+    p = s.planner
+    per_observer = p.iterations * (p.rollouts + 1) * p.waypoints
+    plans = [len(s.observers)] * len(planner.candidates(s))
+    if baselines:  # max-legible and max-decoy: one full-observability observer each
+        plans += [1] * sum(planner.baseline_scenario(s, label) is not None
+                           for label in planner.BASELINES if label != "straight")
+    return float(sum(per_observer * (o + len(s.goals)) for o in plans)), len(plans)
+
+
+def check_work(s: Scenario, label: str, *, baselines: bool) -> None:
+    """Refuse, before any work, a command whose planning exceeds `MAX_PLAN_WORK`.
+
+    Raises:
+        InputError: one line naming the file and the fields to lower.
+    """
+    work, plans = plan_work(s, baselines=baselines)
+    if work > MAX_PLAN_WORK:
+        raise InputError(f"{label}: planner work iterations x (rollouts + 1) x waypoints x "
+                         f"(observers + goals) = {work:.3g} over {plans} plans exceeds the hard "
+                         f"cap {MAX_PLAN_WORK:.0e} (about 5 minutes); lower "
+                         "planner.iterations, planner.rollouts or planner.waypoints")
+
+
+def review_steps(n_steps: int, n_observers: int, n_goals: int) -> np.ndarray:
+    """Indices of the simulation steps whose live beliefs a run records and draws: every step
+    while observers x goals x steps fits `MAX_REVIEW_VALUES`, else evenly spaced ones (the
+    first and the last included)."""
+    stride = max(1, -(-n_steps * n_observers * n_goals // MAX_REVIEW_VALUES))
+    steps = np.arange(0, n_steps, stride)
+    return steps if steps[-1] == n_steps - 1 else np.r_[steps, n_steps - 1]
+
+
+def _label(source: str | Path | Scenario) -> str:
+    """How messages name a scenario: its file, or <id>.toml for a shipped one."""
+    if isinstance(source, Scenario):
+        return source.name
+    if Path(source).is_file() or str(source) not in scenario_file.shipped_ids():
+        return scenario_file.printable_label(str(source))
+    return f"{source}.toml"
+
+
 def evaluate(source: str | Path | Scenario, waypoints: str | Path | np.ndarray) -> EvaluateResult:
     """Score a given path: a JSON file (a list of [x, y], or a plan.json) or an (N, 2) array.
 
@@ -240,6 +294,7 @@ def plan(source: str | Path | Scenario, options: PlanOptions = PlanOptions(), *,
          progress: ProgressCallback | None = None) -> PlanResult:
     """Plan a path and write DIR/plan.json (docs/formats.md section 3)."""
     s = load(source, options)
+    check_work(s, _label(source), baselines=False)
     out = default_out(s, options.out, "-plan")
     stage = f"STOMP on {s.name}"
     every, advance = _stomp_progress(stage, s.planner.iterations, progress)
@@ -267,6 +322,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
         progress: ProgressCallback | None = None) -> RunResult:
     """Plan, time, simulate, record: the main job (docs/method.md sections 6-12)."""
     s = load(source, options)
+    check_work(s, _label(source), baselines=True)
     out = default_out(s, options.out)
     iterations = s.planner.iterations
     snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
@@ -286,20 +342,24 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 from dubious_sim.review import figures, recording
 
             recording.check_enabled()  # before the work, not after it
-            tracking.check_duration(timing.duration_lower_bound(  # no plan is faster than this
-                planner.straight_line(s.start, s.goal_position, s.planner.waypoints), s.robot),
-                at_least=True)
+            line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
+            limit, fastest = timing.binding_limit(line, s.robot)  # no plan is faster
+            tracking.check_duration(fastest, at_least=True, limit=limit)
             found = helper.plan()
             used = planner.as_planned(s, found)
 
             _report(progress, "timing with ruckig")
             trajectory = timing.time_parameterize(found.waypoints, s.robot)
+            tracking.check_duration(trajectory.duration,
+                                    limit=timing.binding_limit(found.waypoints, s.robot)[0])
             _report(progress, "simulating in MuJoCo")
             log = tracking.track(tracking.build_model(s), trajectory)
-            seen = visibility.visibility(log.executed, s.observers)
-            live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions,
-                                       s.log_prior, duration=trajectory.duration,
-                                       n_waypoints=s.planner.waypoints)
+            steps = review_steps(len(log.time), len(s.observers), len(s.goals))
+            seen = visibility.masks(s, log.executed[steps], times=log.time[steps])
+            live = {o.name: belief.live_beliefs(  # one observer at a time: bounded memory
+                log.executed[steps], log.time[steps], seen[k], s.goal_positions, s.log_prior,
+                duration=trajectory.duration, n_waypoints=s.planner.waypoints)
+                for k, o in enumerate(s.observers)}
             _report(progress, "writing results")
             record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
             outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
@@ -310,14 +370,14 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             baselines = helper.baselines()
         _report(progress, "recording")
         paths = {"dubious": found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
-        live_by_name = {o.name: live[i] for i, o in enumerate(s.observers)}
         assert found.result is not None
         outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(recording.Review(
             scenario=used, paths=paths, snapshots=found.result.snapshots, sim_time=log.time,
-            reference=log.reference, executed=log.executed, beliefs=live_by_name,
-            tracking_error=log.error)))
+            reference=log.reference, executed=log.executed, beliefs=live,
+            tracking_error=log.error,
+            belief_time=None if len(steps) == len(log.time) else log.time[steps])))
         outputs.write_atomic(work / "figure.png", figures.plan_figure(
-            used, paths, live_by_name, log.time, title=title(s)))
+            used, paths, live, log.time[steps], title=title(s)))
     return RunResult(scenario=used, plan=found, baselines=baselines, record=record,
                      trajectory=trajectory, log=log, tracking=summary, out=out,
                      files=tuple(out / name for name in RUN_FILES))

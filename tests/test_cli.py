@@ -333,8 +333,20 @@ def test_ctrl_c_at_any_moment_of_start_up_is_exit_130(tmp_path):
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=120)
-        if proc.returncode == 0:  # it finished before the signal
-            assert stdout.startswith("fig3a: J = ") and stderr == ""
+        if stdout.startswith("fig3a: J = "):  # it finished before the signal came
+            assert sorted(p.name for p in out.iterdir())[0] == ".dubious-sim"
             continue
         assert (proc.returncode, stderr) == (130, "dubious-sim: interrupted\n"), delay
         assert not out.exists() and list(tmp_path.glob(f".r{k}.*")) == []
+
+
+def test_an_error_line_is_cut_short(capsys, monkeypatch):
+    def fail(args, bar):
+        raise RuntimeError("x" * 5_000_000)
+
+    monkeypatch.setitem(cli.COMMANDS, "validate", fail)
+    assert cli.main(["validate", "fig3a"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("dubious-sim: internal error: RuntimeError: xxx")
+    assert err.endswith("...\n")
+    assert len(err) == cli.MAX_MESSAGE_CHARS + 1

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ from dubious_sim.review.figures import (
     POSITIVE_COLOR,
     WIDTH_IN,
 )
-from dubious_sim.world.scenario import Scenario
+from dubious_sim.world.scenario import Goal, Observer, Scenario
 from dubious_sim.world.scenario_file import load
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -311,3 +312,64 @@ def test_usual_maps_keep_their_size(tmp_path: Path, fig4: Scenario) -> None:
     map_in = WIDTH_IN * 0.62 * 12.0 / 16.0 + 0.6
     expected = (map_in + 2 * BELIEF_PANEL_IN) * DPI
     assert read_png(tmp_path / "plan.png").shape[0] == pytest.approx(expected, abs=2)
+
+
+def crowded(goals: int, observers: int, name: str = "") -> Scenario:
+    """A 600 m x 20 m map with many goals and observers, `name` in every name."""
+    goal_list = tuple(Goal(f"{name}G{i}", (565.0 if i == 0 else 300.0 + 4.0 * i,
+                                           0.0 if i == 0 else -9.0 + (7 * i) % 18))
+                      for i in range(goals))
+    watchers = tuple(Observer(f"{name}o{k}", 1.0 if k % 2 else -1.0,
+                              ((9.0 * k, -10.0), (9.0 * k + 14.0, -10.0), (9.0 * k + 14.0, 8.0),
+                               (9.0 * k, 8.0))) for k in range(observers))
+    return Scenario(name="crowded", bounds=(0.0, -10.0, 600.0, 10.0), start=(1.0, 0.0),
+                    goals=goal_list, true_goal=goal_list[0].name, decoy_goal=goal_list[1].name,
+                    observers=watchers, description="d" * 2000)
+
+
+@pytest.mark.parametrize("name", ["", "漢字 😀 ", "x" * 90])
+def test_many_goals_and_odd_names_draw_without_a_warning(name, drawn):
+    """Issue 14: no matplotlib warning on stderr (missing glyphs, collapsed layouts), and a
+    figure that stays legible: with 64 goals each panel draws the true goal, the decoy and the
+    most likely other goal; the map legend names a dozen observers, then counts the rest."""
+    scenario = crowded(64, 64, name)
+    times = np.linspace(0.0, 590.0, 500)
+    belief = np.full((500, 64), 1 / 64)
+    line = np.array([scenario.start, scenario.goal_position])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        png = figures.plan_figure(scenario, {"dubious": line}, {o.name: belief for o in
+                                                                scenario.observers}, times,
+                                  title=f"{scenario.name}: {scenario.description}")
+    assert png[:8] == PNG_SIGNATURE
+    (fig,) = drawn
+    legends = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
+    assert len(legends[0]) == figures.MAX_LEGEND_OBSERVERS + 3  # + "more", start, dubious
+    assert legends[0][figures.MAX_LEGEND_OBSERVERS] == "+ 52 more observers"
+    assert [len(legend) for legend in legends[1:]] == [3] * 64
+    assert legends[1][0] == "most likely of the 62 other goals"
+    assert legends[1][1].endswith(" (true)") and legends[1][2].endswith(" (decoy)")
+    assert all(len(text) <= figures.MAX_LABEL_CHARS + len(" (decoy)") for text in legends[1])
+    for text in shown_texts(fig):
+        assert len(text) <= figures.MAX_TITLE_CHARS + 3
+
+
+def test_characters_the_font_lacks_are_drawn_as_their_codes(drawn, fig4):
+    scenario = renamed(fig4, "漢字", "goal 目標 😀")  # DejaVu Sans has this emoji
+    paths, _, times, beliefs = synthetic_plan(scenario)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        figures.plan_figure(scenario, paths, beliefs, times)
+    texts = shown_texts(drawn[0])
+    assert r"\u6f22\u5b57 (M=+1.00)" in texts and r"goal \u76ee\u6a19 😀 (true)" in texts
+
+
+def test_a_long_belief_series_is_drawn_from_evenly_spaced_samples(drawn, fig4):
+    paths, _, _, _ = synthetic_plan(fig4)
+    times = np.arange(300_001) * 0.002
+    belief = np.full((times.size, 3), 1 / 3)
+    belief[:1234] = 0.0  # first seen at sample 1234
+    figures.plan_figure(fig4, paths, {"green": belief}, times)
+    lines = [line for line in drawn[0].axes[1].get_lines()]
+    assert all(len(line.get_xdata()) <= figures.MAX_LINE_POINTS + 1 for line in lines)
+    assert 1234 * 0.002 in set(lines[0].get_xdata())  # where the observer first sees it

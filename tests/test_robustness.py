@@ -20,6 +20,7 @@ from dubious_sim.experiments import benchmark
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner
 from dubious_sim.world import scenario, scenario_file
+from dubious_sim.world import scenario_file as scenario_file_module
 from dubious_sim.world.scenario import Goal, Observer
 
 RUN_FILES = [".dubious-sim", "figure.png", "plan.json", "recording.rrd", "tracking.json",
@@ -315,3 +316,110 @@ def test_a_run_too_long_to_simulate_is_refused_before_planning(capsys, tmp_path)
     assert err == ("trajectory lasts at least 1000 s: longer than the 600 s cap on simulated "
                    "time; raise robot.max_velocity or use a smaller map\n")
     assert list(tmp_path.iterdir()) == [tmp_path / "slow.toml"]
+
+
+# --- valid input never ends in an internal error (issue 14 item 7) -----------------------------
+
+def far_away(text: str, dx: float) -> str:
+    """The base scenario's every x coordinate moved by `dx`."""
+    import re
+
+    def move(match: re.Match) -> str:
+        return f"[{float(match.group(1)) + dx!r}, {match.group(2)}"
+
+    body = text.split("[planner]")[0]
+    body = re.sub(r"\[(-?[0-9.]+), (-?[0-9.]+\])", move, body)  # [x, y] pairs
+    body = re.sub(r"box = \[(-?[0-9.]+), (-?[0-9.]+), (-?[0-9.]+), ",
+                  lambda m: f"box = [{float(m.group(1)) + dx!r}, {m.group(2)}, "
+                            f"{float(m.group(3)) + dx!r}, ", body)
+    body = body.replace("bounds = [-8.0, -6.0, 8.0, 6.0]",
+                        f"bounds = [{-8.0 + dx!r}, -6.0, {8.0 + dx!r}, 6.0]")
+    return body + "[planner]" + text.split("[planner]")[1]
+
+
+def test_a_scenario_far_from_the_origin_runs_like_the_original(run_cli, scenario_file, workdir,
+                                                              base_toml):
+    near = scenario_file(("iterations = 1000", "iterations = 30"), name="near.toml")
+    far = scenario_file(text=far_away((workdir / near).read_text(), 1e8), name="far.toml")
+    moved = scenario_file_module.load(workdir / far)
+    assert moved.start == (1e8 - 6.0, 0.0) and moved.bounds[0] == 1e8 - 8.0
+    for name in (near, far):
+        status, _, err = run_cli("run", name, "--out", name + ".out", "--quiet")
+        assert (status, err) == (0, "")
+    a, b = (json.loads((workdir / f"{n}.out" / "tracking.json").read_text()) for n in (near, far))
+    assert b["duration_s"] == pytest.approx(a["duration_s"], rel=1e-6)
+    assert b["max_error_m"] <= 1e-3
+    pa, pb = (json.loads((workdir / f"{n}.out" / "plan.json").read_text()) for n in (near, far))
+    assert pb["objective"] == pytest.approx(pa["objective"], abs=1e-9)
+
+
+@pytest.mark.parametrize("edits", [
+    [("max_velocity = [1.0, 1.0]", "max_velocity = [1e6, 1e6]"),
+     ("max_acceleration = [2.0, 2.0]", "max_acceleration = [1e6, 1e6]"),
+     ("max_jerk = [10.0, 10.0]", "max_jerk = [1e6, 1e6]")],
+    [("region = [[-1.0, -4.0], [3.0, -4.0], [3.0, 4.0], [-1.0, 4.0]]",
+      "region = [[-1.0, -4.0], [3.0, -4.0], [3.0, 4.0], [-1.0, 4.0], "
+      "[-1.00000005, 3.99999995]]")],
+], ids=["limits-1e6", "edge-5e-8-m"])
+def test_extreme_but_valid_input_runs(run_cli, scenario_file, edits):
+    name = scenario_file(("iterations = 1000", "iterations = 20"), *edits)
+    status, out, err = run_cli("run", name, "--out", "out", "--quiet")
+    assert (status, err) == (0, ""), err
+    assert out.startswith("base: J = ")
+
+
+@pytest.mark.parametrize("edits, limit, seconds", [
+    ([("max_jerk = [10.0, 10.0]", "max_jerk = [1e-7, 1e-7]")], "robot.max_jerk", "1473.612599"),
+    ([("max_acceleration = [2.0, 2.0]", "max_acceleration = [1e-4, 1e-4]")],
+     "robot.max_acceleration", "632.455532"),
+    ([("max_velocity = [1.0, 1.0]", "max_velocity = [0.01, 0.01]")], "robot.max_velocity",
+     "1000"),
+])
+def test_a_run_too_long_names_the_limit_that_binds(run_cli, scenario_file, edits, limit,
+                                                   seconds):
+    status, out, err = run_cli("run", scenario_file(*edits), "--out", "out", "--quiet")
+    assert (status, out) == (2, "")
+    assert err == (f"trajectory lasts at least {seconds} s: longer than the 600 s cap on "
+                   f"simulated time; raise {limit} or use a smaller map\n")
+
+
+# --- bounded work and memory (issue 14 items 3 and 4) ------------------------------------------
+
+def test_planning_beyond_the_work_cap_is_refused_before_anything_runs(run_cli, scenario_file):
+    name = scenario_file(("waypoints = 40", "waypoints = 1000"),
+                         ("rollouts = 100", "rollouts = 2000"))
+    message = ("s.toml: planner work iterations x (rollouts + 1) x waypoints x (observers + "
+               "goals) = {} over {} plans exceeds the hard cap 1e+10 (about 5 minutes); lower "
+               "planner.iterations, planner.rollouts or planner.waypoints\n")
+    work = 1000 * 2001 * 1000
+    for command, plans, total in (("plan", 1, work * 5), ("run", 3, work * (5 + 4 + 4))):
+        status, out, err = run_cli(command, name, "--out", "out")
+        assert (status, out, err) == (2, "", message.format(f"{total:.3g}", plans))
+
+
+def test_live_beliefs_beyond_the_review_cap_are_thinned(run_cli, workdir, monkeypatch):
+    """With observers x goals x steps past the cap the beliefs are recorded and drawn at
+    evenly spaced steps (the first and the last kept); the robot keeps every step."""
+    from test_recording import read_recording
+
+    from dubious_sim import pipeline
+
+    monkeypatch.setattr(pipeline, "MAX_REVIEW_VALUES", 6000)
+    status, _, err = run_cli("run", "fig4-decoy", "--iterations", "20", "--out", "r", "--quiet")
+    assert (status, err) == (0, "")
+    content = read_recording(workdir / "r" / "recording.rrd")
+    robot = content["world/robot"]["sim_time"]["times"]
+    series = content["belief/green/G1"]["sim_time"]["times"]
+    steps = pipeline.review_steps(len(robot), 2, 3)
+    assert len(series) == len(steps) <= 6000 // 6 + 1 < len(robot)
+    assert series[0] == robot[0] and series[-1] == robot[-1]
+    np.testing.assert_array_equal(series, np.asarray(robot)[steps])
+
+
+def test_review_steps_keep_every_step_within_the_cap():
+    from dubious_sim import pipeline
+
+    assert len(pipeline.review_steps(300_001, 2, 3)) == 300_001  # 600 s, fig4's observers
+    thinned = pipeline.review_steps(300_001, 64, 64)
+    assert len(thinned) * 64 * 64 <= pipeline.MAX_REVIEW_VALUES + 64 * 64
+    assert thinned[0] == 0 and thinned[-1] == 300_000

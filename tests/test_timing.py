@@ -280,3 +280,68 @@ def test_ruckig_is_used_offline_state_to_state_never_with_intermediate_positions
     path = np.linspace([-6.0, 0.0], [4.0, -4.0], 12) + np.sin(np.linspace(0, np.pi, 12))[:, None]
     time_parameterize(path, RobotLimits())
     assert len(calls) >= 11  # at least one state-to-state call per segment
+
+
+def test_timing_far_from_the_origin_is_timing_near_it():
+    """Issue 14 item 7: ruckig is given each segment relative to its start, so a path moved
+    by 1e8 m is timed as the original (it once failed: ruckig's tolerances are absolute)."""
+    path = arc()
+    offset = np.array([1e8, -3e7])
+    near = time_parameterize(path, LIMITS)
+    far = time_parameterize(path + offset, LIMITS)
+    assert far.duration == pytest.approx(near.duration, rel=1e-6)
+    # 1e8 m holds coordinates to 1.5e-8 m: the chords, and so the times, differ by as much.
+    np.testing.assert_allclose(far.waypoint_times, near.waypoint_times, atol=1e-6)
+    np.testing.assert_allclose(far.sample(far.waypoint_times)[0], path + offset, atol=1e-6)
+
+
+@pytest.mark.parametrize("limits", [
+    RobotLimits((1e6, 1e6), (1e6, 1e6), (1e6, 1e6)),
+    RobotLimits((1e3, 1e3), (1e6, 1e6), (1e6, 1e6)),
+    RobotLimits((1e6, 1e6), (1e6, 1e6), (1e-3, 1e-3)),
+], ids=["all-1e6", "v-1e3", "jerk-1e-3"])
+def test_extreme_limits_are_timed_within_them(limits):
+    """Moving states ruckig cannot reach numerically fall back to rest to rest, instead of an
+    internal error."""
+    path = skewed()
+    trajectory = time_parameterize(path, limits)
+    dt = min(trajectory.duration / 2e5, 1e-3)
+    _, _, velocity, acceleration = trajectory.sample_uniform(dt)
+    assert np.all(np.abs(velocity) <= np.array(limits.max_velocity) * (1 + TOL))
+    assert np.all(np.abs(acceleration) <= np.array(limits.max_acceleration) * (1 + TOL))
+    np.testing.assert_allclose(trajectory.sample(trajectory.waypoint_times)[0], path, atol=1e-6)
+    assert trajectory.duration >= duration_lower_bound(path, limits)
+
+
+@pytest.mark.parametrize("limits, name", [
+    (RobotLimits((0.01, 0.01), (2.0, 2.0), (10.0, 10.0)), "robot.max_velocity"),
+    (RobotLimits((1.0, 1.0), (1e-5, 1e-5), (10.0, 10.0)), "robot.max_acceleration"),
+    (RobotLimits((1.0, 1.0), (2.0, 2.0), (1e-7, 1e-7)), "robot.max_jerk"),
+])
+def test_the_binding_limit_is_named(limits, name):
+    line = straight()
+    found, seconds = timing.binding_limit(line, limits)
+    assert found == name and seconds == duration_lower_bound(line, limits)
+    if name == "robot.max_jerk":
+        assert seconds == pytest.approx((32 * 10.0 / 1e-7) ** (1 / 3))
+
+
+def test_the_acceleration_bound_counts_every_reversal():
+    zigzag = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [1.0, 0.0]])
+    bounds = timing.duration_bounds(zigzag, LIMITS)
+    assert bounds["max_acceleration"] == pytest.approx(3 * 2 * math.sqrt(1.0 / 2.0))
+    assert bounds["max_jerk"] == pytest.approx((32 * 1.0 / 10.0) ** (1 / 3))
+    assert time_parameterize(zigzag, LIMITS).duration >= max(bounds.values())
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 60), shift=st.floats(-0.05, 0.05))
+def test_the_fast_max_deviation_is_exact(seed, n, shift):
+    rng = np.random.default_rng(seed)
+    path = np.cumsum(rng.normal(0.0, 1.0, (n, 2)), axis=0)
+    trajectory = time_parameterize(path, UNEVEN)
+    times, position, _, _ = trajectory.sample_uniform(1e-2)
+    polyline = path + shift  # against another polyline too: the bound is only a heuristic
+    assert timing.max_deviation_from_polyline(position, times, polyline,
+                                              trajectory.waypoint_times) == \
+        deviation_from_polyline(position, polyline).max()

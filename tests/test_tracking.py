@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import subprocess
 import sys
@@ -183,7 +184,7 @@ def test_simulated_time_is_capped_at_600_s(model):
     with pytest.raises(InputError) as raised:
         track(model, at_rest(1234.5))
     assert str(raised.value) == ("trajectory lasts 1234.5 s: longer than the 600 s cap on "
-                                 "simulated time; raise robot.max_velocity or use a smaller map")
+                                 "simulated time; raise the robot's limits or use a smaller map")
     assert raised.value.exit_status == 2
     # Refused before anything is allocated per sample: 5e14 samples would not fit in memory.
     with pytest.raises(InputError, match=r"^trajectory lasts 1e\+12 s: longer than the 600 s cap"):
@@ -262,3 +263,26 @@ def test_scenario_geometry_is_drawn_from_the_record():
     for goal in scenario.goals:
         np.testing.assert_allclose(model.site(f"goal_{goal.name}").pos[:2], goal.position)
     assert model.site("bounds_0").id >= 0 and model.site("bounds_3").id >= 0
+
+
+def test_outlines_are_drawn_with_few_sites_and_no_tiny_edges():
+    """Issue 14 items 4 and 7: a 1000-vertex region is drawn with at most MAX_OUTLINE_EDGES
+    capsules (MuJoCo places every site at every step), and an edge shorter than 1e-7 m (which
+    MuJoCo refuses: "fromto points too close") is not drawn."""
+    from dubious_sim.execution.tracking import MAX_OUTLINE_EDGES, drawn_ring
+
+    circle = [(3 * math.cos(a), 3 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 1000,
+                                                                      endpoint=False)]
+    ring = drawn_ring(circle)
+    assert 3 <= len(ring) <= MAX_OUTLINE_EDGES
+    assert all(abs(math.hypot(*p) - 3.0) < 1e-12 for p in ring)  # vertices of the region
+    sliver = [(-1.0, -4.0), (3.0, -4.0), (3.0, 4.0), (-1.0, 4.0), (-1.00000005, 3.99999995)]
+    assert drawn_ring(sliver) == sliver[:4]
+    box = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+    assert drawn_ring(box) == box
+    many = dataclasses.replace(SCENARIO, observers=(
+        scenarios.Observer("round", 1.0, tuple(circle)),
+        scenarios.Observer("sliver", -1.0, tuple(sliver))))
+    model = build_model(many)  # compiles
+    assert sum(model.site(k).name.startswith("observer_round_") for k in range(model.nsite)) \
+        == len(ring)

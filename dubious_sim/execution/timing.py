@@ -36,6 +36,7 @@ _SLOWEST_STEP = 0.6  # one re-timing pass slows a segment by at most this factor
 _MAX_PASSES = 40  # then the last resort: rest to rest at every waypoint
 _ON_LINE = 1e-6  # states this close to a chord's line [m/s, m/s^2] are on it (ruckig's precision)
 _CHECK_SAMPLES = 16  # samples per segment for the deviation check
+_DEVIATION_BLOCK = 1 << 18  # points x segments per block of deviation_from_polyline
 
 
 @dataclass(frozen=True)
@@ -90,26 +91,109 @@ class TimedTrajectory:
         return (times, *self.sample(times))
 
 
-def duration_lower_bound(waypoints: np.ndarray, limits: RobotLimits) -> float:
-    """A true lower bound on the duration of any motion through the waypoints in order, [s].
+def duration_bounds(waypoints: np.ndarray, limits: RobotLimits) -> dict[str, float]:
+    """True lower bounds on the duration of any motion through the waypoints in order, from
+    rest to rest, one per kind of limit, [s] (docs/method.md section 11).
 
-    Each axis covers each segment's displacement at most at its own velocity limit, so segment
-    i takes at least max(|dx_i| / vmax_x, |dy_i| / vmax_y). The sum is never below, and on
-    diagonal paths well above, polyline length / ||vmax|| (the planar speed limit).
+    - "max_velocity": each axis covers each segment's displacement at most at its own limit,
+      so segment i takes at least max(|dx_i| / vmax_x, |dy_i| / vmax_y); summed.
+    - "max_acceleration": between two reversals of an axis (where its velocity is 0) the
+      robot covers the distance d between them no faster than bang-bang, 2 sqrt(d / amax);
+      summed over the runs of each axis, the larger axis.
+    - "max_jerk": from rest to rest an axis covers its net displacement d no faster than the
+      bang-bang jerk profile, (32 d / jmax)^(1/3); the larger axis.
+
+    The largest names the limit that binds when a trajectory is too long.
     """
-    steps = np.abs(np.diff(np.asarray(waypoints, dtype=float), axis=0))
-    return float(np.max(steps / np.asarray(limits.max_velocity, dtype=float), axis=1).sum())
+    points = np.asarray(waypoints, dtype=float)
+    steps = np.diff(points, axis=0)
+    velocity = float(np.max(np.abs(steps) / np.asarray(limits.max_velocity, dtype=float),
+                            axis=1).sum()) if len(steps) else 0.0
+    acceleration = jerk = 0.0
+    for axis in range(2):
+        d = steps[:, axis][steps[:, axis] != 0.0]
+        runs = np.add.reduceat(np.abs(d), np.flatnonzero(np.r_[True, np.diff(np.sign(d)) != 0])) \
+            if len(d) else np.zeros(0)
+        acceleration = max(acceleration, float(
+            2.0 * np.sqrt(runs / limits.max_acceleration[axis]).sum()))
+        net = abs(float(points[-1, axis] - points[0, axis]))
+        jerk = max(jerk, float(np.cbrt(32.0 * net / limits.max_jerk[axis])))
+    return {"max_velocity": velocity, "max_acceleration": acceleration, "max_jerk": jerk}
+
+
+def duration_lower_bound(waypoints: np.ndarray, limits: RobotLimits) -> float:
+    """A true lower bound on the duration of any motion through the waypoints in order, [s]:
+    the largest of `duration_bounds`."""
+    return max(duration_bounds(waypoints, limits).values())
+
+
+def binding_limit(waypoints: np.ndarray, limits: RobotLimits) -> tuple[str, float]:
+    """The robot limit whose lower bound on the duration is largest, and that bound [s]."""
+    bounds = duration_bounds(waypoints, limits)
+    name = max(bounds, key=lambda k: bounds[k])
+    return f"robot.{name}", bounds[name]
 
 
 def deviation_from_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance of each point (T, 2) to the polyline (N, 2), N >= 1, shape (T,), [m]."""
+    """Distance of each point (T, 2) to the polyline (N, 2), N >= 1, shape (T,), [m].
+
+    In blocks of points, so that the (block, N - 1, 2) temporaries stay small however long
+    the trajectory (600 000 samples against 999 segments would otherwise take 10 GB).
+    """
+    points = np.asarray(points, dtype=float)
     a, d = polyline[:-1], np.diff(polyline, axis=0)
     if len(d) == 0:
         return np.linalg.norm(points - polyline[0], axis=1)
-    rel = points[:, None, :] - a[None]  # (T, S, 2)
-    s = np.einsum("tsk,sk->ts", rel, d) / np.maximum(np.einsum("sk,sk->s", d, d), 1e-300)
-    gap = rel - np.clip(s, 0.0, 1.0)[..., None] * d[None]
-    return np.sqrt(np.einsum("tsk,tsk->ts", gap, gap).min(axis=1))
+    length2 = np.maximum(np.einsum("sk,sk->s", d, d), 1e-300)
+    out = np.empty(len(points))
+    block = max(1, _DEVIATION_BLOCK // len(d))
+    for start in range(0, len(points), block):
+        rel = points[start:start + block, None, :] - a[None]  # (B, S, 2)
+        s = np.einsum("tsk,sk->ts", rel, d) / length2
+        gap = rel - np.clip(s, 0.0, 1.0)[..., None] * d[None]
+        out[start:start + block] = np.sqrt(np.einsum("tsk,tsk->ts", gap, gap).min(axis=1))
+    return out
+
+
+def max_deviation_from_polyline(points: np.ndarray, times: np.ndarray, polyline: np.ndarray,
+                                polyline_times: np.ndarray) -> float:
+    """max_i of `deviation_from_polyline(points, polyline)`, exactly, without measuring every
+    point against every segment: a point passed at time t lies near the segment whose
+    vertices are passed around t, so its distance to that segment bounds its deviation from
+    above; points are then measured exactly in order of that bound, until the bound of the
+    rest cannot beat the largest deviation found (usually after one block).
+
+    Args:
+        points: shape (T, 2), [m].
+        times: when each point is passed, shape (T,), [s].
+        polyline: shape (N, 2), [m], N >= 1.
+        polyline_times: when each vertex is passed, shape (N,), non-decreasing, [s].
+
+    Returns:
+        The largest distance of a point to the polyline, [m] (0 for no points).
+    """
+    points = np.asarray(points, dtype=float)
+    polyline = np.asarray(polyline, dtype=float)
+    if len(points) == 0:
+        return 0.0
+    if len(polyline) < 3:
+        return float(deviation_from_polyline(points, polyline).max())
+    segment = np.clip(np.searchsorted(polyline_times, times, side="right") - 1, 0,
+                      len(polyline) - 2)
+    a, d = polyline[segment], polyline[segment + 1] - polyline[segment]
+    rel = points - a
+    s = np.clip(np.einsum("tk,tk->t", rel, d) / np.maximum(np.einsum("tk,tk->t", d, d), 1e-300),
+                0.0, 1.0)
+    bound = np.linalg.norm(rel - s[:, None] * d, axis=1)  # >= each point's deviation
+    order = np.argsort(-bound, kind="stable")
+    best = 0.0
+    block = max(1, _DEVIATION_BLOCK // (len(polyline) - 1))
+    for start in range(0, len(order), block):
+        chosen = order[start:start + block]
+        if bound[chosen[0]] <= best:
+            break
+        best = max(best, float(deviation_from_polyline(points[chosen], polyline).max()))
+    return best
 
 
 def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
@@ -150,7 +234,8 @@ def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
     caps = path.turn_caps(LATERAL_SHARE * float(np.min(amax)))
     cruise = SPEED_MARGIN * path.along(vmax)
     names = [f"segment {f - 1} (waypoint {f - 1} -> {f})" for f in first[1:]]
-    for attempt in range(_MAX_PASSES + 1):
+    attempt = 0
+    while attempt <= _MAX_PASSES:
         if attempt == _MAX_PASSES:
             caps[1:-1] = 0.0  # last resort: rest to rest everywhere, always straight
         speeds = path.vertex_speeds(caps, cruise)
@@ -158,7 +243,15 @@ def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
         stops, velocity, acceleration = waypoint_states(unique, planned, speeds, path.directions)
         velocity, acceleration = within_limits(velocity, acceleration, vmax, amax, jmax)
         targets = np.stack([unique, velocity, acceleration], axis=1)  # (M, 3, 2)
-        segments = _time_segments(targets, (vmax, amax, jmax), planned, names)
+        try:
+            segments = _time_segments(targets, (vmax, amax, jmax), planned, names)
+        except TimingError:
+            if attempt == _MAX_PASSES:
+                raise
+            # Extreme limits (1e6 m/s^3 on a decimetre, say) can put moving states out of
+            # ruckig's numerical reach; rest to rest is a plain 1-DoF move it always solves.
+            attempt = _MAX_PASSES
+            continue
         ends = np.r_[0.0, np.cumsum([s.trajectory.duration for s in segments])]
         trajectory = _assemble(points, ends[run], segments)
 
@@ -174,6 +267,7 @@ def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
         corners = np.flatnonzero(strayed & ~stretched & ~straight)
         if attempt == _MAX_PASSES or (factor.min() == 1.0 and len(corners) == 0):
             break
+        attempt += 1
         cruise = cruise * factor
         caps = np.minimum(caps, speeds) * np.minimum(np.r_[factor, 1.0], np.r_[1.0, factor])
         first_end = (path.turns[corners] >= path.turns[corners + 1]) & ~stops[corners]
@@ -190,14 +284,13 @@ class _Segment:
 
     trajectory: ruckig.Trajectory
     name: str
-    origin: np.ndarray | None = None  # start of a straight segment (2,) [m]
-    unit: np.ndarray | None = None  # its chord direction (2,)
+    origin: np.ndarray  # the segment's start (2,) [m]: ruckig works relative to it
+    unit: np.ndarray | None = None  # the chord direction of a straight segment (2,)
 
     def in_plane(self, rows: np.ndarray) -> np.ndarray:
-        """States (..., R, dofs), rows p, v, a[, j], in the plane (..., R, 2)."""
-        if self.unit is None:
-            return rows
-        plane = rows[..., :1] * self.unit
+        """States (..., R, dofs), rows p, v, a[, j], relative to the origin, in the plane
+        (..., R, 2)."""
+        plane = rows.copy() if self.unit is None else rows[..., :1] * self.unit
         plane[..., 0, :] += self.origin
         return plane
 
@@ -265,9 +358,13 @@ def _time_segment(name: str, state: np.ndarray, target: np.ndarray,
         inp.target_velocity, inp.target_acceleration = [v], [a]
         inp.max_velocity, inp.max_acceleration, inp.max_jerk = [vmax], [amax], [jmax]
     else:
+        # Relative to the segment's start: ruckig's tolerances are absolute, so far from the
+        # origin (1e8 m, say) a chord of a few decimetres would drown in rounding.
         inp = ruckig.InputParameter(2)
-        inp.current_position, inp.current_velocity, inp.current_acceleration = state.tolist()
-        inp.target_position, inp.target_velocity, inp.target_acceleration = target.tolist()
+        inp.current_position = [0.0, 0.0]
+        inp.current_velocity, inp.current_acceleration = state[1].tolist(), state[2].tolist()
+        inp.target_position = chord.tolist()
+        inp.target_velocity, inp.target_acceleration = target[1].tolist(), target[2].tolist()
         inp.max_velocity, inp.max_acceleration, inp.max_jerk = (x.tolist() for x in limits)
         inp.minimum_duration = minimum
     trajectory = ruckig.Trajectory(inp.degrees_of_freedom)
@@ -280,8 +377,7 @@ def _time_segment(name: str, state: np.ndarray, target: np.ndarray,
         raise TimingError(f"{name}: ruckig failed (trajectory duration out of range)") from None
     if result != ruckig.Result.Working:
         raise TimingError(f"{name}: ruckig returned {result.name}")
-    return _Segment(trajectory, name, state[0].copy(), unit) if straight else \
-        _Segment(trajectory, name)
+    return _Segment(trajectory, name, state[0].copy(), unit if straight else None)
 
 
 def _phases(profile: ruckig.Profile, duration: float) -> tuple[np.ndarray, np.ndarray]:

@@ -20,10 +20,11 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 import mujoco
 import numpy as np
+import shapely
 from mujoco import rollout
 
 from dubious_sim.errors import InputError, SimulationError
-from dubious_sim.execution.timing import TimedTrajectory, deviation_from_polyline
+from dubious_sim.execution.timing import TimedTrajectory, max_deviation_from_polyline
 from dubious_sim.world.scenario import Scenario
 
 AXES = ("x", "y")
@@ -38,6 +39,14 @@ MAX_SIM_SECONDS = 600.0
 """Hard cap on the simulated time of one `track` call, [s]: 300 000 samples at the 2 ms
 timestep. Every sample costs memory in the control, state and log arrays (and downstream in
 trajectory.csv and the recording), so a trajectory lasting longer is refused up front."""
+
+MAX_OUTLINE_EDGES = 16
+"""Most edges drawn per outline (a region of 1000 vertices is simplified): the sites have no
+mass and no contacts, only a look in a viewer, but MuJoCo places every site at every step
+(about 13 ns each: 64 observers x 1000 edges made a 600 s simulation take 16 s, and the scene
+12 s to compile) and only the drawing is simplified, never what an observer sees."""
+MIN_OUTLINE_EDGE = 1e-6
+"""Shorter edges of an outline are not drawn, [m] (MuJoCo refuses them below about 1e-7 m)."""
 
 _LINE = 0.03  # radius of the drawn outlines, [m]
 _HEIGHT = 0.01  # height of the drawn outlines above the floor, [m]
@@ -126,24 +135,54 @@ def build_model(scenario: Scenario) -> mujoco.MjModel:
 
 
 def _outline(spec: mujoco.MjSpec, name: str, vertices: Any, rgba: tuple[float, ...]) -> None:
-    """A closed outline of capsule sites named <name>_<k>, one per edge."""
-    ring = [tuple(v) for v in vertices]
+    """A closed outline of capsule sites named <name>_<k>, one per drawn edge (`drawn_ring`)."""
+    ring = drawn_ring(vertices)
+    if len(ring) < 2:
+        return  # a region smaller than a drawn line: nothing to draw
     for k, (a, b) in enumerate(zip(ring, ring[1:] + ring[:1], strict=True)):
         spec.worldbody.add_site(name=f"{name}_{k}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
                                 fromto=[*a, _HEIGHT, *b, _HEIGHT], size=[_LINE, 0, 0], rgba=rgba)
 
 
-def check_duration(seconds: float, *, at_least: bool = False) -> None:
+def drawn_ring(vertices: Any) -> list[tuple[float, float]]:
+    """The vertices of an outline as the scene draws it: at most `MAX_OUTLINE_EDGES` edges
+    (a finer region is simplified, within a tolerance as small as that allows), none shorter
+    than `MIN_OUTLINE_EDGE` (MuJoCo refuses a capsule whose ends are about 1e-7 m apart).
+
+    Only the drawing: visibility always uses the region exactly as given.
+    """
+    ring = [(float(x), float(y)) for x, y in vertices]
+    if len(ring) > MAX_OUTLINE_EDGES:
+        polygon = shapely.Polygon(ring)
+        extent = max(polygon.bounds[2] - polygon.bounds[0], polygon.bounds[3] - polygon.bounds[1])
+        tolerance = extent * 1e-4
+        simple = polygon
+        while len(simple.exterior.coords) - 1 > MAX_OUTLINE_EDGES:
+            simple = polygon.simplify(tolerance, preserve_topology=True)
+            tolerance *= 2.0
+        ring = [(float(x), float(y)) for x, y in simple.exterior.coords[:-1]]
+    kept = [ring[0]]
+    for point in ring[1:]:
+        if math.dist(point, kept[-1]) >= MIN_OUTLINE_EDGE:
+            kept.append(point)
+    while len(kept) > 1 and math.dist(kept[-1], kept[0]) < MIN_OUTLINE_EDGE:
+        kept.pop()
+    return kept
+
+
+def check_duration(seconds: float, *, at_least: bool = False, limit: str | None = None) -> None:
     """Refuse a simulation longer than `MAX_SIM_SECONDS` (also NaN), one line, exit status 2.
 
     Args:
         seconds: the trajectory's duration [s], or a lower bound on it with `at_least`.
         at_least: say "at least": lets the pipeline refuse before planning.
+        limit: the robot limit that binds (`timing.binding_limit`), named in the message.
     """
     if not seconds <= MAX_SIM_SECONDS:
+        advice = f"raise {limit}" if limit is not None else "raise the robot's limits"
         raise InputError(f"trajectory lasts {'at least ' if at_least else ''}{seconds:.10g} s: "
-                         f"longer than the {MAX_SIM_SECONDS:g} s cap on simulated time; raise "
-                         "robot.max_velocity or use a smaller map")
+                         f"longer than the {MAX_SIM_SECONDS:g} s cap on simulated time; "
+                         f"{advice} or use a smaller map")
 
 
 def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
@@ -313,7 +352,7 @@ def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory,
     polyline) and the per-axis peaks [x, y] of velocity, acceleration and jerk (finite
     differences of the acceleration) from the reference sampled every `SUMMARY_DT`.
     """
-    _, position, velocity, acceleration = trajectory.sample_uniform(SUMMARY_DT)
+    times, position, velocity, acceleration = trajectory.sample_uniform(SUMMARY_DT)
     jerk = np.diff(acceleration, axis=0) / SUMMARY_DT
     error = log.error
     polyline = np.asarray(waypoints, dtype=float)
@@ -326,6 +365,7 @@ def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory,
         duration_s=trajectory.duration,
         max_error_m=float(error.max()),
         rms_error_m=float(np.sqrt(np.mean(error**2))),
-        max_deviation_m=float(deviation_from_polyline(position, polyline).max()),
+        max_deviation_m=max_deviation_from_polyline(position, times, polyline,
+                                                    trajectory.waypoint_times),
         peak_velocity=axes(velocity), peak_acceleration=axes(acceleration),
         peak_jerk=axes(jerk), sim_wall_s=log.wall_time)

@@ -4,16 +4,20 @@ Each function returns the file's bytes; `outputs.write_atomic` writes them."""
 
 from __future__ import annotations
 
+import functools
 import io
+import unicodedata
 from typing import Any
 
 import matplotlib
 import numpy as np
+from matplotlib import font_manager
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
-from matplotlib.patches import Polygon
+from matplotlib.ft2font import FT2Font
+from matplotlib.patches import Patch, Polygon
 
 from dubious_sim.review import palette
 from dubious_sim.review.palette import checked_array, goal_labels, hex_color
@@ -33,6 +37,19 @@ taller map is drawn narrower (equal axes), not the figure taller."""
 MIN_MAP_TALLNESS = 0.25
 """A map panel is at least this many times as tall as its column is wide; a flatter map leaves
 room above and below, so the panel still holds its legend and labels."""
+MAX_GOAL_LINES = 8
+"""With more goals, each belief panel draws the true goal, the decoy and the largest belief in
+any other goal (one line, grey), and the map labels only the true goal and the decoy: 64 lines
+or labels in one small panel are not legible, and their legend would not fit."""
+MAX_LEGEND_OBSERVERS = 12
+"""The map's legend names this many observers, then says how many more there are."""
+MAX_LABEL_CHARS = 40
+"""Names longer than this are cut short in legends, labels and panel titles (with "…")."""
+MAX_TITLE_CHARS = 300
+"""A title (the scenario's description) is cut short past this many characters."""
+MAX_LINE_POINTS = 20_000
+"""A belief line of more samples is drawn from evenly spaced ones (a figure is 1200 pixels
+wide); the recording keeps every sample."""
 
 _LINES: dict[str, dict[str, Any]] = {
     "dubious": {"lw": 2.6, "ls": "-", "zorder": 6},
@@ -46,6 +63,7 @@ PLAN_STYLES: dict[str, dict[str, Any]] = {
 OTHER_PLAN_STYLE: dict[str, Any] = {"color": hex_color(palette.OTHER_PLAN_COLOR), "lw": 1.3,
                                     "ls": ":", "zorder": 4}
 GOAL_COLORS = tuple(hex_color(c) for c in palette.GOAL_COLORS)
+OTHER_GOALS = "#9a9a9a"  # past MAX_GOAL_LINES goals, the goals that are neither true nor decoy
 POSITIVE_COLOR = hex_color(palette.POSITIVE_COLOR)
 NEGATIVE_COLOR = hex_color(palette.NEGATIVE_COLOR)
 # Fixed style, whatever the user's matplotlibrc says: figures are compared across machines.
@@ -97,7 +115,8 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
         # The handles given: matplotlib would leave out a label that starts with "_".
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0),
                   borderaxespad=0.0)
-        fig.suptitle(_literal(title if title is not None else scenario.name), wrap=True)
+        fig.suptitle(_literal(_short(title if title is not None else scenario.name,
+                                     MAX_TITLE_CHARS)), wrap=True)
         first = None
         for k, obs in enumerate(shown):
             panel = fig.add_subplot(grid[1 + k], sharex=first)
@@ -156,8 +175,9 @@ def snapshot_figure(scenario: Scenario, snapshots: dict[int, np.ndarray], *,
             ax.label_outer()
         for ax in list(axes.flat)[len(iterations):]:
             ax.set_visible(False)
-        fig.suptitle(_literal(title if title is not None
-                              else f"{scenario.name}: STOMP iterations"))
+        fig.suptitle(_literal(_short(title if title is not None
+                                     else f"{scenario.name}: STOMP iterations",
+                                     MAX_TITLE_CHARS)), wrap=True)
         return _png(fig)
 
 
@@ -176,25 +196,35 @@ def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
     ax.add_patch(Polygon([(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)], closed=True,
                          fill=False, ec="#3c3c3c", lw=1.2, zorder=1))
     handles: list[Artist] = []
-    for obs in scenario.observers:
+    for k, obs in enumerate(scenario.observers):
         color = POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR
         strength = abs(obs.motive)
-        handles.append(ax.add_patch(Polygon(
+        patch = ax.add_patch(Polygon(
             obs.region_array, closed=True, fc=to_rgba(color, 0.06 + 0.16 * strength),
             ec=to_rgba(color, 0.45 + 0.55 * strength), lw=0.8 + 1.4 * strength, zorder=2,
-            label=_literal(f"{obs.name} (M={obs.motive:+.2f})"))))
+            label=_literal(f"{_short(obs.name)} (M={obs.motive:+.2f})")))
+        if k < MAX_LEGEND_OBSERVERS:
+            handles.append(patch)
+    more = len(scenario.observers) - MAX_LEGEND_OBSERVERS
+    if more > 0:
+        handles.append(Patch(fc="none", ec="none", label=f"+ {more} more observers"))
     handles += ax.plot(*scenario.start, marker="s", ms=6, color="black", ls="none", zorder=7,
                        label="start")
     size = max(xmax - xmin, ymax - ymin)
-    for i, (goal, text) in enumerate(zip(scenario.goals, goal_labels(scenario), strict=True)):
+    many = len(scenario.goals) > MAX_GOAL_LINES
+    for i, (goal, text) in enumerate(zip(scenario.goals, _goal_labels(scenario), strict=True)):
         true = i == scenario.true_index
+        if many and i not in (scenario.true_index, scenario.decoy_index):
+            ax.plot(*goal.position, marker="o", ms=4, mec="black", mew=0.4, color=OTHER_GOALS,
+                    ls="none", zorder=7)
+            continue
         ax.plot(*goal.position, marker="*" if true else "o", ms=13 if true else 7, mec="black",
                 mew=0.6, color=GOAL_COLORS[i % len(GOAL_COLORS)], ls="none", zorder=7)
         # Labels to the right of the goal, or to its left near the right edge of the map.
         left = goal.position[0] > xmax - 0.2 * (xmax - xmin)
         ax.text(goal.position[0] + (-0.025 if left else 0.025) * size, goal.position[1],
-                _literal(text), fontsize=7.5, va="center", ha="right" if left else "left",
-                zorder=8)
+                _literal(text), fontsize=7.5, va="center",
+                ha="right" if left else "left", zorder=8)
     ax.set_xlim(xmin - pad, xmax + pad)
     ax.set_ylim(ymin - pad, ymax + pad)
     ax.set_aspect("equal")
@@ -210,7 +240,7 @@ def _draw_path(ax: Axes, label: str, waypoints: np.ndarray) -> Artist:
         The artist for the legend.
     """
     style = PLAN_STYLES.get(label, OTHER_PLAN_STYLE)
-    (line,) = ax.plot(waypoints[:, 0], waypoints[:, 1], label=_literal(label), **style)
+    (line,) = ax.plot(waypoints[:, 0], waypoints[:, 1], label=_literal(_short(label)), **style)
     if label == "dubious":
         ax.plot(waypoints[:, 0], waypoints[:, 1], ls="none", marker="o", ms=2.2,
                 color=style["color"], zorder=style["zorder"])
@@ -219,21 +249,33 @@ def _draw_path(ax: Axes, label: str, waypoints: np.ndarray) -> Artist:
 
 def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
                  belief: np.ndarray) -> None:
-    """P(G_i) over time, one line per goal; grey where the observer has seen nothing yet."""
+    """P(G_i) over time, one line per goal (or, past `MAX_GOAL_LINES` goals, the true goal,
+    the decoy and the largest other belief); grey where the observer has seen nothing yet."""
     unseen = ~np.any(belief > 0, axis=1)
+    if t.size > MAX_LINE_POINTS:  # evenly spaced samples, the first unseen-to-seen step kept
+        keep = np.unique(np.r_[np.linspace(0, t.size - 1, MAX_LINE_POINTS).round().astype(int),
+                               np.flatnonzero(np.diff(unseen.astype(np.int8)))[:1] + 1])
+        t, belief, unseen = t[keep], belief[keep], unseen[keep]
     handles: list[Artist] = []
     if unseen.any():
         handles.append(ax.fill_between(t, 0.0, 1.0, where=unseen, color="#e6e6e6", lw=0,
                                        transform=ax.get_xaxis_transform(), label="not seen yet"))
-    for i, text in enumerate(goal_labels(scenario)):
+    labels = _goal_labels(scenario)
+    named = range(len(labels))
+    if len(labels) > MAX_GOAL_LINES:
+        named = [i for i in (scenario.true_index, scenario.decoy_index) if i is not None]
+        others = np.delete(belief, named, axis=1).max(axis=1)
+        handles += ax.plot(t, others, color=OTHER_GOALS, lw=1.0,
+                           label=f"most likely of the {len(labels) - len(named)} other goals")
+    for i in named:
         true = i == scenario.true_index
         handles += ax.plot(t, belief[:, i], color=GOAL_COLORS[i % len(GOAL_COLORS)],
-                           lw=2.0 if true else 1.3, label=_literal(text))
+                           lw=2.0 if true else 1.3, label=_literal(labels[i]))
     ax.set_ylim(-0.03, 1.03)
     ax.set_ylabel("P(G)")
     if t.size:
         ax.set_xlim(t[0], t[-1])
-    ax.set_title(_literal(f"{obs.name} (M={obs.motive:+.2f})"), loc="left", color=(
+    ax.set_title(_literal(f"{_short(obs.name)} (M={obs.motive:+.2f})"), loc="left", color=(
         POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.grid(alpha=0.3, lw=0.5)
@@ -251,12 +293,38 @@ def _png(fig: Figure) -> bytes:
 
 
 def _literal(text: str) -> str:
-    """`text` escaped so that matplotlib draws it as it is, not as math ("$...$" markup).
+    """`text` escaped so that matplotlib draws it as it is: not as math ("$...$" markup), and
+    with every character the font cannot draw, or that only steers text (a control or format
+    character), written as its code, e.g. "\\u6f22" (instead of an empty box, and a warning
+    on stderr for each).
 
     Every "$" becomes a backslash and "$", which matplotlib draws as "$" (a backslash already
     before a "$" stays drawn too).
     """
-    return text.replace("$", r"\$")
+    drawable = _font_characters()
+    shown = "".join(c if (ord(c) in drawable and unicodedata.category(c)[0] != "C")
+                    or c == "\n" else
+                    (f"\\u{ord(c):04x}" if ord(c) <= 0xFFFF else f"\\U{ord(c):08x}")
+                    for c in text)
+    return shown.replace("$", r"\$")
+
+
+def _goal_labels(scenario: Scenario) -> list[str]:
+    """The goals' labels (true goal and decoy marked), each name cut short but not its mark."""
+    return [_short(g.name) + label[len(g.name):]
+            for g, label in zip(scenario.goals, goal_labels(scenario), strict=True)]
+
+
+def _short(text: str, limit: int = MAX_LABEL_CHARS) -> str:
+    """`text` cut to `limit` characters, the cut marked with "…"."""
+    return text if len(text) <= limit else text[:limit - 1] + "…"
+
+
+@functools.cache
+def _font_characters() -> frozenset[int]:
+    """The characters the figures' font (`RC`'s font.family) has glyphs for."""
+    path = font_manager.findfont(font_manager.FontProperties(family=RC["font.family"]))
+    return frozenset(FT2Font(path).get_charmap())
 
 
 def _map_height(scenario: Scenario, map_width_in: float, column_in: float) -> float:

@@ -52,10 +52,13 @@ class Review:
     executed: np.ndarray
     """MuJoCo executed position (T, 2), [m]."""
     beliefs: dict[str, np.ndarray]
-    """Observer name -> live belief P(G_i) along the executed path (T, n_goals); all-0 rows
-    before the observer first sees the robot (SPEC 2)."""
+    """Observer name -> live belief P(G_i) along the executed path (S, n_goals), at
+    `belief_time`; all-0 rows before the observer first sees the robot (SPEC 2)."""
     tracking_error: np.ndarray
     """||executed - reference|| (T,), [m]."""
+    belief_time: np.ndarray | None = None
+    """Times of the belief samples (S,), strictly increasing, [s]; None: `sim_time` (a long
+    run with many observers and goals samples its beliefs more sparsely, to bound the file)."""
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -72,12 +75,18 @@ class Review:
             if isinstance(iteration, bool) or not isinstance(iteration, int | np.integer):
                 raise ValueError(f"Review.snapshots: key {iteration!r}: expected an int iteration")
             _finite(path, f"snapshots[{iteration}]", (None, 2))
+        n_beliefs = n_steps
+        if self.belief_time is not None:
+            bt = _finite(self.belief_time, "belief_time", (None,))
+            if bt.size and np.any(np.diff(bt) <= 0):
+                raise ValueError("Review.belief_time: expected strictly increasing times [s]")
+            n_beliefs = bt.shape[0]
         names = [o.name for o in sc.observers]
         for name, belief in self.beliefs.items():
             if name not in names:
                 raise ValueError(f"Review.beliefs: unknown observer {name!r} "
                                  f"(observers: {', '.join(names)})")
-            _finite(belief, f"beliefs[{name!r}]", (n_steps, len(sc.goals)))
+            _finite(belief, f"beliefs[{name!r}]", (n_beliefs, len(sc.goals)))
 
 
 def check_enabled() -> None:
@@ -102,7 +111,7 @@ def rrd_bytes(review: Review, *, application_id: str = "dubious-sim",
 
     The file holds one recording (application `application_id`) and its default blueprint: the
     map (`world/**`) on the left, one belief plot per observer (`belief/<observer>`) and the
-    tracking error on the right. Every sample is kept (no downsampling) except the robot's
+    tracking error on the right. Every sample given is kept except the robot's
     trail, drawn with segments at `TRAIL_RATE_HZ`. No wall-clock `log_time` or `log_tick` is
     recorded, so two recordings of the same review hold the same data. Coordinates are logged
     as they are; a static mirror transform on `world` makes y point up in Rerun's 2-D view
@@ -218,6 +227,8 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
         rec.send_columns("world/robot/trail", [rr.TimeColumn(SIM_TIME, duration=t[keep[1:]])],
                          rr.LineStrips2D.columns(strips=segments), strict=True)
     colors = goal_colors(sc)
+    belief_times = times if review.belief_time is None else [
+        rr.TimeColumn(SIM_TIME, duration=np.asarray(review.belief_time, dtype=float))]
     for obs in sc.observers:
         if obs.name not in review.beliefs:
             continue
@@ -226,7 +237,8 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
             entity = f"belief/{_part(obs.name)}/{_part(goal.name)}"
             rec.log(entity, rr.SeriesLines(colors=[colors[i]], names=[goal_labels(sc)[i]],
                                            widths=[2.0]), static=True, strict=True)
-            rec.send_columns(entity, times, rr.Scalars.columns(scalars=belief[:, i]), strict=True)
+            rec.send_columns(entity, belief_times, rr.Scalars.columns(scalars=belief[:, i]),
+                             strict=True)
     rec.log("tracking/error", rr.SeriesLines(colors=[(200, 60, 0)], names=["tracking error [m]"],
                                              widths=[1.5]), static=True, strict=True)
     rec.send_columns("tracking/error", times,
