@@ -21,7 +21,8 @@ DEFAULT_SCENARIO = "fig4-decoy"
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with SPEC 11's one-line errors and exit status 2 (no usage dump)."""
+    """argparse with one-line errors and exit status 2 (docs/formats.md section 5), no usage
+    dump."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise InputError(f"{self.prog}: {message} (see {self.prog} --help)")
@@ -95,8 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--force", action="store_true", help="replace an existing --out folder")
         p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
-    p = sub.add_parser("reproduce", help="the paper's experiments (SPEC 7): table.md, "
-                       "table.json and figures")
+    p = sub.add_parser("reproduce", help="the paper's experiments (docs/method.md section 13): "
+                       "table.md, table.json and figures")
     p.add_argument("--out", type=Path, default=Path("runs/reproduce"),
                    help="output folder (default runs/reproduce)")
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
@@ -129,8 +130,8 @@ MAX_MESSAGE_CHARS = 1000
 
 
 def one_line(message: str) -> str:
-    """SPEC 11's one line: an engine's multi-line text (e.g. ruckig's input dump) joined up,
-    and cut short past `MAX_MESSAGE_CHARS`."""
+    """The one error line (docs/formats.md section 5): an engine's multi-line text (e.g.
+    ruckig's input dump) joined up, and cut short past `MAX_MESSAGE_CHARS`."""
     line = "; ".join(part.strip() for part in message.splitlines() if part.strip())
     return line if len(line) <= MAX_MESSAGE_CHARS else line[:MAX_MESSAGE_CHARS - 3] + "..."
 

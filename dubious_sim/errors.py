@@ -14,11 +14,12 @@ class DubiousError(Exception):
 
 
 class ScenarioError(DubiousError):
-    """A scenario file is unreadable, malformed or inconsistent (SPEC 11)."""
+    """A scenario file is unreadable, malformed or inconsistent (docs/formats.md section 5)."""
 
 
 class InputError(DubiousError):
-    """A waypoints file, command-line value or other user input is invalid (SPEC 11)."""
+    """A waypoints file, command-line value or other user input is invalid (docs/formats.md
+    section 5)."""
 
 
 class OutputError(DubiousError):

@@ -1,4 +1,5 @@
-"""File formats of SPEC 10: waypoint files in, metrics and plan JSON out, atomic writes.
+"""File formats (docs/formats.md sections 2-4): waypoint files in, metrics, plan.json,
+trajectory.csv and tracking.json out, and the one atomic writer of every output file.
 
 Kept out of `cli.py` (argument parsing only) and `pipeline.py` (wiring only) so that every
 command reads and writes the same formats the same way.
@@ -157,7 +158,8 @@ def _finite(value: Any) -> bool:
 
 
 def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = ()) -> dict:
-    """The metrics JSON of SPEC 10 (`objective`, `observers`, `beliefs`) for one path.
+    """The metrics JSON (docs/formats.md section 2: `objective`, `observers`, `beliefs`) of
+    one path.
 
     Args:
         scenario: the scenario scored.

@@ -1,4 +1,6 @@
-"""ruckig, offline, state to state, one segment per waypoint pair -> TimedTrajectory (SPEC 8).
+"""ruckig, offline, state to state, one segment per waypoint pair -> TimedTrajectory.
+
+docs/method.md section 11 describes the timing.
 
 The only module that imports ruckig. Never `intermediate_positions` (a cloud call in the
 community build): each segment is its own `Ruckig.calculate` from the previous segment's end
@@ -27,7 +29,8 @@ from dubious_sim.execution.speed_profile import (
 from dubious_sim.world.scenario import RobotLimits
 
 DEFAULT_MAX_DEVIATION = 0.009
-"""Default bound on each segment's distance from its chord, [m] (SPEC asks <= 1 cm overall)."""
+"""Default bound on each segment's distance from its chord, [m] (the timed path stays within
+1 cm, docs/method.md section 11)."""
 
 _SAME_POINT = 1e-9  # consecutive waypoints closer than this [m] are one point
 _STRETCH_TOLERANCE = 0.05  # ruckig may take this much longer than planned before we slow down
@@ -198,7 +201,7 @@ def max_deviation_from_polyline(points: np.ndarray, times: np.ndarray, polyline:
 
 def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
                       max_deviation: float = DEFAULT_MAX_DEVIATION) -> TimedTrajectory:
-    """Time a waypoint path with ruckig, segment by segment (SPEC 8).
+    """Time a waypoint path with ruckig, segment by segment (docs/method.md section 11).
 
     A speed profile along the polyline (cruise near each axis' velocity limit, slow for turns,
     stop at cusps and at both ends) gives each segment a duration; the cubic spline through

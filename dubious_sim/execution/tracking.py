@@ -1,4 +1,7 @@
-"""Headless MuJoCo tracking of a timed path -> TrackingLog (SPEC 8, 10; the only mujoco import)."""
+"""Headless MuJoCo tracking of a timed path -> TrackingLog, TrackingSummary; the only mujoco
+import.
+
+docs/method.md section 11 describes the tracking, docs/formats.md section 4 its summary."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Paper-style static figures, PNG (SPEC 9); the only matplotlib import.
+"""Paper-style static figures, PNG (docs/method.md section 12); the only matplotlib import.
 
 Each function returns the file's bytes; `outputs.write_atomic` writes them."""
 

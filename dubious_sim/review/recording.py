@@ -1,4 +1,6 @@
-"""Rerun review: one .rrd per run with an embedded blueprint (SPEC 9); the only rerun import.
+"""Rerun review: one .rrd per run with an embedded blueprint; the only rerun import.
+
+docs/method.md section 12 describes what it shows.
 
 It makes the file's bytes; `outputs.write_atomic` writes them."""
 
@@ -53,7 +55,8 @@ class Review:
     """MuJoCo executed position (T, 2), [m]."""
     beliefs: dict[str, np.ndarray]
     """Observer name -> live belief P(G_i) along the executed path (S, n_goals), at
-    `belief_time`; all-0 rows before the observer first sees the robot (SPEC 2)."""
+    `belief_time`; all-0 rows before the observer first sees the robot (docs/method.md
+    section 3)."""
     tracking_error: np.ndarray
     """||executed - reference|| (T,), [m]."""
     belief_time: np.ndarray | None = None
