@@ -1,0 +1,111 @@
+"""Peak memory and wall time of `dubious-sim run` on a scenario at the limits of the caps.
+
+    python scripts/measure_run.py [--scenario stress|largest|FILE] [--repeats 3] [--limit-gb 6]
+
+`stress` is issue 14's example: 64 goals x 64 observers on a 600 m x 20 m map, 1 rollout,
+1 iteration, a trajectory of about 590 s. `largest` adds 1000-vertex regions, 1000 waypoints
+and STOMP settings just under the planning-work cap. Each repeat runs the command in a fresh
+process; its whole process tree's resident memory is sampled every 50 ms (the planner's
+helper process included), and the tree is killed if it passes --limit-gb (so that a run that
+would exhaust a shared machine does not). Prints the median and the range of the repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def stress_toml(*, vertices: int = 4, waypoints: int = 40, rollouts: int = 1,
+                iterations: int = 1) -> str:
+    """64 goals, 64 observers (boxes, or circles of `vertices` vertices), a 590 s path."""
+    lines = ['name = "stress"', 'description = "64 goals x 64 observers, about 590 s"',
+             "[environment]", "bounds = [0.0, -10.0, 600.0, 10.0]", "start = [1.0, 0.0]"]
+    for g in range(64):
+        x = 565.0 if g == 0 else 300 + 299 * g / 64
+        y = 0.0 if g == 0 else -9 + 18 * ((g * 7) % 64) / 64
+        lines += ["[[goals]]", f'name = "G{g}"', f"position = [{x}, {y}]"]
+    lines += ["[task]", 'true_goal = "G0"', 'decoy_goal = "G1"', 'strategy = "decoy"']
+    for o in range(64):
+        x0 = 600 * o / 64
+        lines += ["[[observers]]", f'name = "o{o}"', f"motive = {1.0 if o % 2 else -1.0}"]
+        if vertices == 4:
+            lines.append(f"box = [{x0}, -10.0, {x0 + 600 / 64 * 1.5}, 8.0]")
+        else:
+            ring = [(x0 + 5 + 4.9 * math.cos(2 * math.pi * k / vertices),
+                     4.9 * math.sin(2 * math.pi * k / vertices)) for k in range(vertices)]
+            lines.append("region = [" + ", ".join(f"[{x!r}, {y!r}]" for x, y in ring) + "]")
+    lines += ["[planner]", f"waypoints = {waypoints}", f"iterations = {iterations}",
+              f"rollouts = {rollouts}"]
+    return "\n".join(lines) + "\n"
+
+
+def tree_rss(pid: int) -> int:
+    """Resident memory of a process and all its descendants, [bytes]."""
+    total = 0
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                total += int(line.split()[1]) * 1024
+        children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    except OSError:
+        return total
+    return total + sum(tree_rss(int(child)) for child in children)
+
+
+def measure(scenario: Path, out: Path, limit: float) -> tuple[int, float, float, str]:
+    """One run: exit status, wall time [s], peak tree RSS [bytes], the last stderr line."""
+    start = time.monotonic()
+    proc = subprocess.Popen([sys.executable, "-m", "dubious_sim.cli", "run", str(scenario),
+                             "--out", str(out), "--force", "--quiet"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    peak = 0
+    while proc.poll() is None:
+        peak = max(peak, tree_rss(proc.pid))
+        if peak > limit:
+            proc.kill()
+            proc.wait()
+            return -9, time.monotonic() - start, peak, f"killed above {limit / 2**30:g} GB"
+        time.sleep(0.05)
+    err = proc.stderr.read().strip() if proc.stderr else ""
+    return proc.returncode, time.monotonic() - start, peak, err.splitlines()[-1] if err else ""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="stress", help="stress, largest or a TOML file")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--limit-gb", type=float, default=6.0)
+    args = parser.parse_args()
+    folder = Path(tempfile.mkdtemp())
+    if args.scenario in ("stress", "largest"):
+        # largest: 3 plans x iterations x (rollouts + 1) x 1000 x (64 + 64 | 1 + 64) <= 1e10
+        text = stress_toml() if args.scenario == "stress" else stress_toml(
+            vertices=1000, waypoints=1000, rollouts=37, iterations=1000)
+        scenario = folder / f"{args.scenario}.toml"
+        scenario.write_text(text)
+    else:
+        scenario = Path(args.scenario)
+    runs = [measure(scenario, folder / "out", args.limit_gb * 2**30)
+            for _ in range(args.repeats)]
+    walls = [wall for _, wall, _, _ in runs]
+    peaks = [peak / 2**20 for _, _, peak, _ in runs]
+    print(f"{scenario.name}: exit {sorted({status for status, *_ in runs})}, wall median "
+          f"{statistics.median(walls):.1f} s (range {min(walls):.1f}-{max(walls):.1f}), peak RSS "
+          f"of the process tree median {statistics.median(peaks):.0f} MB (range "
+          f"{min(peaks):.0f}-{max(peaks):.0f}), {len(runs)} runs, load "
+          f"{os.getloadavg()[0]:.1f}")
+    for status, _, _, last in runs:
+        if status != 0:
+            print(f"  exit {status}: {last}")
+
+
+if __name__ == "__main__":
+    main()
