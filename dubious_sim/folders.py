@@ -73,7 +73,7 @@ def _alive(pid: int, started: int | None) -> bool:
     """Whether the process that made a folder still runs (not merely one with its pid)."""
     try:
         os.kill(pid, 0)
-    except ProcessLookupError:
+    except (ProcessLookupError, OverflowError):  # no such process (a pid past pid_max)
         return False
     except PermissionError:
         pass  # someone else's process: alive

@@ -350,3 +350,27 @@ def test_an_error_line_is_cut_short(capsys, monkeypatch):
     assert err.startswith("dubious-sim: internal error: RuntimeError: xxx")
     assert err.endswith("...\n")
     assert len(err) == cli.MAX_MESSAGE_CHARS + 1
+
+
+def test_the_measurement_scenarios_are_accepted_and_at_the_caps(tmp_path):
+    """scripts/measure_run.py's scenarios: issue 14's 64 x 64 example, and one at the caps."""
+    import importlib.util
+
+    from dubious_sim import pipeline
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("measure_run", root / "scripts" /
+                                                  "measure_run.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    for name, text in (("stress", module.stress_toml()), ("largest", module.stress_toml(
+            vertices=1000, waypoints=1000, rollouts=37, iterations=1000))):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(text)
+        s = scenario_file.load(path)
+        assert (len(s.goals), len(s.observers)) == (64, 64)
+        work, _ = pipeline.plan_work(s, baselines=True)
+        assert work <= pipeline.MAX_PLAN_WORK
+        if name == "largest":
+            assert work > 0.9 * pipeline.MAX_PLAN_WORK

@@ -39,7 +39,8 @@ def spawn(*args: str, **kwargs) -> subprocess.Popen:
 # --- leftovers of killed runs ----------------------------------------------------------------
 
 @pytest.mark.parametrize("name", [".results.old-2023-12", ".results.partial-999999-abcdefgh",
-                                  ".results.old-999999-abcdefgh", ".results.partial-1-x"])
+                                  ".results.old-999999-abcdefgh", ".results.partial-1-x",
+                                  ".results.partial-99999999999999999999999-abcdefgh"])
 def test_a_folder_that_merely_looks_like_a_leftover_is_kept(tmp_path, capsys, name):
     """Issue 14 item 1: a user's folder named like a hidden sibling, whose "process" is gone."""
     mine = tmp_path / name
@@ -81,7 +82,7 @@ def test_a_leftover_is_removed_only_once_its_creator_is_gone(tmp_path):
     holder = subprocess.Popen([sys.executable, "-c", HOLD, str(out)], stdout=subprocess.PIPE,
                               text=True)
     try:
-        partial = tmp_path / holder.stdout.readline().strip()  # type: ignore[union-attr]
+        partial = tmp_path / holder.stdout.readline().strip()
         assert partial.is_dir() and partial.name.startswith(f".results.partial-{holder.pid}-")
         assert plan_into(tmp_path / "results") == 0  # another run into the same folder
         assert (partial / "plan.json").exists(), "removed a live run's folder"

@@ -48,7 +48,7 @@ def test_records_are_frozen(ran):
     result = ran[0]
     for record in (result, result.record, result.tracking):
         with pytest.raises(dataclasses.FrozenInstanceError):
-            record.out = None  # type: ignore[misc, union-attr]
+            record.out = None
 
 
 def test_progress_reaches_the_callback_in_this_process_in_order(ran):

@@ -217,7 +217,7 @@ def test_the_summary_has_the_tracking_json_fields(model):
     assert list(summary) == ["duration_s", "max_error_m", "rms_error_m", "max_deviation_m",
                              "peak_velocity", "peak_acceleration", "peak_jerk", "sim_wall_s"]
     with pytest.raises(dataclasses.FrozenInstanceError):
-        record.max_error_m = 0.0  # type: ignore[misc]
+        record.max_error_m = 0.0
     assert summary["duration_s"] == trajectory.duration
     assert summary["rms_error_m"] <= summary["max_error_m"] <= 1e-3
     assert 0.0 < summary["max_deviation_m"] <= 0.01

@@ -261,7 +261,7 @@ def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
         handles.append(ax.fill_between(t, 0.0, 1.0, where=unseen, color="#e6e6e6", lw=0,
                                        transform=ax.get_xaxis_transform(), label="not seen yet"))
     labels = _goal_labels(scenario)
-    named = range(len(labels))
+    named: list[int] = list(range(len(labels)))
     if len(labels) > MAX_GOAL_LINES:
         named = [i for i in (scenario.true_index, scenario.decoy_index) if i is not None]
         others = np.delete(belief, named, axis=1).max(axis=1)
