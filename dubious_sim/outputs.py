@@ -133,6 +133,28 @@ def read_waypoints_file(path: str | Path, scenario: Scenario) -> WaypointsFile:
             raise InputError(f"{label}: waypoints[{i}] = {_shown(item)}: expected [x, y] "
                              "with finite numbers")
         points[i] = item
+    return WaypointsFile(waypoints=check_path(points, scenario, label=label),
+                         scenario=planned_for)
+
+
+def check_path(points: np.ndarray, scenario: Scenario, *, label: str = "path") -> np.ndarray:
+    """A path `evaluate` accepts: (N, 2) finite, 3 <= N <= the cap, inside the bounds, from
+    the scenario's start to its true goal (docs/method.md section 1).
+
+    Returns:
+        The path as a new float array, shape (N, 2), [m].
+
+    Raises:
+        InputError: one line naming `label`, the waypoint and what was expected.
+    """
+    points = np.array(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 2 or not 3 <= len(points) <= MAX_WAYPOINTS:
+        raise InputError(f"{label}: shape {points.shape}; expected (N, 2) with 3 <= N <= "
+                         f"{MAX_WAYPOINTS}")
+    bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
+    if len(bad):
+        raise InputError(f"{label}: waypoints[{bad[0]}] = {points[bad[0]].tolist()}: expected "
+                         "[x, y] with finite numbers")
     xmin, ymin, xmax, ymax = scenario.bounds
     for i, (x, y) in enumerate(points):
         if not (xmin <= x <= xmax and ymin <= y <= ymax):
@@ -144,7 +166,7 @@ def read_waypoints_file(path: str | Path, scenario: Scenario) -> WaypointsFile:
         if np.hypot(*(points[i] - target)) > scale:
             raise InputError(f"{label}: waypoints[{i}] = [{points[i][0]:g}, {points[i][1]:g}]: "
                              f"must equal {name} [{target[0]:g}, {target[1]:g}]")
-    return WaypointsFile(waypoints=points, scenario=planned_for)
+    return points
 
 
 def _finite(value: Any) -> bool:

@@ -57,8 +57,8 @@ machine with today's cost kernel, so the cap is about 5 minutes; recalibrate it 
 MAX_REVIEW_VALUES = 4_000_000
 """Live beliefs a run records and draws: observers x goals x belief samples (docs/formats.md
 section 6). At the simulation rate while that fits (every paper scenario, and most others),
-at evenly thinned steps beyond (64 observers x 64 goals x 600 s: every 300th step, 1.7 Hz);
-the recording then stays below about 70 MB and 0.5 GB of memory."""
+at evenly thinned steps beyond (64 observers x 64 goals x 590 s: every 300th step, 1.7 Hz);
+the recording then stays below about 100 MB, made in under 1 GB of memory."""
 SNAPSHOT_COUNT = 50
 """STOMP snapshots kept for the recording's `stomp_iter` timeline (evenly spaced)."""
 
@@ -267,7 +267,7 @@ def evaluate(source: str | Path | Scenario, waypoints: str | Path | np.ndarray) 
     s = load(source)
     warnings: list[str] = []
     if isinstance(waypoints, np.ndarray):
-        path = np.asarray(waypoints, dtype=float)
+        path = outputs.check_path(waypoints, s, label="waypoints")
     else:
         read = outputs.read_waypoints_file(waypoints, s)
         path = read.waypoints

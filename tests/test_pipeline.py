@@ -130,3 +130,18 @@ def test_pipeline_prints_nothing_and_knows_no_argparse():
                 for a in n.names} | {n.module for n in ast.walk(tree)
                                      if isinstance(n, ast.ImportFrom)}
     assert "print" not in names and "argparse" not in imported and "sys" not in imported
+
+
+@pytest.mark.parametrize("path, message", [
+    (np.zeros((40, 3)), "waypoints: shape (40, 3); expected (N, 2) with 3 <= N <= 1000"),
+    (np.array([[-6.0, 0.0], [np.nan, 0.0], [4.0, -4.0]]),
+     "waypoints: waypoints[1] = [nan, 0.0]: expected [x, y] with finite numbers"),
+    (np.array([[-6.0, 0.0], [0.0, 9.0], [4.0, -4.0]]),
+     "waypoints: waypoints[1] = [0, 9]: must lie inside the bounds [-8.0, -6.0, 8.0, 6.0]"),
+    (np.array([[-5.0, 0.0], [0.0, 0.0], [4.0, -4.0]]),
+     "waypoints: waypoints[0] = [-5, 0]: must equal the start [-6, 0]"),
+])
+def test_evaluate_checks_an_array_as_it_checks_a_file(path, message):
+    with pytest.raises(InputError) as caught:
+        pipeline.evaluate("fig4-decoy", path)
+    assert str(caught.value) == message
