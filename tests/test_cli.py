@@ -374,3 +374,18 @@ def test_the_measurement_scenarios_are_accepted_and_at_the_caps(tmp_path):
         assert work <= pipeline.MAX_PLAN_WORK
         if name == "largest":
             assert work > 0.9 * pipeline.MAX_PLAN_WORK
+
+
+def test_ctrl_c_is_held_back_while_engines_load_and_delivered_after():
+    """background.interrupts_deferred: a SIGINT inside the block interrupts right after it."""
+    import os
+    import signal
+
+    from dubious_sim import background
+
+    reached_the_end = False
+    with pytest.raises(KeyboardInterrupt):
+        with background.interrupts_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            reached_the_end = True  # an engine's import would finish here
+    assert reached_the_end
