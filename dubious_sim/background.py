@@ -62,16 +62,23 @@ def interrupts_deferred() -> Iterator[None]:
     For the moments when a KeyboardInterrupt does harm instead of stopping the command: while
     an engine's extension module initialises (it may turn the interrupt into an ImportError
     and print a traceback) and across a fork (Python's at-fork callbacks swallow it, and the
-    command would carry on). Only in the main thread, where Python handles signals.
+    command would carry on). The Python-level handler is swapped for one that only notes the
+    signal, then the previous handler is called with it: blocking the signal instead would
+    not do, as any other thread (a BLAS pool) would still take it. Only in the main thread,
+    where Python handles signals.
     """
-    if threading.current_thread() is not threading.main_thread():
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or not callable(previous):
         yield
         return
-    held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    caught: list[int] = []
+    signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, held)
+        signal.signal(signal.SIGINT, previous)
+        if caught:
+            previous(signal.SIGINT, None)  # Python's (or cli's) handler: KeyboardInterrupt
 
 
 class Background:
