@@ -1,4 +1,5 @@
-"""File formats of SPEC 10: waypoint files in, metrics and plan JSON out, atomic writes.
+"""File formats (docs/formats.md sections 2-4): waypoint files in, metrics, plan.json,
+trajectory.csv and tracking.json out, and the one atomic writer of every output file.
 
 Kept out of `cli.py` (argument parsing only) and `pipeline.py` (wiring only) so that every
 command reads and writes the same formats the same way.
@@ -7,44 +8,97 @@ command reads and writes the same formats the same way.
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import math
 import os
-import shutil
 import tempfile
-from collections.abc import Iterator
-from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from dubious_sim.errors import DubiousError, InputError, OutputError
+from dubious_sim.errors import InputError, OutputError
 from dubious_sim.observers.scores import Evaluation
-from dubious_sim.world.scenario import MAX_WAYPOINTS, Scenario
+from dubious_sim.planning.planner import Candidate, Plan
+from dubious_sim.world.scenario import MAX_WAYPOINTS, PlannerSettings, Scenario
+
+if TYPE_CHECKING:  # the records only: importing tracking would load MuJoCo
+    from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 
 ENDPOINT_TOLERANCE = 1e-6
 """A path's first and last waypoints may differ from S and G_R by this much, relative, [m]."""
 
 
+@dataclass(frozen=True)
+class WaypointsFile:
+    """A path read for `evaluate` (docs/formats.md section 2)."""
+
+    waypoints: np.ndarray
+    """Waypoints, shape (N, 2), [m]."""
+    scenario: str | None
+    """The `scenario` a plan.json names (its text, shortened for messages); None for a plain
+    list of [x, y] or a plan.json without one."""
+
+
+def max_waypoints_file_bytes(scenario: Scenario) -> int:
+    """The largest waypoints file `evaluate` reads for `scenario`, [bytes].
+
+    Generous for any plan.json this tool writes for it (every belief row at the waypoint cap,
+    each number at its longest), and checked before the file is parsed, so a huge file costs
+    neither the time nor the memory of parsing it.
+    """
+    numbers = MAX_WAYPOINTS * (2 + len(scenario.observers) * (len(scenario.goals) + 1))
+    return 2**20 + _BYTES_PER_NUMBER * numbers
+
+
+_BYTES_PER_NUMBER = 32  # "-1.2345678901234567e-300, " with room for indentation
+_SHOWN = 60  # an offending value is shown in a message up to this many characters
+
+
+def _shown(value: Any) -> str:
+    """A JSON value for a one-line message, cut short (it may be megabytes long)."""
+    try:
+        text = json.dumps(value)
+    except (ValueError, RecursionError):
+        text = "..."
+    return text if len(text) <= _SHOWN else text[:_SHOWN - 3] + "..."
+
+
 def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
+    """The waypoints of `read_waypoints_file`, shape (N, 2), [m]."""
+    return read_waypoints_file(path, scenario).waypoints
+
+
+def read_waypoints_file(path: str | Path, scenario: Scenario) -> WaypointsFile:
     """Read a path for `evaluate`: a JSON list of [x, y], or a plan.json with "waypoints".
 
-    The path must run from the scenario's start to its true goal inside the bounds (SPEC 1).
-
-    Returns:
-        Waypoints, shape (N, 2), [m].
+    The path must run from the scenario's start to its true goal inside the bounds
+    (docs/method.md section 1). The file's size is checked before it is read
+    (`max_waypoints_file_bytes`).
 
     Raises:
         InputError: one line naming the file, the entry and what was expected.
     """
     label = str(path) if str(path).isprintable() else repr(str(path))
+    limit = max_waypoints_file_bytes(scenario)
     try:
-        text = Path(path).read_text("utf-8")
+        with open(path, "rb") as handle:
+            size = os.fstat(handle.fileno()).st_size
+            if size > limit:
+                raise InputError(f"{label}: {size} bytes; a waypoints file for this scenario "
+                                 f"may hold at most {limit} (hard cap)")
+            raw = handle.read(limit + 1)  # it may grow meanwhile
     except FileNotFoundError:
         raise InputError(f"{label}: no such file; expected a JSON waypoints file") from None
     except OSError as exc:
         raise InputError(f"{label}: cannot read: {exc.strerror}") from None
+    if len(raw) > limit:
+        raise InputError(f"{label}: more than {limit} bytes; a waypoints file for this scenario "
+                         "may hold at most that many (hard cap)")
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise InputError(f"{label}: not UTF-8 text; expected a JSON waypoints file") from None
     try:
@@ -55,11 +109,16 @@ def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
         raise InputError(f"{label}: not valid JSON: nested too deeply") from None
     except ValueError:  # int() past sys.get_int_max_str_digits()
         raise InputError(f"{label}: not valid JSON: a number has too many digits") from None
-    where = "waypoints"
+    where, planned_for = "waypoints", None
     if isinstance(data, dict):
         if "waypoints" not in data:
             raise InputError(f"{label}: no 'waypoints' key; expected a JSON list of [x, y] "
                              "or a plan.json")
+        if "scenario" in data:
+            name = data["scenario"]
+            planned_for = name if isinstance(name, str) else _shown(name)
+            if not planned_for.isprintable() or len(planned_for) > 100:
+                planned_for = _shown(planned_for)
         data = data["waypoints"]
     else:
         where = "<top level>"
@@ -71,9 +130,31 @@ def read_waypoints(path: str | Path, scenario: Scenario) -> np.ndarray:
     for i, item in enumerate(data):
         ok = isinstance(item, list) and len(item) == 2 and all(_finite(v) for v in item)
         if not ok:
-            raise InputError(f"{label}: waypoints[{i}] = {json.dumps(item)}: expected [x, y] "
+            raise InputError(f"{label}: waypoints[{i}] = {_shown(item)}: expected [x, y] "
                              "with finite numbers")
         points[i] = item
+    return WaypointsFile(waypoints=check_path(points, scenario, label=label),
+                         scenario=planned_for)
+
+
+def check_path(points: np.ndarray, scenario: Scenario, *, label: str = "path") -> np.ndarray:
+    """A path `evaluate` accepts: (N, 2) finite, 3 <= N <= the cap, inside the bounds, from
+    the scenario's start to its true goal (docs/method.md section 1).
+
+    Returns:
+        The path as a new float array, shape (N, 2), [m].
+
+    Raises:
+        InputError: one line naming `label`, the waypoint and what was expected.
+    """
+    points = np.array(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 2 or not 3 <= len(points) <= MAX_WAYPOINTS:
+        raise InputError(f"{label}: shape {points.shape}; expected (N, 2) with 3 <= N <= "
+                         f"{MAX_WAYPOINTS}")
+    bad = np.flatnonzero(~np.isfinite(points).all(axis=1))
+    if len(bad):
+        raise InputError(f"{label}: waypoints[{bad[0]}] = {points[bad[0]].tolist()}: expected "
+                         "[x, y] with finite numbers")
     xmin, ymin, xmax, ymax = scenario.bounds
     for i, (x, y) in enumerate(points):
         if not (xmin <= x <= xmax and ymin <= y <= ymax):
@@ -99,7 +180,8 @@ def _finite(value: Any) -> bool:
 
 
 def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = ()) -> dict:
-    """The metrics JSON of SPEC 10 (`objective`, `observers`, `beliefs`) for one path.
+    """The metrics JSON (docs/formats.md section 2: `objective`, `observers`, `beliefs`) of
+    one path.
 
     Args:
         scenario: the scenario scored.
@@ -147,172 +229,172 @@ def _format(data: Any, depth: int) -> str:
     return json.dumps(data, allow_nan=False)
 
 
+CSV_HEADER = "t,x_ref,y_ref,vx_ref,vy_ref,ax_ref,ay_ref,x,y,vx,vy"
+"""Columns of trajectory.csv (docs/formats.md section 4)."""
+
+
+def trajectory_csv(log: TrackingLog) -> str:
+    """trajectory.csv: one row per simulation step, reference (ruckig) then executed (MuJoCo),
+    SI units, 10 significant digits, never "-0".
+
+    Args:
+        log: from `tracking.track`.
+    """
+    # + 0.0 turns -0.0 into 0.0 (IEEE 754) and changes nothing else: no "-0" fields.
+    columns = np.column_stack([log.time, log.reference, log.reference_velocity,
+                               log.reference_acceleration, log.executed,
+                               log.executed_velocity]) + 0.0
+    buffer = io.StringIO()
+    np.savetxt(buffer, columns, fmt="%.10g", delimiter=",", header=CSV_HEADER, comments="")
+    return buffer.getvalue()
+
+
+def tracking_json(summary: TrackingSummary) -> str:
+    """tracking.json: the summary's fields in their order (docs/formats.md section 4)."""
+    return dumps(dataclasses.asdict(summary))
+
+
+def write_atomic(path: str | Path, content: bytes | str) -> None:
+    """The one writer of every output file: a temporary name in the same folder, then a rename.
+
+    A reader (or a run killed meanwhile) sees the old file or the new one, never part of one.
+    Text is written as UTF-8. Every engine (Rerun, matplotlib, the CSV and JSON formats) hands
+    its finished content here instead of writing files itself.
+
+    Raises:
+        OutputError: the file cannot be written (no folder, no permission, disk full, ...);
+            one line naming `path`. Nothing is left behind and an existing file is kept whole.
+    """
+    target = Path(path)
+    data = content.encode("utf-8") if isinstance(content, str) else bytes(content)
+    # The name is shortened so that prefix and suffix never push it past NAME_MAX.
+    try:
+        fd, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:100]}.",
+                                         suffix=".tmp")
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot write: {exc.strerror}") from None
+    try:
+        try:
+            _write_all(fd, data)
+        finally:
+            os.close(fd)
+        os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's 0600 would hide results from others
+        os.replace(temporary, target)
+    except OSError as exc:
+        Path(temporary).unlink(missing_ok=True)
+        raise OutputError(f"{target}: cannot write: {exc.strerror or exc}") from None
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    """Write every byte (os.write may write fewer than asked)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
 
 
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write a file through a temporary name in the same folder, then rename it into place."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 would hide results from others
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+@dataclass(frozen=True)
+class StompSummary:
+    """How STOMP's run went, as plan.json reports it."""
+
+    status: str
+    """Why it stopped: "completed" or "converged"."""
+    iterations: int
+    """Updates done."""
+    initial_cost: float
+    """Total DUBIOUS cost of the initial path."""
+    final_cost: float
+    """Total DUBIOUS cost before the last update."""
 
 
-MANIFEST = ".dubious-sim"
-"""Written last into every result folder: the names of the files this tool put there."""
+@dataclass(frozen=True)
+class PlanRecord:
+    """plan.json (docs/formats.md section 3): the scenario, settings, path, strategy, scores."""
+
+    scenario: str
+    """The scenario's name."""
+    settings: PlannerSettings
+    """The planner settings used (command-line overrides applied)."""
+    elapsed_s: float
+    """Wall time of planning, [s] (differs between identical runs)."""
+    strategy: str
+    """The strategy used (for "auto", the one that won)."""
+    requested_strategy: str
+    """The strategy asked for."""
+    decoy_goal: str | None
+    """The decoy goal the plan used."""
+    true_goal: str
+    """The true goal's name."""
+    goals: tuple[tuple[str, tuple[float, float]], ...]
+    """(name, position [m]) of every goal, in file order."""
+    stomp: StompSummary | None
+    """STOMP's run; None for a path STOMP did not make."""
+    candidates: tuple[Candidate, ...]
+    """For "auto": every (strategy, decoy) tried, with its J."""
+    waypoints: np.ndarray
+    """The path, shape (N, 2), [m]."""
+    metrics: dict[str, Any]
+    """The metrics JSON of the path (`metrics`): objective, observers, beliefs."""
+
+    @property
+    def seed(self) -> int:
+        """The seed of the plan's generator."""
+        return self.settings.seed
+
+    @property
+    def objective(self) -> float:
+        """J of the path (docs/method.md section 4)."""
+        return float(self.metrics["objective"])
+
+    def as_json(self) -> dict[str, Any]:
+        """The plan.json mapping, keys in file order."""
+        stomp = None if self.stomp is None else dataclasses.asdict(self.stomp)
+        return {
+            "scenario": self.scenario,
+            "settings": dataclasses.asdict(self.settings),
+            "seed": self.seed,
+            "elapsed_s": self.elapsed_s,
+            "strategy": self.strategy,
+            "requested_strategy": self.requested_strategy,
+            "decoy_goal": self.decoy_goal,
+            "true_goal": self.true_goal,
+            "goals": {name: list(position) for name, position in self.goals},
+            "stomp": stomp,
+            "candidates": [dataclasses.asdict(c) for c in self.candidates],
+            "waypoints": self.waypoints.tolist(),
+            **self.metrics,
+        }
 
 
-def _is_result_folder(path: Path) -> bool:
-    """A folder exactly as this tool left it: its manifest lists every other entry, all plain
-    files. --force replaces nothing else, so it can never delete a user's own files."""
-    if path.is_symlink() or not path.is_dir():
-        return False
-    try:
-        listed = set((path / MANIFEST).read_text("utf-8").splitlines())
-    except (OSError, UnicodeDecodeError):
-        return False
-    entries = list(path.iterdir())
-    return {e.name for e in entries} == listed | {MANIFEST} and all(
-        e.is_file() and not e.is_symlink() for e in entries)
-
-
-def _remove_stale_partials(parent: Path, name: str) -> None:
-    """Delete `.<name>.partial-<pid>-*` and `.<name>.old-<pid>-*` folders left by killed runs."""
-    for stale in [*parent.glob(f".{name}.partial-*-*"), *parent.glob(f".{name}.old-*-*")]:
-        pid = stale.name.removeprefix(f".{name}.").split("-", 2)[1]
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
-        try:
-            os.kill(int(pid), 0)
-        except ProcessLookupError:
-            shutil.rmtree(stale, ignore_errors=True)
-        except PermissionError:
-            pass  # alive, someone else's
-
-
-def _check_target(out: Path, force: bool, shown: Path) -> None:
-    if not os.path.lexists(out):
-        return
-    if not force:
-        raise OutputError(f"{shown}: already exists; choose another --out or pass --force to "
-                          "replace it")
-    if not _is_result_folder(out):
-        raise OutputError(f"{shown}: exists and is not a dubious-sim result folder; refusing "
-                          "to replace it, even with --force")
-
-
-def _make_parents(parent: Path, shown: Path) -> list[Path]:
-    """Create the missing folders above `out`; returns them, deepest first."""
-    missing = []
-    for folder in (parent, *parent.parents):
-        if os.path.lexists(folder):
-            if not folder.is_dir():
-                raise OutputError(f"{shown}: {folder} is not a folder")
-            break
-        missing.append(folder)
-    try:
-        for folder in reversed(missing):
-            folder.mkdir()
-    except OSError as exc:
-        _remove_empty(missing)
-        raise OutputError(f"{shown}: cannot create the output folder: {exc.strerror}") from None
-    return missing
-
-
-@contextmanager
-def output_folder(out: Path, *, force: bool = False) -> Iterator[Path]:
-    """Build a result folder completely in a hidden sibling, then move it into place.
-
-    A run killed at any point leaves either the complete folder or nothing at `out`; the hidden
-    `.<name>.partial-<pid>-*` sibling it was building is removed on any error, and by the next
-    run into the same `out` if the process was killed. An existing `out` is refused unless
-    `force`, and even then only a folder this tool wrote and nobody changed is replaced, once
-    the new one is whole. The check is made again at the end, so a folder that appeared at
-    `out` meanwhile is not replaced either. Folders created above `out` are removed on failure.
-
-    Yields:
-        The temporary folder to write into.
-    """
-    shown, out = Path(out), Path(os.path.abspath(out))
-    if str(shown) in (".", "..") or shown.name in ("", ".", "..") or out == out.parent:
-        raise OutputError(f"{shown}: expected the name of a folder to create, not '.', '..' or "
-                          "a root")
-    _check_target(out, force, shown)
-    parent = out.parent
-    created = _make_parents(parent, shown)
-    try:
-        _remove_stale_partials(parent, out.name)
-        work = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.partial-{os.getpid()}-"))
-        os.chmod(work, 0o777 & ~_umask())
-    except OSError as exc:
-        _remove_empty(created)
-        raise OutputError(f"{shown}: cannot create the output folder: {exc.strerror}") from None
-    try:
-        try:
-            yield work
-        except DubiousError as exc:  # name the user's folder, not the hidden one
-            raise type(exc)(str(exc).replace(str(work), str(shown))) from None
-        write_text_atomic(work / MANIFEST, "".join(f"{p.name}\n" for p in sorted(
-            work.iterdir())))
-        _check_target(out, force, shown)  # again: something may have appeared meanwhile
-        if os.path.lexists(out):
-            trash = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out.name}.old-{os.getpid()}-"))
-            os.replace(out, trash / out.name)
-            os.rename(work, out)
-            shutil.rmtree(trash, ignore_errors=True)
-        else:
-            try:
-                os.rename(work, out)  # fails rather than replace a non-empty folder or a file
-            except OSError:
-                raise OutputError(f"{shown}: appeared while this command was running; left "
-                                  "it alone") from None
-    except BaseException:
-        shutil.rmtree(work, ignore_errors=True)
-        _remove_empty(created)
-        raise
-
-
-def _remove_empty(folders: list[Path]) -> None:
-    """Remove the folders this command created, deepest first, if they are still empty."""
-    for folder in folders:
-        try:
-            folder.rmdir()
-        except OSError:
-            break
-
-
-def plan_record(scenario: Scenario, plan: Any, evaluation: Evaluation) -> dict:
-    """plan.json (SPEC 10): the scenario, settings, seed, path, strategy, scores and beliefs.
+def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation) -> PlanRecord:
+    """The plan.json record of a plan.
 
     Args:
-        scenario: the scenario as planned (with any command-line overrides applied).
-        plan: a `planner.Plan`.
+        scenario: the scenario as planned (overrides applied, the decoy the plan used).
+        plan: from `planner.plan`.
         evaluation: `scores.evaluate(scenario, plan.waypoints)`.
     """
     result = plan.result
-    record: dict[str, Any] = {
-        "scenario": scenario.name,
-        "settings": dataclasses.asdict(scenario.planner),
-        "seed": scenario.planner.seed,
-        "elapsed_s": plan.elapsed_s,
-        "strategy": plan.strategy,
-        "requested_strategy": scenario.strategy,
-        "decoy_goal": plan.decoy_goal,
-        "true_goal": scenario.true_goal,
-        "goals": {g.name: list(g.position) for g in scenario.goals},
-        "stomp": None if result is None else {
-            "status": result.status.name.lower(), "iterations": result.iterations,
-            "initial_cost": float(result.costs[0]), "final_cost": float(result.costs[-1])},
-        "candidates": [dataclasses.asdict(c) for c in plan.candidates],
-        "waypoints": plan.waypoints.tolist(),
-    }
-    record.update(metrics(scenario, evaluation))
-    return record
+    return PlanRecord(
+        scenario=scenario.name, settings=scenario.planner, elapsed_s=plan.elapsed_s,
+        strategy=plan.strategy, requested_strategy=scenario.strategy,
+        decoy_goal=plan.decoy_goal, true_goal=scenario.true_goal,
+        goals=tuple((g.name, g.position) for g in scenario.goals),
+        stomp=None if result is None else StompSummary(
+            status=result.status.name.lower(), iterations=result.iterations,
+            initial_cost=float(result.costs[0]), final_cost=float(result.costs[-1])),
+        candidates=plan.candidates, waypoints=np.array(plan.waypoints),
+        metrics=metrics(scenario, evaluation))
+
+
+def plan_json(record: PlanRecord) -> str:
+    """plan.json's text."""
+    return dumps(record.as_json())

@@ -21,6 +21,7 @@ LAYERS = {
     "execution": 4,
     "review": 5,
     "outputs": 6,
+    "folders": 6,
     "experiments": 7,
     "background": 7,
     "pipeline": 8,
@@ -75,6 +76,8 @@ def test_imports_point_down_the_flow(path: Path):
         if parts[0] != "dubious_sim" or len(parts) < 2:
             continue
         target = parts[1]
+        if target == "__version__":
+            continue  # the package's own metadata
         if target not in LAYERS:
             wrong.append(f"line {line}: {name}: no such part of the package")
         elif LAYERS[target] > here:

@@ -95,9 +95,9 @@ def test_a_path_through_a_wall_has_contacts_and_a_negative_clearance(scene):
     through = np.linspace([-3.0, -1.0], [1.5, -1.0], 30)
     trajectory = timing.time_parameterize(through, s.robot)
     log = tracking.track(model, trajectory)
-    summary = tracking.obstacle_summary(model, s, log)
-    assert summary["contacts"] > 100
-    assert summary["min_clearance_m"] < 0.0
+    summary = tracking.tracking_summary(log, trajectory, through, model=model, scenario=s)
+    assert summary.contacts > 100
+    assert summary.min_clearance_m is not None and summary.min_clearance_m < 0.0
     # The wall holds the robot back: contacts are real forces in the simulation.
     assert log.executed[:, 0].max() < -0.5
 
@@ -106,8 +106,10 @@ def test_no_obstacles_no_contacts_and_no_clearance():
     s = scenario_file.load("fig4-decoy")
     model = tracking.build_model(s)
     path = np.linspace(s.start, s.goal_position, 40)
-    log = tracking.track(model, timing.time_parameterize(path, s.robot))
-    assert tracking.obstacle_summary(model, s, log) == {"contacts": 0, "min_clearance_m": None}
+    trajectory = timing.time_parameterize(path, s.robot)
+    log = tracking.track(model, trajectory)
+    summary = tracking.tracking_summary(log, trajectory, path, model=model, scenario=s)
+    assert (summary.contacts, summary.min_clearance_m) == (0, None)
 
 
 def test_a_larger_robot_gets_a_larger_sphere():

@@ -17,7 +17,7 @@ from test_recording import read_recording, synthetic_review
 
 from dubious_sim.observers.visible_set import visible_set
 from dubious_sim.review import figures
-from dubious_sim.review.recording import write_recording
+from dubious_sim.review.recording import rrd_bytes
 from dubious_sim.world.scenario import Keyframe, Observer, Obstacle, Scenario, Sensor
 from dubious_sim.world.scenario_file import load
 
@@ -43,7 +43,7 @@ def rings(shape) -> list[np.ndarray]:
 
 def test_the_recording_draws_a_sensor_as_its_occluded_cone(tmp_path: Path, watched: Scenario):
     path = tmp_path / "recording.rrd"
-    write_recording(path, synthetic_review(watched))
+    path.write_bytes(rrd_bytes(synthetic_review(watched)))
     content = read_recording(path)
     for obs in watched.observers[1:]:
         strips = content[f"world/observers/{obs.name}"]["static"]["LineStrips2D:strips"]
@@ -91,8 +91,8 @@ def test_the_figure_fills_a_sensors_occluded_cone_and_marks_its_pose(watched: Sc
 
 def test_a_plan_figure_with_sensors_is_written(tmp_path: Path, watched: Scenario):
     review = synthetic_review(watched)
-    figures.plan_figure(tmp_path / "figure.png", watched, review.paths, review.beliefs,
-                        review.sim_time)
+    (tmp_path / "figure.png").write_bytes(figures.plan_figure(watched, review.paths,
+                                                              review.beliefs, review.sim_time))
     assert (tmp_path / "figure.png").stat().st_size > 10_000
 
 

@@ -4,26 +4,27 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 from paths import START, arc, cusp, straight
 
-from dubious_sim.errors import InputError, OutputError, SimulationError
+from dubious_sim import outputs
+from dubious_sim.errors import InputError, SimulationError
 from dubious_sim.execution import tracking
 from dubious_sim.execution.timing import TimedTrajectory, time_parameterize
 from dubious_sim.execution.tracking import (
-    CSV_HEADER,
     MAX_SIM_SECONDS,
     TrackingLog,
     build_model,
     track,
     tracking_summary,
-    write_trajectory_csv,
 )
 from dubious_sim.world import scenario_file as scenarios
 from dubious_sim.world import shortest_paths
@@ -190,7 +191,7 @@ def test_simulated_time_is_capped_at_600_s(model):
     with pytest.raises(InputError) as raised:
         track(model, at_rest(1234.5))
     assert str(raised.value) == ("trajectory lasts 1234.5 s: longer than the 600 s cap on "
-                                 "simulated time; raise robot.max_velocity or use a smaller map")
+                                 "simulated time; raise the robot's limits or use a smaller map")
     assert raised.value.exit_status == 2
     # Refused before anything is allocated per sample: 5e14 samples would not fit in memory.
     with pytest.raises(InputError, match=r"^trajectory lasts 1e\+12 s: longer than the 600 s cap"):
@@ -218,10 +219,13 @@ def test_a_path_that_never_moves_is_tracked_in_one_sample(model):
 
 def test_the_summary_has_the_tracking_json_fields(model):
     trajectory, log = tracked(model, "arc")
-    summary = tracking_summary(log, trajectory, PATHS["arc"])
-    assert set(summary) == {"duration_s", "max_error_m", "rms_error_m", "max_deviation_m",
-                            "peak_velocity", "peak_acceleration", "peak_jerk", "sim_wall_s"}
-    json.dumps(summary)  # plain floats and lists only
+    record = tracking_summary(log, trajectory, PATHS["arc"])
+    summary = json.loads(outputs.tracking_json(record))
+    assert list(summary) == ["duration_s", "max_error_m", "rms_error_m", "max_deviation_m",
+                             "peak_velocity", "peak_acceleration", "peak_jerk", "sim_wall_s",
+                             "contacts", "min_clearance_m"]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        record.max_error_m = 0.0
     assert summary["duration_s"] == trajectory.duration
     assert summary["rms_error_m"] <= summary["max_error_m"] <= 1e-3
     assert 0.0 < summary["max_deviation_m"] <= 0.01
@@ -236,43 +240,16 @@ def test_the_summary_has_the_tracking_json_fields(model):
 
 def test_the_summary_measures_deviation_against_the_waypoints(model):
     trajectory, log = tracked(model, "straight")
-    assert tracking_summary(log, trajectory, PATHS["straight"])["max_deviation_m"] <= 1e-9
+    assert tracking_summary(log, trajectory, PATHS["straight"]).max_deviation_m <= 1e-9
     shifted = PATHS["straight"] + [0.0, 0.05]
-    assert tracking_summary(log, trajectory, shifted)["max_deviation_m"] >= 0.04
+    assert tracking_summary(log, trajectory, shifted).max_deviation_m >= 0.04
 
 
-def test_trajectory_csv_has_the_spec_columns_at_the_simulation_rate(model, tmp_path):
-    _, log = tracked(model, "cusp")
-    path = tmp_path / "trajectory.csv"
-    write_trajectory_csv(path, log)
-    lines = path.read_text().splitlines()
-    assert lines[0] == "t,x_ref,y_ref,vx_ref,vy_ref,ax_ref,ay_ref,x,y,vx,vy" == CSV_HEADER
-    table = np.loadtxt(path, delimiter=",", skiprows=1)
-    assert table.shape == (len(log.time), 11)
-    np.testing.assert_allclose(table[:, 0], log.time, atol=1e-9)
-    np.testing.assert_allclose(table[:, 7:9], log.executed, atol=1e-8)
-    np.testing.assert_allclose(table[:, 5:7], log.reference_acceleration, atol=1e-8)
-    assert [p.name for p in tmp_path.iterdir()] == ["trajectory.csv"]  # no temporary left
-
-
-def test_trajectory_csv_writes_no_negative_zero(tmp_path):
-    zero, row = np.array([[-0.0, -0.0], [0.0, -0.0]]), np.array([[-0.0, 1.5], [-2e-12, -0.0]])
-    log = TrackingLog(time=np.array([0.0, 0.002]), reference=row, reference_velocity=zero,
-                      reference_acceleration=zero, executed=row, executed_velocity=zero,
-                      effort=zero, wall_time=0.0)
-    path = tmp_path / "trajectory.csv"
-    write_trajectory_csv(path, log)
-    assert path.read_text() == (f"{CSV_HEADER}\n"
-                                "0,0,1.5,0,0,0,0,0,1.5,0,0\n"
-                                "0.002,-2e-12,0,0,0,0,0,-2e-12,0,0,0\n")
-
-
-def test_trajectory_csv_into_a_missing_folder_is_an_output_error(model, tmp_path):
-    _, log = tracked(model, "cusp")
-    target = tmp_path / "missing" / "trajectory.csv"
-    with pytest.raises(OutputError, match=r"trajectory\.csv: cannot write: "):
-        write_trajectory_csv(target, log)
-    assert not (tmp_path / "missing").exists()
+def test_tracking_writes_no_files():
+    """Tracking makes records; `outputs` writes every file (one writer)."""
+    assert not hasattr(tracking, "write_trajectory_csv")
+    source = Path(tracking.__file__).read_text()
+    assert "open(" not in source and "savetxt" not in source and "os.replace" not in source
 
 
 def test_scenario_geometry_is_drawn_from_the_record():
@@ -294,3 +271,26 @@ def test_scenario_geometry_is_drawn_from_the_record():
     for goal in scenario.goals:
         np.testing.assert_allclose(model.site(f"goal_{goal.name}").pos[:2], goal.position)
     assert model.site("bounds_0").id >= 0 and model.site("bounds_3").id >= 0
+
+
+def test_outlines_are_drawn_with_few_sites_and_no_tiny_edges():
+    """Issue 14 items 4 and 7: a 1000-vertex region is drawn with at most MAX_OUTLINE_EDGES
+    capsules (MuJoCo places every site at every step), and an edge shorter than 1e-7 m (which
+    MuJoCo refuses: "fromto points too close") is not drawn."""
+    from dubious_sim.execution.tracking import MAX_OUTLINE_EDGES, drawn_ring
+
+    circle = [(3 * math.cos(a), 3 * math.sin(a)) for a in np.linspace(0, 2 * math.pi, 1000,
+                                                                      endpoint=False)]
+    ring = drawn_ring(circle)
+    assert 3 <= len(ring) <= MAX_OUTLINE_EDGES
+    assert all(abs(math.hypot(*p) - 3.0) < 1e-12 for p in ring)  # vertices of the region
+    sliver = [(-1.0, -4.0), (3.0, -4.0), (3.0, 4.0), (-1.0, 4.0), (-1.00000005, 3.99999995)]
+    assert drawn_ring(sliver) == sliver[:4]
+    box = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+    assert drawn_ring(box) == box
+    many = dataclasses.replace(SCENARIO, observers=(
+        scenarios.Observer("round", 1.0, tuple(circle)),
+        scenarios.Observer("sliver", -1.0, tuple(sliver))))
+    model = build_model(many)  # compiles
+    assert sum(model.site(k).name.startswith("observer_round_") for k in range(model.nsite)) \
+        == len(ring)

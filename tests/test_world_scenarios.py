@@ -12,7 +12,6 @@ import pytest
 
 from dubious_sim.execution import timing, tracking
 from dubious_sim.experiments import reproduction
-from dubious_sim.observers import visibility
 from dubious_sim.planning import planner
 from dubious_sim.world import free_space, scenario_file
 
@@ -42,26 +41,6 @@ EXPECTED = {
 }
 
 
-def sensors_modelled() -> bool:
-    s = scenario_file.load("hide-behind-wall")
-    try:
-        visibility.masks(s, np.array([s.start]))
-    except NotImplementedError:
-        return False
-    return True
-
-
-NEEDS_SENSORS = pytest.mark.skipif(not sensors_modelled(),
-                                   reason="sensor observers need the visibility stage's "
-                                   "sensor model (not merged here yet)")
-
-
-def plannable(scenario_id: str):
-    s = scenario_file.load(scenario_id)
-    needs = any(o.sensor is not None for o in s.observers)
-    return pytest.param(scenario_id, marks=NEEDS_SENSORS) if needs else scenario_id
-
-
 @pytest.fixture(scope="module")
 def world():
     return reproduction.run_world()
@@ -79,37 +58,32 @@ def test_world_scenarios_ship_with_obstacles_and_a_description(scenario_id):
 
 
 def test_every_claim_has_its_expected_status(world):
-    experiments, skipped = world
+    experiments = world
     found = {(c.figure, c.text): c for c in reproduction.world_claims(experiments)}
-    ran = {e.scenario.name for e in experiments}
-    expected = {k: v for k, v in EXPECTED.items() if k[0] in ran}
-    assert set(found) == set(expected)
+    assert {e.scenario.name for e in experiments} == set(reproduction.WORLD_SCENARIOS)
+    assert set(found) == set(EXPECTED)
     wrong = [f"{k[0]}: {k[1]}: holds={found[k].holds} ({found[k].detail})"
-             for k, v in expected.items() if found[k].holds != v]
+             for k, v in EXPECTED.items() if found[k].holds != v]
     assert not wrong, "\n".join(wrong)
-    # Only scenarios with sensors can be missing, and only while sensors are not modelled.
-    assert {k.scenario for k in skipped} == (
-        set() if sensors_modelled() else {"hide-behind-wall", "guarded-doorway"})
-    assert ran | {k.scenario for k in skipped} == set(reproduction.WORLD_SCENARIOS)
 
 
 def test_the_world_table_lists_every_path_and_claim(world):
-    experiments, skipped = world
+    experiments = world
     found = reproduction.world_claims(experiments)
-    text = reproduction.world_table_markdown(experiments, found, skipped)
+    text = reproduction.world_table_markdown(experiments, found)
     rows = [line for line in text.splitlines() if line.startswith("| ")
             and not line.startswith(("| scenario", "|---"))]
     n_rows = sum(len(e.scenario.observers) * len(e.plans) for e in experiments)
     assert len(rows) == n_rows + len(found)
     assert f"{sum(c.holds for c in found)} of {len(found)} hold" in text
-    data = reproduction.world_table_json(experiments, found, skipped)
+    data = reproduction.world_table_json(experiments, found)
     assert len(data["rows"]) == n_rows
     assert all(r["clearance_m"] >= free_space.EXECUTION_MARGIN - 1e-12 for r in data["rows"])
 
 
-@pytest.mark.parametrize("scenario_id", [plannable(i) for i in reproduction.WORLD_SCENARIOS])
+@pytest.mark.parametrize("scenario_id", reproduction.WORLD_SCENARIOS)
 def test_every_shipped_world_plan_executes_without_contact(scenario_id, world):
-    experiments, _ = world
+    experiments = world
     e = next(e for e in experiments if e.scenario.name == scenario_id)
     s = e.scenario
     model = tracking.build_model(s)
@@ -117,6 +91,7 @@ def test_every_shipped_world_plan_executes_without_contact(scenario_id, world):
     for label, plan in e.plans.items():
         trajectory = timing.time_parameterize(plan.waypoints, s.robot)
         log = tracking.track(model, trajectory)
-        summary = tracking.obstacle_summary(model, s, log)
-        assert summary["contacts"] == 0, label
-        assert summary["min_clearance_m"] > 0.0, label
+        summary = tracking.tracking_summary(log, trajectory, plan.waypoints, model=model,
+                                            scenario=s)
+        assert summary.contacts == 0, label
+        assert summary.min_clearance_m is not None and summary.min_clearance_m > 0.0, label

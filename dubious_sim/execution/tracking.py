@@ -1,4 +1,7 @@
-"""Headless MuJoCo tracking of a timed path -> TrackingLog (SPEC 8, 10; the only mujoco import)."""
+"""Headless MuJoCo tracking of a timed path -> TrackingLog, TrackingSummary; the only mujoco
+import.
+
+docs/method.md section 11 describes the tracking, docs/formats.md section 4 its summary."""
 
 from __future__ import annotations
 
@@ -20,10 +23,11 @@ os.environ.setdefault("MUJOCO_GL", "disable")
 
 import mujoco
 import numpy as np
+import shapely
 from mujoco import rollout
 
-from dubious_sim.errors import InputError, OutputError, SimulationError
-from dubious_sim.execution.timing import TimedTrajectory, deviation_from_polyline
+from dubious_sim.errors import InputError, SimulationError
+from dubious_sim.execution.timing import TimedTrajectory, max_deviation_from_polyline
 from dubious_sim.observers.visibility import is_box
 from dubious_sim.world import free_space
 from dubious_sim.world.scenario import Scenario, Sensor
@@ -34,14 +38,20 @@ SERVOS = ("x_servo", "y_servo")
 """Its PID actuators, inputs [pos, vel, ff]."""
 FORCE_SENSORS = ("x_force", "y_force")
 """Its actuator-force sensors."""
-CSV_HEADER = "t,x_ref,y_ref,vx_ref,vy_ref,ax_ref,ay_ref,x,y,vx,vy"
-"""Columns of trajectory.csv (SPEC 10)."""
 SUMMARY_DT = 0.001
 """Sampling period of the reference for the deviation and the peaks of `tracking_summary`, [s]."""
 MAX_SIM_SECONDS = 600.0
 """Hard cap on the simulated time of one `track` call, [s]: 300 000 samples at the 2 ms
 timestep. Every sample costs memory in the control, state and log arrays (and downstream in
 trajectory.csv and the recording), so a trajectory lasting longer is refused up front."""
+
+MAX_OUTLINE_EDGES = 16
+"""Most edges drawn per outline (a region of 1000 vertices is simplified): the sites have no
+mass and no contacts, only a look in a viewer, but MuJoCo places every site at every step
+(about 13 ns each: 64 observers x 1000 edges made a 600 s simulation take 16 s, and the scene
+12 s to compile) and only the drawing is simplified, never what an observer sees."""
+MIN_OUTLINE_EDGE = 1e-6
+"""Shorter edges of an outline are not drawn, [m] (MuJoCo refuses them below about 1e-7 m)."""
 
 _LINE = 0.03  # radius of the drawn outlines, [m]
 _HEIGHT = 0.01  # height of the drawn outlines above the floor, [m]
@@ -227,13 +237,6 @@ def min_clearance(scenario: Scenario, executed: np.ndarray) -> float | None:
     return float(free_space.clearances(space, executed).min() - space.radius)
 
 
-def obstacle_summary(model: mujoco.MjModel, scenario: Scenario,
-                     log: TrackingLog) -> dict[str, Any]:
-    """The tracking.json fields about obstacles: `contacts` and `min_clearance_m`."""
-    return {"contacts": contact_steps(model, scenario, log.executed),
-            "min_clearance_m": min_clearance(scenario, log.executed)}
-
-
 def _sensor(spec: mujoco.MjSpec, name: str, sensor: Sensor, rgba: tuple[float, ...]) -> None:
     """A sensor at its pose at t = 0: a disc site <name> and a 1 m heading line
     <name>_heading (or its range, if shorter)."""
@@ -249,24 +252,54 @@ def _sensor(spec: mujoco.MjSpec, name: str, sensor: Sensor, rgba: tuple[float, .
 
 
 def _outline(spec: mujoco.MjSpec, name: str, vertices: Any, rgba: tuple[float, ...]) -> None:
-    """A closed outline of capsule sites named <name>_<k>, one per edge."""
-    ring = [tuple(v) for v in vertices]
+    """A closed outline of capsule sites named <name>_<k>, one per drawn edge (`drawn_ring`)."""
+    ring = drawn_ring(vertices)
+    if len(ring) < 2:
+        return  # a region smaller than a drawn line: nothing to draw
     for k, (a, b) in enumerate(zip(ring, ring[1:] + ring[:1], strict=True)):
         spec.worldbody.add_site(name=f"{name}_{k}", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
                                 fromto=[*a, _HEIGHT, *b, _HEIGHT], size=[_LINE, 0, 0], rgba=rgba)
 
 
-def check_duration(seconds: float, *, at_least: bool = False) -> None:
+def drawn_ring(vertices: Any) -> list[tuple[float, float]]:
+    """The vertices of an outline as the scene draws it: at most `MAX_OUTLINE_EDGES` edges
+    (a finer region is simplified, within a tolerance as small as that allows), none shorter
+    than `MIN_OUTLINE_EDGE` (MuJoCo refuses a capsule whose ends are about 1e-7 m apart).
+
+    Only the drawing: visibility always uses the region exactly as given.
+    """
+    ring = [(float(x), float(y)) for x, y in vertices]
+    if len(ring) > MAX_OUTLINE_EDGES:
+        polygon = shapely.Polygon(ring)
+        extent = max(polygon.bounds[2] - polygon.bounds[0], polygon.bounds[3] - polygon.bounds[1])
+        tolerance = extent * 1e-4
+        simple = polygon
+        while len(simple.exterior.coords) - 1 > MAX_OUTLINE_EDGES:
+            simple = polygon.simplify(tolerance, preserve_topology=True)
+            tolerance *= 2.0
+        ring = [(float(x), float(y)) for x, y in simple.exterior.coords[:-1]]
+    kept = [ring[0]]
+    for point in ring[1:]:
+        if math.dist(point, kept[-1]) >= MIN_OUTLINE_EDGE:
+            kept.append(point)
+    while len(kept) > 1 and math.dist(kept[-1], kept[0]) < MIN_OUTLINE_EDGE:
+        kept.pop()
+    return kept
+
+
+def check_duration(seconds: float, *, at_least: bool = False, limit: str | None = None) -> None:
     """Refuse a simulation longer than `MAX_SIM_SECONDS` (also NaN), one line, exit status 2.
 
     Args:
         seconds: the trajectory's duration [s], or a lower bound on it with `at_least`.
         at_least: say "at least": lets the pipeline refuse before planning.
+        limit: the robot limit that binds (`timing.binding_limit`), named in the message.
     """
     if not seconds <= MAX_SIM_SECONDS:
+        advice = f"raise {limit}" if limit is not None else "raise the robot's limits"
         raise InputError(f"trajectory lasts {'at least ' if at_least else ''}{seconds:.10g} s: "
-                         f"longer than the {MAX_SIM_SECONDS:g} s cap on simulated time; raise "
-                         "robot.max_velocity or use a smaller map")
+                         f"longer than the {MAX_SIM_SECONDS:g} s cap on simulated time; "
+                         f"{advice} or use a smaller map")
 
 
 def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
@@ -406,45 +439,59 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory,
-                     waypoints: np.ndarray) -> dict[str, Any]:
-    """The tracking.json fields of SPEC 10.
+@dataclass(frozen=True)
+class TrackingSummary:
+    """What tracking.json reports about one simulated run (docs/formats.md section 4)."""
+
+    duration_s: float
+    """Duration of the timed trajectory, [s]."""
+    max_error_m: float
+    """Largest tracking error ||executed - reference|| over the run, [m]."""
+    rms_error_m: float
+    """Root mean square of the tracking error, [m]."""
+    max_deviation_m: float
+    """Largest distance of the reference from the waypoint polyline, [m]."""
+    peak_velocity: tuple[float, float]
+    """Largest |velocity| of the reference per axis (x, y), [m/s]."""
+    peak_acceleration: tuple[float, float]
+    """Largest |acceleration| of the reference per axis (x, y), [m/s^2]."""
+    peak_jerk: tuple[float, float]
+    """Largest |jerk| of the reference per axis (x, y), [m/s^3] (finite differences)."""
+    sim_wall_s: float
+    """Wall-clock time of the simulation, [s] (differs between identical runs)."""
+    contacts: int = 0
+    """Simulation steps with a robot-obstacle contact (docs/method.md section 9)."""
+    min_clearance_m: float | None = None
+    """Smallest executed distance to an obstacle minus the robot's radius, [m]; None without
+    obstacles."""
+
+
+def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory, waypoints: np.ndarray, *,
+                     model: mujoco.MjModel | None = None,
+                     scenario: Scenario | None = None) -> TrackingSummary:
+    """The tracking.json record (docs/formats.md section 4).
 
     Errors come from the log; the deviation (distance of the reference to the waypoint
     polyline) and the per-axis peaks [x, y] of velocity, acceleration and jerk (finite
     differences of the acceleration) from the reference sampled every `SUMMARY_DT`.
     """
-    _, position, velocity, acceleration = trajectory.sample_uniform(SUMMARY_DT)
+    times, position, velocity, acceleration = trajectory.sample_uniform(SUMMARY_DT)
     jerk = np.diff(acceleration, axis=0) / SUMMARY_DT
     error = log.error
     polyline = np.asarray(waypoints, dtype=float)
-    return {
-        "duration_s": trajectory.duration,
-        "max_error_m": float(error.max()),
-        "rms_error_m": float(np.sqrt(np.mean(error**2))),
-        "max_deviation_m": float(deviation_from_polyline(position, polyline).max()),
-        "peak_velocity": np.abs(velocity).max(axis=0).tolist(),
-        "peak_acceleration": np.abs(acceleration).max(axis=0).tolist(),
-        "peak_jerk": np.abs(jerk).max(axis=0).tolist() if len(jerk) else [0.0, 0.0],
-        "sim_wall_s": log.wall_time,
-    }
 
+    def axes(values: np.ndarray) -> tuple[float, float]:
+        x, y = (np.abs(values).max(axis=0) if len(values) else np.zeros(2)).tolist()
+        return (x, y)
 
-def write_trajectory_csv(path: str | Path, log: TrackingLog) -> None:
-    """Write trajectory.csv (SPEC 10) at the simulation rate: to a temporary name, then rename.
-
-    Raises:
-        OutputError: the file cannot be written.
-    """
-    target = Path(path)
-    # + 0.0 turns -0.0 into 0.0 (IEEE 754) and changes nothing else: no "-0" fields.
-    columns = np.column_stack([log.time, log.reference, log.reference_velocity,
-                               log.reference_acceleration, log.executed,
-                               log.executed_velocity]) + 0.0
-    temporary = target.with_name(f".{target.name}.{os.getpid()}.tmp")
-    try:
-        np.savetxt(temporary, columns, fmt="%.10g", delimiter=",", header=CSV_HEADER, comments="")
-        os.replace(temporary, target)
-    except OSError as exc:
-        temporary.unlink(missing_ok=True)
-        raise OutputError(f"{target}: cannot write: {exc.strerror or exc}") from None
+    return TrackingSummary(
+        duration_s=trajectory.duration,
+        max_error_m=float(error.max()),
+        rms_error_m=float(np.sqrt(np.mean(error**2))),
+        max_deviation_m=max_deviation_from_polyline(position, times, polyline,
+                                                    trajectory.waypoint_times),
+        peak_velocity=axes(velocity), peak_acceleration=axes(acceleration),
+        peak_jerk=axes(jerk), sim_wall_s=log.wall_time,
+        contacts=0 if model is None or scenario is None else contact_steps(model, scenario,
+                                                                           log.executed),
+        min_clearance_m=None if scenario is None else min_clearance(scenario, log.executed))

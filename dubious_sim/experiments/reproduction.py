@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dubious_sim.observers import scores, visibility
+from dubious_sim.observers import scores
 from dubious_sim.planning import planner
 from dubious_sim.planning.planner import Plan
 from dubious_sim.world import free_space, scenario_file
@@ -314,41 +314,21 @@ def table_json(experiments: list[Experiment], found: list[Claim]) -> dict:
 # The world scenarios: obstacles and sensors
 
 
-@dataclass(frozen=True)
-class Skipped:
-    """A world scenario the tool cannot plan yet, and why."""
-
-    scenario: str
-    """Its id."""
-    reason: str
-    """The stage that is missing."""
-
-
 def run_world(ids: tuple[str, ...] = WORLD_SCENARIOS, *,
-              progress: Callable[[str], None] | None = None
-              ) -> tuple[list[Experiment], list[Skipped]]:
-    """Plan every world scenario and its baselines (shortest, max-legible, max-decoy).
-
-    A scenario whose observers no visibility model handles yet (sensors, before the stage that
-    sees them exists) is skipped and listed, not failed: the paper's table still gets made.
-    """
-    experiments, skipped = [], []
+              progress: Callable[[str], None] | None = None) -> list[Experiment]:
+    """Plan every world scenario and its baselines (shortest, max-legible, max-decoy)."""
+    experiments = []
     for scenario_id in ids:
         s = scenario_file.load(scenario_id)
         if progress is not None:
             progress(scenario_id)
-        try:  # the visibility stage says whether it models every observer
-            visibility.masks(s, np.array([s.start]))
-        except NotImplementedError as exc:
-            skipped.append(Skipped(scenario_id, str(exc)))
-            continue
         plans = {label: found for label in WORLD_LABELS
                  if (found := planner.plan(s) if label == "dubious"
                      else planner.baseline(s, label)) is not None}
         used = planner.as_planned(s, plans["dubious"])
         evaluations = {label: scores.evaluate(used, p.waypoints) for label, p in plans.items()}
         experiments.append(Experiment(scenario=used, plans=plans, evaluations=evaluations))
-    return experiments, skipped
+    return experiments
 
 
 def world_claims(experiments: list[Experiment]) -> list[Claim]:
@@ -464,8 +444,7 @@ def world_rows(experiments: list[Experiment]) -> list[dict]:
     return out
 
 
-def world_table_markdown(experiments: list[Experiment], found: list[Claim],
-                         skipped: list[Skipped]) -> str:
+def world_table_markdown(experiments: list[Experiment], found: list[Claim]) -> str:
     """The second table of table.md: the world scenarios, their paths and their claims."""
     lines = [
         "# World scenarios: obstacles and sensors",
@@ -490,17 +469,12 @@ def world_table_markdown(experiments: list[Experiment], found: list[Claim],
               "| scenario | claim | holds | numbers |", "|---|---|---|---|"]
     lines += [f"| {c.figure} | {c.text} | {'yes' if c.holds else '**no**'} | {c.detail} |"
               for c in found]
-    if skipped:
-        lines += ["", "Not run:", ""]
-        lines += [f"- {k.scenario}: {k.reason}" for k in skipped]
     return "\n".join(lines) + "\n"
 
 
-def world_table_json(experiments: list[Experiment], found: list[Claim],
-                     skipped: list[Skipped]) -> dict:
+def world_table_json(experiments: list[Experiment], found: list[Claim]) -> dict:
     """table.json's "world" entry: the same rows and claims, machine-readable."""
     return {"rows": world_rows(experiments),
             "claims": [dataclasses.asdict(c) for c in found],
-            "skipped": [dataclasses.asdict(k) for k in skipped],
             "waypoints": {e.scenario.name: {k: p.waypoints.tolist() for k, p in e.plans.items()}
                           for e in experiments}}

@@ -1,12 +1,14 @@
-"""Rerun review: one .rrd per run with an embedded blueprint (SPEC 9); the only rerun import."""
+"""Rerun review: one .rrd per run with an embedded blueprint; the only rerun import.
+
+docs/method.md section 12 describes what it shows.
+
+It makes the file's bytes; `outputs.write_atomic` writes them."""
 
 from __future__ import annotations
 
-import contextlib
 import os
 import uuid
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import rerun as rr
@@ -57,10 +59,14 @@ class Review:
     executed: np.ndarray
     """MuJoCo executed position (T, 2), [m]."""
     beliefs: dict[str, np.ndarray]
-    """Observer name -> live belief P(G_i) along the executed path (T, n_goals); all-0 rows
-    before the observer first sees the robot (SPEC 2)."""
+    """Observer name -> live belief P(G_i) along the executed path (S, n_goals), at
+    `belief_time`; all-0 rows before the observer first sees the robot (docs/method.md
+    section 3)."""
     tracking_error: np.ndarray
     """||executed - reference|| (T,), [m]."""
+    belief_time: np.ndarray | None = None
+    """Times of the belief samples (S,), strictly increasing, [s]; None: `sim_time` (a long
+    run with many observers and goals samples its beliefs more sparsely, to bound the file)."""
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -77,12 +83,18 @@ class Review:
             if isinstance(iteration, bool) or not isinstance(iteration, int | np.integer):
                 raise ValueError(f"Review.snapshots: key {iteration!r}: expected an int iteration")
             _finite(path, f"snapshots[{iteration}]", (None, 2))
+        n_beliefs = n_steps
+        if self.belief_time is not None:
+            bt = _finite(self.belief_time, "belief_time", (None,))
+            if bt.size and np.any(np.diff(bt) <= 0):
+                raise ValueError("Review.belief_time: expected strictly increasing times [s]")
+            n_beliefs = bt.shape[0]
         names = [o.name for o in sc.observers]
         for name, belief in self.beliefs.items():
             if name not in names:
                 raise ValueError(f"Review.beliefs: unknown observer {name!r} "
                                  f"(observers: {', '.join(names)})")
-            _finite(belief, f"beliefs[{name!r}]", (n_steps, len(sc.goals)))
+            _finite(belief, f"beliefs[{name!r}]", (n_beliefs, len(sc.goals)))
 
 
 def check_enabled() -> None:
@@ -101,43 +113,38 @@ def check_enabled() -> None:
         raise OutputError(f"{reason}; unset it to write recording.rrd")
 
 
-def write_recording(path: Path, review: Review, *, application_id: str = "dubious-sim",
-                    recording_id: str | None = None) -> None:
-    """Write the review of one run to a Rerun .rrd file, atomically.
+def rrd_bytes(review: Review, *, application_id: str = "dubious-sim",
+              recording_id: str | None = None) -> bytes:
+    """The review of one run as the bytes of a Rerun .rrd file (written by `outputs`).
 
     The file holds one recording (application `application_id`) and its default blueprint: the
     map (`world/**`) on the left, one belief plot per observer (`belief/<observer>`) and the
-    tracking error on the right. Every sample is kept (no downsampling) except the robot's
+    tracking error on the right. Every sample given is kept except the robot's
     trail, drawn with segments at `TRAIL_RATE_HZ`. No wall-clock `log_time` or `log_tick` is
-    recorded, so two writes of the same review hold the same data. Coordinates are logged as
-    they are; a static mirror transform on `world` makes y point up in Rerun's 2-D view (which
-    draws y downwards).
+    recorded, so two recordings of the same review hold the same data. Coordinates are logged
+    as they are; a static mirror transform on `world` makes y point up in Rerun's 2-D view
+    (which draws y downwards).
 
-    The recording is made in memory and written by this function, not by Rerun's file sink
-    (whose writer thread fails with its own log lines, or hangs, when the disk fills up).
+    The recording is made in memory, never with Rerun's file sink (whose writer thread fails
+    with its own log lines, or hangs, when the disk fills up).
 
     Args:
-        path: the .rrd to write; a temporary file in the same folder is renamed onto it.
         review: what to record.
         application_id: Rerun application id; recordings of one id share blueprints in a viewer.
         recording_id: Rerun recording id; by default derived from the scenario name alone, so
             that rewriting a run replaces it in a viewer instead of adding a copy.
 
     Raises:
-        OutputError: the file cannot be written (no folder, disk full, ...), or Rerun is
-            disabled (`RERUN=off`); nothing is left behind, an existing file is kept whole.
+        OutputError: Rerun is disabled (`RERUN=off`).
     """
-    path = Path(path)
     reason = _disabled()
     if reason is not None:
-        raise OutputError(f"{path}: cannot write the recording: {reason}; unset it")
+        raise OutputError(f"cannot make the recording: {reason}; unset it")
     if recording_id is None:
         recording_id = str(uuid.uuid5(uuid.NAMESPACE_URL, f"dubious-sim/{review.scenario.name}"))
-    if not path.parent.is_dir():
-        raise OutputError(f"{path}: cannot write the recording: no folder {path.parent}")
     rec = rr.RecordingStream(application_id, recording_id=recording_id, send_properties=False)
     if not rr.is_enabled(rec):  # disabled some other way than RERUN: calls would be ignored
-        raise OutputError(f"{path}: cannot write the recording: Rerun is disabled")
+        raise OutputError("cannot make the recording: Rerun is disabled")
     try:
         rec.set_log_time_enabled(False)
         rec.set_log_tick_enabled(False)
@@ -150,10 +157,9 @@ def write_recording(path: Path, review: Review, *, application_id: str = "dubiou
         rec.send_recording_name(review.scenario.name)
         _log_map(rec, review)
         _log_run(rec, review)
-        data = memory.drain_as_bytes()  # flushes the stream first
+        return bytes(memory.drain_as_bytes())  # flushes the stream first
     finally:
         rec.disconnect()
-    _write_atomic(path, data)
 
 
 def _disabled() -> str | None:
@@ -162,20 +168,6 @@ def _disabled() -> str | None:
     if value is None or value.lower() not in _RERUN_OFF:
         return None
     return f"Rerun is disabled ({RERUN_ENV}={value} in the environment)"
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Write `data` to a temporary file next to `path`, then rename it onto `path`."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as file:
-            file.write(data)
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot write the recording: {exc.strerror or exc}") from None
-    finally:
-        with contextlib.suppress(OSError):
-            tmp.unlink(missing_ok=True)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -328,6 +320,8 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
         rec.send_columns("world/robot/trail", [rr.TimeColumn(SIM_TIME, duration=t[keep[1:]])],
                          rr.LineStrips2D.columns(strips=segments), strict=True)
     colors = goal_colors(sc)
+    belief_times = times if review.belief_time is None else [
+        rr.TimeColumn(SIM_TIME, duration=np.asarray(review.belief_time, dtype=float))]
     for obs in sc.observers:
         if obs.name not in review.beliefs:
             continue
@@ -336,7 +330,8 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
             entity = f"belief/{_part(obs.name)}/{_part(goal.name)}"
             rec.log(entity, rr.SeriesLines(colors=[colors[i]], names=[goal_labels(sc)[i]],
                                            widths=[2.0]), static=True, strict=True)
-            rec.send_columns(entity, times, rr.Scalars.columns(scalars=belief[:, i]), strict=True)
+            rec.send_columns(entity, belief_times, rr.Scalars.columns(scalars=belief[:, i]),
+                             strict=True)
     rec.log("tracking/error", rr.SeriesLines(colors=[(200, 60, 0)], names=["tracking error [m]"],
                                              widths=[1.5]), static=True, strict=True)
     rec.send_columns("tracking/error", times,
