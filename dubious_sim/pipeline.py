@@ -341,7 +341,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             # Imported after the planner process forked (no engine threads get forked), while
             # it plans on the other core; a Ctrl-C meanwhile stops the command right after.
             with background.interrupts_deferred():
-                from dubious_sim.execution import timing, tracking
+                from dubious_sim.execution import execute, timing, tracking
                 from dubious_sim.review import figures, recording
 
             recording.check_enabled()  # before the work, not after it
@@ -351,13 +351,9 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             found = helper.plan()
             used = planner.as_planned(s, found)
 
-            _report(progress, "timing with ruckig")
-            trajectory = timing.time_parameterize(found.waypoints, s.robot)
-            tracking.check_duration(trajectory.duration,
-                                    limit=timing.binding_limit(found.waypoints, s.robot)[0])
-            _report(progress, "simulating in MuJoCo")
-            model = tracking.build_model(s)
-            log = tracking.track(model, trajectory)
+            _report(progress, "timing with ruckig and simulating in MuJoCo")
+            done = execute.execute(used, found.waypoints)
+            trajectory, log, summary = done.trajectory, done.log, done.summary
             # At most MAX_REVIEW_VALUES observer x goal x step values: bounded memory.
             steps = review_steps(len(log.time), len(s.observers), len(s.goals))
             live_beliefs = scores.live_evaluation(
@@ -368,8 +364,6 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
             outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
             outputs.write_atomic(work / "trajectory.csv", outputs.trajectory_csv(log))
-            summary = tracking.tracking_summary(log, trajectory, found.waypoints, model=model,
-                                                scenario=s)
             outputs.write_atomic(work / "tracking.json", outputs.tracking_json(summary))
             _report(progress, "waiting for the baselines")
             baselines = helper.baselines()

@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 from dubious_sim import pipeline
-from dubious_sim.execution import timing, tracking
+from dubious_sim.execution import execute
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner
 
@@ -42,13 +42,13 @@ def main() -> None:
         legibility = ", ".join(f"{o.name} {e.scores.legibility[i]:.3f}"
                                for i, o in enumerate(s.observers))
         print(f"{label:9s} J = {float(e.objective):.3f}  legibility: {legibility}")
-    trajectory = timing.time_parameterize(plan.waypoints, s.robot)
-    log = tracking.track(tracking.build_model(s), trajectory)
-    summary = tracking.tracking_summary(log, trajectory, plan.waypoints)
+    done = execute.execute(s, plan.waypoints)  # ruckig, MuJoCo, the executed objectives
+    summary = done.summary
     # The same record as the job's, but for the wall-clock time of the simulation.
     assert dataclasses.replace(summary, sim_wall_s=result.tracking.sim_wall_s) == result.tracking
-    print(f"timed in {trajectory.duration:.2f} s; tracked with max error "
-          f"{summary.max_error_m * 1e3:.3f} mm (as tracking.json says)")
+    print(f"timed in {done.trajectory.duration:.2f} s; tracked with max error "
+          f"{summary.max_error_m * 1e3:.3f} mm; executed J = {summary.executed_objective:.3f} "
+          "(as tracking.json says)")
 
 
 if __name__ == "__main__":

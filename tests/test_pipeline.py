@@ -56,7 +56,8 @@ def test_progress_reaches_the_callback_in_this_process_in_order(ran):
     stages = [e.stage for e in events]
     stomp = "STOMP on fig3a (a helper process; the baselines follow)"
     firsts = list(dict.fromkeys(stages))
-    assert firsts == [stomp, "timing with ruckig", "simulating in MuJoCo", "writing results",
+    assert firsts == [stomp, "timing with ruckig and simulating in MuJoCo",
+                      "writing results",
                       "waiting for the baselines", "recording"]
     counted = [e for e in events if e.stage == stomp and e.total]
     assert [e.done for e in counted] == list(range(4, 201, 4))  # every 2 %, the last included

@@ -28,10 +28,13 @@ from mujoco import rollout
 
 from dubious_sim.errors import InputError, SimulationError
 from dubious_sim.execution.timing import TimedTrajectory, max_deviation_from_polyline
+from dubious_sim.observers.objectives import Objectives
 from dubious_sim.observers.visibility import is_box
 from dubious_sim.world import free_space
 from dubious_sim.world.scenario import Scenario, Sensor
 
+Model = mujoco.MjModel
+"""The simulation scene, for modules that hold one without importing MuJoCo."""
 AXES = ("x", "y")
 """Joint names of the point robot, in column order."""
 SERVOS = ("x_servo", "y_servo")
@@ -464,11 +467,16 @@ class TrackingSummary:
     min_clearance_m: float | None = None
     """Smallest executed distance to an obstacle minus the robot's radius, [m]; None without
     obstacles."""
+    executed_objective: float | None = None
+    """J of the executed trajectory at N uniform times (docs/method.md section 11)."""
+    executed_objectives: dict[str, float | None] | None = None
+    """{J, J_decoy, J_ambiguous} of the executed trajectory."""
 
 
 def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory, waypoints: np.ndarray, *,
                      model: mujoco.MjModel | None = None,
-                     scenario: Scenario | None = None) -> TrackingSummary:
+                     scenario: Scenario | None = None,
+                     executed: Objectives | None = None) -> TrackingSummary:
     """The tracking.json record (docs/formats.md section 4).
 
     Errors come from the log; the deviation (distance of the reference to the waypoint
@@ -494,4 +502,6 @@ def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory, waypoints: n
         peak_jerk=axes(jerk), sim_wall_s=log.wall_time,
         contacts=0 if model is None or scenario is None else contact_steps(model, scenario,
                                                                            log.executed),
-        min_clearance_m=None if scenario is None else min_clearance(scenario, log.executed))
+        min_clearance_m=None if scenario is None else min_clearance(scenario, log.executed),
+        executed_objective=None if executed is None else float(executed.J),
+        executed_objectives=None if executed is None else executed.to_json())

@@ -1,0 +1,62 @@
+"""A plan carried out: timed by ruckig, tracked in MuJoCo, and scored as observers saw it.
+
+One plain function for every caller that executes a path (`run`, sweeps, the closed loop's
+open-loop reference), so the tracking summary and the executed objectives (docs/method.md
+section 11) are computed one way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dubious_sim.execution import timing, tracking
+from dubious_sim.execution.timing import TimedTrajectory
+from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
+from dubious_sim.observers import scores
+from dubious_sim.observers.scores import Evaluation
+from dubious_sim.world.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class Execution:
+    """What happened when the robot carried out a path."""
+
+    trajectory: TimedTrajectory
+    """The ruckig reference through the waypoints."""
+    log: TrackingLog
+    """The simulation, sampled at MuJoCo's timestep."""
+    summary: TrackingSummary
+    """tracking.json's record, the executed objectives included."""
+    executed: Evaluation
+    """The executed trajectory at N uniform times, scored like waypoints (docs/method.md
+    section 11): what an observer watching the robot gets."""
+
+
+def execute(scenario: Scenario, waypoints: np.ndarray, *,
+            model: tracking.Model | None = None) -> Execution:
+    """Time `waypoints` (N, 2) [m] with ruckig, track them in MuJoCo and score the result.
+
+    Args:
+        scenario: the world (limits, obstacles) and observers.
+        waypoints: the plan, shape (N, 2), [m].
+        model: the scene from `tracking.build_model(scenario)`, if already built.
+
+    Raises:
+        InputError: the trajectory would last longer than the simulation cap (naming the
+            robot limit that binds).
+        TimingError, SimulationError: ruckig or MuJoCo failed.
+    """
+    waypoints = np.asarray(waypoints, dtype=float)
+    trajectory = timing.time_parameterize(waypoints, scenario.robot)
+    tracking.check_duration(trajectory.duration,
+                            limit=timing.binding_limit(waypoints, scenario.robot)[0])
+    if model is None:
+        model = tracking.build_model(scenario)
+    log = tracking.track(model, trajectory)
+    executed = scores.executed_evaluation(scenario, log.time, log.executed,
+                                          n_waypoints=len(waypoints))
+    summary = tracking.tracking_summary(log, trajectory, waypoints, model=model,
+                                        scenario=scenario, executed=executed.objectives)
+    return Execution(trajectory=trajectory, log=log, summary=summary, executed=executed)
