@@ -202,18 +202,19 @@ def planner_problem(name: str, value: object) -> str | None:
         low, high = _INTEGER_RULES[name]
         if isinstance(value, bool) or not isinstance(value, Integral):
             return "expected an integer"
-        if value < low:
+        if int(value) < low:
             return f"must be >= {low}"
-        if value > high:
+        if int(value) > high:
             return f"must be <= {high} (hard cap)"
         return None
     if name in _NUMBER_RULES:
         if isinstance(value, bool) or not isinstance(value, Real):
             return "expected a number"
-        if not math.isfinite(value):
+        number = float(value)
+        if not math.isfinite(number):
             return "expected a finite number"
         bound, strict = _NUMBER_RULES[name]
-        if value > bound or (not strict and value == bound):
+        if number > bound or (not strict and number == bound):
             return None
         return f"must be {'>' if strict else '>='} {bound}"
     if name in _CHOICE_RULES:
