@@ -210,7 +210,10 @@ def planner_problem(name: str, value: object) -> str | None:
     if name in _NUMBER_RULES:
         if isinstance(value, bool) or not isinstance(value, Real):
             return "expected a number"
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an int past float range
+            return "expected a finite number"
         if not math.isfinite(number):
             return "expected a finite number"
         bound, strict = _NUMBER_RULES[name]
