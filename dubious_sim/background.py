@@ -21,8 +21,9 @@ if TYPE_CHECKING:  # the planner is imported where it is used: `cli` imports thi
     from dubious_sim.world.scenario import Scenario
 
 
-def _die_with_parent() -> None:
-    """In the forked planner: end when the parent ends, even by SIGKILL; leave Ctrl-C to it."""
+def die_with_parent() -> None:
+    """In a forked helper (the planner, a sweep's worker): end when the parent ends, even by
+    SIGKILL; leave Ctrl-C to it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:  # Linux: PR_SET_PDEATHSIG = 1
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)
@@ -35,7 +36,7 @@ def _die_with_parent() -> None:
 def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any) -> None:
     """The helper process: the DUBIOUS plan first, then the baselines, each sent when done;
     before the plan, its progress every `every` iterations (0: none)."""
-    _die_with_parent()
+    die_with_parent()
     from dubious_sim.planning import planner
 
     def report(log: stomp.IterLog) -> None:

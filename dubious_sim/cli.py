@@ -18,6 +18,11 @@ if TYPE_CHECKING:
     from dubious_sim import pipeline
 
 DEFAULT_SCENARIO = "fig4-decoy"
+# The choices and caps of `generate` and `sweep`, as experiments/generate.py and
+# experiments/sweep.py define them (tests/test_cli.py holds the two together): importing
+# those modules here would load numba and slow `--help` down.
+BACKENDS = ("serial", "process", "ray")
+MAX_COUNT, MAX_GOALS, MAX_OBSERVERS, MAX_OBSTACLES = 10_000, 12, 16, 12
 
 
 class _Parser(argparse.ArgumentParser):
@@ -103,6 +108,46 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    p = sub.add_parser("generate", help="write a suite of random, valid scenario files "
+                       "(docs/method.md section 14)")
+    p.add_argument("out", type=Path, metavar="DIR",
+                   help="folder to create, one <name>.toml per scenario; refused if it exists")
+    p.add_argument("--count", type=_count(1, MAX_COUNT, "number of scenarios"), required=True,
+                   help="number of scenarios")
+    p.add_argument("--seed", type=seed, default=0,
+                   help="seed of the suite (default 0): the same seed gives the same files")
+    p.add_argument("--goals", type=_count(2, MAX_GOALS, "number of goals"), default=3,
+                   help=f"goals per scenario (default 3, at most {MAX_GOALS})")
+    p.add_argument("--observers", type=_count(1, MAX_OBSERVERS, "number of observers"),
+                   default=2, help=f"observers per scenario (default 2, at most "
+                   f"{MAX_OBSERVERS}); with two or more, of both signs")
+    p.add_argument("--obstacles", type=_count(0, MAX_OBSTACLES, "number of obstacles"),
+                   default=0, help=f"box obstacles per scenario (default 0, at most "
+                   f"{MAX_OBSTACLES})")
+    p.add_argument("--sensors", action="store_true",
+                   help="field-of-view sensors (occluded by obstacles) instead of box regions")
+    p.add_argument("--force", action="store_true", help="replace an existing DIR folder")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = sub.add_parser("sweep", help="run a grid of jobs over scenarios: results.csv, "
+                       "summary.md, summary.png (docs/formats.md section 8)")
+    p.add_argument("sweep", type=Path, metavar="SWEEP.toml", help="the sweep file")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="the sweep folder; refused if it exists, unless --resume")
+    p.add_argument("--backend", type=_choice(BACKENDS), default="serial",
+                   metavar="{" + ",".join(BACKENDS) + "}",
+                   help="where jobs run: here one by one (default), in local processes, or "
+                   "on Ray (pip install 'dubious-sim[ray]')")
+    p.add_argument("--workers", type=_count(1, 100_000, "number of workers"), default=None,
+                   help="at most this many jobs at once (process, ray; default every CPU)")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="the Ray cluster to join, e.g. auto or HOST:6379 (default: start a "
+                   "local Ray instance)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the sweep in DIR: jobs already finished there are not run "
+                   "again")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
     p = sub.add_parser("bench", help="time the planner on the paper's settings")
     p.add_argument("--repeats", type=_count(1, 1000, "number of repeats"), default=None,
                    help="timed repeats (default 7; not with --scale)")
@@ -161,6 +206,8 @@ class ProgressBar:
             filled = self.WIDTH * event.done // event.total
             line = (f"[{'#' * filled}{'.' * (self.WIDTH - filled)}] {event.done}/{event.total} "
                     f"{event.stage}")
+        if event.eta_s is not None:
+            line += f", ETA {_duration(event.eta_s)}"
         print(f"\r\033[K{line}", end="", file=sys.stderr, flush=True)
         self.drawn = True
 
@@ -169,6 +216,16 @@ class ProgressBar:
         if self.enabled and self.drawn:
             print("\r\033[K", end="", file=sys.stderr, flush=True)
             self.drawn = False
+
+
+def _duration(seconds: float) -> str:
+    """A duration for the progress line: 42 s, 3 min 05 s, 2 h 07 min."""
+    seconds = max(0, round(seconds))
+    if seconds < 60:
+        return f"{seconds} s"
+    if seconds < 3600:
+        return f"{seconds // 60} min {seconds % 60:02d} s"
+    return f"{seconds // 3600} h {seconds // 60 % 60:02d} min"
 
 
 def _count_of(n: int, noun: str) -> str:
@@ -272,6 +329,39 @@ def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     return 0
 
 
+def _generate(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    options = pipeline.GenerateOptions(
+        count=args.count, seed=args.seed, goals=args.goals, observers=args.observers,
+        obstacles=args.obstacles, sensors=args.sensors, force=args.force)
+    result = pipeline.generate(args.out, options, progress=bar)
+    bar.close()
+    print(f"{result.out}/: {_count_of(len(result.files), 'scenario')} "
+          f"({result.files[0].name} ... {result.files[-1].name}), seed {args.seed}")
+    return 0
+
+
+def _sweep(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    options = pipeline.SweepOptions(out=args.out, backend=args.backend, workers=args.workers,
+                                    address=args.address, resume=args.resume)
+    result = pipeline.sweep(args.sweep, options, progress=bar)
+    bar.close()
+    jobs = len(result.records)
+    reused = f", {jobs - result.ran} already done" if jobs != result.ran else ""
+    print(f"{result.out}/: {_count_of(jobs, 'job')} ({result.ran} run{reused}), "
+          f"{result.failed} failed; {' '.join(p.name for p in result.files)}")
+    if result.failed:
+        first = next(r for r in result.records if r["status"] != "ok")
+        print(one_line(f"  first failure: {first['source']} {first['overrides']}: "
+                       f"{first['error']}"))
+    return 0
+
+
 def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
@@ -282,7 +372,8 @@ def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
 
 
 COMMANDS = {"scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
-            "plan": _plan, "run": _run, "reproduce": _reproduce, "bench": _bench}
+            "plan": _plan, "run": _run, "reproduce": _reproduce, "generate": _generate,
+            "sweep": _sweep, "bench": _bench}
 """What each command does: parse, call `pipeline`, print."""
 
 

@@ -10,7 +10,9 @@ Typed options in, typed results out, progress through a callback; nothing is pri
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +22,8 @@ import numpy as np
 
 from dubious_sim import background, folders, outputs
 from dubious_sim.errors import InputError
-from dubious_sim.experiments import reproduction
+from dubious_sim.experiments import generate as generation
+from dubious_sim.experiments import reproduction, sweep_file, sweep_folder, sweep_summary
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner, stomp
 from dubious_sim.world import scenario_file
@@ -41,6 +44,8 @@ class Progress:
     """Steps of this stage done so far (STOMP iterations, scenarios)."""
     total: int = 0
     """Steps in this stage; 0 when the stage is not counted."""
+    eta_s: float | None = None
+    """Estimated time to the end of the stage, [s]; None when not estimated."""
 
 
 ProgressCallback = Callable[[Progress], None]
@@ -105,6 +110,55 @@ class ReproduceOptions:
     """Output folder, refused if it exists, unless `force`."""
     force: bool = False
     """Replace `out` if it is a result folder this tool wrote and nobody has changed since."""
+
+
+@dataclass(frozen=True)
+class GenerateOptions:
+    """Options of `generate` (docs/method.md section 14)."""
+
+    count: int
+    """Number of scenarios."""
+    seed: int = 0
+    """Seed of the suite: the same seed gives the same files."""
+    goals: int = 3
+    """Goals per scenario."""
+    observers: int = 2
+    """Observers per scenario."""
+    obstacles: int = 0
+    """Box obstacles per scenario."""
+    sensors: bool = False
+    """Field-of-view sensors instead of box regions."""
+    force: bool = False
+    """Replace `out` if it is a result folder this tool wrote and nobody has changed since."""
+
+    def __post_init__(self) -> None:
+        for name in generation.LIMITS:
+            problem = generation.setting_problem(name, getattr(self, name))
+            if problem is not None:
+                raise InputError(f"GenerateOptions.{name} = {getattr(self, name)!r}: {problem}")
+
+
+@dataclass(frozen=True)
+class SweepOptions:
+    """Options of `sweep` (docs/method.md section 14)."""
+
+    out: str | Path
+    """The sweep folder: refused if it exists, unless `resume`."""
+    backend: str = "serial"
+    """"serial", "process" or "ray"."""
+    workers: int | None = None
+    """At most this many jobs at once (process, ray); None: every CPU."""
+    address: str | None = None
+    """The Ray cluster to join (ray only); None starts a local instance."""
+    resume: bool = False
+    """Continue the sweep in `out`: the jobs whose records it holds are not run again."""
+
+    def __post_init__(self) -> None:
+        from dubious_sim.experiments import sweep  # names and rules only: Ray loads later
+
+        if self.backend not in sweep.BACKENDS:
+            raise InputError(f"SweepOptions.backend = {self.backend!r}: expected one of "
+                             f"{', '.join(sweep.BACKENDS)}")
 
 
 @dataclass(frozen=True)
@@ -179,6 +233,36 @@ class ReproduceResult:
     """The output folder, as given."""
     files: tuple[Path, ...]
     """The files written, inside `out`."""
+
+
+@dataclass(frozen=True)
+class GenerateResult:
+    """What `generate` made."""
+
+    scenarios: tuple[generation.GeneratedScenario, ...]
+    """The scenarios, in order."""
+    out: Path
+    """The output folder, as given."""
+    files: tuple[Path, ...]
+    """The scenario files written, inside `out`, one per scenario."""
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """What `sweep` made."""
+
+    sweep: sweep_file.Sweep
+    """The sweep file, checked, and its jobs."""
+    records: tuple[dict, ...]
+    """Every job's record, in job order (docs/formats.md section 8)."""
+    ran: int
+    """Jobs run by this call (the others' records were in the folder already)."""
+    failed: int
+    """Jobs whose record says "failed"."""
+    out: Path
+    """The sweep folder, as given."""
+    files: tuple[Path, ...]
+    """results.csv, summary.md and summary.png, inside `out`."""
 
 
 def load(source: str | Path | Scenario, options: PlanOptions | None = None) -> Scenario:
@@ -426,6 +510,81 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
             snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})"))
     return ReproduceResult(experiments=experiments, claims=found, world=world,
                            world_claims=world_found, out=out, files=tuple(written))
+
+
+def generate(out: str | Path, options: GenerateOptions, *,
+             progress: ProgressCallback | None = None) -> GenerateResult:
+    """Write a suite of generated scenarios into a new folder, one TOML file each
+    (docs/method.md section 14): the same files for the same options."""
+    settings = generation.SuiteSettings(
+        count=options.count, seed=options.seed, goals=options.goals,
+        observers=options.observers, obstacles=options.obstacles, sensors=options.sensors)
+    out = Path(out)
+    made = []
+    with folders.output_folder(out, force=options.force) as work:
+        for index in range(1, settings.count + 1):
+            _report(progress, "generating scenarios", index - 1, settings.count)
+            found = generation.scenario(settings, index)
+            outputs.write_atomic(work / f"{found.name}.toml", found.text)
+            made.append(found)
+    return GenerateResult(scenarios=tuple(made), out=out,
+                          files=tuple(out / f"{g.name}.toml" for g in made))
+
+
+SWEEP_FILES = ("results.csv", "summary.md", "summary.png")
+"""What `sweep` writes into its folder once every job is done (beside jobs/ and sweep.json)."""
+
+
+def sweep(source: str | Path, options: SweepOptions, *,
+          progress: ProgressCallback | None = None) -> SweepResult:
+    """Run a sweep file's jobs and write their results (docs/formats.md section 8).
+
+    Everything is checked before any work: the sweep file, every scenario and override, the
+    planning cap of every job, the backend (Ray installed). Each finished job's record is
+    written at once, so a sweep that is killed keeps its finished jobs, and `resume` runs only
+    the others.
+    """
+    from dubious_sim.experiments import sweep as backends
+
+    spec = sweep_file.load(source)
+    label = scenario_file.printable_label(str(source))
+    scenarios = dict(spec.scenarios)
+    for job in spec.jobs:
+        check_work(sweep_file.apply(scenarios[job.source], job.overrides),
+                   f"{label}: {job.source}", baselines=False)
+    backends.check_backend(options.backend, workers=options.workers, address=options.address)
+    folder = sweep_folder.open_folder(options.out, spec, resume=options.resume)
+    done = sweep_folder.finished(folder, spec.jobs) if options.resume else {}
+    pending = [job for job in spec.jobs if job.id not in done]
+    total, stage = len(spec.jobs), f"sweep {spec.path.name}"
+    _report(progress, stage, len(done), total)
+    began = time.perf_counter()
+    ran = 0
+    with contextlib.closing(backends.run(pending, backend=options.backend,
+                                         workers=options.workers,
+                                         address=options.address)) as finished:
+        for record in finished:
+            done[record["id"]] = sweep_folder.write_record(folder, record)
+            ran += 1
+            rate = (time.perf_counter() - began) / ran
+            if progress is not None:
+                progress(Progress(stage, len(done), total, eta_s=rate * (total - len(done))))
+    # The job, not an older record, says where its scenario is now (the id is the same).
+    records = tuple({**done[job.id], "source": job.source} for job in spec.jobs)
+    _report(progress, "writing results.csv, summary.md and summary.png")
+    title = spec.description or f"Sweep {spec.path.name}"
+    outputs.write_atomic(folder / "results.csv", sweep_summary.results_csv(records))
+    outputs.write_atomic(folder / "summary.md",
+                         sweep_summary.summary_markdown(records, title=title))
+    with background.interrupts_deferred():  # matplotlib only where the figure is drawn
+        from dubious_sim.review import figures
+    found = sweep_summary.groups(records)
+    outputs.write_atomic(folder / "summary.png", figures.sweep_figure(
+        {g.label: g.objectives for g in found}, {g.label: g.gains for g in found},
+        title=title))
+    return SweepResult(sweep=spec, records=records, ran=ran,
+                       failed=sum(r["status"] != "ok" for r in records), out=Path(options.out),
+                       files=tuple(Path(options.out) / name for name in SWEEP_FILES))
 
 
 def bench(scenario: str | Path | None = None, *, repeats: int | None = None,

@@ -429,3 +429,62 @@ def _observers_with_beliefs(scenario: Scenario, beliefs: dict[str, np.ndarray],
             raise ValueError(f"beliefs: unknown observer {name!r} (observers: {', '.join(names)})")
         checked_array(belief, f"beliefs[{name!r}]", shape)
     return [o for o in scenario.observers if o.name in beliefs]
+
+
+def sweep_figure(objectives: dict[str, np.ndarray], gains: dict[str, np.ndarray], *,
+                 title: str) -> bytes:
+    """A sweep's summary.png (docs/formats.md section 8): per configuration, the distribution
+    of the objective (left) and of its gain over the straight line on the same scenario
+    (right): a box from the lower to the upper quartile with the median, whiskers to the
+    furthest job within 1.5 box lengths, the mean as a diamond, and every job as a dot.
+
+    Args:
+        objectives: configuration label -> objective per job, shape (n,).
+        gains: configuration label -> objective minus the straight line's, shape (n,).
+        title: the figure's title.
+
+    Returns:
+        The PNG file's bytes.
+    """
+    labels = list(objectives)
+    height = 1.6 + 0.45 * max(len(labels), 1)
+    rng = np.random.default_rng(0)  # the dots' vertical jitter: the same figure every time
+    with matplotlib.rc_context(RC):
+        fig = Figure(figsize=(WIDTH_IN, height), dpi=DPI, layout="constrained")
+        axes = fig.subplots(1, 2, sharey=True)
+        for ax, data, xlabel in ((axes[0], objectives, "objective (higher is better)"),
+                                 (axes[1], gains, "gain over the straight line")):
+            for k, label in enumerate(labels):
+                _draw_distribution(ax, np.asarray(data.get(label, []), dtype=float), k, rng)
+            ax.set_xlabel(xlabel)
+            ax.grid(axis="x", alpha=0.3, lw=0.5)
+        axes[1].axvline(0.0, color="#777777", lw=0.8, ls="--")
+        axes[0].set_yticks(range(len(labels)), [_literal(_short(label)) for label in labels])
+        axes[0].set_ylim(len(labels) - 0.5, -0.5)  # the first configuration on top
+        fig.suptitle(_literal(_short(title, MAX_TITLE_CHARS)), wrap=True)
+        return _png(fig)
+
+
+def _draw_distribution(ax: Axes, values: np.ndarray, y: float,
+                       rng: np.random.Generator) -> None:
+    """One horizontal box plot at height `y` (drawn by hand: matplotlib's own changed its
+    orientation argument between the versions this package supports)."""
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return
+    q1, median, q3 = np.quantile(values, [0.25, 0.5, 0.75])
+    reach = 1.5 * (q3 - q1)
+    low = values[values >= q1 - reach].min()
+    high = values[values <= q3 + reach].max()
+    ax.add_patch(_box(q1, q3, y))
+    ax.plot([median, median], [y - 0.25, y + 0.25], color="black", lw=1.5, zorder=4)
+    ax.plot([low, q1], [y, y], color="black", lw=0.8, zorder=2)
+    ax.plot([q3, high], [y, y], color="black", lw=0.8, zorder=2)
+    ax.scatter(values, y + rng.uniform(-0.18, 0.18, values.size), s=6, alpha=0.5,
+               color="#33557f", lw=0, zorder=3)
+    ax.scatter([values.mean()], [y], marker="D", s=18, color="black", zorder=5)
+
+
+def _box(q1: float, q3: float, y: float) -> Polygon:
+    return Polygon([(q1, y - 0.25), (q3, y - 0.25), (q3, y + 0.25), (q1, y + 0.25)],
+                   closed=True, facecolor="#dde8f4", edgecolor="black", lw=0.8, zorder=1)

@@ -1,0 +1,226 @@
+"""Running a sweep's jobs: one job (`run_job`), and the backends that run many, one by one,
+in local processes or as Ray tasks (docs/method.md section 14); the only Ray import.
+
+`run_job` plans a job (and simulates it when the sweep asks), scores it and returns its
+record; it depends on nothing but the job, so a job gives the same record on every backend,
+worker count and order.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import contextlib
+import dataclasses
+import multiprocessing
+import os
+import time
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+from dubious_sim import background
+from dubious_sim.errors import DubiousError, InputError
+from dubious_sim.experiments.sweep_file import JOB_FORMAT, Job, scenario_of
+from dubious_sim.world.scenario import Scenario
+
+BACKENDS = ("serial", "process", "ray")
+"""Where jobs run: one after the other here, in local worker processes, or as Ray tasks."""
+INSTALL_RAY = "pip install 'dubious-sim[ray]'"
+"""How to get Ray, for the message when it is missing."""
+
+
+# --- one job ----------------------------------------------------------------------------------
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Plan the job (and simulate it if asked), score it: its record (docs/formats.md
+    section 8). A `DubiousError` (a scenario the planner cannot serve, a trajectory past the
+    simulation cap, ruckig or MuJoCo failing) gives a record with status "failed" and the
+    message; anything else propagates.
+    """
+    from dubious_sim.observers import metrics, scores
+    from dubious_sim.planning import planner
+
+    began = time.perf_counter()
+    s = scenario_of(job)
+    record: dict[str, Any] = {
+        "format": JOB_FORMAT, "id": job.id, "scenario": job.scenario, "source": job.source,
+        "overrides": dict(job.overrides), "simulate": job.simulate,
+        "method": s.planner.method, "strategy": s.strategy, "seed": s.planner.seed,
+        "true_goal": s.true_goal,
+        "settings": dataclasses.asdict(s.planner), "status": "ok", "error": None,
+        "strategy_used": None, "decoy_goal": None, "objective": None,
+        "straight_objective": None, "metrics": None, "executed": None, "waypoints": None}
+    try:
+        found = planner.plan(s)
+        used = planner.as_planned(s, found)
+        evaluation = scores.evaluate(used, found.waypoints)
+        label = "shortest" if s.obstacles else "straight"
+        straight = planner.baseline(s, label)
+        assert straight is not None
+        objective = _objective(evaluation.objectives, s.strategy)
+        record.update(
+            strategy_used=found.strategy, decoy_goal=found.decoy_goal, objective=objective,
+            straight_objective=_objective(
+                scores.evaluate(used, straight.waypoints).objectives, s.strategy),
+            metrics=metrics.path_metrics(used, evaluation).to_json(),
+            waypoints=found.waypoints.tolist())
+        if job.simulate:
+            record["executed"] = _executed(used, found.waypoints, s.strategy)
+    except DubiousError as exc:
+        record.update(status="failed", error=" ".join(str(exc).split()))
+    record["elapsed_s"] = time.perf_counter() - began
+    return record
+
+
+def _objective(objectives: Any, strategy: str) -> float | None:
+    """The objective a plan of `strategy` is judged by (docs/method.md section 4); None when
+    undefined (J_decoy without a decoy goal)."""
+    try:
+        return float(objectives.of_strategy(strategy))
+    except ValueError:
+        return None
+
+
+def _executed(s: Scenario, waypoints: Any, strategy: str) -> dict[str, Any]:
+    """The executed objectives and the tracking figures of a simulated plan."""
+    from dubious_sim.execution import execute  # ruckig and MuJoCo: only when simulating
+
+    done = execute.execute(s, waypoints)
+    summary = done.summary
+    return {"objective": _objective(done.executed.objectives, strategy),
+            "objectives": done.executed.objectives.to_json(),
+            "duration_s": summary.duration_s, "max_error_m": summary.max_error_m,
+            "contacts": summary.contacts, "min_clearance_m": summary.min_clearance_m}
+
+
+# --- backends ---------------------------------------------------------------------------------
+
+
+def check_backend(backend: str, *, workers: int | None = None,
+                  address: str | None = None) -> None:
+    """Refuse, before any work, a backend that cannot run: an unknown name, options that do
+    not apply to it, or Ray not installed.
+
+    Raises:
+        InputError: one line saying what to change (for Ray: how to install it).
+    """
+    if backend not in BACKENDS:
+        raise InputError(f"backend = {backend!r}: expected one of {', '.join(BACKENDS)}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise InputError(f"workers = {workers!r}: expected an integer >= 1")
+    if backend == "serial" and workers not in (None, 1):
+        raise InputError("--workers applies to the process and ray backends; the serial "
+                         "backend runs one job at a time")
+    if address is not None and backend != "ray":
+        raise InputError("--address applies only to --backend ray (the Ray cluster to join)")
+    if backend == "ray":
+        _ray_module()
+
+
+def _ray_module() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise InputError(f"--backend ray: Ray is not installed; install it with "
+                         f"{INSTALL_RAY}") from None
+    return ray
+
+
+def run(jobs: Sequence[Job], *, backend: str = "serial", workers: int | None = None,
+        address: str | None = None) -> Iterator[dict[str, Any]]:
+    """Run jobs on a backend; yields each job's record as it finishes (in any order).
+
+    Close the iterator (`contextlib.closing`) to stop early: the running jobs are then
+    cancelled and their workers ended.
+
+    Args:
+        jobs: the jobs to run.
+        backend: "serial", "process" or "ray".
+        workers: at most this many jobs at once (process: worker processes, default every
+            CPU; ray: the local instance's CPUs, or the tasks in flight on a cluster).
+        address: the Ray cluster to join ("auto", "HOST:PORT", "ray://HOST:PORT"); None
+            starts a local instance.
+
+    Raises:
+        InputError: as `check_backend`, or a Ray cluster that cannot be reached.
+    """
+    check_backend(backend, workers=workers, address=address)
+    if not jobs:
+        return iter(())
+    if backend == "serial":
+        return (run_job(job) for job in jobs)
+    if backend == "process":
+        return _processes(jobs, workers)
+    return _ray_tasks(jobs, workers, address)
+
+
+def default_workers() -> int:
+    """The CPUs this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def _processes(jobs: Sequence[Job], workers: int | None) -> Iterator[dict[str, Any]]:
+    """Local worker processes (concurrent.futures), forked where possible: they start with
+    the modules this process has loaded, and die with it (even on SIGKILL)."""
+    try:
+        context = multiprocessing.get_context("fork")
+    except ValueError:
+        context = multiprocessing.get_context("spawn")
+    count = min(workers or default_workers(), len(jobs))
+    with background.interrupts_deferred():  # a Ctrl-C while forking lands after it
+        pool = concurrent.futures.ProcessPoolExecutor(
+            count, mp_context=context, initializer=background.die_with_parent)
+    try:
+        futures = [pool.submit(run_job, job) for job in jobs]
+        for future in concurrent.futures.as_completed(futures):
+            yield future.result()
+    finally:
+        # Python 3.11's pool has no public way to end running workers; shutdown alone would
+        # wait for every running job.
+        for process in list(getattr(pool, "_processes", {}).values()):
+            with contextlib.suppress(OSError):
+                process.kill()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _ray_tasks(jobs: Sequence[Job], workers: int | None,
+               address: str | None) -> Iterator[dict[str, Any]]:
+    """One Ray task per job; records streamed back with `ray.wait` as tasks finish. A local
+    instance is started (and shut down afterwards) unless `address` names a cluster."""
+    ray = _ray_module()
+    started = not ray.is_initialized()
+    if started:
+        options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                                   "logging_level": "ERROR"}
+        if address is None and workers is not None:
+            options["num_cpus"] = workers
+        try:
+            ray.init(address=address, **options)
+        except (ConnectionError, RuntimeError, ValueError) as exc:
+            raise InputError(f"--address {address}: cannot start or reach Ray: "
+                             f"{' '.join(str(exc).split())}") from None
+    task = ray.remote(num_cpus=1, max_retries=0)(run_job)
+    cpus = int(ray.cluster_resources().get("CPU", 1))
+    window = max(1, workers or cpus) if address is not None else 2 * max(cpus, 1)
+    waiting = list(jobs)[::-1]
+    pending: list[Any] = []
+    try:
+        while waiting or pending:
+            while waiting and len(pending) < window:
+                pending.append(task.remote(waiting.pop()))
+            ready, pending = ray.wait(pending, num_returns=1)
+            for ref in ready:
+                try:
+                    yield ray.get(ref)
+                except ray.exceptions.RayTaskError as exc:
+                    raise exc.as_instanceof_cause() from None  # the job's own exception
+    finally:
+        for ref in pending:
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
