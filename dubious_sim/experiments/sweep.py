@@ -131,8 +131,9 @@ def run(jobs: Sequence[Job], *, backend: str = "serial", workers: int | None = N
         address: str | None = None) -> Iterator[dict[str, Any]]:
     """Run jobs on a backend; yields each job's record as it finishes (in any order).
 
-    Close the iterator (`contextlib.closing`) to stop early: the running jobs are then
-    cancelled and their workers ended.
+    A generator: nothing runs before the first record is asked for. Close it
+    (`contextlib.closing`) to stop early: the running jobs are then cancelled and their
+    workers ended.
 
     Args:
         jobs: the jobs to run.
@@ -147,12 +148,14 @@ def run(jobs: Sequence[Job], *, backend: str = "serial", workers: int | None = N
     """
     check_backend(backend, workers=workers, address=address)
     if not jobs:
-        return iter(())
+        return
     if backend == "serial":
-        return (run_job(job) for job in jobs)
-    if backend == "process":
-        return _processes(jobs, workers)
-    return _ray_tasks(jobs, workers, address)
+        for job in jobs:
+            yield run_job(job)
+    elif backend == "process":
+        yield from _processes(jobs, workers)
+    else:
+        yield from _ray_tasks(jobs, workers, address)
 
 
 def default_workers() -> int:

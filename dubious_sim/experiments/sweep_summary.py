@@ -40,10 +40,19 @@ EXECUTED_COLUMNS = ("executed_objective", "executed_J", "executed_J_decoy",
 """Columns of a sweep that simulates."""
 
 
-def configuration(record: dict[str, Any]) -> str:
-    """A record's configuration: its overrides but the seed, e.g. "method=direct"."""
-    parts = [f"{k}={_text(v)}" for k, v in record["overrides"].items() if k != "seed"]
+def configuration(record: dict[str, Any], varying: Sequence[str] | None = None) -> str:
+    """A record's configuration: its overrides but the seed, e.g. "method=direct"; only the
+    keys in `varying` (those with more than one value in the sweep) when given."""
+    parts = [f"{k}={_text(v)}" for k, v in record["overrides"].items()
+             if k != "seed" and (varying is None or k in varying)]
     return ", ".join(parts) if parts else "all jobs"
+
+
+def varying_keys(records: Sequence[dict[str, Any]]) -> list[str]:
+    """The override keys that take more than one value over the records."""
+    keys = list(dict.fromkeys(k for r in records for k in r["overrides"]))
+    return [k for k in keys
+            if len({_text(r["overrides"].get(k)) for r in records}) > 1]
 
 
 def columns(records: Sequence[dict[str, Any]]) -> list[str]:
@@ -138,7 +147,7 @@ class Group:
     jobs: int
     """Jobs in it."""
     failed: int
-    """Jobs that failed (no objective)."""
+    """Jobs that failed (their record says why)."""
     objectives: np.ndarray
     """Objective of each successful job, shape (jobs - failed,)."""
     executed: np.ndarray | None
@@ -155,14 +164,16 @@ class Group:
 
 
 def groups(records: Sequence[dict[str, Any]]) -> list[Group]:
-    """One `Group` per configuration, in order of first appearance."""
-    labels = list(dict.fromkeys(configuration(r) for r in records))
+    """One `Group` per configuration (the overrides that vary, but the seed), in order of
+    first appearance."""
+    varying = varying_keys(records)
+    labels = list(dict.fromkeys(configuration(r, varying) for r in records))
     dubious = {_partner_key(r): r["objective"] for r in records
-               if r["method"] == "dubious" and r["objective"] is not None}
+               if r["method"] == "dubious" and _ok(r)}
     out = []
     for label in labels:
-        members = [r for r in records if configuration(r) == label]
-        ok = [r for r in members if r["objective"] is not None]
+        members = [r for r in records if configuration(r, varying) == label]
+        ok = [r for r in members if _ok(r)]
         objective = np.array([r["objective"] for r in ok], dtype=float)
         straight = np.array([r["straight_objective"] for r in ok], dtype=float)
         simulated = [r for r in ok if r["executed"] is not None]
@@ -178,6 +189,12 @@ def groups(records: Sequence[dict[str, Any]]) -> list[Group]:
             straight=compare(objective, straight) if ok else None,
             dubious=compare(*map(np.array, zip(*pairs, strict=True))) if pairs else None))
     return out
+
+
+def _ok(record: dict[str, Any]) -> bool:
+    """A job that ran to the end: a failed one (say, planned but past the simulation cap)
+    counts in no statistic."""
+    return record["status"] == "ok" and record["objective"] is not None
 
 
 def _partner_key(record: dict[str, Any]) -> tuple[Any, ...]:

@@ -1,0 +1,407 @@
+"""`dubious-sim sweep`: the same rows on every backend (serial, 2 processes, a local Ray
+instance), a sweep killed with SIGKILL and resumed gives the results of an uninterrupted one,
+the summary's statistics, and bad input in one line with exit status 2."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dubious_sim import cli, pipeline
+from dubious_sim.errors import InputError
+from dubious_sim.experiments import generate, sweep, sweep_file, sweep_summary
+
+SMALL_GRID = """
+[grid]
+method = ["dubious", "direct"]
+seed = [0, 1]
+iterations = [15]
+rollouts = [20]
+"""
+
+
+def write_suite(folder: Path, count: int = 2, **options) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    for g in generate.generate(generate.SuiteSettings(count=count, seed=7, **options)):
+        (folder / f"{g.name}.toml").write_text(g.text, encoding="utf-8")
+
+
+def write_sweep(folder: Path, body: str, name: str = "sweep.toml") -> Path:
+    path = folder / name
+    path.write_text(body, encoding="utf-8")
+    return path
+
+
+def rows(out: Path) -> list[dict[str, str]]:
+    """results.csv without the one column that may differ between runs."""
+    found = list(csv.DictReader(io.StringIO((out / "results.csv").read_text("utf-8"))))
+    for r in found:
+        del r["elapsed_s"]
+    return found
+
+
+@pytest.fixture
+def small(workdir: Path) -> Path:
+    """A sweep of 2 generated scenarios (one with an obstacle) x {dubious, direct} x 2 seeds,
+    simulated, at tiny settings."""
+    write_suite(workdir / "suite", count=1)
+    write_suite(workdir / "world", count=1, obstacles=1)
+    (workdir / "world" / "gen-7-0001.toml").rename(workdir / "world" / "w.toml")
+    text = (workdir / "world" / "w.toml").read_text().replace('"gen-7-0001"', '"w-0001"')
+    (workdir / "world" / "w.toml").write_text(text)
+    return write_sweep(workdir, 'scenarios = ["suite/*.toml", "world/w.toml"]\n'
+                       "simulate = true\n" + SMALL_GRID)
+
+
+def test_every_backend_gives_the_same_rows(small, workdir, run_cli):
+    status, out, err = run_cli("sweep", small, "--out", "serial")
+    assert status == 0, err
+    assert out.startswith("serial/: 8 jobs (8 run), 0 failed; results.csv summary.md "
+                          "summary.png")
+    reference = rows(workdir / "serial")
+    assert len(reference) == 8 and {r["status"] for r in reference} == {"ok"}
+    assert {r["method"] for r in reference} == {"dubious", "direct"}
+    assert all(r["executed_objective"] for r in reference)
+    assert run_cli("sweep", small, "--out", "process", "--backend", "process",
+                   "--workers", 2)[0] == 0
+    assert rows(workdir / "process") == reference
+    assert run_cli("sweep", small, "--out", "ray", "--backend", "ray", "--workers", 2)[0] == 0
+    assert rows(workdir / "ray") == reference
+    for name in ("serial", "process", "ray"):
+        folder = workdir / name
+        ids = sorted(p.stem for p in (folder / "jobs").glob("*.json"))
+        assert ids == sorted(r["job"] for r in reference)
+        assert (folder / "summary.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "## Against DUBIOUS" in (folder / "summary.md").read_text()
+
+
+def test_rows_carry_the_job_metrics(small, workdir):
+    result = pipeline.sweep(small, pipeline.SweepOptions(out="out"))
+    header = (workdir / "out" / "results.csv").read_text().splitlines()[0].split(",")
+    for column in ("job", "scenario", "overrides", "method", "strategy", "seed", "objective",
+                   "straight_objective", "J", "J_decoy", "J_ambiguous", "length_ratio",
+                   "executed_objective", "obs0_final_entropy", "obs1_last_deceptive_step",
+                   "obs1_truthful_fraction", "obs0_final_true"):
+        assert column in header
+    assert header[-1] == "elapsed_s"
+    for record in result.records:
+        assert record["status"] == "ok"
+        assert record["objective"] == pytest.approx(
+            record["metrics"]["objectives"]["J_decoy"])  # the strategy's own objective
+        assert record["metrics"]["length_ratio"] >= 1.0 - 1e-9
+        if record["method"] == "dubious":  # collision-free around the obstacle, executed too
+            assert record["executed"]["contacts"] == 0
+        assert len(record["waypoints"]) == record["settings"]["waypoints"]
+
+
+def test_a_sweep_killed_at_a_random_moment_resumes_to_the_same_results(small, workdir):
+    reference = pipeline.sweep(small, pipeline.SweepOptions(out="reference"))
+    assert reference.ran == 8
+    rng = np.random.default_rng(int(time.time()))  # a new moment each run; printed on failure
+    command = [sys.executable, "-m", "dubious_sim.cli", "sweep", str(small), "--out", "killed",
+               "--backend", "process", "--workers", "2", "--quiet"]
+    proc = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    jobs = workdir / "killed" / "jobs"
+    deadline = time.monotonic() + 300
+    while not (jobs.is_dir() and any(jobs.glob("*.json"))) and time.monotonic() < deadline:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.01)
+    delay = float(rng.uniform(0.0, 0.5))
+    time.sleep(delay)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    kept = sorted(jobs.glob("*.json"))
+    assert proc.returncode == -signal.SIGKILL
+    assert not (workdir / "killed" / "results.csv").exists(), f"finished before the kill " \
+        f"({delay:.3f} s after the first job)"
+    assert 1 <= len(kept) < 8
+    assert not [p for p in jobs.iterdir() if p.suffix != ".json"], "a half-written record"
+    _wait_for_no_process_with(f"{workdir / 'killed'}", "killed")
+    resumed = pipeline.sweep(small, pipeline.SweepOptions(out="killed", resume=True))
+    assert resumed.ran == 8 - len(kept)
+    assert rows(workdir / "killed") == rows(workdir / "reference")
+
+
+def _wait_for_no_process_with(path: str, name: str) -> None:
+    """The killed sweep's workers die with it (none still runs its command line)."""
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        alive = []
+        for entry in Path("/proc").iterdir():
+            if not entry.name.isdigit():
+                continue
+            try:
+                command = (entry / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if b"sweep" in command and any(c.endswith(name.encode()) for c in command):
+                alive.append(entry.name)
+        if not alive:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"workers of the killed sweep still run: {alive}")
+
+
+def test_resume_runs_only_missing_or_broken_records(small, workdir):
+    first = pipeline.sweep(small, pipeline.SweepOptions(out="out"))
+    jobs = sorted((workdir / "out" / "jobs").glob("*.json"))
+    jobs[0].unlink()
+    jobs[1].write_text("{not json")
+    record = json.loads(jobs[2].read_text())
+    record["id"] = "0" * 16  # a record of another job under this job's name
+    jobs[2].write_text(json.dumps(record))
+    again = pipeline.sweep(small, pipeline.SweepOptions(out="out", resume=True))
+    assert again.ran == 3
+    assert [r["objective"] for r in again.records] == [r["objective"] for r in first.records]
+    assert pipeline.sweep(small, pipeline.SweepOptions(out="out", resume=True)).ran == 0
+
+
+def test_a_grown_grid_reuses_the_finished_jobs(small, workdir):
+    assert pipeline.sweep(small, pipeline.SweepOptions(out="out")).ran == 8
+    small.write_text(small.read_text().replace("seed = [0, 1]", "seed = [0, 1, 2]"))
+    grown = pipeline.sweep(small, pipeline.SweepOptions(out="out", resume=True))
+    assert (grown.ran, len(grown.records)) == (4, 12)
+
+
+def test_an_existing_folder_needs_resume_and_must_be_a_sweep_folder(small, workdir, run_cli):
+    (workdir / "mine").mkdir()
+    (workdir / "mine" / "notes.txt").write_text("keep")
+    status, _, err = run_cli("sweep", small, "--out", "mine")
+    assert (status, err) == (2, "mine: already exists; choose another --out, or pass --resume "
+                                "to finish the sweep in it\n")
+    status, _, err = run_cli("sweep", small, "--out", "mine", "--resume")
+    assert (status, err) == (2, "mine: exists and is not a dubious-sim sweep folder; refusing "
+                                "to write into it\n")
+    assert [p.name for p in (workdir / "mine").iterdir()] == ["notes.txt"]
+
+
+def test_progress_counts_jobs_and_estimates_the_rest(small):
+    events: list[pipeline.Progress] = []
+    pipeline.sweep(small, pipeline.SweepOptions(out="out"), progress=events.append)
+    counted = [e for e in events if e.total]
+    assert [e.done for e in counted] == list(range(9))
+    assert all(e.eta_s is not None and e.eta_s >= 0 for e in counted[1:])
+    assert counted[-1].eta_s == 0.0
+
+
+def test_the_progress_line_shows_the_eta():
+    assert cli._duration(42.4) == "42 s" and cli._duration(185) == "3 min 05 s"
+    assert cli._duration(7620) == "2 h 07 min"
+
+
+def test_a_job_that_cannot_be_served_is_a_failed_row(workdir):
+    write_suite(workdir / "suite", count=1)
+    slow = (workdir / "suite" / "gen-7-0001.toml").read_text()
+    # 2 mm/s: the trajectory lasts far past the 600 s simulation cap.
+    slow += "\n[robot]\nmax_velocity = [0.002, 0.002]\n"
+    (workdir / "suite" / "gen-7-0001.toml").write_text(slow)
+    path = write_sweep(workdir, 'scenarios = ["suite/gen-7-0001.toml"]\nsimulate = true\n'
+                       "[grid]\niterations = [5]\n")
+    result = pipeline.sweep(path, pipeline.SweepOptions(out="out"))
+    (record,) = result.records
+    assert result.failed == 1 and record["status"] == "failed"
+    assert "600 s cap on simulated time" in record["error"]
+    (row,) = rows(workdir / "out")  # planned, then refused by the simulation's cap
+    assert row["status"] == "failed" and row["objective"] and not row["executed_objective"]
+    summary = (workdir / "out" / "summary.md").read_text()
+    assert "1 jobs over 1 scenarios, 1 failed." in summary
+    assert "| all jobs | 1 | 1 | - | - | - |" in summary
+
+
+def test_job_ids_hash_the_inputs(small):
+    jobs = sweep_file.load(small).jobs
+    assert len({j.id for j in jobs}) == len(jobs) == 8
+    again = sweep_file.load(small).jobs
+    assert [j.id for j in again] == [j.id for j in jobs]
+    j = jobs[0]
+    assert sweep_file.job_id(j.text, j.overrides, j.simulate) == j.id
+    assert sweep_file.job_id(j.text + "\n", j.overrides, j.simulate) != j.id
+    assert sweep_file.job_id(j.text, j.overrides, not j.simulate) != j.id
+    assert sweep_file.job_id(j.text, (*j.overrides[:-1], ("rollouts", 21)), j.simulate) != j.id
+
+
+def test_the_same_job_gives_the_same_record_wherever_it_runs(small):
+    job = sweep_file.load(small).jobs[1]
+    a, b = sweep.run_job(job), sweep.run_job(job)
+    a.pop("elapsed_s"), b.pop("elapsed_s")
+    assert a == b
+
+
+# --- statistics ------------------------------------------------------------------------------
+
+
+def test_sign_test_and_bootstrap():
+    assert sweep_summary.sign_test(10, 0) == pytest.approx(2 / 1024)
+    assert sweep_summary.sign_test(5, 5) == 1.0 and sweep_summary.sign_test(0, 0) == 1.0
+    assert sweep_summary.sign_test(7, 3) == pytest.approx(2 * 176 / 1024)
+    values = np.random.default_rng(1).normal(0.3, 0.1, 200)
+    low, high = sweep_summary.bootstrap_interval(values)
+    assert low < values.mean() < high and high - low < 0.05
+    assert (low, high) == sweep_summary.bootstrap_interval(values)
+    c = sweep_summary.compare(np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.0, 2.0, 5.0, 1.0]))
+    assert (c.pairs, c.wins, c.ties, c.losses) == (4, 2, 1, 1)
+    assert c.mean_gain == pytest.approx(0.5) and c.win_rate == 0.5
+
+
+def record(source: str, method: str, seed: int, objective: float, straight: float) -> dict:
+    return {"id": f"{source}{method}{seed}", "scenario": source, "source": source,
+            "overrides": {"method": method, "seed": seed, "iterations": 10},
+            "simulate": False, "method": method, "strategy": "decoy", "seed": seed,
+            "settings": {"iterations": 10}, "status": "ok", "error": None,
+            "strategy_used": "decoy", "decoy_goal": "G1", "true_goal": "G2",
+            "objective": objective, "straight_objective": straight,
+            "metrics": {"objectives": {"J": objective, "J_decoy": objective,
+                                       "J_ambiguous": objective}, "length_ratio": 1.1,
+                        "extra_length_m": 0.5, "observers": []},
+            "executed": None, "elapsed_s": 0.1}
+
+
+def test_groups_pair_each_job_with_dubious_on_the_same_scenario_and_seed():
+    records = [record("a", "dubious", 0, 0.5, 0.4), record("a", "direct", 0, 0.7, 0.4),
+               record("a", "dubious", 1, 0.6, 0.4), record("a", "direct", 1, 0.55, 0.4),
+               record("b", "dubious", 0, 0.2, 0.2), record("b", "direct", 0, 0.2, 0.2)]
+    dubious, direct = sweep_summary.groups(records)
+    assert (dubious.label, direct.label) == ("method=dubious", "method=direct")
+    assert dubious.dubious is None
+    c = direct.dubious
+    assert (c.pairs, c.wins, c.ties, c.losses) == (3, 1, 1, 1)
+    assert c.mean_gain == pytest.approx((0.2 - 0.05 + 0.0) / 3)
+    assert direct.straight.wins == 2 and direct.straight.ties == 1
+    text = sweep_summary.summary_markdown(records, title="t")
+    assert "| method=direct | 3 | 1 | 1 | 1 | 33% |" in text
+    assert "iterations=10" not in text  # the same for every job: not a configuration
+
+
+# --- bad input -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("body", "message"), [
+    ('scenarios = ["fig3a"]\nsimulat = true\n[grid]\nseed = [0]\n',
+     "s.toml: unknown key 'simulat' (valid keys: description, scenarios, simulate, grid)"),
+    ('scenarios = ["fig3a"]\n[grid]\nseeds = [0]\n',
+     "s.toml: unknown key 'grid.seeds' (valid keys: method, strategy, seed, iterations, "
+     "rollouts, waypoints, temperature, noise_divisor, weighting, normalize, tolerance, "
+     "max_length_ratio)"),
+    ('scenarios = ["fig3a"]\n[grid]\n',
+     "s.toml: grid: empty; expected at least one override (method, strategy, seed, "
+     "iterations, rollouts, waypoints, temperature, noise_divisor, weighting, normalize, "
+     "tolerance, max_length_ratio) with a list of values"),
+    ('scenarios = ["fig3a"]\n',
+     "s.toml: grid: missing; expected a [grid] table of overrides (method, strategy, seed, "
+     "iterations, rollouts, waypoints, temperature, noise_divisor, weighting, normalize, "
+     "tolerance, max_length_ratio), each a list of values"),
+    ('scenarios = ["fig3a"]\n[grid]\nseed = []\n',
+     "s.toml: grid.seed = []: expected a non-empty list of values"),
+    ('scenarios = ["nothing/*.toml"]\n[grid]\nseed = [0]\n',
+     "s.toml: scenarios[0] = 'nothing/*.toml': matches no file (relative to ./)"),
+    ('scenarios = ["fig3a", "nope.toml"]\n[grid]\nseed = [0]\n',
+     "s.toml: scenarios[1] = 'nope.toml': no such file (relative to ./) or shipped scenario "
+     "(shipped: "),
+    ('scenarios = []\n[grid]\nseed = [0]\n',
+     "s.toml: scenarios = []: expected a non-empty list of shipped ids, paths and globs"),
+    ('scenarios = ["fig3a"]\n[grid]\nmethod = ["dubious", "fast"]\n',
+     "s.toml: grid.method[1] = 'fast': expected one of dubious, direct"),
+    ('scenarios = ["fig3a"]\n[grid]\nstrategy = ["decoy", "sneaky"]\n',
+     "s.toml: grid.strategy[1] = 'sneaky': expected one of decoy, ambiguous, auto"),
+    ('scenarios = ["fig3a"]\n[grid]\niterations = [0]\n',
+     "s.toml: grid.iterations[0] = 0: must be >= 1"),
+    ('scenarios = ["fig3a"]\n[grid]\nseed = [1, 1]\n',
+     "s.toml: grid.seed[1] = 1: repeated; expected distinct values"),
+    ('scenarios = ["fig3a"]\nsimulate = "yes"\n[grid]\nseed = [1]\n',
+     "s.toml: simulate = 'yes': expected true or false"),
+    ('scenarios = ["fig3a"]\n[grid]\niterations = [1000000]\n',
+     "s.toml: fig3a: planner work iterations x (rollouts + 1) x waypoints x (observers + "
+     "goals) = 1.62e+10 over 1 plans exceeds the hard cap 1e+10"),
+    ('scenarios = ["fig3a"\n',
+     "s.toml: not valid TOML: "),
+])
+def test_bad_sweep_files_are_one_line_and_exit_2(run_cli, workdir, body, message):
+    write_sweep(workdir, body, "s.toml")
+    status, out, err = run_cli("sweep", "s.toml", "--out", "out")
+    assert status == 2 and not out
+    assert err.startswith(message) and err.count("\n") == 1, err
+    assert not (workdir / "out").exists()
+
+
+def test_the_rollout_cap_holds_for_overrides(run_cli, workdir):
+    write_suite(workdir / "suite", count=1, observers=3)
+    write_sweep(workdir, 'scenarios = ["suite/*.toml"]\n[grid]\nrollouts = [5000]\n'
+                "waypoints = [1000]\n", "s.toml")
+    status, _, err = run_cli("sweep", "s.toml", "--out", "out")
+    assert (status, err) == (2, "s.toml: grid gives suite/gen-7-0001.toml rollouts x waypoints "
+                                "x (observers + 2) = 25000000; at most 20000000 (hard cap)\n")
+
+
+def test_duplicate_scenario_names_are_refused(run_cli, workdir):
+    write_suite(workdir / "a", count=1)
+    write_suite(workdir / "b", count=1)
+    write_sweep(workdir, 'scenarios = ["a/*.toml", "b/*.toml"]\n[grid]\nseed = [0]\n', "s.toml")
+    status, _, err = run_cli("sweep", "s.toml", "--out", "out")
+    assert status == 2
+    assert err == ("s.toml: scenarios[1] = 'b/*.toml': b/gen-7-0001.toml has the name "
+                   "'gen-7-0001', as a/gen-7-0001.toml has; scenario names must be unique in a "
+                   "sweep\n")
+
+
+def test_globs_are_relative_to_the_sweep_file(workdir, run_cli):
+    write_suite(workdir / "study" / "suite", count=2)
+    write_sweep(workdir / "study", 'scenarios = ["suite/*.toml", "fig3a", "suite/*.toml"]\n'
+                "[grid]\niterations = [2]\nrollouts = [4]\n")
+    loaded = sweep_file.load(workdir / "study" / "sweep.toml")
+    assert [source for source, _ in loaded.scenarios] == [
+        "suite/gen-7-0001.toml", "suite/gen-7-0002.toml", "fig3a"]
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("--backend", "slurm"), "dubious-sim sweep: argument --backend: 'slurm': expected one of "
+                             "serial, process, ray (see dubious-sim sweep --help)"),
+    (("--workers", "2"), "--workers applies to the process and ray backends; the serial "
+                         "backend runs one job at a time"),
+    (("--address", "auto"), "--address applies only to --backend ray (the Ray cluster to "
+                            "join)"),
+    (("--workers", "0", "--backend", "process"),
+     "dubious-sim sweep: argument --workers: 0: expected an integer number of workers in "
+     "[1, 100000] (see dubious-sim sweep --help)"),
+])
+def test_bad_backend_options_are_one_line_and_exit_2(run_cli, workdir, args, message):
+    write_sweep(workdir, 'scenarios = ["fig3a"]\n[grid]\niterations = [2]\n', "s.toml")
+    status, _, err = run_cli("sweep", "s.toml", "--out", "out", *args)
+    assert (status, err) == (2, message + "\n")
+
+
+def test_ray_missing_says_how_to_install_it(run_cli, workdir, monkeypatch):
+    write_sweep(workdir, 'scenarios = ["fig3a"]\n[grid]\niterations = [2]\n', "s.toml")
+    monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` raises ImportError
+    status, _, err = run_cli("sweep", "s.toml", "--out", "out", "--backend", "ray")
+    assert (status, err) == (2, "--backend ray: Ray is not installed; install it with pip "
+                                "install 'dubious-sim[ray]'\n")
+    with pytest.raises(InputError, match="Ray is not installed"):
+        sweep.check_backend("ray")
+
+
+def test_the_command_line_backends_are_the_sweeps():
+    assert cli.BACKENDS == sweep.BACKENDS
+
+
+def test_help():
+    with pytest.raises(SystemExit) as stop:
+        cli.main(["sweep", "--help"])
+    assert stop.value.code == 0
+
+
+def test_the_example_sweep_names_its_fifty_scenarios():
+    root = Path(__file__).resolve().parents[1]
+    example = sweep_file.load(root / "examples" / "sweep.toml")
+    assert len(example.scenarios) == 50 and len(example.jobs) == 200
+    assert example.simulate and dict(example.grid) == {"method": ("dubious", "direct"),
+                                                       "seed": (0, 1)}
