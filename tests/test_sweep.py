@@ -405,3 +405,13 @@ def test_the_example_sweep_names_its_fifty_scenarios():
     assert len(example.scenarios) == 50 and len(example.jobs) == 200
     assert example.simulate and dict(example.grid) == {"method": ("dubious", "direct"),
                                                        "seed": (0, 1)}
+
+
+def test_the_backend_benchmark_runs_and_compares_rows():
+    from dubious_sim.experiments import sweep_bench
+
+    report = sweep_bench.run(jobs=8, repeats=1, ray=False)
+    assert report["jobs"] == 8
+    for name in ("serial", "process_1", "process_2"):
+        assert report[name]["same_rows"] is True and report[name]["wall_s"] > 0
+    assert "process_1" in sweep_bench.format_report(report)

@@ -14,7 +14,7 @@ import dataclasses
 import multiprocessing
 import os
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Generator, Iterator, Sequence
 from typing import Any
 
 from dubious_sim import background
@@ -128,7 +128,7 @@ def _ray_module() -> Any:
 
 
 def run(jobs: Sequence[Job], *, backend: str = "serial", workers: int | None = None,
-        address: str | None = None) -> Iterator[dict[str, Any]]:
+        address: str | None = None) -> Generator[dict[str, Any], None, None]:
     """Run jobs on a backend; yields each job's record as it finishes (in any order).
 
     A generator: nothing runs before the first record is asked for. Close it
@@ -170,7 +170,7 @@ def _processes(jobs: Sequence[Job], workers: int | None) -> Iterator[dict[str, A
     """Local worker processes (concurrent.futures), forked where possible: they start with
     the modules this process has loaded, and die with it (even on SIGKILL)."""
     try:
-        context = multiprocessing.get_context("fork")
+        context: multiprocessing.context.BaseContext = multiprocessing.get_context("fork")
     except ValueError:
         context = multiprocessing.get_context("spawn")
     count = min(workers or default_workers(), len(jobs))

@@ -109,7 +109,7 @@ def load(path: str | Path) -> Sweep:
     if len(sources) * len(combos) > MAX_JOBS:
         raise InputError(f"{label}: {len(sources)} scenarios x {len(combos)} grid points = "
                          f"{len(sources) * len(combos)} jobs; at most {MAX_JOBS} (hard cap)")
-    jobs = []
+    jobs: list[Job] = []
     for source, s, text in sources:
         for values in combos:
             overrides = tuple(zip((k for k, _ in grid), values, strict=True))

@@ -161,6 +161,8 @@ class Group:
     dubious: Comparison | None
     """Against DUBIOUS with the same scenario, seed and other settings; None for DUBIOUS
     itself or when the grid has no such job."""
+    dubious_executed: Comparison | None
+    """The same, by the executed objectives; None also when the sweep did not simulate."""
 
 
 def groups(records: Sequence[dict[str, Any]]) -> list[Group]:
@@ -168,8 +170,7 @@ def groups(records: Sequence[dict[str, Any]]) -> list[Group]:
     first appearance."""
     varying = varying_keys(records)
     labels = list(dict.fromkeys(configuration(r, varying) for r in records))
-    dubious = {_partner_key(r): r["objective"] for r in records
-               if r["method"] == "dubious" and _ok(r)}
+    partners = {_partner_key(r): r for r in records if r["method"] == "dubious" and _ok(r)}
     out = []
     for label in labels:
         members = [r for r in records if configuration(r, varying) == label]
@@ -179,16 +180,26 @@ def groups(records: Sequence[dict[str, Any]]) -> list[Group]:
         simulated = [r for r in ok if r["executed"] is not None]
         executed = (np.array([r["executed"]["objective"] for r in simulated], dtype=float)
                     if simulated else None)
-        pairs = [(r["objective"], dubious[_partner_key(r)]) for r in ok
-                 if r["method"] != "dubious" and _partner_key(r) in dubious]
+        paired = [(r, partners[_partner_key(r)]) for r in ok
+                  if r["method"] != "dubious" and _partner_key(r) in partners]
+        pairs = [(r["objective"], d["objective"]) for r, d in paired]
+        executed_pairs = [(r["executed"]["objective"], d["executed"]["objective"])
+                          for r, d in paired if r["executed"] and d["executed"]]
         out.append(Group(
             label=label, jobs=len(members), failed=len(members) - len(ok),
             objectives=objective, executed=executed,
             length_ratios=np.array([r["metrics"]["length_ratio"] for r in ok], dtype=float),
             gains=objective - straight,
             straight=compare(objective, straight) if ok else None,
-            dubious=compare(*map(np.array, zip(*pairs, strict=True))) if pairs else None))
+            dubious=_paired(pairs), dubious_executed=_paired(executed_pairs)))
     return out
+
+
+def _paired(pairs: list[tuple[float, float]]) -> Comparison | None:
+    if not pairs:
+        return None
+    values, reference = np.array(pairs, dtype=float).T
+    return compare(values, reference)
 
 
 def _ok(record: dict[str, Any]) -> bool:
@@ -259,7 +270,7 @@ def summary_markdown(records: Sequence[dict[str, Any]], *, title: str) -> str:
              "## Objective per configuration", ""]
     head = "| configuration | jobs | failed | mean | median | mean length ratio |"
     if simulated:
-        head = head[:-1] + " mean executed | median executed |"
+        head += " mean executed | median executed |"
     lines += [head, "|" + "---|" * (head.count("|") - 1)]
     for g in found:
         cells = [g.label, str(g.jobs), str(g.failed), _mean(g.objectives),
@@ -272,13 +283,17 @@ def summary_markdown(records: Sequence[dict[str, Any]], *, title: str) -> str:
              "the straight line S -> G_R (the shortest path around obstacles), scored by the "
              "same objective"),
             ("Against DUBIOUS", "dubious",
-             "DUBIOUS on the same scenario with the same seed and other settings")):
+             "DUBIOUS on the same scenario with the same seed and other settings"),
+            *([("Against DUBIOUS, as executed", "dubious_executed",
+                "DUBIOUS as above, both by the executed objective (the simulated trajectory "
+                "scored as observers see it, docs/method.md section 11)")] if simulated
+              else [])):
         rows = [(g.label, getattr(g, attribute)) for g in found
                 if getattr(g, attribute) is not None]
         lines += ["", f"## {title_}", "", f"Each job against {note}.", ""]
         if not rows:
             lines.append("No such pairs in this sweep (the grid has no `method = "
-                         "[\"dubious\", ...]` to pair with)." if attribute == "dubious"
+                         "[\"dubious\", ...]` to pair with)." if attribute != "straight"
                          else "No successful jobs.")
             continue
         lines += ["| configuration | pairs | beats | ties | loses | win rate | mean gain "
