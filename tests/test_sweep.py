@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -103,14 +104,25 @@ def test_rows_carry_the_job_metrics(small, workdir):
         assert len(record["waypoints"]) == record["settings"]["waypoints"]
 
 
-def test_a_sweep_killed_at_a_random_moment_resumes_to_the_same_results(small, workdir):
+LAUNCHERS = {
+    "forked workers": ["-m", "dubious_sim.cli"],
+    # Ray loaded in the sweep's process: its workers are spawned, not forked.
+    "spawned workers": ["-c", "import sys, ray; from dubious_sim import cli; "
+                              "sys.exit(cli.main(sys.argv[1:]))"],
+}
+
+
+@pytest.mark.parametrize("launcher", LAUNCHERS)
+def test_a_sweep_killed_at_a_random_moment_resumes_to_the_same_results(small, workdir,
+                                                                        launcher):
     reference = pipeline.sweep(small, pipeline.SweepOptions(out="reference"))
     assert reference.ran == 8
     rng = np.random.default_rng(int(time.time()))  # a new moment each run; printed on failure
-    command = [sys.executable, "-m", "dubious_sim.cli", "sweep", str(small), "--out", "killed",
+    command = [sys.executable, *LAUNCHERS[launcher], "sweep", str(small), "--out", "killed",
                "--backend", "process", "--workers", "2", "--quiet"]
+    mark = f"{os.getpid()}-{time.monotonic_ns()}"
     proc = subprocess.Popen(command, cwd=workdir, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+                            stderr=subprocess.PIPE, env={**os.environ, "SWEEP_TEST_MARK": mark})
     jobs = workdir / "killed" / "jobs"
     deadline = time.monotonic() + 300
     while not (jobs.is_dir() and any(jobs.glob("*.json"))) and time.monotonic() < deadline:
@@ -126,30 +138,31 @@ def test_a_sweep_killed_at_a_random_moment_resumes_to_the_same_results(small, wo
         f"({delay:.3f} s after the first job)"
     assert 1 <= len(kept) < 8
     assert not [p for p in jobs.iterdir() if p.suffix != ".json"], "a half-written record"
-    _wait_for_no_process_with(f"{workdir / 'killed'}", "killed")
+    _wait_for_no_process_marked(mark)
     resumed = pipeline.sweep(small, pipeline.SweepOptions(out="killed", resume=True))
     assert resumed.ran == 8 - len(kept)
     assert rows(workdir / "killed") == rows(workdir / "reference")
 
 
-def _wait_for_no_process_with(path: str, name: str) -> None:
-    """The killed sweep's workers die with it (none still runs its command line)."""
+def _wait_for_no_process_marked(mark: str) -> None:
+    """The killed sweep's workers die with it: no process is left with its environment."""
+    needle = f"SWEEP_TEST_MARK={mark}".encode()
     deadline = time.monotonic() + 10
-    while time.monotonic() < deadline:
+    while True:
         alive = []
         for entry in Path("/proc").iterdir():
-            if not entry.name.isdigit():
-                continue
             try:
-                command = (entry / "cmdline").read_bytes().split(b"\0")
+                if entry.name.isdigit() and needle in (entry / "environ").read_bytes():
+                    alive.append(entry.name)
             except OSError:
                 continue
-            if b"sweep" in command and any(c.endswith(name.encode()) for c in command):
-                alive.append(entry.name)
         if not alive:
             return
+        if time.monotonic() > deadline:
+            for pid in alive:  # ours: end them, then fail
+                os.kill(int(pid), signal.SIGKILL)
+            raise AssertionError(f"workers of the killed sweep still run: {alive}")
         time.sleep(0.05)
-    raise AssertionError(f"workers of the killed sweep still run: {alive}")
 
 
 def test_resume_runs_only_missing_or_broken_records(small, workdir):

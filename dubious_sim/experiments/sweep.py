@@ -13,6 +13,8 @@ import contextlib
 import dataclasses
 import multiprocessing
 import os
+import sys
+import threading
 import time
 from collections.abc import Generator, Iterator, Sequence
 from typing import Any
@@ -167,18 +169,15 @@ def default_workers() -> int:
 
 
 def _processes(jobs: Sequence[Job], workers: int | None) -> Iterator[dict[str, Any]]:
-    """Local worker processes (concurrent.futures), forked where possible: they start with
-    the modules this process has loaded, and die with it (even on SIGKILL)."""
-    try:
-        context: multiprocessing.context.BaseContext = multiprocessing.get_context("fork")
-    except ValueError:
-        context = multiprocessing.get_context("spawn")
+    """Local worker processes (concurrent.futures) that die with this process, even on
+    SIGKILL."""
+    context = _start_method()
     count = min(workers or default_workers(), len(jobs))
-    with background.interrupts_deferred():  # a Ctrl-C while forking lands after it
-        pool = concurrent.futures.ProcessPoolExecutor(
-            count, mp_context=context, initializer=background.die_with_parent)
+    pool = concurrent.futures.ProcessPoolExecutor(count, mp_context=context,
+                                                  initializer=background.die_with_parent)
     try:
-        futures = [pool.submit(run_job, job) for job in jobs]
+        with background.interrupts_deferred():  # the workers start here: a Ctrl-C lands after
+            futures = [pool.submit(run_job, job) for job in jobs]
         for future in concurrent.futures.as_completed(futures):
             yield future.result()
     finally:
@@ -188,6 +187,18 @@ def _processes(jobs: Sequence[Job], workers: int | None) -> Iterator[dict[str, A
             with contextlib.suppress(OSError):
                 process.kill()
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _start_method() -> multiprocessing.context.BaseContext:
+    """Fork while this process runs no other thread: the workers then start with every module
+    loaded. Otherwise (Ray has been started here, say) spawn: a fork of a threaded process may
+    inherit a lock another thread held, and deadlock. Not a fork server: its workers would be
+    its children, not ours, and outlive a SIGKILL of this process. (With spawn a script that
+    calls the sweep needs the usual `if __name__ == "__main__":` guard.)"""
+    if "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1 \
+            and "ray" not in sys.modules:
+        return multiprocessing.get_context("fork")
+    return multiprocessing.get_context("spawn")
 
 
 def _ray_tasks(jobs: Sequence[Job], workers: int | None,
