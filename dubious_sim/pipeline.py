@@ -552,23 +552,23 @@ def sweep(source: str | Path, options: SweepOptions, *,
     for job in spec.jobs:
         check_work(sweep_file.apply(scenarios[job.source], job.overrides),
                    f"{label}: {job.source}", baselines=False)
-    backends.check_backend(options.backend, workers=options.workers, address=options.address)
-    folder = sweep_folder.open_folder(options.out, spec, resume=options.resume)
-    done = sweep_folder.finished(folder, spec.jobs) if options.resume else {}
-    pending = [job for job in spec.jobs if job.id not in done]
-    total, stage = len(spec.jobs), f"sweep {spec.path.name}"
-    _report(progress, stage, len(done), total)
-    began = time.perf_counter()
-    ran = 0
-    with contextlib.closing(backends.run(pending, backend=options.backend,
-                                         workers=options.workers,
-                                         address=options.address)) as finished:
-        for record in finished:
-            done[record["id"]] = sweep_folder.write_record(folder, record)
-            ran += 1
-            rate = (time.perf_counter() - began) / ran
-            if progress is not None:
-                progress(Progress(stage, len(done), total, eta_s=rate * (total - len(done))))
+    with backends.session(options.backend, workers=options.workers,
+                          address=options.address) as run_jobs:  # Ray reached: then files
+        folder = sweep_folder.open_folder(options.out, spec, resume=options.resume)
+        done = sweep_folder.finished(folder, spec.jobs) if options.resume else {}
+        pending = [job for job in spec.jobs if job.id not in done]
+        total, stage = len(spec.jobs), f"sweep {spec.path.name}"
+        _report(progress, stage, len(done), total)
+        began = time.perf_counter()
+        ran = 0
+        with contextlib.closing(run_jobs(pending)) as finished:
+            for record in finished:
+                done[record["id"]] = sweep_folder.write_record(folder, record)
+                ran += 1
+                rate = (time.perf_counter() - began) / ran
+                if progress is not None:
+                    progress(Progress(stage, len(done), total,
+                                      eta_s=rate * (total - len(done))))
     # The job, not an older record, says where its scenario is now (the id is the same).
     records = tuple({**done[job.id], "source": job.source} for job in spec.jobs)
     _report(progress, "writing results.csv, summary.md and summary.png")

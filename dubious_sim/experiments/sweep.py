@@ -13,10 +13,12 @@ import contextlib
 import dataclasses
 import multiprocessing
 import os
+import re
+import socket
 import sys
 import threading
 import time
-from collections.abc import Generator, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from typing import Any
 
 from dubious_sim import background
@@ -129,17 +131,23 @@ def _ray_module() -> Any:
     return ray
 
 
-def run(jobs: Sequence[Job], *, backend: str = "serial", workers: int | None = None,
-        address: str | None = None) -> Generator[dict[str, Any], None, None]:
-    """Run jobs on a backend; yields each job's record as it finishes (in any order).
+Records = Generator[dict[str, Any], None, None]
+"""Job records, each as its job finishes."""
+Runner = Callable[[Sequence[Job]], Records]
+"""Runs jobs, yielding each job's record as it finishes (in any order)."""
 
-    A generator: nothing runs before the first record is asked for. Close it
-    (`contextlib.closing`) to stop early: the running jobs are then cancelled and their
-    workers ended.
+
+@contextlib.contextmanager
+def session(name: str = "serial", *, workers: int | None = None,
+            address: str | None = None) -> Iterator[Runner]:
+    """A backend, ready: for Ray connected (or a local instance started) on entry, so that a
+    cluster that cannot be reached is refused before any work; shut down on exit.
+
+    The runner it yields is a generator per call: close it (`contextlib.closing`) to stop
+    early, and the running jobs are cancelled and their workers ended.
 
     Args:
-        jobs: the jobs to run.
-        backend: "serial", "process" or "ray".
+        name: "serial", "process" or "ray".
         workers: at most this many jobs at once (process: worker processes, default every
             CPU; ray: the local instance's CPUs, or the tasks in flight on a cluster).
         address: the Ray cluster to join ("auto", "HOST:PORT", "ray://HOST:PORT"); None
@@ -148,16 +156,27 @@ def run(jobs: Sequence[Job], *, backend: str = "serial", workers: int | None = N
     Raises:
         InputError: as `check_backend`, or a Ray cluster that cannot be reached.
     """
-    check_backend(backend, workers=workers, address=address)
-    if not jobs:
-        return
-    if backend == "serial":
-        for job in jobs:
-            yield run_job(job)
-    elif backend == "process":
-        yield from _processes(jobs, workers)
+    check_backend(name, workers=workers, address=address)
+    if name == "serial":
+        yield _serial
+    elif name == "process":
+        yield lambda jobs: _processes(jobs, workers)
     else:
-        yield from _ray_tasks(jobs, workers, address)
+        with _ray_session(workers, address) as (ray, window):
+            yield lambda jobs: _ray_tasks(ray, jobs, window)
+
+
+def run(jobs: Sequence[Job], *, backend: str = "serial", workers: int | None = None,
+        address: str | None = None) -> Records:
+    """Run jobs on a backend (a `session` for one batch); yields each job's record as it
+    finishes. Nothing runs before the first record is asked for."""
+    with session(backend, workers=workers, address=address) as runner:
+        yield from runner(jobs)
+
+
+def _serial(jobs: Sequence[Job]) -> Records:
+    for job in jobs:
+        yield run_job(job)
 
 
 def default_workers() -> int:
@@ -168,7 +187,7 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def _processes(jobs: Sequence[Job], workers: int | None) -> Iterator[dict[str, Any]]:
+def _processes(jobs: Sequence[Job], workers: int | None) -> Records:
     """Local worker processes (concurrent.futures) that die with this process, even on
     SIGKILL."""
     context = _start_method()
@@ -201,13 +220,19 @@ def _start_method() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("spawn")
 
 
-def _ray_tasks(jobs: Sequence[Job], workers: int | None,
-               address: str | None) -> Iterator[dict[str, Any]]:
-    """One Ray task per job; records streamed back with `ray.wait` as tasks finish. A local
-    instance is started (and shut down afterwards) unless `address` names a cluster."""
+RAY_CONNECT_TIMEOUT_S = 5.0
+"""How long the check that a Ray cluster's address answers may take, [s] (Ray itself retries
+for minutes before it gives up)."""
+
+
+@contextlib.contextmanager
+def _ray_session(workers: int | None, address: str | None) -> Iterator[tuple[Any, int]]:
+    """Ray, initialised, and how many tasks to keep in flight; shut down on exit if started
+    here. Ray's errors are translated into ours here."""
     ray = _ray_module()
     started = not ray.is_initialized()
     if started:
+        _check_reachable(address)
         options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                    "logging_level": "ERROR"}
         if address is None and workers is not None:
@@ -215,11 +240,35 @@ def _ray_tasks(jobs: Sequence[Job], workers: int | None,
         try:
             ray.init(address=address, **options)
         except (ConnectionError, RuntimeError, ValueError) as exc:
-            raise InputError(f"--address {address}: cannot start or reach Ray: "
+            where = "a local Ray instance" if address is None else f"Ray at {address}"
+            raise InputError(f"--backend ray: cannot start or reach {where}: "
                              f"{' '.join(str(exc).split())}") from None
+    try:
+        cpus = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+        # On a cluster --workers caps the tasks in flight; locally it sized the instance.
+        yield ray, (max(1, workers or cpus) if address is not None else 2 * cpus)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _check_reachable(address: str | None) -> None:
+    """Refuse at once a HOST:PORT (or ray://HOST:PORT) that nothing answers on."""
+    found = None if address is None else re.fullmatch(r"(?:ray://)?([^:/]+):(\d+)", address)
+    if found is None:
+        return  # None (a local instance) or "auto": Ray says at once if there is none
+    try:
+        socket.create_connection((found[1], int(found[2])), RAY_CONNECT_TIMEOUT_S).close()
+    except (OSError, ValueError) as exc:
+        reason = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
+        raise InputError(f"--address {address}: no Ray cluster answers there ({reason}); "
+                         "start one with `ray start --head`") from None
+
+
+def _ray_tasks(ray: Any, jobs: Sequence[Job], window: int) -> Records:
+    """One Ray task per job, at most `window` in flight; records streamed back with
+    `ray.wait` as tasks finish."""
     task = ray.remote(num_cpus=1, max_retries=0)(run_job)
-    cpus = int(ray.cluster_resources().get("CPU", 1))
-    window = max(1, workers or cpus) if address is not None else 2 * max(cpus, 1)
     waiting = list(jobs)[::-1]
     pending: list[Any] = []
     try:
@@ -236,5 +285,3 @@ def _ray_tasks(jobs: Sequence[Job], workers: int | None,
         for ref in pending:
             with contextlib.suppress(Exception):
                 ray.cancel(ref, force=True)
-        if started:
-            ray.shutdown()
