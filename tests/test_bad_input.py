@@ -675,7 +675,8 @@ def test_an_unknown_strategy(run_cli, workdir, command) -> None:
 def test_an_unknown_command(run_cli) -> None:
     status, out, err = run_cli("bogus")
     assert (status, out) == (2, "")
-    commands = ("scenarios", "validate", "evaluate", "plan", "run", "reproduce", "bench")
+    commands = ("scenarios", "validate", "evaluate", "plan", "run", "reproduce", "generate",
+                "sweep", "bench")
     assert err.removesuffix("\n") in choice_error("dubious-sim", "COMMAND", "bogus", commands)
 
 

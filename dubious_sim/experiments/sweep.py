@@ -24,6 +24,8 @@ from typing import Any
 from dubious_sim import background
 from dubious_sim.errors import DubiousError, InputError
 from dubious_sim.experiments.sweep_file import JOB_FORMAT, Job, scenario_of
+from dubious_sim.observers import metrics, scores
+from dubious_sim.planning import planner
 from dubious_sim.world.scenario import Scenario
 
 BACKENDS = ("serial", "process", "ray")
@@ -41,9 +43,6 @@ def run_job(job: Job) -> dict[str, Any]:
     simulation cap, ruckig or MuJoCo failing) gives a record with status "failed" and the
     message; anything else propagates.
     """
-    from dubious_sim.observers import metrics, scores
-    from dubious_sim.planning import planner
-
     began = time.perf_counter()
     s = scenario_of(job)
     record: dict[str, Any] = {
