@@ -5,19 +5,23 @@ DUBIOUS minimises a per-waypoint proxy; this planner maximises what the user ask
 (decoy -> J_decoy, ambiguous -> J_ambiguous, auto -> J), scored by `scores.evaluate` exactly
 as every report scores a plan. The search is a cross-entropy method over the interior control
 points of a clamped cubic B-spline from S to G_R (`curves`), coarse to fine (6, then 12, then
-24 control points). Each candidate curve becomes N waypoints where the robot will be at
-uniform times (`pacing`), so that a plan cannot gain by bunching waypoints where an observer
-looks. Its rules:
+24 control points), from the straight line (around obstacles: the shortest path, and one more
+search from each homotopy class of `homotopy.homotopy_starts`). Each candidate curve becomes N
+waypoints where the robot will be at uniform times (`pacing`), so that a plan cannot gain by
+bunching waypoints where an observer looks. Its rules:
 
 1. never worse, by its objective, than any path the tool already makes that fits the length
-   budget: the straight line, DUBIOUS for every strategy and decoy, max-legible, max-decoy
-   (they seed the search, and the best of them is returned if the search does not beat it);
-2. randomness only from `numpy.random.default_rng(seed)`: the same input gives the same path;
+   budget: the straight (or shortest) path, DUBIOUS for every strategy and decoy, max-legible,
+   max-decoy (`decide` returns the best of them if the search does not beat it);
+2. randomness only from `numpy.random.default_rng(seed)`: the same input gives the same path.
+   The search does not depend on the existing paths, so they can be planned meanwhile in
+   another process (`run` does) and the plan is the same;
 3. what it gains survives execution: a candidate is feasible only if its objective moves by at
    most `ROBUSTNESS` when the same curve is executed with other time laws (a quarter or half
    a step early or late, much slower in turns as the stops the timing stage adds make it, at
    constant speed, and with those stops emulated), besides lying inside E, within the length
-   budget and, with obstacles, collision-free (the `violation` hook).
+   budget and, around obstacles, collision-free with `free_space.EXECUTION_MARGIN` (and any
+   further `violation` hook).
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import scores
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.planning import curves, pacing, planner
+from dubious_sim.world import free_space, homotopy, shortest_paths
 from dubious_sim.world.scenario import Scenario
 
 LEVELS = ((6, 30, 0.12), (12, 20, 0.05), (24, 20, 0.03))
@@ -93,13 +98,34 @@ class DirectLog:
     """What the callback receives after each generation."""
 
     generation: int
-    """Generations done so far, over all levels, 1-based."""
+    """Generations done so far, over all levels and searches, 1-based."""
     control_points: int
     """Interior control points of this level."""
     best: float
     """Best feasible objective so far (-inf if none yet)."""
     feasible: int
     """Feasible candidates in this generation."""
+    path: np.ndarray | None = None
+    """The best feasible waypoints so far, shape (N, 2), [m]; None if none yet."""
+
+
+@dataclass(frozen=True)
+class Search:
+    """The search alone (`search`), before rule 1 compares it with the existing paths."""
+
+    path: np.ndarray | None
+    """Its best feasible waypoints, shape (N, 2), [m]; None if no candidate was feasible."""
+    objective: float
+    """The strategy's objective of `path` (-inf if None)."""
+    robustness: float
+    """Largest change of that objective under the other time laws (<= `ROBUSTNESS`)."""
+    start: str
+    """The starting path the best search began from: "straight", "shortest", a homotopy
+    class such as "wall:left", or "start-<k>" for the k-th extra start given."""
+    trace: np.ndarray
+    """Best feasible objective after each generation, shape (generations,)."""
+    elapsed_s: float
+    """Wall time of the search, [s]."""
 
 
 @dataclass(frozen=True)
@@ -128,6 +154,8 @@ class DirectResult:
     """Every existing path it was compared with, in order."""
     elapsed_s: float
     """Wall time of the search (not of planning the existing paths), [s]."""
+    start: str = "straight"
+    """The starting path of the search's best (see `Search.start`)."""
 
 
 Violation = Callable[[np.ndarray], np.ndarray]
@@ -135,64 +163,165 @@ Violation = Callable[[np.ndarray], np.ndarray]
 length of a path inside obstacles)."""
 
 
-def existing_paths(scenario: Scenario) -> dict[str, np.ndarray]:
-    """Every path the tool already makes for the scenario (rule 1): DUBIOUS for every strategy
-    and decoy, and the baselines (straight, max-legible, max-decoy), with the scenario's
-    settings and seed.
+def existing_plans(scenario: Scenario) -> dict[str, planner.Plan]:
+    """Every path the tool already makes for the scenario (rule 1), as plans: DUBIOUS for
+    every strategy and decoy, and the baselines (straight or shortest, max-legible,
+    max-decoy), with the scenario's settings and seed. The baselines are those `run` shows.
 
     Returns:
-        {label: waypoints (N, 2)}; DUBIOUS labels read "dubious-<strategy>-<decoy>".
+        {label: Plan}; DUBIOUS labels read "dubious-<strategy>-<decoy>", baselines keep theirs.
     """
     paper = dataclasses.replace(scenario, planner=dataclasses.replace(scenario.planner,
                                                                       method="dubious"))
-    paths = {}
+    plans: dict[str, planner.Plan] = {}
     for strategy, decoy in planner.candidates(dataclasses.replace(paper, strategy="auto")):
-        label = "dubious-" + strategy + ("" if decoy is None else f"-{decoy}")
-        paths[label] = planner.optimise(paper, strategy=strategy, decoy_goal=decoy).path
-    for label, found in planner.planned_baselines(paper).items():
-        paths[label] = found.waypoints
-    return paths
+        began = time.perf_counter()
+        found = planner.search(paper, strategy=strategy, decoy_goal=decoy)
+        plans[dubious_label(strategy, decoy)] = planner.Plan(
+            label="dubious", waypoints=found.waypoints, strategy=strategy, decoy_goal=decoy,
+            result=found.result, elapsed_s=time.perf_counter() - began, status=found.status,
+            iteration=found.iteration)
+    plans.update(planner.planned_baselines(paper))
+    return plans
 
 
-def optimise(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = None,
-             starts: Sequence[np.ndarray] = (), violation: Violation | None = None,
-             callback: Callable[[DirectLog], None] | None = None) -> DirectResult:
-    """Maximise the strategy's objective over smooth paths (docs/method.md section 8).
+def dubious_label(strategy: str, decoy: str | None) -> str:
+    """The label of an existing DUBIOUS path, "dubious-<strategy>-<decoy>"."""
+    return "dubious-" + strategy + ("" if decoy is None else f"-{decoy}")
+
+
+def existing_paths(scenario: Scenario) -> dict[str, np.ndarray]:
+    """The waypoints of `existing_plans`, {label: (N, 2)}."""
+    return {label: p.waypoints for label, p in existing_plans(scenario).items()}
+
+
+def dubious_of(scenario: Scenario, plans: Mapping[str, planner.Plan]) -> planner.Plan:
+    """The plan DUBIOUS makes for the scenario's own strategy, picked from `existing_plans`:
+    its strategy and decoy, or for "auto" the candidate of highest J (the first on a tie), as
+    `planner.plan` keeps it. Bit for bit the same path."""
+    pairs = planner.candidates(scenario)
+    if scenario.strategy != "auto":
+        return plans[dubious_label(*pairs[0])]
+    best: tuple[float, planner.Plan] | None = None
+    tried = []
+    for strategy, decoy in pairs:
+        found = plans[dubious_label(strategy, decoy)]
+        j = float(scores.evaluate(scenario, found.waypoints).objective)
+        tried.append(planner.Candidate(strategy, decoy, j))
+        if best is None or j > best[0]:
+            best = (j, found)
+    assert best is not None
+    return dataclasses.replace(best[1], candidates=tuple(tried),
+                               elapsed_s=sum(plans[dubious_label(*c)].elapsed_s
+                                             for c in pairs))
+
+
+def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
+           violation: Violation | None = None,
+           callback: Callable[[DirectLog], None] | None = None) -> Search:
+    """The coarse-to-fine cross-entropy search alone (rules 2 and 3; rule 1 is `decide`'s).
+
+    One search from the straight line (around obstacles: the shortest path), then one from
+    each other homotopy class of `homotopy.homotopy_starts` and from each extra start; the
+    best feasible result wins (the first on a tie). It depends only on the scenario, its seed
+    and the arguments, not on the existing paths.
 
     Args:
         scenario: the problem; its planner settings give the seed, the population
             (`rollouts`), the length budget and a cap on the generations (`iterations`).
-        existing: the paths to beat (rule 1), {label: (N, 2)}; None plans them
-            (`existing_paths`: several DUBIOUS optimisations).
-        starts: more starting paths (N', 2) from S to G_R, e.g. one per homotopy class around
-            obstacles: each seeds its own coarse search.
-        violation: a further constraint on the waypoints, e.g. collision with obstacles.
+        starts: more starting paths (N', 2) from S to G_R: each seeds its own search.
+        violation: a further constraint on the waypoints (collision with the obstacles is
+            always one).
         callback: called with a `DirectLog` after every generation.
-
-    Returns:
-        The path, its objective, status, robustness, trace and the existing paths compared.
-
-    Raises:
-        ScenarioError: no candidate and no existing path meets the constraints (possible only
-            through `violation`: the straight line always fits the budget).
     """
-    if existing is None:
-        existing = existing_paths(scenario)
     began = time.perf_counter()
     problem = _Problem(scenario, violation)
     rng = np.random.default_rng(scenario.planner.seed)
-    compared = problem.existing(existing)
-    seeds = [p.waypoints for p in compared] + [np.asarray(p, dtype=float) for p in starts]
-    searches = [seeds] + [[np.asarray(p, dtype=float)] for p in starts]
     trace: list[float] = []
     best: tuple[float, np.ndarray, float] | None = None
-    for group in searches:
-        found = _search(problem, group, rng, trace, callback)
+    label = "straight"
+    tracker = _Tracker(trace, callback)
+    extra = detours(scenario)
+    for k, (name, path) in enumerate([*starting_paths(scenario),
+                                      *((f"start-{k}", np.asarray(p, dtype=float))
+                                        for k, p in enumerate(starts))]):
+        # The detours widen the first search's first generation only.
+        found = _search(problem, [path, *extra] if k == 0 else [path], rng, tracker)
         if found is not None and (best is None or found[0] > best[0]):
-            best = found
+            best, label = found, name
+    if best is None:
+        return Search(None, -np.inf, np.inf, label, np.array(trace),
+                      time.perf_counter() - began)
+    return Search(best[1], best[0], best[2], label, np.array(trace),
+                  time.perf_counter() - began)
+
+
+def starting_paths(scenario: Scenario) -> list[tuple[str, np.ndarray]]:
+    """Where the searches start: the straight line; around obstacles the shortest path and
+    one path in each other homotopy class (`homotopy.homotopy_starts`)."""
+    if not scenario.obstacles:
+        return [("straight", planner.straight_line(scenario.start, scenario.goal_position,
+                                                   scenario.planner.waypoints))]
+    return [(s.label, s.waypoints) for s in homotopy.homotopy_starts(scenario)]
+
+
+VIA_SHARE = 0.4
+"""A detour towards a goal other than G_R passes this share of the way from S to it."""
+VIA_BUDGET = 0.95
+"""A detour is pulled towards the straight line until its length is at most this share of
+the length budget."""
+
+
+def detours(scenario: Scenario) -> list[np.ndarray]:
+    """Extra members of the first generation (docs/method.md section 8): the polyline S -> p
+    -> G_R for p the middle of each observer's region (a sensor: half its range ahead) and
+    for p part of the way to each goal other than G_R, pulled towards the straight line until
+    it fits the length budget. They only widen the search's first look: a local search from
+    the straight line does not find a region 3 m away, which is where an observer may be
+    deceived or reassured. Shape (N, 2) each, [m]."""
+    start = np.asarray(scenario.start, dtype=float)
+    goal = scenario.goal_position
+    points = []
+    for o in scenario.observers:
+        if o.sensor is not None:
+            position, heading = o.sensor.poses(np.zeros(1))
+            points.append(position[0] + 0.5 * o.sensor.range
+                          * np.array([np.cos(heading[0]), np.sin(heading[0])]))
+        else:
+            points.append(o.region_array.mean(axis=0))
+    points += [start + VIA_SHARE * (np.asarray(g.position, dtype=float) - start)
+               for g in scenario.goals if g.name != scenario.true_goal]
+    bounds = np.asarray(scenario.bounds, dtype=float)
+    budget = VIA_BUDGET * scenario.planner.max_length_ratio * float(np.hypot(*(goal - start)))
+    middle = 0.5 * (start + goal)
+    out = []
+    for p in points:
+        p = np.clip(p, bounds[:2], bounds[2:])
+        for _ in range(50):  # shrink the detour until it fits
+            length = float(np.hypot(*(p - start)) + np.hypot(*(goal - p)))
+            if length <= budget:
+                break
+            p = middle + 0.9 * (p - middle)
+        out.append(shortest_paths.resample(np.array([start, p, goal]),
+                                           scenario.planner.waypoints))
+    return out
+
+
+def decide(scenario: Scenario, found: Search, existing: Mapping[str, np.ndarray], *,
+           violation: Violation | None = None) -> DirectResult:
+    """Rule 1: the search's path, unless an existing path within the budget (and the
+    constraints) has a higher objective; then that one (`Status.KEPT_EXISTING`).
+
+    Raises:
+        ScenarioError: neither the search nor any existing path meets the constraints
+            (possible only around obstacles or through `violation`: the straight line always
+            fits the budget).
+    """
+    problem = _Problem(scenario, violation)
+    compared = problem.existing(existing)
     feasible = [p for p in compared if p.feasible]
     champion = max(feasible, key=lambda p: p.objective) if feasible else None
-    if best is None or (champion is not None and champion.objective > best[0]):
+    if found.path is None or (champion is not None and champion.objective > found.objective):
         if champion is None:
             raise ScenarioError(f"{scenario.name}: the direct planner found no path within "
                                 f"planner.max_length_ratio = {problem.budget} that meets "
@@ -200,22 +329,92 @@ def optimise(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = 
         path, source, status = champion.waypoints, champion.label, Status.KEPT_EXISTING
         robustness = problem.robustness(path)
     else:
-        path, source, status, robustness = best[1], "direct", Status.IMPROVED, best[2]
+        path, source, status, robustness = found.path, "direct", Status.IMPROVED, \
+            found.robustness
     value, ratio = problem.objective(path[None])
     return DirectResult(path=path, objective=float(value[0]), objective_name=problem.name,
                         status=status, source=source, robustness=robustness,
-                        length_ratio=float(ratio[0]), trace=np.array(trace),
-                        existing=tuple(compared), elapsed_s=time.perf_counter() - began)
+                        length_ratio=float(ratio[0]), trace=found.trace,
+                        existing=tuple(compared), elapsed_s=found.elapsed_s, start=found.start)
 
 
-def plan(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = None
-         ) -> planner.Plan:
+def optimise(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = None,
+             starts: Sequence[np.ndarray] = (), violation: Violation | None = None,
+             callback: Callable[[DirectLog], None] | None = None) -> DirectResult:
+    """Maximise the strategy's objective over smooth paths (docs/method.md section 8):
+    `search`, then `decide` against the existing paths.
+
+    Args:
+        scenario: the problem (see `search`).
+        existing: the paths to beat (rule 1), {label: (N, 2)}; None plans them
+            (`existing_paths`: several DUBIOUS optimisations).
+        starts: more starting paths (N', 2) from S to G_R: each seeds its own search.
+        violation: a further constraint on the waypoints (collision is always one).
+        callback: called with a `DirectLog` after every generation.
+
+    Returns:
+        The path, its objective, status, robustness, trace and the existing paths compared.
+
+    Raises:
+        ScenarioError: no candidate and no existing path meets the constraints.
+    """
+    found = search(scenario, starts=starts, violation=violation, callback=callback)
+    if existing is None:
+        existing = existing_paths(scenario)
+    return decide(scenario, found, existing, violation=violation)
+
+
+def plan(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = None,
+         callback: Callable[[DirectLog], None] | None = None) -> planner.Plan:
     """`optimise`, as the `planner.Plan` every command handles (label "direct")."""
     began = time.perf_counter()
-    found = optimise(scenario, existing=existing)
+    found = optimise(scenario, existing=existing, callback=callback)
+    return as_plan(scenario, found, elapsed_s=time.perf_counter() - began)
+
+
+def as_plan(scenario: Scenario, found: DirectResult, *, elapsed_s: float) -> planner.Plan:
+    """A direct result as the `planner.Plan` every command handles (label "direct"; the
+    strategy is the scenario's, "auto" included: the direct planner maximises J for it)."""
     return planner.Plan(label="direct", waypoints=found.path, strategy=scenario.strategy,
-                        decoy_goal=scenario.decoy_goal, result=None,
-                        elapsed_s=time.perf_counter() - began)
+                        decoy_goal=scenario.decoy_goal, result=None, elapsed_s=elapsed_s)
+
+
+def collision_violation(scenario: Scenario) -> Violation | None:
+    """How far each segment of paths (K, N, 2) falls short of the room
+    `free_space.collision_free` asks with `free_space.EXECUTION_MARGIN`, summed, (K,) [m]:
+    0 exactly for a collision-free path. None without obstacles."""
+    if not scenario.obstacles:
+        return None
+    space = free_space.free_space(scenario)
+    ends = np.array([scenario.start, scenario.goal_position], dtype=float)
+    n = scenario.planner.waypoints
+    line = np.linspace(0.0, 1.0, n)[:, None] * (ends[1] - ends[0]) + ends[0]
+    # The room depends only on the endpoints, which every path shares.
+    need = free_space.required_clearance(space, line, free_space.EXECUTION_MARGIN)
+
+    def collides(paths: np.ndarray) -> np.ndarray:
+        room = free_space.segment_clearances(space, paths)
+        return np.maximum(need - room, 0.0).sum(axis=-1)
+
+    return collides
+
+
+class _Tracker:
+    """The trace and the callback of every search of one plan."""
+
+    def __init__(self, trace: list[float], callback: Callable[[DirectLog], None] | None
+                 ) -> None:
+        self.trace, self.callback = trace, callback
+        self.best, self.path = -np.inf, None
+
+    def log(self, control_points: int, best: tuple[float, np.ndarray, float] | None,
+            feasible: int) -> None:
+        if best is not None and best[0] > self.best:
+            self.best, self.path = best[0], best[1]
+        self.trace.append(self.best)
+        if self.callback is not None:
+            self.callback(DirectLog(len(self.trace), control_points, self.best, feasible,
+                                    self.path))
 
 
 class _Problem:
@@ -228,6 +427,7 @@ class _Problem:
         self.n_waypoints = scenario.planner.waypoints
         self.budget = scenario.planner.max_length_ratio
         self.violation = violation
+        self.collision = collision_violation(scenario)
 
     def objective(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The strategy's objective and the length ratio of paths (K, N, 2)."""
@@ -235,8 +435,10 @@ class _Problem:
         return e.objectives.of_strategy(self.scenario.strategy), e.length_ratio
 
     def constraint(self, paths: np.ndarray, ratio: np.ndarray) -> np.ndarray:
-        """Violation of the budget and the hook, (K,) >= 0."""
+        """Violation of the budget, of the room around obstacles and of the hook, (K,) >= 0."""
         out = np.maximum(ratio - self.budget, 0.0)
+        if self.collision is not None:
+            out = out + self.collision(paths)
         if self.violation is not None:
             out = out + np.asarray(self.violation(paths), dtype=float)
         return out
@@ -337,8 +539,7 @@ def _rank(value: np.ndarray, violation: np.ndarray) -> np.ndarray:
 
 
 def _search(problem: _Problem, seeds: list[np.ndarray], rng: np.random.Generator,
-            trace: list[float], callback: Callable[[DirectLog], None] | None
-            ) -> tuple[float, np.ndarray, float] | None:
+            tracker: _Tracker) -> tuple[float, np.ndarray, float] | None:
     """The coarse-to-fine cross-entropy search from seed paths: the best feasible objective,
     its waypoints and its spread under the other time laws; None if nothing was feasible."""
     population = problem.scenario.planner.rollouts
@@ -351,6 +552,13 @@ def _search(problem: _Problem, seeds: list[np.ndarray], rng: np.random.Generator
         if best_x is not None:
             candidates = np.concatenate([curves.refine(problem.frame, best_x, n_control)[None],
                                          candidates])
+        elif len(seeds) > 1:
+            # The first look: each seed with neighbours, so that a seed whose own curve just
+            # misses a constraint (the time laws' spread, say) still leads the search there.
+            around = max(population // len(seeds) - 1, 1)
+            noise = sigma * rng.standard_normal((len(seeds), around, *candidates.shape[1:]))
+            candidates = np.concatenate([candidates, (candidates[:, None] + noise).reshape(
+                -1, *candidates.shape[1:])])
         waypoints, value, violation, laws = problem.assess(candidates, n_elite)
         key = _rank(value, violation)
         i = int(np.argmax(key))
@@ -359,7 +567,7 @@ def _search(problem: _Problem, seeds: list[np.ndarray], rng: np.random.Generator
         if key[i] > best_key and violation[i] <= 0.0:
             best_key, best = key[i], (float(value[i]), waypoints[i], float(laws[i]))
         for _ in range(generations):
-            if len(trace) >= cap:
+            if len(tracker.trace) >= cap:
                 break
             x = mean + spread * rng.standard_normal((population, *mean.shape))
             x[0] = level_x  # the best so far stays in: the level never loses it
@@ -374,9 +582,6 @@ def _search(problem: _Problem, seeds: list[np.ndarray], rng: np.random.Generator
             elite = x[order[:n_elite]]
             mean = SMOOTHING * elite.mean(axis=0) + (1 - SMOOTHING) * mean
             spread = SMOOTHING * elite.std(axis=0) + (1 - SMOOTHING) * spread
-            trace.append(-np.inf if best is None else best[0])
-            if callback is not None:
-                callback(DirectLog(len(trace), n_control, trace[-1],
-                                   int((violation <= 0.0).sum())))
+            tracker.log(n_control, best, int((violation <= 0.0).sum()))
         best_x = level_x
     return best
