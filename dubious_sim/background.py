@@ -12,13 +12,20 @@ import multiprocessing
 import os
 import signal
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the planner is imported where it is used: `cli` imports this module early
     from dubious_sim.planning import stomp
+    from dubious_sim.planning.direct import DirectLog, DirectResult
     from dubious_sim.planning.planner import Plan
     from dubious_sim.world.scenario import Scenario
+
+JOBS = ("plan", "baselines", "existing")
+"""What a helper process can plan: the DUBIOUS plan (`planner.plan`), the baselines
+(`planner.planned_baselines`), or every path the direct planner must beat (rule 1,
+`direct.existing_plans`, the baselines among them)."""
 
 
 def _die_with_parent() -> None:
@@ -32,20 +39,26 @@ def _die_with_parent() -> None:
         os._exit(1)
 
 
-def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any) -> None:
-    """The helper process: the DUBIOUS plan first, then the baselines, each sent when done;
-    before the plan, its progress every `every` iterations (0: none)."""
+def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any,
+            jobs: Sequence[str] = ("plan", "baselines")) -> None:
+    """The helper process: each job of `JOBS` in order, each sent when done; before the
+    DUBIOUS plan, its progress every `every` iterations (0: none)."""
     _die_with_parent()
-    from dubious_sim.planning import planner
+    from dubious_sim.planning import direct, planner
 
     def report(log: stomp.IterLog) -> None:
         if log.iteration % every == 0 or log.iteration == scenario.planner.iterations:
             conn.send(("progress", log.iteration))
 
     try:
-        conn.send(("ok", planner.plan(scenario, snapshots=snapshots,
-                                      callback=report if every > 0 else None)))
-        conn.send(("ok", planner.planned_baselines(scenario)))
+        for job in jobs:
+            if job == "plan":
+                conn.send(("ok", planner.plan(scenario, snapshots=snapshots,
+                                              callback=report if every > 0 else None)))
+            elif job == "baselines":
+                conn.send(("ok", planner.planned_baselines(scenario)))
+            else:
+                conn.send(("ok", direct.existing_plans(scenario)))
     except BaseException as exc:  # re-raised in the parent
         try:
             conn.send(("error", exc))
@@ -82,12 +95,15 @@ def interrupts_deferred() -> Iterator[None]:
 
 
 class Background:
-    """Plans made in a helper process, in order: the DUBIOUS plan, then the baselines."""
+    """Plans made in a helper process, one result per job, in order (by default the DUBIOUS
+    plan, then the baselines)."""
 
     def __init__(self, receive: Callable[[], tuple[str, Any]],
-                 progress: Callable[[int], None] | None) -> None:
+                 progress: Callable[[int], None] | None,
+                 jobs: Sequence[str] = ("plan", "baselines")) -> None:
         self._receive = receive
         self._progress = progress
+        self._jobs = tuple(jobs)
         self._results: list[Any] = []
 
     def _result(self, index: int) -> Any:
@@ -100,30 +116,45 @@ class Background:
                 self._results.append(value)
         return self._results[index]
 
+    def _job(self, job: str) -> Any:
+        if job not in self._jobs:
+            raise ValueError(f"the helper was not asked for {job!r} (jobs: {self._jobs})")
+        return self._result(self._jobs.index(job))
+
     def plan(self) -> Plan:
         """Wait for the DUBIOUS plan (as `plan(scenario, snapshots=..., callback=...)`)."""
-        return self._result(0)
+        return self._job("plan")
 
     def baselines(self) -> dict[str, Plan]:
         """Wait for every defined baseline, {label: Plan}."""
-        return self._result(1)
+        return self._job("baselines")
+
+    def existing(self) -> dict[str, Plan]:
+        """Wait for every path the direct planner must beat, {label: Plan}
+        (`direct.existing_plans`)."""
+        return self._job("existing")
 
 
 @contextlib.contextmanager
 def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
                         progress: Callable[[int], None] | None = None, every: int = 1,
+                        jobs: Sequence[str] = ("plan", "baselines"),
                         ) -> Iterator[Background]:
-    """Plan DUBIOUS and the baselines in a forked process while the caller does other work.
+    """Plan in a forked process while the caller does other work: the `jobs` of `JOBS`, in
+    order (by default DUBIOUS, then the baselines).
 
-    On two cores the caller's own start-up (importing the engines, say) overlaps the planning.
-    Each plan seeds its own generator, so the paths are the same as planned in-process. The
-    helper reports the plan's progress every `every` STOMP iterations (and at the last);
-    `progress(iteration)` is called with it in this process, while `plan()` waits. The helper
-    dies with this process (even on SIGKILL) and is killed when the block exits early. Falls
-    back to planning on demand where fork is unavailable.
+    On two cores the caller's own work (importing the engines, the direct planner's search)
+    overlaps the planning. Each plan seeds its own generator, so the paths are the same as
+    planned in-process. The helper reports the DUBIOUS plan's progress every `every` STOMP
+    iterations (and at the last); `progress(iteration)` is called with it in this process,
+    while `plan()` waits. The helper dies with this process (even on SIGKILL) and is killed
+    when the block exits early. Falls back to planning on demand where fork is unavailable.
     """
-    from dubious_sim.planning import planner
+    from dubious_sim.planning import direct, planner
 
+    unknown = [job for job in jobs if job not in JOBS]
+    if unknown:
+        raise ValueError(f"jobs: {unknown}: expected some of {', '.join(JOBS)}")
     try:
         context = multiprocessing.get_context("fork")
     except ValueError:
@@ -132,13 +163,16 @@ def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
                                          or log.iteration == scenario.planner.iterations):
                 progress(log.iteration)
 
-        pending = iter((lambda: planner.plan(scenario, snapshots=snapshots, callback=advance),
-                        lambda: planner.planned_baselines(scenario)))
-        yield Background(lambda: ("ok", next(pending)()), None)
+        make = {"plan": lambda: planner.plan(scenario, snapshots=snapshots, callback=advance),
+                "baselines": lambda: planner.planned_baselines(scenario),
+                "existing": lambda: direct.existing_plans(scenario)}
+        pending = iter([make[job] for job in jobs])
+        yield Background(lambda: ("ok", next(pending)()), None, jobs)
         return
     receiver, sender = context.Pipe(duplex=False)
     worker = context.Process(target=_worker, daemon=True,
-                             args=(scenario, snapshots, every if progress else 0, sender))
+                             args=(scenario, snapshots, every if progress else 0, sender,
+                                   tuple(jobs)))
     with interrupts_deferred():  # the helper ignores SIGINT from its first instruction on
         worker.start()
     sender.close()
@@ -155,9 +189,29 @@ def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
         return status, value
 
     try:
-        yield Background(receive, progress)
+        yield Background(receive, progress, jobs)
     finally:
         receiver.close()
         if worker.is_alive():
             worker.kill()
         worker.join()
+
+
+def direct_plan(scenario: Scenario, *, callback: Callable[[DirectLog], None] | None = None
+                ) -> tuple[DirectResult, dict[str, Plan], float]:
+    """The direct plan (docs/method.md section 8) with the paths it must beat (rule 1)
+    planned in a helper process while this one searches: the same result as
+    `direct.optimise`, in about the time of the longer of the two on two cores.
+
+    Returns:
+        The result, every existing plan {label: Plan} (the baselines among them) and the
+        wall time of the whole, [s].
+    """
+    from dubious_sim.planning import direct
+
+    began = time.perf_counter()
+    with plans_in_background(scenario, jobs=("existing",)) as helper:
+        found = direct.search(scenario, callback=callback)
+        existing = helper.existing()
+    result = direct.decide(scenario, found, {k: p.waypoints for k, p in existing.items()})
+    return result, existing, time.perf_counter() - began
