@@ -20,7 +20,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dubious_sim.errors import InputError, OutputError
+from dubious_sim.observers import metrics as metrics_
+from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.observers.scores import Evaluation
+from dubious_sim.planning.direct import DirectResult
 from dubious_sim.planning.planner import Candidate, Plan
 from dubious_sim.world.scenario import MAX_WAYPOINTS, PlannerSettings, Scenario
 
@@ -180,33 +183,17 @@ def _finite(value: Any) -> bool:
 
 
 def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = ()) -> dict:
-    """The metrics JSON (docs/formats.md section 2: `objective`, `observers`, `beliefs`) of
-    one path.
+    """The metrics JSON (docs/formats.md section 2) of one path: `objective` (J), `objectives`,
+    `length_ratio`, `extra_length_m`, `observers` (with the deception metrics) and `beliefs`.
 
     Args:
         scenario: the scenario scored.
         evaluation: from `scores.evaluate`.
         index: which path, when `evaluation` holds a batch (e.g. (k,)).
     """
-    s = evaluation.scores
-    observers = []
-    for o, obs in enumerate(scenario.observers):
-        at = (o, *index)
-        first = int(s.first_correct_step[at])
-        observers.append({
-            "name": obs.name,
-            "motive": obs.motive,
-            "visible_steps": int(s.visible_steps[at]),
-            "legibility": float(s.legibility[at]),
-            "illegibility": float(s.illegibility[at]),
-            "illeg_decoy": None if s.illeg_decoy is None else float(s.illeg_decoy[at]),
-            "illeg_ambiguous": float(s.illeg_ambiguous[at]),
-            "first_correct_step": None if first < 0 else first,
-        })
     beliefs = {obs.name: evaluation.beliefs[(o, *index)].tolist()
                for o, obs in enumerate(scenario.observers)}
-    return {"objective": float(evaluation.objective[index]), "observers": observers,
-            "beliefs": beliefs}
+    return {**metrics_.path_metrics(scenario, evaluation, index).to_json(), "beliefs": beliefs}
 
 
 def dumps(data: Any) -> str:
@@ -302,6 +289,45 @@ def _umask() -> int:
 
 
 @dataclass(frozen=True)
+class Comparison:
+    """A plan's objective beside the straight (or shortest) path's and each baseline's, all
+    by the objective its strategy names (docs/method.md section 8): what the stderr note of
+    `plan` and `run` and the marks of `reproduce` say."""
+
+    objective_name: str
+    """"J_decoy", "J_ambiguous" or "J" (for "auto")."""
+    objective: float
+    """The plan's."""
+    others: dict[str, float]
+    """Label -> the same objective of that path, in the order given."""
+
+    @property
+    def below(self) -> tuple[str, ...]:
+        """The labels whose objective is higher than the plan's, in order."""
+        return tuple(k for k, v in self.others.items() if v > self.objective)
+
+    def as_json(self) -> dict[str, Any]:
+        """plan.json's `comparison`."""
+        return {"objective_name": self.objective_name, "objective": self.objective,
+                "others": dict(self.others), "below": list(self.below)}
+
+
+def compare(scenario: Scenario, plan: Evaluation, others: dict[str, Evaluation]) -> Comparison:
+    """The plan's objective by `scenario.strategy` against other paths' (`Comparison`).
+
+    Args:
+        scenario: the scenario as planned (its strategy names the objective).
+        plan: `scores.evaluate` of the plan's waypoints.
+        others: label -> `scores.evaluate` of that path, in the same scenario.
+    """
+    name = OBJECTIVE_OF_STRATEGY[scenario.strategy]
+    return Comparison(objective_name=name,
+                      objective=float(plan.objectives.of_strategy(scenario.strategy)),
+                      others={k: float(e.objectives.of_strategy(scenario.strategy))
+                              for k, e in others.items()})
+
+
+@dataclass(frozen=True)
 class StompSummary:
     """How STOMP's run went, as plan.json reports it."""
 
@@ -316,6 +342,45 @@ class StompSummary:
 
 
 @dataclass(frozen=True)
+class DirectSummary:
+    """How the direct planner's search went, as plan.json reports it (docs/method.md
+    section 8)."""
+
+    status: str
+    """"improved" (its own path) or "kept_existing" (rule 1 kept an existing path)."""
+    source: str
+    """"direct", or the label of the existing path kept."""
+    start: str
+    """The starting path its best search began from ("straight", "shortest", "wall:left")."""
+    objective_name: str
+    """The objective maximised: "J_decoy", "J_ambiguous" or "J"."""
+    objective: float
+    """Its value for the plan."""
+    robustness: float
+    """Largest change of that objective under the other time laws (rule 3)."""
+    length_ratio: float
+    """L / L_0 of the plan."""
+    generations: int
+    """Generations of the search, over every level and start."""
+    search_s: float
+    """Wall time of the search alone, [s] (differs between identical runs)."""
+    existing: tuple[dict[str, Any], ...]
+    """Every existing path compared (rule 1): {label, objective, length_ratio, feasible}."""
+
+
+def direct_summary(found: DirectResult) -> DirectSummary:
+    """plan.json's `direct` block of a direct result."""
+    return DirectSummary(
+        status=found.status.name.lower(), source=found.source, start=found.start,
+        objective_name=found.objective_name, objective=found.objective,
+        robustness=found.robustness, length_ratio=found.length_ratio,
+        generations=len(found.trace), search_s=found.elapsed_s,
+        existing=tuple({"label": p.label, "objective": p.objective,
+                        "length_ratio": p.length_ratio, "feasible": p.feasible}
+                       for p in found.existing))
+
+
+@dataclass(frozen=True)
 class PlanRecord:
     """plan.json (docs/formats.md section 3): the scenario, settings, path, strategy, scores."""
 
@@ -326,7 +391,7 @@ class PlanRecord:
     elapsed_s: float
     """Wall time of planning, [s] (differs between identical runs)."""
     strategy: str
-    """The strategy used (for "auto", the one that won)."""
+    """The strategy used (for "auto", the one that won; a direct plan keeps "auto")."""
     requested_strategy: str
     """The strategy asked for."""
     decoy_goal: str | None
@@ -342,7 +407,14 @@ class PlanRecord:
     waypoints: np.ndarray
     """The path, shape (N, 2), [m]."""
     metrics: dict[str, Any]
-    """The metrics JSON of the path (`metrics`): objective, observers, beliefs."""
+    """The metrics JSON of the path (`metrics`): objective, objectives, lengths, observers,
+    beliefs."""
+    method: str = "dubious"
+    """The planner: "dubious" or "direct"."""
+    direct: DirectSummary | None = None
+    """The direct planner's search; None for a DUBIOUS plan."""
+    comparison: Comparison | None = None
+    """The plan's objective beside the straight (shortest) path's and the baselines'."""
 
     @property
     def seed(self) -> int:
@@ -357,30 +429,38 @@ class PlanRecord:
     def as_json(self) -> dict[str, Any]:
         """The plan.json mapping, keys in file order."""
         stomp = None if self.stomp is None else dataclasses.asdict(self.stomp)
+        direct = None if self.direct is None else dataclasses.asdict(self.direct)
         return {
             "scenario": self.scenario,
             "settings": dataclasses.asdict(self.settings),
             "seed": self.seed,
             "elapsed_s": self.elapsed_s,
+            "method": self.method,
             "strategy": self.strategy,
             "requested_strategy": self.requested_strategy,
             "decoy_goal": self.decoy_goal,
             "true_goal": self.true_goal,
             "goals": {name: list(position) for name, position in self.goals},
             "stomp": stomp,
+            "direct": direct,
             "candidates": [dataclasses.asdict(c) for c in self.candidates],
+            "comparison": None if self.comparison is None else self.comparison.as_json(),
             "waypoints": self.waypoints.tolist(),
             **self.metrics,
         }
 
 
-def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation) -> PlanRecord:
+def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation, *,
+                direct: DirectResult | None = None,
+                comparison: Comparison | None = None) -> PlanRecord:
     """The plan.json record of a plan.
 
     Args:
         scenario: the scenario as planned (overrides applied, the decoy the plan used).
-        plan: from `planner.plan`.
+        plan: from `planner.plan` (or `direct.as_plan`).
         evaluation: `scores.evaluate(scenario, plan.waypoints)`.
+        direct: the direct planner's result, for a direct plan.
+        comparison: the plan against the straight path and the baselines (`compare`).
     """
     result = plan.result
     return PlanRecord(
@@ -392,7 +472,9 @@ def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation) -> PlanR
             status=result.status.name.lower(), iterations=result.iterations,
             initial_cost=float(result.costs[0]), final_cost=float(result.costs[-1])),
         candidates=plan.candidates, waypoints=np.array(plan.waypoints),
-        metrics=metrics(scenario, evaluation))
+        metrics=metrics(scenario, evaluation),
+        method="direct" if direct is not None else "dubious",
+        direct=None if direct is None else direct_summary(direct), comparison=comparison)
 
 
 def plan_json(record: PlanRecord) -> str:
