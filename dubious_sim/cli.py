@@ -17,7 +17,7 @@ from dubious_sim.errors import DubiousError, InputError
 if TYPE_CHECKING:
     from dubious_sim import pipeline
 
-DEFAULT_SCENARIO = "fig4-decoy"
+DEFAULT_SCENARIO = "decoy-fork"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -112,6 +112,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "scale: 20 observers, 8 goals, 200 waypoints, 500 rollouts")
     p.add_argument("--iterations", type=iterations, default=None,
                    help="STOMP iterations, only with --scale (default 1000)")
+    p.add_argument("--method", type=_choice(METHODS), default=None,
+                   metavar="{" + ",".join(METHODS) + "}",
+                   help="the planner to time (default: the scenario's planner.method, and "
+                   "the direct planner beside it; not with --scale)")
     return parser
 
 
@@ -176,11 +180,32 @@ def _count_of(n: int, noun: str) -> str:
 
 
 def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
+    if found.label == "direct":
+        return f"{found.strategy}, direct planner"
     if requested != "auto":
         return found.strategy
     decoy = f", decoy {found.decoy_goal}" if found.decoy_goal is not None else ""
     return (f"{found.strategy}{decoy}: auto's best of "
             f"{_count_of(len(found.candidates), 'candidate')}")
+
+
+def notes(name: str, record: pipeline.outputs.PlanRecord) -> list[str]:
+    """The one-line notes `plan` and `run` print on stderr about a plan (docs/method.md
+    section 8): its objective is below the straight (shortest) path's or a baseline's; a
+    direct plan kept an existing path whose objective does not survive execution."""
+    out = []
+    c = record.comparison
+    if c is not None and c.below:
+        others = ", ".join(f"{label} {c.others[label]:.3f}" for label in c.below)
+        out.append(f"{name}: note: the {record.method} plan's {c.objective_name} "
+                   f"{c.objective:.3f} is below that of {others} (plan.json: comparison)")
+    d = record.direct
+    if d is not None and d.status == "kept_existing" and d.robustness > 0.05:
+        out.append(f"{name}: note: the direct planner found nothing above {d.source}'s "
+                   f"{d.objective_name} {d.objective:.3f} within the length budget and kept "
+                   f"it, but that objective moves by up to {d.robustness:.3f} when executed "
+                   "(plan.json: direct)")
+    return out
 
 
 def _options(cls: type, args: argparse.Namespace) -> Any:
@@ -231,6 +256,8 @@ def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
     print(f"{result.out / 'plan.json'}: J = {result.record.objective:.3f} with strategy "
           f"{_strategy_text(result.scenario.strategy, result.plan)} "
           f"in {result.plan.elapsed_s:.2f} s")
+    for line in notes(result.scenario.name, result.record):
+        print(one_line(line), file=sys.stderr)
     return 0
 
 
@@ -247,6 +274,8 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
           f"{summary.max_error_m * 1e3:.3f} mm")
     print(f"results in {out}/: {' '.join(p.name for p in result.files)}")
     print(f"open the recording with: rerun {out / 'recording.rrd'}")
+    for line in notes(result.scenario.name, result.record):
+        print(one_line(line), file=sys.stderr)
     return 0
 
 
@@ -277,7 +306,7 @@ def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
         from dubious_sim import pipeline
 
     print(pipeline.bench(args.scenario, repeats=args.repeats, scale=args.scale,
-                         iterations=args.iterations))
+                         iterations=args.iterations, method=args.method))
     return 0
 
 

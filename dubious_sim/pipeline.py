@@ -11,6 +11,7 @@ Typed options in, typed results out, progress through a callback; nothing is pri
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +23,7 @@ from dubious_sim import background, folders, outputs
 from dubious_sim.errors import InputError
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores
-from dubious_sim.planning import planner, stomp
+from dubious_sim.planning import direct, planner, stomp
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import STRATEGIES, Scenario, planner_problem
 
@@ -114,13 +115,16 @@ class PlanResult:
     scenario: Scenario
     """The scenario as planned: options applied, the decoy goal the plan used."""
     plan: planner.Plan
-    """The DUBIOUS plan (for "auto", the best candidate)."""
+    """The plan: DUBIOUS (for "auto", the best candidate) or the direct planner's."""
     record: outputs.PlanRecord
-    """What plan.json holds."""
+    """What plan.json holds (`record.comparison`: the plan against the baselines)."""
     out: Path
     """The output folder, as given (or the default)."""
     files: tuple[Path, ...]
     """The files written, inside `out`."""
+    direct: direct.DirectResult | None = None
+    """The direct planner's result (status, robustness, the existing paths); None for
+    DUBIOUS."""
 
 
 @dataclass(frozen=True)
@@ -130,9 +134,10 @@ class RunResult:
     scenario: Scenario
     """The scenario as planned: options applied, the decoy goal the plan used."""
     plan: planner.Plan
-    """The DUBIOUS plan."""
+    """The plan: DUBIOUS or the direct planner's."""
     baselines: dict[str, planner.Plan]
-    """The baselines, by label ("straight", "max-legible", "max-decoy")."""
+    """The baselines, by label ("straight", "max-legible", "max-decoy"); for a direct plan
+    also "dubious", the DUBIOUS plan of the same strategy."""
     record: outputs.PlanRecord
     """What plan.json holds."""
     trajectory: TimedTrajectory
@@ -145,6 +150,8 @@ class RunResult:
     """The output folder, as given (or the default)."""
     files: tuple[Path, ...]
     """The files written, inside `out`."""
+    direct: direct.DirectResult | None = None
+    """The direct planner's result; None for DUBIOUS."""
 
 
 @dataclass(frozen=True)
@@ -220,14 +227,28 @@ def shipped_text(scenario_id: str) -> str:
 
 
 def plan_work(s: Scenario, *, baselines: bool) -> tuple[float, int]:
-    """The planning a command makes for `s` in `MAX_PLAN_WORK` units, and how many plans."""
+    """The planning a command makes for `s` in `MAX_PLAN_WORK` units, and how many plans.
+
+    A direct plan counts every path it must beat (DUBIOUS for every strategy and decoy and
+    the baselines) and its search: each generation scores its population under every time
+    law (an upper bound), once per starting path (at most one per side of each obstacle).
+    """
     p = s.planner
     per_observer = p.iterations * (p.rollouts + 1) * p.waypoints
-    plans = [len(s.observers)] * len(planner.candidates(s))
-    if baselines:  # max-legible and max-decoy: one full-observability observer each
+    planned = dataclasses.replace(s, strategy="auto") if p.method == "direct" else s
+    plans = [len(s.observers)] * len(planner.candidates(planned))
+    if baselines or p.method == "direct":  # max-legible, max-decoy: one observer each
         plans += [1] * sum(planner.baseline_scenario(s, label) is not None
                            for label in planner.BASELINES if label != "straight")
-    return float(sum(per_observer * (o + len(s.goals)) for o in plans)), len(plans)
+    work = float(sum(per_observer * (o + len(s.goals)) for o in plans))
+    if p.method == "direct":
+        starts = 1 + 2 * len(s.obstacles)
+        generations = min(p.iterations, starts * sum(g for _, g, _ in direct.LEVELS))
+        laws = len(direct.TIME_LAWS) + 4  # the other time laws, constant speed, stops, sides
+        work += (generations * (p.rollouts + 1) * direct.SAMPLES_PER_WAYPOINT * p.waypoints
+                 * laws * (len(s.observers) + len(s.goals)))
+        return work, len(plans) + 1
+    return work, len(plans)
 
 
 def check_work(s: Scenario, label: str, *, baselines: bool) -> None:
@@ -294,28 +315,95 @@ def _stomp_progress(stage: str, total: int, progress: ProgressCallback | None
     return every, lambda iteration: progress(Progress(stage, iteration, total))
 
 
+def _direct_search(s: Scenario, progress: ProgressCallback | None
+                   ) -> tuple[direct.Search, dict[int, np.ndarray]]:
+    """The direct planner's search with progress by generation, and its best path after each
+    generation (the recording's `stomp_iter` timeline shows them)."""
+    stage = f"direct search on {s.name} (the paths it must beat plan in a helper process)"
+    total = min(s.planner.iterations, len(direct.starting_paths(s))
+                * sum(g for _, g, _ in direct.LEVELS))
+    every = max(total // STOMP_EVENTS, 1)
+    best: dict[int, np.ndarray] = {}
+
+    def callback(log: direct.DirectLog) -> None:
+        if log.path is not None:
+            best[log.generation] = log.path
+        if progress is not None and (log.generation % every == 0 or log.generation == total):
+            progress(Progress(stage, log.generation, total))
+
+    _report(progress, stage)
+    return direct.search(s, callback=callback), best
+
+
+def _direct_plan(s: Scenario, helper: background.Background, progress: ProgressCallback | None
+                 ) -> tuple[planner.Plan, direct.DirectResult, dict[str, planner.Plan],
+                            dict[int, np.ndarray]]:
+    """The direct plan: the search here while `helper` plans the existing paths (rule 1),
+    then the decision. Returns the plan, the result, the existing plans and the best path
+    after each generation."""
+    began = time.perf_counter()
+    found, best = _direct_search(s, progress)
+    _report(progress, "waiting for the paths the direct plan must beat")
+    existing = helper.existing()
+    result = direct.decide(s, found, {k: p.waypoints for k, p in existing.items()})
+    return (direct.as_plan(s, result, elapsed_s=time.perf_counter() - began), result, existing,
+            best)
+
+
+def _baselines_of(s: Scenario, existing: dict[str, planner.Plan]) -> dict[str, planner.Plan]:
+    """The baselines among a direct plan's existing paths, then the DUBIOUS plan of the
+    scenario's strategy ("dubious"): planned once, shared with the comparison and the
+    review."""
+    found = {k: existing[k] for k in planner.baseline_labels(s) if k in existing}
+    return {**found, "dubious": direct.dubious_of(s, existing)}
+
+
+def _comparison(used: Scenario, found: planner.Plan, evaluation: scores.Evaluation,
+                baselines: dict[str, planner.Plan]) -> outputs.Comparison:
+    """The plan against the straight (shortest) path and the baselines, by its strategy's
+    objective (docs/method.md section 8); for a direct plan against DUBIOUS too."""
+    others = {k: scores.evaluate(used, p.waypoints) for k, p in baselines.items()
+              if k != found.label}
+    return outputs.compare(used, evaluation, others)
+
+
 def plan(source: str | Path | Scenario, options: PlanOptions = PlanOptions(), *,
          progress: ProgressCallback | None = None) -> PlanResult:
-    """Plan a path and write DIR/plan.json (docs/formats.md section 3)."""
+    """Plan a path and write DIR/plan.json (docs/formats.md section 3).
+
+    The baselines (and for a direct plan every path it must beat) are planned in a helper
+    process meanwhile: plan.json compares the plan with them.
+    """
     s = load(source, options)
-    check_work(s, _label(source), baselines=False)
+    check_work(s, _label(source), baselines=True)
     out = default_out(s, options.out, "-plan")
-    stage = f"STOMP on {s.name}"
-    every, advance = _stomp_progress(stage, s.planner.iterations, progress)
-
-    def callback(log: stomp.IterLog) -> None:
-        if advance is not None and (log.iteration % every == 0
-                                    or log.iteration == s.planner.iterations):
-            advance(log.iteration)
-
+    result: direct.DirectResult | None = None
     with folders.output_folder(out, force=options.force) as work:
-        _report(progress, stage)
-        found = planner.plan(s, callback=callback)
+        if s.planner.method == "direct":
+            with background.plans_in_background(s, jobs=("existing",)) as helper:
+                found, result, existing, _ = _direct_plan(s, helper, progress)
+            baselines = _baselines_of(s, existing)
+        else:
+            stage = f"STOMP on {s.name} (the baselines plan in a helper process)"
+            every, advance = _stomp_progress(stage, s.planner.iterations, progress)
+
+            def callback(log: stomp.IterLog) -> None:
+                if advance is not None and (log.iteration % every == 0
+                                            or log.iteration == s.planner.iterations):
+                    advance(log.iteration)
+
+            with background.plans_in_background(s, jobs=("baselines",)) as helper:
+                _report(progress, stage)
+                found = planner.plan(s, callback=callback)
+                _report(progress, "waiting for the baselines")
+                baselines = helper.baselines()
         used = planner.as_planned(s, found)
-        record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
+        evaluation = scores.evaluate(used, found.waypoints)
+        record = outputs.plan_record(used, found, evaluation, direct=result,
+                                     comparison=_comparison(used, found, evaluation, baselines))
         outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
     return PlanResult(scenario=used, plan=found, record=record, out=out,
-                      files=(out / "plan.json",))
+                      files=(out / "plan.json",), direct=result)
 
 
 RUN_FILES = ("plan.json", "trajectory.csv", "tracking.json", "recording.rrd", "figure.png")
@@ -332,12 +420,15 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
     snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
                         for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
                        & set(range(iterations + 1)))
+    is_direct = s.planner.method == "direct"
     stage = f"STOMP on {s.name} (a helper process; the baselines follow)"
     every, advance = _stomp_progress(stage, iterations, progress)
+    result: direct.DirectResult | None = None
     with folders.output_folder(out, force=options.force) as work:
-        _report(progress, stage)
-        with background.plans_in_background(s, snapshots=snapshots, progress=advance,
-                                            every=every) as helper:
+        _report(progress, "importing the engines" if is_direct else stage)
+        with background.plans_in_background(
+                s, snapshots=snapshots, progress=advance, every=every,
+                jobs=("existing",) if is_direct else ("plan", "baselines")) as helper:
             # Imported after the planner process forked (no engine threads get forked), while
             # it plans on the other core; a Ctrl-C meanwhile stops the command right after.
             with background.interrupts_deferred():
@@ -348,7 +439,15 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
             limit, fastest = timing.binding_limit(line, s.robot)  # no plan is faster
             tracking.check_duration(fastest, at_least=True, limit=limit)
-            found = helper.plan()
+            if is_direct:
+                # The search here, the paths it must beat in the helper (docs/method.md
+                # section 8); the baselines are among them.
+                found, result, existing, progression = _direct_plan(s, helper, progress)
+                baselines = _baselines_of(s, existing)
+            else:
+                found = helper.plan()
+                assert found.result is not None
+                progression = found.result.snapshots
             used = planner.as_planned(s, found)
 
             _report(progress, "timing with ruckig and simulating in MuJoCo")
@@ -360,18 +459,20 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 s, log.executed[steps], log.time[steps], duration=trajectory.duration,
                 n_waypoints=s.planner.waypoints).beliefs
             live = {o.name: live_beliefs[k] for k, o in enumerate(s.observers)}
-            _report(progress, "writing results")
-            record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
-            outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
-            outputs.write_atomic(work / "trajectory.csv", outputs.trajectory_csv(log))
-            outputs.write_atomic(work / "tracking.json", outputs.tracking_json(summary))
-            _report(progress, "waiting for the baselines")
-            baselines = helper.baselines()
+            if not is_direct:
+                _report(progress, "waiting for the baselines")
+                baselines = helper.baselines()
+        _report(progress, "writing results")
+        evaluation = scores.evaluate(used, found.waypoints)
+        record = outputs.plan_record(used, found, evaluation, direct=result,
+                                     comparison=_comparison(used, found, evaluation, baselines))
+        outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
+        outputs.write_atomic(work / "trajectory.csv", outputs.trajectory_csv(log))
+        outputs.write_atomic(work / "tracking.json", outputs.tracking_json(summary))
         _report(progress, "recording")
-        paths = {"dubious": found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
-        assert found.result is not None
+        paths = {found.label: found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
         outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(recording.Review(
-            scenario=used, paths=paths, snapshots=found.result.snapshots, sim_time=log.time,
+            scenario=used, paths=paths, snapshots=progression, sim_time=log.time,
             reference=log.reference, executed=log.executed, beliefs=live,
             tracking_error=log.error,
             belief_time=None if len(steps) == len(log.time) else log.time[steps])))
@@ -379,7 +480,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             used, paths, live, log.time[steps], title=title(s)))
     return RunResult(scenario=used, plan=found, baselines=baselines, record=record,
                      trajectory=trajectory, log=log, tracking=summary, out=out,
-                     files=tuple(out / name for name in RUN_FILES))
+                     files=tuple(out / name for name in RUN_FILES), direct=result)
 
 
 def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
@@ -429,27 +530,33 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
 
 
 def bench(scenario: str | Path | None = None, *, repeats: int | None = None,
-          scale: bool = False, iterations: int | None = None) -> str:
-    """The benchmark's report: the planner on a scenario (default fig4-decoy, 7 repeats), or
-    with `scale` one plan at the limits of scale (default 1000 iterations).
+          scale: bool = False, iterations: int | None = None, method: str | None = None) -> str:
+    """The benchmark's report: the planners on a scenario (default fig4-decoy, 7 repeats;
+    `method` "dubious" or "direct" times only that one), or with `scale` one plan at the
+    limits of scale (default 1000 iterations).
 
     Raises:
-        InputError: an option that does not apply (repeats or scenario with scale, iterations
-            without it).
+        InputError: an option that does not apply (repeats, scenario or method with scale,
+            iterations without it), or an unknown method.
     """
     from dubious_sim.experiments import benchmark
 
+    if method is not None and method not in benchmark.METHODS:
+        raise InputError(f"dubious-sim bench: method = {method!r}: expected one of "
+                         f"{', '.join(benchmark.METHODS)}")
     if scale:
-        if repeats is not None or scenario is not None:
-            raise InputError("dubious-sim bench: --repeats and --scenario do not apply with "
-                             "--scale (see dubious-sim bench --help)")
+        if repeats is not None or scenario is not None or method is not None:
+            raise InputError("dubious-sim bench: --repeats, --scenario and --method do not "
+                             "apply with --scale (see dubious-sim bench --help)")
         return benchmark.format_scale(benchmark.run_scale(
             iterations=1000 if iterations is None else iterations))
     if iterations is not None:
         raise InputError("dubious-sim bench: --iterations applies only with --scale (the "
                          "benchmark uses the scenario's own; see dubious-sim bench --help)")
     s = scenario_file.load(scenario or "fig4-decoy")
-    return benchmark.format_report(benchmark.run(s, repeats=7 if repeats is None else repeats))
+    methods = benchmark.METHODS if method is None else (method,)
+    return benchmark.format_report(benchmark.run(s, repeats=7 if repeats is None else repeats,
+                                                 methods=methods))
 
 
 def title(s: Scenario) -> str:

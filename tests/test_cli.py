@@ -26,7 +26,8 @@ def test_scenarios_lists_every_shipped_id(capsys):
     status, out, _ = run_cli(capsys, "scenarios")
     assert status == 0
     assert [line.split()[0] for line in out.splitlines()] == scenario_file.shipped_ids()
-    assert len(scenario_file.shipped_ids()) == 13  # the paper's ten and three world scenarios
+    # The paper's ten, three world scenarios and the direct planner's default demo.
+    assert len(scenario_file.shipped_ids()) == 14
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -53,7 +54,11 @@ def test_evaluate_prints_the_spec_12_fixture(capsys, tmp_path):
     status, out, err = run_cli(capsys, "evaluate", "fig3a", "--waypoints", str(path))
     assert (status, err) == (0, "")
     report = json.loads(out)
-    assert set(report) == {"scenario", "objective", "observers", "beliefs"}
+    assert list(report) == ["scenario", "objective", "objectives", "length_ratio",
+                            "extra_length_m", "observers", "beliefs"]
+    assert report["objectives"]["J"] == report["objective"]
+    assert report["length_ratio"] == pytest.approx(1.0) and report["extra_length_m"] == \
+        pytest.approx(0.0, abs=1e-12)
     green = report["observers"][0]
     assert green["visible_steps"] == 22
     assert green["legibility"] == pytest.approx(0.384931, abs=1e-6)
@@ -66,7 +71,13 @@ def test_plan_writes_plan_json_and_evaluate_reads_it_back(capsys, tmp_path):
     out = tmp_path / "p"
     status, stdout, err = run_cli(capsys, "plan", "fig4-decoy", "--out", str(out),
                                   "--iterations", "200", "--seed", "3")
-    assert (status, err) == (0, "")
+    assert status == 0
+    # 200 iterations leave DUBIOUS's J_decoy (0.600) below max-legible's (0.607): one note.
+    comparison = json.loads((out / "plan.json").read_text())["comparison"]
+    assert comparison["below"] == ["max-legible"]
+    assert err == ("fig4-decoy: note: the dubious plan's J_decoy "
+                   f"{comparison['objective']:.3f} is below that of max-legible "
+                   f"{comparison['others']['max-legible']:.3f} (plan.json: comparison)\n")
     assert sorted(p.name for p in out.iterdir()) == [".dubious-sim", "plan.json"]
     manifest = json.loads((out / ".dubious-sim").read_text())  # what --force may replace
     assert manifest["files"] == {"plan.json": {
@@ -79,9 +90,12 @@ def test_plan_writes_plan_json_and_evaluate_reads_it_back(capsys, tmp_path):
     assert record["seed"] == 3 and record["settings"]["iterations"] == 200
     assert len(record["waypoints"]) == 40
     assert {o["name"] for o in record["observers"]} == {"green", "red"}
-    assert set(record["observers"][0]) == {
+    assert list(record["observers"][0]) == [
         "name", "motive", "visible_steps", "legibility", "illegibility", "illeg_decoy",
-        "illeg_ambiguous", "first_correct_step"}
+        "illeg_ambiguous", "first_correct_step", "final_belief", "final_entropy",
+        "truthful_fraction", "last_deceptive_step"]
+    assert record["method"] == "dubious" and record["direct"] is None
+    assert set(record["comparison"]["others"]) == {"straight", "max-legible", "max-decoy"}
     status, stdout, err = run_cli(capsys, "evaluate", "fig4-decoy", "--waypoints",
                                   str(out / "plan.json"))
     assert status == 0
@@ -126,7 +140,8 @@ def test_console_script_runs_without_a_traceback():
                           capture_output=True, text=True, check=False)
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
-    assert done.stderr.startswith("nope: no such file or shipped scenario (shipped: fig1-decoy")
+    assert done.stderr.startswith("nope: no such file or shipped scenario (shipped: decoy-fork, "
+                                  "fig1-decoy")
 
 
 def test_progress_bar_only_on_a_terminal(capsys, tmp_path, monkeypatch):
@@ -134,10 +149,14 @@ def test_progress_bar_only_on_a_terminal(capsys, tmp_path, monkeypatch):
     assert cli.main(["plan", "fig3a", "--iterations", "100", "--out", str(tmp_path / "a")]) == 0
     err = capsys.readouterr().err
     assert "[" + "#" * 30 + "] 100/100 STOMP on fig3a" in err and "50/100" in err
-    assert err.endswith("\r\033[K")  # the bar is wiped before the result line
+    # The bar is wiped before the result line; notes on stderr (here: 100 iterations leave the
+    # plan's J_decoy below the straight line's) follow it, each on a line of its own.
+    after = err.rsplit("\r\033[K", 1)[1]
+    assert after == "" or all(line.startswith("fig3a: note: ")
+                              for line in after.splitlines())
     assert cli.main(["plan", "fig3a", "--iterations", "100", "--out", str(tmp_path / "b"),
                      "--quiet"]) == 0
-    assert capsys.readouterr().err == ""
+    assert "\r" not in capsys.readouterr().err  # no bar; the notes stay
 
 
 def test_the_api_example_script_runs(tmp_path):
@@ -189,8 +208,12 @@ def test_auto_scores_illeg_decoy_against_the_decoy_it_chose(capsys, tmp_path):
 @pytest.mark.parametrize("args, message", [
     (["--iterations", "5"], "dubious-sim bench: --iterations applies only with --scale (the "
      "benchmark uses the scenario's own; see dubious-sim bench --help)"),
-    (["--scale", "--repeats", "2"], "dubious-sim bench: --repeats and --scenario do not apply "
-     "with --scale (see dubious-sim bench --help)"),
+    (["--scale", "--repeats", "2"], "dubious-sim bench: --repeats, --scenario and --method do "
+     "not apply with --scale (see dubious-sim bench --help)"),
+    (["--scale", "--method", "direct"], "dubious-sim bench: --repeats, --scenario and --method "
+     "do not apply with --scale (see dubious-sim bench --help)"),
+    (["--method", "cem"], "dubious-sim bench: argument --method: 'cem': expected one of "
+     "dubious, direct (see dubious-sim bench --help)"),
 ])
 def test_bench_refuses_options_it_would_ignore(capsys, args, message):
     assert cli.main(["bench", *args]) == 2

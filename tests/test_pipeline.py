@@ -57,8 +57,7 @@ def test_progress_reaches_the_callback_in_this_process_in_order(ran):
     stomp = "STOMP on fig3a (a helper process; the baselines follow)"
     firsts = list(dict.fromkeys(stages))
     assert firsts == [stomp, "timing with ruckig and simulating in MuJoCo",
-                      "writing results",
-                      "waiting for the baselines", "recording"]
+                      "waiting for the baselines", "writing results", "recording"]
     counted = [e for e in events if e.stage == stomp and e.total]
     assert [e.done for e in counted] == list(range(4, 201, 4))  # every 2 %, the last included
     assert all(e.total == 200 for e in counted)

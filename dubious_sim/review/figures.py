@@ -57,6 +57,7 @@ wide); the recording keeps every sample."""
 
 _LINES: dict[str, dict[str, Any]] = {
     "dubious": {"lw": 2.6, "ls": "-", "zorder": 6},
+    "direct": {"lw": 2.6, "ls": "-", "zorder": 7},
     "straight": {"lw": 1.3, "ls": "--", "zorder": 4},
     "shortest": {"lw": 1.3, "ls": "--", "zorder": 4},
     "max-legible": {"lw": 1.3, "ls": "--", "zorder": 4},
@@ -93,7 +94,8 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
 
     Args:
         scenario: the map, goals and observers.
-        paths: label -> waypoints (N, 2), [m]; "dubious" is drawn bold, the rest thin and dashed.
+        paths: label -> waypoints (N, 2), [m]; "dubious" and "direct" are drawn bold, the rest
+            thin and dashed.
         beliefs: observer name -> P(G_i) over `times` (len(times), n_goals).
         times: sample times (T,), in the unit of `time_label`.
         title: figure title; the scenario name by default.
@@ -315,14 +317,15 @@ def _draw_obstacles(ax: Axes, scenario: Scenario) -> list[Artist]:
 
 
 def _draw_path(ax: Axes, label: str, waypoints: np.ndarray) -> Artist:
-    """One plan; DUBIOUS bold with its waypoints dotted, baselines thin and dashed.
+    """One plan; DUBIOUS and direct bold with their waypoints dotted, baselines thin and
+    dashed.
 
     Returns:
         The artist for the legend.
     """
     style = PLAN_STYLES.get(label, OTHER_PLAN_STYLE)
     (line,) = ax.plot(waypoints[:, 0], waypoints[:, 1], label=_literal(_short(label)), **style)
-    if label == "dubious":
+    if label in palette.MAIN_PLANS:
         ax.plot(waypoints[:, 0], waypoints[:, 1], ls="none", marker="o", ms=2.2,
                 color=style["color"], zorder=style["zorder"])
     return line

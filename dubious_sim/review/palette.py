@@ -15,10 +15,13 @@ RGB = tuple[int, int, int]
 GOAL_COLORS: tuple[RGB, ...] = ((31, 119, 180), (255, 127, 14), (148, 103, 189), (140, 86, 75),
                                 (227, 119, 194), (188, 189, 34), (23, 190, 207), (127, 127, 127))
 """One colour per goal, in file order (cycled), RGB 0-255."""
-PLAN_COLORS: dict[str, RGB] = {"dubious": (20, 20, 20), "straight": (130, 130, 130),
+PLAN_COLORS: dict[str, RGB] = {"dubious": (20, 20, 20), "direct": (106, 61, 154),
+                               "straight": (130, 130, 130),
                                "shortest": (130, 130, 130), "max-legible": (0, 139, 139),
                                "max-decoy": (205, 133, 63)}
-"""Colour of each path label, RGB 0-255."""
+"""Colour of each path label, RGB 0-255 (the direct planner's plan in purple)."""
+MAIN_PLANS = ("dubious", "direct")
+"""Path labels drawn bold, with their waypoints: a run's own plan (DUBIOUS or direct)."""
 OTHER_PLAN_COLOR: RGB = (90, 90, 160)
 """Colour of a path label not in PLAN_COLORS."""
 POSITIVE_COLOR: RGB = (34, 139, 34)

@@ -18,6 +18,7 @@ import shapely
 from dubious_sim.errors import OutputError
 from dubious_sim.observers.visible_set import visible_set
 from dubious_sim.review.palette import (
+    MAIN_PLANS,
     OBSTACLE_COLOR,
     OBSTACLE_EDGE_COLOR,
     OTHER_PLAN_COLOR,
@@ -196,7 +197,7 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
                                        show_labels=True, draw_order=40.0),
             static=True, strict=True)
     for label, waypoints in review.paths.items():
-        bold = label == "dubious"
+        bold = label in MAIN_PLANS
         rec.log(f"world/plan/{_part(label)}",
                 rr.LineStrips2D([waypoints], colors=[PLAN_COLORS.get(label, OTHER_PLAN_COLOR)],
                                 radii=rr.Radius.ui_points(2.5 if bold else 1.2), labels=[label],
