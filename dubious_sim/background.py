@@ -40,9 +40,11 @@ def _die_with_parent() -> None:
 
 
 def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any,
-            jobs: Sequence[str] = ("plan", "baselines")) -> None:
-    """The helper process: each job of `JOBS` in order, each sent when done; before the
-    DUBIOUS plan, its progress every `every` iterations (0: none)."""
+            jobs: Sequence[str] = ("plan", "baselines"), part: tuple[int, int] = (0, 1)
+            ) -> None:
+    """The helper process: each job of `JOBS` in order, each sent when done (of the existing
+    paths the `part` of `direct.existing_plans`); before the DUBIOUS plan, its progress every
+    `every` iterations (0: none)."""
     _die_with_parent()
     from dubious_sim.planning import direct, planner
 
@@ -58,7 +60,7 @@ def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any,
             elif job == "baselines":
                 conn.send(("ok", planner.planned_baselines(scenario)))
             else:
-                conn.send(("ok", direct.existing_plans(scenario)))
+                conn.send(("ok", direct.existing_plans(scenario, part=part)))
     except BaseException as exc:  # re-raised in the parent
         try:
             conn.send(("error", exc))
@@ -139,7 +141,7 @@ class Background:
 def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
                         progress: Callable[[int], None] | None = None, every: int = 1,
                         jobs: Sequence[str] = ("plan", "baselines"),
-                        ) -> Iterator[Background]:
+                        part: tuple[int, int] = (0, 1)) -> Iterator[Background]:
     """Plan in a forked process while the caller does other work: the `jobs` of `JOBS`, in
     order (by default DUBIOUS, then the baselines).
 
@@ -149,6 +151,7 @@ def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
     iterations (and at the last); `progress(iteration)` is called with it in this process,
     while `plan()` waits. The helper dies with this process (even on SIGKILL) and is killed
     when the block exits early. Falls back to planning on demand where fork is unavailable.
+    `part` (k, m) asks for the k-th of every m existing paths (`direct.existing_plans`).
     """
     from dubious_sim.planning import direct, planner
 
@@ -165,14 +168,14 @@ def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
 
         make = {"plan": lambda: planner.plan(scenario, snapshots=snapshots, callback=advance),
                 "baselines": lambda: planner.planned_baselines(scenario),
-                "existing": lambda: direct.existing_plans(scenario)}
+                "existing": lambda: direct.existing_plans(scenario, part=part)}
         pending = iter([make[job] for job in jobs])
         yield Background(lambda: ("ok", next(pending)()), None, jobs)
         return
     receiver, sender = context.Pipe(duplex=False)
     worker = context.Process(target=_worker, daemon=True,
                              args=(scenario, snapshots, every if progress else 0, sender,
-                                   tuple(jobs)))
+                                   tuple(jobs), part))
     with interrupts_deferred():  # the helper ignores SIGINT from its first instruction on
         worker.start()
     sender.close()
@@ -197,11 +200,46 @@ def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
         worker.join()
 
 
-def direct_plan(scenario: Scenario, *, callback: Callable[[DirectLog], None] | None = None
+EXISTING_PROCESSES = 2
+"""Helper processes that share the paths a direct plan must beat (rule 1) while this one
+searches: on two cores the three keep both busy (one helper would leave the search's core idle
+once it is done, and the existing paths take about three times as long as the search)."""
+
+
+class Existing:
+    """The paths a direct plan must beat, planned by helper processes (`existing_in_background`)."""
+
+    def __init__(self, scenario: Scenario, helpers: Sequence[Background]) -> None:
+        self._scenario, self._helpers = scenario, helpers
+
+    def existing(self) -> dict[str, Plan]:
+        """Wait for every one, {label: Plan} in `direct.existing_labels` order."""
+        from dubious_sim.planning import direct
+
+        found: dict[str, Plan] = {}
+        for helper in self._helpers:
+            found.update(helper.existing())
+        return {k: found[k] for k in direct.existing_labels(self._scenario) if k in found}
+
+
+@contextlib.contextmanager
+def existing_in_background(scenario: Scenario, *, processes: int = EXISTING_PROCESSES
+                           ) -> Iterator[Existing]:
+    """Plan every path the direct planner must beat in `processes` forked helpers, each a
+    share of them (`direct.existing_plans(part=...)`), while the caller searches."""
+    with contextlib.ExitStack() as stack:
+        helpers = [stack.enter_context(plans_in_background(scenario, jobs=("existing",),
+                                                           part=(k, processes)))
+                   for k in range(processes)]
+        yield Existing(scenario, helpers)
+
+
+def direct_plan(scenario: Scenario, *, callback: Callable[[DirectLog], None] | None = None,
+                processes: int = EXISTING_PROCESSES
                 ) -> tuple[DirectResult, dict[str, Plan], float]:
     """The direct plan (docs/method.md section 8) with the paths it must beat (rule 1)
-    planned in a helper process while this one searches: the same result as
-    `direct.optimise`, in about the time of the longer of the two on two cores.
+    planned in helper processes while this one searches: the same result as
+    `direct.optimise`, sooner on two cores.
 
     Returns:
         The result, every existing plan {label: Plan} (the baselines among them) and the
@@ -210,8 +248,8 @@ def direct_plan(scenario: Scenario, *, callback: Callable[[DirectLog], None] | N
     from dubious_sim.planning import direct
 
     began = time.perf_counter()
-    with plans_in_background(scenario, jobs=("existing",)) as helper:
+    with existing_in_background(scenario, processes=processes) as helpers:
         found = direct.search(scenario, callback=callback)
-        existing = helper.existing()
+        existing = helpers.existing()
     result = direct.decide(scenario, found, {k: p.waypoints for k, p in existing.items()})
     return result, existing, time.perf_counter() - began

@@ -335,11 +335,11 @@ def _direct_search(s: Scenario, progress: ProgressCallback | None
     return direct.search(s, callback=callback), best
 
 
-def _direct_plan(s: Scenario, helper: background.Background, progress: ProgressCallback | None
+def _direct_plan(s: Scenario, helper: background.Existing, progress: ProgressCallback | None
                  ) -> tuple[planner.Plan, direct.DirectResult, dict[str, planner.Plan],
                             dict[int, np.ndarray]]:
-    """The direct plan: the search here while `helper` plans the existing paths (rule 1),
-    then the decision. Returns the plan, the result, the existing plans and the best path
+    """The direct plan: the search here while helper processes plan the existing paths
+    (rule 1), then the decision. Returns the plan, the result, the existing plans and the best path
     after each generation."""
     began = time.perf_counter()
     found, best = _direct_search(s, progress)
@@ -380,8 +380,8 @@ def plan(source: str | Path | Scenario, options: PlanOptions = PlanOptions(), *,
     result: direct.DirectResult | None = None
     with folders.output_folder(out, force=options.force) as work:
         if s.planner.method == "direct":
-            with background.plans_in_background(s, jobs=("existing",)) as helper:
-                found, result, existing, _ = _direct_plan(s, helper, progress)
+            with background.existing_in_background(s) as helpers:
+                found, result, existing, _ = _direct_plan(s, helpers, progress)
             baselines = _baselines_of(s, existing)
         else:
             stage = f"STOMP on {s.name} (the baselines plan in a helper process)"
@@ -426,9 +426,9 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
     result: direct.DirectResult | None = None
     with folders.output_folder(out, force=options.force) as work:
         _report(progress, "importing the engines" if is_direct else stage)
-        with background.plans_in_background(
-                s, snapshots=snapshots, progress=advance, every=every,
-                jobs=("existing",) if is_direct else ("plan", "baselines")) as helper:
+        helping = background.existing_in_background(s) if is_direct else \
+            background.plans_in_background(s, snapshots=snapshots, progress=advance, every=every)
+        with helping as helper:
             # Imported after the planner process forked (no engine threads get forked), while
             # it plans on the other core; a Ctrl-C meanwhile stops the command right after.
             with background.interrupts_deferred():
@@ -439,8 +439,8 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
             limit, fastest = timing.binding_limit(line, s.robot)  # no plan is faster
             tracking.check_duration(fastest, at_least=True, limit=limit)
-            if is_direct:
-                # The search here, the paths it must beat in the helper (docs/method.md
+            if isinstance(helper, background.Existing):
+                # The search here, the paths it must beat in the helpers (docs/method.md
                 # section 8); the baselines are among them.
                 found, result, existing, progression = _direct_plan(s, helper, progress)
                 baselines = _baselines_of(s, existing)
@@ -459,7 +459,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 s, log.executed[steps], log.time[steps], duration=trajectory.duration,
                 n_waypoints=s.planner.waypoints).beliefs
             live = {o.name: live_beliefs[k] for k, o in enumerate(s.observers)}
-            if not is_direct:
+            if isinstance(helper, background.Background):
                 _report(progress, "waiting for the baselines")
                 baselines = helper.baselines()
         _report(progress, "writing results")

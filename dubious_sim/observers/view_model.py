@@ -7,6 +7,7 @@ tables, view-blocking obstacles (docs/method.md section 2).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,8 +170,15 @@ def _eroded(polygon: np.ndarray, normals: np.ndarray, tol: float, v_max: int) ->
 
 
 def view_model(scenario: Scenario) -> ViewModel:
-    """Pack a scenario's observers and view-blocking obstacles for `model_masks`."""
-    return pack(scenario.observers, scenario.obstacles)
+    """Pack a scenario's observers and view-blocking obstacles for `model_masks` (cached per
+    observers and obstacles: `scores.evaluate` asks on every call, the direct planner's search
+    a few hundred times; the packed arrays are shared, never written)."""
+    return _cached_pack(scenario.observers, scenario.obstacles)
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> ViewModel:
+    return pack(observers, obstacles)
 
 
 def pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> ViewModel:

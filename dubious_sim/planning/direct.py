@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -163,26 +164,57 @@ Violation = Callable[[np.ndarray], np.ndarray]
 length of a path inside obstacles)."""
 
 
-def existing_plans(scenario: Scenario) -> dict[str, planner.Plan]:
+def existing_plans(scenario: Scenario, *, part: tuple[int, int] = (0, 1)
+                   ) -> dict[str, planner.Plan]:
     """Every path the tool already makes for the scenario (rule 1), as plans: DUBIOUS for
     every strategy and decoy, and the baselines (straight or shortest, max-legible,
     max-decoy), with the scenario's settings and seed. The baselines are those `run` shows.
 
+    Args:
+        scenario: the problem.
+        part: (k, m): only the k-th of every m of them, in order, so that m processes can
+            share the work (each plan seeds its own generator: the paths are the same).
+
     Returns:
-        {label: Plan}; DUBIOUS labels read "dubious-<strategy>-<decoy>", baselines keep theirs.
+        {label: Plan} in `existing_labels` order; DUBIOUS labels read
+        "dubious-<strategy>-<decoy>", baselines keep theirs.
     """
+    k, m = part
+    plans: dict[str, planner.Plan] = {}
+    for label, make in _existing_jobs(scenario)[k::m]:
+        found = make()
+        if found is not None:
+            plans[label] = found
+    return plans
+
+
+def existing_labels(scenario: Scenario) -> list[str]:
+    """The labels of `existing_plans`, in order: DUBIOUS for every strategy and decoy (as
+    "auto" tries them), then the baselines (one undefined for the scenario, max-decoy
+    without a decoy, is left out of the plans)."""
+    return [label for label, _ in _existing_jobs(scenario)]
+
+
+def _existing_jobs(scenario: Scenario
+                   ) -> list[tuple[str, Callable[[], planner.Plan | None]]]:
+    """(label, how to plan it) of every existing path, in order."""
     paper = dataclasses.replace(scenario, planner=dataclasses.replace(scenario.planner,
                                                                       method="dubious"))
-    plans: dict[str, planner.Plan] = {}
-    for strategy, decoy in planner.candidates(dataclasses.replace(paper, strategy="auto")):
+
+    def dubious(strategy: str, decoy: str | None) -> planner.Plan:
         began = time.perf_counter()
         found = planner.search(paper, strategy=strategy, decoy_goal=decoy)
-        plans[dubious_label(strategy, decoy)] = planner.Plan(
-            label="dubious", waypoints=found.waypoints, strategy=strategy, decoy_goal=decoy,
-            result=found.result, elapsed_s=time.perf_counter() - began, status=found.status,
-            iteration=found.iteration)
-    plans.update(planner.planned_baselines(paper))
-    return plans
+        return planner.Plan(label="dubious", waypoints=found.waypoints, strategy=strategy,
+                            decoy_goal=decoy, result=found.result,
+                            elapsed_s=time.perf_counter() - began, status=found.status,
+                            iteration=found.iteration)
+
+    pairs = planner.candidates(dataclasses.replace(paper, strategy="auto"))
+    jobs: list[tuple[str, Callable[[], planner.Plan | None]]] = [
+        (dubious_label(*pair), functools.partial(dubious, *pair)) for pair in pairs]
+    jobs += [(label, functools.partial(planner.baseline, paper, label))
+             for label in planner.baseline_labels(paper)]
+    return jobs
 
 
 def dubious_label(strategy: str, decoy: str | None) -> str:
@@ -405,7 +437,8 @@ class _Tracker:
     def __init__(self, trace: list[float], callback: Callable[[DirectLog], None] | None
                  ) -> None:
         self.trace, self.callback = trace, callback
-        self.best, self.path = -np.inf, None
+        self.best = -np.inf
+        self.path: np.ndarray | None = None
 
     def log(self, control_points: int, best: tuple[float, np.ndarray, float] | None,
             feasible: int) -> None:

@@ -6,6 +6,8 @@ shortest path in free space (`geodesic`: a precomputed field per goal, cached pe
 
 from __future__ import annotations
 
+import functools
+
 import numba
 import numpy as np
 
@@ -35,6 +37,7 @@ def goal_sq_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
     return _euclidean_sq(flat, goals).reshape(*points.shape[:-1], len(goals))
 
 
+@functools.lru_cache(maxsize=32)  # around obstacles a graph search, asked on every scoring
 def reference_length(scenario: Scenario) -> float:
     """L_0, the length of the shortest path S -> G_R in free space, [m] (docs/method.md
     section 4): the straight line's without obstacles, else that of the shortest path keeping
