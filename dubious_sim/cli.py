@@ -298,6 +298,13 @@ def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     for c in result.world_claims:
         if not c.holds:
             print(f"  does not hold: {c.figure}: {c.text} ({c.detail})")
+    claims = [*result.method_claims, *result.world_method_claims]
+    held = sum(c.holds for c in claims)
+    print(f"{result.out / 'table.md'}: {held} of {len(claims)} of the direct planner's claims "
+          "hold")
+    for c in claims:
+        if not c.holds:
+            print(f"  does not hold: {c.text} ({c.detail})")
     return 0
 
 

@@ -182,6 +182,14 @@ class ReproduceResult:
     """Every world scenario (obstacles, sensors) with its plans and scores."""
     world_claims: list[reproduction.Claim]
     """The world scenarios' claims and whether they hold."""
+    methods: list[reproduction.Methods]
+    """Every paper scenario planned by both planners, planned and executed."""
+    method_claims: list[reproduction.Claim]
+    """The direct planner's claims on the paper scenarios."""
+    world_methods: list[reproduction.Methods]
+    """Every world scenario planned by both planners."""
+    world_method_claims: list[reproduction.Claim]
+    """The direct planner's claims on the world scenarios."""
     out: Path
     """The output folder, as given."""
     files: tuple[Path, ...]
@@ -496,29 +504,47 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
             outputs.write_atomic(work / name, content)
             written.append(out / name)
 
-        total = len(reproduction.SCENARIOS) + len(reproduction.WORLD_SCENARIOS)
+        total = 2 * (len(reproduction.SCENARIOS) + len(reproduction.WORLD_SCENARIOS))
         done = iter(range(total))
 
         def planning(name: str) -> None:
             _report(progress, f"planning {name}", next(done), total)
 
+        def both(name: str) -> None:
+            _report(progress, f"planning {name} with the direct planner, executing both plans",
+                    next(done), total)
+
         experiments = reproduction.run(progress=planning)
         found = reproduction.claims(experiments)
         world = reproduction.run_world(progress=planning)
         world_found = reproduction.world_claims(world)
-        write("table.md", "\n".join([reproduction.table_markdown(experiments, found),
-                                     reproduction.world_table_markdown(world, world_found)]))
+        methods = reproduction.run_methods(experiments, progress=both)
+        method_found = reproduction.method_claims(methods, paper=True)
+        world_methods = reproduction.run_methods(world, progress=both)
+        world_method_found = reproduction.method_claims(world_methods, paper=False)
+        write("table.md", "\n".join([
+            reproduction.table_markdown(experiments, found),
+            reproduction.world_table_markdown(world, world_found),
+            reproduction.methods_markdown(methods, method_found, title="Paper scenarios"),
+            reproduction.methods_markdown(world_methods, world_method_found,
+                                          title="World scenarios")]))
         table = reproduction.table_json(experiments, found)
         table["world"] = reproduction.world_table_json(world, world_found)
+        table["methods"] = reproduction.methods_json(methods, method_found)
+        table["world_methods"] = reproduction.methods_json(world_methods, world_method_found)
         write("table.json", outputs.dumps(table))
         _report(progress, "drawing figures")
+        directs = {m.scenario.name: m.results["direct"].waypoints
+                   for m in [*methods, *world_methods]}
         for e in [*experiments, *world]:
             dubious = e.evaluations["dubious"]
             beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(e.scenario.observers)}
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
+            paths = {k: p.waypoints for k, p in e.plans.items()} | {
+                "direct": directs[e.scenario.name]}
             write(f"{e.scenario.name}.png", figures.plan_figure(
-                e.scenario, {k: p.waypoints for k, p in e.plans.items()}, beliefs, steps,
-                title=title(e.scenario), time_label="waypoint step"))
+                e.scenario, paths, beliefs, steps, title=title(e.scenario),
+                time_label="waypoint step"))
         snap_id, _ = reproduction.OVER_OPTIMISATION
         snap = next(e for e in experiments if e.scenario.name == snap_id)
         result = snap.plans["dubious"].result
@@ -526,7 +552,10 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
         write("over-optimisation.png", figures.snapshot_figure(
             snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})"))
     return ReproduceResult(experiments=experiments, claims=found, world=world,
-                           world_claims=world_found, out=out, files=tuple(written))
+                           world_claims=world_found, methods=methods,
+                           method_claims=method_found, world_methods=world_methods,
+                           world_method_claims=world_method_found, out=out,
+                           files=tuple(written))
 
 
 def bench(scenario: str | Path | None = None, *, repeats: int | None = None,

@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -124,6 +126,17 @@ def run_cli(workdir: Path, capsys: pytest.CaptureFixture[str]) -> Callable[..., 
         return status, out, err
 
     return run
+
+
+@pytest.fixture(scope="session")
+def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, str, str, Path]:
+    """`dubious-sim reproduce --quiet` run once for the session (about a minute and a half):
+    (status, stdout, stderr, output folder)."""
+    out = tmp_path_factory.mktemp("reproduce") / "rep"
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        status = cli.main(["reproduce", "--out", str(out), "--quiet"])
+    return status, stdout.getvalue(), stderr.getvalue(), out
 
 
 # CI runs hypothesis derandomized: the same examples every run, so a green run stays green;
