@@ -415,3 +415,14 @@ def test_ctrl_c_is_held_back_while_engines_load_and_delivered_after():
             os.kill(os.getpid(), signal.SIGINT)
             reached_the_end = True  # an engine's import would finish here
     assert reached_the_end
+
+
+def test_bench_times_the_direct_planner(capsys):
+    """Every line of the direct planner's benchmark is there (its numbers are timings, not
+    checked)."""
+    assert cli.main(["bench", "--repeats", "1", "--method", "direct", "--scenario",
+                     "fig3a"]) == 0
+    out = capsys.readouterr().out
+    assert "direct plan       median" in out and "helper processes meanwhile" in out
+    assert "search alone" in out and "existing alone" in out
+    assert "result          J_decoy" in out and "one full plan" not in out

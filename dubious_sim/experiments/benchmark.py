@@ -16,7 +16,8 @@ import tracemalloc
 
 import numpy as np
 
-from dubious_sim.execution import timing, tracking
+from dubious_sim import background
+from dubious_sim.execution import execute
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import cost, direct, planner
@@ -104,8 +105,32 @@ def format_scale(r: dict) -> str:
             f"process peak RSS {r['process_peak_rss_mb']:.0f} MB")
 
 
-def run(s: Scenario, *, repeats: int = 7) -> dict:
-    """Time one full plan, the cost kernel alone, and scoring 100 paths for 4 observers."""
+METHODS = ("dubious", "direct")
+"""What `run` times by default: both planners."""
+
+
+def run(s: Scenario, *, repeats: int = 7, methods: tuple[str, ...] = METHODS) -> dict:
+    """Time the planners on a scenario, medians over `repeats` after a warm-up.
+
+    DUBIOUS: one full plan, the cost kernel alone, and scoring 100 paths for 4 observers.
+    Direct (docs/method.md section 8): the whole plan as `plan` and `run` make it (the search
+    here, the paths it must beat in helper processes meanwhile), the search alone, and the
+    existing paths alone (planned in this process).
+    """
+    out: dict = {"scenario": s.name, "observers": len(s.observers),
+                 "waypoints": s.planner.waypoints, "rollouts": s.planner.rollouts,
+                 "iterations": s.planner.iterations, "methods": list(methods)}
+    paper = dataclasses.replace(s, planner=dataclasses.replace(s.planner, method="dubious"))
+    if "dubious" in methods:
+        out |= _dubious(paper, repeats)
+    if "direct" in methods:
+        out |= _direct(dataclasses.replace(paper, planner=dataclasses.replace(
+            paper.planner, method="direct")), repeats)
+    out["process_peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return out
+
+
+def _dubious(s: Scenario, repeats: int) -> dict:
     settings = s.planner
     plan_times = _times(lambda: planner.plan(s), repeats)
     tracemalloc.start()
@@ -127,55 +152,62 @@ def run(s: Scenario, *, repeats: int = 7) -> dict:
     paths = line + rng.normal(0, 0.3, (100, settings.waypoints, 2))
     scoring = _times(lambda: scores.evaluate(four, paths), 200)
     plan_summary = _summary(plan_times)
+    return {"plan": plan_summary,
+            "iterations_per_s": settings.iterations / plan_summary["median_s"],
+            "cost_kernel": _summary(kernel),
+            "scoring_100_paths_4_observers": _summary(scoring),
+            "plan_traced_peak_mb": traced_peak / 2**20}
 
-    start = time.perf_counter()
-    existing = direct.existing_paths(s)
-    existing_s = time.perf_counter() - start
-    direct_times = _times(lambda: direct.optimise(s, existing=existing), repeats)
-    found = direct.optimise(s, existing=existing)
-    return {
-        "scenario": s.name,
-        "observers": len(s.observers),
-        "waypoints": settings.waypoints,
-        "rollouts": settings.rollouts,
-        "iterations": settings.iterations,
-        "plan": plan_summary,
-        "iterations_per_s": settings.iterations / plan_summary["median_s"],
-        "cost_kernel": _summary(kernel),
-        "scoring_100_paths_4_observers": _summary(scoring),
-        "direct_search": _summary(direct_times),
-        "direct_existing_paths_s": existing_s,
-        "direct_existing_paths": len(existing),
-        "direct_objective": found.objective,
-        "direct_objective_name": found.objective_name,
-        "direct_best_existing": _best_existing(found),
-        "plan_traced_peak_mb": traced_peak / 2**20,
-        "process_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    }
+
+def _direct(s: Scenario, repeats: int) -> dict:
+    walls: list[float] = []
+
+    def whole() -> None:
+        walls.append(background.direct_plan(s)[2])
+
+    _times(whole, repeats)
+    found, existing, _ = background.direct_plan(s)
+    search_times = _times(lambda: direct.search(s), repeats)
+    existing_times = _times(lambda: direct.existing_plans(s), max(1, min(repeats, 3)))
+    return {"direct_plan": _summary(walls[1:]),
+            "direct_search": _summary(search_times),
+            "direct_existing_paths": _summary(existing_times),
+            "direct_existing_count": len(existing),
+            "direct_processes": background.EXISTING_PROCESSES,
+            "direct_objective": found.objective,
+            "direct_objective_name": found.objective_name,
+            "direct_status": found.status.name.lower(),
+            "direct_best_existing": _best_existing(found)}
 
 
 def format_report(r: dict) -> str:
-    p, k, sc = r["plan"], r["cost_kernel"], r["scoring_100_paths_4_observers"]
-    d = r["direct_search"]
-    return "\n".join([
-        f"plan {r['scenario']}: {r['observers']} observers, N = {r['waypoints']}, "
-        f"K = {r['rollouts']}, {r['iterations']} iterations",
-        f"  one full plan     median {p['median_s']:.3f} s  (min {p['min_s']:.3f}, max "
-        f"{p['max_s']:.3f}, IQR {p['iqr_s']:.3f}, {p['repeats']} repeats)",
-        f"  iterations / s    {r['iterations_per_s']:.0f}",
-        f"  cost kernel       median {k['median_s'] * 1e6:.0f} us per call on K+1 rollouts",
-        f"  scoring           median {sc['median_s'] * 1e3:.2f} ms for 100 paths x "
-        f"{r['waypoints']} waypoints x 4 observers",
-        f"  direct plan       median {d['median_s']:.3f} s search (min {d['min_s']:.3f}, max "
-        f"{d['max_s']:.3f}, {d['repeats']} repeats) + {r['direct_existing_paths_s']:.2f} s "
-        f"for the {r['direct_existing_paths']} existing paths it must beat; "
-        f"{r['direct_objective_name']} {r['direct_objective']:.3f} "
-        f"(best existing {r['direct_best_existing']:.3f})",
-        f"  memory            planner peak {r['plan_traced_peak_mb']:.1f} MB (tracemalloc), "
-        f"process peak RSS {r['process_peak_rss_mb']:.0f} MB",
-    ])
-
-
+    lines = [f"plan {r['scenario']}: {r['observers']} observers, N = {r['waypoints']}, "
+             f"K = {r['rollouts']}, {r['iterations']} iterations"]
+    if "plan" in r:
+        p, k, sc = r["plan"], r["cost_kernel"], r["scoring_100_paths_4_observers"]
+        lines += [
+            f"  one full plan     median {p['median_s']:.3f} s  (min {p['min_s']:.3f}, max "
+            f"{p['max_s']:.3f}, IQR {p['iqr_s']:.3f}, {p['repeats']} repeats)",
+            f"  iterations / s    {r['iterations_per_s']:.0f}",
+            f"  cost kernel       median {k['median_s'] * 1e6:.0f} us per call on K+1 rollouts",
+            f"  scoring           median {sc['median_s'] * 1e3:.2f} ms for 100 paths x "
+            f"{r['waypoints']} waypoints x 4 observers",
+            f"  memory            planner peak {r['plan_traced_peak_mb']:.1f} MB (tracemalloc)"]
+    if "direct_plan" in r:
+        d, se, ex = r["direct_plan"], r["direct_search"], r["direct_existing_paths"]
+        lines += [
+            f"  direct plan       median {d['median_s']:.3f} s  (min {d['min_s']:.3f}, max "
+            f"{d['max_s']:.3f}, {d['repeats']} repeats): the search here, the "
+            f"{r['direct_existing_count']} existing paths it must beat in "
+            f"{r['direct_processes']} helper processes meanwhile",
+            f"    search alone    median {se['median_s']:.3f} s  (min {se['min_s']:.3f}, max "
+            f"{se['max_s']:.3f})",
+            f"    existing alone  median {ex['median_s']:.3f} s  (min {ex['min_s']:.3f}, max "
+            f"{ex['max_s']:.3f}, {ex['repeats']} repeats, in one process)",
+            f"    result          {r['direct_objective_name']} {r['direct_objective']:.3f} "
+            f"({r['direct_status']}; best existing {r['direct_best_existing']:.3f})"]
+    lines.append(f"  process           peak RSS {r['process_peak_rss_mb']:.0f} MB")
+    return "\n".join(lines)
 
 
 def _best_existing(found: direct.DirectResult) -> float:
@@ -191,13 +223,9 @@ def direct_table(ids: tuple[str, ...] = reproduction.SCENARIOS, *, repeats: int 
     for scenario_id in ids:
         s = scenario_file.load(scenario_id)
         existing = direct.existing_paths(s)
-        times = _times(lambda s=s, existing=existing: direct.optimise(s, existing=existing),
-                       repeats)
+        times = _times(lambda s=s: direct.search(s), repeats)
         found = direct.optimise(s, existing=existing)
-        trajectory = timing.time_parameterize(found.path, s.robot)
-        log = tracking.track(tracking.build_model(s), trajectory)
-        executed = scores.executed_evaluation(s, log.time, log.executed,
-                                              n_waypoints=s.planner.waypoints)
+        executed = execute.execute(s, found.path).executed
         best = _best_existing(found)
         rows.append({"scenario": scenario_id, "objective_name": found.objective_name,
                      "objective": found.objective, "best_existing": best,
