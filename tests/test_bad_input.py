@@ -672,6 +672,28 @@ def test_an_unknown_strategy(run_cli, workdir, command) -> None:
     assert not (workdir / "out").exists()
 
 
+@pytest.mark.parametrize("command", ["plan", "run"])
+@pytest.mark.parametrize("method", ["cem", "DIRECT", ""])
+def test_an_unknown_method(run_cli, workdir, command, method) -> None:
+    assert_fails(run_cli(command, "fig4-decoy", "--out", "out", "--method", method),
+                 f"dubious-sim {command}: argument --method: {method!r}: expected one of "
+                 f"dubious, direct (see dubious-sim {command} --help)")
+    assert not (workdir / "out").exists()
+
+
+@pytest.mark.parametrize(("value", "problem"), [
+    ("1.0", "must be > 1"), ("0.5", "must be > 1"), ("nan", "expected a finite number"),
+    ('"1.6"', "expected a number")])
+def test_a_bad_length_budget_with_the_direct_method(run_cli, scenario_file, workdir, value,
+                                                    problem) -> None:
+    """The direct planner's budget is checked before any planning, and nothing is written."""
+    name = scenario_file(("seed = 0", f'seed = 0\nmethod = "direct"\nmax_length_ratio = {value}'))
+    shown = {"1.0": "1.0", "0.5": "0.5", "nan": "nan", '"1.6"': "'1.6'"}[value]
+    assert_fails(run_cli("run", name, "--out", "out"),
+                 f"s.toml: planner.max_length_ratio = {shown}: {problem}")
+    assert not (workdir / "out").exists()
+
+
 def test_an_unknown_command(run_cli) -> None:
     status, out, err = run_cli("bogus")
     assert (status, out) == (2, "")

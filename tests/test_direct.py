@@ -208,3 +208,70 @@ def test_auto_maximises_j_itself(planned):
     assert found.objective == float(scores.evaluate(auto, found.path).objective)
     assert found.objective >= max(p.objective for p in found.existing if p.feasible) + 0.02
     assert executed_objective(auto, found.path) == pytest.approx(found.objective, abs=RULE_3)
+
+
+def quick(scenario_id: str, **settings) -> Scenario:
+    s = scenario_file.load(scenario_id)
+    return dataclasses.replace(s, planner=dataclasses.replace(s.planner, **settings))
+
+
+@pytest.mark.parametrize("strategy", ["decoy", "auto"])
+def test_the_dubious_plan_among_the_existing_ones_is_the_one_dubious_makes(strategy):
+    """`run` shows and compares the existing DUBIOUS path of the scenario's strategy instead
+    of planning it again: bit for bit the same path, and for auto the same winner."""
+    s = dataclasses.replace(quick("fig4-decoy", iterations=60), strategy=strategy)
+    plans = direct.existing_plans(s)
+    found = direct.dubious_of(s, plans)
+    again = planner.plan(s)
+    assert np.array_equal(found.waypoints, again.waypoints)
+    assert (found.strategy, found.decoy_goal) == (again.strategy, again.decoy_goal)
+    assert found.candidates == again.candidates
+    assert set(planner.planned_baselines(s)) < set(plans)
+    for label, p in planner.planned_baselines(s).items():
+        assert np.array_equal(plans[label].waypoints, p.waypoints)
+
+
+def test_the_existing_paths_split_into_parts_are_the_same_paths():
+    s = quick("fig4-decoy", iterations=30)
+    whole = direct.existing_plans(s)
+    parts = [direct.existing_plans(s, part=(k, 3)) for k in range(3)]
+    assert sorted(k for p in parts for k in p) == sorted(whole)
+    for p in parts:
+        for label, plan in p.items():
+            assert np.array_equal(plan.waypoints, whole[label].waypoints)
+    assert list(whole) == direct.existing_labels(s)
+
+
+def test_the_plan_made_with_helper_processes_is_the_one_made_in_process():
+    """Rule 2 across processes: the existing paths planned by helpers meanwhile (as `plan`
+    and `run` do) give the same plan, bit for bit, as planning them here first."""
+    from dubious_sim import background
+
+    s = quick("fig3a", iterations=40)
+    parallel, existing, _ = background.direct_plan(s)
+    serial = direct.optimise(s)
+    assert np.array_equal(parallel.path, serial.path)
+    assert np.array_equal(parallel.trace, serial.trace)
+    assert [p.label for p in parallel.existing] == [p.label for p in serial.existing]
+    assert list(existing) == direct.existing_labels(s)
+
+
+def test_the_search_does_not_depend_on_the_existing_paths(planned):
+    s, existing, found = planned["fig6a"]
+    fewer = {k: v for k, v in existing.items() if not k.startswith("dubious-")}
+    other = direct.optimise(s, existing=fewer)
+    assert np.array_equal(other.trace, found.trace)
+    assert np.array_equal(other.path, found.path)  # improved: the search's own path both times
+    assert found.status is direct.Status.IMPROVED
+
+
+@pytest.mark.parametrize("scenario_id", ["fig4-decoy", "fig5-decoy", "decoy-fork"])
+def test_the_detours_run_from_s_to_g_r_within_the_budget(scenario_id):
+    s = scenario_file.load(scenario_id)
+    detours = direct.detours(s)
+    assert len(detours) == len(s.observers) + len(s.goals) - 1
+    for path in detours:
+        assert path.shape == (s.planner.waypoints, 2)
+        assert np.array_equal(path[0], s.start) and np.array_equal(path[-1], s.goal_position)
+        ratio = float(scores.evaluate(s, path).length_ratio)
+        assert ratio <= direct.VIA_BUDGET * s.planner.max_length_ratio + 1e-9
