@@ -269,7 +269,8 @@ def test_the_search_does_not_depend_on_the_existing_paths(planned):
 def test_the_detours_run_from_s_to_g_r_within_the_budget(scenario_id):
     s = scenario_file.load(scenario_id)
     detours = direct.detours(s)
-    assert len(detours) == len(s.observers) + len(s.goals) - 1
+    regions = sum(o.sensor is None for o in s.observers)  # its middle and past either side
+    assert len(detours) == len(s.observers) + 2 * regions + len(s.goals) - 1
     for path in detours:
         assert path.shape == (s.planner.waypoints, 2)
         assert np.array_equal(path[0], s.start) and np.array_equal(path[-1], s.goal_position)

@@ -63,6 +63,9 @@ plan's own waypoints, first), the same a quarter and half a step early or late, 
 a fifth and a sixteenth of its lateral acceleration, as the stops it adds at strayed corners
 slow the turns. Constant speed, the emulated stops (`pacing.executed_samples`) and the
 waypoints moved `LATERAL_MARGIN` to either side are added."""
+EXECUTION_TOLERANCE = 0.05
+"""Rule 3 as the reports check it: the executed objective within this of the planned one
+(`ROBUSTNESS` is what the search asks of its own candidates, with margin)."""
 LATERAL_MARGIN = 0.02
 """How far the executed path may pass beside the waypoints, [m]: the timing stage keeps within
 9 mm of the polyline, tracking within about a millimetre. A plan whose scores change when
@@ -299,6 +302,8 @@ def starting_paths(scenario: Scenario) -> list[tuple[str, np.ndarray]]:
 
 VIA_SHARE = 0.4
 """A detour towards a goal other than G_R passes this share of the way from S to it."""
+AROUND_MARGIN = 0.05
+"""A detour past a region passes this far outside it, [L_0]."""
 VIA_BUDGET = 0.95
 """A detour is pulled towards the straight line until its length is at most this share of
 the length budget."""
@@ -306,21 +311,29 @@ the length budget."""
 
 def detours(scenario: Scenario) -> list[np.ndarray]:
     """Extra members of the first generation (docs/method.md section 8): the polyline S -> p
-    -> G_R for p the middle of each observer's region (a sensor: half its range ahead) and
-    for p part of the way to each goal other than G_R, pulled towards the straight line until
-    it fits the length budget. They only widen the search's first look: a local search from
-    the straight line does not find a region 3 m away, which is where an observer may be
-    deceived or reassured. Shape (N, 2) each, [m]."""
+    -> G_R for p the middle of each observer's region (a sensor: half its range ahead), just
+    past either side of each region, and part of the way to each goal other than G_R, pulled
+    towards the straight line until it fits the length budget. They only widen the search's
+    first look: a local search from the straight line does not find a region 3 m away (where
+    an observer may be deceived or reassured), nor the way round one (where it sees nothing).
+    Shape (N, 2) each, [m]."""
     start = np.asarray(scenario.start, dtype=float)
     goal = scenario.goal_position
+    f = curves.frame(start, goal, scenario.bounds)
     points = []
     for o in scenario.observers:
         if o.sensor is not None:
             position, heading = o.sensor.poses(np.zeros(1))
             points.append(position[0] + 0.5 * o.sensor.range
                           * np.array([np.cos(heading[0]), np.sin(heading[0])]))
-        else:
-            points.append(o.region_array.mean(axis=0))
+            continue
+        region = o.region_array
+        points.append(region.mean(axis=0))
+        # Past either side of the region, seen from S towards G_R: the way to stay unseen.
+        along, across = ((region - start) @ f.axes.T / f.scale).T
+        x = float(np.clip(along.mean(), 0.0, 1.0))
+        for y in (across.min() - AROUND_MARGIN, across.max() + AROUND_MARGIN):
+            points.append(start + f.scale * (np.array([x, y]) @ f.axes))
     points += [start + VIA_SHARE * (np.asarray(g.position, dtype=float) - start)
                for g in scenario.goals if g.name != scenario.true_goal]
     bounds = np.asarray(scenario.bounds, dtype=float)
