@@ -224,7 +224,7 @@ def test_the_summary_has_the_tracking_json_fields(model):
     assert list(summary) == ["duration_s", "max_error_m", "rms_error_m", "max_deviation_m",
                              "peak_velocity", "peak_acceleration", "peak_jerk", "sim_wall_s",
                              "contacts", "min_clearance_m", "executed_objective",
-                             "executed_objectives"]
+                             "executed_objectives", "replans", "replan_ms"]
     with pytest.raises(dataclasses.FrozenInstanceError):
         record.max_error_m = 0.0
     assert summary["duration_s"] == trajectory.duration

@@ -49,7 +49,12 @@ def execute(scenario: Scenario, waypoints: np.ndarray, *,
         TimingError, SimulationError: ruckig or MuJoCo failed.
     """
     waypoints = np.asarray(waypoints, dtype=float)
-    trajectory = timing.time_parameterize(waypoints, scenario.robot)
+    if scenario.moving_observers and scenario.duration is not None:
+        # On the schedule (docs/method.md section 10): waypoint j at t_j = j dt.
+        trajectory = timing.time_schedule(waypoints, scenario.robot,
+                                          scenario.duration / (len(waypoints) - 1))
+    else:
+        trajectory = timing.time_parameterize(waypoints, scenario.robot)
     tracking.check_duration(trajectory.duration,
                             limit=timing.binding_limit(waypoints, scenario.robot)[0])
     if model is None:

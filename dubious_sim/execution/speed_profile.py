@@ -1,4 +1,9 @@
-"""Speed profile along the waypoint polyline and the waypoint states it implies (numpy only)."""
+"""Speed profile along the waypoint polyline and the waypoint states it implies (numpy only).
+
+Two ways to give the waypoints their times: the speed profile (as fast as the limits allow,
+docs/method.md section 11), or a schedule (waypoint j at t_j = j dt, section 10); either way the
+waypoint velocities and accelerations come from the C2 cubic spline through the timed waypoints.
+"""
 
 from __future__ import annotations
 
@@ -130,21 +135,141 @@ def waypoint_states(points: np.ndarray, durations: np.ndarray, speeds: np.ndarra
     return stops, velocity, acceleration
 
 
-def _spline(points: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The C2 cubic spline through the points, at rest at both ends (clamped).
+def scheduled_states(points: np.ndarray, durations: np.ndarray, stops: np.ndarray,
+                     directions: np.ndarray, start_velocity: np.ndarray | None = None,
+                     start_acceleration: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Velocities and accelerations at waypoints whose segment durations are given (a schedule,
+    docs/method.md section 10), as `waypoint_states` makes them for the speed profile's.
+
+    Between two stops (and from the first waypoint, moving at `start_velocity`, to the first
+    stop) the derivatives of the C2 cubic spline through the timed waypoints; a waypoint next
+    to a stop keeps only the component along the chord to that stop.
+
+    Args:
+        points: vertices, shape (M, 2), [m].
+        durations: segment durations, shape (S,), [s].
+        stops: where the robot is to be at rest, bool, shape (M,); the last waypoint always is,
+            the first one unless `start_velocity` is given.
+        directions: unit chords, shape (S, 2).
+        start_velocity: the velocity at the first waypoint (M >= 2), shape (2,), [m/s]; None:
+            at rest there.
+        start_acceleration: with `start_velocity`, the acceleration there, shape (2,),
+            [m/s^2]: the motion to the first stop then starts in exactly that state
+            (`_spline_from_state`), so that its waypoint states are consistent with the
+            robot's and ruckig can keep the schedule.
+
+    Returns:
+        Stops (M,) (bool, with the squeezed ones added), velocities (M, 2) [m/s] and
+        accelerations (M, 2) [m/s^2]; the first waypoint's acceleration is the spline's (the
+        caller's actual state replaces it).
+    """
+    stops = np.array(stops, dtype=bool)
+    moving = start_velocity is not None
+    stops[-1] = True
+    stops[0] = not moving
+    stops[1:-1] |= stops[:-2] & stops[2:]  # squeezed between two stops: a stop too
+    velocity, acceleration = np.zeros_like(points), np.zeros_like(points)
+    v0 = np.zeros(2) if start_velocity is None else np.asarray(start_velocity, dtype=float)
+    # Spline pieces run from stop to stop; a moving start begins the first one.
+    anchors = np.flatnonzero(stops) if not moving else np.r_[0, np.flatnonzero(stops)]
+    for a, b in itertools.pairwise(anchors):
+        if moving and a == 0 and start_acceleration is not None:
+            velocity[:b + 1], acceleration[:b + 1] = _spline_from_state(
+                points[:b + 1], durations[:b], v0, np.asarray(start_acceleration, dtype=float))
+        elif b - a > 1 or (moving and a == 0):
+            velocity[a:b + 1], acceleration[a:b + 1] = _spline(
+                points[a:b + 1], durations[a:b], v0 if moving and a == 0 else None)
+    acceleration[stops] = 0.0
+    velocity[stops] = 0.0
+    for j in np.flatnonzero(~stops):
+        if j == 0:
+            continue  # the start keeps the caller's state
+        u = directions[j - 1] if stops[j - 1] else directions[j] if stops[j + 1] else None
+        if u is not None:
+            velocity[j] = max(float(velocity[j] @ u), 0.0) * u
+            acceleration[j] = float(acceleration[j] @ u) * u
+    if moving:
+        velocity[0] = v0
+    return stops, velocity, acceleration
+
+
+def _spline_from_state(points: np.ndarray, h: np.ndarray, v0: np.ndarray, a0: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """The C2 spline through the points that starts in the state (p0, v0, a0) and ends at rest:
+    a quartic first piece p0 + v0 t + a0 t^2 / 2 + c3 t^3 + c4 t^4 (a cubic could not also
+    match a0 and end at rest), then cubic pieces, velocity and acceleration continuous at every
+    waypoint.
+
+    Unknowns: c3, c4 and the accelerations M_1..M_n at waypoints 1..n; equations: the first
+    piece reaches p1; its end acceleration is M_1; velocity is continuous at waypoints 1..n-1;
+    the last velocity is 0 (for n = 1 the quartic alone reaches p1 at rest). Solved densely:
+    a replan's remainder has at most N waypoints.
+
+    Args:
+        points: shape (n + 1, 2), [m], n >= 1.
+        h: intervals between them, shape (n,), [s].
+        v0, a0: the state at points[0], shape (2,), [m/s] and [m/s^2].
+
+    Returns:
+        Velocities (n + 1, 2) [m/s] and accelerations (n + 1, 2) [m/s^2] at the points.
+    """
+    n = len(h)
+    h0 = h[0]
+    slope = np.diff(points, axis=0) / h[:, None]  # s_i, (n, 2)
+    size = n + 2  # c3, c4, M_1..M_n
+    A = np.zeros((size, size))
+    b = np.zeros((size, 2))
+    A[0, 0], A[0, 1] = h0**3, h0**4  # the quartic reaches p1
+    b[0] = points[1] - points[0] - v0 * h0 - a0 * h0 * h0 / 2
+    A[1, 0], A[1, 1], A[1, 2] = -6 * h0, -12 * h0 * h0, 1.0  # its end acceleration is M_1
+    b[1] = a0
+    if n == 1:
+        A[2, 0], A[2, 1] = 3 * h0 * h0, 4 * h0**3  # ...and it ends at rest
+        b[2] = -v0 - a0 * h0
+    else:
+        # Velocity continuous at waypoint 1: the quartic's end = the next cubic's start.
+        A[2, 0], A[2, 1] = 3 * h0 * h0, 4 * h0**3
+        A[2, 2], A[2, 3] = h[1] / 3, h[1] / 6
+        b[2] = slope[1] - v0 - a0 * h0
+        for i in range(2, n):  # velocity continuous at waypoint i (the classic spline rows)
+            A[i + 1, i], A[i + 1, i + 1], A[i + 1, i + 2] = (h[i - 1] / 6, (h[i - 1] + h[i]) / 3,
+                                                             h[i] / 6)
+            b[i + 1] = slope[i] - slope[i - 1]
+        A[n + 1, n], A[n + 1, n + 1] = h[n - 1] / 6, h[n - 1] / 3  # at rest at the end
+        b[n + 1] = -slope[n - 1]
+    x = np.linalg.solve(A, b)
+    c3, c4, moments = x[0], x[1], x[2:]
+    velocity = np.zeros_like(points)
+    acceleration = np.empty_like(points)
+    velocity[0], acceleration[0] = v0, a0
+    acceleration[1:] = moments
+    velocity[1] = v0 + a0 * h0 + 3 * c3 * h0 * h0 + 4 * c4 * h0**3
+    for i in range(1, n):  # each cubic piece's start velocity
+        velocity[i] = slope[i] - h[i] * (2 * moments[i - 1] + moments[i]) / 6
+    velocity[n] = 0.0
+    return velocity, acceleration
+
+
+def _spline(points: np.ndarray, h: np.ndarray, start_velocity: np.ndarray | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """The C2 cubic spline through the points, clamped: at rest at the end, and at rest or
+    moving at `start_velocity` at the start.
 
     Args:
         points: shape (n + 1, 2), [m].
         h: intervals between them, shape (n,), [s].
+        start_velocity: the spline's velocity at the first point, shape (2,), [m/s]; None: 0.
 
     Returns:
         Velocities (n + 1, 2) [m/s] and accelerations (n + 1, 2) [m/s^2]; tridiagonal solve.
     """
     n = len(h)
+    v0 = np.zeros((1, 2)) if start_velocity is None else np.reshape(start_velocity, (1, 2))
     slope = np.diff(points, axis=0) / h[:, None]
     lower, upper = np.r_[0.0, h], np.r_[h, 0.0]
     diagonal = 2 * (lower + upper)
-    rhs = 6 * (np.r_[slope, np.zeros((1, 2))] - np.r_[np.zeros((1, 2)), slope])
+    rhs = 6 * (np.r_[slope, np.zeros((1, 2))] - np.r_[v0, slope])
     for i in range(1, n + 1):  # Thomas algorithm: forward sweep, then back substitution
         ratio = lower[i] / diagonal[i - 1]
         diagonal[i] -= ratio * upper[i - 1]
@@ -155,7 +280,7 @@ def _spline(points: np.ndarray, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         acceleration[i] = (rhs[i] - upper[i] * acceleration[i + 1]) / diagonal[i]
     velocity = np.zeros_like(points)
     velocity[:-1] = slope - h[:, None] * (2 * acceleration[:-1] + acceleration[1:]) / 6
-    velocity[0] = 0.0
+    velocity[0] = v0[0]
     return velocity, acceleration
 
 

@@ -1,6 +1,7 @@
 """ruckig, offline, state to state, one segment per waypoint pair -> TimedTrajectory.
 
-docs/method.md section 11 describes the timing.
+docs/method.md section 11 describes the timing, section 10 the schedule (`time_schedule`:
+waypoint j at t_j = j dt, from rest or from any moving state).
 
 The only module that imports ruckig. Never `intermediate_positions` (a cloud call in the
 community build): each segment is its own `Ruckig.calculate` from the previous segment's end
@@ -23,6 +24,7 @@ from dubious_sim.execution.speed_profile import (
     SPEED_MARGIN,
     STOP_SPEED,
     Polyline,
+    scheduled_states,
     waypoint_states,
     within_limits,
 )
@@ -281,6 +283,178 @@ def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
     return trajectory
 
 
+SCHEDULE_MAX_DEVIATION = 0.02
+"""Default bound on a scheduled segment's distance from its chord, [m]: looser than
+`DEFAULT_MAX_DEVIATION`, because the stop that enforces the bound costs a schedule its time
+(and its approach curves too), while a smooth motion through closely spaced waypoints strays
+about a centimetre (docs/method.md section 10)."""
+
+
+def time_schedule(waypoints: np.ndarray, limits: RobotLimits, dt: float, *,
+                  state: np.ndarray | None = None,
+                  max_deviation: float = SCHEDULE_MAX_DEVIATION) -> TimedTrajectory:
+    """Time a path on a schedule: each segment in exactly `dt` where the limits allow, longer
+    where they do not (the plan slips), state to state with ruckig's `minimum_duration`
+    (docs/method.md section 10).
+
+    The waypoint states are the C2 cubic spline's through the waypoints at the schedule's
+    times (from `state`'s velocity, or from rest, to rest at the last waypoint), scaled into
+    ruckig's reach. A segment ruckig had to stretch is given the time it took and everything is
+    timed again (so the states stay consistent with the timing); a curved segment straying
+    more than `max_deviation` from its chord gets a stop at its sharper corner, a straight one
+    more time. Past the passes of `time_parameterize`, rest to rest at every waypoint.
+
+    Args:
+        waypoints: shape (N, 2), [m], N >= 2; consecutive repeats share one time (the segment
+            after them gets their steps).
+        limits: per-axis velocity, acceleration and jerk limits.
+        dt: the schedule's step, [s], > 0.
+        state: where the motion starts: position, velocity, acceleration, shape (3, 2) (the
+            robot's current state, for a replan); it replaces waypoints[0]. None: at rest at
+            waypoints[0].
+        max_deviation: bound on each segment's distance from its chord, [m].
+
+    Returns:
+        The trajectory; `waypoint_times[j]` is j dt until the first slip.
+
+    Raises:
+        TimingError: bad input, or ruckig rejected a segment.
+    """
+    points = _checked_waypoints(waypoints)
+    vmax, amax, jmax = _checked_limits(limits)
+    if not (math.isfinite(dt) and dt > 0):
+        raise TimingError(f"dt = {dt}: must be a finite number > 0")
+    if not (math.isfinite(max_deviation) and max_deviation > 0):
+        raise TimingError(f"max_deviation = {max_deviation}: must be a finite number > 0")
+    start = None
+    if state is not None:
+        start = np.array(state, dtype=float)
+        if start.shape != (3, 2) or not np.isfinite(start).all():
+            raise TimingError(f"state: shape {start.shape}: expected finite (3, 2) rows "
+                              "position, velocity, acceleration")
+        points[0] = start[0]
+    moved = np.linalg.norm(np.diff(points, axis=0), axis=1) > _SAME_POINT
+    first = np.flatnonzero(np.r_[True, moved])
+    run = np.cumsum(np.r_[True, moved]) - 1
+    unique = points[first]
+    if len(unique) == 1:
+        return _settle(points, start, (vmax, amax, jmax))
+
+    path = Polyline(unique, amax)
+    planned = np.diff(first) * dt
+    stops = np.zeros(len(unique), dtype=bool)
+    names = [f"segment {f - 1} (waypoint {f - 1} -> {f})" for f in first[1:]]
+    velocity0 = None if start is None else start[1]
+    acceleration0 = None if start is None else start[2]
+    for attempt in range(_MAX_PASSES + 1):
+        if attempt == _MAX_PASSES:
+            stops[:] = True  # ruckig failed: rest to rest everywhere, always straight
+        stops, velocity, acceleration = scheduled_states(unique, planned, stops,
+                                                         path.directions, velocity0,
+                                                         acceleration0)
+        velocity, acceleration = within_limits(velocity, acceleration, vmax, amax, jmax)
+        targets = np.stack([unique, velocity, acceleration], axis=1)  # (M, 3, 2)
+        try:
+            segments = _time_segments(targets, (vmax, amax, jmax), planned, names,
+                                      start=start, hold=True)
+        except TimingError:
+            if attempt == _MAX_PASSES:
+                raise
+            attempt = _MAX_PASSES - 1  # as time_parameterize: rest to rest on the next pass
+            continue
+        ends = np.r_[0.0, np.cumsum([s.trajectory.duration for s in segments])]
+        trajectory = _assemble(points, ends[run], segments)
+        if attempt >= _MAX_PASSES - 1:
+            break  # what the passes reached (or rest to rest) is the trajectory
+        actual = np.diff(ends)
+        stretched = actual > planned * (1 + _STRETCH_TOLERANCE)
+        strayed = _segment_deviation(trajectory, unique, ends) > max_deviation
+        straight = np.array([s.unit is not None for s in segments])
+        longer = strayed & straight & ~stretched
+        # A curved segment that strays gets a stop at its sharper end, or at the other end if
+        # that one is already a stop; with neither, it stays as it is. The first segment from a
+        # moving state keeps its curve (a stop there would wreck the schedule): it bends from
+        # the robot's heading to the new chord, and `max_deviation_m` reports it.
+        corners = np.flatnonzero(strayed & ~stretched & ~straight)
+        if start is not None:
+            corners = corners[corners > 0]
+        free = ~stops.copy()
+        if start is not None:
+            free[0] = False
+        sharper = np.where(path.turns[corners] >= path.turns[corners + 1], corners, corners + 1)
+        other = np.where(sharper == corners, corners + 1, corners)
+        stop_at = np.where(free[sharper], sharper, np.where(free[other], other, -1))
+        stop_at = stop_at[stop_at >= 0]
+        if not (longer.any() or len(stop_at)):
+            break
+        # A segment ruckig stretched has slipped, and stays so: giving it its actual time
+        # would make the states around it slower and the next segment slip more. A straight
+        # segment that overshoots gets more time.
+        planned = np.where(longer, planned / _SLOWEST_STEP, planned)
+        stops[stop_at] = True
+    for segment in segments:
+        segment.check()
+    return trajectory
+
+
+def _settle(points: np.ndarray, start: np.ndarray | None,
+            limits: tuple[np.ndarray, ...]) -> TimedTrajectory:
+    """Every waypoint at one point: at rest there, or (moving) brought back to rest there."""
+    if start is None or not np.any(start[1:]):
+        coefficients = np.zeros((1, 4, 2))
+        coefficients[0, 0] = points[0]
+        return TimedTrajectory(points, np.zeros(len(points)), np.zeros(2), coefficients)
+    target = np.zeros((3, 2))
+    target[0] = start[0]
+    # Braking and coming back: a 2-DoF problem whatever the chord (which is empty here).
+    inp = ruckig.InputParameter(2)
+    inp.current_position = [0.0, 0.0]
+    inp.current_velocity, inp.current_acceleration = start[1].tolist(), start[2].tolist()
+    inp.target_position = [0.0, 0.0]
+    inp.target_velocity = inp.target_acceleration = [0.0, 0.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = (x.tolist() for x in limits)
+    trajectory = ruckig.Trajectory(2)
+    try:
+        result = ruckig.Ruckig(2).calculate(inp, trajectory)
+    except ruckig.RuckigError as exc:
+        message = str(exc).strip().removeprefix("[ruckig]").strip()
+        raise TimingError(f"coming to rest: ruckig rejected the input: {message}") from None
+    if result != ruckig.Result.Working:
+        raise TimingError(f"coming to rest: ruckig returned {result.name}")
+    segment = _Segment(trajectory, "coming to rest", start[0].copy())
+    return _assemble(points, np.full(len(points), trajectory.duration), [segment])
+
+
+def spliced(before: TimedTrajectory, at: float, after: TimedTrajectory) -> TimedTrajectory:
+    """`before` up to time `at`, then `after` (which starts at its own t = 0 at `at`): the
+    reference of a closed loop that replanned at `at` (docs/method.md section 10).
+
+    Args:
+        before: the reference so far, from 0.
+        at: the replan time, [s], in [0, before.duration].
+        after: the new remainder, timed from `before`'s state at `at`.
+
+    Returns:
+        One trajectory from 0 to at + after.duration; its waypoints and waypoint times are
+        `after`'s (shifted by `at`), preceded by `before`'s waypoints passed before `at`.
+    """
+    if not (math.isfinite(at) and 0.0 <= at <= before.duration + 1e-9):
+        raise TimingError(f"spliced: at = {at}: must lie in [0, {before.duration}]")
+    keep = np.searchsorted(before.knots, at, side="left")  # sections starting before `at`
+    knots = np.r_[before.knots[:keep], at + after.knots]
+    coefficients = np.concatenate([before.coefficients[:keep], after.coefficients])
+    passed = before.waypoint_times < at
+    return TimedTrajectory(np.concatenate([before.waypoints[passed], after.waypoints]),
+                           np.r_[before.waypoint_times[passed], at + after.waypoint_times],
+                           knots, coefficients)
+
+
+def minimum_time(waypoints: np.ndarray, limits: RobotLimits) -> float:
+    """The duration of the fastest timing this module gives the path (`time_parameterize`),
+    [s]: what a schedule's default duration is 1.3 times (docs/method.md section 10)."""
+    return time_parameterize(waypoints, limits).duration
+
+
 @dataclass(frozen=True)
 class _Segment:
     """One segment's ruckig trajectory: 2 DoF, or 1 DoF along the chord of a straight one."""
@@ -325,23 +499,32 @@ class _Segment:
 
 
 def _time_segments(targets: np.ndarray, limits: tuple[np.ndarray, ...], planned: np.ndarray,
-                   names: list[str]) -> list[_Segment]:
-    """Time each segment with its own ruckig instance, from the previous segment's end state."""
-    segments, state = [], np.zeros((3, 2))
-    state[0] = targets[0, 0]
+                   names: list[str], *, start: np.ndarray | None = None,
+                   hold: bool = False) -> list[_Segment]:
+    """Time each segment with its own ruckig instance, from the previous segment's end state
+    (the first from `start` (3, 2), or at rest at the first target)."""
+    segments = []
+    if start is None:
+        state = np.zeros((3, 2))
+        state[0] = targets[0, 0]
+    else:
+        state = np.array(start, dtype=float)
     for i, minimum in enumerate(planned):
-        segments.append(_time_segment(names[i], state, targets[i + 1], limits, float(minimum)))
+        segments.append(_time_segment(names[i], state, targets[i + 1], limits, float(minimum),
+                                      hold=hold))
         state = segments[-1].state(segments[-1].trajectory.duration)
     return segments
 
 
 def _time_segment(name: str, state: np.ndarray, target: np.ndarray,
-                  limits: tuple[np.ndarray, ...], minimum: float) -> _Segment:
+                  limits: tuple[np.ndarray, ...], minimum: float, *,
+                  hold: bool = False) -> _Segment:
     """One ruckig call from state to target (3, 2) (rows p, v, a).
 
     When both states lie on the chord's line the segment is timed in 1 DoF along it, at
     ruckig's shortest duration: the straight line that phase synchronisation would give, which
-    ruckig only finds for exactly collinear input and its own duration. Otherwise both axes are
+    ruckig only finds for exactly collinear input and its own duration (with `hold`, a
+    schedule's segment, it is held to `minimum` too). Otherwise both axes are
     time-synchronised in 2 DoF and held to the planned duration `minimum` [s].
     """
     chord = target[0] - state[0]
@@ -360,6 +543,8 @@ def _time_segment(name: str, state: np.ndarray, target: np.ndarray,
         inp.target_position = [float(np.linalg.norm(chord))]
         inp.target_velocity, inp.target_acceleration = [v], [a]
         inp.max_velocity, inp.max_acceleration, inp.max_jerk = [vmax], [amax], [jmax]
+        if hold:
+            inp.minimum_duration = minimum
     else:
         # Relative to the segment's start: ruckig's tolerances are absolute, so far from the
         # origin (1e8 m, say) a chord of a few decimetres would drown in rounding.

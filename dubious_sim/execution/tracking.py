@@ -311,8 +311,9 @@ def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
     Each PID actuator gets the reference position and velocity as setpoints and the
     feed-forward force M a_ref (M the joint-space inertia; plus dt kv under an implicit
     integrator), so feedback only corrects the discretisation error. One `mujoco.rollout`
-    call runs the whole control sequence. The log has a sample every timestep from 0 to the
-    first sample at or past the end of the trajectory.
+    call runs the whole control sequence (`simulate` in one chunk, from rest at the
+    trajectory's start). The log has a sample every timestep from 0 to the first sample at or
+    past the end of the trajectory.
 
     Raises:
         InputError: the trajectory lasts longer than `MAX_SIM_SECONDS` (checked before any
@@ -320,35 +321,127 @@ def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
         SimulationError: the model is not the point robot, or MuJoCo raised a warning or diverged.
     """
     check_duration(trajectory.duration)
-    joints, servos, ctrl, sensors = _robot_addresses(model)
+    position, velocity, _ = trajectory.sample(np.zeros(1))
+    log, _ = simulate(model, trajectory, initial_state(model, position[0], velocity[0]))
+    return log
+
+
+@dataclass(frozen=True)
+class SimulationState:
+    """Where a simulation that runs in chunks stands (docs/method.md section 10): MuJoCo's full
+    physics state at a sample."""
+
+    step: int
+    """The sample's index: it is at time step * timestep, [s]."""
+    physics: np.ndarray
+    """MuJoCo's full physics state (mjSTATE_FULLPHYSICS), shape (S,)."""
+    position: np.ndarray
+    """The robot's position (joints x, y), shape (2,), [m]."""
+    velocity: np.ndarray
+    """The robot's velocity, shape (2,), [m/s]."""
+
+    def __post_init__(self) -> None:
+        for value in (self.physics, self.position, self.velocity):
+            value.setflags(write=False)
+
+
+def initial_state(model: mujoco.MjModel, position: np.ndarray,
+                  velocity: np.ndarray | None = None) -> SimulationState:
+    """The robot at `position` (2,) [m] with `velocity` (2,) [m/s] (None: at rest) at time 0.
+
+    Raises:
+        SimulationError: the model is not the point robot.
+    """
+    joints, _, _, _ = _robot_addresses(model)
     data = mujoco.MjData(model)
-    dt = model.opt.timestep
-    times = np.arange(math.ceil(trajectory.duration / dt - 1e-9) + 1) * dt
-    position, velocity, acceleration = trajectory.sample(times)
-    data.qpos[joints[0]] = position[0]
-    data.qvel[joints[1]] = velocity[0]
+    velocity = np.zeros(2) if velocity is None else velocity
+    data.qpos[joints[0]] = position
+    data.qvel[joints[1]] = velocity
     mujoco.mj_forward(model, data)
-    inertia = _effective_inertia(model, data, joints[1], servos)
-    feed_forward = acceleration @ inertia.T
-    control = np.zeros((1, len(times), model.nu))
+    physics = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, physics, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    return SimulationState(0, physics, np.array(position, dtype=float),
+                           np.array(velocity, dtype=float))
+
+
+def simulate(model: mujoco.MjModel, reference: TimedTrajectory, state: SimulationState, *,
+             until: float | None = None) -> tuple[TrackingLog, SimulationState]:
+    """One chunk of the simulation: the robot tracks `reference` from `state` (docs/method.md
+    sections 10, 11).
+
+    The servos get the reference at every sample time from the state's on (as `track`
+    describes), in one `mujoco.rollout` call. The chunk ends before the first sample at or past
+    `until` (that sample is the returned state, where the next chunk starts, so that a new
+    reference can take over there), or, without `until`, at the first sample at or past the
+    reference's end (included in the log).
+
+    Args:
+        model: from `build_model`.
+        reference: the trajectory to track, on the simulation's clock (t = 0 at step 0).
+        state: where the chunk starts (`initial_state`, or the previous chunk's end).
+        until: end of the chunk, [s]; None: the end of the reference.
+
+    Returns:
+        The chunk's log (its samples from the state's on) and the state after it.
+
+    Raises:
+        InputError: the simulation would run past `MAX_SIM_SECONDS`.
+        SimulationError: the model is not the point robot, or MuJoCo warned or diverged.
+    """
+    joints, servos, ctrl, sensors = _robot_addresses(model)
+    dt = model.opt.timestep
+    end = reference.duration if until is None else float(until)
+    check_duration(end)
+    last = math.ceil(end / dt - 1e-9) + (1 if until is None else 0)  # samples before this
+    count = max(last - state.step, 1 if until is None else 0)
+    times = (state.step + np.arange(count)) * dt
+    if count == 0:
+        return _empty_log(), state
+    data = mujoco.MjData(model)
+    mujoco.mj_setState(model, data, np.asarray(state.physics),
+                       mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_forward(model, data)
+    position, velocity, acceleration = reference.sample(times)
+    feed_forward = acceleration @ _effective_inertia(model, data, joints[1], servos).T
+    control = np.zeros((1, count, model.nu))
     for axis in range(2):  # each servo's inputs, in MuJoCo's canonical order: pos, vel, ff
         control[0, :, ctrl[axis]:ctrl[axis] + 3] = np.column_stack(
             [position[:, axis], velocity[:, axis], feed_forward[:, axis]])
-    initial = np.empty(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
-    mujoco.mj_getState(model, data, initial, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    initial = np.asarray(state.physics)
     with _quiet_mujoco():
         start = time.perf_counter()
-        state, sensordata = rollout.rollout(model, data, initial[None], control)
+        after, sensordata = rollout.rollout(model, data, initial[None], control)
         wall = time.perf_counter() - start
-    _check_rollout(data, state[0], times, dt)
-    # state[k] is the state after step k: prepend the initial one and drop the last. A full
+    _check_rollout(data, after[0], times, dt)
+    # after[k] is the state after step k: prepend the initial one and drop the last. A full
     # physics state starts with time (1), qpos (nq), qvel (nv).
-    states = np.r_[initial[None], state[0, :-1]]
+    states = np.r_[initial[None], after[0, :-1]]
     qpos, qvel = states[:, 1:1 + model.nq], states[:, 1 + model.nq:1 + model.nq + model.nv]
-    return TrackingLog(time=times, reference=position, reference_velocity=velocity,
-                       reference_acceleration=acceleration, executed=qpos[:, joints[0]],
-                       executed_velocity=qvel[:, joints[1]], effort=sensordata[0][:, sensors],
-                       wall_time=wall)
+    final = after[0, -1]
+    next_state = SimulationState(
+        state.step + count, final.copy(),
+        final[1 + joints[0]].copy(), final[1 + model.nq + joints[1]].copy())
+    log = TrackingLog(time=times, reference=position, reference_velocity=velocity,
+                      reference_acceleration=acceleration, executed=qpos[:, joints[0]],
+                      executed_velocity=qvel[:, joints[1]], effort=sensordata[0][:, sensors],
+                      wall_time=wall)
+    return log, next_state
+
+
+def _empty_log() -> TrackingLog:
+    empty = np.zeros((0, 2))
+    return TrackingLog(time=np.zeros(0), reference=empty, reference_velocity=empty,
+                       reference_acceleration=empty, executed=empty, executed_velocity=empty,
+                       effort=empty, wall_time=0.0)
+
+
+def joined(logs: list[TrackingLog]) -> TrackingLog:
+    """The logs of consecutive chunks as one (their wall times added)."""
+    fields = ("time", "reference", "reference_velocity", "reference_acceleration", "executed",
+              "executed_velocity", "effort")
+    return TrackingLog(**{name: np.concatenate([getattr(log, name) for log in logs])
+                          for name in fields},
+                       wall_time=float(sum(log.wall_time for log in logs)))
 
 
 def _robot_addresses(model: mujoco.MjModel) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray,
@@ -471,6 +564,11 @@ class TrackingSummary:
     """J of the executed trajectory at N uniform times (docs/method.md section 11)."""
     executed_objectives: dict[str, float | None] | None = None
     """{J, J_decoy, J_ambiguous} of the executed trajectory."""
+    replans: int = 0
+    """Replans of the closed loop (docs/method.md section 10); 0 in the open loop."""
+    replan_ms: dict[str, float] | None = None
+    """Wall time of a replan, {median, max}, [ms]; None without replans (differs between
+    identical runs)."""
 
 
 def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory, waypoints: np.ndarray, *,

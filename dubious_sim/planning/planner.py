@@ -4,6 +4,11 @@ Around obstacles (docs/method.md section 9) STOMP starts from the shortest path 
 minimises the DUBIOUS cost plus a collision cost, and the plan is the final path if it is
 collision-free, else the best collision-free iterate; the straight-line baseline becomes
 `shortest`. Without obstacles every step is the paper's, bit for bit.
+
+When observers move (docs/method.md section 10) the plan keeps a schedule: STOMP starts from
+the initial path paced so that the robot can pass waypoint j at t_j = j dt, the cost sees each
+observer where it is at t_j (as `known_scenario` says the planner knows it), and `replan`
+re-optimises a plan's remainder from a warm start with the executed prefix fixed.
 """
 
 from __future__ import annotations
@@ -17,9 +22,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dubious_sim.observers import scores, visibility
-from dubious_sim.planning import collision, cost, stomp
+from dubious_sim.planning import collision, cost, pacing, stomp
 from dubious_sim.world import distances, free_space, shortest_paths
-from dubious_sim.world.scenario import Observer, Scenario
+from dubious_sim.world.scenario import (
+    Keyframe,
+    Observer,
+    PlannerSettings,
+    RobotLimits,
+    Scenario,
+)
 
 ALPHA = {"decoy": 1.0, "ambiguous": -1.0}
 """alpha_neg of paper eq. 12 per strategy (SPEC 4)."""
@@ -30,6 +41,8 @@ WORLD_BASELINES = ("shortest", "max-legible", "max-decoy")
 """Baselines around obstacles: the shortest path in free space replaces the straight line."""
 FINAL = "final"
 """`Plan.status`: STOMP's final path (collision-free, or there are no obstacles)."""
+PACED_SAMPLES_PER_CHORD = 4
+"""Samples per chord of the initial path that the speed profile paces (`initial_path`)."""
 BEST_ITERATE = "best collision-free iterate"
 """`Plan.status`: the final path collided; the plan is the collision-free iterate of lowest
 cost (`Plan.iteration`)."""
@@ -120,55 +133,256 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
 
 def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
            snapshots: Sequence[int] = (),
-           callback: Callable[[stomp.IterLog], None] | None = None) -> Search:
+           callback: Callable[[stomp.IterLog], None] | None = None,
+           initial: np.ndarray | None = None, fixed: int = 0,
+           settings: PlannerSettings | None = None,
+           rng: np.random.Generator | None = None) -> Search:
     """`optimise`, and around obstacles the collision cost and the collision check: the path
     kept is STOMP's final one if it is collision-free (with `free_space.EXECUTION_MARGIN`),
-    else the collision-free iterate of lowest cost (docs/method.md section 9)."""
+    else the collision-free iterate of lowest cost (docs/method.md section 9).
+
+    The keyword options after `callback` are the replan's (`replan`): a warm start `initial`
+    (default `initial_path`), its waypoints 0..`fixed` kept, other `settings` and `rng`
+    (default the scenario's, and `default_rng(planner.seed)`). Only the segments from waypoint
+    `fixed` on are checked for collisions: the prefix is where the robot has been.
+    """
     dubious = dubious_cost_function(scenario, strategy=strategy, decoy_goal=decoy_goal)
-    rng = np.random.default_rng(scenario.planner.seed)
-    if not scenario.obstacles:
-        initial = straight_line(scenario.start, scenario.goal_position,
-                                scenario.planner.waypoints)
-        result = stomp.optimise(initial, dubious, scenario.planner, rng, bounds=scenario.bounds,
-                                snapshots=snapshots, callback=callback)
+    settings = scenario.planner if settings is None else settings
+    rng = np.random.default_rng(scenario.planner.seed) if rng is None else rng
+    start = initial_path(scenario) if initial is None else np.asarray(initial, dtype=float)
+    checks = _feasibility_checks(scenario, fixed)
+    if not checks:
+        result = stomp.optimise(start, dubious, settings, rng, bounds=scenario.bounds,
+                                fixed=fixed, snapshots=snapshots, callback=callback)
         return Search(result, result.path, result.iterations)
-    space = free_space.free_space(scenario)
+    cost_function = dubious
+    if scenario.obstacles:
+        space = free_space.free_space(scenario)
 
-    def world_cost(paths: np.ndarray) -> np.ndarray:
-        return dubious(paths) + collision.collision_cost(space, paths)
+        def world_cost(paths: np.ndarray) -> np.ndarray:
+            return dubious(paths) + collision.collision_cost(space, paths)
 
-    initial = shortest_paths.initial_path(scenario)
-    best = _BestIterate(space, initial, callback)
-    result = stomp.optimise(initial, world_cost, scenario.planner, rng, bounds=scenario.bounds,
-                            snapshots=snapshots, callback=best.update)
-    if free_space.collision_free(space, result.path, margin=free_space.EXECUTION_MARGIN):
+        cost_function = world_cost
+    if _on_a_schedule(scenario):
+        cost_function = _on_schedule(cost_function, scenario, fixed)
+
+    def feasible(path: np.ndarray) -> bool:
+        return all(check(path) for check in checks)
+
+    best = _BestIterate(feasible, start, callback)
+    result = stomp.optimise(start, cost_function, settings, rng, bounds=scenario.bounds,
+                            fixed=fixed, snapshots=snapshots, callback=best.update)
+    if feasible(result.path):
         return Search(result, result.path, result.iterations)
-    # The initial path is collision-free by construction: there always is a best iterate.
-    assert best.path is not None
+    if best.path is None:
+        # Only a warm start can fail the checks (the initial path passes them by
+        # construction): the robot is then too close to an obstacle or behind its schedule,
+        # and no iterate got away; the last iterate is the best guess.
+        assert initial is not None
+        return Search(result, result.path, result.iterations)
     return Search(result, best.path, best.iteration)
 
 
+def _on_a_schedule(scenario: Scenario) -> bool:
+    """True when the plan keeps a schedule (docs/method.md section 10): an observer moves."""
+    return scenario.moving_observers and scenario.duration is not None
+
+
+def _feasibility_checks(scenario: Scenario, fixed: int) -> list[Callable[[np.ndarray], bool]]:
+    """What a kept iterate must pass, from waypoint `fixed` on (the prefix is where the robot
+    has been): collision-free with `free_space.EXECUTION_MARGIN` around obstacles, and on a
+    schedule drivable on time (`schedule_feasible`)."""
+    checks: list[Callable[[np.ndarray], bool]] = []
+    if scenario.obstacles:
+        space = free_space.free_space(scenario)
+        checks.append(lambda path: free_space.collision_free(
+            space, path[fixed:], margin=free_space.EXECUTION_MARGIN))
+    if _on_a_schedule(scenario):
+        dt = float(scenario.duration or 0.0) / (scenario.planner.waypoints - 1)
+        limits = scenario.robot
+        checks.append(lambda path: schedule_feasible(path, dt, limits, junction=fixed))
+    return checks
+
+
+SCHEDULE_SPEED_WEIGHT = 10.0
+"""Cost per m/s a segment asks beyond `pacing.SPEED_MARGIN` of an axis' velocity limit."""
+SCHEDULE_ACCELERATION_WEIGHT = 1.0
+"""Cost per m/s^2 a waypoint asks beyond 0.9 of an axis' acceleration limit."""
+
+
+JUNCTION_JERK_SHARE = 0.5
+"""Share of the jerk limit the first free waypoint of a replan may ask (`schedule_cost`)."""
+
+
+def schedule_cost(paths: np.ndarray, dt: float, limits: RobotLimits, *, junction: int = 0
+                  ) -> np.ndarray:
+    """What a path on a schedule asks beyond the robot's limits, per waypoint (docs/method.md
+    section 10), shape (K, N), >= 0: a hinge on each segment's mean speed |q_{j+1} - q_j| / dt
+    per axis beyond 0.95 of its velocity limit (charged to waypoint j + 1) and on each
+    waypoint's second difference / dt^2 beyond 0.9 of the acceleration limit (the last one
+    with the goal repeated: the robot stops there), so that STOMP
+    keeps the schedule drivable: the timing slips where a plan asks more.
+
+    With `junction` = m > 1 (a replan, waypoints 0..m fixed), also the jerk of the first free
+    step: moving with the velocity and acceleration the prefix's last differences give, the
+    robot would be at q_m + v dt + a dt^2 / 2 at t_{m+1}; reaching q_{m+1} instead in one step
+    takes a jerk of 6 |miss| / dt^3 at least, hinged beyond `JUNCTION_JERK_SHARE` of the limit
+    (inside a path the spline spreads such changes over several steps; at the junction the
+    robot is already moving).
+
+    Args:
+        paths: shape (K, N, 2), [m].
+        dt: the schedule's step, [s].
+        limits: the robot's per-axis limits.
+        junction: m, the last fixed waypoint; 0 or 1: no junction term.
+    """
+    vmax = pacing.SPEED_MARGIN * np.asarray(limits.max_velocity, dtype=float)
+    amax = 0.9 * np.asarray(limits.max_acceleration, dtype=float)
+    out = np.zeros(paths.shape[:2])
+    speed = np.abs(np.diff(paths, axis=1)) / dt  # (K, N - 1, 2)
+    out[:, 1:] += SCHEDULE_SPEED_WEIGHT * np.maximum(speed - vmax, 0.0).sum(axis=-1)
+    # At rest at the goal: a waypoint repeated past the end (the robot stops there).
+    rest = np.concatenate([paths, paths[:, -1:]], axis=1)
+    accel = np.abs(rest[:, 2:] - 2 * rest[:, 1:-1] + rest[:, :-2]) / dt**2
+    out[:, 1:] += SCHEDULE_ACCELERATION_WEIGHT * np.maximum(accel - amax, 0.0).sum(axis=-1)
+    m = junction
+    if 1 < m < paths.shape[1] - 1:
+        q = paths[:, m - 2:m + 2]  # q_{m-2}, q_{m-1}, q_m, q_{m+1}
+        miss = q[:, 3] - 2.5 * q[:, 2] + 2.0 * q[:, 1] - 0.5 * q[:, 0]
+        jerk = 6.0 * np.abs(miss) / dt**3
+        jmax = JUNCTION_JERK_SHARE * np.asarray(limits.max_jerk, dtype=float)
+        out[:, m + 1] += SCHEDULE_ACCELERATION_WEIGHT * dt * np.maximum(jerk - jmax,
+                                                                         0.0).sum(axis=-1)
+    return out
+
+
+def schedule_feasible(path: np.ndarray, dt: float, limits: RobotLimits, *, junction: int = 0
+                      ) -> bool:
+    """True when the robot can pass the waypoints (N, 2) on a schedule of step `dt` [s]: every
+    segment's mean speed per axis within 0.95 of the velocity limit, every second difference
+    / dt^2 within 0.9 of the acceleration limit, and a replan's first free step within its
+    jerk share (where `schedule_cost` is 0)."""
+    return not schedule_cost(np.asarray(path, dtype=float)[None], dt, limits,
+                             junction=junction).any()
+
+
+def _on_schedule(cost_function: Callable[[np.ndarray], np.ndarray], scenario: Scenario,
+                 fixed: int = 0) -> Callable[[np.ndarray], np.ndarray]:
+    """The cost plus `schedule_cost` at the scenario's step (with the junction at `fixed`)."""
+    dt = float(scenario.duration or 0.0) / (scenario.planner.waypoints - 1)
+    limits = scenario.robot
+
+    def scheduled(paths: np.ndarray) -> np.ndarray:
+        return cost_function(paths) + schedule_cost(paths, dt, limits, junction=fixed)
+
+    return scheduled
+
+
 class _BestIterate:
-    """A STOMP callback that keeps the collision-free iterate of lowest cost.
+    """A STOMP callback that keeps the iterate of lowest cost that passes `feasible`.
 
     `IterLog.cost` is the cost of the path before the update, so each call scores the path
     the previous call saw (the initial one first)."""
 
-    def __init__(self, space: free_space.FreeSpace, initial: np.ndarray,
+    def __init__(self, feasible: Callable[[np.ndarray], bool], initial: np.ndarray,
                  callback: Callable[[stomp.IterLog], None] | None) -> None:
-        self.space, self.callback = space, callback
+        self.feasible, self.callback = feasible, callback
         self.previous, self.previous_iteration = initial.copy(), 0
         self.path: np.ndarray | None = None
         self.iteration, self.cost = 0, np.inf
 
     def update(self, log: stomp.IterLog) -> None:
-        if log.cost < self.cost and free_space.collision_free(
-                self.space, self.previous, margin=free_space.EXECUTION_MARGIN):
+        if log.cost < self.cost and self.feasible(self.previous):
             self.path, self.iteration, self.cost = (self.previous, self.previous_iteration,
                                                     log.cost)
         self.previous, self.previous_iteration = log.path, log.iteration
         if self.callback is not None:
             self.callback(log)
+
+
+def initial_path(scenario: Scenario) -> np.ndarray:
+    """Where STOMP starts (docs/method.md sections 6, 9, 10), shape (N, 2), [m]: the straight
+    line S -> G_R evenly spaced (the shortest path in free space around obstacles); when an
+    observer moves, the same path paced by the robot's speed profile (`pacing`), so that the
+    schedule t_j = j dt can be kept from rest (evenly spaced waypoints would ask for full speed
+    at once). A paced path that would cut a corner too close to an obstacle stays evenly spaced.
+    """
+    n = scenario.planner.waypoints
+    if scenario.obstacles:
+        path = shortest_paths.initial_path(scenario)
+    else:
+        path = straight_line(scenario.start, scenario.goal_position, n)
+    if not scenario.moving_observers:
+        return path
+    dense = _polyline_samples(path, PACED_SAMPLES_PER_CHORD)
+    paced = pacing.uniform_time_waypoints(dense[None], scenario.robot, n)[0][0, 0]
+    if scenario.obstacles and not free_space.collision_free(
+            free_space.free_space(scenario), paced, margin=free_space.EXECUTION_MARGIN):
+        return path
+    return paced
+
+
+def _polyline_samples(path: np.ndarray, per_chord: int) -> np.ndarray:
+    """The polyline of `path` (N, 2) with `per_chord` evenly spaced samples per chord."""
+    s = np.linspace(0.0, 1.0, per_chord + 1)[:-1, None]
+    inner = (path[:-1, None] * (1 - s) + path[1:, None] * s).reshape(-1, 2)
+    return np.vstack([inner, path[-1:]])
+
+
+def known_scenario(scenario: Scenario, at: float) -> Scenario:
+    """The scenario as the planner knows it at planning time `at` [s] (docs/method.md section
+    10): with `observer_knowledge = "full"` the scenario itself (every keyframe); with
+    "current", each moving sensor's keyframes before `at`, then its pose at `at`, held from
+    then on (its past is known: it was watched; its future is assumed)."""
+    if scenario.observer_knowledge == "full" or not scenario.moving_observers:
+        return scenario
+    return dataclasses.replace(scenario, observers=tuple(
+        _held_from(o, at) if o.moving else o for o in scenario.observers))
+
+
+def _held_from(observer: Observer, at: float) -> Observer:
+    """A moving sensor that holds its pose at time `at` from then on: its keyframes before
+    `at`, and its pose at `at` twice (at `at` and a second later), so that it still counts as
+    moving and the plan keeps the schedule of the world it is made for."""
+    sensor = observer.sensor
+    assert sensor is not None
+    kept = [k for k in sensor.path if k.t < at]
+    position, heading = sensor.poses(np.array([float(at)]))
+    pose = (float(position[0, 0]), float(position[0, 1]))
+    degrees = float(np.degrees(heading[0]))
+    kept += [Keyframe(float(at), pose, degrees), Keyframe(float(at) + 1.0, pose, degrees)]
+    return dataclasses.replace(observer, sensor=dataclasses.replace(sensor, path=tuple(kept)))
+
+
+def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, strategy: str,
+           decoy_goal: str | None, iterations: int, rng: np.random.Generator) -> Search:
+    """Re-optimise a plan's remainder (docs/method.md section 10): STOMP from the warm start
+    `warm` (N, 2) (the previous plan with the executed prefix), waypoints 0..`fixed` kept, the
+    DUBIOUS cost on whole paths (what each observer has already seen counts), `iterations`
+    iterations.
+
+    A short free block explores little at the plan's noise (conditioned on the fixed prefix,
+    its largest variance grows as the fourth power of its length), so the noise divisor is
+    lowered until the block's largest noise variance, diag(R_f^-1), equals the largest the
+    whole plan's noise gives those waypoints, diag(R^-1): a free waypoint is shaken at most as
+    much as it was when the whole path was planned.
+
+    Args:
+        scenario: the scenario as known at planning time (`known_scenario`).
+        warm: shape (N, 2), [m], inside the bounds.
+        fixed: m, the last fixed waypoint, in [0, N - 3].
+        strategy, decoy_goal: the plan's (a replan does not switch them).
+        iterations: STOMP iterations, >= 1.
+        rng: the replan's generator.
+    """
+    n = scenario.planner.waypoints
+    # Interior index i is waypoint i + 1: the free waypoints m+1..N-2 are indices m..N-3.
+    whole = float(np.diag(stomp.smoothing_matrices(n).R_inv)[fixed:].max())
+    block = float(np.diag(stomp.smoothing_matrices(n - fixed).R_inv).max())
+    settings = dataclasses.replace(scenario.planner, iterations=iterations,
+                                   noise_divisor=scenario.planner.noise_divisor * block / whole)
+    return search(scenario, strategy=strategy, decoy_goal=decoy_goal, initial=warm, fixed=fixed,
+                  settings=settings, rng=rng)
 
 
 def straight_line(start: ArrayLike, goal: ArrayLike, n_waypoints: int) -> np.ndarray:

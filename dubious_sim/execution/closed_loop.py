@@ -1,0 +1,297 @@
+"""The schedule and the closed loop: simulate in chunks, replan the rest at each replan time
+(docs/method.md section 10).
+
+Three plain building blocks do the work: the planners' replans (a fixed prefix and a warm
+start, `planner.replan` and `direct.replan`), timing from any state (`timing.time_schedule`)
+and a simulation that runs in chunks (`tracking.simulate`). This module strings them together;
+it plans, so it may import planning and observers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from dubious_sim.errors import InputError, ScenarioError
+from dubious_sim.execution import timing, tracking
+from dubious_sim.execution.timing import TimedTrajectory
+from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
+from dubious_sim.observers import scores
+from dubious_sim.observers.scores import Evaluation
+from dubious_sim.planning import direct, planner
+from dubious_sim.planning.planner import Plan
+from dubious_sim.world import shortest_paths
+from dubious_sim.world.scenario import Scenario
+
+DEFAULT_DURATION_FACTOR = 1.3
+"""task.duration's default: this times the fastest timing of the initial path."""
+REPLAN_SHARE = 0.1
+"""A replan runs this share of the plan's iterations (at least one): 100 of the paper's 1000
+for STOMP, from a warm start."""
+
+
+@dataclass(frozen=True)
+class Replan:
+    """One replan of the closed loop."""
+
+    time: float
+    """The replan time t_p = m dt, [s] (simulation time)."""
+    fixed: int
+    """m: waypoints 0..m were fixed (the executed positions at t_0..t_m)."""
+    waypoints: np.ndarray
+    """The plan after the replan, shape (N, 2), [m]."""
+    wall_ms: float
+    """Wall time of the replan: re-optimising the rest and timing it, [ms]."""
+
+
+@dataclass(frozen=True)
+class LoopEvent:
+    """What the closed loop's callback receives: a chunk of the simulation, then the replan
+    made at its end (None after the last chunk)."""
+
+    chunk: TrackingLog
+    """The samples simulated since the previous event."""
+    replan: Replan | None
+    """The replan made at the chunk's end; None for the last chunk."""
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """What happened when the robot replanned as it went."""
+
+    plan: Plan
+    """The initial plan (made at t = 0 with what was known then)."""
+    waypoints: np.ndarray
+    """The path as finally planned, shape (N, 2), [m]: the executed positions at the replan
+    times' waypoints, then the last replan's remainder."""
+    replans: tuple[Replan, ...]
+    """Every replan, in order."""
+    trajectory: TimedTrajectory
+    """The reference the robot tracked: each replan's remainder spliced in at its time."""
+    log: TrackingLog
+    """The simulation, sampled at MuJoCo's timestep."""
+    summary: TrackingSummary
+    """tracking.json's record (with `replans` and `replan_ms`)."""
+    executed: Evaluation
+    """The executed trajectory at N uniform times, scored against the true observers."""
+
+
+def scheduled(scenario: Scenario, *, label: str | None = None) -> Scenario:
+    """The scenario with its schedule's duration (docs/method.md section 10): when an observer
+    moves and `[task] duration` is not given, 1.3 times the duration of the fastest timing of
+    the initial path (the straight line S -> G_R, or the shortest path around obstacles); a
+    given duration is checked against that timing. Without moving observers, the scenario.
+
+    Raises:
+        ScenarioError: a duration too short for the robot's limits (naming task.duration).
+    """
+    if not scenario.moving_observers:
+        return scenario
+    fastest = timing.minimum_time(_unpaced_initial_path(scenario), scenario.robot)
+    if scenario.duration is None:
+        return dataclasses.replace(scenario, duration=DEFAULT_DURATION_FACTOR * fastest)
+    if scenario.duration < fastest:
+        where = label if label is not None else scenario.name
+        raise ScenarioError(f"{where}: task.duration = {scenario.duration:g}: too short for the "
+                            f"robot's limits: the initial path alone takes {fastest:.4g} s at "
+                            f"its fastest; expected at least that (or leave it out: "
+                            f"{DEFAULT_DURATION_FACTOR:g} x that by default)")
+    return scenario
+
+
+def _unpaced_initial_path(scenario: Scenario) -> np.ndarray:
+    """The straight line (or shortest path) the schedule's duration is measured on."""
+    if scenario.obstacles:
+        return shortest_paths.initial_path(scenario)
+    return planner.straight_line(scenario.start, scenario.goal_position,
+                                 scenario.planner.waypoints)
+
+
+def step(scenario: Scenario) -> float:
+    """The schedule's step dt = T / (N - 1), [s], of a scenario on its schedule (`scheduled`)."""
+    if scenario.duration is None:
+        raise ValueError(f"scenario {scenario.name}: no schedule (task.duration) to step on")
+    return scenario.duration / (scenario.planner.waypoints - 1)
+
+
+def check_replan_period(scenario: Scenario, period: float, *, field: str) -> None:
+    """Refuse a replan period the closed loop cannot keep, naming `field` (task.replan_period
+    or --replan): not a finite number > 0, shorter than one waypoint step dt, or a scenario
+    with no moving observer (no schedule to replan on; nothing would change).
+
+    Raises:
+        InputError: one line, exit status 2.
+    """
+    if not (isinstance(period, float | int) and math.isfinite(period) and period > 0):
+        raise InputError(f"{field} = {period!r}: must be a finite number of seconds > 0")
+    if not scenario.moving_observers:
+        raise InputError(f"{field} = {period:g}: scenario {scenario.name} has no moving "
+                         "observer: the closed loop replans on the schedule of moving "
+                         "observers (docs/method.md section 10); without one the open loop "
+                         "is the plan")
+    dt = step(scenario)
+    if period < dt * (1 - 1e-12):
+        raise InputError(f"{field} = {period:g}: must be at least one waypoint step, "
+                         f"task.duration / (planner.waypoints - 1) = {dt:.6g} s")
+
+
+def replan_steps(period: float, dt: float, n_waypoints: int) -> list[int]:
+    """The waypoints m at which the loop replans: the first waypoint time m dt at or after
+    each multiple of the period, while a waypoint is left to move (m <= N - 3)."""
+    steps: list[int] = []
+    k = 1
+    while True:
+        m = max(math.ceil(k * period / dt - 1e-9), 1)
+        if m > n_waypoints - 3:
+            return steps
+        if not steps or m > steps[-1]:
+            steps.append(m)
+        k += 1
+
+
+def run(scenario: Scenario, found: Plan, *, period: float,
+        model: tracking.Model | None = None,
+        callback: Callable[[LoopEvent], None] | None = None) -> ClosedLoop:
+    """Carry out `found` in a closed loop (docs/method.md section 10).
+
+    The simulation runs in chunks. At each replan time t_p = m dt the executed positions at
+    t_0..t_m become waypoints 0..m, waypoints m+1..N-2 are re-optimised from the previous plan
+    (the same method, strategy and decoy; the observers as known at t_p, `planner.
+    known_scenario`), and the new remainder is timed on the schedule from the reference's state
+    at t_p (position, velocity, acceleration: no stop), then spliced into the reference. The
+    simulation waits for the replan (its wall time is reported, not simulated).
+
+    Args:
+        scenario: on its schedule (`scheduled`), the true observers (what is scored).
+        found: the initial plan, made with what was known at t = 0.
+        period: the replan period, [s] (checked with `check_replan_period`).
+        model: the scene from `tracking.build_model(scenario)`, if already built.
+        callback: called after every chunk, with the replan made at its end.
+
+    Raises:
+        InputError, TimingError, SimulationError: as `execute.execute`.
+    """
+    dt = step(scenario)
+    n = scenario.planner.waypoints
+    if model is None:
+        model = tracking.build_model(scenario)
+    waypoints = np.asarray(found.waypoints, dtype=float)
+    reference = timing.time_schedule(waypoints, scenario.robot, dt)
+    state = tracking.initial_state(model, waypoints[0])
+    pieces = [(0.0, waypoints)]  # (start time, the plan that piece of the reference follows)
+    logs: list[TrackingLog] = []
+    replans: list[Replan] = []
+    for m in replan_steps(period, dt, n):
+        t_p = m * dt
+        if t_p >= reference.duration:
+            break  # already there
+        chunk, state = tracking.simulate(model, reference, state, until=t_p)
+        logs.append(chunk)
+        began = time.perf_counter()
+        executed = _executed_at(logs, state, model, np.arange(m + 1) * dt, scenario)
+        warm = _warm_start(waypoints, executed)
+        remainder = _replanned(scenario, found, warm, m, t_p)
+        p, v, a = reference.sample(np.array([t_p]))
+        after = timing.time_schedule(remainder[m:], scenario.robot, dt,
+                                     state=np.stack([p[0], v[0], a[0]]))
+        reference = timing.spliced(reference, t_p, after)
+        waypoints = remainder
+        replans.append(Replan(t_p, m, waypoints, 1e3 * (time.perf_counter() - began)))
+        pieces.append((t_p, waypoints[m:]))
+        if callback is not None:
+            callback(LoopEvent(chunk, replans[-1]))
+    chunk, _ = tracking.simulate(model, reference, state)
+    logs.append(chunk)
+    if callback is not None:
+        callback(LoopEvent(chunk, None))
+    log = tracking.joined(logs)
+    executed = scores.executed_evaluation(scenario, log.time, log.executed, n_waypoints=n)
+    summary = tracking.tracking_summary(log, reference, waypoints, model=model,
+                                        scenario=scenario, executed=executed.objectives)
+    wall = [r.wall_ms for r in replans]
+    summary = dataclasses.replace(
+        summary, max_deviation_m=_deviation(reference, pieces), replans=len(replans),
+        replan_ms=None if not wall else {"median": statistics.median(wall), "max": max(wall)})
+    return ClosedLoop(plan=found, waypoints=waypoints, replans=tuple(replans),
+                      trajectory=reference, log=log, summary=summary, executed=executed)
+
+
+def _replanned(scenario: Scenario, found: Plan, warm: np.ndarray, m: int, t_p: float
+               ) -> np.ndarray:
+    """The plan re-optimised at t_p with waypoints 0..m fixed, as `found`'s method does it."""
+    known = planner.known_scenario(scenario, t_p)
+    iterations = max(1, round(REPLAN_SHARE * scenario.planner.iterations))
+    rng = np.random.default_rng([scenario.planner.seed, m])  # the same input, the same replan
+    if found.label == "direct":
+        return direct.replan(known, warm, fixed=m, rng=rng).path
+    strategy = found.strategy if found.strategy in planner.ALPHA else "decoy"
+    return planner.replan(known, warm, fixed=m, strategy=strategy, decoy_goal=found.decoy_goal,
+                          iterations=iterations, rng=rng).waypoints
+
+
+OFF_SCHEDULE = 0.01
+"""A robot farther than this from its plan's waypoint m at t_p is off schedule, [m]."""
+
+
+def _warm_start(previous: np.ndarray, executed: np.ndarray) -> np.ndarray:
+    """The previous plan with the executed positions (m + 1, 2) as its waypoints 0..m.
+
+    Where the robot is off schedule (behind, say, after the timing slipped), the rest of the
+    previous path is paced again from the point of it nearest the robot: the remaining
+    waypoints are placed along it with the previous remainder's relative spacing, so the warm
+    start asks the robot to go on from where it is, not to catch up in one step.
+    """
+    m = len(executed) - 1
+    warm = previous.copy()
+    warm[:m + 1] = executed
+    if np.linalg.norm(executed[-1] - previous[m]) <= OFF_SCHEDULE:
+        return warm
+    chords = np.diff(previous, axis=0)
+    lengths = np.linalg.norm(chords, axis=1)
+    along = np.r_[0.0, np.cumsum(lengths)]
+    # The point of the previous path nearest the robot: its arc length from the start.
+    rel = executed[-1] - previous[:-1]
+    s = np.clip(np.einsum("ij,ij->i", rel, chords) / np.maximum(lengths**2, 1e-300), 0.0, 1.0)
+    gap = np.linalg.norm(rel - s[:, None] * chords, axis=1)
+    i = int(np.argmin(gap))
+    here = along[i] + s[i] * lengths[i]
+    # Remaining waypoints at the previous remainder's relative arc-length positions.
+    share = (along[m:] - along[m]) / max(along[-1] - along[m], 1e-300)
+    targets = here + share[1:] * (along[-1] - here)
+    x = np.interp(targets, along, previous[:, 0])
+    y = np.interp(targets, along, previous[:, 1])
+    warm[m + 1:] = np.column_stack([x, y])
+    warm[-1] = previous[-1]  # the goal exactly
+    return warm
+
+
+def _executed_at(logs: list[TrackingLog], state: tracking.SimulationState,
+                 model: tracking.Model, times: np.ndarray, scenario: Scenario) -> np.ndarray:
+    """The executed positions at `times` (K,) [s], interpolated between the simulation's
+    samples (the state after the last chunk included), kept inside E; shape (K, 2), [m]."""
+    t = np.concatenate([log.time for log in logs] + [[state.step * model.opt.timestep]])
+    xy = np.concatenate([log.executed for log in logs] + [state.position[None]])
+    out = np.column_stack([np.interp(times, t, xy[:, 0]), np.interp(times, t, xy[:, 1])])
+    out[0] = scenario.start  # exactly: the robot starts at rest there
+    xmin, ymin, xmax, ymax = scenario.bounds
+    return np.clip(out, [xmin, ymin], [xmax, ymax])
+
+
+def _deviation(reference: TimedTrajectory, pieces: list[tuple[float, np.ndarray]]) -> float:
+    """The largest distance of the reference from the polyline of the plan each piece of it
+    follows, [m] (`max_deviation_m`)."""
+    worst = 0.0
+    bounds = [t for t, _ in pieces[1:]] + [reference.duration]
+    for (start, polyline), end in zip(pieces, bounds, strict=True):
+        times = np.arange(start, end, tracking.SUMMARY_DT)
+        if len(times) == 0:
+            continue
+        position = reference.sample(times)[0]
+        worst = max(worst, float(timing.deviation_from_polyline(position, polyline).max()))
+    return worst
