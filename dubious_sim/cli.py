@@ -41,6 +41,17 @@ def _count(low: int, high: int, what: str):
     return parse
 
 
+def _seconds(text: str) -> float:
+    """A duration on the command line: a finite number of seconds > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number of seconds") from None
+    if not (value > 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text}: expected a finite number of seconds > 0")
+    return value
+
+
 def _choice(names: tuple[str, ...]):
     def parse(text: str) -> str:
         if text not in names:
@@ -95,6 +106,15 @@ def build_parser() -> argparse.ArgumentParser:
                        metavar="{" + ",".join(METHODS) + "}", help="override planner.method")
         p.add_argument("--force", action="store_true", help="replace an existing --out folder")
         p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+        if name == "run":
+            p.add_argument("--replan", type=_seconds, default=None, metavar="SECONDS",
+                           help="replan the rest of the path every SECONDS in a closed loop, "
+                           "as moving observers move (overrides task.replan_period; "
+                           "docs/method.md section 10)")
+            p.add_argument("--live", nargs="?", const="spawn", default=None, metavar="URL",
+                           help="also stream the run to a Rerun viewer while writing "
+                           "recording.rrd: one Rerun spawns, or the viewer at URL "
+                           "(rerun+http://HOST:PORT/proxy)")
 
     p = sub.add_parser("reproduce", help="the paper's experiments (docs/method.md section 13): "
                        "table.md, table.json and figures")
@@ -185,8 +205,9 @@ def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
 
 def _options(cls: type, args: argparse.Namespace) -> Any:
     """PlanOptions or RunOptions from the parsed arguments."""
+    extra = {} if args.command != "run" else {"replan": args.replan, "live": args.live}
     return cls(out=args.out, force=args.force, seed=args.seed, iterations=args.iterations,
-               strategy=args.strategy, method=args.method)
+               strategy=args.strategy, method=args.method, **extra)
 
 
 def _scenarios(args: argparse.Namespace, bar: ProgressBar) -> int:
@@ -240,11 +261,18 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
 
     result = pipeline.run(args.scenario, _options(pipeline.RunOptions, args), progress=bar)
     bar.close()
+    for warning in result.warnings:
+        print(one_line(warning), file=sys.stderr)
     out, summary = result.out, result.tracking
     print(f"{result.scenario.name}: J = {result.record.objective:.3f} (strategy "
           f"{_strategy_text(result.scenario.strategy, result.plan)}), "
           f"{summary.duration_s:.2f} s trajectory, max tracking error "
           f"{summary.max_error_m * 1e3:.3f} mm")
+    if summary.replans:
+        assert summary.replan_ms is not None
+        print(f"closed loop: {_count_of(summary.replans, 'replan')} (median "
+              f"{summary.replan_ms['median']:.0f} ms, max {summary.replan_ms['max']:.0f} ms); "
+              f"executed J = {summary.executed_objective:.3f}")
     print(f"results in {out}/: {' '.join(p.name for p in result.files)}")
     print(f"open the recording with: rerun {out / 'recording.rrd'}")
     return 0

@@ -27,6 +27,7 @@ from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import STRATEGIES, Scenario, planner_problem
 
 if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
+    from dubious_sim.execution import closed_loop as closed_loop_types
     from dubious_sim.execution.timing import TimedTrajectory
     from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 
@@ -96,6 +97,29 @@ class PlanOptions:
 class RunOptions(PlanOptions):
     """Options of `run`; as `PlanOptions`, but `out` is runs/<scenario> by default."""
 
+    replan: float | None = None
+    """Overrides task.replan_period: replan the rest of the path every this many seconds in a
+    closed loop (docs/method.md section 10), [s]; None: the file's (open loop without one)."""
+    live: str | None = None
+    """Also stream the run to a Rerun viewer: "spawn" (a viewer Rerun starts) or a viewer's
+    address rerun+http://HOST:PORT/proxy; None: only the file."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.replan is not None and (isinstance(self.replan, bool) or not (
+                isinstance(self.replan, float | int) and np.isfinite(self.replan)
+                and self.replan > 0)):
+            raise InputError(f"--replan {self.replan!r}: expected a finite number of seconds "
+                             "> 0")
+        if self.live is not None and self.live != LIVE_SPAWN:
+            from dubious_sim.review import recording  # Rerun, late: only to check the address
+
+            recording.check_viewer_url(self.live)
+
+
+LIVE_SPAWN = "spawn"
+"""`RunOptions.live`: have Rerun spawn a viewer."""
+
 
 @dataclass(frozen=True)
 class ReproduceOptions:
@@ -145,6 +169,10 @@ class RunResult:
     """The output folder, as given (or the default)."""
     files: tuple[Path, ...]
     """The files written, inside `out`."""
+    replans: tuple[closed_loop_types.Replan, ...] = ()
+    """The closed loop's replans, in order (docs/method.md section 10); empty in an open loop."""
+    warnings: tuple[str, ...] = ()
+    """One line each, e.g. a live viewer that could not be reached (the files are whole)."""
 
 
 @dataclass(frozen=True)
@@ -182,17 +210,23 @@ class ReproduceResult:
 
 
 def load(source: str | Path | Scenario, options: PlanOptions | None = None) -> Scenario:
-    """A scenario (a TOML file, a shipped id, or a record) with the options' overrides."""
+    """A scenario (a TOML file, a shipped id, or a record) with the options' overrides, and,
+    when an observer moves, on its schedule (docs/method.md section 10: `[task] duration`
+    defaulted and checked)."""
     s = source if isinstance(source, Scenario) else scenario_file.load(source)
-    if options is None:
-        return s
-    settings = s.planner
-    for name in ("seed", "iterations", "method"):
-        value = getattr(options, name)
-        if value is not None:
-            settings = dataclasses.replace(settings, **{name: value})
-    strategy = options.strategy if options.strategy is not None else s.strategy
-    return dataclasses.replace(s, planner=settings, strategy=strategy)
+    if options is not None:
+        settings = s.planner
+        for name in ("seed", "iterations", "method"):
+            value = getattr(options, name)
+            if value is not None:
+                settings = dataclasses.replace(settings, **{name: value})
+        strategy = options.strategy if options.strategy is not None else s.strategy
+        s = dataclasses.replace(s, planner=settings, strategy=strategy)
+    if s.moving_observers:
+        from dubious_sim.execution import schedule  # ruckig only; no engine starts threads
+
+        s = schedule.scheduled(s, label=_label(source))
+    return s
 
 
 def default_out(s: Scenario, out: str | Path | None, suffix: str = "") -> Path:
@@ -324,9 +358,16 @@ RUN_FILES = ("plan.json", "trajectory.csv", "tracking.json", "recording.rrd", "f
 
 def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
         progress: ProgressCallback | None = None) -> RunResult:
-    """Plan, time, simulate, record: the main job (docs/method.md sections 6-12)."""
+    """Plan, time, simulate, record: the main job (docs/method.md sections 6-12); with a
+    replan period (`RunOptions.replan` or task.replan_period), in a closed loop (section 10)."""
     s = load(source, options)
     check_work(s, _label(source), baselines=True)
+    period = options.replan if options.replan is not None else s.replan_period
+    if period is not None:
+        from dubious_sim.execution import schedule  # ruckig only
+
+        schedule.check_replan_period(s, period, field="--replan" if options.replan is not None
+                                     else f"{_label(source)}: task.replan_period")
     out = default_out(s, options.out)
     iterations = s.planner.iterations
     snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
@@ -350,16 +391,26 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             tracking.check_duration(fastest, at_least=True, limit=limit)
             found = helper.plan()
             used = planner.as_planned(s, found)
+            live = None if options.live is None else recording.LiveViewer(
+                used, url=None if options.live == LIVE_SPAWN else options.live)
+            if live is not None:
+                live.started({"dubious": found.waypoints})
 
-            _report(progress, "timing with ruckig and simulating in MuJoCo")
-            done = execute.execute(used, found.waypoints)
-            trajectory, log, summary = done.trajectory, done.log, done.summary
+            replans: tuple = ()
+            if period is None:
+                _report(progress, "timing with ruckig and simulating in MuJoCo")
+                done = execute.execute(used, found.waypoints)
+                trajectory, log, summary = done.trajectory, done.log, done.summary
+            else:
+                loop = _closed_loop(used, found, period, live, progress)
+                trajectory, log, summary = loop.trajectory, loop.log, loop.summary
+                replans = loop.replans
             # At most MAX_REVIEW_VALUES observer x goal x step values: bounded memory.
             steps = review_steps(len(log.time), len(s.observers), len(s.goals))
             live_beliefs = scores.live_evaluation(
                 s, log.executed[steps], log.time[steps], duration=trajectory.duration,
                 n_waypoints=s.planner.waypoints).beliefs
-            live = {o.name: live_beliefs[k] for k, o in enumerate(s.observers)}
+            live_beliefs_by_name = {o.name: live_beliefs[k] for k, o in enumerate(s.observers)}
             _report(progress, "writing results")
             record = outputs.plan_record(used, found, scores.evaluate(used, found.waypoints))
             outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
@@ -370,16 +421,49 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
         _report(progress, "recording")
         paths = {"dubious": found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
         assert found.result is not None
-        outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(recording.Review(
+        review = recording.Review(
             scenario=used, paths=paths, snapshots=found.result.snapshots, sim_time=log.time,
-            reference=log.reference, executed=log.executed, beliefs=live,
+            reference=log.reference, executed=log.executed, beliefs=live_beliefs_by_name,
             tracking_error=log.error,
-            belief_time=None if len(steps) == len(log.time) else log.time[steps])))
+            belief_time=None if len(steps) == len(log.time) else log.time[steps],
+            replans=() if not replans else ((0.0, found.waypoints),
+                                            *((r.time, r.waypoints) for r in replans)))
+        outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(review))
         outputs.write_atomic(work / "figure.png", figures.plan_figure(
-            used, paths, live, log.time[steps], title=title(s)))
+            used, paths, live_beliefs_by_name, log.time[steps], title=title(s)))
+        warnings: list[str] = []
+        if live is not None:
+            _report(progress, "streaming to the viewer")
+            live.finished(review)
+            live.close()
+            warnings += live.problems
     return RunResult(scenario=used, plan=found, baselines=baselines, record=record,
                      trajectory=trajectory, log=log, tracking=summary, out=out,
-                     files=tuple(out / name for name in RUN_FILES))
+                     files=tuple(out / name for name in RUN_FILES), replans=replans,
+                     warnings=tuple(warnings))
+
+
+def _closed_loop(s: Scenario, found: planner.Plan, period: float, live, progress
+                 ) -> closed_loop_types.ClosedLoop:
+    """`closed_loop.run`, reporting each replan and streaming each chunk to `live`."""
+    from dubious_sim.execution import closed_loop, schedule
+
+    total = len(closed_loop.replan_steps(period, schedule.step(s), s.planner.waypoints))
+    stage = f"closed loop on {s.name}: replanning every {period:g} s"
+    _report(progress, stage, 0, total)
+    done = 0
+
+    def event(e: closed_loop_types.LoopEvent) -> None:
+        nonlocal done
+        if live is not None:
+            live.chunk(e.chunk.time, e.chunk.reference, e.chunk.executed)
+            if e.replan is not None:
+                live.replanned(e.replan.time, e.replan.waypoints)
+        if e.replan is not None:
+            done += 1
+            _report(progress, stage, min(done, total), total)
+
+    return closed_loop.run(s, found, period=period, callback=event)
 
 
 def reproduce(options: ReproduceOptions = ReproduceOptions(), *,

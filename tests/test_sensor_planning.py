@@ -33,7 +33,8 @@ def test_the_schedule_is_uniform_over_the_duration_once_an_observer_moves():
 def test_a_moving_observer_without_a_duration_is_refused_in_one_line():
     s = sensor_scenario()
     with pytest.raises(ValueError, match=r"^observer 'patrol' moves: planning and scoring need "
-                                         r"\[task\] duration \(the default"):
+                                         r"\[task\] duration \(execution.schedule.scheduled "
+                                         r"fills in the default"):
         planner.plan(s)
 
 

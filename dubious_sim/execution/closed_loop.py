@@ -18,19 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dubious_sim.errors import InputError, ScenarioError
-from dubious_sim.execution import timing, tracking
+from dubious_sim.execution import schedule, timing, tracking
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 from dubious_sim.observers import scores
 from dubious_sim.observers.scores import Evaluation
 from dubious_sim.planning import direct, planner
 from dubious_sim.planning.planner import Plan
-from dubious_sim.world import shortest_paths
 from dubious_sim.world.scenario import Scenario
 
-DEFAULT_DURATION_FACTOR = 1.3
-"""task.duration's default: this times the fastest timing of the initial path."""
 REPLAN_SHARE = 0.1
 """A replan runs this share of the plan's iterations (at least one): 100 of the paper's 1000
 for STOMP, from a warm start."""
@@ -82,65 +78,6 @@ class ClosedLoop:
     """The executed trajectory at N uniform times, scored against the true observers."""
 
 
-def scheduled(scenario: Scenario, *, label: str | None = None) -> Scenario:
-    """The scenario with its schedule's duration (docs/method.md section 10): when an observer
-    moves and `[task] duration` is not given, 1.3 times the duration of the fastest timing of
-    the initial path (the straight line S -> G_R, or the shortest path around obstacles); a
-    given duration is checked against that timing. Without moving observers, the scenario.
-
-    Raises:
-        ScenarioError: a duration too short for the robot's limits (naming task.duration).
-    """
-    if not scenario.moving_observers:
-        return scenario
-    fastest = timing.minimum_time(_unpaced_initial_path(scenario), scenario.robot)
-    if scenario.duration is None:
-        return dataclasses.replace(scenario, duration=DEFAULT_DURATION_FACTOR * fastest)
-    if scenario.duration < fastest:
-        where = label if label is not None else scenario.name
-        raise ScenarioError(f"{where}: task.duration = {scenario.duration:g}: too short for the "
-                            f"robot's limits: the initial path alone takes {fastest:.4g} s at "
-                            f"its fastest; expected at least that (or leave it out: "
-                            f"{DEFAULT_DURATION_FACTOR:g} x that by default)")
-    return scenario
-
-
-def _unpaced_initial_path(scenario: Scenario) -> np.ndarray:
-    """The straight line (or shortest path) the schedule's duration is measured on."""
-    if scenario.obstacles:
-        return shortest_paths.initial_path(scenario)
-    return planner.straight_line(scenario.start, scenario.goal_position,
-                                 scenario.planner.waypoints)
-
-
-def step(scenario: Scenario) -> float:
-    """The schedule's step dt = T / (N - 1), [s], of a scenario on its schedule (`scheduled`)."""
-    if scenario.duration is None:
-        raise ValueError(f"scenario {scenario.name}: no schedule (task.duration) to step on")
-    return scenario.duration / (scenario.planner.waypoints - 1)
-
-
-def check_replan_period(scenario: Scenario, period: float, *, field: str) -> None:
-    """Refuse a replan period the closed loop cannot keep, naming `field` (task.replan_period
-    or --replan): not a finite number > 0, shorter than one waypoint step dt, or a scenario
-    with no moving observer (no schedule to replan on; nothing would change).
-
-    Raises:
-        InputError: one line, exit status 2.
-    """
-    if not (isinstance(period, float | int) and math.isfinite(period) and period > 0):
-        raise InputError(f"{field} = {period!r}: must be a finite number of seconds > 0")
-    if not scenario.moving_observers:
-        raise InputError(f"{field} = {period:g}: scenario {scenario.name} has no moving "
-                         "observer: the closed loop replans on the schedule of moving "
-                         "observers (docs/method.md section 10); without one the open loop "
-                         "is the plan")
-    dt = step(scenario)
-    if period < dt * (1 - 1e-12):
-        raise InputError(f"{field} = {period:g}: must be at least one waypoint step, "
-                         f"task.duration / (planner.waypoints - 1) = {dt:.6g} s")
-
-
 def replan_steps(period: float, dt: float, n_waypoints: int) -> list[int]:
     """The waypoints m at which the loop replans: the first waypoint time m dt at or after
     each multiple of the period, while a waypoint is left to move (m <= N - 3)."""
@@ -168,16 +105,17 @@ def run(scenario: Scenario, found: Plan, *, period: float,
     simulation waits for the replan (its wall time is reported, not simulated).
 
     Args:
-        scenario: on its schedule (`scheduled`), the true observers (what is scored).
+        scenario: on its schedule (`schedule.scheduled`), the true observers (what is
+            scored).
         found: the initial plan, made with what was known at t = 0.
-        period: the replan period, [s] (checked with `check_replan_period`).
+        period: the replan period, [s] (checked with `schedule.check_replan_period`).
         model: the scene from `tracking.build_model(scenario)`, if already built.
         callback: called after every chunk, with the replan made at its end.
 
     Raises:
         InputError, TimingError, SimulationError: as `execute.execute`.
     """
-    dt = step(scenario)
+    dt = schedule.step(scenario)
     n = scenario.planner.waypoints
     if model is None:
         model = tracking.build_model(scenario)

@@ -124,16 +124,16 @@ def waypoint_times(scenario: Scenario, n_waypoints: int) -> np.ndarray | None:
 
     Raises:
         ValueError: an observer moves and the scenario gives no duration (its default, 1.3 x
-            the minimum-time duration of the initial path, needs the timing stage and is not
-            wired in yet).
+            the fastest timing of the initial path, needs the timing stage:
+            `execution.schedule.scheduled` fills it in, as every command does).
     """
     if not scenario.moving_observers:
         return None
     if scenario.duration is None:
         name = next(o.name for o in scenario.observers if o.moving)
         raise ValueError(f"observer {name!r} moves: planning and scoring need [task] duration "
-                         "(the default, 1.3 x the minimum-time duration of the initial path, "
-                         "is not available yet)")
+                         "(execution.schedule.scheduled fills in the default, 1.3 x the "
+                         "fastest timing of the initial path)")
     return np.arange(n_waypoints) * (scenario.duration / (n_waypoints - 1))
 
 

@@ -408,7 +408,9 @@ def plan(scenario: Scenario, *, snapshots: Sequence[int] = (),
          callback: Callable[[stomp.IterLog], None] | None = None) -> Plan:
     """Plan with the scenario's strategy; "auto" keeps the candidate with the highest J.
     `[planner] method = "direct"` plans with the direct planner instead (docs/method.md
-    section 8)."""
+    section 8). Moving observers are planned with as `[task] observer_knowledge` says the
+    planner knows them at t = 0 (`known_scenario`)."""
+    scenario = known_scenario(scenario, 0.0)
     if scenario.planner.method == "direct":
         from dubious_sim.planning import direct  # direct builds on this module's plans
         return direct.plan(scenario)

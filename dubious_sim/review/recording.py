@@ -7,6 +7,7 @@ It makes the file's bytes; `outputs.write_atomic` writes them."""
 from __future__ import annotations
 
 import os
+import re
 import uuid
 from dataclasses import dataclass
 
@@ -15,7 +16,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 import shapely
 
-from dubious_sim.errors import OutputError
+from dubious_sim.errors import InputError, OutputError
 from dubious_sim.observers.visible_set import visible_set
 from dubious_sim.review.palette import (
     OBSTACLE_COLOR,
@@ -36,6 +37,8 @@ STOMP_ITER = "stomp_iter"
 """Timeline of the STOMP snapshots, a sequence (iteration number)."""
 TRAIL_RATE_HZ = 50.0
 """Rate of the robot's trail segments [Hz]; the position itself keeps the full rate."""
+CONE_RATE_HZ = 10.0
+"""Rate at which a moving sensor's visible set is drawn over `sim_time` [Hz]."""
 RERUN_ENV = "RERUN"
 """Environment variable with which Rerun turns logging on or off."""
 _RERUN_OFF = frozenset({"0", "false", "off"})
@@ -67,6 +70,10 @@ class Review:
     belief_time: np.ndarray | None = None
     """Times of the belief samples (S,), strictly increasing, [s]; None: `sim_time` (a long
     run with many observers and goals samples its beliefs more sparsely, to bound the file)."""
+    replans: tuple[tuple[float, np.ndarray], ...] = ()
+    """The closed loop's plans over simulation time: (time [s], the whole path from then on
+    (N, 2) [m]), the initial plan at 0 first, then one per replan (docs/method.md section
+    10); empty for an open loop."""
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -89,6 +96,11 @@ class Review:
             if bt.size and np.any(np.diff(bt) <= 0):
                 raise ValueError("Review.belief_time: expected strictly increasing times [s]")
             n_beliefs = bt.shape[0]
+        for k, (when, path) in enumerate(self.replans):
+            if not (np.isfinite(when) and (k == 0 or when > self.replans[k - 1][0])):
+                raise ValueError(f"Review.replans[{k}]: time {when!r}: expected finite, "
+                                 "increasing times [s]")
+            _finite(path, f"replans[{k}]", (None, 2))
         names = [o.name for o in sc.observers]
         for name, belief in self.beliefs.items():
             if name not in names:
@@ -141,7 +153,7 @@ def rrd_bytes(review: Review, *, application_id: str = "dubious-sim",
     if reason is not None:
         raise OutputError(f"cannot make the recording: {reason}; unset it")
     if recording_id is None:
-        recording_id = str(uuid.uuid5(uuid.NAMESPACE_URL, f"dubious-sim/{review.scenario.name}"))
+        recording_id = _recording_id(review.scenario)
     rec = rr.RecordingStream(application_id, recording_id=recording_id, send_properties=False)
     if not rr.is_enabled(rec):  # disabled some other way than RERUN: calls would be ignored
         raise OutputError("cannot make the recording: Rerun is disabled")
@@ -162,6 +174,139 @@ def rrd_bytes(review: Review, *, application_id: str = "dubious-sim",
         rec.disconnect()
 
 
+VIEWER_URL = re.compile(r"rerun(\+https?)?://[^/\s]+/proxy")
+"""What a Rerun viewer's gRPC address looks like (Rerun's own default:
+rerun+http://127.0.0.1:9876/proxy)."""
+
+
+def check_viewer_url(url: str) -> None:
+    """Refuse, before any work, a viewer address Rerun would not connect to.
+
+    Raises:
+        InputError: one line naming --live and the expected form.
+    """
+    if not VIEWER_URL.fullmatch(url):
+        raise InputError(f"--live {url!r}: expected a Rerun viewer's address, "
+                         "rerun+http://HOST:PORT/proxy (or --live alone to spawn a viewer)")
+
+
+class LiveViewer:
+    """A run streamed to a Rerun viewer as it happens (`run --live`, docs/method.md section 12).
+
+    A second recording stream beside the file's, with the same application and recording ids
+    (the viewer shows one recording), whose one sink is Rerun's own gRPC sink: to `url`, or to
+    a viewer that Rerun spawns. The file never depends on it: when a gRPC connection fails,
+    Rerun drops what a stream has buffered for all its sinks, so the .rrd is made on its own
+    stream by `rrd_bytes`. The viewer gets the map when the run starts, the simulation and
+    each replanned path chunk by chunk during a closed loop, and at the end everything the
+    file holds (what was streamed comes again, at the same times: it draws the same).
+
+    Problems with the viewer never stop the run: they are collected in `problems`.
+    """
+
+    def __init__(self, scenario: Scenario, *, url: str | None,
+                 application_id: str = "dubious-sim", recording_id: str | None = None) -> None:
+        """Connect to the viewer at `url`, or spawn one (url None).
+
+        Raises:
+            OutputError: Rerun is disabled (`RERUN=off`).
+        """
+        reason = _disabled()
+        if reason is not None:
+            raise OutputError(f"cannot stream to a viewer: {reason}; unset it")
+        self.scenario = scenario
+        self.problems: list[str] = []
+        if recording_id is None:
+            recording_id = _recording_id(scenario)
+        self.rec = rr.RecordingStream(application_id, recording_id=recording_id,
+                                      send_properties=False)
+        self.rec.set_log_time_enabled(False)
+        self.rec.set_log_tick_enabled(False)
+        self.url = url
+        try:
+            if url is None:
+                self.rec.spawn(hide_welcome_screen=True)  # Rerun's viewer, connected
+            else:
+                self.rec.set_sinks(rr.GrpcSink(url))
+        except Exception as exc:  # no viewer binary, no display, a port in use...
+            self.problems.append(f"--live: cannot reach a Rerun viewer: {_one_line(exc)}")
+
+    def started(self, paths: dict[str, np.ndarray]) -> None:
+        """The map and the plans so far (the blueprint as the file's)."""
+        sc = self.scenario
+        duration = 0.0 if sc.duration is None else sc.duration
+        self._guarded(lambda: (
+            self.rec.send_blueprint(_blueprint_of(sc, [o.name for o in sc.observers]),
+                                    make_active=True, make_default=True),
+            self.rec.send_recording_name(sc.name),
+            _log_scene(self.rec, sc, _cone_times(np.array([0.0, duration]))),
+            _log_plans(self.rec, paths),
+            _log_styles(self.rec)))
+
+    def chunk(self, sim_time: np.ndarray, reference: np.ndarray, executed: np.ndarray) -> None:
+        """A chunk of the simulation: the robot and the tracking error over `sim_time`."""
+        if len(sim_time) == 0:
+            return
+        t = np.asarray(sim_time, dtype=float)
+        times = [rr.TimeColumn(SIM_TIME, duration=t)]
+        error = np.linalg.norm(np.asarray(executed) - np.asarray(reference), axis=1)
+        self._guarded(lambda: (
+            self.rec.send_columns("world/robot", times,
+                                  rr.Points2D.columns(positions=executed), strict=True),
+            self.rec.send_columns("tracking/error", times,
+                                  rr.Scalars.columns(scalars=error), strict=True)))
+
+    def replanned(self, time: float, waypoints: np.ndarray) -> None:
+        """A replanned path, from `time` [s] on."""
+        self._guarded(lambda: self.rec.send_columns(
+            REPLANNED, [rr.TimeColumn(SIM_TIME, duration=[float(time)])],
+            rr.LineStrips2D.columns(strips=[np.asarray(waypoints, dtype=float)],
+                                    labels=[f"replanned at t = {time:.2f} s"]), strict=True))
+
+    def finished(self, review: Review) -> None:
+        """Everything the file holds."""
+        self._guarded(lambda: (_log_map(self.rec, review), _log_run(self.rec, review)))
+
+    def close(self, *, timeout_s: float = 10.0) -> None:
+        """Flush what is left to the viewer (at most `timeout_s`) and disconnect."""
+        self._guarded(lambda: self.rec.flush(timeout_sec=timeout_s))
+        try:
+            self.rec.disconnect()
+        except Exception as exc:
+            self.problems.append(f"--live: {_one_line(exc)}")
+
+    def _guarded(self, log) -> None:
+        """Call `log`; a failure of the viewer's stream becomes a problem, not an error."""
+        if self.problems:
+            return  # the viewer is gone: do not pile up messages
+        try:
+            log()
+        except Exception as exc:
+            self.problems.append(f"--live: streaming to the viewer failed: {_one_line(exc)}")
+
+
+def _log_styles(rec: rr.RecordingStream) -> None:
+    """How the series streamed chunk by chunk are drawn (as `_log_run` and `_log_replans` draw
+    them in the file)."""
+    rec.log("world/robot", rr.Points2D.from_fields(colors=[(255, 190, 0)], radii=[0.18],
+                                                   draw_order=50.0), static=True, strict=True)
+    rec.log("tracking/error", rr.SeriesLines(colors=[(200, 60, 0)], names=["tracking error [m]"],
+                                             widths=[1.5]), static=True, strict=True)
+    rec.log(REPLANNED, rr.LineStrips2D.from_fields(colors=[(120, 40, 160)],
+                                                   radii=rr.Radius.ui_points(2.0),
+                                                   show_labels=False, draw_order=27.0),
+            static=True, strict=True)
+
+
+def _recording_id(scenario: Scenario) -> str:
+    """The recording id of a scenario's runs: derived from its name alone."""
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"dubious-sim/{scenario.name}"))
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def _disabled() -> str | None:
     """Why Rerun is disabled by the environment (as Rerun reads it), or None if it is not."""
     value = os.environ.get(RERUN_ENV)
@@ -176,7 +321,12 @@ def _disabled() -> str | None:
 
 def _log_map(rec: rr.RecordingStream, review: Review) -> None:
     """The static scene: y up, bounds, observer regions, goals, start and the plans."""
-    sc = review.scenario
+    _log_scene(rec, review.scenario, _cone_times(review.sim_time))
+    _log_plans(rec, review.paths)
+
+
+def _log_scene(rec: rr.RecordingStream, sc: Scenario, cone_times: np.ndarray) -> None:
+    """Everything of the map but the plans: moving sensors drawn at `cone_times` [s]."""
     # Rerun's 2-D views draw y downwards (rerun issue #1387); mirror the map so that y is up.
     rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True, strict=True)
     xmin, ymin, xmax, ymax = sc.bounds
@@ -185,7 +335,10 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
                                             radii=rr.Radius.ui_points(1.5), draw_order=5.0),
             static=True, strict=True)
     for obs in sc.observers:
-        _log_observer(rec, sc, obs)
+        if obs.moving:
+            _log_moving_observer(rec, sc, obs, cone_times)
+        else:
+            _log_observer(rec, sc, obs)
     _log_obstacles(rec, sc)
     rec.log("world/goals", rr.Points2D(sc.goal_positions, colors=goal_colors(sc),
                                        radii=[0.35 if i == sc.true_index else 0.22
@@ -195,7 +348,11 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
     rec.log("world/start", rr.Points2D([sc.start], colors=[(0, 0, 0)], radii=[0.2], labels=["S"],
                                        show_labels=True, draw_order=40.0),
             static=True, strict=True)
-    for label, waypoints in review.paths.items():
+
+
+def _log_plans(rec: rr.RecordingStream, paths: dict[str, np.ndarray]) -> None:
+    """The plans, `world/plan/<label>`, `dubious` bold."""
+    for label, waypoints in paths.items():
         bold = label == "dubious"
         rec.log(f"world/plan/{_part(label)}",
                 rr.LineStrips2D([waypoints], colors=[PLAN_COLORS.get(label, OTHER_PLAN_COLOR)],
@@ -244,6 +401,55 @@ def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer) -> None:
             static=True, strict=True)
 
 
+
+
+def _cone_times(sim_time: np.ndarray) -> np.ndarray:
+    """When a moving sensor is drawn: every 1 / `CONE_RATE_HZ` s over the run, its end
+    included, [s]."""
+    end = float(sim_time[-1]) if len(sim_time) else 0.0
+    return np.unique(np.r_[np.arange(0.0, end, 1.0 / CONE_RATE_HZ), end])
+
+
+def _rings(shape: shapely.Geometry) -> list[np.ndarray]:
+    """The closed rings of a visible set (outer and holes), each (V, 2), ring not repeated."""
+    return [np.asarray(ring.coords)[:-1] for part in getattr(shape, "geoms", [shape])
+            if part.geom_type == "Polygon" and not part.is_empty
+            for ring in (part.exterior, *part.interiors)]
+
+
+def _log_moving_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer,
+                         times: np.ndarray) -> None:
+    """A moving sensor over `sim_time` (docs/method.md section 12): its occluded cone at each
+    of `times` as `world/observers/<name>` (an outline, labelled as a static one), and its
+    position and heading as `world/observers/<name>/sensor`."""
+    assert obs.sensor is not None
+    entity = f"world/observers/{_part(obs.name)}"
+    color, radius = observer_color(obs), rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive))
+    label = f"{obs.name} (M={obs.motive:+.2f})"
+    strips, lengths = [], []
+    for t in times:
+        rings = _rings(visible_set(obs, sc, t=float(t)))
+        strips += [np.vstack([r, r[:1]]) for r in rings]
+        lengths.append(len(rings))
+    column = [rr.TimeColumn(SIM_TIME, duration=times)]
+    rec.log(entity, rr.LineStrips2D.from_fields(colors=[color], radii=radius, labels=[label],
+                                                show_labels=False, draw_order=10.0),
+            static=True, strict=True)
+    rec.send_columns(entity, column, rr.LineStrips2D.columns(strips=strips).partition(lengths),
+                     strict=True)
+    position, heading = obs.sensor.poses(times)
+    xmin, ymin, xmax, ymax = sc.bounds
+    length = min(obs.sensor.range, 0.1 * max(xmax - xmin, ymax - ymin))
+    rec.log(f"{entity}/sensor",
+            rr.Points2D.from_fields(colors=[color], radii=rr.Radius.ui_points(6.0),
+                                    labels=[obs.name], show_labels=True, draw_order=45.0),
+            rr.Arrows2D.from_fields(colors=[color], radii=rr.Radius.ui_points(2.0),
+                                    draw_order=45.0),
+            static=True, strict=True)
+    rec.send_columns(f"{entity}/sensor", column, [
+        *rr.Points2D.columns(positions=position),
+        *rr.Arrows2D.columns(origins=position, vectors=length * np.column_stack(
+            [np.cos(heading), np.sin(heading)]))], strict=True)
 
 
 OBSTACLE_FILL_STRIPES = 150
@@ -336,6 +542,8 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
                                              widths=[1.5]), static=True, strict=True)
     rec.send_columns("tracking/error", times,
                      rr.Scalars.columns(scalars=review.tracking_error), strict=True)
+    if review.replans:
+        _log_replans(rec, review.replans)
     if review.snapshots:
         iterations = sorted(int(k) for k in review.snapshots)
         ramp = np.linspace(0.0, 1.0, len(iterations))[:, None]
@@ -352,13 +560,36 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
             strict=True)
 
 
+REPLANNED = "world/plan/replanned"
+"""The closed loop's current plan over `sim_time`: the initial one at 0, each replan's from its
+time on (docs/method.md section 10)."""
+
+
+def _log_replans(rec: rr.RecordingStream, replans: tuple[tuple[float, np.ndarray], ...]
+                 ) -> None:
+    """Each plan of the closed loop at the time it was made (latest-at: the plan in force)."""
+    times = np.array([t for t, _ in replans], dtype=float)
+    rec.log(REPLANNED, rr.LineStrips2D.from_fields(colors=[(120, 40, 160)],
+                                                   radii=rr.Radius.ui_points(2.0),
+                                                   show_labels=False, draw_order=27.0),
+            static=True, strict=True)
+    rec.send_columns(REPLANNED, [rr.TimeColumn(SIM_TIME, duration=times)],
+                     rr.LineStrips2D.columns(strips=[p for _, p in replans], labels=[
+                         "initial plan" if k == 0 else f"replanned at t = {t:.2f} s"
+                         for k, (t, _) in enumerate(replans)]), strict=True)
+
+
 # ----------------------------------------------------------------------------------------------
 # Blueprint
 
 
 def _blueprint(review: Review) -> rrb.Blueprint:
     """The map on the left; one belief plot per observer and the tracking error on the right."""
-    sc = review.scenario
+    return _blueprint_of(review.scenario, list(review.beliefs))
+
+
+def _blueprint_of(sc: Scenario, believers: list[str]) -> rrb.Blueprint:
+    """`_blueprint` for a scenario and the observers whose beliefs are plotted."""
     xmin, ymin, xmax, ymax = sc.bounds
     pad = 0.05 * max(xmax - xmin, ymax - ymin)
     world_map = rrb.Spatial2DView(
@@ -374,7 +605,7 @@ def _blueprint(review: Review) -> rrb.Blueprint:
                                 name=f"belief of {obs.name} (M={obs.motive:+.2f})",
                                 axis_y=rrb.ScalarAxis(range=(-0.02, 1.02)),
                                 plot_legend=rrb.Corner2D.LeftTop)
-             for obs in sc.observers if obs.name in review.beliefs]
+             for obs in sc.observers if obs.name in believers]
     plots.append(rrb.TimeSeriesView(origin="tracking", name="tracking error [m]",
                                     plot_legend=rrb.PlotLegend(visible=False)))
     return rrb.Blueprint(
