@@ -283,11 +283,13 @@ def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,
     return trajectory
 
 
-SCHEDULE_MAX_DEVIATION = 0.02
+SCHEDULE_MAX_DEVIATION = 0.05
 """Default bound on a scheduled segment's distance from its chord, [m]: looser than
-`DEFAULT_MAX_DEVIATION`, because the stop that enforces the bound costs a schedule its time
-(and its approach curves too), while a smooth motion through closely spaced waypoints strays
-about a centimetre (docs/method.md section 10)."""
+`DEFAULT_MAX_DEVIATION`, because the stop that enforces the bound costs a schedule dearly: the
+robot must brake within one step, so the stop slips the schedule by several steps and its
+approach curves stray further than the motion it replaced (measured: a 2 cm stray became a
+4-step slip and 13 cm), while a smooth motion through the waypoints strays 1 to 3 cm at a
+turn taken at speed (docs/method.md section 10)."""
 
 
 def time_schedule(waypoints: np.ndarray, limits: RobotLimits, dt: float, *,
