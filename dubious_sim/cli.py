@@ -297,6 +297,12 @@ def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     for c in result.world_claims:
         if not c.holds:
             print(f"  does not hold: {c.figure}: {c.text} ({c.detail})")
+    held = sum(c.holds for c in result.moving_claims)
+    print(f"{result.out / 'table.md'}: {held} of {len(result.moving_claims)} of the closed "
+          "loop's claims hold")
+    for c in result.moving_claims:
+        if not c.holds:
+            print(f"  does not hold: {c.figure}: {c.text} ({c.detail})")
     return 0
 
 

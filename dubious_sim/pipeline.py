@@ -203,6 +203,10 @@ class ReproduceResult:
     """Every world scenario (obstacles, sensors) with its plans and scores."""
     world_claims: list[reproduction.Claim]
     """The world scenarios' claims and whether they hold."""
+    moving: list[reproduction.LoopExperiment]
+    """Every moving scenario run open and closed loop (docs/method.md section 10)."""
+    moving_claims: list[reproduction.Claim]
+    """The closed loop's claims and whether they hold."""
     out: Path
     """The output folder, as given."""
     files: tuple[Path, ...]
@@ -479,7 +483,8 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
             outputs.write_atomic(work / name, content)
             written.append(out / name)
 
-        total = len(reproduction.SCENARIOS) + len(reproduction.WORLD_SCENARIOS)
+        total = (len(reproduction.SCENARIOS) + len(reproduction.WORLD_SCENARIOS)
+                 + len(reproduction.MOVING_SCENARIOS))
         done = iter(range(total))
 
         def planning(name: str) -> None:
@@ -489,10 +494,14 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
         found = reproduction.claims(experiments)
         world = reproduction.run_world(progress=planning)
         world_found = reproduction.world_claims(world)
+        moving = reproduction.run_moving(progress=planning)
+        moving_found = reproduction.moving_claims(moving)
         write("table.md", "\n".join([reproduction.table_markdown(experiments, found),
-                                     reproduction.world_table_markdown(world, world_found)]))
+                                     reproduction.world_table_markdown(world, world_found),
+                                     reproduction.moving_table_markdown(moving, moving_found)]))
         table = reproduction.table_json(experiments, found)
         table["world"] = reproduction.world_table_json(world, world_found)
+        table["moving"] = reproduction.moving_table_json(moving, moving_found)
         write("table.json", outputs.dumps(table))
         _report(progress, "drawing figures")
         for e in [*experiments, *world]:
@@ -509,7 +518,8 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
         write("over-optimisation.png", figures.snapshot_figure(
             snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})"))
     return ReproduceResult(experiments=experiments, claims=found, world=world,
-                           world_claims=world_found, out=out, files=tuple(written))
+                           world_claims=world_found, moving=moving, moving_claims=moving_found,
+                           out=out, files=tuple(written))
 
 
 def bench(scenario: str | Path | None = None, *, repeats: int | None = None,

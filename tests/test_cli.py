@@ -26,7 +26,8 @@ def test_scenarios_lists_every_shipped_id(capsys):
     status, out, _ = run_cli(capsys, "scenarios")
     assert status == 0
     assert [line.split()[0] for line in out.splitlines()] == scenario_file.shipped_ids()
-    assert len(scenario_file.shipped_ids()) == 13  # the paper's ten and three world scenarios
+    # The paper's ten, three world scenarios and two with moving observers.
+    assert len(scenario_file.shipped_ids()) == 15
 
 
 @pytest.mark.parametrize("command", COMMANDS)
@@ -126,7 +127,8 @@ def test_console_script_runs_without_a_traceback():
                           capture_output=True, text=True, check=False)
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
-    assert done.stderr.startswith("nope: no such file or shipped scenario (shipped: fig1-decoy")
+    assert done.stderr.startswith("nope: no such file or shipped scenario (shipped: "
+                                  "ally-alongside, fig1-decoy")
 
 
 def test_progress_bar_only_on_a_terminal(capsys, tmp_path, monkeypatch):
