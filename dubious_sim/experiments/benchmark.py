@@ -128,6 +128,8 @@ def run(s: Scenario, *, repeats: int = 7) -> dict:
     scoring = _times(lambda: scores.evaluate(four, paths), 200)
     plan_summary = _summary(plan_times)
 
+    replan = replan_times(s, repeats=max(repeats, 5))
+
     start = time.perf_counter()
     existing = direct.existing_paths(s)
     existing_s = time.perf_counter() - start
@@ -149,6 +151,7 @@ def run(s: Scenario, *, repeats: int = 7) -> dict:
         "direct_objective": found.objective,
         "direct_objective_name": found.objective_name,
         "direct_best_existing": _best_existing(found),
+        "replan": replan,
         "plan_traced_peak_mb": traced_peak / 2**20,
         "process_peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
@@ -171,9 +174,47 @@ def format_report(r: dict) -> str:
         f"for the {r['direct_existing_paths']} existing paths it must beat; "
         f"{r['direct_objective_name']} {r['direct_objective']:.3f} "
         f"(best existing {r['direct_best_existing']:.3f})",
+        f"  warm replan       median {r['replan']['all']['median_s'] * 1e3:.1f} ms for "
+        f"{r['replan']['iterations']} iterations over replans at waypoints "
+        f"{', '.join(str(m) for m in r['replan']['fixed'])} "
+        f"({', '.join(f'{v * 1e3:.1f}' for v in r['replan']['medians_s'])} ms; "
+        f"min {r['replan']['all']['min_s'] * 1e3:.1f} ms, {r['replan']['all']['repeats']} runs)",
         f"  memory            planner peak {r['plan_traced_peak_mb']:.1f} MB (tracemalloc), "
         f"process peak RSS {r['process_peak_rss_mb']:.0f} MB",
     ])
+
+
+REPLAN_FIXED = (1, 10, 20, 30)
+"""Where the benchmark's warm replans fix the prefix: from almost the whole path free (m = 1)
+to a quarter of it."""
+
+
+def replan_times(s: Scenario, *, repeats: int = 7, fixed: tuple[int, ...] = REPLAN_FIXED
+                 ) -> dict:
+    """A closed loop's warm replan on the scenario's setting (docs/method.md section 10): STOMP
+    for a tenth of the plan's iterations from the plan itself, waypoints 0..m fixed, timed
+    after a warm-up, `repeats` times per m (medians; each replan its own seed)."""
+    from dubious_sim.execution import closed_loop
+
+    found = planner.plan(s)
+    iterations = max(1, round(closed_loop.REPLAN_SHARE * s.planner.iterations))
+    strategy = found.strategy if found.strategy in planner.ALPHA else "decoy"
+    per_m, every = [], []
+    for m in fixed:
+        if m > s.planner.waypoints - 3:
+            continue
+
+        def once(m: int = m) -> None:
+            planner.replan(s, found.waypoints, fixed=m, strategy=strategy,
+                           decoy_goal=found.decoy_goal, iterations=iterations,
+                           rng=np.random.default_rng([s.planner.seed, m]))
+
+        times = _times(once, repeats)
+        per_m.append(statistics.median(times))
+        every += times
+    return {"iterations": iterations, "fixed": [m for m in fixed
+                                                 if m <= s.planner.waypoints - 3],
+            "medians_s": per_m, "all": _summary(every)}
 
 
 

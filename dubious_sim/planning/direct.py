@@ -497,7 +497,8 @@ def _replan_feasibility(scenario: Scenario, fixed: int) -> Callable[[np.ndarray]
                 room = free_space.segment_clearances(space, path[fixed:]).min()
                 out[k] += max(need - room, 0.0)
         if on_schedule:
-            out += planner.schedule_cost(paths, dt, scenario.robot, junction=fixed).sum(axis=1)
+            out += planner.schedule_cost(paths, dt, scenario.robot, junction=fixed,
+                                         shares=planner.SCHEDULE_FEASIBLE_SHARES).sum(axis=1)
         return out
 
     return violation

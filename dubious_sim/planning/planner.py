@@ -204,43 +204,55 @@ def _feasibility_checks(scenario: Scenario, fixed: int) -> list[Callable[[np.nda
     return checks
 
 
-SCHEDULE_SPEED_WEIGHT = 10.0
-"""Cost per m/s a segment asks beyond `pacing.SPEED_MARGIN` of an axis' velocity limit."""
-SCHEDULE_ACCELERATION_WEIGHT = 1.0
-"""Cost per m/s^2 a waypoint asks beyond 0.9 of an axis' acceleration limit."""
+SCHEDULE_SPEED_WEIGHT = 1.0
+"""Cost per m/s a segment asks beyond `SCHEDULE_COST_SHARES`' share of an axis' velocity
+limit, shared by its two ends. Kept small: STOMP weighs rollouts waypoint by waypoint, and a
+cost on the difference of neighbours that dominates the DUBIOUS cost (10 per m/s was tried)
+makes each waypoint follow another rollout, so the path climbs into the limits instead of
+away from them; `schedule_feasible` is what keeps the plan drivable."""
+SCHEDULE_ACCELERATION_WEIGHT = 0.1
+"""Cost per m/s^2 a waypoint asks beyond that share of an axis' acceleration limit."""
+SCHEDULE_COST_SHARES = (0.9, 0.8, 0.4)
+"""Shares of the velocity, acceleration and (at a replan's junction) jerk limits beyond which
+`schedule_cost` charges: below `SCHEDULE_FEASIBLE_SHARES`, so that STOMP is pushed back before
+an iterate stops being kept."""
+SCHEDULE_FEASIBLE_SHARES = (pacing.SPEED_MARGIN, 0.9, 0.5)
+"""Shares beyond which an iterate is not kept (`schedule_feasible`): the timing's own margins
+(waypoint speeds within 0.95 and accelerations within 0.9 of the limits) and half the jerk
+limit for the first step of a replan."""
 
 
-JUNCTION_JERK_SHARE = 0.5
-"""Share of the jerk limit the first free waypoint of a replan may ask (`schedule_cost`)."""
-
-
-def schedule_cost(paths: np.ndarray, dt: float, limits: RobotLimits, *, junction: int = 0
-                  ) -> np.ndarray:
+def schedule_cost(paths: np.ndarray, dt: float, limits: RobotLimits, *, junction: int = 0,
+                  shares: tuple[float, float, float] = SCHEDULE_COST_SHARES) -> np.ndarray:
     """What a path on a schedule asks beyond the robot's limits, per waypoint (docs/method.md
     section 10), shape (K, N), >= 0: a hinge on each segment's mean speed |q_{j+1} - q_j| / dt
-    per axis beyond 0.95 of its velocity limit (charged to waypoint j + 1) and on each
-    waypoint's second difference / dt^2 beyond 0.9 of the acceleration limit (the last one
-    with the goal repeated: the robot stops there), so that STOMP
-    keeps the schedule drivable: the timing slips where a plan asks more.
+    per axis beyond `shares[0]` of its velocity limit (charged to waypoint j + 1) and on each
+    waypoint's second difference / dt^2 beyond `shares[1]` of the acceleration limit (the last
+    one with the goal repeated: the robot stops there), so that STOMP keeps the schedule
+    drivable: the timing slips where a plan asks more.
 
     With `junction` = m > 1 (a replan, waypoints 0..m fixed), also the jerk of the first free
     step: moving with the velocity and acceleration the prefix's last differences give, the
     robot would be at q_m + v dt + a dt^2 / 2 at t_{m+1}; reaching q_{m+1} instead in one step
-    takes a jerk of 6 |miss| / dt^3 at least, hinged beyond `JUNCTION_JERK_SHARE` of the limit
-    (inside a path the spline spreads such changes over several steps; at the junction the
-    robot is already moving).
+    takes a jerk of 6 |miss| / dt^3 at least, hinged beyond `shares[2]` of the limit (inside a
+    path the spline spreads such changes over several steps; at the junction the robot is
+    already moving).
 
     Args:
         paths: shape (K, N, 2), [m].
         dt: the schedule's step, [s].
         limits: the robot's per-axis limits.
         junction: m, the last fixed waypoint; 0 or 1: no junction term.
+        shares: of the velocity, acceleration and jerk limits.
     """
-    vmax = pacing.SPEED_MARGIN * np.asarray(limits.max_velocity, dtype=float)
-    amax = 0.9 * np.asarray(limits.max_acceleration, dtype=float)
+    vmax = shares[0] * np.asarray(limits.max_velocity, dtype=float)
+    amax = shares[1] * np.asarray(limits.max_acceleration, dtype=float)
     out = np.zeros(paths.shape[:2])
     speed = np.abs(np.diff(paths, axis=1)) / dt  # (K, N - 1, 2)
-    out[:, 1:] += SCHEDULE_SPEED_WEIGHT * np.maximum(speed - vmax, 0.0).sum(axis=-1)
+    # Each segment's excess shared by both its ends: either may have moved too far.
+    excess = SCHEDULE_SPEED_WEIGHT * np.maximum(speed - vmax, 0.0).sum(axis=-1) / 2
+    out[:, 1:] += excess
+    out[:, :-1] += excess
     # At rest at the goal: a waypoint repeated past the end (the robot stops there).
     rest = np.concatenate([paths, paths[:, -1:]], axis=1)
     accel = np.abs(rest[:, 2:] - 2 * rest[:, 1:-1] + rest[:, :-2]) / dt**2
@@ -250,7 +262,7 @@ def schedule_cost(paths: np.ndarray, dt: float, limits: RobotLimits, *, junction
         q = paths[:, m - 2:m + 2]  # q_{m-2}, q_{m-1}, q_m, q_{m+1}
         miss = q[:, 3] - 2.5 * q[:, 2] + 2.0 * q[:, 1] - 0.5 * q[:, 0]
         jerk = 6.0 * np.abs(miss) / dt**3
-        jmax = JUNCTION_JERK_SHARE * np.asarray(limits.max_jerk, dtype=float)
+        jmax = shares[2] * np.asarray(limits.max_jerk, dtype=float)
         out[:, m + 1] += SCHEDULE_ACCELERATION_WEIGHT * dt * np.maximum(jerk - jmax,
                                                                          0.0).sum(axis=-1)
     return out
@@ -258,12 +270,10 @@ def schedule_cost(paths: np.ndarray, dt: float, limits: RobotLimits, *, junction
 
 def schedule_feasible(path: np.ndarray, dt: float, limits: RobotLimits, *, junction: int = 0
                       ) -> bool:
-    """True when the robot can pass the waypoints (N, 2) on a schedule of step `dt` [s]: every
-    segment's mean speed per axis within 0.95 of the velocity limit, every second difference
-    / dt^2 within 0.9 of the acceleration limit, and a replan's first free step within its
-    jerk share (where `schedule_cost` is 0)."""
+    """True when the robot can pass the waypoints (N, 2) on a schedule of step `dt` [s]: no
+    `schedule_cost` at `SCHEDULE_FEASIBLE_SHARES` of the limits."""
     return not schedule_cost(np.asarray(path, dtype=float)[None], dt, limits,
-                             junction=junction).any()
+                             junction=junction, shares=SCHEDULE_FEASIBLE_SHARES).any()
 
 
 def _on_schedule(cost_function: Callable[[np.ndarray], np.ndarray], scenario: Scenario,
