@@ -391,8 +391,10 @@ def time_schedule(waypoints: np.ndarray, limits: RobotLimits, dt: float, *,
             break
         # A segment ruckig stretched has slipped, and stays so: giving it its actual time
         # would make the states around it slower and the next segment slip more. A straight
-        # segment that overshoots gets more time.
-        planned = np.where(longer, planned / _SLOWEST_STEP, planned)
+        # segment that overshoots its end (it arrives too fast to brake in its chord) gets more
+        # time, and so does the one before it: more time alone would not slow the arrival.
+        slower = longer | np.r_[longer[1:], False]
+        planned = np.where(slower, planned / _SLOWEST_STEP, planned)
         stops[stop_at] = True
     for segment in segments:
         segment.check()
@@ -512,10 +514,45 @@ def _time_segments(targets: np.ndarray, limits: tuple[np.ndarray, ...], planned:
     else:
         state = np.array(start, dtype=float)
     for i, minimum in enumerate(planned):
-        segments.append(_time_segment(names[i], state, targets[i + 1], limits, float(minimum),
-                                      hold=hold))
+        segment = _time_segment(names[i], state, targets[i + 1], limits, float(minimum),
+                                hold=hold)
+        if hold and segment.trajectory.duration > minimum * (1 + _STRETCH_TOLERANCE):
+            segment = _unblocked(segment, names[i], state, targets[i + 1], limits,
+                                 float(minimum))
+        segments.append(segment)
         state = segments[-1].state(segments[-1].trajectory.duration)
     return segments
+
+
+_RETRY_TARGETS = ((1.0, 0.0), (0.85, 0.0), (1.15, 0.0), (0.7, 0.0))
+"""(velocity factor, acceleration factor) of the target states a stretched scheduled segment
+retries (`_unblocked`)."""
+
+
+def _unblocked(segment: _Segment, name: str, state: np.ndarray, target: np.ndarray,
+               limits: tuple[np.ndarray, ...], minimum: float) -> _Segment:
+    """A scheduled segment that ruckig stretched, retried with nearby target states.
+
+    Held to a duration, ruckig may find no profile of that length and return a much longer
+    one (its "blocked" durations: measured, a target acceleration that made a 0.37 s segment
+    last 2 s, looping 14 cm off its chord, where 0 gave 0.38 s). The waypoint's velocity
+    scaled a little, and no acceleration, are tried; the shortest is kept (the next segment
+    starts from wherever this one ends, so the states stay continuous).
+    """
+    best = segment
+    for velocity_factor, acceleration_factor in _RETRY_TARGETS:
+        trial = target.copy()
+        trial[1] = target[1] * velocity_factor
+        trial[2] = target[2] * acceleration_factor
+        try:
+            candidate = _time_segment(name, state, trial, limits, minimum, hold=True)
+        except TimingError:
+            continue
+        if candidate.trajectory.duration < best.trajectory.duration:
+            best = candidate
+        if best.trajectory.duration <= minimum * (1 + _STRETCH_TOLERANCE):
+            break
+    return best
 
 
 def _time_segment(name: str, state: np.ndarray, target: np.ndarray,

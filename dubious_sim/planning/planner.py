@@ -44,8 +44,9 @@ FINAL = "final"
 PACED_SAMPLES_PER_CHORD = 4
 """Samples per chord of the initial path that the speed profile paces (`initial_path`)."""
 BEST_ITERATE = "best collision-free iterate"
-"""`Plan.status`: the final path collided; the plan is the collision-free iterate of lowest
-cost (`Plan.iteration`)."""
+"""`Plan.status`: the final path collided (or, on a schedule, asked more than the robot can
+drive on time: docs/method.md section 10); the plan is the iterate of lowest cost that passes
+the checks (`Plan.iteration`). The name is kept from when collisions were the only check."""
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ class Plan:
     candidates: tuple[Candidate, ...] = ()
     """For strategy "auto": every candidate tried, in order; the kept one has the highest J."""
     status: str = FINAL
-    """`FINAL`, or `BEST_ITERATE` when STOMP's final path collided."""
+    """`FINAL`, or `BEST_ITERATE` when STOMP's final path failed its checks."""
     iteration: int | None = None
     """The STOMP iteration whose path `waypoints` is (0: the initial path); None for a path
     STOMP did not make."""
@@ -92,7 +93,8 @@ class Search:
     result: stomp.StompResult
     """STOMP's result and trace (its final path may collide)."""
     waypoints: np.ndarray
-    """The path kept, shape (N, 2), [m]: the final one, or the best collision-free iterate."""
+    """The path kept, shape (N, 2), [m]: the final one, or the best iterate that passes the
+    checks (collision-free; on a schedule drivable on time)."""
     iteration: int
     """The iteration `waypoints` comes from."""
 
