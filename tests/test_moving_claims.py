@@ -15,10 +15,11 @@ from dubious_sim.experiments import reproduction
 TEXT = ("with observer knowledge \"current\", the closed loop's executed J >= the open loop's "
         "(\"full\": the informed reference)")
 EXPECTED = {
-    # Neither holds at seed 0 (closed against open, "current"): 0.462 against 0.482, and
-    # 0.426 against 0.429; with "full" the closed loop is the better (0.486 against 0.461,
-    # 0.499 against 0.497). The margins are a few hundredths or less, and the statuses moved
-    # with details of the timing while it was built (docs/method.md section 10).
+    # Neither holds at seed 0 (closed against open, "current"): 0.481 against 0.482, and
+    # 0.4287 against 0.4290; with "full" the closed loop is at least the open loop (0.491
+    # against 0.461, 0.497 against 0.497). The margins are within what the replans' own
+    # randomness moves, and the statuses moved with details of the timing while it was built
+    # (docs/method.md section 10).
     "patrol-guard": False,
     "ally-alongside": False,
 }

@@ -207,7 +207,7 @@ def replan_times(s: Scenario, *, repeats: int = 7, fixed: tuple[int, ...] = REPL
         def once(m: int = m) -> None:
             planner.replan(s, found.waypoints, fixed=m, strategy=strategy,
                            decoy_goal=found.decoy_goal, iterations=iterations,
-                           rng=np.random.default_rng([s.planner.seed, m]))
+                           rng=closed_loop.replan_generator(s.planner.seed, m))
 
         times = _times(once, repeats)
         per_m.append(statistics.median(times))
