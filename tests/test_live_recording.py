@@ -160,3 +160,18 @@ def _free_port() -> int:
     port = probe.getsockname()[1]
     probe.close()
     return port
+
+
+def test_without_a_display_no_viewer_is_spawned_and_the_run_is_told(patrol, review,
+                                                                    monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(recording.sys, "platform", "linux")
+    live = recording.LiveViewer(patrol, url=None)
+    live.started({"dubious": review.paths["dubious"]})
+    live.finished(review)
+    live.close(timeout_s=1.0)
+    assert live.problems == [
+        "--live: no display to spawn a Rerun viewer on (DISPLAY and WAYLAND_DISPLAY are unset); "
+        "pass --live rerun+http://HOST:PORT/proxy to stream to a viewer elsewhere"]
+

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from dubious_sim.execution import schedule
 from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import planner
 from dubious_sim.world import scenario_file
@@ -89,12 +90,18 @@ def test_objective_weights_motives_and_flips_negatives():
 
 # --- properties over random paths ------------------------------------------------------------
 
+def loaded(scenario_id: str) -> Scenario:
+    """A shipped scenario as every command loads it: a moving world on its schedule
+    (docs/method.md section 10), so that its scores have the waypoints' times."""
+    return schedule.scheduled(scenario_file.load(scenario_id))
+
+
 def modelled(scenario_id: str) -> bool:
     """Whether the visibility stage sees every observer of the scenario (sensors come with
     the visibility stage's sensor model)."""
-    s = scenario_file.load(scenario_id)
+    s = loaded(scenario_id)
     try:
-        visibility.masks(s, np.array([s.start]))
+        visibility.masks(s, np.array([s.start]), times=np.zeros(1))
     except NotImplementedError:
         return False
     return True
@@ -114,7 +121,7 @@ def random_paths(s: Scenario, seed: int, k: int = 6) -> np.ndarray:
 @settings(max_examples=60, deadline=None)
 @given(st.sampled_from(SHIPPED), st.integers(0, 10_000))
 def test_scores_lie_in_their_ranges(scenario_id, seed):
-    s = scenario_file.load(scenario_id)
+    s = loaded(scenario_id)
     e = scores.evaluate(s, random_paths(s, seed))
     sc = e.scores
     for field in (sc.legibility, sc.illegibility, sc.illeg_decoy, sc.illeg_ambiguous):
@@ -145,8 +152,10 @@ def transform(s: Scenario, angle: float, shift: tuple[float, float], mirror: boo
 
 
 # Around obstacles goal distances are invariant only to the geodesic field's accuracy (and
-# `transform` leaves obstacles where they are): tests/test_distances.py checks those.
-PLAIN = [i for i in SHIPPED if not scenario_file.load(i).obstacles]
+# `transform` leaves obstacles where they are): tests/test_distances.py checks those. It moves
+# regions, not sensors: the moving worlds' scores are checked in tests/test_closed_loop.py.
+PLAIN = [i for i in SHIPPED if not scenario_file.load(i).obstacles
+         and not scenario_file.load(i).moving_observers]
 
 
 @settings(max_examples=60, deadline=None)

@@ -132,8 +132,8 @@ def run(scenario: Scenario, found: Plan, *, period: float,
         chunk, state = tracking.simulate(model, reference, state, until=t_p)
         logs.append(chunk)
         began = time.perf_counter()
-        executed = _executed_at(logs, state, model, np.arange(m + 1) * dt, scenario)
-        warm = _warm_start(waypoints, executed)
+        passed = _executed_at(logs, state, model, np.arange(m + 1) * dt, scenario)
+        warm = _warm_start(waypoints, passed)
         remainder = _replanned(scenario, found, warm, m, t_p)
         p, v, a = reference.sample(np.array([t_p]))
         after = timing.time_schedule(remainder[m:], scenario.robot, dt,

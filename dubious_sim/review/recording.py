@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 import uuid
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -223,59 +225,78 @@ class LiveViewer:
         self.rec.set_log_time_enabled(False)
         self.rec.set_log_tick_enabled(False)
         self.url = url
+        if url is None and _no_display():
+            # Spawned here, the viewer could open no window: it waits 11 s and fails.
+            self.problems.append("--live: no display to spawn a Rerun viewer on (DISPLAY and "
+                                 "WAYLAND_DISPLAY are unset); pass --live "
+                                 "rerun+http://HOST:PORT/proxy to stream to a viewer elsewhere")
+            return
         try:
             if url is None:
                 self.rec.spawn(hide_welcome_screen=True)  # Rerun's viewer, connected
             else:
                 self.rec.set_sinks(rr.GrpcSink(url))
-        except Exception as exc:  # no viewer binary, no display, a port in use...
+        except Exception as exc:  # no viewer binary, a port in use...
             self.problems.append(f"--live: cannot reach a Rerun viewer: {_one_line(exc)}")
 
     def started(self, paths: dict[str, np.ndarray]) -> None:
         """The map and the plans so far (the blueprint as the file's)."""
         sc = self.scenario
         duration = 0.0 if sc.duration is None else sc.duration
-        self._guarded(lambda: (
+
+        def log() -> None:
             self.rec.send_blueprint(_blueprint_of(sc, [o.name for o in sc.observers]),
-                                    make_active=True, make_default=True),
-            self.rec.send_recording_name(sc.name),
-            _log_scene(self.rec, sc, _cone_times(np.array([0.0, duration]))),
-            _log_plans(self.rec, paths),
-            _log_styles(self.rec)))
+                                    make_active=True, make_default=True)
+            self.rec.send_recording_name(sc.name)
+            _log_scene(self.rec, sc, _cone_times(np.array([0.0, duration])))
+            _log_plans(self.rec, paths)
+            _log_styles(self.rec)
+
+        self._guarded(log)
 
     def chunk(self, sim_time: np.ndarray, reference: np.ndarray, executed: np.ndarray) -> None:
         """A chunk of the simulation: the robot and the tracking error over `sim_time`."""
         if len(sim_time) == 0:
             return
-        t = np.asarray(sim_time, dtype=float)
-        times = [rr.TimeColumn(SIM_TIME, duration=t)]
+        times = [rr.TimeColumn(SIM_TIME, duration=np.asarray(sim_time, dtype=float))]
         error = np.linalg.norm(np.asarray(executed) - np.asarray(reference), axis=1)
-        self._guarded(lambda: (
+
+        def log() -> None:
             self.rec.send_columns("world/robot", times,
-                                  rr.Points2D.columns(positions=executed), strict=True),
+                                  rr.Points2D.columns(positions=executed), strict=True)
             self.rec.send_columns("tracking/error", times,
-                                  rr.Scalars.columns(scalars=error), strict=True)))
+                                  rr.Scalars.columns(scalars=error), strict=True)
+
+        self._guarded(log)
 
     def replanned(self, time: float, waypoints: np.ndarray) -> None:
         """A replanned path, from `time` [s] on."""
-        self._guarded(lambda: self.rec.send_columns(
-            REPLANNED, [rr.TimeColumn(SIM_TIME, duration=[float(time)])],
-            rr.LineStrips2D.columns(strips=[np.asarray(waypoints, dtype=float)],
-                                    labels=[f"replanned at t = {time:.2f} s"]), strict=True))
+        def log() -> None:
+            self.rec.send_columns(
+                REPLANNED, [rr.TimeColumn(SIM_TIME, duration=[float(time)])],
+                rr.LineStrips2D.columns(strips=[np.asarray(waypoints, dtype=float)],
+                                        labels=[f"replanned at t = {time:.2f} s"]),
+                strict=True)
+
+        self._guarded(log)
 
     def finished(self, review: Review) -> None:
         """Everything the file holds."""
-        self._guarded(lambda: (_log_map(self.rec, review), _log_run(self.rec, review)))
+        def log() -> None:
+            _log_map(self.rec, review)
+            _log_run(self.rec, review)
+
+        self._guarded(log)
 
     def close(self, *, timeout_s: float = 10.0) -> None:
         """Flush what is left to the viewer (at most `timeout_s`) and disconnect."""
-        self._guarded(lambda: self.rec.flush(timeout_sec=timeout_s))
+        self._guarded(lambda: self.rec.flush(timeout_sec=timeout_s))  # returns None
         try:
             self.rec.disconnect()
         except Exception as exc:
             self.problems.append(f"--live: {_one_line(exc)}")
 
-    def _guarded(self, log) -> None:
+    def _guarded(self, log: Callable[[], None]) -> None:
         """Call `log`; a failure of the viewer's stream becomes a problem, not an error."""
         if self.problems:
             return  # the viewer is gone: do not pile up messages
@@ -296,6 +317,12 @@ def _log_styles(rec: rr.RecordingStream) -> None:
                                                    radii=rr.Radius.ui_points(2.0),
                                                    show_labels=False, draw_order=27.0),
             static=True, strict=True)
+
+
+def _no_display() -> bool:
+    """True on Linux with neither an X nor a Wayland display (a server, a container, CI)."""
+    return sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
+                                                     or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def _recording_id(scenario: Scenario) -> str:
