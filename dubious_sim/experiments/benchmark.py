@@ -156,6 +156,7 @@ def _dubious(s: Scenario, repeats: int) -> dict:
             "iterations_per_s": settings.iterations / plan_summary["median_s"],
             "cost_kernel": _summary(kernel),
             "scoring_100_paths_4_observers": _summary(scoring),
+            "replan": replan_times(s, repeats=max(repeats, 5)),
             "plan_traced_peak_mb": traced_peak / 2**20}
 
 
@@ -192,6 +193,12 @@ def format_report(r: dict) -> str:
             f"  cost kernel       median {k['median_s'] * 1e6:.0f} us per call on K+1 rollouts",
             f"  scoring           median {sc['median_s'] * 1e3:.2f} ms for 100 paths x "
             f"{r['waypoints']} waypoints x 4 observers",
+            f"  warm replan       median {r['replan']['all']['median_s'] * 1e3:.1f} ms for "
+            f"{r['replan']['iterations']} iterations over replans at waypoints "
+            f"{', '.join(str(m) for m in r['replan']['fixed'])} "
+            f"({', '.join(f'{v * 1e3:.1f}' for v in r['replan']['medians_s'])} ms; "
+            f"min {r['replan']['all']['min_s'] * 1e3:.1f} ms, "
+            f"{r['replan']['all']['repeats']} runs)",
             f"  memory            planner peak {r['plan_traced_peak_mb']:.1f} MB (tracemalloc)"]
     if "direct_plan" in r:
         d, se, ex = r["direct_plan"], r["direct_search"], r["direct_existing_paths"]
@@ -208,6 +215,41 @@ def format_report(r: dict) -> str:
             f"({r['direct_status']}; best existing {r['direct_best_existing']:.3f})"]
     lines.append(f"  process           peak RSS {r['process_peak_rss_mb']:.0f} MB")
     return "\n".join(lines)
+
+
+REPLAN_FIXED = (1, 10, 20, 30)
+"""Where the benchmark's warm replans fix the prefix: from almost the whole path free (m = 1)
+to a quarter of it."""
+
+
+def replan_times(s: Scenario, *, repeats: int = 7, fixed: tuple[int, ...] = REPLAN_FIXED
+                 ) -> dict:
+    """A closed loop's warm replan on the scenario's setting (docs/method.md section 10): STOMP
+    for a tenth of the plan's iterations from the plan itself, waypoints 0..m fixed, timed
+    after a warm-up, `repeats` times per m (medians; each replan its own seed)."""
+    from dubious_sim.execution import closed_loop
+
+    found = planner.plan(s)
+    iterations = max(1, round(closed_loop.REPLAN_SHARE * s.planner.iterations))
+    strategy = found.strategy if found.strategy in planner.ALPHA else "decoy"
+    per_m, every = [], []
+    for m in fixed:
+        if m > s.planner.waypoints - 3:
+            continue
+
+        def once(m: int = m) -> None:
+            planner.replan(s, found.waypoints, fixed=m, strategy=strategy,
+                           decoy_goal=found.decoy_goal, iterations=iterations,
+                           rng=closed_loop.replan_generator(s.planner.seed, m))
+
+        times = _times(once, repeats)
+        per_m.append(statistics.median(times))
+        every += times
+    return {"iterations": iterations, "fixed": [m for m in fixed
+                                                 if m <= s.planner.waypoints - 3],
+            "medians_s": per_m, "all": _summary(every)}
+
+
 
 
 def _best_existing(found: direct.DirectResult) -> float:
