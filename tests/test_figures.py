@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from matplotlib import cbook
 from matplotlib import image as mpimg
+from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.text import Text
 
@@ -195,13 +196,13 @@ def renamed(scenario: Scenario, observer: str, goal: str) -> Scenario:
 def drawn(monkeypatch: pytest.MonkeyPatch) -> list[Figure]:
     """The figures saved while the test runs (saved as usual)."""
     saved: list[Figure] = []
-    png = figures._png
+    save = figures._saved
 
-    def keep(fig: Figure) -> bytes:
+    def keep(fig: Figure, file_format: str) -> bytes:
         saved.append(fig)
-        return png(fig)
+        return save(fig, file_format)
 
-    monkeypatch.setattr(figures, "_png", keep)
+    monkeypatch.setattr(figures, "_saved", keep)
     return saved
 
 
@@ -373,3 +374,130 @@ def test_a_long_belief_series_is_drawn_from_evenly_spaced_samples(drawn, fig4):
     lines = [line for line in drawn[0].axes[1].get_lines()]
     assert all(len(line.get_xdata()) <= figures.MAX_LINE_POINTS + 1 for line in lines)
     assert 1234 * 0.002 in set(lines[0].get_xdata())  # where the observer first sees it
+
+
+# ----------------------------------------------------------------------------------------------
+# What the figures say (docs/method.md section 12): no belief before first sight, identical
+# paths named, one hue per observer, three file formats.
+
+
+def goal_lines(ax) -> list:
+    """The belief panel's lines, one per goal, in goal order."""
+    return [line for line in ax.get_lines() if not line.get_label().startswith("_")]
+
+
+def test_no_belief_line_before_the_observer_first_sees_the_robot(fig4, drawn):
+    paths, _, times, beliefs = synthetic_plan(fig4)  # both observers first see it at t = 2 s
+    figures.plan_figure(fig4, paths, beliefs, times)
+    first = int(np.argmax(times >= 2.0))
+    for panel, obs in zip(drawn[0].axes[1:], fig4.observers, strict=True):
+        lines = goal_lines(panel)
+        assert len(lines) == len(fig4.goals)
+        for i, line in enumerate(lines):
+            y = np.asarray(line.get_ydata(), dtype=float)
+            assert np.all(np.isnan(y[:first]))  # a gap, not zeros
+            np.testing.assert_array_equal(y[first:], beliefs[obs.name][first:, i])
+        assert panel.get_legend().get_texts()[0].get_text() == "not seen yet"
+
+
+def test_a_lone_sample_between_unseen_ones_is_drawn_as_a_dot(fig4, drawn):
+    paths, _, times, beliefs = synthetic_plan(fig4)
+    late = beliefs["green"].copy()
+    late[:-1] = 0.0  # seen at the last sample only: a line of one point would not show
+    figures.plan_figure(fig4, paths, {"green": late, "red": beliefs["red"]}, times)
+    green, red = drawn[0].axes[1:]
+    for line in goal_lines(green):
+        assert line.get_marker() == "o" and list(line.get_markevery()) == [times.size - 1]
+    assert all(line.get_marker() in ("None", None, "") for line in goal_lines(red))
+
+
+def path_legend(fig: Figure) -> list[str]:
+    texts = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    return texts[texts.index("start") + 1:]
+
+
+def test_a_path_identical_to_another_says_so_in_the_legend(fig4, drawn):
+    paths, _, times, beliefs = synthetic_plan(fig4)
+    # As reproduce draws fig. 1: the baselines first, "dubious" last, max-decoy the same path.
+    same = {"straight": paths["straight"], "max-legible": paths["straight"].copy(),
+            "max-decoy": paths["dubious"].copy(), "dubious": paths["dubious"]}
+    figures.plan_figure(fig4, same, beliefs, times)
+    assert path_legend(drawn[0]) == ["straight", "max-legible (= straight)",
+                                     "max-decoy (= dubious)", "dubious"]
+    # Off by one ulp is another path: only the same waypoints, bit for bit, are named.
+    near = dict(same, **{"max-decoy": np.nextafter(paths["dubious"], np.inf)})
+    figures.plan_figure(fig4, near, beliefs, times)
+    assert path_legend(drawn[1])[2] == "max-decoy"
+    # Of three copies of dubious, each baseline points at dubious, not at the other.
+    figures.plan_figure(fig4, {"dubious": paths["dubious"], "max-legible": paths["dubious"],
+                               "max-decoy": paths["dubious"]}, beliefs, times)
+    assert path_legend(drawn[2]) == ["dubious", "max-legible (= dubious)",
+                                     "max-decoy (= dubious)"]
+
+
+def hue_deg(rgb) -> float:
+    r, g, b = (np.asarray(rgb[:3], dtype=float) / (255.0 if max(rgb[:3]) > 1 else 1.0))
+    return float(np.degrees(np.arctan2(np.sqrt(3) * (g - b), 2 * r - g - b)) % 360)
+
+
+def six_observers(fig4: Scenario) -> Scenario:
+    """fig4 with three positive and three negative observers, signs interleaved."""
+    square = ((-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0))
+    watchers = tuple(Observer(f"o{k}", m, square)
+                     for k, m in enumerate((1.0, -1.0, 0.5, -0.5, 1.0, -0.25)))
+    return dataclasses.replace(fig4, observers=watchers)
+
+
+def test_observers_of_one_sign_have_distinct_hues_of_their_sign(fig4, drawn):
+    scenario = six_observers(fig4)
+    hues = figures.palette.observer_hues(scenario)
+    assert len(set(hues)) == 6
+    assert hues[0] == figures.palette.POSITIVE_COLOR and hues[1] == figures.palette.NEGATIVE_COLOR
+    for obs, rgb in zip(scenario.observers, hues, strict=True):
+        angle = hue_deg(rgb)
+        if obs.positive:  # green-ish
+            assert 75 <= angle <= 175, (obs.name, rgb, angle)
+        else:  # red-ish: crimson to orange
+            assert angle >= 320 or angle <= 25, (obs.name, rgb, angle)
+    paths, _, times, beliefs = synthetic_plan(scenario)
+    figures.plan_figure(scenario, paths, beliefs, times)
+    fig = drawn[0]
+    patches = [p for p in fig.axes[0].patches if p.get_label().startswith("o")]
+    edges = [tuple(np.round(p.get_edgecolor()[:3], 3)) for p in patches]
+    assert len(set(edges)) == 6
+    # Each belief panel's title is in its observer's colour.
+    for panel, rgb in zip(fig.axes[1:], hues, strict=True):
+        title = panel.title if panel.title.get_text() else panel._left_title
+        np.testing.assert_allclose(to_rgb(title.get_color()), np.array(rgb) / 255, atol=1e-3)
+
+
+def test_one_observer_of_each_sign_keeps_plain_green_and_red(fig4):
+    assert figures.palette.observer_hues(fig4) == [figures.palette.POSITIVE_COLOR,
+                                                   figures.palette.NEGATIVE_COLOR]
+
+
+@pytest.mark.parametrize(("file_format", "magic"), [("png", PNG_SIGNATURE), ("svg", b"<?xml"),
+                                                    ("pdf", b"%PDF-")])
+def test_every_format_is_written_and_reproducible(fig4, file_format, magic):
+    paths, snapshots, times, beliefs = synthetic_plan(fig4)
+    files = []
+    for _ in range(2):
+        files.append(figures.plan_figure(fig4, paths, beliefs, times, file_format=file_format))
+        files.append(figures.snapshot_figure(fig4, snapshots, file_format=file_format))
+    assert files[0] == files[2] and files[1] == files[3]
+    for content in files[:2]:
+        assert content.startswith(magic)
+        for stamp in (b"CreationDate", b"<dc:date>", b"Software", b"Producer"):
+            assert stamp not in content, stamp
+    if file_format == "svg":
+        assert b"<svg" in files[0] and b"</svg>" in files[0]
+    if file_format == "pdf":
+        assert files[0].rstrip().endswith(b"%%EOF")
+
+
+def test_an_unknown_format_is_refused_before_drawing(fig4):
+    paths, snapshots, times, beliefs = synthetic_plan(fig4)
+    with pytest.raises(ValueError, match=r"file_format = 'jpg': expected one of png, svg, pdf"):
+        figures.plan_figure(fig4, paths, beliefs, times, file_format="jpg")
+    with pytest.raises(ValueError, match=r"file_format = 'PNG'"):
+        figures.snapshot_figure(fig4, snapshots, file_format="PNG")

@@ -1,4 +1,5 @@
-"""Paper-style static figures, PNG (docs/method.md section 12); the only matplotlib import.
+"""Paper-style static figures, PNG, SVG or PDF (docs/method.md section 12); the only matplotlib
+import.
 
 Each function returns the file's bytes; `outputs.write_atomic` writes them."""
 
@@ -23,12 +24,18 @@ from shapely.geometry.polygon import orient
 
 from dubious_sim.observers.visible_set import visible_set
 from dubious_sim.review import palette
-from dubious_sim.review.palette import checked_array, goal_labels, hex_color
+from dubious_sim.review.palette import (
+    FIGURE_FORMATS,
+    checked_array,
+    goal_labels,
+    hex_color,
+    observer_hues,
+)
 from dubious_sim.world import free_space
 from dubious_sim.world.scenario import Observer, Scenario
 
 DPI = 150
-"""Resolution of every figure [dots per inch]."""
+"""Resolution of every figure [dots per inch] (of a PNG; SVG and PDF are vector files)."""
 WIDTH_IN = 8.0
 """Width of every figure [in]."""
 BELIEF_PANEL_IN = 1.5
@@ -74,22 +81,36 @@ OTHER_GOALS = "#9a9a9a"  # past MAX_GOAL_LINES goals, the goals that are neither
 POSITIVE_COLOR = hex_color(palette.POSITIVE_COLOR)
 NEGATIVE_COLOR = hex_color(palette.NEGATIVE_COLOR)
 # Fixed style, whatever the user's matplotlibrc says: figures are compared across machines.
+# An SVG's ids come from a fixed salt, not a random one, and its text is drawn as paths (no
+# font needed to view it): a re-run writes the same bytes.
 RC: dict[Any, Any] = {"font.size": 8.0, "axes.titlesize": 8.5, "legend.fontsize": 7.0,
                       "axes.linewidth": 0.8, "font.family": "DejaVu Sans",
                       "figure.facecolor": "white", "savefig.facecolor": "white",
+                      "svg.hashsalt": "dubious-sim", "svg.fonttype": "path",
+                      "pdf.fonttype": 42,  # TrueType fonts in a PDF: its text stays text
                       "text.usetex": False}  # _literal escapes for matplotlib's own mathtext
+_NO_STAMPS: dict[str, dict[str, None]] = {
+    "png": {"Software": None},
+    "svg": {"Date": None, "Creator": None},
+    "pdf": {"CreationDate": None, "Creator": None, "Producer": None},
+}
+"""Metadata left out of each format: no date or tool stamp, so reruns are identical."""
 
 
 def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
                 beliefs: dict[str, np.ndarray], times: np.ndarray, *, title: str | None = None,
-                time_label: str = "time [s]") -> bytes:
+                time_label: str = "time [s]", file_format: str = "png") -> bytes:
     """The map with regions, goals and paths, and under it P(G_i) over time per observer.
 
-    The figure is `WIDTH_IN` wide at `DPI`; its height is the map's (equal axes; between
-    `MIN_MAP_TALLNESS` and `MAX_MAP_TALLNESS` times the figure's width, however tall or flat the
-    map) plus `BELIEF_PANEL_IN` per observer that has beliefs. Belief panels follow the
-    scenario's observer order and shade in grey the time before the observer first sees the
-    robot. Every text (names, labels, title) is drawn as it is, never as math markup.
+    The figure is `WIDTH_IN` wide (at `DPI` for a PNG); its height is the map's (equal axes;
+    between `MIN_MAP_TALLNESS` and `MAX_MAP_TALLNESS` times the figure's width, however tall or
+    flat the map) plus `BELIEF_PANEL_IN` per observer that has beliefs. Each observer has its
+    own colour, green-ish for M_o >= 0 and red-ish for M_o < 0 (`palette.observer_hues`). A
+    path identical to one drawn before it, or to "dubious", says so in the legend:
+    "max-decoy (= dubious)". Belief panels follow the scenario's observer order, shade in grey
+    the time before the observer first sees the robot and draw no line there (an observer that
+    has seen nothing believes nothing; its beliefs are all 0 in `beliefs`). Every text (names,
+    labels, title) is drawn as it is, never as math markup.
 
     Args:
         scenario: the map, goals and observers.
@@ -98,13 +119,15 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
         times: sample times (T,), in the unit of `time_label`.
         title: figure title; the scenario name by default.
         time_label: label of the time axis.
+        file_format: one of `FIGURE_FORMATS`.
 
     Returns:
-        The PNG file's bytes.
+        The file's bytes.
 
     Raises:
-        ValueError: an array has the wrong shape, or an observer name is unknown.
+        ValueError: an array has the wrong shape, an observer name or the format is unknown.
     """
+    _check_format(file_format)
     t = checked_array(times, "times", (None,))
     for label, waypoints in paths.items():
         checked_array(waypoints, f"paths[{label!r}]", (None, 2))
@@ -117,27 +140,31 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
                                 height_ratios=[map_in] + [BELIEF_PANEL_IN] * len(shown))
         ax = fig.add_subplot(grid[0])
         handles = _draw_map(ax, scenario)
+        legend = _path_legend(paths)
         for label, waypoints in paths.items():
-            handles.append(_draw_path(ax, label, np.asarray(waypoints, dtype=float)))
+            handles.append(_draw_path(ax, label, np.asarray(waypoints, dtype=float),
+                                      legend[label]))
         # The handles given: matplotlib would leave out a label that starts with "_".
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0),
                   borderaxespad=0.0)
         fig.suptitle(_literal(_short(title if title is not None else scenario.name,
                                      MAX_TITLE_CHARS)), wrap=True)
         first = None
+        hues = dict(zip(scenario.observers, observer_hues(scenario), strict=True))
         for k, obs in enumerate(shown):
             panel = fig.add_subplot(grid[1 + k], sharex=first)
             first = first or panel
-            _draw_belief(panel, scenario, obs, t, np.asarray(beliefs[obs.name], dtype=float))
+            _draw_belief(panel, scenario, obs, t, np.asarray(beliefs[obs.name], dtype=float),
+                         hex_color(hues[obs]))
             if k == len(shown) - 1:
                 panel.set_xlabel(_literal(time_label))
             else:
                 panel.tick_params(labelbottom=False)
-        return _png(fig)
+        return _saved(fig, file_format)
 
 
 def snapshot_figure(scenario: Scenario, snapshots: dict[int, np.ndarray], *,
-                    title: str | None = None) -> bytes:
+                    title: str | None = None, file_format: str = "png") -> bytes:
     """STOMP's over-optimisation: the map with the DUBIOUS path at each snapshot iteration.
 
     One panel per iteration in increasing order (up to 3 per row; 4 as a 2 x 2 grid), the figure
@@ -151,13 +178,15 @@ def snapshot_figure(scenario: Scenario, snapshots: dict[int, np.ndarray], *,
         scenario: the map, goals and observers.
         snapshots: STOMP iteration -> path (N, 2), [m]; at least one.
         title: figure title; "<scenario>: STOMP iterations" by default.
+        file_format: one of `FIGURE_FORMATS`.
 
     Returns:
-        The PNG file's bytes.
+        The file's bytes.
 
     Raises:
-        ValueError: no snapshot, or one of the wrong shape.
+        ValueError: no snapshot, one of the wrong shape, or an unknown format.
     """
+    _check_format(file_format)
     if not snapshots:
         raise ValueError("snapshots: none given; expected at least one iteration -> (N, 2) path")
     iterations = sorted(snapshots)
@@ -188,7 +217,7 @@ def snapshot_figure(scenario: Scenario, snapshots: dict[int, np.ndarray], *,
         fig.suptitle(_literal(_short(title if title is not None
                                      else f"{scenario.name}: STOMP iterations",
                                      MAX_TITLE_CHARS)), wrap=True)
-        return _png(fig)
+        return _saved(fig, file_format)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -196,7 +225,8 @@ def snapshot_figure(scenario: Scenario, snapshots: dict[int, np.ndarray], *,
 
 
 def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
-    """Bounds, observer regions (green / red, stronger with |M_o|), start and goals.
+    """Bounds, observer regions (each its own green / red hue, stronger with |M_o|), start and
+    goals.
 
     Returns:
         The artists for the legend: one per observer region, and the start.
@@ -206,8 +236,9 @@ def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
     ax.add_patch(Polygon([(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)], closed=True,
                          fill=False, ec="#3c3c3c", lw=1.2, zorder=1))
     handles: list[Artist] = []
-    for k, obs in enumerate(scenario.observers):
-        patch = _draw_observer(ax, scenario, obs)
+    for k, (obs, hue) in enumerate(zip(scenario.observers, observer_hues(scenario),
+                                       strict=True)):
+        patch = _draw_observer(ax, scenario, obs, hex_color(hue))
         if k < MAX_LEGEND_OBSERVERS:
             handles.append(patch)
     more = len(scenario.observers) - MAX_LEGEND_OBSERVERS
@@ -239,14 +270,13 @@ def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
     return handles
 
 
-def _draw_observer(ax: Axes, scenario: Scenario, obs: Observer) -> Artist:
-    """What the observer sees, filled in its colour (green / red, stronger with |M_o|); a
-    sensor also shows its position and heading, at t = 0 when it moves.
+def _draw_observer(ax: Axes, scenario: Scenario, obs: Observer, color: str) -> Artist:
+    """What the observer sees, filled in its colour (`color`, stronger with |M_o|); a sensor
+    also shows its position and heading, at t = 0 when it moves.
 
     Returns:
         The artist for the legend.
     """
-    color = POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR
     strength = abs(obs.motive)
     style = {"fc": to_rgba(color, 0.06 + 0.16 * strength),
              "ec": to_rgba(color, 0.45 + 0.55 * strength), "lw": 0.8 + 1.4 * strength,
@@ -314,14 +344,23 @@ def _draw_obstacles(ax: Axes, scenario: Scenario) -> list[Artist]:
     return handles
 
 
-def _draw_path(ax: Axes, label: str, waypoints: np.ndarray) -> Artist:
-    """One plan; DUBIOUS bold with its waypoints dotted, baselines thin and dashed.
+def _path_legend(paths: dict[str, np.ndarray]) -> dict[str, str]:
+    """Each path's legend text: its label cut short, with "(= other)" for a path identical to
+    another one (`palette.same_paths`), which it is drawn under."""
+    same = palette.same_paths(paths)
+    return {label: _short(label) + (f" (= {_short(same[label])})" if label in same else "")
+            for label in paths}
+
+
+def _draw_path(ax: Axes, label: str, waypoints: np.ndarray, legend: str) -> Artist:
+    """One plan; DUBIOUS bold with its waypoints dotted, baselines thin and dashed; `legend`
+    is its text in the legend.
 
     Returns:
         The artist for the legend.
     """
     style = PLAN_STYLES.get(label, OTHER_PLAN_STYLE)
-    (line,) = ax.plot(waypoints[:, 0], waypoints[:, 1], label=_literal(_short(label)), **style)
+    (line,) = ax.plot(waypoints[:, 0], waypoints[:, 1], label=_literal(legend), **style)
     if label == "dubious":
         ax.plot(waypoints[:, 0], waypoints[:, 1], ls="none", marker="o", ms=2.2,
                 color=style["color"], zorder=style["zorder"])
@@ -329,14 +368,23 @@ def _draw_path(ax: Axes, label: str, waypoints: np.ndarray) -> Artist:
 
 
 def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
-                 belief: np.ndarray) -> None:
+                 belief: np.ndarray, color: str) -> None:
     """P(G_i) over time, one line per goal (or, past `MAX_GOAL_LINES` goals, the true goal,
-    the decoy and the largest other belief); grey where the observer has seen nothing yet."""
+    the decoy and the largest other belief); grey, and no line, where the observer has seen
+    nothing yet (a lone sample between unseen ones is drawn as a dot); the title in the
+    observer's `color`."""
     unseen = ~np.any(belief > 0, axis=1)
     if t.size > MAX_LINE_POINTS:  # evenly spaced samples, the first unseen-to-seen step kept
         keep = np.unique(np.r_[np.linspace(0, t.size - 1, MAX_LINE_POINTS).round().astype(int),
                                np.flatnonzero(np.diff(unseen.astype(np.int8)))[:1] + 1])
         t, belief, unseen = t[keep], belief[keep], unseen[keep]
+    # No belief is not a belief of 0: NaN leaves a gap in each line (docs/method.md section 12).
+    belief = np.where(unseen[:, None], np.nan, belief)
+    seen = np.r_[False, ~unseen, False]
+    alone = np.flatnonzero(seen[1:-1] & ~seen[:-2] & ~seen[2:]).tolist()
+    # Unclipped, so that a dot at the last sample shows whole; every line stays inside [0, 1].
+    dots: dict[str, Any] = {"marker": "o", "ms": 3.0, "markevery": alone,
+                            "clip_on": False} if alone else {}
     handles: list[Artist] = []
     if unseen.any():
         handles.append(ax.fill_between(t, 0.0, 1.0, where=unseen, color="#e6e6e6", lw=0,
@@ -347,17 +395,18 @@ def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
         named = [i for i in (scenario.true_index, scenario.decoy_index) if i is not None]
         others = np.delete(belief, named, axis=1).max(axis=1)
         handles += ax.plot(t, others, color=OTHER_GOALS, lw=1.0,
-                           label=f"most likely of the {len(labels) - len(named)} other goals")
+                           label=f"most likely of the {len(labels) - len(named)} other goals",
+                           **dots)
     for i in named:
         true = i == scenario.true_index
         handles += ax.plot(t, belief[:, i], color=GOAL_COLORS[i % len(GOAL_COLORS)],
-                           lw=2.0 if true else 1.3, label=_literal(labels[i]))
+                           lw=2.0 if true else 1.3, label=_literal(labels[i]), **dots)
     ax.set_ylim(-0.03, 1.03)
     ax.set_ylabel("P(G)")
     if t.size:
         ax.set_xlim(t[0], t[-1])
-    ax.set_title(_literal(f"{_short(obs.name)} (M={obs.motive:+.2f})"), loc="left", color=(
-        POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR))
+    ax.set_title(_literal(f"{_short(obs.name)} (M={obs.motive:+.2f})"), loc="left",
+                 color=color)
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.grid(alpha=0.3, lw=0.5)
 
@@ -366,10 +415,17 @@ def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
 # Helpers
 
 
-def _png(fig: Figure) -> bytes:
-    """`fig` as PNG bytes; no timestamp or software tag, so reruns are identical."""
+def _check_format(file_format: str) -> None:
+    if file_format not in FIGURE_FORMATS:
+        raise ValueError(f"file_format = {file_format!r}: expected one of "
+                         f"{', '.join(FIGURE_FORMATS)}")
+
+
+def _saved(fig: Figure, file_format: str) -> bytes:
+    """`fig` as the bytes of a `file_format` file; no timestamp or software tag, so reruns are
+    identical."""
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=DPI, metadata={"Software": None})
+    fig.savefig(buffer, format=file_format, dpi=DPI, metadata=_NO_STAMPS[file_format])
     return buffer.getvalue()
 
 

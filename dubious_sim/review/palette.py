@@ -1,7 +1,9 @@
-"""What the recording and the figures share: colours, goal labels and their input checks.
+"""What the recording and the figures share: colours, goal labels, the figures' file formats
+and their input checks.
 
 One place, so a goal has one colour on the map and in every belief plot, in Rerun as in the
-PNG; no engine is imported here.
+figure; no engine is imported here (the command line's options check the formats without
+loading matplotlib).
 """
 
 from __future__ import annotations
@@ -11,6 +13,9 @@ import numpy as np
 from dubious_sim.world.scenario import Observer, Scenario
 
 RGB = tuple[int, int, int]
+
+FIGURE_FORMATS = ("png", "svg", "pdf")
+"""The file formats a figure can be written in; the file's extension is the format's name."""
 
 GOAL_COLORS: tuple[RGB, ...] = ((31, 119, 180), (255, 127, 14), (148, 103, 189), (140, 86, 75),
                                 (227, 119, 194), (188, 189, 34), (23, 190, 207), (127, 127, 127))
@@ -22,9 +27,17 @@ PLAN_COLORS: dict[str, RGB] = {"dubious": (20, 20, 20), "straight": (130, 130, 1
 OTHER_PLAN_COLOR: RGB = (90, 90, 160)
 """Colour of a path label not in PLAN_COLORS."""
 POSITIVE_COLOR: RGB = (34, 139, 34)
-"""Observers with M_o >= 0 (green)."""
+"""Observers with M_o >= 0 (green); the first of them."""
 NEGATIVE_COLOR: RGB = (214, 39, 40)
-"""Observers with M_o < 0 (red)."""
+"""Observers with M_o < 0 (red); the first of them."""
+POSITIVE_HUES: tuple[RGB, ...] = (POSITIVE_COLOR, (0, 153, 128), (112, 168, 0), (0, 112, 56),
+                                  (91, 177, 37), (52, 178, 87))
+"""The k-th observer with M_o >= 0 takes colour k (cycled): greens of hue 80-170 degrees, each
+its own, so the sign reads at a glance and each observer still has its colour."""
+NEGATIVE_HUES: tuple[RGB, ...] = (NEGATIVE_COLOR, (204, 0, 119), (230, 83, 20), (129, 14, 30),
+                                  (238, 99, 145), (175, 62, 40))
+"""The k-th observer with M_o < 0 takes colour k (cycled): reds, crimsons and oranges of hue
+325-20 degrees."""
 OBSTACLE_COLOR: RGB = (150, 150, 150)
 """Obstacles, filled (grey)."""
 OBSTACLE_EDGE_COLOR: RGB = (90, 90, 90)
@@ -41,12 +54,33 @@ def motive_color(obs: Observer) -> RGB:
     return POSITIVE_COLOR if obs.positive else NEGATIVE_COLOR
 
 
-def observer_color(obs: Observer) -> RGB:
-    """The motive colour, paler towards M_o = 0 (RGB 0-255)."""
-    base = np.array(motive_color(obs), dtype=float)
-    strength = 0.35 + 0.65 * abs(obs.motive)
-    rgb = [float(c) for c in 255.0 + strength * (base - 255.0)]
-    return (round(rgb[0]), round(rgb[1]), round(rgb[2]))
+def observer_hues(scenario: Scenario) -> list[RGB]:
+    """Each observer's own colour at full strength, in scenario order (RGB 0-255): the k-th
+    positive observer `POSITIVE_HUES[k]`, the k-th negative one `NEGATIVE_HUES[k]` (cycled),
+    so one observer of each sign is plain green and red."""
+    counts = {True: 0, False: 0}
+    hues = []
+    for obs in scenario.observers:
+        family = POSITIVE_HUES if obs.positive else NEGATIVE_HUES
+        hues.append(family[counts[obs.positive] % len(family)])
+        counts[obs.positive] += 1
+    return hues
+
+
+def observer_color(obs: Observer, hue: RGB | None = None) -> RGB:
+    """The observer's colour, paler towards M_o = 0 (RGB 0-255).
+
+    Args:
+        obs: the observer.
+        hue: its colour at full strength (`observer_hues`); the motive colour by default.
+    """
+    return faded(motive_color(obs) if hue is None else hue, 0.35 + 0.65 * abs(obs.motive))
+
+
+def faded(rgb: RGB, strength: float) -> RGB:
+    """`rgb` mixed with white: all of it at strength 1, white at 0 (RGB 0-255)."""
+    mixed = [float(c) for c in 255.0 + strength * (np.array(rgb, dtype=float) - 255.0)]
+    return (round(mixed[0]), round(mixed[1]), round(mixed[2]))
 
 
 def goal_colors(scenario: Scenario) -> list[RGB]:
@@ -60,6 +94,24 @@ def goal_labels(scenario: Scenario) -> list[str]:
     if scenario.decoy_goal is not None:
         marks[scenario.decoy_goal] = " (decoy)"
     return [g.name + marks.get(g.name, "") for g in scenario.goals]
+
+
+def same_paths(paths: dict[str, np.ndarray]) -> dict[str, str]:
+    """Label -> the label of the path it is identical to, for the paths drawn under another.
+
+    Identical means the same waypoints, bit for bit (e.g. fig. 1's max-decoy is its DUBIOUS
+    plan). Of a group of identical paths, "dubious" is named if it is among them, else the
+    first in `paths`; every other member maps to it, so each says "(= dubious)".
+    """
+    labels = list(paths)
+    same: dict[str, str] = {}
+    for label in labels:
+        group = [other for other in labels
+                 if np.array_equal(np.asarray(paths[other]), np.asarray(paths[label]))]
+        first = min(group, key=lambda x: (x != "dubious", labels.index(x)))
+        if first != label:
+            same[label] = first
+    return same
 
 
 def checked_array(value: np.ndarray, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
