@@ -374,7 +374,8 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             scenario=used, paths=paths, snapshots=found.result.snapshots, sim_time=log.time,
             reference=log.reference, executed=log.executed, beliefs=live,
             tracking_error=log.error,
-            belief_time=None if len(steps) == len(log.time) else log.time[steps])))
+            belief_time=None if len(steps) == len(log.time) else log.time[steps],
+            stomp_costs=found.result.costs)))
         outputs.write_atomic(work / "figure.png", figures.plan_figure(
             used, paths, live, log.time[steps], title=title(s)))
     return RunResult(scenario=used, plan=found, baselines=baselines, record=record,

@@ -51,9 +51,11 @@ def synthetic_review(scenario: Scenario, duration: float = 12.0) -> Review:
         belief = np.exp(logits) / np.exp(logits).sum(axis=1, keepdims=True)
         belief[t < 1.0 + k] = 0.0  # not seen yet
         beliefs[obs.name] = belief
+    costs = -1.0 - np.log1p(np.arange(1000.0))  # falling, as STOMP's trace does
     return Review(scenario=scenario, paths=paths, snapshots=snapshots, sim_time=t,
                   reference=reference, executed=executed, beliefs=beliefs,
-                  tracking_error=np.linalg.norm(executed - reference, axis=1))
+                  tracking_error=np.linalg.norm(executed - reference, axis=1),
+                  stomp_costs=costs)
 
 
 def read_recording(path: Path) -> dict[str, dict]:
@@ -150,7 +152,8 @@ def test_robot_and_tracking_series(content: dict[str, dict], written: tuple[Revi
                                   review.executed.astype(np.float32))
     error = content["tracking/error"]["sim_time"]
     np.testing.assert_array_equal(np.array(error["Scalars:scalars"]).ravel(),
-                                  review.tracking_error)
+                                  1e3 * review.tracking_error)  # in mm
+    assert content["tracking/error"]["static"]["SeriesLines:names"] == ["tracking error [mm]"]
     # The trail: consecutive segments at 50 Hz that join up and follow the executed path.
     trail = np.array(content["world/robot/trail"]["sim_time"]["LineStrips2D:strips"])
     assert trail.shape == (600, 1, 2, 2)
@@ -225,7 +228,7 @@ def test_blueprint_has_the_map_and_one_plot_per_observer(written: tuple[Review, 
             origin = batch.column("ViewBlueprint:space_origin").to_pylist()[-1][0]
             views[origin] = kind
     expected = {f"belief/{o.name}": "TimeSeries" for o in fig4.observers}
-    assert views == {"/": "2D", "tracking": "TimeSeries", **expected}
+    assert views == {"/": "2D", "tracking": "TimeSeries", "stomp": "TimeSeries", **expected}
 
 
 def test_two_writes_hold_the_same_content(tmp_path: Path, written: tuple[Review, Path],
@@ -395,3 +398,129 @@ def test_blueprint_is_made_active(written: tuple[Review, Path]) -> None:
     (command,) = [line for line in done.stdout.splitlines()
                   if line.startswith("BlueprintActivationCommand")]
     assert "make_active: true" in command and "make_default: true" in command
+
+
+# ----------------------------------------------------------------------------------------------
+# How the map and the plots read (docs/method.md section 12): regions as areas, each label on its
+# own line, the error in mm, STOMP's cost on stomp_iter, one colour per observer.
+
+
+def test_each_region_is_hatched_inside_itself(content: dict[str, dict], fig4: Scenario) -> None:
+    import shapely
+
+    size = max(fig4.bounds[2] - fig4.bounds[0], fig4.bounds[3] - fig4.bounds[1])
+    directions = {}
+    for obs in fig4.observers:
+        area = content[f"world/observers/{obs.name}/area"]["static"]
+        strips = [np.array(s) for s in area["LineStrips2D:strips"]]
+        region = shapely.Polygon(obs.region_array)
+        covered = shapely.MultiLineString([s.tolist() for s in strips])
+        assert region.buffer(1e-6).contains(covered)  # none spills over the outline
+        # Lines `spacing` apart across the whole area: their length is area / spacing.
+        spacing = size / recording.HATCH_LINES
+        assert covered.length == pytest.approx(region.area / spacing, rel=0.1)
+        steps = np.array([s[-1] - s[0] for s in strips])
+        long = steps[np.linalg.norm(steps, axis=1) > spacing]  # float32: short ones are rough
+        angles = np.degrees(np.arctan2(long[:, 1], long[:, 0])) % 180
+        np.testing.assert_allclose(angles, angles[0], atol=0.01)
+        directions[obs.positive] = 1.0 if angles[0] < 90 else -1.0
+        # A paler shade of the outline's colour, drawn under every outline.
+        outline = content[f"world/observers/{obs.name}"]["static"]
+        assert area["LineStrips2D:colors"][0] != outline["LineStrips2D:colors"][0]
+        assert area["LineStrips2D:draw_order"] < outline["LineStrips2D:draw_order"]
+    assert directions == {True: 1.0, False: -1.0}  # where they overlap the hatchings cross
+
+
+def test_a_sensor_cone_is_hatched_around_its_holes() -> None:
+    import shapely
+
+    from dubious_sim.observers.visible_set import visible_set
+
+    scenario = load("guarded-doorway")
+    sensors = [o for o in scenario.observers if o.sensor is not None]
+    assert sensors
+    content = read_recording_of(synthetic_review(scenario, duration=1.0))
+    for obs in sensors:
+        shape = visible_set(obs, scenario)
+        strips = content[f"world/observers/{obs.name}/area"]["static"]["LineStrips2D:strips"]
+        hatch = shapely.MultiLineString([np.array(s).tolist() for s in strips])
+        assert shape.buffer(1e-6).contains(hatch)
+        xmin, ymin, xmax, ymax = scenario.bounds
+        spacing = max(xmax - xmin, ymax - ymin) / recording.HATCH_LINES
+        assert hatch.length == pytest.approx(shape.area / spacing, rel=0.15)
+
+
+def read_recording_of(review: Review) -> dict[str, dict]:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "r.rrd"
+        write_recording(path, review)
+        return read_recording(path)
+
+
+def label_spots(content: dict[str, dict], labels) -> dict[str, np.ndarray]:
+    spots = {}
+    for label in labels:
+        plan = content[f"world/plan/{label}"]["static"]
+        assert plan["LineStrips2D:show_labels"] == [False]  # not piled at the strips' centres
+        (spot,) = plan["Points2D:positions"]
+        assert plan["Points2D:show_labels"] == [True]
+        spots[label] = np.array(spot)
+    return spots
+
+
+def test_each_path_label_sits_on_its_own_line_apart_from_the_others(
+        content: dict[str, dict], written: tuple[Review, Path], fig4: Scenario) -> None:
+    review, _ = written
+    spots = label_spots(content, review.paths)
+    size = max(fig4.bounds[2] - fig4.bounds[0], fig4.bounds[3] - fig4.bounds[1])
+    for label, spot in spots.items():
+        path = review.paths[label].astype(np.float32)
+        assert np.min(np.linalg.norm(path - spot, axis=1)) < 1e-6  # on one of its waypoints
+        assert content[f"world/plan/{label}"]["static"]["Points2D:labels"] == [label]
+    names = list(spots)
+    gaps = [np.linalg.norm(spots[a] - spots[b]) for i, a in enumerate(names)
+            for b in names[i + 1:]]
+    assert min(gaps) > 0.05 * size
+
+
+def test_an_identical_path_says_so_and_labels_elsewhere_on_the_shared_line(fig4) -> None:
+    review = synthetic_review(fig4, duration=1.0)
+    paths = dict(review.paths, **{"max-decoy": review.paths["dubious"].copy()})
+    content = read_recording_of(dataclasses.replace(review, paths=paths))
+    spots = label_spots(content, paths)
+    assert content["world/plan/max-decoy"]["static"]["Points2D:labels"] == [
+        "max-decoy (= dubious)"]
+    assert content["world/plan/dubious"]["static"]["Points2D:labels"] == ["dubious"]
+    assert np.linalg.norm(spots["max-decoy"] - spots["dubious"]) > 1.0
+
+
+def test_stomp_cost_per_iteration_on_stomp_iter(content: dict[str, dict],
+                                                written: tuple[Review, Path]) -> None:
+    review, _ = written
+    cost = content["stomp/cost"]["stomp_iter"]
+    assert cost["times"].tolist() == list(range(len(review.stomp_costs)))
+    np.testing.assert_array_equal(np.array(cost["Scalars:scalars"]).ravel(), review.stomp_costs)
+    assert "sim_time" not in content["stomp/cost"]
+
+
+def test_no_cost_plot_without_costs(fig4: Scenario) -> None:
+    review = dataclasses.replace(synthetic_review(fig4, duration=1.0), stomp_costs=None)
+    assert "stomp/cost" not in read_recording_of(review)
+    with pytest.raises(ValueError, match=r"Review.stomp_costs: expected finite numbers"):
+        dataclasses.replace(review, stomp_costs=np.array([1.0, np.nan]))
+
+
+def test_observers_of_one_sign_have_their_own_colours() -> None:
+    base = load("fig4-decoy")
+    square = ((-3.0, -3.0), (3.0, -3.0), (3.0, 3.0), (-3.0, 3.0))
+    observers = tuple(Observer(f"o{k}", m, square) for k, m in enumerate((1.0, 1.0, -1.0, -1.0)))
+    scenario = dataclasses.replace(base, observers=observers)
+    content = read_recording_of(synthetic_review(scenario, duration=1.0))
+    colours = [content[f"world/observers/o{k}"]["static"]["LineStrips2D:colors"][0]
+               for k in range(4)]
+    assert len(set(colours)) == 4
+    for colour, obs in zip(colours, observers, strict=True):
+        r, g = (colour >> 24) & 255, (colour >> 16) & 255
+        assert (g > r) == obs.positive  # still green-ish or red-ish

@@ -6,6 +6,7 @@ It makes the file's bytes; `outputs.write_atomic` writes them."""
 
 from __future__ import annotations
 
+import math
 import os
 import uuid
 from dataclasses import dataclass
@@ -22,10 +23,14 @@ from dubious_sim.review.palette import (
     OBSTACLE_EDGE_COLOR,
     OTHER_PLAN_COLOR,
     PLAN_COLORS,
+    RGB,
     checked_array,
+    faded,
     goal_colors,
     goal_labels,
     observer_color,
+    observer_hues,
+    same_paths,
 )
 from dubious_sim.world import free_space
 from dubious_sim.world.scenario import Observer, Obstacle, Scenario
@@ -40,6 +45,17 @@ RERUN_ENV = "RERUN"
 """Environment variable with which Rerun turns logging on or off."""
 _RERUN_OFF = frozenset({"0", "false", "off"})
 """Values of `RERUN_ENV` (any case) that disable Rerun; any other value leaves it on."""
+HATCH_LINES = 60
+"""Hatch lines across the map's larger side that shade an observer's region: Rerun's 2-D views
+draw no filled polygon and no transparency, so a region reads as an area by its hatching."""
+HATCH_ANGLE_DEG = 45.0
+"""A positive observer's hatching rises at this angle, a negative one's falls: where their
+regions overlap, the hatchings cross."""
+HATCH_STRENGTH = 0.55
+"""The hatching is the region's outline colour this much mixed with white (0 white, 1 full)."""
+LABEL_SPAN = (0.15, 0.85)
+"""A path's label sits at one of its waypoints in this part of the path (fractions of its
+waypoints): the one farthest from every other path and label, so each sits beside its own line."""
 
 
 @dataclass(frozen=True)
@@ -63,10 +79,14 @@ class Review:
     `belief_time`; all-0 rows before the observer first sees the robot (docs/method.md
     section 3)."""
     tracking_error: np.ndarray
-    """||executed - reference|| (T,), [m]."""
+    """||executed - reference|| (T,), [m] (recorded in mm)."""
     belief_time: np.ndarray | None = None
     """Times of the belief samples (S,), strictly increasing, [s]; None: `sim_time` (a long
     run with many observers and goals samples its beliefs more sparsely, to bound the file)."""
+    stomp_costs: np.ndarray | None = None
+    """The DUBIOUS plan's total cost sum_j F(j) before each STOMP update (I,), as STOMP traces it
+    (`StompResult.costs`); entry k is the cost of the path after k updates, recorded at
+    `stomp_iter` k beside the snapshots. None: no cost plot."""
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -83,6 +103,8 @@ class Review:
             if isinstance(iteration, bool) or not isinstance(iteration, int | np.integer):
                 raise ValueError(f"Review.snapshots: key {iteration!r}: expected an int iteration")
             _finite(path, f"snapshots[{iteration}]", (None, 2))
+        if self.stomp_costs is not None:
+            _finite(self.stomp_costs, "stomp_costs", (None,))
         n_beliefs = n_steps
         if self.belief_time is not None:
             bt = _finite(self.belief_time, "belief_time", (None,))
@@ -118,9 +140,10 @@ def rrd_bytes(review: Review, *, application_id: str = "dubious-sim",
     """The review of one run as the bytes of a Rerun .rrd file (written by `outputs`).
 
     The file holds one recording (application `application_id`) and its default blueprint: the
-    map (`world/**`) on the left, one belief plot per observer (`belief/<observer>`) and the
-    tracking error on the right. Every sample given is kept except the robot's
-    trail, drawn with segments at `TRAIL_RATE_HZ`. No wall-clock `log_time` or `log_tick` is
+    map (`world/**`) on the left; on the right one belief plot per observer
+    (`belief/<observer>`), the tracking error in mm and STOMP's cost per iteration (on the
+    `stomp_iter` timeline). Every sample given is kept except the robot's trail, drawn with
+    segments at `TRAIL_RATE_HZ`. No wall-clock `log_time` or `log_tick` is
     recorded, so two recordings of the same review hold the same data. Coordinates are logged
     as they are; a static mirror transform on `world` makes y point up in Rerun's 2-D view
     (which draws y downwards).
@@ -184,8 +207,8 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
     rec.log("world/bounds", rr.LineStrips2D([ring], colors=[(60, 60, 60)],
                                             radii=rr.Radius.ui_points(1.5), draw_order=5.0),
             static=True, strict=True)
-    for obs in sc.observers:
-        _log_observer(rec, sc, obs)
+    for obs, hue in zip(sc.observers, observer_hues(sc), strict=True):
+        _log_observer(rec, sc, obs, hue)
     _log_obstacles(rec, sc)
     rec.log("world/goals", rr.Points2D(sc.goal_positions, colors=goal_colors(sc),
                                        radii=[0.35 if i == sc.true_index else 0.22
@@ -195,28 +218,46 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
     rec.log("world/start", rr.Points2D([sc.start], colors=[(0, 0, 0)], radii=[0.2], labels=["S"],
                                        show_labels=True, draw_order=40.0),
             static=True, strict=True)
+    same = same_paths(review.paths)
+    spots = _label_spots(review.paths, same)
     for label, waypoints in review.paths.items():
         bold = label == "dubious"
+        color = PLAN_COLORS.get(label, OTHER_PLAN_COLOR)
+        text = f"{label} (= {same[label]})" if label in same else label
+        # The label on a point of its own line, not where Rerun puts a strip's label (the middle
+        # of its bounding box, where the paths of one start and goal all meet).
         rec.log(f"world/plan/{_part(label)}",
-                rr.LineStrips2D([waypoints], colors=[PLAN_COLORS.get(label, OTHER_PLAN_COLOR)],
-                                radii=rr.Radius.ui_points(2.5 if bold else 1.2), labels=[label],
-                                draw_order=25.0 if bold else 20.0),
+                rr.LineStrips2D([waypoints], colors=[color],
+                                radii=rr.Radius.ui_points(2.5 if bold else 1.2), labels=[text],
+                                show_labels=False, draw_order=25.0 if bold else 20.0),
+                rr.Points2D([spots[label]], colors=[color], radii=rr.Radius.ui_points(3.0),
+                            labels=[text], show_labels=True, draw_order=30.0),
                 static=True, strict=True)
 
 
-def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer) -> None:
-    """What the observer sees, as closed outlines: its region, or a sensor's occluded cone (its
-    rings, holes included); a sensor also shows its position and heading under `/sensor`, at
-    t = 0 when it moves."""
+def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer, hue: RGB) -> None:
+    """What the observer sees, as closed outlines in its colour (`hue`, paler towards M_o = 0):
+    its region, or a sensor's occluded cone (its rings, holes included), hatched as
+    `/area`; a sensor also shows its position and heading under `/sensor`, at t = 0 when it
+    moves."""
     entity = f"world/observers/{_part(obs.name)}"
     if obs.sensor is None:
         rings = [obs.region_array]
+        shape = shapely.Polygon(obs.region_array)
     else:
         shape = visible_set(obs, sc)
         rings = [np.asarray(ring.coords)[:-1] for part in getattr(shape, "geoms", [shape])
                  if part.geom_type == "Polygon" and not part.is_empty
                  for ring in (part.exterior, *part.interiors)]
-    color, radius = observer_color(obs), rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive))
+    color, radius = observer_color(obs, hue), rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive))
+    xmin, ymin, xmax, ymax = sc.bounds
+    hatch = _hatch(shape, max(xmax - xmin, ymax - ymin) / HATCH_LINES,
+                   HATCH_ANGLE_DEG if obs.positive else -HATCH_ANGLE_DEG)
+    if hatch:  # under every outline (draw order 10)
+        rec.log(f"{entity}/area", rr.LineStrips2D(hatch, colors=[faded(color, HATCH_STRENGTH)],
+                                                  radii=rr.Radius.ui_points(1.0),
+                                                  draw_order=9.0),
+                static=True, strict=True)
     label = f"{obs.name} (M={obs.motive:+.2f})"
     archetypes: list = []
     if rings:
@@ -244,6 +285,58 @@ def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer) -> None:
             static=True, strict=True)
 
 
+def _hatch(shape: shapely.Geometry, spacing: float, angle_deg: float) -> list[np.ndarray]:
+    """Parallel segments `spacing` apart at `angle_deg`, clipped to `shape` (a shapely
+    (Multi)Polygon; holes stay bare), on lines fixed in the map so that the hatchings of two
+    regions of one sign line up where they overlap."""
+    if shape.is_empty:
+        return []
+    angle = math.radians(angle_deg)
+    along, across = np.array([math.cos(angle), math.sin(angle)]), \
+        np.array([-math.sin(angle), math.cos(angle)])
+    xy = shapely.get_coordinates(shape)
+    a, c = xy @ along, xy @ across
+    offsets = np.arange(math.ceil(c.min() / spacing), math.floor(c.max() / spacing) + 1) * spacing
+    if offsets.size == 0:
+        return []
+    low, high = a.min() - spacing, a.max() + spacing
+    lines = shapely.MultiLineString([[o * across + low * along, o * across + high * along]
+                                     for o in offsets])
+    return [np.asarray(part.coords) for part in shapely.get_parts(shape.intersection(lines))
+            if isinstance(part, shapely.LineString) and part.length > 0.0]
+
+
+def _label_spots(paths: dict[str, np.ndarray], same: dict[str, str]) -> dict[str, np.ndarray]:
+    """Where each path's label goes: the waypoint within `LABEL_SPAN` of the path farthest from
+    every other path (an identical one aside: see `palette.same_paths`) and from the labels
+    placed before it, so that each label sits on its own line, apart from the others."""
+    spots: dict[str, np.ndarray] = {}
+    for label, waypoints in paths.items():
+        xy = np.asarray(waypoints, dtype=float)
+        lo, hi = (round(f * (len(xy) - 1)) for f in LABEL_SPAN)
+        candidates = xy[lo:hi + 1]
+        clearance = np.full(len(candidates), np.inf)
+        for other, path in paths.items():
+            if other != label and same.get(other, other) != same.get(label, label):
+                clearance = np.minimum(clearance, _distance_to_polyline(
+                    candidates, np.asarray(path, dtype=float)))
+        for spot in spots.values():
+            clearance = np.minimum(clearance, np.linalg.norm(candidates - spot, axis=1))
+        spots[label] = candidates[int(np.argmax(clearance))]  # the first of equals: no inf-inf
+    return spots
+
+
+def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Distance of each point (P, 2) to the polyline (L, 2), [m]; (P,)."""
+    if len(line) == 1:
+        return np.linalg.norm(points - line[0], axis=1)
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    ap = points[:, None, :] - a[None, :, :]
+    t = np.clip(np.einsum("pij,ij->pi", ap, ab) / np.where(length2 > 0, length2, 1.0), 0, 1)
+    nearest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
 
 
 OBSTACLE_FILL_STRIPES = 150
@@ -332,10 +425,19 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
                                            widths=[2.0]), static=True, strict=True)
             rec.send_columns(entity, belief_times, rr.Scalars.columns(scalars=belief[:, i]),
                              strict=True)
-    rec.log("tracking/error", rr.SeriesLines(colors=[(200, 60, 0)], names=["tracking error [m]"],
+    # In mm: the error is a fraction of a millimetre, which in metres reads as 7e-5.
+    rec.log("tracking/error", rr.SeriesLines(colors=[(200, 60, 0)],
+                                             names=["tracking error [mm]"], widths=[1.5]),
+            static=True, strict=True)
+    rec.send_columns("tracking/error", times, rr.Scalars.columns(
+        scalars=1e3 * np.asarray(review.tracking_error, dtype=float)), strict=True)
+    if review.stomp_costs is not None and len(review.stomp_costs):
+        costs = np.asarray(review.stomp_costs, dtype=float)
+        rec.log("stomp/cost", rr.SeriesLines(colors=[(8, 48, 107)],
+                                             names=["sum_j F(j) of the DUBIOUS path"],
                                              widths=[1.5]), static=True, strict=True)
-    rec.send_columns("tracking/error", times,
-                     rr.Scalars.columns(scalars=review.tracking_error), strict=True)
+        rec.send_columns("stomp/cost", [rr.TimeColumn(STOMP_ITER, sequence=np.arange(costs.size))],
+                         rr.Scalars.columns(scalars=costs), strict=True)
     if review.snapshots:
         iterations = sorted(int(k) for k in review.snapshots)
         ramp = np.linspace(0.0, 1.0, len(iterations))[:, None]
@@ -357,7 +459,8 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
 
 
 def _blueprint(review: Review) -> rrb.Blueprint:
-    """The map on the left; one belief plot per observer and the tracking error on the right."""
+    """The map on the left; one belief plot per observer, the tracking error and STOMP's cost
+    on the right."""
     sc = review.scenario
     xmin, ymin, xmax, ymax = sc.bounds
     pad = 0.05 * max(xmax - xmin, ymax - ymin)
@@ -375,8 +478,13 @@ def _blueprint(review: Review) -> rrb.Blueprint:
                                 axis_y=rrb.ScalarAxis(range=(-0.02, 1.02)),
                                 plot_legend=rrb.Corner2D.LeftTop)
              for obs in sc.observers if obs.name in review.beliefs]
-    plots.append(rrb.TimeSeriesView(origin="tracking", name="tracking error [m]",
+    plots.append(rrb.TimeSeriesView(origin="tracking", name="tracking error [mm]",
                                     plot_legend=rrb.PlotLegend(visible=False)))
+    if review.stomp_costs is not None and len(review.stomp_costs):
+        # A plot shows the timeline the viewer is on: this one fills on stomp_iter.
+        plots.append(rrb.TimeSeriesView(origin="stomp",
+                                        name="STOMP cost per iteration (timeline stomp_iter)",
+                                        plot_legend=rrb.PlotLegend(visible=False)))
     return rrb.Blueprint(
         rrb.Horizontal(world_map, rrb.Vertical(*plots), column_shares=[3, 2]),
         rrb.BlueprintPanel(state="collapsed"),
