@@ -52,6 +52,7 @@ def _choice(names: tuple[str, ...]):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     # Imported here, not at the top: a Ctrl-C while this module loads would escape `main`.
+    from dubious_sim.review.palette import FIGURE_FORMATS
     from dubious_sim.world.scenario import MAX_ITERATIONS, METHODS, STRATEGIES
 
     parser = _Parser(prog="dubious-sim", description="DUBIOUS (il)legible motion planning for "
@@ -60,6 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="COMMAND")
     scenario_help = "a scenario TOML file or a shipped scenario id (see `dubious-sim scenarios`)"
+    figure_format: dict[str, Any] = {
+        "type": _choice(FIGURE_FORMATS), "default": "png",
+        "metavar": "{" + ",".join(FIGURE_FORMATS) + "}",
+        "help": "file format of the figures (default png; docs/formats.md section 7)"}
 
     p = sub.add_parser("scenarios", help="list the shipped scenarios")
     p.add_argument("--show", metavar="ID", default=None,
@@ -93,6 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
                        metavar="{" + ",".join(STRATEGIES) + "}", help="override task.strategy")
         p.add_argument("--method", type=_choice(METHODS), default=None,
                        metavar="{" + ",".join(METHODS) + "}", help="override planner.method")
+        if name == "run":
+            p.add_argument("--figure-format", **figure_format)
         p.add_argument("--force", action="store_true", help="replace an existing --out folder")
         p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -100,6 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "table.md, table.json and figures")
     p.add_argument("--out", type=Path, default=Path("runs/reproduce"),
                    help="output folder (default runs/reproduce)")
+    p.add_argument("--figure-format", **figure_format)
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -183,10 +191,10 @@ def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
             f"{_count_of(len(found.candidates), 'candidate')}")
 
 
-def _options(cls: type, args: argparse.Namespace) -> Any:
-    """PlanOptions or RunOptions from the parsed arguments."""
+def _options(cls: type, args: argparse.Namespace, **more: Any) -> Any:
+    """PlanOptions or RunOptions from the parsed arguments, and `more` of them."""
     return cls(out=args.out, force=args.force, seed=args.seed, iterations=args.iterations,
-               strategy=args.strategy, method=args.method)
+               strategy=args.strategy, method=args.method, **more)
 
 
 def _scenarios(args: argparse.Namespace, bar: ProgressBar) -> int:
@@ -238,7 +246,9 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
 
-    result = pipeline.run(args.scenario, _options(pipeline.RunOptions, args), progress=bar)
+    result = pipeline.run(args.scenario, _options(pipeline.RunOptions, args,
+                                                  figure_format=args.figure_format),
+                          progress=bar)
     bar.close()
     out, summary = result.out, result.tracking
     print(f"{result.scenario.name}: J = {result.record.objective:.3f} (strategy "
@@ -254,8 +264,8 @@ def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
 
-    result = pipeline.reproduce(pipeline.ReproduceOptions(out=args.out, force=args.force),
-                                progress=bar)
+    result = pipeline.reproduce(pipeline.ReproduceOptions(
+        out=args.out, force=args.force, figure_format=args.figure_format), progress=bar)
     bar.close()
     held = sum(c.holds for c in result.claims)
     print(f"{result.out / 'table.md'}: {held} of {len(result.claims)} of the paper's claims "
@@ -356,8 +366,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 INTERRUPTED = "dubious-sim: interrupted"
 """The one line of a command stopped by Ctrl-C (exit status 130)."""
-
-
 def _fail(bar: ProgressBar, message: str, status: int) -> int:
     bar.close()  # the message starts its own line, not after a half-drawn bar
     print(message, file=sys.stderr)

@@ -23,6 +23,7 @@ from dubious_sim.errors import InputError
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner, stomp
+from dubious_sim.review.palette import FIGURE_FORMATS
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import STRATEGIES, Scenario, planner_problem
 
@@ -96,6 +97,13 @@ class PlanOptions:
 class RunOptions(PlanOptions):
     """Options of `run`; as `PlanOptions`, but `out` is runs/<scenario> by default."""
 
+    figure_format: str = "png"
+    """The figure's file format, one of `FIGURE_FORMATS`: figure.png, figure.svg, figure.pdf."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check_figure_format(type(self).__name__, self.figure_format)
+
 
 @dataclass(frozen=True)
 class ReproduceOptions:
@@ -105,6 +113,17 @@ class ReproduceOptions:
     """Output folder, refused if it exists, unless `force`."""
     force: bool = False
     """Replace `out` if it is a result folder this tool wrote and nobody has changed since."""
+    figure_format: str = "png"
+    """The figures' file format, one of `FIGURE_FORMATS`: <id>.png, <id>.svg or <id>.pdf."""
+
+    def __post_init__(self) -> None:
+        _check_figure_format(type(self).__name__, self.figure_format)
+
+
+def _check_figure_format(kind: str, value: object) -> None:
+    if value not in FIGURE_FORMATS:
+        raise InputError(f"{kind}.figure_format = {value!r}: expected one of "
+                         f"{', '.join(FIGURE_FORMATS)}")
 
 
 @dataclass(frozen=True)
@@ -319,7 +338,12 @@ def plan(source: str | Path | Scenario, options: PlanOptions = PlanOptions(), *,
 
 
 RUN_FILES = ("plan.json", "trajectory.csv", "tracking.json", "recording.rrd", "figure.png")
-"""What `run` writes into its folder, in order."""
+"""What `run` writes into its folder, in order, with the figure in the default format."""
+
+
+def run_files(figure_format: str = "png") -> tuple[str, ...]:
+    """What `run` writes into its folder, in order, with the figure in `figure_format`."""
+    return (*RUN_FILES[:-1], f"figure.{figure_format}")
 
 
 def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
@@ -376,11 +400,13 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             tracking_error=log.error,
             belief_time=None if len(steps) == len(log.time) else log.time[steps],
             stomp_costs=found.result.costs)))
-        outputs.write_atomic(work / "figure.png", figures.plan_figure(
-            used, paths, live, log.time[steps], title=title(s)))
+        names = run_files(options.figure_format)
+        outputs.write_atomic(work / names[-1], figures.plan_figure(
+            used, paths, live, log.time[steps], title=title(s),
+            file_format=options.figure_format))
     return RunResult(scenario=used, plan=found, baselines=baselines, record=record,
                      trajectory=trajectory, log=log, tracking=summary, out=out,
-                     files=tuple(out / name for name in RUN_FILES))
+                     files=tuple(out / name for name in names))
 
 
 def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
@@ -416,15 +442,17 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
             dubious = e.evaluations["dubious"]
             beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(e.scenario.observers)}
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
-            write(f"{e.scenario.name}.png", figures.plan_figure(
+            write(f"{e.scenario.name}.{options.figure_format}", figures.plan_figure(
                 e.scenario, {k: p.waypoints for k, p in e.plans.items()}, beliefs, steps,
-                title=title(e.scenario), time_label="waypoint step"))
+                title=title(e.scenario), time_label="waypoint step",
+                file_format=options.figure_format))
         snap_id, _ = reproduction.OVER_OPTIMISATION
         snap = next(e for e in experiments if e.scenario.name == snap_id)
         result = snap.plans["dubious"].result
         assert result is not None
-        write("over-optimisation.png", figures.snapshot_figure(
-            snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})"))
+        write(f"over-optimisation.{options.figure_format}", figures.snapshot_figure(
+            snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})",
+            file_format=options.figure_format))
     return ReproduceResult(experiments=experiments, claims=found, world=world,
                            world_claims=world_found, out=out, files=tuple(written))
 

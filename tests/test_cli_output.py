@@ -1,0 +1,75 @@
+"""What the command line writes as users meet it: figures in the format asked for."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+from matplotlib.figure import Figure
+
+from dubious_sim import cli, pipeline
+from dubious_sim.errors import InputError
+from dubious_sim.experiments import reproduction
+from dubious_sim.review import figures
+
+MAGIC = {"png": b"\x89PNG\r\n\x1a\n", "svg": b"<?xml", "pdf": b"%PDF-"}
+
+
+def test_run_writes_its_figure_in_the_format_asked_for(capsys, tmp_path):
+    out = tmp_path / "r"
+    assert cli.main(["run", "fig3a", "--iterations", "50", "--out", str(out), "--quiet",
+                     "--figure-format", "svg"]) == 0
+    stdout = capsys.readouterr().out
+    assert f"results in {out}/: plan.json trajectory.csv tracking.json recording.rrd " \
+           "figure.svg\n" in stdout
+    assert sorted(p.name for p in out.iterdir()) == [
+        ".dubious-sim", "figure.svg", "plan.json", "recording.rrd", "tracking.json",
+        "trajectory.csv"]
+    svg = (out / "figure.svg").read_bytes()
+    assert svg.startswith(MAGIC["svg"]) and svg.rstrip().endswith(b"</svg>")
+
+
+def test_the_default_format_is_png():
+    assert pipeline.RunOptions().figure_format == "png"
+    assert pipeline.ReproduceOptions().figure_format == "png"
+    assert pipeline.run_files() == pipeline.RUN_FILES
+    assert pipeline.run_files("pdf")[-1] == "figure.pdf"
+
+
+@pytest.mark.parametrize("options", [pipeline.RunOptions, pipeline.ReproduceOptions])
+def test_an_unknown_format_is_bad_input(options):
+    with pytest.raises(InputError) as caught:
+        options(figure_format="jpeg")
+    assert str(caught.value) == (f"{options.__name__}.figure_format = 'jpeg': expected one of "
+                                 "png, svg, pdf")
+
+
+def test_an_unknown_format_on_the_command_line_is_one_line(capsys, tmp_path):
+    assert cli.main(["run", "--figure-format", "gif", "--out", str(tmp_path / "r")]) == 2
+    assert capsys.readouterr().err == ("dubious-sim run: argument --figure-format: 'gif': "
+                                       "expected one of png, svg, pdf (see dubious-sim run "
+                                       "--help)\n")
+    assert not (tmp_path / "r").exists()
+
+
+def test_reproduce_writes_every_figure_in_the_format_asked_for(capsys, tmp_path, monkeypatch):
+    # Two paper scenarios, no world ones: fig. 1's DUBIOUS plans are its baselines, bit for
+    # bit (one full-observability observer), and fig1-legible carries the STOMP snapshots.
+    monkeypatch.setattr(reproduction, "run", functools.partial(
+        reproduction.run, ("fig1-legible", "fig1-decoy")))
+    monkeypatch.setattr(reproduction, "run_world", functools.partial(reproduction.run_world, ()))
+    drawn: list[Figure] = []
+    save = figures._saved
+    monkeypatch.setattr(figures, "_saved", lambda fig, fmt: drawn.append(fig) or save(fig, fmt))
+    out = tmp_path / "rep"
+    assert cli.main(["reproduce", "--out", str(out), "--quiet", "--figure-format", "pdf"]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [".dubious-sim", "fig1-decoy.pdf", "fig1-legible.pdf",
+                     "over-optimisation.pdf", "table.json", "table.md"]
+    for name in names:
+        if name.endswith(".pdf"):
+            assert (out / name).read_bytes().startswith(MAGIC["pdf"])
+    legible, decoy = ([t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+                      for fig in drawn[:2])
+    assert legible[-4:] == ["straight", "max-legible (= dubious)", "max-decoy", "dubious"]
+    assert decoy[-4:] == ["straight", "max-legible", "max-decoy (= dubious)", "dubious"]
