@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
+import select
 import signal
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from dubious_sim import __version__
 from dubious_sim.background import interrupts_deferred
@@ -26,6 +28,11 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise InputError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+    def _print_message(self, message: str, file: IO[str] | None = None) -> None:
+        # argparse ignores a failed write of --help or --version: a closed stdout must show.
+        if message:
+            (file or sys.stderr).write(message)
 
 
 def _count(low: int, high: int, what: str):
@@ -340,19 +347,33 @@ def interrupted(exc: BaseException) -> bool:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: returns the exit status (0 ok, 2 bad input, 1 internal failure, 130
-    interrupted)."""
+    interrupted, 141 nobody reads the output any more)."""
     watch = _Interrupts()
     bar = ProgressBar(False, watch)
     try:
         with watch.watching():
-            args = build_parser().parse_args(argv)
+            try:
+                args = build_parser().parse_args(argv)
+            except SystemExit:  # --help, --version: printed, and a closed pipe shows here
+                sys.stdout.flush()
+                raise
             bar.enabled = not getattr(args, "quiet", False) and sys.stderr.isatty()
             status = COMMANDS[args.command](args, bar)
+            sys.stdout.flush()  # a closed pipe shows here, not in Python's flush at exit
             if watch.seen:  # swallowed by a library after the last checkpoint
                 raise KeyboardInterrupt
             return status
     except KeyboardInterrupt:
         return _fail(bar, INTERRUPTED, 130)
+    except BrokenPipeError as exc:
+        if not _stdout_closed():  # some other pipe: a failure like any other
+            return _fail(bar, one_line(f"dubious-sim: internal error: {type(exc).__name__}: "
+                                       f"{exc}"), 1)
+        # The reader went away (`dubious-sim scenarios | head -1`): not our failure, nothing
+        # to say. What is still buffered goes nowhere, so Python's flush at exit cannot fail.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        bar.close()
+        return CLOSED_STDOUT
     except DubiousError as exc:
         if watch.seen or interrupted(exc):
             return _fail(bar, INTERRUPTED, 130)
@@ -366,6 +387,22 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 INTERRUPTED = "dubious-sim: interrupted"
 """The one line of a command stopped by Ctrl-C (exit status 130)."""
+CLOSED_STDOUT = 141
+"""The exit status when nobody reads the standard output any more: 128 + SIGPIPE, what a shell
+reports for any tool stopped by a closed pipe (`set -o pipefail` scripts see the same)."""
+
+
+def _stdout_closed() -> bool:
+    """True if the standard output is a pipe whose reader has gone (poll reports an error on
+    its write end)."""
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poller.poll(0))
+    except (OSError, ValueError, AttributeError):  # no real file behind sys.stdout
+        return False
+
+
 def _fail(bar: ProgressBar, message: str, status: int) -> int:
     bar.close()  # the message starts its own line, not after a half-drawn bar
     print(message, file=sys.stderr)

@@ -1,8 +1,12 @@
-"""What the command line writes as users meet it: figures in the format asked for."""
+"""What the command line writes as users meet it: figures in the format asked for, and a quiet
+exit once nobody reads its output (`dubious-sim scenarios | head`)."""
 
 from __future__ import annotations
 
 import functools
+import os
+import subprocess
+import sys
 
 import pytest
 from matplotlib.figure import Figure
@@ -73,3 +77,39 @@ def test_reproduce_writes_every_figure_in_the_format_asked_for(capsys, tmp_path,
                       for fig in drawn[:2])
     assert legible[-4:] == ["straight", "max-legible (= dubious)", "max-decoy", "dubious"]
     assert decoy[-4:] == ["straight", "max-legible", "max-decoy (= dubious)", "dubious"]
+
+
+def run_into_a_closed_pipe(*argv: str, unbuffered: bool) -> subprocess.CompletedProcess:
+    """`dubious-sim ARGV` with its stdout a pipe that nobody reads any more."""
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the first byte is written
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    if unbuffered:
+        env["PYTHONUNBUFFERED"] = "1"
+    try:
+        return subprocess.run([sys.executable, "-m", "dubious_sim.cli", *argv], stdout=write,
+                              stderr=subprocess.PIPE, env=env, timeout=300, check=False)
+    finally:
+        os.close(write)
+
+
+@pytest.mark.parametrize("unbuffered", [False, True])
+@pytest.mark.parametrize("argv", [("scenarios",), ("scenarios", "--show", "fig4-decoy"),
+                                  ("--version",), ("evaluate", "fig3a", "--waypoints", "LINE")])
+def test_a_closed_stdout_is_a_quiet_exit(tmp_path, argv, unbuffered):
+    line = tmp_path / "line.json"
+    line.write_text(str([[-6 + 10 * j / 39, -4 * j / 39] for j in range(40)]))
+    done = run_into_a_closed_pipe(*(str(line) if a == "LINE" else a for a in argv),
+                                  unbuffered=unbuffered)
+    assert done.stderr == b""  # no "internal error", no "Exception ignored" at exit
+    assert done.returncode == cli.CLOSED_STDOUT == 141
+
+
+def test_a_broken_pipe_elsewhere_is_still_an_internal_error(capsys, monkeypatch):
+    def fail(args, bar):
+        raise BrokenPipeError(32, "Broken pipe")  # stdout itself is fine
+
+    monkeypatch.setitem(cli.COMMANDS, "validate", fail)
+    assert cli.main(["validate", "fig3a"]) == 1
+    assert capsys.readouterr().err == ("dubious-sim: internal error: BrokenPipeError: "
+                                       "[Errno 32] Broken pipe\n")
