@@ -126,14 +126,17 @@ def test_belief_series_equal_the_input(content: dict[str, dict], written: tuple[
                                        fig4: Scenario) -> None:
     review, _ = written
     t_ns = np.round(review.sim_time * 1e9).astype(np.int64)
-    for obs in fig4.observers:
+    for k, obs in enumerate(fig4.observers):
+        # From the moment it first sees the robot (synthetic_review: at 1 + k s): before, it
+        # believes nothing, and the plot shows no line.
+        seen = review.sim_time >= 1.0 + k
+        assert seen.sum() == 6000 - 500 * (k + 1)
         for i, goal in enumerate(fig4.goal_names):
             series = content[f"belief/{obs.name}/{goal}"]["sim_time"]
-            assert len(series["times"]) == review.sim_time.size == 6000
-            np.testing.assert_allclose(series["times"], t_ns, rtol=0, atol=1)
+            np.testing.assert_allclose(series["times"], t_ns[seen], rtol=0, atol=1)
             # Scalars are stored as float64: the values are the input, bit for bit.
             values = np.array(series["Scalars:scalars"]).ravel()
-            np.testing.assert_array_equal(values, review.beliefs[obs.name][:, i])
+            np.testing.assert_array_equal(values, review.beliefs[obs.name][seen, i])
 
 
 def test_belief_series_are_named_and_coloured_per_goal(content: dict[str, dict],
@@ -524,3 +527,13 @@ def test_observers_of_one_sign_have_their_own_colours() -> None:
     for colour, obs in zip(colours, observers, strict=True):
         r, g = (colour >> 24) & 255, (colour >> 16) & 255
         assert (g > r) == obs.positive  # still green-ish or red-ish
+
+
+def test_an_observer_that_never_sees_the_robot_has_no_belief_line(fig4: Scenario) -> None:
+    review = synthetic_review(fig4, duration=3.0)  # green sees it from 1 s on
+    blind = dict(review.beliefs, red=np.zeros_like(review.beliefs["red"]))
+    content = read_recording_of(dataclasses.replace(review, beliefs=blind))
+    for goal in fig4.goal_names:
+        assert "sim_time" not in content[f"belief/red/{goal}"]  # no row at all, not zeros
+        assert content[f"belief/red/{goal}"]["static"]["SeriesLines:names"]  # still named
+        assert len(content[f"belief/green/{goal}"]["sim_time"]["times"]) > 0

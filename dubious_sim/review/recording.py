@@ -413,18 +413,22 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
         rec.send_columns("world/robot/trail", [rr.TimeColumn(SIM_TIME, duration=t[keep[1:]])],
                          rr.LineStrips2D.columns(strips=segments), strict=True)
     colors = goal_colors(sc)
-    belief_times = times if review.belief_time is None else [
-        rr.TimeColumn(SIM_TIME, duration=np.asarray(review.belief_time, dtype=float))]
+    belief_time = t if review.belief_time is None else np.asarray(review.belief_time,
+                                                                   dtype=float)
     for obs in sc.observers:
         if obs.name not in review.beliefs:
             continue
         belief = np.asarray(review.beliefs[obs.name], dtype=float)
+        # Only the samples after the observer first saw the robot: before, it believes
+        # nothing (its beliefs are all 0), which a plot at 0 would misstate.
+        seen = np.any(belief > 0, axis=1)
         for i, goal in enumerate(sc.goals):
             entity = f"belief/{_part(obs.name)}/{_part(goal.name)}"
             rec.log(entity, rr.SeriesLines(colors=[colors[i]], names=[goal_labels(sc)[i]],
                                            widths=[2.0]), static=True, strict=True)
-            rec.send_columns(entity, belief_times, rr.Scalars.columns(scalars=belief[:, i]),
-                             strict=True)
+            if seen.any():
+                rec.send_columns(entity, [rr.TimeColumn(SIM_TIME, duration=belief_time[seen])],
+                                 rr.Scalars.columns(scalars=belief[seen, i]), strict=True)
     # In mm: the error is a fraction of a millimetre, which in metres reads as 7e-5.
     rec.log("tracking/error", rr.SeriesLines(colors=[(200, 60, 0)],
                                              names=["tracking error [mm]"], widths=[1.5]),
@@ -473,13 +477,19 @@ def _blueprint(review: Review) -> rrb.Blueprint:
         # snapshot so far stays drawn, so the drift of over-optimisation is seen at once.
         overrides={"world/robot/trail": _up_to_cursor(SIM_TIME),
                    "world/stomp": _up_to_cursor(STOMP_ITER)})
+    # Every sim_time plot spans the whole run: a belief series starts where its observer first
+    # sees the robot, and fitted to its own data each plot would start elsewhere.
+    t = np.asarray(review.sim_time, dtype=float)
+    whole_run = rrb.TimeAxis(view_range=rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(seconds=float(t[0]) if t.size else 0.0),
+        end=rrb.TimeRangeBoundary.absolute(seconds=float(t[-1]) if t.size else 0.0)))
     plots = [rrb.TimeSeriesView(origin=f"belief/{_part(obs.name)}",
                                 name=f"belief of {obs.name} (M={obs.motive:+.2f})",
-                                axis_y=rrb.ScalarAxis(range=(-0.02, 1.02)),
+                                axis_x=whole_run, axis_y=rrb.ScalarAxis(range=(-0.02, 1.02)),
                                 plot_legend=rrb.Corner2D.LeftTop)
              for obs in sc.observers if obs.name in review.beliefs]
     plots.append(rrb.TimeSeriesView(origin="tracking", name="tracking error [mm]",
-                                    plot_legend=rrb.PlotLegend(visible=False)))
+                                    axis_x=whole_run, plot_legend=rrb.PlotLegend(visible=False)))
     if review.stomp_costs is not None and len(review.stomp_costs):
         # A plot shows the timeline the viewer is on: this one fills on stomp_iter.
         plots.append(rrb.TimeSeriesView(origin="stomp",
