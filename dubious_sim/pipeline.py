@@ -21,10 +21,10 @@ import numpy as np
 from dubious_sim import background, folders, outputs
 from dubious_sim.errors import InputError
 from dubious_sim.experiments import reproduction
-from dubious_sim.observers import scores
+from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import planner, stomp
 from dubious_sim.review.palette import FIGURE_FORMATS
-from dubious_sim.world import scenario_file
+from dubious_sim.world import distances, scenario_file
 from dubious_sim.world.scenario import STRATEGIES, Scenario, planner_problem
 
 if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
@@ -360,6 +360,13 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
     every, advance = _stomp_progress(stage, iterations, progress)
     with folders.output_folder(out, force=options.force) as work:
         _report(progress, stage)
+        line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
+        # What the observers see of the straight line and how far it is from the goals, before
+        # the helper forks: what the planner and the scoring both need is then made once, here,
+        # and the helper inherits it: on a first run (a fresh numba cache) the visibility and
+        # distance kernels, around obstacles the distance fields.
+        visibility.masks(s, line, times=visibility.waypoint_times(s, len(line)))
+        distances.goal_sq_distances(s, line)
         with background.plans_in_background(s, snapshots=snapshots, progress=advance,
                                             every=every) as helper:
             # Imported after the planner process forked (no engine threads get forked), while
@@ -369,9 +376,12 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 from dubious_sim.review import figures, recording
 
             recording.check_enabled()  # before the work, not after it
-            line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
             limit, fastest = timing.binding_limit(line, s.robot)  # no plan is faster
             tracking.check_duration(fastest, at_least=True, limit=limit)
+            # Scoring the straight line here, while the helper plans on the other core, is how
+            # a first run compiles the scoring kernels beside the planner's, not after them;
+            # later runs load both from the cache.
+            scores.evaluate(s, line)
             found = helper.plan()
             used = planner.as_planned(s, found)
 

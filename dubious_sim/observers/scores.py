@@ -254,7 +254,8 @@ def _pairwise_sum(a):  # pragma: no cover - compiled
     down to blocks of <= 128), so the weighted means are bit-identical to numpy's
     `(w * v).sum()`. The recursion is unrolled onto a stack: numba cannot cache recursion."""
     if len(a) <= 128:
-        return _block_sum(a, 0, len(a))
+        # np.int64, not the literal 0: numba would compile _block_sum once more for a literal.
+        return _block_sum(a, np.int64(0), len(a))
     tasks = np.empty((192, 3), dtype=np.int64)  # (start, n, 0 = split or 1 = add); depth < 64
     partial = np.empty(64)
     tasks[0, 0], tasks[0, 1], tasks[0, 2] = 0, len(a), 0

@@ -204,7 +204,11 @@ def plan(scenario: Scenario, *, snapshots: Sequence[int] = (),
     for strategy, decoy in candidates(scenario):
         found = search(scenario, strategy=strategy, decoy_goal=decoy, snapshots=snapshots,
                        callback=callback)
-        j = float(scores.evaluate(scenario, found.waypoints).objective)
+        # J chooses among auto's candidates; the one candidate of another strategy is left to
+        # the caller to score, so that `run`'s planning process compiles no scoring kernels on
+        # a fresh cache (README, the first run).
+        j = float(scores.evaluate(scenario, found.waypoints).objective) \
+            if scenario.strategy == "auto" else 0.0
         tried.append(Candidate(strategy, decoy, j))
         if best is None or j > best[0]:
             best = (j, strategy, decoy, found)
