@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
+import select
 import signal
 import sys
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from dubious_sim import __version__
 from dubious_sim.background import interrupts_deferred
@@ -31,6 +33,11 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise InputError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+    def _print_message(self, message: str, file: IO[str] | None = None) -> None:
+        # argparse ignores a failed write of --help or --version: a closed stdout must show.
+        if message:
+            (file or sys.stderr).write(message)
 
 
 def _count(low: int, high: int, what: str):
@@ -68,6 +75,7 @@ def _choice(names: tuple[str, ...]):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     # Imported here, not at the top: a Ctrl-C while this module loads would escape `main`.
+    from dubious_sim.review.palette import FIGURE_FORMATS
     from dubious_sim.world.scenario import MAX_ITERATIONS, METHODS, STRATEGIES
 
     parser = _Parser(prog="dubious-sim", description="DUBIOUS (il)legible motion planning for "
@@ -76,6 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser,
                                 metavar="COMMAND")
     scenario_help = "a scenario TOML file or a shipped scenario id (see `dubious-sim scenarios`)"
+    figure_format: dict[str, Any] = {
+        "type": _choice(FIGURE_FORMATS), "default": "png",
+        "metavar": "{" + ",".join(FIGURE_FORMATS) + "}",
+        "help": "file format of the figures (default png; docs/formats.md section 7)"}
 
     p = sub.add_parser("scenarios", help="list the shipped scenarios")
     p.add_argument("--show", metavar="ID", default=None,
@@ -109,6 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
                        metavar="{" + ",".join(STRATEGIES) + "}", help="override task.strategy")
         p.add_argument("--method", type=_choice(METHODS), default=None,
                        metavar="{" + ",".join(METHODS) + "}", help="override planner.method")
+        if name == "run":
+            p.add_argument("--figure-format", **figure_format)
         p.add_argument("--force", action="store_true", help="replace an existing --out folder")
         p.add_argument("--quiet", action="store_true", help="no progress on stderr")
         if name == "run":
@@ -125,6 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "table.md, table.json and figures")
     p.add_argument("--out", type=Path, default=Path("runs/reproduce"),
                    help="output folder (default runs/reproduce)")
+    p.add_argument("--figure-format", **figure_format)
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -285,11 +300,11 @@ def notes(name: str, record: pipeline.outputs.PlanRecord) -> list[str]:
     return out
 
 
-def _options(cls: type, args: argparse.Namespace) -> Any:
-    """PlanOptions or RunOptions from the parsed arguments."""
+def _options(cls: type, args: argparse.Namespace, **more: Any) -> Any:
+    """PlanOptions or RunOptions from the parsed arguments, and `more` of them."""
     extra = {} if args.command != "run" else {"replan": args.replan, "live": args.live}
     return cls(out=args.out, force=args.force, seed=args.seed, iterations=args.iterations,
-               strategy=args.strategy, method=args.method, **extra)
+               strategy=args.strategy, method=args.method, **extra, **more)
 
 
 def _scenarios(args: argparse.Namespace, bar: ProgressBar) -> int:
@@ -343,7 +358,9 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
 
-    result = pipeline.run(args.scenario, _options(pipeline.RunOptions, args), progress=bar)
+    result = pipeline.run(args.scenario, _options(pipeline.RunOptions, args,
+                                                  figure_format=args.figure_format),
+                          progress=bar)
     bar.close()
     for warning in result.warnings:
         print(one_line(warning), file=sys.stderr)
@@ -368,8 +385,8 @@ def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
 
-    result = pipeline.reproduce(pipeline.ReproduceOptions(out=args.out, force=args.force),
-                                progress=bar)
+    result = pipeline.reproduce(pipeline.ReproduceOptions(
+        out=args.out, force=args.force, figure_format=args.figure_format), progress=bar)
     bar.close()
     held = sum(c.holds for c in result.claims)
     print(f"{result.out / 'table.md'}: {held} of {len(result.claims)} of the paper's claims "
@@ -491,19 +508,33 @@ def interrupted(exc: BaseException) -> bool:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: returns the exit status (0 ok, 2 bad input, 1 internal failure, 130
-    interrupted)."""
+    interrupted, 141 nobody reads the output any more)."""
     watch = _Interrupts()
     bar = ProgressBar(False, watch)
     try:
         with watch.watching():
-            args = build_parser().parse_args(argv)
+            try:
+                args = build_parser().parse_args(argv)
+            except SystemExit:  # --help, --version: printed, and a closed pipe shows here
+                sys.stdout.flush()
+                raise
             bar.enabled = not getattr(args, "quiet", False) and sys.stderr.isatty()
             status = COMMANDS[args.command](args, bar)
+            sys.stdout.flush()  # a closed pipe shows here, not in Python's flush at exit
             if watch.seen:  # swallowed by a library after the last checkpoint
                 raise KeyboardInterrupt
             return status
     except KeyboardInterrupt:
         return _fail(bar, INTERRUPTED, 130)
+    except BrokenPipeError as exc:
+        if not _stdout_closed():  # some other pipe: a failure like any other
+            return _fail(bar, one_line(f"dubious-sim: internal error: {type(exc).__name__}: "
+                                       f"{exc}"), 1)
+        # The reader went away (`dubious-sim scenarios | head -1`): not our failure, nothing
+        # to say. What is still buffered goes nowhere, so Python's flush at exit cannot fail.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        bar.close()
+        return CLOSED_STDOUT
     except DubiousError as exc:
         if watch.seen or interrupted(exc):
             return _fail(bar, INTERRUPTED, 130)
@@ -517,6 +548,20 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 INTERRUPTED = "dubious-sim: interrupted"
 """The one line of a command stopped by Ctrl-C (exit status 130)."""
+CLOSED_STDOUT = 141
+"""The exit status when nobody reads the standard output any more: 128 + SIGPIPE, what a shell
+reports for any tool stopped by a closed pipe (`set -o pipefail` scripts see the same)."""
+
+
+def _stdout_closed() -> bool:
+    """True if the standard output is a pipe whose reader has gone (poll reports an error on
+    its write end)."""
+    try:
+        poller = select.poll()
+        poller.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poller.poll(0))
+    except (OSError, ValueError, AttributeError):  # no real file behind sys.stdout
+        return False
 
 
 def _fail(bar: ProgressBar, message: str, status: int) -> int:

@@ -24,9 +24,10 @@ from dubious_sim import background, folders, outputs
 from dubious_sim.errors import InputError
 from dubious_sim.experiments import generate as generation
 from dubious_sim.experiments import reproduction, sweep_file, sweep_folder, sweep_summary
-from dubious_sim.observers import scores
+from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import direct, planner, stomp
-from dubious_sim.world import scenario_file
+from dubious_sim.review.palette import FIGURE_FORMATS
+from dubious_sim.world import distances, scenario_file
 from dubious_sim.world.scenario import STRATEGIES, Scenario, planner_problem
 
 if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
@@ -109,8 +110,12 @@ class RunOptions(PlanOptions):
     """Also stream the run to a Rerun viewer: "spawn" (a viewer Rerun starts) or a viewer's
     address rerun+http://HOST:PORT/proxy; None: only the file."""
 
+    figure_format: str = "png"
+    """The figure's file format, one of `FIGURE_FORMATS`: figure.png, figure.svg, figure.pdf."""
+
     def __post_init__(self) -> None:
         super().__post_init__()
+        _check_figure_format(type(self).__name__, self.figure_format)
         if self.replan is not None and (isinstance(self.replan, bool) or not (
                 isinstance(self.replan, float | int) and np.isfinite(self.replan)
                 and self.replan > 0)):
@@ -134,6 +139,17 @@ class ReproduceOptions:
     """Output folder, refused if it exists, unless `force`."""
     force: bool = False
     """Replace `out` if it is a result folder this tool wrote and nobody has changed since."""
+    figure_format: str = "png"
+    """The figures' file format, one of `FIGURE_FORMATS`: <id>.png, <id>.svg or <id>.pdf."""
+
+    def __post_init__(self) -> None:
+        _check_figure_format(type(self).__name__, self.figure_format)
+
+
+def _check_figure_format(kind: str, value: object) -> None:
+    if value not in FIGURE_FORMATS:
+        raise InputError(f"{kind}.figure_format = {value!r}: expected one of "
+                         f"{', '.join(FIGURE_FORMATS)}")
 
 
 @dataclass(frozen=True)
@@ -536,7 +552,12 @@ def plan(source: str | Path | Scenario, options: PlanOptions = PlanOptions(), *,
 
 
 RUN_FILES = ("plan.json", "trajectory.csv", "tracking.json", "recording.rrd", "figure.png")
-"""What `run` writes into its folder, in order."""
+"""What `run` writes into its folder, in order, with the figure in the default format."""
+
+
+def run_files(figure_format: str = "png") -> tuple[str, ...]:
+    """What `run` writes into its folder, in order, with the figure in `figure_format`."""
+    return (*RUN_FILES[:-1], f"figure.{figure_format}")
 
 
 def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
@@ -562,6 +583,13 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
     result: direct.DirectResult | None = None
     with folders.output_folder(out, force=options.force) as work:
         _report(progress, "importing the engines" if is_direct else stage)
+        line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
+        # What the observers see of the straight line and how far it is from the goals, before
+        # the helpers fork: what the planners and the scoring all need is then made once, here,
+        # and the helpers inherit it: on a first run (a fresh numba cache) the visibility and
+        # distance kernels, around obstacles the distance fields.
+        visibility.masks(s, line, times=visibility.waypoint_times(s, len(line)))
+        distances.goal_sq_distances(s, line)
         helping = background.existing_in_background(s) if is_direct else \
             background.plans_in_background(s, snapshots=snapshots, progress=advance, every=every)
         with helping as helper:
@@ -572,7 +600,6 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 from dubious_sim.review import figures, recording
 
             recording.check_enabled()  # before the work, not after it
-            line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
             limit, fastest = timing.binding_limit(line, s.robot)  # no plan is faster
             tracking.check_duration(fastest, at_least=True, limit=limit)
             if isinstance(helper, background.Existing):
@@ -581,6 +608,10 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 found, result, existing, progression = _direct_plan(s, helper, progress)
                 baselines = _baselines_of(s, existing)
             else:
+                # Scoring the straight line here, while the helper plans on the other core, is
+                # how a first run compiles the scoring kernels beside the planner's, not after
+                # them; later runs load both from the cache.
+                scores.evaluate(s, line)
                 found = helper.plan()
                 assert found.result is not None
                 progression = found.result.snapshots
@@ -622,11 +653,15 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             reference=log.reference, executed=log.executed, beliefs=live_beliefs_by_name,
             tracking_error=log.error,
             belief_time=None if len(steps) == len(log.time) else log.time[steps],
+            stomp_costs=None if result is not None or found.result is None
+            else found.result.costs,
             replans=() if not replans else ((0.0, found.waypoints),
                                             *((r.time, r.waypoints) for r in replans)))
         outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(review))
-        outputs.write_atomic(work / "figure.png", figures.plan_figure(
-            used, paths, live_beliefs_by_name, log.time[steps], title=title(s)))
+        names = run_files(options.figure_format)
+        outputs.write_atomic(work / names[-1], figures.plan_figure(
+            used, paths, live_beliefs_by_name, log.time[steps], title=title(s),
+            file_format=options.figure_format))
         warnings: list[str] = []
         if live is not None:
             _report(progress, "streaming to the viewer")
@@ -635,7 +670,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             warnings += live.problems
     return RunResult(scenario=used, plan=found, baselines=baselines, record=record,
                      trajectory=trajectory, log=log, tracking=summary, out=out,
-                     files=tuple(out / name for name in RUN_FILES), direct=result,
+                     files=tuple(out / name for name in names), direct=result,
                      replans=replans, warnings=tuple(warnings))
 
 
@@ -718,15 +753,16 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
             paths = {k: p.waypoints for k, p in e.plans.items()} | {
                 "direct": directs[e.scenario.name]}
-            write(f"{e.scenario.name}.png", figures.plan_figure(
+            write(f"{e.scenario.name}.{options.figure_format}", figures.plan_figure(
                 e.scenario, paths, beliefs, steps, title=title(e.scenario),
-                time_label="waypoint step"))
+                time_label="waypoint step", file_format=options.figure_format))
         snap_id, _ = reproduction.OVER_OPTIMISATION
         snap = next(e for e in experiments if e.scenario.name == snap_id)
         result = snap.plans["dubious"].result
         assert result is not None
-        write("over-optimisation.png", figures.snapshot_figure(
-            snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})"))
+        write(f"over-optimisation.{options.figure_format}", figures.snapshot_figure(
+            snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})",
+            file_format=options.figure_format))
     return ReproduceResult(experiments=experiments, claims=found, world=world,
                            world_claims=world_found, methods=methods,
                            method_claims=method_found, world_methods=world_methods,
