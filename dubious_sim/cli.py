@@ -570,5 +570,21 @@ def _fail(bar: ProgressBar, message: str, status: int) -> int:
     return status
 
 
+def entry() -> None:
+    """The `dubious-sim` command: `main`'s status as the process's exit status.
+
+    After a Ctrl-C the process ends at once, without Python's finalisation: an engine whose
+    import the signal cut short (numba's compiler, MuJoCo, Rerun) can leave native state that
+    crashes while the interpreter shuts down (seen: SIGSEGV after the "interrupted" line).
+    Nothing is left to do by then: the output folder is cleaned up and the line printed.
+    """
+    status = main()
+    if status == 130:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

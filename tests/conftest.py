@@ -113,7 +113,7 @@ def scenario_file(workdir: Path) -> Callable[..., str]:
 def run_cli(workdir: Path, capsys: pytest.CaptureFixture[str]) -> Callable[..., tuple]:
     """run(*args) -> (status, stdout, stderr) of `dubious-sim ARGS`, in-process, in `workdir`.
 
-    On a non-zero status it also checks that no file or folder appeared (SPEC 11).
+    On a non-zero status it also checks that no file or folder appeared (docs/formats.md section 5).
     """
 
     def run(*args: object) -> tuple[int, str, str]:

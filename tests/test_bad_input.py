@@ -1,4 +1,5 @@
-"""SPEC 11's catalogue of bad input, through the command line: each case pins the exact one-line
+"""The catalogue of bad input (docs/formats.md section 5), through the command line: each case pins
+the exact one-line
 message on stderr, exit status 2, nothing on stdout and no file or folder left behind."""
 
 from __future__ import annotations

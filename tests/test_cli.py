@@ -1,4 +1,4 @@
-"""The command line end to end (SPEC 10): scenarios, validate, evaluate, plan, help."""
+"""The command line end to end (docs/formats.md): scenarios, validate, evaluate, plan, help."""
 
 from __future__ import annotations
 
@@ -142,7 +142,7 @@ def test_console_script_runs_without_a_traceback():
     assert done.returncode == 2
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
     assert done.stderr.startswith("nope: no such file or shipped scenario (shipped: "
-                                  "ally-alongside, fig1-decoy")
+                                  "ally-alongside, decoy-fork, fig1-decoy")
 
 
 def test_progress_bar_only_on_a_terminal(capsys, tmp_path, monkeypatch):

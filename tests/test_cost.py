@@ -24,13 +24,14 @@ def cost_of(s: Scenario, paths: np.ndarray, *, alpha: float = 1.0,
 
 
 def c_star(path: np.ndarray, i: int, goal: np.ndarray) -> float:
-    """||q_i - G||^2 / (2 r_i), r_i = max(N - 1 - i, 1) (SPEC 2)."""
+    """||q_i - G||^2 / (2 r_i), r_i = max(N - 1 - i, 1) (docs/method.md section 3)."""
     r = max(len(path) - 1 - i, 1)
     return float(np.sum((path[i] - goal) ** 2)) / (2 * r)
 
 
 def reference_cost(s: Scenario, paths: np.ndarray, *, alpha: float, normalize: str) -> np.ndarray:
-    """SPEC 4 written out with loops and no cleverness: the obviously correct version."""
+    """docs/method.md section 5 written out with loops and no cleverness: the obviously correct
+    version."""
     goals = s.goal_positions
     prior = np.exp(s.log_prior)
     n_paths, n_steps, _ = paths.shape
@@ -147,7 +148,8 @@ def test_masks_and_distances_of_the_wrong_shape_are_refused():
 
 
 def test_straight_line_cost_is_minus_running_legibility():
-    """One +1 full observer: F at the last step is minus the legibility (SPEC 3, 4)."""
+    """One +1 full observer: F at the last step is minus the legibility (docs/method.md sections 4,
+    5)."""
     s = scenario_file.load("fig1-legible")
     line = planner.straight_line(s.start, s.goal_position, 40)[None]
     f = cost_of(s, line)

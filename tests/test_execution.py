@@ -57,7 +57,7 @@ def test_paper_plan_is_tracked_within_1_mm(executed, scenario_id):
 
 @pytest.mark.parametrize("scenario_id", ["fig3a", "fig4-decoy"])
 def test_live_beliefs_on_the_executed_path(executed, scenario_id):
-    """SPEC 8: beliefs on the executed path, with the step index t / dt_w."""
+    """docs/method.md section 11: beliefs on the executed path, with the step index t / dt_w."""
     s, waypoints, trajectory, log = executed[scenario_id]
     seen = visibility.masks(s, log.executed, times=log.time)
     live = belief.live_beliefs(log.executed, log.time, seen, s.goal_positions, s.log_prior,

@@ -1,5 +1,7 @@
-"""Fuzzing `dubious-sim validate` with mutated scenario files (SPEC 11): every file either loads
-(exit 0, and then it satisfies every rule of SPEC 1) or fails with exit 2 and one line on stderr
+"""Fuzzing `dubious-sim validate` with mutated scenario files (docs/formats.md section 5): every
+file either loads
+(exit 0, and then it satisfies every rule of docs/method.md section 1) or fails with exit 2 and one
+line on stderr
 naming the file; never a traceback, never exit 1."""
 
 from __future__ import annotations
@@ -73,7 +75,8 @@ def validate(path: Path) -> tuple[int, str, str]:
 
 
 def check_loaded(s: scenario.Scenario) -> None:
-    """What a file that validates must satisfy (SPEC 1, 5, 8): no bad value passes."""
+    """What a file that validates must satisfy (docs/method.md sections 1, 6, 11): no bad value
+    passes."""
     finite = [*s.bounds, *s.start, *(c for g in s.goals for c in g.position),
               *(c for o in s.observers if o.region is not None for p in o.region for c in p),
               *(c for o in s.observers if o.sensor is not None

@@ -1,4 +1,4 @@
-"""Strategies and baselines on STOMP + the DUBIOUS cost (SPEC 5, 6)."""
+"""Strategies and baselines on STOMP + the DUBIOUS cost (docs/method.md sections 6, 7)."""
 
 from __future__ import annotations
 

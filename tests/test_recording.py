@@ -279,7 +279,8 @@ def test_bad_review_is_rejected_up_front(fig4: Scenario, field: str, value: obje
 
 
 def test_size_and_speed_of_a_full_run(tmp_path: Path) -> None:
-    # The budget of SPEC 9's brief: 12 s at 500 Hz, 3 observers x 4 goals, < 5 MB, < 0.5 s.
+    # The recording's budget (docs/method.md section 12): 12 s at 500 Hz, 3 observers x 4 goals, <
+    # 5 MB, < 0.5 s.
     base = load("fig5-decoy")
     square = ((-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0))
     observers = (*base.observers, Observer("ally", 1.0, square),

@@ -1,7 +1,8 @@
-"""The paper's experiments at the paper's settings (SPEC 7): the claims, asserted as they stand.
+"""The paper's experiments at the paper's settings (docs/method.md section 13): the claims,
+asserted as they stand.
 
 Runs the whole reproduction once (about 5 s). The expected status of every claim is pinned: a
-relation that fails with the method exactly as SPEC defines it is reported in table.md and
+relation that fails with the method exactly as docs/method.md defines it is reported in table.md and
 pinned as failing here, not hidden by tuning or a looser check. If one flips, this test says so
 and the README's comparison must be updated.
 """

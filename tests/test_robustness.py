@@ -25,7 +25,8 @@ from dubious_sim.world.scenario import Goal, Observer
 
 RUN_FILES = [".dubious-sim", "figure.png", "plan.json", "recording.rrd", "tracking.json",
              "trajectory.csv"]  # the manifest first (sorted)
-WALL_CLOCK = {"elapsed_s", "sim_wall_s"}  # SPEC 10: the only fields allowed to differ
+# docs/formats.md section 7: the only fields allowed to differ
+WALL_CLOCK = {"elapsed_s", "sim_wall_s"}
 
 
 def without_wall_clock(record: dict) -> dict:
@@ -180,7 +181,8 @@ def test_default_output_folder_is_never_overwritten_silently(tmp_path, monkeypat
 
 
 def test_run_recording_holds_the_beliefs_of_the_executed_path(two_runs):
-    """End to end: recompute the live beliefs (SPEC 8) from trajectory.csv's executed positions
+    """End to end: recompute the live beliefs (docs/method.md section 11) from trajectory.csv's
+    executed positions
     and find them, value for value, in recording.rrd's belief series."""
     from test_recording import read_recording
 

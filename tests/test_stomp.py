@@ -46,7 +46,8 @@ class Recorder:
 
 
 def reference_update(theta, eps, S, weighting, temperature, M, bounds):
-    """SPEC 5 written out waypoint by waypoint: theta (n, 2), eps (K, n, 2), S (K, n)."""
+    """docs/method.md section 6 written out waypoint by waypoint: theta (n, 2), eps (K, n, 2), S
+    (K, n)."""
     delta = np.zeros_like(theta)
     for j in range(theta.shape[0]):
         s = S[:, j]

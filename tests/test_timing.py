@@ -263,7 +263,8 @@ def test_smooth_random_paths_keep_every_promise(ends, harmonics, n, vmax, amax, 
 
 
 def test_ruckig_is_used_offline_state_to_state_never_with_intermediate_positions(monkeypatch):
-    """SPEC 8: intermediate_positions sends waypoints to a cloud service; it must never be set,
+    """docs/method.md section 11: intermediate_positions sends waypoints to a cloud service; it
+    must never be set,
     and every calculate() call must be a plain state-to-state problem."""
     import ruckig
 

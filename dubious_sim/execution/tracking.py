@@ -106,7 +106,8 @@ def scene_path() -> Path:
 
 
 def build_model(scenario: Scenario) -> mujoco.MjModel:
-    """The scene with the scenario's bounds, goals, observers and obstacles (SPEC 8).
+    """The scene with the scenario's bounds, goals, observers and obstacles (docs/method.md section
+    11).
 
     Drawings are sites (no mass, no contacts): outlines as thin capsules at floor level,
     goals as discs (true goal blue, decoy orange), regions green for M_o >= 0 and red for

@@ -22,7 +22,7 @@ from dubious_sim.world.scenario import Scenario
 
 SCENARIOS = ("fig1-legible", "fig1-decoy", "fig3a", "fig3b-decoy", "fig3b-ambiguous",
              "fig4-decoy", "fig4-ambiguous", "fig5-decoy", "fig6a", "fig6b")
-"""SPEC 7's scenarios, in the paper's order."""
+"""The paper's scenarios (docs/method.md section 13), in the paper's order."""
 
 LABELS = ("straight", "max-legible", "max-decoy", "dubious")
 """Paths per scenario, in table order."""
@@ -50,7 +50,7 @@ MARK = "▼"
 
 # The paper's Table 1 (legibility, illeg_decoy, illeg_ambiguous), keyed by scenario, path label
 # and observer name; None where the paper prints "---". Its metric code is not public, so only
-# the relations between these numbers are claims (SPEC 7), not the digits.
+# the relations between these numbers are claims (docs/method.md section 13), not the digits.
 PAPER_TABLE: dict[tuple[str, str, str], tuple[float | None, float | None, float | None]] = {
     ("fig3a", "straight", "green"): (0.440, None, None),
     ("fig3a", "max-legible", "green"): (0.333, None, None),
@@ -104,7 +104,8 @@ class Experiment:
 
 @dataclass(frozen=True)
 class Claim:
-    """A relation the paper claims (SPEC 7) and whether our reproduction shows it."""
+    """A relation the paper claims (docs/method.md section 13) and whether our reproduction shows
+    it."""
 
     figure: str
     """Which figure it is about."""
@@ -151,7 +152,8 @@ _Add = Callable[[str, str, bool, str], None]
 
 
 def claims(experiments: list[Experiment]) -> list[Claim]:
-    """Check SPEC 7's relations on the experiments (those whose scenarios were run)."""
+    """Check the paper's relations (docs/method.md section 13) on the experiments (those whose
+    scenarios were run)."""
     by_id = {e.scenario.name: e for e in experiments}
     out: list[Claim] = []
 
@@ -305,9 +307,11 @@ def table_markdown(experiments: list[Experiment], found: list[Claim]) -> str:
     lines = [
         "# Reproduction of the paper's Table 1",
         "",
-        "Scores per observer over what it saw (SPEC 3); J is the MMLO objective of the path on",
+        "Scores per observer over what it saw (docs/method.md section 4); J is the MMLO objective "
+        "of the path on",
         "the scenario's observers. `paper` columns are the paper's Table 1 where it has the",
-        "entry; its metric code is not public, so compare relations, not digits (SPEC 7).",
+        "entry; its metric code is not public, so compare relations, not digits (docs/method.md "
+        "section 13).",
         f"{MARK} marks a DUBIOUS plan whose objective (the one its strategy names: J_decoy for",
         "decoy, J_ambiguous for ambiguous, J for auto) is below the straight line's or a",
         "baseline's.",
@@ -325,13 +329,15 @@ def table_markdown(experiments: list[Experiment], found: list[Claim]) -> str:
             f"{_cell(p.get('legibility'))} | {_cell(p.get('illeg_decoy'))} | "
             f"{_cell(p.get('illeg_ambiguous'))} |")
     held = sum(c.holds for c in found)
-    lines += ["", f"## The paper's claims (SPEC 7): {held} of {len(found)} hold", "",
+    lines += ["", f"## The paper's claims (docs/method.md section 13): {held} of {len(found)} "
+              "hold", "",
               "| fig. | claim | holds | numbers |", "|---|---|---|---|"]
     lines += [f"| {c.figure} | {c.text} | {'yes' if c.holds else '**no**'} | {c.detail} |"
               for c in found]
     failing = [c for c in found if not c.holds]
     if failing:
-        lines += ["", "Relations that fail with the method exactly as SPEC 4-5 define it (not "
+        lines += ["", "Relations that fail with the method exactly as docs/method.md sections 5-6 "
+                  "define it (not "
                   "tuned to pass):", ""]
         lines += [f"- fig. {c.figure}: {c.text} — {c.detail}" for c in failing]
     return "\n".join(lines) + "\n"
@@ -541,7 +547,7 @@ class MethodResult:
     objective: float
     """The objective its strategy names (`Comparison.objective_name`), planned."""
     J: float
-    """J (paper eq. 1), planned."""
+    """J (paper eq. 6), planned."""
     executed_objective: float
     """The same objective of the simulated trajectory at N uniform times."""
     executed_J: float

@@ -1,5 +1,5 @@
 <mujoco model="point_robot">
-  <!-- A planar point robot: two slide joints (x, y), 1 kg, no contacts (SPEC 8). Each axis has
+  <!-- A planar point robot: two slide joints (x, y), 1 kg, no contacts (docs/method.md section 11). Each axis has
        a PID actuator with inputs [pos, vel, ff], force = kp (pos - q) + kv (vel - qdot) + ff:
        the tracker feeds it the ruckig reference and the feed-forward force m a_ref. -->
   <compiler angle="radian" autolimits="true"/>

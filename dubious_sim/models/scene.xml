@@ -1,7 +1,7 @@
 <mujoco model="point_robot scene">
   <include file="point_robot.xml"/>
 
-  <!-- Headless tracking at 500 Hz; planar, so no gravity (SPEC 8). Nothing here collides or
+  <!-- Headless tracking at 500 Hz; planar, so no gravity (docs/method.md section 11). Nothing here collides or
        is constrained, so contacts and the constraint solver are off (about half the step time). -->
   <option timestep="0.002" gravity="0 0 0">
     <flag contact="disable" constraint="disable"/>

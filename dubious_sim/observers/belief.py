@@ -1,5 +1,5 @@
 """What each observer infers from what it saw: Dragan's goal belief on the visible portion
-(docs/method.md section 3, paper eq. 9).
+(docs/method.md section 3, paper eq. 3).
 
 The one belief computation of the package: planned waypoints, executed samples (remaining
 steps from time) and the planners' rollout batches all go through `goal_beliefs`, which takes
@@ -40,7 +40,7 @@ def goal_beliefs(visible: np.ndarray, sq_distances: np.ndarray, log_prior: np.nd
 
     b(t)[G] ∝ P(G) exp(C*_G(f) - C*_G(m)) with C*_G(j) = d_G(q_j)^2 / (2 r_j), f the first and
     m the latest visible step <= t; the zero vector before the observer has seen anything; it
-    holds its value out of view (the path-cost term of paper eq. 9 cancels).
+    holds its value out of view (the path-cost term of paper eq. 3 cancels).
 
     Args:
         visible: the visibility masks, shape (O, ..., N), bool (from `visibility.masks`).

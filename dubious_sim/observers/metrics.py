@@ -76,7 +76,7 @@ class PathMetrics:
     section 4)."""
 
     objective: float
-    """J, paper eq. 1."""
+    """J, paper eq. 6."""
     J: float
     """J (the same as `objective`)."""
     J_decoy: float | None

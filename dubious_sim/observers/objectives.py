@@ -1,7 +1,7 @@
 """The objectives J, J_decoy and J_ambiguous of paths, from their scores (docs/method.md
 section 4), and which one each strategy asks for.
 
-Higher is better. Each is the mixed-motive sum of paper eq. 1 with a different score for the
+Higher is better. Each is the mixed-motive sum of paper eq. 6 with a different score for the
 negative observers:
 
     J            = sum_{M_o >= 0} M_o legibility_o + sum_{M_o < 0} |M_o| illegibility_o
@@ -24,7 +24,7 @@ class Objectives:
     """The three objectives of paths, each shape (...) (docs/method.md section 4)."""
 
     J: np.ndarray
-    """MMLO objective, paper eq. 1: negative observers count by illegibility."""
+    """MMLO objective, paper eq. 6: negative observers count by illegibility."""
     J_decoy: np.ndarray | None
     """Negative observers count by illeg_decoy (belief in the decoy goal); None when a
     negative observer has no decoy goal to be deceived towards."""
@@ -50,7 +50,7 @@ class Objectives:
 
 
 def mmlo(motives: np.ndarray, positive: np.ndarray, negative: np.ndarray) -> np.ndarray:
-    """sum_{M_o >= 0} M_o positive_o + sum_{M_o < 0} |M_o| negative_o (paper eq. 1).
+    """sum_{M_o >= 0} M_o positive_o + sum_{M_o < 0} |M_o| negative_o (paper eq. 6).
 
     Args:
         motives: M_o, shape (O,).

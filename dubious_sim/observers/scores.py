@@ -103,7 +103,7 @@ def score(belief: np.ndarray, visible: np.ndarray, true_index: int,
 
 
 def objective(motives: np.ndarray, legibility: np.ndarray) -> np.ndarray:
-    """MMLO objective J (docs/method.md section 4, paper eq. 1), higher is better.
+    """MMLO objective J (docs/method.md section 4, paper eq. 6), higher is better.
 
     Args:
         motives: M_o, shape (O,).

@@ -1,5 +1,5 @@
 """The DUBIOUS per-waypoint cost F for K rollouts at once (docs/method.md section 5, paper eqs.
-10-13).
+7, 10, 11).
 
 The planner evaluates F on K x N waypoints for every observer at every STOMP iteration, so this
 is the hot loop: one numba kernel, compiled once and cached on disk. It does no geometry: what
@@ -40,7 +40,7 @@ def cost_model(scenario: Scenario, *, alpha: float, normalize: str) -> CostModel
     Args:
         scenario: goals, observers, prior.
         alpha: +1 (decoy strategy) or -1 (ambiguous strategy) (docs/method.md section 5).
-        normalize: "count" (paper eq. 13) or "motive" (the authors' code).
+        normalize: "count" (paper eq. 11) or "motive" (the authors' code).
     """
     if normalize not in NORMALIZATIONS:
         raise ValueError(f"normalize = {normalize!r}: expected one of {', '.join(NORMALIZATIONS)}")

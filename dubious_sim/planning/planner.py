@@ -1,4 +1,5 @@
-"""DUBIOUS strategies (decoy, ambiguous, auto) and the paper's baselines on STOMP (SPEC 6).
+"""DUBIOUS strategies (decoy, ambiguous, auto) and the paper's baselines on STOMP (docs/method.md
+section 7).
 
 Around obstacles (docs/method.md section 9) STOMP starts from the shortest path in free space,
 minimises the DUBIOUS cost plus a collision cost, and the plan is the final path if it is
@@ -33,10 +34,10 @@ from dubious_sim.world.scenario import (
 )
 
 ALPHA = {"decoy": 1.0, "ambiguous": -1.0}
-"""alpha_neg of paper eq. 12 per strategy (SPEC 4)."""
+"""alpha_neg of paper eq. 10 per strategy (docs/method.md section 5)."""
 
 BASELINES = ("straight", "max-legible", "max-decoy")
-"""Baselines of a scenario without obstacles (SPEC 6)."""
+"""Baselines of a scenario without obstacles (docs/method.md section 7)."""
 WORLD_BASELINES = ("shortest", "max-legible", "max-decoy")
 """Baselines around obstacles: the shortest path in free space replaces the straight line."""
 FINAL = "final"
@@ -58,7 +59,7 @@ class Candidate:
     decoy_goal: str | None
     """The decoy goal used."""
     objective: float
-    """J of the resulting path (SPEC 3)."""
+    """J of the resulting path (docs/method.md section 4)."""
 
 
 @dataclass(frozen=True)
@@ -107,7 +108,7 @@ class Search:
 def optimise(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
              snapshots: Sequence[int] = (),
              callback: Callable[[stomp.IterLog], None] | None = None) -> stomp.StompResult:
-    """One DUBIOUS optimisation for a fixed strategy and decoy (SPEC 4, 5).
+    """One DUBIOUS optimisation for a fixed strategy and decoy (docs/method.md sections 5, 6).
 
     Starts from the straight line S -> G_R (the shortest path in free space around
     obstacles); the randomness comes only from `numpy.random.default_rng(scenario.planner.seed)`.
@@ -404,7 +405,8 @@ def straight_line(start: ArrayLike, goal: ArrayLike, n_waypoints: int) -> np.nda
 
 
 def candidates(scenario: Scenario) -> list[tuple[str, str | None]]:
-    """The (strategy, decoy) pairs a plan tries: one, or all of them for "auto" (SPEC 6)."""
+    """The (strategy, decoy) pairs a plan tries: one, or all of them for "auto" (docs/method.md
+    section 7)."""
     if scenario.strategy != "auto":
         return [(scenario.strategy, scenario.decoy_goal)]
     if all(o.positive for o in scenario.observers):
@@ -464,7 +466,8 @@ def full_observer(scenario: Scenario, name: str, motive: float) -> Observer:
 
 
 def baseline_scenario(scenario: Scenario, label: str) -> Scenario | None:
-    """The single-observer scenario a baseline is planned in (SPEC 6); None if undefined."""
+    """The single-observer scenario a baseline is planned in (docs/method.md section 7); None if
+    undefined."""
     if label == "max-legible":
         observer = full_observer(scenario, "all", 1.0)
     elif label == "max-decoy":

@@ -20,7 +20,7 @@ METHODS = ("dubious", "direct")
 WEIGHTINGS = ("softmax", "minmax")
 """planner.weighting: STOMP's rollout weights (the authors' code, or Kalakrishnan's form)."""
 NORMALIZATIONS = ("count", "motive")
-"""planner.normalize: the DUBIOUS cost's divisor D(j) (paper eq. 13, or the authors' code)."""
+"""planner.normalize: the DUBIOUS cost's divisor D(j) (paper eq. 11, or the authors' code)."""
 KNOWLEDGE = ("full", "current")
 """task.observer_knowledge: what the planner knows of moving observers' future poses."""
 
@@ -247,7 +247,7 @@ class PlannerSettings:
     weighting: str = "softmax"
     """Rollout weighting: "softmax" (authors' code) or "minmax" (Kalakrishnan)."""
     normalize: str = "count"
-    """Cost normalisation D(j): "count" (paper eq. 13) or "motive" (authors' code)."""
+    """Cost normalisation D(j): "count" (paper eq. 11) or "motive" (authors' code)."""
     seed: int = 0
     """Seed of numpy.random.default_rng."""
     tolerance: float = 0.0
