@@ -62,6 +62,7 @@ def test_reproduce_writes_every_figure_in_the_format_asked_for(capsys, tmp_path,
     monkeypatch.setattr(reproduction, "run", functools.partial(
         reproduction.run, ("fig1-legible", "fig1-decoy")))
     monkeypatch.setattr(reproduction, "run_world", functools.partial(reproduction.run_world, ()))
+    monkeypatch.setattr(reproduction, "run_moving", functools.partial(reproduction.run_moving, ()))
     drawn: list[Figure] = []
     save = figures._saved
     monkeypatch.setattr(figures, "_saved", lambda fig, fmt: drawn.append(fig) or save(fig, fmt))
@@ -75,8 +76,11 @@ def test_reproduce_writes_every_figure_in_the_format_asked_for(capsys, tmp_path,
             assert (out / name).read_bytes().startswith(MAGIC["pdf"])
     legible, decoy = ([t.get_text() for t in fig.axes[0].get_legend().get_texts()]
                       for fig in drawn[:2])
-    assert legible[-4:] == ["straight", "max-legible (= dubious)", "max-decoy", "dubious"]
-    assert decoy[-4:] == ["straight", "max-legible", "max-decoy (= dubious)", "dubious"]
+    # Each figure draws the direct plan beside DUBIOUS's (docs/method.md section 13).
+    assert legible[-5:] == ["straight", "max-legible (= dubious)", "max-decoy", "dubious",
+                            "direct"]
+    assert decoy[-5:] == ["straight", "max-legible", "max-decoy (= dubious)", "dubious",
+                          "direct"]
 
 
 def run_into_a_closed_pipe(*argv: str, unbuffered: bool) -> subprocess.CompletedProcess:

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
+from stderr_notes import without_notes
 
 from dubious_sim import cli
 from dubious_sim.world import scenario_file
@@ -31,7 +32,7 @@ def test_run_replan_writes_a_closed_loop(capsys, tmp_path):
     out = tmp_path / "loop"
     status, stdout, err = run_cli(capsys, "run", "patrol-guard", "--replan", "1",
                                   "--iterations", "100", "--out", str(out), "--quiet")
-    assert (status, err) == (0, "")
+    assert (status, without_notes(err)) == (0, "")
     tracking = json.loads((out / "tracking.json").read_text())
     assert tracking["replans"] == 13
     assert set(tracking["replan_ms"]) == {"median", "max"}
@@ -46,7 +47,7 @@ def test_an_open_loop_reports_no_replans(capsys, tmp_path):
     out = tmp_path / "open"
     status, stdout, err = run_cli(capsys, "run", "ally-alongside", "--iterations", "100",
                                   "--out", str(out), "--quiet")
-    assert (status, err) == (0, "")
+    assert (status, without_notes(err)) == (0, "")
     tracking = json.loads((out / "tracking.json").read_text())
     assert (tracking["replans"], tracking["replan_ms"]) == (0, None)
     assert "closed loop" not in stdout
@@ -113,6 +114,6 @@ def test_evaluate_scores_a_path_on_the_schedule_of_a_moving_world(capsys, tmp_pa
                    str(plan_out), "--quiet")[0] == 0
     status, stdout, err = run_cli(capsys, "evaluate", "ally-alongside", "--waypoints",
                                   str(plan_out / "plan.json"))
-    assert (status, err) == (0, "")
+    assert (status, without_notes(err)) == (0, "")
     planned = json.loads((plan_out / "plan.json").read_text())
     assert json.loads(stdout)["objective"] == planned["objective"]

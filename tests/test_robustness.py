@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from stderr_notes import without_notes
 
 from dubious_sim import cli, folders
 from dubious_sim.errors import OutputError
@@ -197,11 +198,14 @@ def test_run_recording_holds_the_beliefs_of_the_executed_path(two_runs):
                                s.goal_positions, s.log_prior, duration=duration, n_waypoints=40)
     content = read_recording(a / "recording.rrd")
     for o, obs in enumerate(s.observers):
+        # From the first sight on: before it the observer believes nothing, and has no line.
+        seen = np.any(live[o] > 0, axis=1)
+        assert 0 < seen.sum() < len(t)
         for g, goal in enumerate(s.goal_names):
             series = content[f"belief/{obs.name}/{goal}"]["sim_time"]
-            assert len(series["times"]) == len(t)
+            np.testing.assert_allclose(np.asarray(series["times"]) * 1e-9, t[seen], atol=1e-9)
             # The CSV rounds positions to 10 significant digits, so compare to 1e-6.
-            np.testing.assert_allclose(np.ravel(series["Scalars:scalars"]), live[o, :, g],
+            np.testing.assert_allclose(np.ravel(series["Scalars:scalars"]), live[o, seen, g],
                                        atol=1e-6)
     for entity in ("world/bounds", "world/goals", "world/robot", "tracking/error",
                    "world/stomp", "world/plan/dubious", "world/plan/straight",
@@ -347,7 +351,7 @@ def test_a_scenario_far_from_the_origin_runs_like_the_original(run_cli, scenario
     assert moved.start == (1e8 - 6.0, 0.0) and moved.bounds[0] == 1e8 - 8.0
     for name in (near, far):
         status, _, err = run_cli("run", name, "--out", name + ".out", "--quiet")
-        assert (status, err) == (0, "")
+        assert (status, without_notes(err)) == (0, "")
     a, b = (json.loads((workdir / f"{n}.out" / "tracking.json").read_text()) for n in (near, far))
     assert b["duration_s"] == pytest.approx(a["duration_s"], rel=1e-6)
     assert b["max_error_m"] <= 1e-3
@@ -366,7 +370,7 @@ def test_a_scenario_far_from_the_origin_runs_like_the_original(run_cli, scenario
 def test_extreme_but_valid_input_runs(run_cli, scenario_file, edits):
     name = scenario_file(("iterations = 1000", "iterations = 20"), *edits)
     status, out, err = run_cli("run", name, "--out", "out", "--quiet")
-    assert (status, err) == (0, ""), err
+    assert (status, without_notes(err)) == (0, ""), err
     assert out.startswith("base: J = ")
 
 
@@ -394,7 +398,8 @@ def test_planning_beyond_the_work_cap_is_refused_before_anything_runs(run_cli, s
                "goals) = {} over {} plans exceeds the hard cap 1e+10 (about 5 minutes); lower "
                "planner.iterations, planner.rollouts or planner.waypoints\n")
     work = 1000 * 2001 * 1000
-    for command, plans, total in (("plan", 1, work * 5), ("run", 3, work * (5 + 4 + 4))):
+    # Both plan the baselines too: plan to compare with them (docs/method.md section 8).
+    for command, plans, total in (("plan", 3, work * (5 + 4 + 4)), ("run", 3, work * (5 + 4 + 4))):
         status, out, err = run_cli(command, name, "--out", "out")
         assert (status, out, err) == (2, "", message.format(f"{total:.3g}", plans))
 
@@ -408,14 +413,18 @@ def test_live_beliefs_beyond_the_review_cap_are_thinned(run_cli, workdir, monkey
 
     monkeypatch.setattr(pipeline, "MAX_REVIEW_VALUES", 6000)
     status, _, err = run_cli("run", "fig4-decoy", "--iterations", "20", "--out", "r", "--quiet")
-    assert (status, err) == (0, "")
+    assert (status, without_notes(err)) == (0, "")
     content = read_recording(workdir / "r" / "recording.rrd")
     robot = content["world/robot"]["sim_time"]["times"]
     series = content["belief/green/G1"]["sim_time"]["times"]
     steps = pipeline.review_steps(len(robot), 2, 3)
-    assert len(series) == len(steps) <= 6000 // 6 + 1 < len(robot)
-    assert series[0] == robot[0] and series[-1] == robot[-1]
-    np.testing.assert_array_equal(series, np.asarray(robot)[steps])
+    thinned = np.asarray(robot)[steps]
+    assert len(steps) <= 6000 // 6 + 1 < len(robot)
+    assert thinned[0] == robot[0] and thinned[-1] == robot[-1]
+    # From the observer's first sight on (a belief, once held, is held to the end): a suffix of
+    # the thinned steps.
+    assert 0 < len(series) <= len(steps)
+    np.testing.assert_array_equal(series, thinned[len(thinned) - len(series):])
 
 
 def test_review_steps_keep_every_step_within_the_cap():

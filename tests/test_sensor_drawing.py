@@ -1,5 +1,6 @@
 """Sensors in review: the occluded cone as the observer's region, its position and heading, in
-the figure and in the recording (a moving sensor at t = 0)."""
+the figure (a moving sensor at t = 0) and in the recording (a static sensor; a moving one's
+cones over sim_time are tested in test_live_recording.py)."""
 
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ def test_the_recording_draws_a_sensor_as_its_occluded_cone(tmp_path: Path, watch
     path = tmp_path / "recording.rrd"
     path.write_bytes(rrd_bytes(synthetic_review(watched)))
     content = read_recording(path)
-    for obs in watched.observers[1:]:
+    for obs in watched.observers[1:2]:  # the static guard: the patrol moves, on sim_time
         strips = content[f"world/observers/{obs.name}"]["static"]["LineStrips2D:strips"]
         expected = rings(visible_set(obs, watched))
         assert len(strips) == len(expected)
@@ -53,7 +54,7 @@ def test_the_recording_draws_a_sensor_as_its_occluded_cone(tmp_path: Path, watch
             np.testing.assert_allclose(np.array(strip), ring, atol=1e-5)  # stored as float32
         sensor = content[f"world/observers/{obs.name}/sensor"]["static"]
         (position,) = sensor["Points2D:positions"]
-        np.testing.assert_allclose(position, obs.sensor.position)  # t = 0 for the patrol
+        np.testing.assert_allclose(position, obs.sensor.position)
         (origin,) = sensor["Arrows2D:origins"]
         (vector,) = sensor["Arrows2D:vectors"]
         np.testing.assert_allclose(origin, obs.sensor.position)
