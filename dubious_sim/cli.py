@@ -196,6 +196,15 @@ def build_parser() -> argparse.ArgumentParser:
                    metavar="{" + ",".join(METHODS) + "}",
                    help="the planner to time (default: the scenario's planner.method, and "
                    "the direct planner beside it; not with --scale)")
+    stage = p.add_mutually_exclusive_group()
+    stage.add_argument("--world", action="store_true", help="instead, planning around "
+                       "obstacles: fig4 with 4 boxes, with regions and with 2 sensors")
+    stage.add_argument("--visibility", action="store_true", help="instead, the visibility "
+                       "masks of 101 x 40 points for 4 sensors among 8 obstacles")
+    stage.add_argument("--stomp", action="store_true", help="instead, STOMP's own overhead "
+                       "per iteration and its warm replans")
+    stage.add_argument("--sweep", action="store_true", help="instead, the sweep backends' "
+                       "overhead per job on 100 short jobs (serial, process, Ray)")
     return parser
 
 
@@ -453,6 +462,14 @@ def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
 
+    stage = next((name for name in pipeline.BENCH_STAGES if getattr(args, name)), None)
+    if stage is not None:
+        if args.scale or args.scenario is not None or args.method is not None \
+                or args.iterations is not None:
+            raise InputError(f"dubious-sim bench: --{stage} takes only --repeats (see "
+                                      "dubious-sim bench --help)")
+        print(pipeline.bench_stage(stage, repeats=args.repeats))
+        return 0
     print(pipeline.bench(args.scenario, repeats=args.repeats, scale=args.scale,
                          iterations=args.iterations, method=args.method))
     return 0

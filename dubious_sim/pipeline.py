@@ -876,6 +876,40 @@ def bench(scenario: str | Path | None = None, *, repeats: int | None = None,
                                                  methods=methods))
 
 
+BENCH_STAGES = ("world", "visibility", "stomp", "sweep")
+"""The stage benchmarks of `bench_stage`, beside the planners' (`bench`)."""
+
+
+def bench_stage(stage: str, *, repeats: int | None = None) -> str:
+    """One stage's benchmark report (medians over `repeats`, the benchmark's default if None):
+    "world" planning around obstacles (docs/method.md section 9), "visibility" the masks
+    (section 2), "stomp" STOMP's overhead and warm replans (sections 6, 10), "sweep" the
+    backends' overhead per job (section 14).
+
+    Raises:
+        InputError: an unknown stage.
+    """
+    if stage not in BENCH_STAGES:
+        raise InputError(f"dubious-sim bench: stage {stage!r}: expected one of "
+                         f"{', '.join(BENCH_STAGES)}")
+    options = {} if repeats is None else {"repeats": repeats}
+    if stage == "world":
+        from dubious_sim.experiments import world_bench
+
+        return world_bench.format_report(world_bench.run(**options))
+    if stage == "visibility":
+        from dubious_sim.experiments import visibility_bench
+
+        return visibility_bench.format_report(visibility_bench.run(**options))
+    if stage == "stomp":
+        from dubious_sim.experiments import stomp_bench
+
+        return stomp_bench.format_report(stomp_bench.run(**options))
+    from dubious_sim.experiments import sweep, sweep_bench
+
+    return sweep_bench.format_report(sweep_bench.run(**options, ray=sweep.ray_available()))
+
+
 def title(s: Scenario) -> str:
     """A figure's title: the scenario's name and description."""
     return f"{s.name}: {s.description}" if s.description else s.name

@@ -215,10 +215,26 @@ def test_auto_scores_illeg_decoy_against_the_decoy_it_chose(capsys, tmp_path):
      "do not apply with --scale (see dubious-sim bench --help)"),
     (["--method", "cem"], "dubious-sim bench: argument --method: 'cem': expected one of "
      "dubious, direct (see dubious-sim bench --help)"),
+    (["--world", "--method", "direct"], "dubious-sim bench: --world takes only --repeats (see "
+     "dubious-sim bench --help)"),
+    (["--stomp", "--scale"], "dubious-sim bench: --stomp takes only --repeats (see dubious-sim "
+     "bench --help)"),
+    (["--sweep", "--visibility"], "dubious-sim bench: argument --visibility: not allowed with "
+     "argument --sweep (see dubious-sim bench --help)"),
 ])
 def test_bench_refuses_options_it_would_ignore(capsys, args, message):
     assert cli.main(["bench", *args]) == 2
     assert capsys.readouterr().err == message + "\n"
+
+
+def test_bench_times_the_visibility_stage(capsys):
+    """`bench --visibility`: the masks of a planner's batch, one line per scene (its numbers
+    are timings: only the shape of the report is checked)."""
+    assert cli.main(["bench", "--visibility", "--repeats", "1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split(":")[0] for line in lines] == [
+        "masks, sensors  4040 points x 4 observers x 8 obstacles",
+        "masks, regions  4040 points x 2 observers x 0 obstacles"]
 
 
 def test_reproduce_writes_the_table_and_one_figure_per_scenario(reproduced):

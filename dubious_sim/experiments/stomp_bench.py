@@ -1,6 +1,6 @@
 """STOMP's own speed: its overhead per iteration apart from the cost, a plan, a warm replan.
 
-For `dubious-sim bench` (docs/method.md sections 6 and 10): medians over repeats after one
+For `dubious-sim bench --stomp` (docs/method.md sections 6 and 10): medians over repeats after one
 warm-up (which also loads the compiled kernels), never a timed unit test. "Overhead" is what
 `stomp.optimise` spends on everything but the cost call, measured with a cost that returns a
 ready array of the right shape; the standard normals it draws are timed apart, because they

@@ -121,6 +121,15 @@ def check_backend(backend: str, *, workers: int | None = None,
         _ray_module()
 
 
+def ray_available() -> bool:
+    """Whether Ray (the optional extra `ray`) is installed."""
+    try:
+        _ray_module()
+    except InputError:
+        return False
+    return True
+
+
 def _ray_module() -> Any:
     try:
         import ray

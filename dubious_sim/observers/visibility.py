@@ -155,7 +155,7 @@ def in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
 
 def sees_everything(observer: Observer, bounds: tuple[float, float, float, float]) -> bool:
     """True for a "full-observability" observer: its region covers all of E (docs/method.md
-    section 4). A sensor never counts: obstacles and its range bound what it sees."""
+    section 2). A sensor never counts: obstacles and its range bound what it sees."""
     if observer.region is None:
         return False
     return bool(shapely.Polygon(observer.region).covers(shapely.box(*bounds)))
