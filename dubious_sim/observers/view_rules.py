@@ -38,10 +38,8 @@ def in_region(px, py, poly, count, tol, xmin, ymin, xmax, ymax):  # pragma: no c
     """
     if not (xmin <= px <= xmax and ymin <= py <= ymax):
         return False
-    tol2 = tol * tol
     inside = False
-    on_edge = False
-    for e in range(count):
+    for e in range(count):  # the crossing rule first: most points it decides alone
         ax, ay = poly[e, 0], poly[e, 1]
         f = e + 1 if e + 1 < count else 0
         bx, by = poly[f, 0], poly[f, 1]
@@ -50,14 +48,29 @@ def in_region(px, py, poly, count, tol, xmin, ymin, xmax, ymax):  # pragma: no c
         if ey != 0.0:
             if ((ay > py) != (by > py)) and (rx < ry * (ex / ey)):
                 inside = not inside
-        # On the edge: squared distance to the segment within the band (a repeated vertex is
-        # a zero-length edge: the distance to the vertex).
+    if inside:
+        return True
+    # Outside: on an edge if within the band of it (squared distance to the segment; a
+    # repeated vertex is a zero-length edge: the distance to the vertex). An edge whose box,
+    # widened by twice the band, misses the point is farther than the band even after
+    # rounding, so it is skipped: the same answer, without the division.
+    tol2 = tol * tol
+    pad = 2.0 * tol
+    for e in range(count):
+        ax, ay = poly[e, 0], poly[e, 1]
+        f = e + 1 if e + 1 < count else 0
+        bx, by = poly[f, 0], poly[f, 1]
+        if (px < min(ax, bx) - pad or px > max(ax, bx) + pad
+                or py < min(ay, by) - pad or py > max(ay, by) + pad):
+            continue
+        ex, ey = bx - ax, by - ay
+        rx, ry = px - ax, py - ay
         length2 = ex * ex + ey * ey
         s = min(max((rx * ex + ry * ey) / length2, 0.0), 1.0) if length2 > 0.0 else 0.0
         dx, dy = rx - s * ex, ry - s * ey
         if dx * dx + dy * dy <= tol2:
-            on_edge = True
-    return inside or on_edge
+            return True
+    return False
 
 
 @numba.njit(cache=True, nogil=True)
@@ -88,8 +101,13 @@ def region_masks(points, polygons, counts, tolerances, boxes, rectangles, rows,
                 row_out[i] = (xmin <= x) * (x <= xmax) * (ymin <= y) * (y <= ymax)
             continue
         for i in range(n_points):
-            row_out[i] = in_region(flat[2 * i], flat[2 * i + 1], poly, count, tol,
-                                   xmin, ymin, xmax, ymax)
+            x, y = flat[2 * i], flat[2 * i + 1]
+            # The box test here, before the call: most points are outside it, and the call
+            # itself (nine arguments, per point) would cost more than the test.
+            if xmin <= x <= xmax and ymin <= y <= ymax:
+                row_out[i] = in_region(x, y, poly, count, tol, xmin, ymin, xmax, ymax)
+            else:
+                row_out[i] = False
 
 
 # ----------------------------------------------------------------------------------------------
