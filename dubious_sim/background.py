@@ -41,13 +41,35 @@ def die_with_parent() -> None:
 
 
 def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any,
-            jobs: Sequence[str] = ("plan", "baselines"), part: tuple[int, int] = (0, 1)
-            ) -> None:
+            jobs: Sequence[str] = ("plan", "baselines"), part: tuple[int, int] = (0, 1),
+            first_run: tuple[Any, bool] | None = None) -> None:
     """The helper process: each job of `JOBS` in order, each sent when done (of the existing
     paths the `part` of `direct.existing_plans`); before the DUBIOUS plan, its progress every
-    `every` iterations (0: none)."""
+    `every` iterations (0: none). `first_run` ((scored, planned) events, leader): see
+    `existing_in_background`."""
     die_with_parent()
     from dubious_sim.planning import direct, planner
+
+    after_first: Callable[[], None] | None = None
+    if first_run is not None:
+        (scored, planned), leader = first_run
+        if leader:
+            # STOMP's kernels once the scoring ones are made: two compilers at a time on two
+            # cores, the caller's search being the other.
+            scored.wait(FIRST_PLAN_WAIT_S)
+            after_first = planned.set
+        else:
+            from dubious_sim.observers import scores
+
+            # The caller's search scores from its first generation: compiled here, meanwhile,
+            # numba's cache on disk hands the kernels to it. Then wait for the leader's first
+            # plan, whose kernels this helper then loads instead of compiling them again.
+            try:
+                scores.evaluate(scenario, planner.straight_line(
+                    scenario.start, scenario.goal_position, scenario.planner.waypoints))
+            finally:
+                scored.set()
+            planned.wait(FIRST_PLAN_WAIT_S)
 
     def report(log: stomp.IterLog) -> None:
         if log.iteration % every == 0 or log.iteration == scenario.planner.iterations:
@@ -61,14 +83,22 @@ def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any,
             elif job == "baselines":
                 conn.send(("ok", planner.planned_baselines(scenario)))
             else:
-                conn.send(("ok", direct.existing_plans(scenario, part=part)))
+                conn.send(("ok", direct.existing_plans(scenario, part=part,
+                                                       after_first=after_first)))
     except BaseException as exc:  # re-raised in the parent
         try:
             conn.send(("error", exc))
         except Exception:  # an exception that does not pickle: its text then
             conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
     finally:
+        if after_first is not None:
+            after_first()  # never leave the other helper waiting
         conn.close()
+
+
+FIRST_PLAN_WAIT_S = 120.0
+"""The longest a helper waits for the leader's first plan on a first run (a safety bound: the
+leader signals even when it fails)."""
 
 
 @contextlib.contextmanager
@@ -142,7 +172,8 @@ class Background:
 def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
                         progress: Callable[[int], None] | None = None, every: int = 1,
                         jobs: Sequence[str] = ("plan", "baselines"),
-                        part: tuple[int, int] = (0, 1)) -> Iterator[Background]:
+                        part: tuple[int, int] = (0, 1),
+                        first_run: tuple[Any, bool] | None = None) -> Iterator[Background]:
     """Plan in a forked process while the caller does other work: the `jobs` of `JOBS`, in
     order (by default DUBIOUS, then the baselines).
 
@@ -176,7 +207,7 @@ def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
     receiver, sender = context.Pipe(duplex=False)
     worker = context.Process(target=_worker, daemon=True,
                              args=(scenario, snapshots, every if progress else 0, sender,
-                                   tuple(jobs), part))
+                                   tuple(jobs), part, first_run))
     with interrupts_deferred():  # the helper ignores SIGINT from its first instruction on
         worker.start()
     sender.close()
@@ -223,14 +254,36 @@ class Existing:
         return {k: found[k] for k in direct.existing_labels(self._scenario) if k in found}
 
 
+def stomp_compiled() -> bool:
+    """Whether this process has STOMP's kernels compiled or loaded (a fresh process has not)."""
+    from dubious_sim.planning import stomp_kernels
+
+    return bool(stomp_kernels.rollouts.signatures)
+
+
 @contextlib.contextmanager
 def existing_in_background(scenario: Scenario, *, processes: int = EXISTING_PROCESSES
                            ) -> Iterator[Existing]:
     """Plan every path the direct planner must beat in `processes` forked helpers, each a
-    share of them (`direct.existing_plans(part=...)`), while the caller searches."""
+    share of them (`direct.existing_plans(part=...)`), while the caller searches.
+
+    On a first run (this process has not compiled STOMP's kernels: every helper would compile
+    them, at once, on the same two cores) the first helper leads: the others compile the
+    scoring kernels the caller's search needs (numba's cache on disk passes them on), the
+    leader then its first plan's, and the others load those from the cache. So two
+    compilers share the two cores, not four; the plans are the same.
+    """
+    first = None
+    if processes > 1 and not stomp_compiled():
+        try:
+            context = multiprocessing.get_context("fork")
+            first = (context.Event(), context.Event())  # scoring compiled, first plan made
+        except ValueError:  # no fork: the helpers plan on demand, in this process
+            first = None
     with contextlib.ExitStack() as stack:
-        helpers = [stack.enter_context(plans_in_background(scenario, jobs=("existing",),
-                                                           part=(k, processes)))
+        helpers = [stack.enter_context(plans_in_background(
+            scenario, jobs=("existing",), part=(k, processes),
+            first_run=None if first is None else (first, k == 0)))
                    for k in range(processes)]
         yield Existing(scenario, helpers)
 

@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -480,14 +480,38 @@ def _direct_search(s: Scenario, progress: ProgressCallback | None
     return direct.search(s, callback=callback), best
 
 
-def _direct_plan(s: Scenario, helper: background.Existing, progress: ProgressCallback | None
+def _engines_checked(s: Scenario, line: np.ndarray) -> tuple[Any, Any, Any]:
+    """The engine modules `run` needs (execute, figures, recording), imported, and
+    the checks that need them passed: Rerun not disabled, no plan slower than the simulation
+    cap (on the straight line `line`, the fastest path there is).
+
+    Imported after the planner processes forked (no engine threads get forked), while they
+    plan on the other core; a Ctrl-C meanwhile stops the command right after. Python imports
+    a module once, so a second call only returns them.
+    """
+    with background.interrupts_deferred():
+        from dubious_sim.execution import execute, timing, tracking
+        from dubious_sim.review import figures, recording
+
+    recording.check_enabled()  # before any file is written
+    limit, fastest = timing.binding_limit(line, s.robot)  # no plan is faster
+    tracking.check_duration(fastest, at_least=True, limit=limit)
+    return execute, figures, recording
+
+
+def _direct_plan(s: Scenario, helper: background.Existing, progress: ProgressCallback | None,
+                 *, meanwhile: Callable[[], object] | None = None
                  ) -> tuple[planner.Plan, direct.DirectResult, dict[str, planner.Plan],
                             dict[int, np.ndarray]]:
     """The direct plan: the search here while helper processes plan the existing paths
-    (rule 1), then the decision. Returns the plan, the result, the existing plans and the best path
-    after each generation."""
+    (rule 1), then the decision; `meanwhile` runs between the search and the wait for them.
+    Returns the plan, the result, the existing plans and the best path after each
+    generation."""
     began = time.perf_counter()
     found, best = _direct_search(s, progress)
+    if meanwhile is not None:
+        _report(progress, "importing the engines")
+        meanwhile()
     _report(progress, "waiting for the paths the direct plan must beat")
     existing = helper.existing()
     result = direct.decide(s, found, {k: p.waypoints for k, p in existing.items()})
@@ -582,7 +606,8 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
     every, advance = _stomp_progress(stage, iterations, progress)
     result: direct.DirectResult | None = None
     with folders.output_folder(out, force=options.force) as work:
-        _report(progress, "importing the engines" if is_direct else stage)
+        _report(progress, "making the visibility masks and goal distances" if is_direct
+                else stage)
         line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
         # What the observers see of the straight line and how far it is from the goals, before
         # the helpers fork: what the planners and the scoring all need is then made once, here,
@@ -593,21 +618,17 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
         helping = background.existing_in_background(s) if is_direct else \
             background.plans_in_background(s, snapshots=snapshots, progress=advance, every=every)
         with helping as helper:
-            # Imported after the planner process forked (no engine threads get forked), while
-            # it plans on the other core; a Ctrl-C meanwhile stops the command right after.
-            with background.interrupts_deferred():
-                from dubious_sim.execution import execute, timing, tracking
-                from dubious_sim.review import figures, recording
-
-            recording.check_enabled()  # before the work, not after it
-            limit, fastest = timing.binding_limit(line, s.robot)  # no plan is faster
-            tracking.check_duration(fastest, at_least=True, limit=limit)
             if isinstance(helper, background.Existing):
                 # The search here, the paths it must beat in the helpers (docs/method.md
-                # section 8); the baselines are among them.
-                found, result, existing, progression = _direct_plan(s, helper, progress)
+                # section 8); the baselines are among them. The engines are imported after
+                # the search, while the helpers finish: on a first run the search's kernels
+                # compile first, and nothing waits for the imports.
+                found, result, existing, progression = _direct_plan(
+                    s, helper, progress, meanwhile=lambda: _engines_checked(s, line))
                 baselines = _baselines_of(s, existing)
+                execute, figures, recording = _engines_checked(s, line)
             else:
+                execute, figures, recording = _engines_checked(s, line)
                 # Scoring the straight line here, while the helper plans on the other core, is
                 # how a first run compiles the scoring kernels beside the planner's, not after
                 # them; later runs load both from the cache.

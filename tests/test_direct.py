@@ -256,6 +256,39 @@ def test_the_plan_made_with_helper_processes_is_the_one_made_in_process():
     assert list(existing) == direct.existing_labels(s)
 
 
+def test_the_first_run_order_of_the_helpers_gives_the_same_paths(monkeypatch):
+    """On a first run (STOMP not compiled in this process) the helpers take turns: the second
+    compiles the scoring kernels, the first waits for it and then plans, the second waits for
+    the first's first plan. The same existing paths, bit for bit; nobody left waiting."""
+    import multiprocessing
+
+    from dubious_sim import background
+
+    s = quick("fig3a", iterations=40)
+    serial = direct.existing_plans(s)
+    assert background.stomp_compiled()  # compiled here now; a fresh process has not
+    monkeypatch.setattr(background, "stomp_compiled", lambda: False)
+    events: list = []
+    fork = multiprocessing.get_context("fork")
+
+    class Context:  # the fork context, keeping the events it makes
+        def __getattr__(self, name):
+            return getattr(fork, name)
+
+        def Event(self):
+            events.append(fork.Event())
+            return events[-1]
+
+    monkeypatch.setattr(background.multiprocessing, "get_context", lambda method: Context()
+                        if method == "fork" else multiprocessing.get_context(method))
+    with background.existing_in_background(s) as helpers:
+        found = helpers.existing()
+    assert len(events) == 2 and all(e.is_set() for e in events)  # scored, first plan made
+    assert list(found) == list(serial)
+    for label, plan in found.items():
+        assert np.array_equal(plan.waypoints, serial[label].waypoints)
+
+
 def test_the_search_does_not_depend_on_the_existing_paths(planned):
     s, existing, found = planned["fig6a"]
     fewer = {k: v for k, v in existing.items() if not k.startswith("dubious-")}

@@ -167,8 +167,8 @@ Violation = Callable[[np.ndarray], np.ndarray]
 length of a path inside obstacles)."""
 
 
-def existing_plans(scenario: Scenario, *, part: tuple[int, int] = (0, 1)
-                   ) -> dict[str, planner.Plan]:
+def existing_plans(scenario: Scenario, *, part: tuple[int, int] = (0, 1),
+                   after_first: Callable[[], None] | None = None) -> dict[str, planner.Plan]:
     """Every path the tool already makes for the scenario (rule 1), as plans: DUBIOUS for
     every strategy and decoy, and the baselines (straight or shortest, max-legible,
     max-decoy), with the scenario's settings and seed. The baselines are those `run` shows.
@@ -177,6 +177,7 @@ def existing_plans(scenario: Scenario, *, part: tuple[int, int] = (0, 1)
         scenario: the problem.
         part: (k, m): only the k-th of every m of them, in order, so that m processes can
             share the work (each plan seeds its own generator: the paths are the same).
+        after_first: called once the first of them is planned.
 
     Returns:
         {label: Plan} in `existing_labels` order; DUBIOUS labels read
@@ -184,10 +185,12 @@ def existing_plans(scenario: Scenario, *, part: tuple[int, int] = (0, 1)
     """
     k, m = part
     plans: dict[str, planner.Plan] = {}
-    for label, make in _existing_jobs(scenario)[k::m]:
+    for index, (label, make) in enumerate(_existing_jobs(scenario)[k::m]):
         found = make()
         if found is not None:
             plans[label] = found
+        if index == 0 and after_first is not None:
+            after_first()
     return plans
 
 
