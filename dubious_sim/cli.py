@@ -397,32 +397,25 @@ def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     result = pipeline.reproduce(pipeline.ReproduceOptions(
         out=args.out, force=args.force, figure_format=args.figure_format), progress=bar)
     bar.close()
-    held = sum(c.holds for c in result.claims)
-    print(f"{result.out / 'table.md'}: {held} of {len(result.claims)} of the paper's claims "
-          "hold")
-    for c in result.claims:
-        if not c.holds:
-            print(f"  does not hold: fig. {c.figure}: {c.text} ({c.detail})")
-    held = sum(c.holds for c in result.world_claims)
-    print(f"{result.out / 'table.md'}: {held} of {len(result.world_claims)} of the world "
-          "scenarios' claims hold")
-    for c in result.world_claims:
-        if not c.holds:
-            print(f"  does not hold: {c.figure}: {c.text} ({c.detail})")
-    held = sum(c.holds for c in result.moving_claims)
-    print(f"{result.out / 'table.md'}: {held} of {len(result.moving_claims)} of the closed "
-          "loop's claims hold")
-    for c in result.moving_claims:
-        if not c.holds:
-            print(f"  does not hold: {c.figure}: {c.text} ({c.detail})")
-    claims = [*result.method_claims, *result.world_method_claims]
+    table = result.out / "table.md"
+    _print_claims(table, "the paper's", result.claims, where="fig. ")
+    _print_claims(table, "the world scenarios'", result.world_claims)
+    _print_claims(table, "the closed loop's", result.moving_claims)
+    _print_claims(table, "the direct planner's",
+                  [*result.method_claims, *result.world_method_claims], where=None)
+    return 0
+
+
+def _print_claims(table: Path, whose: str, claims: Sequence[Any], *,
+                  where: str | None = "") -> None:
+    """How many of a group of claims hold, then one line per claim that does not; `where`
+    prefixes each such line's `figure` (None: no figure)."""
     held = sum(c.holds for c in claims)
-    print(f"{result.out / 'table.md'}: {held} of {len(claims)} of the direct planner's claims "
-          "hold")
+    print(f"{table}: {held} of {len(claims)} of {whose} claims hold")
     for c in claims:
         if not c.holds:
-            print(f"  does not hold: {c.text} ({c.detail})")
-    return 0
+            place = "" if where is None else f"{where}{c.figure}: "
+            print(f"  does not hold: {place}{c.text} ({c.detail})")
 
 
 def _generate(args: argparse.Namespace, bar: ProgressBar) -> int:

@@ -302,6 +302,22 @@ def rows(experiments: list[Experiment]) -> list[dict]:
     return out
 
 
+def claims_markdown(heading: str, found: list[Claim], *, where: str | None) -> list[str]:
+    """table.md's lines of a group of claims: a heading with how many hold, then a table of
+    each claim, whether it holds and its numbers; `where` heads a first column of each
+    claim's `figure` (None: no such column)."""
+    held = sum(c.holds for c in found)
+    first = [] if where is None else [where]
+    lines = ["", f"## {heading}: {held} of {len(found)} hold", "",
+             "| " + " | ".join([*first, "claim", "holds", "numbers"]) + " |",
+             "|" + "---|" * (len(first) + 3)]
+    for c in found:
+        cells = ([] if where is None else [c.figure]) + [
+            c.text, "yes" if c.holds else "**no**", c.detail]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def table_markdown(experiments: list[Experiment], found: list[Claim]) -> str:
     """table.md: the analogue of the paper's Table 1, then the claims with their status."""
     lines = [
@@ -328,12 +344,8 @@ def table_markdown(experiments: list[Experiment], found: list[Claim]) -> str:
             f"{r['illeg_ambiguous']:.3f} | {r['objective']:.3f} | "
             f"{_cell(p.get('legibility'))} | {_cell(p.get('illeg_decoy'))} | "
             f"{_cell(p.get('illeg_ambiguous'))} |")
-    held = sum(c.holds for c in found)
-    lines += ["", f"## The paper's claims (docs/method.md section 13): {held} of {len(found)} "
-              "hold", "",
-              "| fig. | claim | holds | numbers |", "|---|---|---|---|"]
-    lines += [f"| {c.figure} | {c.text} | {'yes' if c.holds else '**no**'} | {c.detail} |"
-              for c in found]
+    lines += claims_markdown("The paper's claims (docs/method.md section 13)", found,
+                             where="fig.")
     failing = [c for c in found if not c.holds]
     if failing:
         lines += ["", "Relations that fail with the method exactly as docs/method.md sections 5-6 "
@@ -507,11 +519,7 @@ def world_table_markdown(experiments: list[Experiment], found: list[Claim]) -> s
             f"{r['visible_steps']} | {r['legibility']:.3f} | {_cell(r['illeg_decoy'])} | "
             f"{r['illeg_ambiguous']:.3f} | {r['objective']:.3f} | {r['length_m']:.2f} | "
             f"{r['clearance_m']:.3f} |")
-    held = sum(c.holds for c in found)
-    lines += ["", f"## The world scenarios' claims: {held} of {len(found)} hold", "",
-              "| scenario | claim | holds | numbers |", "|---|---|---|---|"]
-    lines += [f"| {c.figure} | {c.text} | {'yes' if c.holds else '**no**'} | {c.detail} |"
-              for c in found]
+    lines += claims_markdown("The world scenarios' claims", found, where="scenario")
     return "\n".join(lines) + "\n"
 
 
@@ -735,10 +743,7 @@ def methods_markdown(found: list[Methods], claimed: list[Claim], *, title: str) 
             status += f" ({m.direct.source})"
         lines.append(f"| {m.scenario.name} | {m.objective_name} | {cells[0]} | {cells[1]} | "
                      f"{status} |")
-    held = sum(c.holds for c in claimed)
-    lines += ["", f"## The direct planner's claims: {held} of {len(claimed)} hold", "",
-              "| claim | holds | numbers |", "|---|---|---|"]
-    lines += [f"| {c.text} | {'yes' if c.holds else '**no**'} | {c.detail} |" for c in claimed]
+    lines += claims_markdown("The direct planner's claims", claimed, where=None)
     return "\n".join(lines) + "\n"
 
 
@@ -851,11 +856,7 @@ def moving_table_markdown(experiments: list[LoopExperiment], found: list[Claim])
         lines.append(f"| {r['scenario']} | {r['run']} | {r['executed_objective']:.3f} | "
                      f"{r['duration_s']:.2f} | {r['scheduled_duration_s']:.2f} | "
                      f"{r['replans']} |")
-    held = sum(c.holds for c in found)
-    lines += ["", f"## The closed loop's claim: {held} of {len(found)} hold", "",
-              "| scenario | claim | holds | numbers |", "|---|---|---|---|"]
-    lines += [f"| {c.figure} | {c.text} | {'yes' if c.holds else '**no**'} | {c.detail} |"
-              for c in found]
+    lines += claims_markdown("The closed loop's claim", found, where="scenario")
     return "\n".join(lines) + "\n"
 
 
