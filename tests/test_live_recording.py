@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
+import shapely
 from test_recording import read_recording, synthetic_review
 
 from dubious_sim.errors import InputError
@@ -63,6 +64,14 @@ def test_a_moving_sensor_is_drawn_over_sim_time_at_its_pose(content, review, pat
         drawn = np.asarray(cones["LineStrips2D:strips"][k][0])
         ring = np.asarray(visible_set(guard, patrol, t=times[k]).exterior.coords)
         np.testing.assert_allclose(drawn, ring, atol=1e-5)
+    # Hatched as an area at the same times (negative: falling lines), inside its cone.
+    area = content["world/observers/guard/area"]["sim_time"]
+    np.testing.assert_array_equal(area["times"], cones["times"])
+    for k in (0, 40, len(times) - 1):
+        shape = visible_set(guard, patrol, t=times[k]).buffer(1e-4)
+        hatch = [np.asarray(line) for line in area["LineStrips2D:strips"][k]]
+        assert hatch and all(shapely.LineString(line).within(shape) for line in hatch)
+        assert all(np.sign(np.diff(line[[0, -1]], axis=0)).prod() < 0 for line in hatch)
     sensor = content["world/observers/guard/sensor"]["sim_time"]
     position, heading = guard.sensor.poses(times)
     np.testing.assert_allclose(np.asarray(sensor["Points2D:positions"]).reshape(-1, 2),

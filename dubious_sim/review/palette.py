@@ -25,6 +25,8 @@ PLAN_COLORS: dict[str, RGB] = {"dubious": (20, 20, 20), "direct": (106, 61, 154)
                                "shortest": (130, 130, 130), "max-legible": (0, 139, 139),
                                "max-decoy": (205, 133, 63)}
 """Colour of each path label, RGB 0-255 (the direct planner's plan in purple)."""
+REPLANNED_COLOR: RGB = (214, 39, 140)
+"""Colour of the closed loop's current plan (magenta: apart from the direct plan's purple)."""
 MAIN_PLANS = ("dubious", "direct")
 """Path labels drawn bold, with their waypoints: a run's own plan (DUBIOUS or direct)."""
 OTHER_PLAN_COLOR: RGB = (90, 90, 160)

@@ -27,6 +27,7 @@ from dubious_sim.review.palette import (
     OBSTACLE_EDGE_COLOR,
     OTHER_PLAN_COLOR,
     PLAN_COLORS,
+    REPLANNED_COLOR,
     RGB,
     checked_array,
     faded,
@@ -288,8 +289,8 @@ class LiveViewer:
         def log() -> None:
             self.rec.send_columns("world/robot", times,
                                   rr.Points2D.columns(positions=executed), strict=True)
-            self.rec.send_columns("tracking/error", times,
-                                  rr.Scalars.columns(scalars=error), strict=True)
+            self.rec.send_columns("tracking/error", times,  # in mm, as the file
+                                  rr.Scalars.columns(scalars=1e3 * error), strict=True)
 
         self._guarded(log)
 
@@ -335,12 +336,10 @@ def _log_styles(rec: rr.RecordingStream) -> None:
     them in the file)."""
     rec.log("world/robot", rr.Points2D.from_fields(colors=[(255, 190, 0)], radii=[0.18],
                                                    draw_order=50.0), static=True, strict=True)
-    rec.log("tracking/error", rr.SeriesLines(colors=[(200, 60, 0)], names=["tracking error [m]"],
-                                             widths=[1.5]), static=True, strict=True)
-    rec.log(REPLANNED, rr.LineStrips2D.from_fields(colors=[(120, 40, 160)],
-                                                   radii=rr.Radius.ui_points(2.0),
-                                                   show_labels=False, draw_order=27.0),
+    rec.log("tracking/error", rr.SeriesLines(colors=[(200, 60, 0)],
+                                             names=["tracking error [mm]"], widths=[1.5]),
             static=True, strict=True)
+    _log_replanned_style(rec)
 
 
 def _no_display() -> bool:
@@ -548,19 +547,31 @@ def _log_moving_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer,
     entity = f"world/observers/{_part(obs.name)}"
     color, radius = observer_color(obs, hue), rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive))
     label = f"{obs.name} (M={obs.motive:+.2f})"
-    strips, lengths = [], []
+    xmin, ymin, xmax, ymax = sc.bounds
+    spacing = max(xmax - xmin, ymax - ymin) / HATCH_LINES
+    angle = HATCH_ANGLE_DEG if obs.positive else -HATCH_ANGLE_DEG
+    strips, lengths, hatches, hatch_lengths = [], [], [], []
     for t in times:
-        rings = _rings(visible_set(obs, sc, t=float(t)))
+        shape = visible_set(obs, sc, t=float(t))
+        rings = _rings(shape)
         strips += [np.vstack([r, r[:1]]) for r in rings]
         lengths.append(len(rings))
+        hatch = _hatch(shape, spacing, angle)  # an area, as a static region's (`_log_observer`)
+        hatches += hatch
+        hatch_lengths.append(len(hatch))
     column = [rr.TimeColumn(SIM_TIME, duration=times)]
     rec.log(entity, rr.LineStrips2D.from_fields(colors=[color], radii=radius, labels=[label],
                                                 show_labels=False, draw_order=10.0),
             static=True, strict=True)
     rec.send_columns(entity, column, rr.LineStrips2D.columns(strips=strips).partition(lengths),
                      strict=True)
+    rec.log(f"{entity}/area", rr.LineStrips2D.from_fields(
+        colors=[faded(color, HATCH_STRENGTH)], radii=rr.Radius.ui_points(1.0), draw_order=9.0),
+        static=True, strict=True)
+    rec.send_columns(f"{entity}/area", column,
+                     rr.LineStrips2D.columns(strips=hatches).partition(hatch_lengths),
+                     strict=True)
     position, heading = obs.sensor.poses(times)
-    xmin, ymin, xmax, ymax = sc.bounds
     length = min(obs.sensor.range, 0.1 * max(xmax - xmin, ymax - ymin))
     rec.log(f"{entity}/sensor",
             rr.Points2D.from_fields(colors=[color], radii=rr.Radius.ui_points(6.0),
@@ -701,14 +712,19 @@ REPLANNED = "world/plan/replanned"
 time on (docs/method.md section 10)."""
 
 
+def _log_replanned_style(rec: rr.RecordingStream) -> None:
+    """How the closed loop's current plan is drawn, in the file and in a live viewer."""
+    rec.log(REPLANNED, rr.LineStrips2D.from_fields(colors=[REPLANNED_COLOR],
+                                                   radii=rr.Radius.ui_points(2.0),
+                                                   show_labels=False, draw_order=27.0),
+            static=True, strict=True)
+
+
 def _log_replans(rec: rr.RecordingStream, replans: tuple[tuple[float, np.ndarray], ...]
                  ) -> None:
     """Each plan of the closed loop at the time it was made (latest-at: the plan in force)."""
     times = np.array([t for t, _ in replans], dtype=float)
-    rec.log(REPLANNED, rr.LineStrips2D.from_fields(colors=[(120, 40, 160)],
-                                                   radii=rr.Radius.ui_points(2.0),
-                                                   show_labels=False, draw_order=27.0),
-            static=True, strict=True)
+    _log_replanned_style(rec)
     rec.send_columns(REPLANNED, [rr.TimeColumn(SIM_TIME, duration=times)],
                      rr.LineStrips2D.columns(strips=[p for _, p in replans], labels=[
                          "initial plan" if k == 0 else f"replanned at t = {t:.2f} s"
