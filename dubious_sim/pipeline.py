@@ -26,7 +26,7 @@ from dubious_sim.experiments import generate as generation
 from dubious_sim.experiments import reproduction, sweep_file, sweep_folder, sweep_summary
 from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import direct, planner, stomp
-from dubious_sim.review.palette import FIGURE_FORMATS
+from dubious_sim.review.palette import EXECUTED, FIGURE_FORMATS
 from dubious_sim.world import distances, scenario_file
 from dubious_sim.world.scenario import STRATEGIES, Scenario, planner_problem
 
@@ -575,6 +575,8 @@ def plan(source: str | Path | Scenario, options: PlanOptions = PlanOptions(), *,
                       files=(out / "plan.json",), direct=result)
 
 
+FIGURE_STRIDE = 10
+"""A closed loop's figure draws the executed path at every this many simulation steps."""
 RUN_FILES = ("plan.json", "trajectory.csv", "tracking.json", "recording.rrd", "figure.png")
 """What `run` writes into its folder, in order, with the figure in the default format."""
 
@@ -680,8 +682,11 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                                             *((r.time, r.waypoints) for r in replans)))
         outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(review))
         names = run_files(options.figure_format)
+        drawn = paths if not replans else paths | {
+            # What the robot drove, its plan having changed at every replan (every 20 ms).
+            EXECUTED: log.executed[::FIGURE_STRIDE]}
         outputs.write_atomic(work / names[-1], figures.plan_figure(
-            used, paths, live_beliefs_by_name, log.time[steps], title=title(s),
+            used, drawn, live_beliefs_by_name, log.time[steps], title=title(s),
             file_format=options.figure_format))
         warnings: list[str] = []
         if live is not None:

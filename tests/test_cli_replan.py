@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from stderr_notes import without_notes
 
@@ -28,10 +29,25 @@ def edited(tmp_path: Path, scenario_id: str, replace: tuple[str, str]) -> Path:
     return path
 
 
-def test_run_replan_writes_a_closed_loop(capsys, tmp_path):
+def test_run_replan_writes_a_closed_loop(capsys, tmp_path, monkeypatch):
+    from dubious_sim.review import figures
+    from dubious_sim.review.palette import EXECUTED
+
+    drawn: dict = {}
+    plan_figure = figures.plan_figure
+
+    def spy(scenario, paths, *args, **kwargs):
+        drawn.update(paths)
+        return plan_figure(scenario, paths, *args, **kwargs)
+
+    monkeypatch.setattr(figures, "plan_figure", spy)
     out = tmp_path / "loop"
     status, stdout, err = run_cli(capsys, "run", "patrol-guard", "--replan", "1",
                                   "--iterations", "100", "--out", str(out), "--quiet")
+    # The figure draws what the robot drove beside the plan made at t = 0.
+    executed = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)[:, 7:9]
+    np.testing.assert_allclose(drawn[EXECUTED], executed[::10], atol=1e-9)
+    assert not np.array_equal(drawn["dubious"][-2], drawn[EXECUTED][-2])
     assert (status, without_notes(err)) == (0, "")
     tracking = json.loads((out / "tracking.json").read_text())
     assert tracking["replans"] == 13

@@ -71,7 +71,7 @@ def test_the_figure_fills_a_sensors_occluded_cone_and_marks_its_pose(watched: Sc
     ax = fig.add_subplot()
     handles = figures._draw_map(ax, watched)
     assert [h.get_label() for h in handles[:3]] == ["green (M=+1.00)", "guard (M=-1.00)",
-                                                    "patrol (M=+0.50)"]
+                                                    "patrol (M=+0.50, at t = 0)"]
     guard = handles[1]
     assert isinstance(guard, PathPatch)
     shape = visible_set(watched.observers[1], watched)

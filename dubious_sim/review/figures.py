@@ -69,6 +69,7 @@ _LINES: dict[str, dict[str, Any]] = {
     "shortest": {"lw": 1.3, "ls": "--", "zorder": 4},
     "max-legible": {"lw": 1.3, "ls": "--", "zorder": 4},
     "max-decoy": {"lw": 1.3, "ls": "-.", "zorder": 4},
+    palette.EXECUTED: {"lw": 1.8, "ls": "-", "zorder": 8},
 }
 PLAN_STYLES: dict[str, dict[str, Any]] = {
     label: {"color": hex_color(palette.PLAN_COLORS[label]), **line}
@@ -282,7 +283,8 @@ def _draw_observer(ax: Axes, scenario: Scenario, obs: Observer, color: str) -> A
     strength = abs(obs.motive)
     style = {"fc": to_rgba(color, 0.06 + 0.16 * strength),
              "ec": to_rgba(color, 0.45 + 0.55 * strength), "lw": 0.8 + 1.4 * strength,
-             "zorder": 2, "label": _literal(f"{_short(obs.name)} (M={obs.motive:+.2f})")}
+             "zorder": 2, "label": _literal(f"{_short(obs.name)} (M={obs.motive:+.2f}"
+                                            + (", at t = 0)" if obs.moving else ")"))}
     if obs.sensor is None:
         return ax.add_patch(Polygon(obs.region_array, closed=True, **style))
     patch = ax.add_patch(PathPatch(_shape_path(visible_set(obs, scenario)), **style))

@@ -27,6 +27,10 @@ PLAN_COLORS: dict[str, RGB] = {"dubious": (20, 20, 20), "direct": (106, 61, 154)
 """Colour of each path label, RGB 0-255 (the direct planner's plan in purple)."""
 REPLANNED_COLOR: RGB = (214, 39, 140)
 """Colour of the closed loop's current plan (magenta: apart from the direct plan's purple)."""
+EXECUTED = "executed (closed loop)"
+"""The label of the path the robot drove in a closed loop, drawn in the figure beside the plans
+(its plan at t = 0 changed at every replan)."""
+PLAN_COLORS[EXECUTED] = REPLANNED_COLOR
 MAIN_PLANS = ("dubious", "direct")
 """Path labels drawn bold, with their waypoints: a run's own plan (DUBIOUS or direct)."""
 OTHER_PLAN_COLOR: RGB = (90, 90, 160)
