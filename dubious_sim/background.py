@@ -40,6 +40,33 @@ def die_with_parent() -> None:
         os._exit(1)
 
 
+def _first_run_turn(scenario: Scenario, first_run: tuple[Any, bool]
+                    ) -> Callable[[], None] | None:
+    """A helper's turn on a first run (`existing_in_background`): the leader waits for the
+    scoring kernels and returns what to call after its first plan; another helper compiles
+    the scoring kernels, then waits for the leader's first plan (and returns None)."""
+    from dubious_sim.planning import planner
+
+    (scored, planned), leader = first_run
+    if leader:
+        # STOMP's kernels once the scoring ones are made: two compilers at a time on two
+        # cores, the caller's search being the other.
+        scored.wait(FIRST_PLAN_WAIT_S)
+        return planned.set
+    from dubious_sim.observers import scores
+
+    # The caller's search scores from its first generation: compiled here, meanwhile, numba's
+    # cache on disk hands the kernels to it. Then wait for the leader's first plan, whose
+    # kernels this helper then loads instead of compiling them again.
+    try:
+        scores.evaluate(scenario, planner.straight_line(
+            scenario.start, scenario.goal_position, scenario.planner.waypoints))
+    finally:
+        scored.set()
+    planned.wait(FIRST_PLAN_WAIT_S)
+    return None
+
+
 def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any,
             jobs: Sequence[str] = ("plan", "baselines"), part: tuple[int, int] = (0, 1),
             first_run: tuple[Any, bool] | None = None) -> None:
@@ -50,32 +77,14 @@ def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any,
     die_with_parent()
     from dubious_sim.planning import direct, planner
 
-    after_first: Callable[[], None] | None = None
-    if first_run is not None:
-        (scored, planned), leader = first_run
-        if leader:
-            # STOMP's kernels once the scoring ones are made: two compilers at a time on two
-            # cores, the caller's search being the other.
-            scored.wait(FIRST_PLAN_WAIT_S)
-            after_first = planned.set
-        else:
-            from dubious_sim.observers import scores
-
-            # The caller's search scores from its first generation: compiled here, meanwhile,
-            # numba's cache on disk hands the kernels to it. Then wait for the leader's first
-            # plan, whose kernels this helper then loads instead of compiling them again.
-            try:
-                scores.evaluate(scenario, planner.straight_line(
-                    scenario.start, scenario.goal_position, scenario.planner.waypoints))
-            finally:
-                scored.set()
-            planned.wait(FIRST_PLAN_WAIT_S)
-
     def report(log: stomp.IterLog) -> None:
         if log.iteration % every == 0 or log.iteration == scenario.planner.iterations:
             conn.send(("progress", log.iteration))
 
+    after_first: Callable[[], None] | None = None
     try:
+        if first_run is not None:
+            after_first = _first_run_turn(scenario, first_run)
         for job in jobs:
             if job == "plan":
                 conn.send(("ok", planner.plan(scenario, snapshots=snapshots,
@@ -91,8 +100,8 @@ def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any,
         except Exception:  # an exception that does not pickle: its text then
             conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
     finally:
-        if after_first is not None:
-            after_first()  # never leave the other helper waiting
+        if first_run is not None and first_run[1]:
+            first_run[0][1].set()  # the leader never leaves another helper waiting
         conn.close()
 
 
