@@ -608,15 +608,16 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
     every, advance = _stomp_progress(stage, iterations, progress)
     result: direct.DirectResult | None = None
     with folders.output_folder(out, force=options.force) as work:
-        _report(progress, "making the visibility masks and goal distances" if is_direct
-                else stage)
+        _report(progress, "starting the helper processes" if is_direct else stage)
         line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
-        # What the observers see of the straight line and how far it is from the goals, before
-        # the helpers fork: what the planners and the scoring all need is then made once, here,
-        # and the helpers inherit it: on a first run (a fresh numba cache) the visibility and
-        # distance kernels, around obstacles the distance fields.
-        visibility.masks(s, line, times=visibility.waypoint_times(s, len(line)))
-        distances.goal_sq_distances(s, line)
+        if not is_direct:
+            # What the observers see of the straight line and how far it is from the goals,
+            # before the helper forks: what the planner and the scoring both need is then made
+            # once, here, and the helper inherits it: on a first run (a fresh numba cache) the
+            # visibility and distance kernels, around obstacles the distance fields. (For a
+            # direct plan a helper makes them meanwhile: `existing_in_background`.)
+            visibility.masks(s, line, times=visibility.waypoint_times(s, len(line)))
+            distances.goal_sq_distances(s, line)
         helping = background.existing_in_background(s) if is_direct else \
             background.plans_in_background(s, snapshots=snapshots, progress=advance, every=every)
         with helping as helper:
