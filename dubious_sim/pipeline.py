@@ -58,9 +58,9 @@ STOMP_EVENTS = 50
 MAX_PLAN_WORK = 1e10
 """Hard cap on the planning a command may do (docs/formats.md section 6): iterations x
 (rollouts + 1) x waypoints x (observers + goals), summed over every plan it makes (each of
-auto's candidates; `run` adds the baselines). STOMP costs 10-30 ns per unit on this 2-core
-machine with today's cost kernel, so the cap is about 5 minutes; recalibrate it (with `bench
---scale`) when the kernel changes."""
+auto's candidates; `run` adds the baselines). STOMP costs 10 to 30 ns per unit on a 2-core
+machine (`bench --scale`: 2.8e9 units in 26.4 s, 9.4 ns), so the cap is at most about 5
+minutes of planning."""
 MAX_REVIEW_VALUES = 4_000_000
 """Live beliefs a run records and draws: observers x goals x belief samples (docs/formats.md
 section 6). At the simulation rate while that fits (every paper scenario, and most others),
