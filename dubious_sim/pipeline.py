@@ -486,8 +486,7 @@ def _engines_checked(s: Scenario, line: np.ndarray) -> tuple[Any, Any, Any]:
     cap (on the straight line `line`, the fastest path there is).
 
     Imported after the planner processes forked (no engine threads get forked), while they
-    plan on the other core; a Ctrl-C meanwhile stops the command right after. Python imports
-    a module once, so a second call only returns them.
+    plan on the other core; a Ctrl-C meanwhile stops the command right after.
     """
     with background.interrupts_deferred():
         from dubious_sim.execution import execute, timing, tracking
@@ -626,10 +625,12 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 # section 8); the baselines are among them. The engines are imported after
                 # the search, while the helpers finish: on a first run the search's kernels
                 # compile first, and nothing waits for the imports.
+                engines: list[tuple[Any, Any, Any]] = []
                 found, result, existing, progression = _direct_plan(
-                    s, helper, progress, meanwhile=lambda: _engines_checked(s, line))
+                    s, helper, progress,
+                    meanwhile=lambda: engines.append(_engines_checked(s, line)))
                 baselines = _baselines_of(s, existing)
-                execute, figures, recording = _engines_checked(s, line)
+                ((execute, figures, recording),) = engines
             else:
                 execute, figures, recording = _engines_checked(s, line)
                 # Scoring the straight line here, while the helper plans on the other core, is
