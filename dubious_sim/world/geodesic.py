@@ -25,7 +25,7 @@ import numpy as np
 from dubious_sim.world import clearance, shortest_paths
 from dubious_sim.world.free_space import FreeSpace, free_space
 from dubious_sim.world.scenario import Scenario
-from dubious_sim.world.shortest_paths import Graph, graph
+from dubious_sim.world.shortest_paths import Graph, graph, norm
 
 MAX_GRID_POINTS = 2**17
 """Grid points per goal (the grid spacing follows from E's area), about 1 MB of routes."""
@@ -222,12 +222,6 @@ def field_sq_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
 # Kernels
 
 
-@numba.njit(cache=True, inline="always")
-def _norm(dx, dy):  # pragma: no cover - compiled
-    # sqrt, not hypot: several times faster, and |coordinates| <= 1e9 cannot overflow.
-    return np.sqrt(dx * dx + dy * dy)
-
-
 @numba.njit(cache=True, error_model="numpy")
 def _step_out(px, py, vertices, counts, boxes, radius, tolerance,
               bounds):  # pragma: no cover - compiled
@@ -263,8 +257,8 @@ def _step_out(px, py, vertices, counts, boxes, radius, tolerance,
             sign = 1.0 if best > 0.0 else -1.0
             ux, uy = sign * (px - cx) / gap, sign * (py - cy) / gap
         else:  # on the boundary: along the edge's outward normal (rings are CCW)
-            norm = _norm(ex, ey)
-            ux, uy = ey / norm, -ex / norm
+            length = norm(ex, ey)
+            ux, uy = ey / length, -ex / length
         px = min(max(cx + radius * ux, bounds[0]), bounds[2])
         py = min(max(cy + radius * uy, bounds[1]), bounds[3])
     return px, py
@@ -286,7 +280,7 @@ def _projected(points, vertices, counts, boxes, radius, tolerance,
         if room < radius - tolerance:
             qx, qy = _step_out(px, py, vertices, counts, boxes, radius, tolerance, bounds)
             out[i, 0], out[i, 1] = qx, qy
-            moved[i] = _norm(qx - px, qy - py)
+            moved[i] = norm(qx - px, qy - py)
     return out, moved
 
 
@@ -310,9 +304,9 @@ def _best(points, nodes, node_distances, goals, required, vertices, counts,
         seen[:n_nodes] = 0
         for g in range(n_goals):
             seen[n_nodes] = 0  # the candidate "G itself" differs per goal
-            bound[n_nodes] = _norm(goals[g, 0] - px, goals[g, 1] - py)
+            bound[n_nodes] = norm(goals[g, 0] - px, goals[g, 1] - py)
             for v in range(n_nodes):
-                bound[v] = _norm(nodes[v, 0] - px, nodes[v, 1] - py) + node_distances[g, v]
+                bound[v] = norm(nodes[v, 0] - px, nodes[v, 1] - py) + node_distances[g, v]
             while True:
                 c, low = -1, np.inf
                 for w in range(n_nodes + 1):
@@ -346,8 +340,8 @@ def _route_length(route, g, qx, qy, nodes, node_distances, goals,
     if route < 0:
         return unreachable
     if route == nodes.shape[0]:
-        return _norm(goals[g, 0] - qx, goals[g, 1] - qy)
-    return _norm(nodes[route, 0] - qx, nodes[route, 1] - qy) + node_distances[g, route]
+        return norm(goals[g, 0] - qx, goals[g, 1] - qy)
+    return norm(nodes[route, 0] - qx, nodes[route, 1] - qy) + node_distances[g, route]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -372,7 +366,7 @@ def _query(points, origin, spacing, routes, cells, near, nodes, node_distances, 
                                                                     counts[k]))
             if room < radius - tolerance:  # inside: from the nearest point of F
                 fx, fy = _step_out(qx, qy, vertices, counts, boxes, radius, tolerance, bounds)
-                extra = _norm(fx - qx, fy - qy)
+                extra = norm(fx - qx, fy - qy)
                 qx, qy = fx, fy
                 u = min(max((qx - origin[0]) / spacing[0], 0.0), nx - 1.0)
                 v = min(max((qy - origin[1]) / spacing[1], 0.0), ny - 1.0)

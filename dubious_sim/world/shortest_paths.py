@@ -272,7 +272,8 @@ def _route(space: FreeSpace, g: Graph, start: np.ndarray, goal: np.ndarray
 
 
 @numba.njit(cache=True, inline="always")
-def _norm(dx, dy):  # pragma: no cover - compiled
+def norm(dx, dy):  # pragma: no cover - compiled
+    """|(dx, dy)| in compiled code (also the geodesic field's)."""
     # sqrt, not hypot: several times faster, and |coordinates| <= 1e9 cannot overflow.
     return np.sqrt(dx * dx + dy * dy)
 
@@ -303,7 +304,7 @@ def _visibility_lengths(nodes, required, vertices, counts, boxes):  # pragma: no
         for j in range(i + 1, n):
             if segment_is_clear(nodes[i, 0], nodes[i, 1], nodes[j, 0], nodes[j, 1], required,
                               vertices, counts, boxes):
-                length = _norm(nodes[j, 0] - nodes[i, 0], nodes[j, 1] - nodes[i, 1])
+                length = norm(nodes[j, 0] - nodes[i, 0], nodes[j, 1] - nodes[i, 1])
                 lengths[i, j] = length
                 lengths[j, i] = length
     return lengths
@@ -315,7 +316,7 @@ def visible_row(px, py, nodes, required, vertices, counts, boxes):  # pragma: no
     out = np.full(nodes.shape[0], np.inf)
     for j in range(nodes.shape[0]):
         if segment_is_clear(px, py, nodes[j, 0], nodes[j, 1], required, vertices, counts, boxes):
-            out[j] = _norm(nodes[j, 0] - px, nodes[j, 1] - py)
+            out[j] = norm(nodes[j, 0] - px, nodes[j, 1] - py)
     return out
 
 
