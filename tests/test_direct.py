@@ -12,6 +12,7 @@ import dataclasses
 import numpy as np
 import pytest
 from test_scores import transform
+from worlds import rotation
 
 from dubious_sim.execution import timing, tracking
 from dubious_sim.experiments import reproduction
@@ -112,11 +113,6 @@ def test_rule_2_the_same_seed_gives_the_same_path_and_another_seed_another(plann
     other = direct.optimise(dataclasses.replace(
         s, planner=dataclasses.replace(s.planner, seed=1)), existing=existing)
     assert not np.array_equal(other.path, found.path)
-
-
-def rotation(angle: float, mirror: bool) -> np.ndarray:
-    c, d = np.cos(angle), np.sin(angle)
-    return np.array([[c, -d], [d, c]]) @ (np.diag([-1.0, 1.0]) if mirror else np.eye(2))
 
 
 @pytest.mark.parametrize(("angle", "shift"), [(np.pi / 2, (0.0, 0.0)), (np.pi, (30.0, -20.0)),

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import shapely
 from shapely.ops import nearest_points
-from worlds import Reference, box, random_world, world
+from worlds import Reference, box, moved_bounds, random_world, rigid_motion, rotation, world
 
 from dubious_sim.world import distances, free_space, geodesic, scenario_file, shortest_paths
 
@@ -102,19 +102,12 @@ def test_reference_length_is_the_shortest_path():
 
 def moved_world(s, angle: float, shift, mirror: bool):
     """The whole world moved rigidly (and maybe mirrored): bounds, start, goals, obstacles."""
-    c, d = np.cos(angle), np.sin(angle)
-    rot = np.array([[c, -d], [d, c]]) @ (np.diag([-1.0, 1.0]) if mirror else np.eye(2))
-
-    def f(p):
-        return tuple(float(v) for v in rot @ np.asarray(p, dtype=float) + shift)
-
-    xmin, ymin, xmax, ymax = s.bounds
-    corners = np.array([f(p) for p in ((xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax))])
+    f = rigid_motion(angle, shift, mirror)
     return dataclasses.replace(
-        s, bounds=(*corners.min(axis=0), *corners.max(axis=0)), start=f(s.start),
+        s, bounds=moved_bounds(s.bounds, f), start=f(s.start),
         goals=tuple(dataclasses.replace(g, position=f(g.position)) for g in s.goals),
         obstacles=tuple(dataclasses.replace(o, polygon=tuple(f(p) for p in o.polygon))
-                        for o in s.obstacles)), rot
+                        for o in s.obstacles)), rotation(angle, mirror)
 
 
 @pytest.mark.parametrize(("angle", "shift", "mirror"), [

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from worlds import moved_bounds, rigid_motion, rotation
 
 from dubious_sim.execution import schedule
 from dubious_sim.observers import scores, visibility
@@ -136,19 +137,12 @@ def test_scores_lie_in_their_ranges(scenario_id, seed):
 def transform(s: Scenario, angle: float, shift: tuple[float, float], mirror: bool,
               order: list[int]) -> Scenario:
     """The whole scenario moved rigidly (and maybe mirrored), goals reordered."""
-    c, d = np.cos(angle), np.sin(angle)
-    rot = np.array([[c, -d], [d, c]]) @ (np.diag([-1.0, 1.0]) if mirror else np.eye(2))
-
-    def f(p):
-        return tuple(float(v) for v in rot @ np.asarray(p, dtype=float) + shift)
-
-    xmin, ymin, xmax, ymax = s.bounds
-    corners = np.array([f(p) for p in ((xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax))])
+    f = rigid_motion(angle, shift, mirror)
     goals = tuple(Goal(s.goals[i].name, f(s.goals[i].position), s.goals[i].prior) for i in order)
     observers = tuple(Observer(o.name, o.motive, tuple(f(p) for p in o.region))
                       for o in s.observers)
-    return dataclasses.replace(s, bounds=(*corners.min(axis=0), *corners.max(axis=0)),
-                               start=f(s.start), goals=goals, observers=observers)
+    return dataclasses.replace(s, bounds=moved_bounds(s.bounds, f), start=f(s.start),
+                               goals=goals, observers=observers)
 
 
 # Around obstacles goal distances are invariant only to the geodesic field's accuracy (and
@@ -168,9 +162,7 @@ def test_scores_are_invariant_under_rigid_motion_mirroring_and_goal_order(
     random.shuffle(order)
     moved = transform(s, angle, shift, mirror, order)
     paths = random_paths(s, seed)
-    c, d = np.cos(angle), np.sin(angle)
-    rot = np.array([[c, -d], [d, c]]) @ (np.diag([-1.0, 1.0]) if mirror else np.eye(2))
-    moved_paths = paths @ rot.T + shift
+    moved_paths = paths @ rotation(angle, mirror).T + shift
     a, b = scores.evaluate(s, paths), scores.evaluate(moved, moved_paths)
     np.testing.assert_array_equal(a.visible, b.visible)
     for field in ("legibility", "illeg_decoy", "illeg_ambiguous", "first_correct_step"):

@@ -125,3 +125,26 @@ class Reference:
         seen = self.sees(np.broadcast_to(p, self.nodes.shape), self.nodes)
         return float(np.min(np.hypot(*(self.nodes[seen] - p).T) + node_dist[seen],
                             initial=np.inf))
+
+
+def rotation(angle: float, mirror: bool) -> np.ndarray:
+    """The rotation by `angle` [rad], after a mirror image in x if `mirror`, (2, 2)."""
+    c, d = np.cos(angle), np.sin(angle)
+    return np.array([[c, -d], [d, c]]) @ (np.diag([-1.0, 1.0]) if mirror else np.eye(2))
+
+
+def rigid_motion(angle: float, shift, mirror: bool):
+    """A point's image under `rotation(angle, mirror)` then `shift`, as a tuple of floats."""
+    rot = rotation(angle, mirror)
+
+    def f(p) -> tuple[float, ...]:
+        return tuple(float(v) for v in rot @ np.asarray(p, dtype=float) + shift)
+
+    return f
+
+
+def moved_bounds(bounds, f) -> tuple[float, float, float, float]:
+    """The axis-aligned box around the images of the corners of `bounds` under `f`."""
+    xmin, ymin, xmax, ymax = bounds
+    corners = np.array([f(p) for p in ((xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax))])
+    return (*corners.min(axis=0), *corners.max(axis=0))
