@@ -431,13 +431,9 @@ def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer, hue: RGB
         shape = shapely.Polygon(obs.region_array)
     else:
         shape = visible_set(obs, sc)
-        rings = [np.asarray(ring.coords)[:-1] for part in getattr(shape, "geoms", [shape])
-                 if part.geom_type == "Polygon" and not part.is_empty
-                 for ring in (part.exterior, *part.interiors)]
+        rings = _rings(shape)
     color, radius = observer_color(obs, hue), rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive))
-    xmin, ymin, xmax, ymax = sc.bounds
-    hatch = _hatch(shape, max(xmax - xmin, ymax - ymin) / HATCH_LINES,
-                   HATCH_ANGLE_DEG if obs.positive else -HATCH_ANGLE_DEG)
+    hatch = _observer_hatch(shape, obs, sc)
     if hatch:  # under every outline (draw order 10)
         rec.log(f"{entity}/area", rr.LineStrips2D(hatch, colors=[faded(color, HATCH_STRENGTH)],
                                                   radii=rr.Radius.ui_points(1.0),
@@ -468,6 +464,14 @@ def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer, hue: RGB
                 [np.cos(heading), np.sin(heading)]), colors=[color],
                         radii=rr.Radius.ui_points(2.0), draw_order=45.0),
             static=True, strict=True)
+
+
+def _observer_hatch(shape: shapely.Geometry, obs: Observer, sc: Scenario) -> list[np.ndarray]:
+    """What an observer sees, `shape`, hatched: `HATCH_LINES` across the map's larger side,
+    rising for a positive observer and falling for a negative one."""
+    xmin, ymin, xmax, ymax = sc.bounds
+    return _hatch(shape, max(xmax - xmin, ymax - ymin) / HATCH_LINES,
+                  HATCH_ANGLE_DEG if obs.positive else -HATCH_ANGLE_DEG)
 
 
 def _hatch(shape: shapely.Geometry, spacing: float, angle_deg: float) -> list[np.ndarray]:
@@ -547,16 +551,13 @@ def _log_moving_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer,
     entity = f"world/observers/{_part(obs.name)}"
     color, radius = observer_color(obs, hue), rr.Radius.ui_points(1.0 + 2.5 * abs(obs.motive))
     label = f"{obs.name} (M={obs.motive:+.2f})"
-    xmin, ymin, xmax, ymax = sc.bounds
-    spacing = max(xmax - xmin, ymax - ymin) / HATCH_LINES
-    angle = HATCH_ANGLE_DEG if obs.positive else -HATCH_ANGLE_DEG
     strips, lengths, hatches, hatch_lengths = [], [], [], []
     for t in times:
         shape = visible_set(obs, sc, t=float(t))
         rings = _rings(shape)
         strips += [np.vstack([r, r[:1]]) for r in rings]
         lengths.append(len(rings))
-        hatch = _hatch(shape, spacing, angle)  # an area, as a static region's (`_log_observer`)
+        hatch = _observer_hatch(shape, obs, sc)  # an area, as a static region's
         hatches += hatch
         hatch_lengths.append(len(hatch))
     column = [rr.TimeColumn(SIM_TIME, duration=times)]
@@ -572,6 +573,7 @@ def _log_moving_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer,
                      rr.LineStrips2D.columns(strips=hatches).partition(hatch_lengths),
                      strict=True)
     position, heading = obs.sensor.poses(times)
+    xmin, ymin, xmax, ymax = sc.bounds
     length = min(obs.sensor.range, 0.1 * max(xmax - xmin, ymax - ymin))
     rec.log(f"{entity}/sensor",
             rr.Points2D.from_fields(colors=[color], radii=rr.Radius.ui_points(6.0),
