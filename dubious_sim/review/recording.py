@@ -455,8 +455,7 @@ def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer, hue: RGB
     if obs.sensor is None:
         return
     position, heading = obs.sensor.poses(np.zeros(1))
-    xmin, ymin, xmax, ymax = sc.bounds
-    length = min(obs.sensor.range, 0.1 * max(xmax - xmin, ymax - ymin))
+    length = _heading_length(obs, sc)
     rec.log(f"{entity}/sensor",
             rr.Points2D(position, colors=[color], radii=rr.Radius.ui_points(6.0),
                         labels=[obs.name], show_labels=not rings, draw_order=45.0),
@@ -464,6 +463,13 @@ def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer, hue: RGB
                 [np.cos(heading), np.sin(heading)]), colors=[color],
                         radii=rr.Radius.ui_points(2.0), draw_order=45.0),
             static=True, strict=True)
+
+
+def _heading_length(obs: Observer, sc: Scenario) -> float:
+    """How long a sensor's heading arrow is drawn: its range, at most a tenth of the map."""
+    assert obs.sensor is not None
+    xmin, ymin, xmax, ymax = sc.bounds
+    return min(obs.sensor.range, 0.1 * max(xmax - xmin, ymax - ymin))
 
 
 def _observer_hatch(shape: shapely.Geometry, obs: Observer, sc: Scenario) -> list[np.ndarray]:
@@ -573,8 +579,7 @@ def _log_moving_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer,
                      rr.LineStrips2D.columns(strips=hatches).partition(hatch_lengths),
                      strict=True)
     position, heading = obs.sensor.poses(times)
-    xmin, ymin, xmax, ymax = sc.bounds
-    length = min(obs.sensor.range, 0.1 * max(xmax - xmin, ymax - ymin))
+    length = _heading_length(obs, sc)
     rec.log(f"{entity}/sensor",
             rr.Points2D.from_fields(colors=[color], radii=rr.Radius.ui_points(6.0),
                                     labels=[obs.name], show_labels=True, draw_order=45.0),
