@@ -81,6 +81,13 @@ def goal_beliefs(visible: np.ndarray, sq_distances: np.ndarray, log_prior: np.nd
     return out.reshape(n_obs, *path_shape, n_steps, n_goals)
 
 
+def normalise(weights: np.ndarray, masks: np.ndarray) -> None:
+    """exp(l - max) of shape (O, P, N, n) -> beliefs in place: each row divided by its sum
+    over the goals (in goal order), zero before the first visible step of `masks`
+    (O, P, N); the normalisation of every observer model (docs/method.md section 15)."""
+    _normalise(weights, masks)
+
+
 def kernel_rows(array: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     """`array` as a writable C-contiguous array of `shape` for the kernels (a copy only when
     needed: a broadcast view is read-only, which numba would compile a second time for)."""

@@ -22,6 +22,8 @@ from dubious_sim.observers.belief import (
     remaining_steps,
     timed_remaining_steps,
 )
+from dubious_sim.observers.models import registry
+from dubious_sim.observers.models.model import BeliefInputs, ObserverModel
 from dubious_sim.observers.objectives import Objectives
 from dubious_sim.observers.visibility import masks, waypoint_times
 from dubious_sim.world.distances import goal_sq_distances, reference_length
@@ -153,7 +155,9 @@ def path_length(paths: np.ndarray) -> np.ndarray:
 
 
 def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None = None,
-             remaining: np.ndarray | None = None) -> Evaluation:
+             remaining: np.ndarray | None = None,
+             observer_model: ObserverModel | None = None,
+             headings: np.ndarray | None = None) -> Evaluation:
     """Beliefs, scores and objectives of paths in a scenario.
 
     Args:
@@ -163,6 +167,10 @@ def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None 
             are when they look (docs/method.md section 10); by default the schedule
             `visibility.waypoint_times` (used only when an observer moves).
         remaining: r_j per point, shape (N,) or (..., N); default max(N - 1 - j, 1).
+        observer_model: the model every observer infers with (docs/method.md section 15);
+            None: each observer's own (`Observer.model`).
+        headings: the robot's measured heading at each point, shape (..., N), [rad], for
+            models that read the direction of motion; None: from the points.
     """
     paths = np.asarray(paths, dtype=float)
     if times is None:
@@ -170,14 +178,55 @@ def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None 
     visible = masks(scenario, paths, times=times)  # (O, ..., N)
     if remaining is None:
         remaining = remaining_steps(paths.shape[-2])
-    belief = goal_beliefs(visible, goal_sq_distances(scenario, paths), scenario.log_prior,
-                          remaining=remaining)
+    return evaluate_masks(scenario, paths, visible, remaining=remaining,
+                          observer_model=observer_model, headings=headings)
+
+
+def evaluate_masks(scenario: Scenario, paths: np.ndarray, visible: np.ndarray, *,
+                   remaining: np.ndarray, observer_model: ObserverModel | None = None,
+                   headings: np.ndarray | None = None,
+                   sq_distances: np.ndarray | None = None) -> Evaluation:
+    """`evaluate` on masks already made (`visibility.masks`, shape (O, ..., N)): scoring one
+    batch under several observer models computes the masks and distances once."""
+    sq = goal_sq_distances(scenario, paths) if sq_distances is None else sq_distances
+    belief = model_beliefs(scenario, paths, visible, sq, remaining,
+                           observer_model=observer_model, headings=headings)
     scores = score(belief, visible, scenario.true_index, scenario.decoy_index)
     found = objectives_.objectives(scenario.motives, scores.legibility, scores.illeg_decoy,
                                    scores.illeg_ambiguous)
     return Evaluation(objective=found.J, objectives=found, scores=scores, beliefs=belief,
                       visible=visible, length=path_length(paths),
                       reference_length=reference_length(scenario))
+
+
+def model_beliefs(scenario: Scenario, paths: np.ndarray, visible: np.ndarray,
+                  sq_distances: np.ndarray, remaining: np.ndarray, *,
+                  observer_model: ObserverModel | None = None,
+                  headings: np.ndarray | None = None) -> np.ndarray:
+    """Each observer's beliefs under its model (or `observer_model` for all), shape
+    (O, ..., N, n) (docs/method.md sections 3, 15). The paper's observer everywhere is
+    `belief.goal_beliefs` itself, bit for bit."""
+    paper = observer_model is None and all(o.model == registry.DEFAULT and not o.model_params
+                                           for o in scenario.observers)
+    models = () if paper else (registry.observer_models(scenario) if observer_model is None
+                               else (observer_model,) * len(scenario.observers))
+    if all(registry.is_default(m) for m in models):
+        return goal_beliefs(visible, sq_distances, scenario.log_prior, remaining=remaining)
+    n_obs, path_shape, n_steps = visible.shape[0], visible.shape[1:-1], visible.shape[-1]
+    n_paths = int(np.prod(path_shape, dtype=np.int64))
+    n_goals = len(scenario.goals)
+
+    def rows(array: np.ndarray, tail: tuple[int, ...]) -> np.ndarray:
+        return kernel_rows(np.broadcast_to(np.asarray(array, dtype=float),
+                                           (*path_shape, *tail)), (n_paths, *tail))
+
+    inputs = BeliefInputs(
+        visible=kernel_rows(np.asarray(visible, dtype=bool), (n_obs, n_paths, n_steps)),
+        points=rows(paths, (n_steps, 2)), sq_distances=rows(sq_distances, (n_steps, n_goals)),
+        log_prior=np.asarray(scenario.log_prior, dtype=float),
+        remaining=rows(remaining, (n_steps,)), goals=scenario.goal_positions,
+        headings=None if headings is None else rows(headings, (n_steps,)))
+    return registry.beliefs(models, inputs).reshape(n_obs, *path_shape, n_steps, n_goals)
 
 
 def executed_evaluation(scenario: Scenario, times: np.ndarray, positions: np.ndarray, *,

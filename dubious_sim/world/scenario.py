@@ -23,6 +23,11 @@ NORMALIZATIONS = ("count", "motive")
 """planner.normalize: the DUBIOUS cost's divisor D(j) (paper eq. 11, or the authors' code)."""
 KNOWLEDGE = ("full", "current")
 """task.observer_knowledge: what the planner knows of moving observers' future poses."""
+ROBUST = ("worst", "mean")
+"""planner.robust: how the direct planner combines the objectives under several observer
+models (docs/method.md section 15)."""
+MAX_OBSERVER_MODELS = 8
+"""planner.observer_models: at most this many models (each multiplies the scoring work)."""
 
 # Hard caps (docs/formats.md section 6): beyond them a clear error instead of exhausting memory
 # or time. The planner holds K x N x (2 + observers) floats per iteration.
@@ -135,6 +140,11 @@ class Observer:
     """Visibility region, a simple polygon inside E, (V, 2), [m]; None for a sensor."""
     sensor: Sensor | None = None
     """Field-of-view sensor; None for a region observer."""
+    model: str = "dragan"
+    """The observer model it infers goals with (docs/method.md section 15): "dragan" (the
+    paper's), "cost_difference", "heading", "last_k" or a plug-in's name."""
+    model_params: tuple[tuple[str, float], ...] = ()
+    """The model's parameters as (name, value) pairs, sorted by name; the rest default."""
 
     def __post_init__(self) -> None:
         if (self.region is None) == (self.sensor is None):
@@ -183,7 +193,8 @@ _INTEGER_RULES = {"waypoints": (3, MAX_WAYPOINTS), "iterations": (1, MAX_ITERATI
 _NUMBER_RULES = {"temperature": (0, True), "noise_divisor": (0, True), "tolerance": (0, False),
                  "max_length_ratio": (1, True)}
 """Real planner fields: (bound, strict): value > bound when strict, else value >= bound."""
-_CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "method": METHODS}
+_CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "method": METHODS,
+                 "robust": ROBUST}
 """Planner fields that name a choice, and the valid names."""
 
 
@@ -223,6 +234,17 @@ def planner_problem(name: str, value: object) -> str | None:
     if name in _CHOICE_RULES:
         choices = _CHOICE_RULES[name]
         return None if value in choices else f"expected one of {', '.join(choices)}"
+    if name == "observer_models":
+        # The names themselves are checked against the model registry where the scenario
+        # enters (observers.models.registry.check_scenario).
+        if not isinstance(value, list | tuple) or \
+                not all(isinstance(v, str) and v for v in value):
+            return 'expected a list of model names, e.g. ["dragan", "cost_difference"]'
+        if len(value) > MAX_OBSERVER_MODELS:
+            return f"expected at most {MAX_OBSERVER_MODELS} models (hard cap)"
+        if len(set(value)) != len(value):
+            return "expected each model once"
+        return None
     raise KeyError(name)
 
 
@@ -256,8 +278,16 @@ class PlannerSettings:
     """"dubious" (the paper's per-waypoint cost) or "direct" (the strategy's objective)."""
     max_length_ratio: float = 1.6
     """Length budget of a plan: L / L_0 <= this (L_0 the shortest path's length), > 1."""
+    observer_models: tuple[str, ...] = ()
+    """Direct planner: the observer models ("NAME" or "NAME:k=v,...") it is robust to, every
+    observer taking each in turn; empty: each observer's own model only."""
+    robust: str = "worst"
+    """How the objectives under `observer_models` combine: "worst" (their minimum) or
+    "mean"."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.observer_models, list):  # hashable, as a frozen record must be
+            object.__setattr__(self, "observer_models", tuple(self.observer_models))
         for name in self.__dataclass_fields__:
             problem = planner_problem(name, getattr(self, name))
             if problem is not None:

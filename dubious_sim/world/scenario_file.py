@@ -370,7 +370,8 @@ class ScenarioParser:
         observers: list[Observer] = []
         for i, item in enumerate(raw):
             where = f"observers[{i}]"
-            o = self.table(item, where, ("name", "motive", "box", "region", "sensor"))
+            o = self.table(item, where, ("name", "motive", "box", "region", "sensor", "model",
+                                         "model_params"))
             name = self.name(o, f"{where}.name")
             for j, other in enumerate(observers):
                 if other.name == name:
@@ -384,13 +385,29 @@ class ScenarioParser:
                 raise ScenarioError(f"{self.label}: {where}: expected exactly one of box = "
                                     "[xmin, ymin, xmax, ymax], region = [[x, y], ...] or "
                                     "sensor = {position, heading_deg, fov_deg, range}")
+            model = self.string(o, "model", f"{where}.model", default="dragan")
+            params = self.model_params(o, where)
             if "sensor" in o:
                 sensor = self.sensor(o["sensor"], f"{where}.sensor", bounds, obstacles)
-                observers.append(Observer(name=name, motive=motive, sensor=sensor))
+                observers.append(Observer(name=name, motive=motive, sensor=sensor, model=model,
+                                          model_params=params))
             else:
                 region = self.region(o, where, bounds)
-                observers.append(Observer(name=name, motive=motive, region=region))
+                observers.append(Observer(name=name, motive=motive, region=region, model=model,
+                                          model_params=params))
         return tuple(observers)
+
+    def model_params(self, o: dict[str, Any], where: str) -> tuple[tuple[str, float], ...]:
+        """An observer's model_params: a table of numbers, as sorted (name, value) pairs (the
+        model registry checks the names and values, docs/formats.md section 1)."""
+        if "model_params" not in o:
+            return ()
+        raw = o["model_params"]
+        if not isinstance(raw, dict):
+            raise self.fail(f"{where}.model_params", raw, "expected a table of numbers, e.g. "
+                            "{beta = 2}")
+        return tuple(sorted((str(k), self.number(v, f"{where}.model_params.{_key(k)}"))
+                            for k, v in raw.items()))
 
     def box(self, o: dict[str, Any], where: str) -> Polygon:
         xmin, ymin, xmax, ymax = self.vector(o, "box", f"{where}.box", 4)
@@ -553,6 +570,11 @@ class ScenarioParser:
             where, value = f"planner.{key}", p[key]
             if isinstance(getattr(defaults, key), str):
                 value = self.string(p, key, where)
+            elif isinstance(getattr(defaults, key), tuple):
+                problem = planner_problem(key, value)
+                if problem is not None:
+                    raise self.fail(where, p[key], problem)
+                value = tuple(value)
             elif isinstance(getattr(defaults, key), float):
                 value = self.number(value, where)
             problem = planner_problem(key, value)
