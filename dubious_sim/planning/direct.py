@@ -38,7 +38,7 @@ import numpy as np
 from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import scores
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
-from dubious_sim.planning import curves, pacing, planner, stomp
+from dubious_sim.planning import curves, pacing, planner, robust, stomp
 from dubious_sim.world import free_space, homotopy, shortest_paths
 from dubious_sim.world.scenario import Scenario
 
@@ -483,9 +483,10 @@ class _Problem:
                          and scenario.duration is not None else None)
 
     def objective(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The strategy's objective and the length ratio of paths (K, N, 2)."""
-        e = scores.evaluate(self.scenario, paths)
-        return e.objectives.of_strategy(self.scenario.strategy), e.length_ratio
+        """The strategy's objective (robust over `[planner] observer_models` when given) and
+        the length ratio of paths (K, N, 2)."""
+        value, e = robust.planning_objective(self.scenario, paths)
+        return value, e.length_ratio
 
     def constraint(self, paths: np.ndarray, ratio: np.ndarray) -> np.ndarray:
         """Violation of the budget, of the room around obstacles and of the hook, (K,) >= 0."""

@@ -1,0 +1,83 @@
+"""Planning for several observer models at once (docs/method.md section 15): the strategy's
+objective under each model of `[planner] observer_models`, and their worst case or mean.
+
+Every observer takes each listed model in turn; the masks and goal distances of a batch are
+made once and shared by the models. Without `observer_models` the objective is the one each
+observer's own model gives (`scores.evaluate`), unchanged.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from dubious_sim.observers import scores
+from dubious_sim.observers.belief import remaining_steps
+from dubious_sim.observers.models import registry
+from dubious_sim.observers.models.model import ObserverModel
+from dubious_sim.observers.visibility import masks, waypoint_times
+from dubious_sim.world.distances import goal_sq_distances
+from dubious_sim.world.scenario import Scenario
+
+
+@functools.lru_cache(maxsize=16)
+def planning_models(specs: tuple[str, ...]) -> tuple[ObserverModel, ...]:
+    """The models of `[planner] observer_models` ("NAME" or "NAME:k=v,...").
+
+    Raises:
+        ModelError: a bad name or parameter (the scenario's boundary check reports it first).
+    """
+    return tuple(registry.parse(text) for text in specs)
+
+
+def objectives_under_models(scenario: Scenario, paths: np.ndarray,
+                            models: tuple[ObserverModel, ...], *, strategy: str | None = None
+                            ) -> tuple[np.ndarray, scores.Evaluation]:
+    """The strategy's objective of paths (..., N, 2) with every observer under each model.
+
+    Args:
+        scenario: the problem.
+        paths: shape (..., N, 2), [m].
+        models: the models, M of them.
+        strategy: whose objective (docs/method.md section 4); default the scenario's.
+
+    Returns:
+        The objectives, shape (M, ...), and the evaluation under the first model.
+    """
+    paths = np.asarray(paths, dtype=float)
+    strategy = scenario.strategy if strategy is None else strategy
+    times = waypoint_times(scenario, paths.shape[-2])
+    visible = masks(scenario, paths, times=times)
+    remaining = remaining_steps(paths.shape[-2])
+    sq = goal_sq_distances(scenario, paths)
+    found, first = [], None
+    for model in models:
+        e = scores.evaluate_masks(scenario, paths, visible, remaining=remaining,
+                                  observer_model=model, sq_distances=sq)
+        found.append(e.objectives.of_strategy(strategy))
+        first = e if first is None else first
+    assert first is not None
+    return np.stack(found), first
+
+
+def aggregate(values: np.ndarray, robust: str) -> np.ndarray:
+    """Per-model objectives (M, ...) combined: their minimum ("worst") or mean ("mean")."""
+    if robust == "worst":
+        return values.min(axis=0)
+    if robust == "mean":
+        return values.mean(axis=0)
+    raise ValueError(f"robust = {robust!r}: expected worst or mean")
+
+
+def planning_objective(scenario: Scenario, paths: np.ndarray
+                       ) -> tuple[np.ndarray, scores.Evaluation]:
+    """What the direct planner maximises for paths (..., N, 2): the strategy's objective, or
+    with `[planner] observer_models` its `robust` combination over those models; and an
+    evaluation of the paths (for the length ratio)."""
+    specs = scenario.planner.observer_models
+    if not specs:
+        e = scores.evaluate(scenario, paths)
+        return e.objectives.of_strategy(scenario.strategy), e
+    values, e = objectives_under_models(scenario, paths, planning_models(specs))
+    return aggregate(values, scenario.planner.robust), e
