@@ -92,7 +92,7 @@ def test_plan_writes_plan_json_and_evaluate_reads_it_back(capsys, tmp_path):
     assert len(record["waypoints"]) == 40
     assert {o["name"] for o in record["observers"]} == {"green", "red"}
     assert list(record["observers"][0]) == [
-        "name", "motive", "visible_steps", "legibility", "illegibility", "illeg_decoy",
+        "name", "motive", "model", "visible_steps", "legibility", "illegibility", "illeg_decoy",
         "illeg_ambiguous", "first_correct_step", "final_belief", "final_entropy",
         "truthful_fraction", "last_deceptive_step"]
     assert record["method"] == "dubious" and record["direct"] is None

@@ -138,7 +138,7 @@ def test_path_metrics_record_and_its_json():
     assert list(data["objectives"]) == ["J", "J_decoy", "J_ambiguous"]
     assert data["objective"] == data["objectives"]["J"] == float(e.objective[1])
     red = data["observers"][1]
-    assert list(red) == ["name", "motive", "visible_steps", "legibility", "illegibility",
+    assert list(red) == ["name", "motive", "model", "visible_steps", "legibility", "illegibility",
                          "illeg_decoy", "illeg_ambiguous", "first_correct_step",
                          "final_belief", "final_entropy", "truthful_fraction",
                          "last_deceptive_step"]

@@ -26,6 +26,8 @@ class ObserverMetrics:
     """The observer's name."""
     motive: float
     """M_o in [-1, 1]."""
+    model: str
+    """The observer model it was scored under, "NAME:k=v,..." (docs/method.md section 15)."""
     visible_steps: int
     """T_o, the number of waypoints it saw."""
     legibility: float
@@ -57,6 +59,7 @@ class ObserverMetrics:
         return {
             "name": self.name,
             "motive": self.motive,
+            "model": self.model,
             "visible_steps": self.visible_steps,
             "legibility": self.legibility,
             "illegibility": self.illegibility,
@@ -123,7 +126,8 @@ def path_metrics(scenario: Scenario, evaluation: Evaluation,
             name: float(p) for name, p in zip(scenario.goal_names,
                                               evaluation.beliefs[(*at, last)], strict=True)}
         observers.append(ObserverMetrics(
-            name=obs.name, motive=obs.motive, visible_steps=int(s.visible_steps[at]),
+            name=obs.name, motive=obs.motive, model=evaluation.models[o],
+            visible_steps=int(s.visible_steps[at]),
             legibility=float(s.legibility[at]), illegibility=float(s.illegibility[at]),
             illeg_decoy=None if s.illeg_decoy is None else float(s.illeg_decoy[at]),
             illeg_ambiguous=float(s.illeg_ambiguous[at]),

@@ -136,6 +136,9 @@ class Evaluation:
     """Polyline length L per path, shape (...), [m]."""
     reference_length: float
     """L_0, the length of the shortest path S -> G_R, [m] (docs/method.md section 4)."""
+    models: tuple[str, ...] = ()
+    """The observer model each observer was scored under, "NAME:k=v,..." (docs/method.md
+    section 15), in observer order."""
 
     @property
     def length_ratio(self) -> np.ndarray:
@@ -191,12 +194,24 @@ def evaluate_masks(scenario: Scenario, paths: np.ndarray, visible: np.ndarray, *
     sq = goal_sq_distances(scenario, paths) if sq_distances is None else sq_distances
     belief = model_beliefs(scenario, paths, visible, sq, remaining,
                            observer_model=observer_model, headings=headings)
+    used = _models_of(scenario, observer_model)
     scores = score(belief, visible, scenario.true_index, scenario.decoy_index)
     found = objectives_.objectives(scenario.motives, scores.legibility, scores.illeg_decoy,
                                    scores.illeg_ambiguous)
     return Evaluation(objective=found.J, objectives=found, scores=scores, beliefs=belief,
                       visible=visible, length=path_length(paths),
-                      reference_length=reference_length(scenario))
+                      reference_length=reference_length(scenario),
+                      models=tuple(registry.spec(m) for m in used))
+
+
+def _models_of(scenario: Scenario, observer_model: ObserverModel | None
+               ) -> tuple[ObserverModel, ...]:
+    """Each observer's model: `observer_model` for all, else its own."""
+    if observer_model is not None:
+        return (observer_model,) * len(scenario.observers)
+    if all(o.model == registry.DEFAULT and not o.model_params for o in scenario.observers):
+        return (registry.PAPER,) * len(scenario.observers)
+    return registry.observer_models(scenario)
 
 
 def model_beliefs(scenario: Scenario, paths: np.ndarray, visible: np.ndarray,
@@ -206,10 +221,7 @@ def model_beliefs(scenario: Scenario, paths: np.ndarray, visible: np.ndarray,
     """Each observer's beliefs under its model (or `observer_model` for all), shape
     (O, ..., N, n) (docs/method.md sections 3, 15). The paper's observer everywhere is
     `belief.goal_beliefs` itself, bit for bit."""
-    paper = observer_model is None and all(o.model == registry.DEFAULT and not o.model_params
-                                           for o in scenario.observers)
-    models = () if paper else (registry.observer_models(scenario) if observer_model is None
-                               else (observer_model,) * len(scenario.observers))
+    models = _models_of(scenario, observer_model)
     if all(registry.is_default(m) for m in models):
         return goal_beliefs(visible, sq_distances, scenario.log_prior, remaining=remaining)
     n_obs, path_shape, n_steps = visible.shape[0], visible.shape[1:-1], visible.shape[-1]

@@ -8,7 +8,6 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Mapping
-from dataclasses import fields
 from importlib import metadata
 
 import numpy as np
@@ -27,6 +26,8 @@ BUILT_IN: dict[str, type] = {m.name: m for m in (Dragan, CostDifference, Heading
 """The models every installation has."""
 DEFAULT = "dragan"
 """The model of an observer that names none: the paper's."""
+PAPER = Dragan()
+"""The paper's observer (dragan, beta = 1)."""
 
 
 class ModelError(ValueError):
@@ -131,9 +132,11 @@ def parse(text: str) -> ObserverModel:
     return make(name, params)
 
 
+@functools.lru_cache(maxsize=256)
 def spec(model: ObserverModel) -> str:
-    """The "NAME:k=v,..." form of a model, its parameters in field order."""
-    values = [f"{f.name}={getattr(model, f.name):g}" for f in fields(model)]  # type: ignore[arg-type]
+    """The "NAME:k=v,..." form of a model, its parameters in the order it lists them."""
+    values = [f"{key}={getattr(model, key):g}" for key in model.parameters
+              if isinstance(getattr(model, key, None), int | float)]
     return model.name + (":" + ",".join(values) if values else "")
 
 
