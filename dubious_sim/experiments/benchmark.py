@@ -9,6 +9,7 @@ over the paper scenarios.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import resource
 import statistics
 import time
@@ -20,6 +21,7 @@ from dubious_sim import background
 from dubious_sim.execution import execute
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores, visibility
+from dubious_sim.observers.models import registry
 from dubious_sim.planning import cost, direct, planner
 from dubious_sim.world import distances, scenario_file
 from dubious_sim.world.scenario import Goal, Observer, Scenario
@@ -151,11 +153,16 @@ def _dubious(s: Scenario, repeats: int) -> dict:
     four = scoring_scenario(s)
     paths = line + rng.normal(0, 0.3, (100, settings.waypoints, 2))
     scoring = _times(lambda: scores.evaluate(four, paths), 200)
+    # Each observer model's kernel in the same scoring (docs/method.md section 15).
+    by_model = {name: _summary(_times(functools.partial(
+        scores.evaluate, four, paths, observer_model=registry.make(name)), 100))
+        for name in registry.BUILT_IN}
     plan_summary = _summary(plan_times)
     return {"plan": plan_summary,
             "iterations_per_s": settings.iterations / plan_summary["median_s"],
             "cost_kernel": _summary(kernel),
             "scoring_100_paths_4_observers": _summary(scoring),
+            "scoring_by_model": by_model,
             "replan": replan_times(s, repeats=max(repeats, 5)),
             "plan_traced_peak_mb": traced_peak / 2**20}
 
@@ -193,6 +200,9 @@ def format_report(r: dict) -> str:
             f"  cost kernel       median {k['median_s'] * 1e6:.0f} us per call on K+1 rollouts",
             f"  scoring           median {sc['median_s'] * 1e3:.2f} ms for 100 paths x "
             f"{r['waypoints']} waypoints x 4 observers",
+            "  scoring by model  " + ", ".join(
+                f"{name} {v['median_s'] * 1e3:.2f} ms" for name, v in
+                r.get("scoring_by_model", {}).items()),
             f"  warm replan       median {r['replan']['all']['median_s'] * 1e3:.1f} ms for "
             f"{r['replan']['iterations']} iterations over replans at waypoints "
             f"{', '.join(str(m) for m in r['replan']['fixed'])} "
