@@ -123,8 +123,10 @@ def test_shipped_text_is_a_template(tmp_path):
         pipeline.shipped_text("nope")
 
 
-def test_pipeline_prints_nothing_and_knows_no_argparse():
-    tree = ast.parse(Path(pipeline.__file__).read_text())
+@pytest.mark.parametrize("path", [Path(pipeline.__file__), *sorted(
+    (Path(pipeline.__file__).parent / "commands").glob("*.py"))], ids=lambda p: p.name)
+def test_pipeline_prints_nothing_and_knows_no_argparse(path):
+    tree = ast.parse(path.read_text())
     names = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}
     imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import | ast.ImportFrom)
                 for a in n.names} | {n.module for n in ast.walk(tree)

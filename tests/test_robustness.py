@@ -410,8 +410,9 @@ def test_live_beliefs_beyond_the_review_cap_are_thinned(run_cli, workdir, monkey
     from test_recording import read_recording
 
     from dubious_sim import pipeline
+    from dubious_sim.commands import common
 
-    monkeypatch.setattr(pipeline, "MAX_REVIEW_VALUES", 6000)
+    monkeypatch.setattr(common, "MAX_REVIEW_VALUES", 6000)  # where review_steps reads it
     status, _, err = run_cli("run", "fig4-decoy", "--iterations", "20", "--out", "r", "--quiet")
     assert (status, without_notes(err)) == (0, "")
     content = read_recording(workdir / "r" / "recording.rrd")

@@ -1,0 +1,122 @@
+"""`reproduce`: the paper's experiments and this tool's own, their tables and figures."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from dubious_sim import background, folders, outputs
+from dubious_sim.experiments import reproduction
+
+if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
+    pass
+
+from dubious_sim.commands.common import ProgressCallback, report, title
+from dubious_sim.commands.options import ReproduceOptions
+
+
+@dataclass(frozen=True)
+class ReproduceResult:
+    """What `reproduce` made."""
+
+    experiments: list[reproduction.Experiment]
+    """Every paper scenario with its plans and scores."""
+    claims: list[reproduction.Claim]
+    """The paper's claims and whether they hold here."""
+    world: list[reproduction.Experiment]
+    """Every world scenario (obstacles, sensors) with its plans and scores."""
+    world_claims: list[reproduction.Claim]
+    """The world scenarios' claims and whether they hold."""
+    methods: list[reproduction.Methods]
+    """Every paper scenario planned by both planners, planned and executed."""
+    method_claims: list[reproduction.Claim]
+    """The direct planner's claims on the paper scenarios."""
+    world_methods: list[reproduction.Methods]
+    """Every world scenario planned by both planners."""
+    world_method_claims: list[reproduction.Claim]
+    """The direct planner's claims on the world scenarios."""
+    moving: list[reproduction.LoopExperiment]
+    """Every moving scenario run open and closed loop (docs/method.md section 10)."""
+    moving_claims: list[reproduction.Claim]
+    """The closed loop's claims and whether they hold."""
+    out: Path
+    """The output folder, as given."""
+    files: tuple[Path, ...]
+    """The files written, inside `out`."""
+
+
+def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
+              progress: ProgressCallback | None = None) -> ReproduceResult:
+    """The paper's experiments (docs/method.md section 13): table.md, table.json, figures."""
+    with background.interrupts_deferred():  # matplotlib only where figures are drawn
+        from dubious_sim.review import figures
+
+    out = Path(options.out)
+    written: list[Path] = []
+    with folders.output_folder(out, force=options.force) as work:
+        def write(name: str, content: str | bytes) -> None:
+            outputs.write_atomic(work / name, content)
+            written.append(out / name)
+
+        total = (2 * (len(reproduction.SCENARIOS) + len(reproduction.WORLD_SCENARIOS))
+                 + len(reproduction.MOVING_SCENARIOS))
+        done = iter(range(total))
+
+        def planning(name: str) -> None:
+            report(progress, f"planning {name}", next(done), total)
+
+        def both(name: str) -> None:
+            report(progress, f"planning {name} with the direct planner, executing both plans",
+                    next(done), total)
+
+        experiments = reproduction.run(progress=planning)
+        found = reproduction.claims(experiments)
+        world = reproduction.run_world(progress=planning)
+        world_found = reproduction.world_claims(world)
+        methods = reproduction.run_methods(experiments, progress=both)
+        method_found = reproduction.method_claims(methods, paper=True)
+        world_methods = reproduction.run_methods(world, progress=both)
+        world_method_found = reproduction.method_claims(world_methods, paper=False)
+        moving = reproduction.run_moving(progress=planning)
+        moving_found = reproduction.moving_claims(moving)
+        write("table.md", "\n".join([
+            reproduction.table_markdown(experiments, found),
+            reproduction.world_table_markdown(world, world_found),
+            reproduction.methods_markdown(methods, method_found, title="Paper scenarios"),
+            reproduction.methods_markdown(world_methods, world_method_found,
+                                          title="World scenarios"),
+            reproduction.moving_table_markdown(moving, moving_found)]))
+        table = reproduction.table_json(experiments, found)
+        table["world"] = reproduction.world_table_json(world, world_found)
+        table["methods"] = reproduction.methods_json(methods, method_found)
+        table["world_methods"] = reproduction.methods_json(world_methods, world_method_found)
+        table["moving"] = reproduction.moving_table_json(moving, moving_found)
+        write("table.json", outputs.dumps(table))
+        report(progress, "drawing figures")
+        directs = {m.scenario.name: m.results["direct"].waypoints
+                   for m in [*methods, *world_methods]}
+        for e in [*experiments, *world]:
+            dubious = e.evaluations["dubious"]
+            beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(e.scenario.observers)}
+            steps = np.arange(e.scenario.planner.waypoints, dtype=float)
+            paths = {k: p.waypoints for k, p in e.plans.items()} | {
+                "direct": directs[e.scenario.name]}
+            write(f"{e.scenario.name}.{options.figure_format}", figures.plan_figure(
+                e.scenario, paths, beliefs, steps, title=title(e.scenario),
+                time_label="waypoint step", file_format=options.figure_format))
+        snap_id, _ = reproduction.OVER_OPTIMISATION
+        snap = next(e for e in experiments if e.scenario.name == snap_id)
+        result = snap.plans["dubious"].result
+        assert result is not None
+        write(f"over-optimisation.{options.figure_format}", figures.snapshot_figure(
+            snap.scenario, result.snapshots, title=f"STOMP over-optimisation ({snap_id})",
+            file_format=options.figure_format))
+    return ReproduceResult(experiments=experiments, claims=found, world=world,
+                           world_claims=world_found, methods=methods,
+                           method_claims=method_found, world_methods=world_methods,
+                           world_method_claims=world_method_found, moving=moving,
+                           moving_claims=moving_found, out=out,
+                           files=tuple(written))

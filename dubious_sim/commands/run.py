@@ -1,0 +1,237 @@
+"""`run`: plan, time, simulate, record: the main job, open or closed loop."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from dubious_sim import background, folders, outputs
+from dubious_sim.observers import scores, visibility
+from dubious_sim.planning import direct, planner
+from dubious_sim.review.palette import EXECUTED
+from dubious_sim.world import distances
+from dubious_sim.world.scenario import Scenario
+
+if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
+    from dubious_sim.execution import closed_loop as closed_loop_types
+    from dubious_sim.execution.timing import TimedTrajectory
+    from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
+
+from dubious_sim.commands.common import (
+    SNAPSHOT_COUNT,
+    ProgressCallback,
+    check_work,
+    default_out,
+    label,
+    load,
+    report,
+    review_steps,
+    stomp_progress,
+    title,
+)
+from dubious_sim.commands.options import LIVE_SPAWN, RunOptions
+from dubious_sim.commands.plan import baselines_of, comparison, direct_plan
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What `run` made: the plan, its execution and the files."""
+
+    scenario: Scenario
+    """The scenario as planned: options applied, the decoy goal the plan used."""
+    plan: planner.Plan
+    """The plan: DUBIOUS or the direct planner's."""
+    baselines: dict[str, planner.Plan]
+    """The baselines, by label ("straight", "max-legible", "max-decoy"); for a direct plan
+    also "dubious", the DUBIOUS plan of the same strategy."""
+    record: outputs.PlanRecord
+    """What plan.json holds."""
+    trajectory: TimedTrajectory
+    """The plan timed by ruckig."""
+    log: TrackingLog
+    """What the simulated robot did, at the simulation rate."""
+    tracking: TrackingSummary
+    """What tracking.json holds."""
+    out: Path
+    """The output folder, as given (or the default)."""
+    files: tuple[Path, ...]
+    """The files written, inside `out`."""
+    direct: direct.DirectResult | None = None
+    """The direct planner's result; None for DUBIOUS."""
+    replans: tuple[closed_loop_types.Replan, ...] = ()
+    """The closed loop's replans, in order (docs/method.md section 10); empty in an open loop."""
+    warnings: tuple[str, ...] = ()
+    """One line each, e.g. a live viewer that could not be reached (the files are whole)."""
+
+
+def engines_checked(s: Scenario, line: np.ndarray) -> tuple[Any, Any, Any]:
+    """The engine modules `run` needs (execute, figures, recording), imported, and
+    the checks that need them passed: Rerun not disabled, no plan slower than the simulation
+    cap (on the straight line `line`, the fastest path there is).
+
+    Imported after the planner processes forked (no engine threads get forked), while they
+    plan on the other core; a Ctrl-C meanwhile stops the command right after.
+    """
+    with background.interrupts_deferred():
+        from dubious_sim.execution import execute, timing, tracking
+        from dubious_sim.review import figures, recording
+
+    recording.check_enabled()  # before any file is written
+    limit, fastest = timing.binding_limit(line, s.robot)  # no plan is faster
+    tracking.check_duration(fastest, at_least=True, limit=limit)
+    return execute, figures, recording
+
+
+
+FIGURE_STRIDE = 10
+"""A closed loop's figure draws the executed path at every this many simulation steps."""
+RUN_FILES = ("plan.json", "trajectory.csv", "tracking.json", "recording.rrd", "figure.png")
+"""What `run` writes into its folder, in order, with the figure in the default format."""
+
+
+def run_files(figure_format: str = "png") -> tuple[str, ...]:
+    """What `run` writes into its folder, in order, with the figure in `figure_format`."""
+    return (*RUN_FILES[:-1], f"figure.{figure_format}")
+
+
+def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
+        progress: ProgressCallback | None = None) -> RunResult:
+    """Plan, time, simulate, record: the main job (docs/method.md sections 6-12); with a
+    replan period (`RunOptions.replan` or task.replan_period), in a closed loop (section 10)."""
+    s = load(source, options)
+    check_work(s, label(source), baselines=True)
+    period = options.replan if options.replan is not None else s.replan_period
+    if period is not None:
+        from dubious_sim.execution import schedule  # ruckig only
+
+        schedule.check_replan_period(s, period, field="--replan" if options.replan is not None
+                                     else f"{label(source)}: task.replan_period")
+    out = default_out(s, options.out)
+    iterations = s.planner.iterations
+    snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
+                        for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
+                       & set(range(iterations + 1)))
+    is_direct = s.planner.method == "direct"
+    stage = f"STOMP on {s.name} (a helper process; the baselines follow)"
+    every, advance = stomp_progress(stage, iterations, progress)
+    result: direct.DirectResult | None = None
+    with folders.output_folder(out, force=options.force) as work:
+        report(progress, "starting the helper processes" if is_direct else stage)
+        line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
+        if not is_direct:
+            # What the observers see of the straight line and how far it is from the goals,
+            # before the helper forks: what the planner and the scoring both need is then made
+            # once, here, and the helper inherits it: on a first run (a fresh numba cache) the
+            # visibility and distance kernels, around obstacles the distance fields. (For a
+            # direct plan a helper makes them meanwhile: `existing_in_background`.)
+            visibility.masks(s, line, times=visibility.waypoint_times(s, len(line)))
+            distances.goal_sq_distances(s, line)
+        helping = background.existing_in_background(s) if is_direct else \
+            background.plans_in_background(s, snapshots=snapshots, progress=advance, every=every)
+        with helping as helper:
+            if isinstance(helper, background.Existing):
+                # The search here, the paths it must beat in the helpers (docs/method.md
+                # section 8); the baselines are among them. The engines are imported after
+                # the search, while the helpers finish: on a first run the search's kernels
+                # compile first, and nothing waits for the imports.
+                engines: list[tuple[Any, Any, Any]] = []
+                found, result, existing, progression = direct_plan(
+                    s, helper, progress,
+                    meanwhile=lambda: engines.append(engines_checked(s, line)))
+                baselines = baselines_of(s, existing)
+                ((execute, figures, recording),) = engines
+            else:
+                execute, figures, recording = engines_checked(s, line)
+                # Scoring the straight line here, while the helper plans on the other core, is
+                # how a first run compiles the scoring kernels beside the planner's, not after
+                # them; later runs load both from the cache.
+                scores.evaluate(s, line)
+                found = helper.plan()
+                assert found.result is not None
+                progression = found.result.snapshots
+            used = planner.as_planned(s, found)
+            live = None if options.live is None else recording.LiveViewer(
+                used, url=None if options.live == LIVE_SPAWN else options.live)
+            if live is not None:
+                live.started({found.label: found.waypoints})
+
+            replans: tuple = ()
+            if period is None:
+                report(progress, "timing with ruckig and simulating in MuJoCo")
+                done = execute.execute(used, found.waypoints)
+                trajectory, log, summary = done.trajectory, done.log, done.summary
+            else:
+                loop = closed_loop_run(used, found, period, live, progress)
+                trajectory, log, summary = loop.trajectory, loop.log, loop.summary
+                replans = loop.replans
+            # At most MAX_REVIEW_VALUES observer x goal x step values: bounded memory.
+            steps = review_steps(len(log.time), len(s.observers), len(s.goals))
+            live_beliefs = scores.live_evaluation(
+                s, log.executed[steps], log.time[steps], duration=trajectory.duration,
+                n_waypoints=s.planner.waypoints).beliefs
+            live_beliefs_by_name = {o.name: live_beliefs[k] for k, o in enumerate(s.observers)}
+            if isinstance(helper, background.Background):
+                report(progress, "waiting for the baselines")
+                baselines = helper.baselines()
+        report(progress, "writing results")
+        evaluation = scores.evaluate(used, found.waypoints)
+        record = outputs.plan_record(used, found, evaluation, direct=result,
+                                     comparison=comparison(used, found, evaluation, baselines))
+        outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
+        outputs.write_atomic(work / "trajectory.csv", outputs.trajectory_csv(log))
+        outputs.write_atomic(work / "tracking.json", outputs.tracking_json(summary))
+        report(progress, "recording")
+        paths = {found.label: found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
+        review = recording.Review(
+            scenario=used, paths=paths, snapshots=progression, sim_time=log.time,
+            reference=log.reference, executed=log.executed, beliefs=live_beliefs_by_name,
+            tracking_error=log.error,
+            belief_time=None if len(steps) == len(log.time) else log.time[steps],
+            stomp_costs=None if result is not None or found.result is None
+            else found.result.costs,
+            replans=() if not replans else ((0.0, found.waypoints),
+                                            *((r.time, r.waypoints) for r in replans)))
+        outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(review))
+        names = run_files(options.figure_format)
+        drawn = paths if not replans else paths | {
+            # What the robot drove, its plan having changed at every replan (every 20 ms).
+            EXECUTED: log.executed[::FIGURE_STRIDE]}
+        outputs.write_atomic(work / names[-1], figures.plan_figure(
+            used, drawn, live_beliefs_by_name, log.time[steps], title=title(s),
+            file_format=options.figure_format))
+        warnings: list[str] = []
+        if live is not None:
+            report(progress, "streaming to the viewer")
+            live.finished(review)
+            live.close()
+            warnings += live.problems
+    return RunResult(scenario=used, plan=found, baselines=baselines, record=record,
+                     trajectory=trajectory, log=log, tracking=summary, out=out,
+                     files=tuple(out / name for name in names), direct=result,
+                     replans=replans, warnings=tuple(warnings))
+
+
+def closed_loop_run(s: Scenario, found: planner.Plan, period: float, live, progress
+                 ) -> closed_loop_types.ClosedLoop:
+    """`closed_loop.run`, reporting each replan and streaming each chunk to `live`."""
+    from dubious_sim.execution import closed_loop, schedule
+
+    total = len(closed_loop.replan_steps(period, schedule.step(s), s.planner.waypoints))
+    stage = f"closed loop on {s.name}: replanning every {period:g} s"
+    report(progress, stage, 0, total)
+    done = 0
+
+    def event(e: closed_loop_types.LoopEvent) -> None:
+        nonlocal done
+        if live is not None:
+            live.chunk(e.chunk.time, e.chunk.reference, e.chunk.executed)
+            if e.replan is not None:
+                live.replanned(e.replan.time, e.replan.waypoints)
+        if e.replan is not None:
+            done += 1
+            report(progress, stage, min(done, total), total)
+
+    return closed_loop.run(s, found, period=period, callback=event)
