@@ -100,6 +100,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help=scenario_help)
     p.add_argument("--waypoints", required=True, type=Path,
                    help="a JSON list of [x, y] or a plan.json")
+    p.add_argument("--observer-model", default=None, metavar="NAME[:k=v,...]",
+                   help="score with every observer under this model, e.g. "
+                   "cost_difference:beta=2 (dragan, cost_difference, heading, last_k; "
+                   "docs/method.md section 15); default each observer's own")
 
     seed = _count(0, 2**63 - 1, "seed")
     iterations = _count(1, MAX_ITERATIONS, "number of iterations")
@@ -342,7 +346,8 @@ def _evaluate(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
 
-    result = pipeline.evaluate(args.scenario, args.waypoints)
+    result = pipeline.evaluate(args.scenario, args.waypoints,
+                               observer_model=args.observer_model)
     for warning in result.warnings:
         print(one_line(warning), file=sys.stderr)
     sys.stdout.write(pipeline.outputs.dumps(result.report))

@@ -194,17 +194,17 @@ def test_a_scenario_observer_uses_its_model():
 
 
 def test_bad_names_and_parameters_list_the_valid_ones():
-    with pytest.raises(registry.ModelError, match="expected one of dragan, cost_difference, "
+    with pytest.raises(registry.ModelError, match=r"expected one of dragan, cost_difference, "
                                                   "heading, last_k"):
         registry.parse("bayes")
     with pytest.raises(registry.ModelError, match=r"model_params.gamma = 1: not a parameter "
                                                   r"of heading \(valid parameters: beta\)"):
         registry.parse("heading:gamma=1")
-    with pytest.raises(registry.ModelError, match="model_params.k = 0: expected an integer"):
+    with pytest.raises(registry.ModelError, match=r"model_params.k = 0: expected an integer"):
         registry.parse("last_k:k=0")
-    with pytest.raises(registry.ModelError, match="model_params.beta = 'x': expected a number"):
+    with pytest.raises(registry.ModelError, match=r"model_params.beta = 'x': expected a number"):
         registry.parse("dragan:beta=x")
-    with pytest.raises(registry.ModelError, match="model_params.beta = -1"):
+    with pytest.raises(registry.ModelError, match=r"model_params.beta = -1"):
         registry.make("cost_difference", {"beta": -1})
 
 
@@ -222,6 +222,6 @@ def test_a_scenario_with_a_bad_model_names_the_field():
     with pytest.raises(ScenarioError, match=rf"f.toml: observers\[{index}\].model_params.k = "
                                             r"2.5: expected an integer >= 1"):
         registry.check_scenario(scenario_file.loads(text), "f.toml")
-    with pytest.raises(ScenarioError, match="model_params = 2: expected a table of numbers"):
+    with pytest.raises(ScenarioError, match=r"model_params = 2: expected a table of numbers"):
         scenario_file.loads(scenario_file.shipped_text("fig4-decoy").replace(
             'motive = -1.0', 'motive = -1.0\nmodel_params = 2', 1))

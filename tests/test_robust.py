@@ -70,7 +70,7 @@ def test_the_planner_fields_are_read_and_checked():
     with pytest.raises(ScenarioError, match=r"planner.robust = 'best': expected one of worst, "
                                             "mean"):
         with_planner('robust = "best"')
-    with pytest.raises(ScenarioError, match="planner.observer_models = 3: expected a list"):
+    with pytest.raises(ScenarioError, match=r"planner.observer_models = 3: expected a list"):
         with_planner("observer_models = 3")
     bad = with_planner('observer_models = ["dragan", "bayes"]')
     with pytest.raises(ScenarioError) as caught:

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dubious_sim.errors import InputError
+from dubious_sim.observers.models import registry
 from dubious_sim.planning import direct, planner
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
@@ -62,6 +63,7 @@ def load(source: str | Path | Scenario, options: PlanOptions | None = None) -> S
     when an observer moves, on its schedule (docs/method.md section 10: `[task] duration`
     defaulted and checked)."""
     s = source if isinstance(source, Scenario) else scenario_file.load(source)
+    registry.check_scenario(s, label(source))  # the observer models, before any work
     if options is not None:
         settings = s.planner
         for name in ("seed", "iterations", "method"):

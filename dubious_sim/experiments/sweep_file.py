@@ -21,6 +21,7 @@ from typing import Any
 
 from dubious_sim import __version__
 from dubious_sim.errors import InputError, ScenarioError
+from dubious_sim.observers.models import registry
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import (
     MAX_ROLLOUT_CELLS,
@@ -195,6 +196,8 @@ def _scenarios(parser: scenario_file.ScenarioParser, top: dict[str, Any],
                     continue
                 seen_files.add(file.resolve())
             s = scenario_file.load(file if file is not None else source)
+            registry.check_scenario(s, scenario_file.printable_label(str(file))
+                                    if file is not None else f"{source}.toml")
             text = (scenario_file.shipped_text(source) if file is None
                     else file.read_bytes().decode("utf-8-sig"))
             if s.name in names:

@@ -40,7 +40,9 @@ class BeliefInputs:
 
     def check(self) -> None:
         """Raise ValueError unless the shapes agree (the kernels do not check bounds)."""
-        n_obs, n_paths, n_steps = self.visible.shape
+        if self.visible.ndim != 3:
+            raise ValueError(f"visible: shape {self.visible.shape}: expected (O, P, N)")
+        _, n_paths, n_steps = self.visible.shape
         n_goals = self.goals.shape[0]
         expected = {"points": (self.points, (n_paths, n_steps, 2)),
                     "sq_distances": (self.sq_distances, (n_paths, n_steps, n_goals)),
@@ -78,17 +80,3 @@ def positive(model: str, name: str, value: float) -> None:
     if isinstance(value, bool) or not isinstance(value, int | float) \
             or not math.isfinite(value) or value <= 0:
         raise ValueError(f"{model}: {name} = {value!r}: expected a finite number > 0")
-
-
-def shifted_exp(logits: np.ndarray, seen: np.ndarray) -> np.ndarray:
-    """Softmax over the last axis of logits (O, P, N, n) already shifted by their maximum
-    (numpy's exp, then the sum in goal order); rows where `seen` (O, P, N) is False are 0."""
-    out = np.exp(logits)
-    out /= out.sum(axis=-1, keepdims=True)
-    out[~seen] = 0.0
-    return out
-
-
-def seen_so_far(visible: np.ndarray) -> np.ndarray:
-    """True from each observer's first visible step on, shape of `visible` (O, P, N)."""
-    return np.logical_or.accumulate(visible, axis=-1)
