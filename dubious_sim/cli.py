@@ -408,6 +408,7 @@ def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     _print_claims(table, "the closed loop's", result.moving_claims)
     _print_claims(table, "the direct planner's",
                   [*result.method_claims, *result.world_method_claims], where=None)
+    _print_claims(table, "robust planning's", result.robust_claims, where=None)
     return 0
 
 

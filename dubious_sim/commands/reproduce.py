@@ -42,6 +42,15 @@ class ReproduceResult:
     """Every moving scenario run open and closed loop (docs/method.md section 10)."""
     moving_claims: list[reproduction.Claim]
     """The closed loop's claims and whether they hold."""
+    transfer: list[reproduction.Transfer]
+    """Every paper scenario's plans scored under every observer model (docs/method.md
+    section 15)."""
+    world_transfer: list[reproduction.Transfer]
+    """The same for every world scenario."""
+    robust: list[reproduction.RobustPlan]
+    """Every paper scenario's direct plan made robust to several observer models."""
+    robust_claims: list[reproduction.Claim]
+    """Robust planning's claims and whether they hold."""
     out: Path
     """The output folder, as given."""
     files: tuple[Path, ...]
@@ -61,7 +70,7 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
             outputs.write_atomic(work / name, content)
             written.append(out / name)
 
-        total = (2 * (len(reproduction.SCENARIOS) + len(reproduction.WORLD_SCENARIOS))
+        total = (3 * len(reproduction.SCENARIOS) + 2 * len(reproduction.WORLD_SCENARIOS)
                  + len(reproduction.MOVING_SCENARIOS))
         done = iter(range(total))
 
@@ -82,18 +91,33 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
         world_method_found = reproduction.method_claims(world_methods, paper=False)
         moving = reproduction.run_moving(progress=planning)
         moving_found = reproduction.moving_claims(moving)
+        transfer = reproduction.transfer(experiments, methods)
+        world_transfer = reproduction.transfer(world, world_methods)
+
+        def robust(name: str) -> None:
+            report(progress, f"planning {name} robust to "
+                   f"{', '.join(reproduction.ROBUST_MODELS)}", next(done), total)
+
+        robust_plans = reproduction.run_robust(methods, progress=robust)
+        robust_found = reproduction.robust_claims(robust_plans)
         write("table.md", "\n".join([
             reproduction.table_markdown(experiments, found),
             reproduction.world_table_markdown(world, world_found),
             reproduction.methods_markdown(methods, method_found, title="Paper scenarios"),
             reproduction.methods_markdown(world_methods, world_method_found,
                                           title="World scenarios"),
-            reproduction.moving_table_markdown(moving, moving_found)]))
+            reproduction.moving_table_markdown(moving, moving_found),
+            reproduction.transfer_markdown(transfer, title="paper scenarios"),
+            reproduction.transfer_markdown(world_transfer, title="world scenarios"),
+            reproduction.robust_markdown(robust_plans, robust_found)]))
         table = reproduction.table_json(experiments, found)
         table["world"] = reproduction.world_table_json(world, world_found)
         table["methods"] = reproduction.methods_json(methods, method_found)
         table["world_methods"] = reproduction.methods_json(world_methods, world_method_found)
         table["moving"] = reproduction.moving_table_json(moving, moving_found)
+        table["transfer"] = reproduction.transfer_json(transfer)
+        table["world_transfer"] = reproduction.transfer_json(world_transfer)
+        table["robust"] = reproduction.robust_json(robust_plans, robust_found)
         write("table.json", outputs.dumps(table))
         report(progress, "drawing figures")
         directs = {m.scenario.name: m.results["direct"].waypoints
@@ -118,5 +142,7 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
                            world_claims=world_found, methods=methods,
                            method_claims=method_found, world_methods=world_methods,
                            world_method_claims=world_method_found, moving=moving,
-                           moving_claims=moving_found, out=out,
+                           moving_claims=moving_found, transfer=transfer,
+                           world_transfer=world_transfer, robust=robust_plans,
+                           robust_claims=robust_found, out=out,
                            files=tuple(written))

@@ -2,7 +2,8 @@
 scenarios with Table 1 and its claims (`paper`); the world scenarios, obstacles and sensors
 (`worlds`, docs/method.md section 9); both planners, DUBIOUS and the direct one, side by side,
 planned and executed (`methods`, section 8); the moving observers' open and closed loops
-(`moving`, section 10). What they share is in `common`. The names below are the groups' public
+(`moving`, section 10); the plans under other observer models, and plans robust to several
+(`models`, section 15). What they share is in `common`. The names below are the groups' public
 ones, so `reproduction.run_world` and `reproduction.worlds.run_world` are the same."""
 
 from dubious_sim.experiments.reproduction.common import (
@@ -25,6 +26,19 @@ from dubious_sim.experiments.reproduction.methods import (
     methods_markdown,
     methods_rows,
     run_methods,
+)
+from dubious_sim.experiments.reproduction.models import (
+    ROBUST_MODELS,
+    TRANSFER_MODELS,
+    RobustPlan,
+    Transfer,
+    robust_claims,
+    robust_json,
+    robust_markdown,
+    run_robust,
+    transfer,
+    transfer_json,
+    transfer_markdown,
 )
 from dubious_sim.experiments.reproduction.moving import (
     LOOPS,
@@ -61,7 +75,9 @@ from dubious_sim.experiments.reproduction.worlds import (
 
 __all__ = [
     "DIRECT_GAIN", "EXECUTION_TOLERANCE", "LABELS", "LOOPS", "MARK", "METHODS",
-    "MOVING_SCENARIOS", "OVER_OPTIMISATION", "PAPER_TABLE", "REPLAN_PERIOD", "SCENARIOS",
+    "MOVING_SCENARIOS", "OVER_OPTIMISATION", "PAPER_TABLE", "REPLAN_PERIOD", "ROBUST_MODELS",
+    "SCENARIOS", "TRANSFER_MODELS", "RobustPlan", "Transfer", "robust_claims", "robust_json",
+    "robust_markdown", "run_robust", "transfer", "transfer_json", "transfer_markdown",
     "WORLD_LABELS", "WORLD_SCENARIOS", "Claim", "Experiment", "LoopExperiment", "LoopRun",
     "MethodResult", "Methods", "_existing", "below", "best_existing", "claims",
     "claims_markdown", "method_claims", "methods_json", "methods_markdown", "methods_rows",

@@ -1,11 +1,12 @@
-"""Plans made under Dragan's observer, scored under every observer model, and plans made robust
-to several models (docs/method.md sections 13, 15).
+"""The observer models group of `reproduce`: plans made under Dragan's observer, scored under
+every observer model, and plans made robust to several models (docs/method.md sections 13, 15).
 
 Transfer: each method's plan (the baselines, DUBIOUS, the direct planner) of a paper or world
 scenario, by its strategy's objective with every observer under each model of
 `TRANSFER_MODELS`, and whether the methods' ranking under `dragan` survives. Robustness: the
 direct planner with `[planner] observer_models = ROBUST_MODELS` and `robust = "worst"`, against
-the dragan-only direct plan, on the same existing paths (rule 1); nothing is planned twice.
+the dragan-only direct plan, compared (rule 1) with the same existing paths, which are not
+planned again.
 """
 
 from __future__ import annotations
@@ -13,10 +14,11 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
 
 import numpy as np
 
+from dubious_sim.experiments.reproduction.common import Claim, Experiment, claims_markdown
+from dubious_sim.experiments.reproduction.methods import Methods
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.planning import direct, robust
 from dubious_sim.world.scenario import Scenario
@@ -33,17 +35,6 @@ ROBUST_LOSS = 0.01
 """... and never below it by more than this."""
 TIE = 1e-9
 """Objectives closer than this are a tie in a ranking."""
-
-
-class _Experiment(Protocol):
-    scenario: Scenario
-    plans: dict[str, Any]
-
-
-class _Methods(Protocol):
-    scenario: Scenario
-    results: dict[str, Any]
-    direct: direct.DirectResult
 
 
 @dataclass(frozen=True)
@@ -72,7 +63,7 @@ class Transfer:
         return self.swapped(model) == 0
 
 
-def transfer(experiments: Sequence[_Experiment], methods: Sequence[_Methods], *,
+def transfer(experiments: Sequence[Experiment], methods: Sequence[Methods], *,
              models: tuple[str, ...] = TRANSFER_MODELS) -> list[Transfer]:
     """Each experiment's plans and its direct plan, scored under every model.
 
@@ -124,7 +115,7 @@ class RobustPlan:
         return float(self.plain[0] - self.robust[0])
 
 
-def run_robust(methods: Sequence[_Methods], *, models: tuple[str, ...] = ROBUST_MODELS,
+def run_robust(methods: Sequence[Methods], *, models: tuple[str, ...] = ROBUST_MODELS,
                mode: str = "worst", progress: Callable[[str], None] | None = None
                ) -> list[RobustPlan]:
     """The direct planner made robust to `models` for each scenario of `methods`, compared
@@ -146,13 +137,24 @@ def run_robust(methods: Sequence[_Methods], *, models: tuple[str, ...] = ROBUST_
     return out
 
 
-def robust_goal(plans: Sequence[RobustPlan]) -> tuple[bool, str]:
-    """Whether the goal of docs/method.md section 15 holds, and the counts behind it."""
-    higher = sum(p.gain >= ROBUST_GAIN for p in plans)
-    worst = min((p.gain for p in plans), default=0.0)
-    holds = higher >= min(ROBUST_SCENARIOS_NEEDED, len(plans)) and worst >= -ROBUST_LOSS
-    return holds, (f"worst case higher by >= {ROBUST_GAIN} on {higher} of {len(plans)}; "
-                   f"smallest change {worst:+.3f}")
+def robust_claims(plans: Sequence[RobustPlan]) -> list[Claim]:
+    """The goal of docs/method.md section 15 as two claims: the robust plan's worst case
+    higher by `ROBUST_GAIN` on `ROBUST_SCENARIOS_NEEDED` scenarios, and never lower by more
+    than `ROBUST_LOSS`."""
+    higher = [p.scenario.name for p in plans if p.gain >= ROBUST_GAIN]
+    worst = min(plans, key=lambda p: p.gain, default=None)
+    lost = [p.dragan_lost for p in plans]
+    return [
+        Claim("robust", f"the robust plan's worst case beats the dragan-only plan's by >= "
+              f"{ROBUST_GAIN} on >= {ROBUST_SCENARIOS_NEEDED} of the paper's scenarios",
+              len(higher) >= min(ROBUST_SCENARIOS_NEEDED, len(plans)),
+              f"{len(higher)} of {len(plans)} ({', '.join(higher) or 'none'})"),
+        Claim("robust", f"the robust plan's worst case is never below the dragan-only plan's "
+              f"by more than {ROBUST_LOSS}",
+              worst is None or worst.gain >= -ROBUST_LOSS,
+              "none" if worst is None else f"smallest change {worst.gain:+.3f} "
+              f"({worst.scenario.name}); dragan objective lost: median "
+              f"{float(np.median(lost)):+.3f}, largest {max(lost):+.3f}")]
 
 
 def _cell(value: float) -> str:
@@ -195,12 +197,11 @@ def transfer_json(found: Sequence[Transfer]) -> list[dict]:
             for t in found]
 
 
-def robust_markdown(plans: Sequence[RobustPlan]) -> str:
-    """The robust-planning table, for table.md."""
+def robust_markdown(plans: Sequence[RobustPlan], found: list[Claim]) -> str:
+    """The robust-planning table and its claims, for table.md."""
     if not plans:
         return ""
     models = plans[0].models
-    holds, detail = robust_goal(plans)
     lines = ["## Robust direct plans (worst case over " + ", ".join(models) + ")", "",
              "The direct planner with `[planner] observer_models` and `robust = \"worst\"` "
              "beside its dragan-only plan (docs/method.md section 15): each plan's objective "
@@ -213,17 +214,14 @@ def robust_markdown(plans: Sequence[RobustPlan]) -> str:
         lines.append(f"| {p.scenario.name} | robust ({p.source}) | "
                      + " | ".join(_cell(v) for v in p.robust)
                      + f" | {_cell(p.robust.min())} | {p.gain:+.3f} | {p.dragan_lost:+.3f} |")
-    lines += ["", f"Goal (worst case higher by >= {ROBUST_GAIN} on >= {ROBUST_SCENARIOS_NEEDED} "
-              f"of 10 paper scenarios, never lower by > {ROBUST_LOSS}): "
-              f"{'holds' if holds else 'does not hold'} ({detail}).", ""]
-    return "\n".join(lines)
+    lines += claims_markdown("Robust planning's claims", found, where=None)
+    return "\n".join([*lines, ""])
 
 
-def robust_json(plans: Sequence[RobustPlan]) -> dict:
-    """The robust-planning table, for table.json."""
-    holds, detail = robust_goal(plans)
+def robust_json(plans: Sequence[RobustPlan], found: list[Claim]) -> dict:
+    """The robust-planning table and its claims, for table.json."""
     return {"models": list(plans[0].models) if plans else [],
-            "goal": {"holds": holds, "detail": detail},
+            "claims": [dataclasses.asdict(c) for c in found],
             "rows": [{"scenario": p.scenario.name, "source": p.source,
                       "dragan_only": dict(zip(p.models, map(float, p.plain), strict=True)),
                       "robust": dict(zip(p.models, map(float, p.robust), strict=True)),
