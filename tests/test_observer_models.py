@@ -225,3 +225,28 @@ def test_a_scenario_with_a_bad_model_names_the_field():
     with pytest.raises(ScenarioError, match=r"model_params = 2: expected a table of numbers"):
         scenario_file.loads(scenario_file.shipped_text("fig4-decoy").replace(
             'motive = -1.0', 'motive = -1.0\nmodel_params = 2', 1))
+
+
+def test_measured_headings_reach_the_heading_model_through_every_scoring_path():
+    s = scenario_file.load("fig4-decoy")
+    path = random_paths(s, 4, k=1)[0]
+    times = np.linspace(0.0, 10.0, len(path))
+    towards_decoy = np.arctan2(*(s.goal_positions[s.decoy_index] - path).T[::-1])
+    text = scenario_file.shipped_text("fig4-decoy").replace(
+        'motive = -1.0', 'motive = -1.0\nmodel = "heading"', 1)
+    t = scenario_file.loads(text)
+    o = next(i for i, obs in enumerate(t.observers) if obs.model == "heading")
+    # Measured headings pointing at the decoy: the heading observer leans to it.
+    own = scores.executed_evaluation(t, times, path, n_waypoints=len(path))
+    measured = scores.executed_evaluation(t, times, path, n_waypoints=len(path),
+                                          headings=towards_decoy)
+    assert measured.scores.illeg_decoy[o] > own.scores.illeg_decoy[o]
+    live = scores.live_evaluation(t, path, times, duration=10.0, n_waypoints=len(path),
+                                  headings=towards_decoy)
+    direct_call = scores.evaluate(t, path, times=times, headings=towards_decoy,
+                                  remaining=belief.timed_remaining_steps(
+                                      times, duration=10.0, n_waypoints=len(path)))
+    np.testing.assert_array_equal(live.beliefs, direct_call.beliefs)
+    # Dragan's observers ignore headings.
+    others = [i for i in range(len(t.observers)) if i != o]
+    np.testing.assert_array_equal(measured.beliefs[others], own.beliefs[others])

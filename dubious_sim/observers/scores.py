@@ -242,7 +242,7 @@ def model_beliefs(scenario: Scenario, paths: np.ndarray, visible: np.ndarray,
 
 
 def executed_evaluation(scenario: Scenario, times: np.ndarray, positions: np.ndarray, *,
-                        n_waypoints: int) -> Evaluation:
+                        n_waypoints: int, headings: np.ndarray | None = None) -> Evaluation:
     """The executed objectives and scores (docs/method.md section 11): the executed
     trajectory sampled at N uniform times t_j = j T / (N - 1), T its duration, and scored like
     a plan's waypoints, as an observer watching the robot sees it.
@@ -253,17 +253,23 @@ def executed_evaluation(scenario: Scenario, times: np.ndarray, positions: np.nda
             [s].
         positions: executed positions at those times, shape (S, 2), [m].
         n_waypoints: N, the plan's number of waypoints.
+        headings: the robot's measured heading at those times, shape (S,), [rad], for the
+            observer models that read it (docs/method.md section 15); None: from the path.
     """
     times = np.asarray(times, dtype=float)
     positions = np.asarray(positions, dtype=float)
     uniform = np.linspace(times[0], times[-1], n_waypoints)
     samples = np.column_stack([np.interp(uniform, times, positions[:, 0]),
                                np.interp(uniform, times, positions[:, 1])])
-    return evaluate(scenario, samples, times=uniform)
+    # Unwrapped, so that the interpolation takes the shorter way round.
+    at = None if headings is None else np.interp(uniform, times,
+                                                 np.unwrap(np.asarray(headings, dtype=float)))
+    return evaluate(scenario, samples, times=uniform, headings=at)
 
 
 def live_evaluation(scenario: Scenario, positions: np.ndarray, times: np.ndarray, *,
-                    duration: float, n_waypoints: int) -> Evaluation:
+                    duration: float, n_waypoints: int,
+                    headings: np.ndarray | None = None) -> Evaluation:
     """`evaluate` on every sample of an executed trajectory, the step index taken from time:
     r = max((T - t) / dt_w, 1), dt_w = T / (N - 1) (docs/method.md section 11). Its beliefs
     are the live beliefs of the recording.
@@ -274,10 +280,12 @@ def live_evaluation(scenario: Scenario, positions: np.ndarray, times: np.ndarray
         times: their times, shape (T,), [s].
         duration: the trajectory's duration T, [s].
         n_waypoints: N of the plan.
+        headings: the robot's measured heading at each sample, shape (T,), [rad]; None: the
+            models that read it take it from the path.
     """
     remaining = timed_remaining_steps(times, duration=duration, n_waypoints=n_waypoints)
     return evaluate(scenario, positions, times=np.asarray(times, dtype=float),
-                    remaining=remaining)
+                    remaining=remaining, headings=headings)
 
 
 @numba.njit(cache=True)
