@@ -32,7 +32,7 @@ TOP = 'description = "A valid scenario; each bad-input test breaks it in one pla
 VALID_TOP = ("name, description, environment, goals, task, observers, obstacles, planner, "
              "robot")
 VALID_PLANNER = ("waypoints, iterations, rollouts, temperature, noise_divisor, weighting, "
-                 "normalize, seed, tolerance, method, max_length_ratio")
+                 "normalize, seed, tolerance, method, max_length_ratio, observer_models, robust")
 BOUNDS = "[-8.0, -6.0, 8.0, 6.0]"
 ID_RULE = ("expected an id of letters, digits, '.', '_' and '-' (it names the output folder "
            "runs/<name>)")
@@ -69,7 +69,8 @@ SCENARIO_CASES = [
                  "duration, observer_knowledge, replan_period)",
                  id="unknown-task"),
     pytest.param([('name = "red"\n', 'name = "red"\nmotiv = 1\n')],
-                 "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region, sensor)",
+                 "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region, sensor, "
+                 "model, model_params)",
                  id="unknown-observer"),
     pytest.param([("seed = 0\n", "seed = 0\niteration = 5\n")],
                  f"unknown key 'planner.iteration' (valid keys: {VALID_PLANNER})",
