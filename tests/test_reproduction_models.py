@@ -4,9 +4,11 @@ table and the robust plans, on light stand-ins for the experiments' plans."""
 from __future__ import annotations
 
 import dataclasses
+import json
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 from test_scores import random_paths
 
 from dubious_sim.experiments import reproduction
@@ -81,3 +83,38 @@ def robust_worst(s, path):
     values, _ = models.robust.objectives_under_models(
         s, path, models.robust.planning_models(reproduction.ROBUST_MODELS))
     return float(values.min())
+
+
+ROBUST_EXPECTED = {
+    # 6 of 10 at seed 0 (docs/method.md section 15 says why the other four do not gain).
+    "the robust plan's worst case beats the dragan-only plan's by >= 0.02 on >= 7 of the "
+    "paper's scenarios": False,
+    "the robust plan's worst case is never below the dragan-only plan's by more than 0.01":
+        True,
+}
+GAINING = {"fig1-legible", "fig1-decoy", "fig3a", "fig3b-decoy", "fig4-decoy",
+           "fig4-ambiguous"}
+
+
+@pytest.mark.slow
+def test_the_robust_claims_have_their_expected_status(reproduced):
+    status, stdout, _, out = reproduced
+    assert status == 0
+    table = json.loads((out / "table.json").read_text("utf-8"))
+    found = {c["text"]: c["holds"] for c in table["robust"]["claims"]}
+    assert found == ROBUST_EXPECTED
+    rows = table["robust"]["rows"]
+    assert [r["scenario"] for r in rows] == list(reproduction.SCENARIOS)
+    assert {r["scenario"] for r in rows if r["gain"] >= 0.02} == GAINING
+    assert f"{out / 'table.md'}: 1 of 2 of robust planning's claims hold\n" in stdout
+    # Every paper and world scenario's plans under every model, the planners' own first.
+    assert [t["scenario"] for t in table["transfer"]] == list(reproduction.SCENARIOS)
+    assert [t["scenario"] for t in table["world_transfer"]] == list(
+        reproduction.WORLD_SCENARIOS)
+    for t in table["transfer"] + table["world_transfer"]:
+        assert t["models"] == list(reproduction.TRANSFER_MODELS)
+        assert t["ranking_survives"]["dragan"] is True
+        assert "direct" in t["plans"]
+    text = (out / "table.md").read_text("utf-8")
+    assert "## Plans made under dragan, scored under every model: paper scenarios" in text
+    assert "## Robust direct plans (worst case over dragan, cost_difference, heading)" in text
