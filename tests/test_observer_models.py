@@ -250,3 +250,10 @@ def test_measured_headings_reach_the_heading_model_through_every_scoring_path():
     # Dragan's observers ignore headings.
     others = [i for i in range(len(t.observers)) if i != o]
     np.testing.assert_array_equal(measured.beliefs[others], own.beliefs[others])
+
+
+def test_model_params_given_as_a_mapping_are_kept_hashable():
+    s = scenario_file.load("fig3a")
+    o = dataclasses.replace(s.observers[0], model="last_k", model_params={"k": 3, "beta": 2.0})
+    assert o.model_params == (("beta", 2.0), ("k", 3))
+    hash(o)

@@ -149,6 +149,8 @@ class Observer:
     def __post_init__(self) -> None:
         if (self.region is None) == (self.sensor is None):
             raise ValueError(f"Observer {self.name!r}: expected exactly one of region, sensor")
+        if isinstance(self.model_params, dict):  # hashable, as a frozen record must be
+            object.__setattr__(self, "model_params", tuple(sorted(self.model_params.items())))
 
     @property
     def positive(self) -> bool:
