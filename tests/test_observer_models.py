@@ -257,3 +257,47 @@ def test_model_params_given_as_a_mapping_are_kept_hashable():
     o = dataclasses.replace(s.observers[0], model="last_k", model_params={"k": 3, "beta": 2.0})
     assert o.model_params == (("beta", 2.0), ("k", 3))
     hash(o)
+
+
+@dataclasses.dataclass(frozen=True)
+class Uniform:
+    """A plug-in model for the registry test: the prior from the first sight on."""
+
+    name = "uniform"
+    parameters = {"weight": "a number (unused)"}
+    weight: float = 1.0
+
+    def beliefs(self, inputs: BeliefInputs) -> np.ndarray:
+        seen = np.logical_or.accumulate(inputs.visible, axis=-1)
+        prior = np.exp(inputs.log_prior)
+        return np.where(seen[..., None], prior, 0.0)
+
+
+@pytest.fixture
+def plugin(monkeypatch):
+    from importlib import metadata
+
+    found = [metadata.EntryPoint("uniform", "test_observer_models:Uniform",
+                                 registry.ENTRY_POINT_GROUP),
+             metadata.EntryPoint("broken", "no_such_module:Model", registry.ENTRY_POINT_GROUP)]
+    monkeypatch.setattr(metadata, "entry_points",
+                        lambda group: found if group == registry.ENTRY_POINT_GROUP else [])
+    for cached in (registry._plugins, registry.model_class, registry._make):
+        cached.cache_clear()
+    yield
+    for cached in (registry._plugins, registry.model_class, registry._make):
+        cached.cache_clear()
+
+
+def test_a_plugin_model_is_found_by_name_through_its_entry_point(plugin):
+    assert registry.names() == ("dragan", "cost_difference", "heading", "last_k", "broken",
+                                "uniform")
+    model = registry.parse("uniform:weight=2")
+    s = scenario_file.load("fig4-decoy")
+    e = scores.evaluate(s, random_paths(s, 0, k=2), observer_model=model)
+    seen = np.logical_or.accumulate(e.visible, axis=-1)
+    np.testing.assert_allclose(e.beliefs[seen], 1.0 / 3.0)
+    assert {registry.spec(model)} == set(e.models) == {"uniform:weight=2"}
+    with pytest.raises(registry.ModelError, match=r"broken.*failed to load: "
+                                                  r"ModuleNotFoundError"):
+        registry.parse("broken")
