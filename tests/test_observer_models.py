@@ -5,6 +5,7 @@ scenario, the registry's names and its messages."""
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -263,8 +264,8 @@ def test_model_params_given_as_a_mapping_are_kept_hashable():
 class Uniform:
     """A plug-in model for the registry test: the prior from the first sight on."""
 
-    name = "uniform"
-    parameters = {"weight": "a number (unused)"}
+    name: ClassVar[str] = "uniform"
+    parameters: ClassVar[dict[str, str]] = {"weight": "a number (unused)"}
     weight: float = 1.0
 
     def beliefs(self, inputs: BeliefInputs) -> np.ndarray:
