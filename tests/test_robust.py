@@ -78,3 +78,12 @@ def test_the_planner_fields_are_read_and_checked():
     assert str(caught.value) == ("f.toml: planner.observer_models[1] = 'bayes': model = "
                                  "'bayes': expected one of dragan, cost_difference, heading, "
                                  "last_k")
+
+
+def test_the_direct_result_names_what_it_maximised():
+    s = robust_copy("fig3a", "mean", iterations=2, rollouts=10)
+    line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
+    found = direct.optimise(s, existing={"straight": line})
+    assert found.objective_name == "mean J_decoy over dragan, cost_difference, heading"
+    plain = dataclasses.replace(s, planner=dataclasses.replace(s.planner, observer_models=()))
+    assert direct.optimise(plain, existing={"straight": line}).objective_name == "J_decoy"

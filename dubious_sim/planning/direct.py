@@ -37,7 +37,6 @@ import numpy as np
 
 from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import scores
-from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.planning import curves, pacing, planner, robust, stomp
 from dubious_sim.world import free_space, homotopy, shortest_paths
 from dubious_sim.world.scenario import Scenario
@@ -471,7 +470,7 @@ class _Problem:
 
     def __init__(self, scenario: Scenario, violation: Violation | None) -> None:
         self.scenario = scenario
-        self.name = OBJECTIVE_OF_STRATEGY[scenario.strategy]
+        self.name = robust.objective_label(scenario)
         self.frame = curves.frame(scenario.start, scenario.goal_position, scenario.bounds)
         self.n_waypoints = scenario.planner.waypoints
         self.budget = scenario.planner.max_length_ratio

@@ -16,6 +16,7 @@ from dubious_sim.observers import scores
 from dubious_sim.observers.belief import remaining_steps
 from dubious_sim.observers.models import registry
 from dubious_sim.observers.models.model import ObserverModel
+from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.observers.visibility import masks, waypoint_times
 from dubious_sim.world.distances import goal_sq_distances
 from dubious_sim.world.scenario import Scenario
@@ -68,6 +69,14 @@ def aggregate(values: np.ndarray, robust: str) -> np.ndarray:
     if robust == "mean":
         return values.mean(axis=0)
     raise ValueError(f"robust = {robust!r}: expected worst or mean")
+
+
+def objective_label(scenario: Scenario) -> str:
+    """The name of what the direct planner maximises: "J_decoy", or with `[planner]
+    observer_models` e.g. "worst J_decoy over dragan, cost_difference, heading"."""
+    name = OBJECTIVE_OF_STRATEGY[scenario.strategy]
+    specs = scenario.planner.observer_models
+    return f"{scenario.planner.robust} {name} over {', '.join(specs)}" if specs else name
 
 
 def planning_objective(scenario: Scenario, paths: np.ndarray
