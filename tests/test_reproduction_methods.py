@@ -112,7 +112,9 @@ def test_table_md_has_both_planners_and_marks_the_plans_below_a_baseline(reprodu
     assert "## The direct planner's claims: 3 of 4 hold" in text
     marked = {r["scenario"] for r in table["rows"] if r["below"]}
     assert marked  # fig6b's DUBIOUS plan is below the straight line by J_decoy (seed 0)
-    for line in text.splitlines():
+    # The tables before the observer models' (whose rows name every plan under each model).
+    planners = text.split("## Plans made under dragan")[0]
+    for line in planners.splitlines():
         if line.startswith("| fig") and "| dubious" in line:
             scenario = line.split("|")[1].strip()
             assert (reproduction.MARK in line) == (scenario in marked), line
