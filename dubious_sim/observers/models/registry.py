@@ -12,7 +12,7 @@ from importlib import metadata
 
 import numpy as np
 
-from dubious_sim.errors import ScenarioError
+from dubious_sim.errors import InputError, ScenarioError
 from dubious_sim.observers.models.cost_difference import CostDifference
 from dubious_sim.observers.models.dragan import Dragan
 from dubious_sim.observers.models.heading import Heading
@@ -30,8 +30,9 @@ PAPER = Dragan()
 """The paper's observer (dragan, beta = 1)."""
 
 
-class ModelError(ValueError):
-    """A bad model name or parameter; `field` is "model" or "model_params.<name>"."""
+class ModelError(InputError, ValueError):
+    """A bad model name or parameter; `field` is "model" or "model_params.<name>". The
+    scenario's checks and the command line name the file or option before it."""
 
     def __init__(self, field: str, value: object, expected: str) -> None:
         super().__init__(f"{field} = {value!r}: {expected}")
