@@ -191,8 +191,9 @@ def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] =
         evaluation: from `scores.evaluate`.
         index: which path, when `evaluation` holds a batch (e.g. (k,)).
     """
-    beliefs = {obs.name: evaluation.beliefs[(o, *index)].tolist()
-               for o, obs in enumerate(scenario.observers)}
+    # Observers, then teams (their pooled beliefs, docs/method.md section 20).
+    names = [obs.name for obs in scenario.observers] + [t.name for t in scenario.teams]
+    beliefs = {name: evaluation.beliefs[(o, *index)].tolist() for o, name in enumerate(names)}
     return {**metrics_.path_metrics(scenario, evaluation, index).to_json(), "beliefs": beliefs}
 
 

@@ -16,6 +16,7 @@ import numba
 import numpy as np
 
 from dubious_sim.observers import objectives as objectives_
+from dubious_sim.observers import teams
 from dubious_sim.observers.belief import (
     goal_beliefs,
     kernel_rows,
@@ -127,11 +128,12 @@ class Evaluation:
     objectives: Objectives
     """J, J_decoy and J_ambiguous per path, each shape (...)."""
     scores: Scores
-    """Per observer and path, leading shape (O, ...)."""
+    """Per observer and path, leading shape (O, ...); with teams (O + T, ...), the teams'
+    rows after the observers' (`teams.with_teams`)."""
     beliefs: np.ndarray
-    """Beliefs per observer and path, shape (O, ..., N, n)."""
+    """Beliefs per observer (then team) and path, shape (O [+ T], ..., N, n)."""
     visible: np.ndarray
-    """Visibility per observer and path, shape (O, ..., N), bool."""
+    """Visibility per observer (then team) and path, shape (O [+ T], ..., N), bool."""
     length: np.ndarray
     """Polyline length L per path, shape (...), [m]."""
     reference_length: float
@@ -195,8 +197,11 @@ def evaluate_masks(scenario: Scenario, paths: np.ndarray, visible: np.ndarray, *
     belief = model_beliefs(scenario, paths, visible, sq, remaining,
                            observer_model=observer_model, headings=headings)
     used = _models_of(scenario, observer_model)
+    # Teams (docs/method.md section 20): their pooled beliefs become rows O.. of every array.
+    belief, visible = teams.with_teams(scenario, belief, visible)
+    motives = teams.party_motives(scenario) if scenario.teams else scenario.motives
     scores = score(belief, visible, scenario.true_index, scenario.decoy_index)
-    found = objectives_.objectives(scenario.motives, scores.legibility, scores.illeg_decoy,
+    found = objectives_.objectives(motives, scores.legibility, scores.illeg_decoy,
                                    scores.illeg_ambiguous)
     return Evaluation(objective=found.J, objectives=found, scores=scores, beliefs=belief,
                       visible=visible, length=path_length(paths),

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from dubious_sim.observers import teams
 from dubious_sim.observers.belief import remaining_steps
 from dubious_sim.world.scenario import NORMALIZATIONS, Scenario
 
@@ -44,11 +45,14 @@ def cost_model(scenario: Scenario, *, alpha: float, normalize: str) -> CostModel
     """
     if normalize not in NORMALIZATIONS:
         raise ValueError(f"normalize = {normalize!r}: expected one of {', '.join(NORMALIZATIONS)}")
-    observers = scenario.observers
+    # A team counts as one observer of its motive in place of its members (docs/method.md
+    # section 20); `dubious_cost` then takes `teams.team_masks`.
+    observers = [o for o, member in zip(scenario.observers, teams.in_team(scenario))
+                 if not member] + list(scenario.teams)
     decoy = scenario.decoy_index
     targets, weights = [], []
     for o in observers:
-        if o.positive:
+        if o.motive >= 0.0:
             targets.append(scenario.true_index)
             weights.append(o.motive)
         else:

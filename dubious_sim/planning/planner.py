@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dubious_sim.observers import scores, visibility
+from dubious_sim.observers import scores, teams, visibility
 from dubious_sim.planning import collision, cost, pacing, stomp
 from dubious_sim.world import distances, free_space, shortest_paths
 from dubious_sim.world.scenario import (
@@ -128,7 +128,8 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
     times = visibility.waypoint_times(scenario, scenario.planner.waypoints)
 
     def dubious(paths: np.ndarray) -> np.ndarray:
-        return cost.dubious_cost(model, visibility.model_masks(view, paths, times=times),
+        seen = visibility.model_masks(view, paths, times=times)
+        return cost.dubious_cost(model, teams.team_masks(target, seen) if target.teams else seen,
                                  distances.goal_sq_distances(target, paths))
 
     return dubious
@@ -476,7 +477,8 @@ def baseline_scenario(scenario: Scenario, label: str) -> Scenario | None:
         observer = full_observer(scenario, "all", -1.0)
     else:
         raise ValueError(f"no planned baseline {label!r}")
-    return dataclasses.replace(scenario, observers=(observer,), strategy="decoy")
+    return dataclasses.replace(scenario, observers=(observer,), strategy="decoy",
+                               teams=())
 
 
 def baseline_labels(scenario: Scenario) -> tuple[str, ...]:

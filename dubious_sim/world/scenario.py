@@ -187,6 +187,35 @@ class Obstacle:
         return np.asarray(self.polygon, dtype=float)
 
 
+POOLING_RULES = ("log_linear", "linear")
+"""teams.rule: how a team pools its members' beliefs (docs/method.md section 20)."""
+MAX_TEAMS = 16
+
+
+@dataclass(frozen=True)
+class Team:
+    """Observers who pool what they saw and are scored as one observer (docs/method.md
+    section 20): its belief is the pool of its members' beliefs, it sees the union of their
+    steps, and its members count only through it."""
+
+    name: str
+    """Unique among observers and teams, e.g. "guards"."""
+    members: tuple[str, ...]
+    """Names of its observers (two or more, each in at most one team)."""
+    motive: float
+    """The team's motive M in [-1, 1]."""
+    rule: str = "log_linear"
+    """"log_linear" (normalised product of belief^trust) or "linear" (trust-weighted mean)."""
+    trust: tuple[float, ...] = ()
+    """Trust weight per member, >= 0 with a positive sum, in member order; empty: all 1."""
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Trust weights, shape (M,) (1 each when none were given)."""
+        return (np.ones(len(self.members)) if not self.trust
+                else np.asarray(self.trust, dtype=float))
+
+
 # --- planner settings: one record, one set of rules --------------------------------------------
 
 _INTEGER_RULES = {"waypoints": (3, MAX_WAYPOINTS), "iterations": (1, MAX_ITERATIONS),
@@ -346,6 +375,8 @@ class Scenario:
     its pose at planning time)."""
     replan_period: float | None = None
     """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
+    teams: tuple[Team, ...] = ()
+    """Teams of observers scored as one (docs/method.md section 20), in file order."""
 
     @property
     def goal_names(self) -> tuple[str, ...]:

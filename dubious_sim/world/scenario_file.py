@@ -16,6 +16,7 @@ from typing import Any
 import shapely
 
 from dubious_sim.errors import ScenarioError
+from dubious_sim.world import team_file
 from dubious_sim.world.scenario import (
     KNOWLEDGE,
     MAX_COORDINATE,
@@ -207,7 +208,7 @@ class ScenarioParser:
 
     def scenario(self, data: dict[str, Any]) -> Scenario:
         top = self.table(data, "", ("name", "description", "environment", "goals", "task",
-                                    "observers", "obstacles", "planner", "robot"))
+                                    "observers", "obstacles", "planner", "robot", "teams"))
         name = self.name(top, "name")
         if not SCENARIO_ID.fullmatch(name):
             raise self.fail("name", name, "expected an id of letters, digits, '.', '_' and '-' "
@@ -242,6 +243,7 @@ class ScenarioParser:
         strategy = self.string(task, "strategy", "task.strategy", default="decoy",
                                choices=STRATEGIES)
         observers = self.observers(top, bounds, obstacles)
+        teams = team_file.teams(self, top, observers)
         if decoy_goal is None:
             for i, obs in enumerate(observers):
                 if not obs.positive:
@@ -249,6 +251,10 @@ class ScenarioParser:
                         "task.decoy_goal",
                         f"a goal name, since observers[{i}] ({obs.name}) has a negative motive",
                     )
+            for i, team in enumerate(teams):
+                if team.motive < 0:
+                    raise self.missing("task.decoy_goal", f"a goal name, since teams[{i}] "
+                                       f"({team.name}) has a negative motive")
         planner = self.planner(top.get("planner", {}), len(observers))
         duration = self.optional_positive(task, "duration", "task.duration")
         knowledge = self.string(task, "observer_knowledge", "task.observer_knowledge",
@@ -264,7 +270,7 @@ class ScenarioParser:
                         goals=goals, true_goal=true_goal, decoy_goal=decoy_goal,
                         strategy=strategy, observers=observers, planner=planner, robot=robot,
                         obstacles=obstacles, duration=duration, observer_knowledge=knowledge,
-                        replan_period=replan)
+                        replan_period=replan, teams=teams)
 
     def bounds(self, env: dict[str, Any]) -> tuple[float, float, float, float]:
         xmin, ymin, xmax, ymax = self.vector(env, "bounds", "environment.bounds", 4)
