@@ -30,7 +30,7 @@ RED = f'[[observers]]\nname = "red"\nmotive = -1.0\n{RED_REGION}\n\n'
 PLANNER_HEADER = "[planner]\n"
 TOP = 'description = "A valid scenario; each bad-input test breaks it in one place."\n'
 VALID_TOP = ("name, description, environment, goals, task, observers, obstacles, planner, "
-             "robot")
+             "robot, teams")
 VALID_PLANNER = ("waypoints, iterations, rollouts, temperature, noise_divisor, weighting, "
                  "normalize, seed, tolerance, method, max_length_ratio, observer_models, robust")
 BOUNDS = "[-8.0, -6.0, 8.0, 6.0]"
