@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -55,6 +56,11 @@ class ReproduceResult:
     """The output folder, as given."""
     files: tuple[Path, ...]
     """The files written, inside `out`."""
+    teams: list[reproduction.TeamOutcome] = dataclasses.field(default_factory=list)
+    """Every team scenario's plans, against the team and its members alone, scored against
+    the team (docs/method.md section 20)."""
+    team_claims: list[reproduction.Claim] = dataclasses.field(default_factory=list)
+    """The teams' claims and whether they hold."""
 
 
 def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
@@ -71,7 +77,8 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
             written.append(out / name)
 
         total = (3 * len(reproduction.SCENARIOS) + 2 * len(reproduction.WORLD_SCENARIOS)
-                 + len(reproduction.MOVING_SCENARIOS))
+                 + len(reproduction.MOVING_SCENARIOS)
+                 + 4 * len(reproduction.TEAM_SCENARIOS))
         done = iter(range(total))
 
         def planning(name: str) -> None:
@@ -100,6 +107,12 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
 
         robust_plans = reproduction.run_robust(methods, progress=robust)
         robust_found = reproduction.robust_claims(robust_plans)
+
+        def team(name: str) -> None:
+            report(progress, f"planning {name}", next(done), total)
+
+        team_rows = reproduction.run_teams(progress=team)
+        team_found = reproduction.team_claims(team_rows)
         write("table.md", "\n".join([
             reproduction.table_markdown(experiments, found),
             reproduction.world_table_markdown(world, world_found),
@@ -109,7 +122,8 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
             reproduction.moving_table_markdown(moving, moving_found),
             reproduction.transfer_markdown(transfer, title="paper scenarios"),
             reproduction.transfer_markdown(world_transfer, title="world scenarios"),
-            reproduction.robust_markdown(robust_plans, robust_found)]))
+            reproduction.robust_markdown(robust_plans, robust_found),
+            reproduction.teams_markdown(team_rows, team_found)]))
         table = reproduction.table_json(experiments, found)
         table["world"] = reproduction.world_table_json(world, world_found)
         table["methods"] = reproduction.methods_json(methods, method_found)
@@ -118,6 +132,7 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
         table["transfer"] = reproduction.transfer_json(transfer)
         table["world_transfer"] = reproduction.transfer_json(world_transfer)
         table["robust"] = reproduction.robust_json(robust_plans, robust_found)
+        table["teams"] = reproduction.teams_json(team_rows, team_found)
         write("table.json", outputs.dumps(table))
         report(progress, "drawing figures")
         directs = {m.scenario.name: m.results["direct"].waypoints
@@ -145,4 +160,4 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
                            moving_claims=moving_found, transfer=transfer,
                            world_transfer=world_transfer, robust=robust_plans,
                            robust_claims=robust_found, out=out,
-                           files=tuple(written))
+                           files=tuple(written), teams=team_rows, team_claims=team_found)
