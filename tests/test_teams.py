@@ -169,3 +169,38 @@ def test_a_bad_team_fails_validate(run_cli, scenario_file, team, message) -> Non
 def test_a_good_team_validates(run_cli, scenario_file) -> None:
     last = "max_jerk = [10.0, 10.0]\n"
     assert run_cli("validate", scenario_file((last, last + TEAM + "trust = [1, 2]\n")))[0] == 0
+
+
+def test_the_figure_draws_the_team_beside_its_members() -> None:
+    from dubious_sim.review import figures
+
+    s = two_reds()
+    path = curved_paths(s)[2]
+    e = scores.evaluate(s, path)
+    names = ["red_west", "red_east", "reds"]
+    beliefs = {name: e.beliefs[k] for k, name in enumerate(names)}
+    steps = np.arange(s.planner.waypoints, dtype=float)
+    svg = figures.plan_figure(s, {"dubious": path}, beliefs, steps, file_format="svg")
+    assert b"team of red_west, red_east" in svg
+    members_only = figures.plan_figure(s, {"dubious": path}, {n: beliefs[n] for n in names[:2]},
+                                       steps, file_format="svg")
+    assert b"team of" not in members_only
+    with pytest.raises(ValueError, match="unknown observer 'blues'"):
+        figures.plan_figure(s, {"dubious": path}, {"blues": beliefs["reds"]}, steps)
+
+
+def test_the_recording_holds_the_team_belief(tmp_path) -> None:
+    from test_recording import read_recording, synthetic_review
+
+    from dubious_sim.review.recording import rrd_bytes
+
+    s = two_reds()
+    review = synthetic_review(s)
+    team = review.beliefs["red_west"][:, ::-1].copy()
+    review = dataclasses.replace(review, beliefs={**review.beliefs, "reds": team})
+    (tmp_path / "r.rrd").write_bytes(rrd_bytes(review))
+    content = read_recording(tmp_path / "r.rrd")
+    seen = team.any(axis=1)
+    for i, goal in enumerate(s.goal_names):
+        values = np.array(content[f"belief/reds/{goal}"]["sim_time"]["Scalars:scalars"]).ravel()
+        np.testing.assert_array_equal(values, team[seen, i])

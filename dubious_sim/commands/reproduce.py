@@ -139,7 +139,8 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
                    for m in [*methods, *world_methods]}
         for e in [*experiments, *world]:
             dubious = e.evaluations["dubious"]
-            beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(e.scenario.observers)}
+            beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(
+                [*e.scenario.observers, *e.scenario.teams])}
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
             paths = {k: p.waypoints for k, p in e.plans.items()} | {
                 "direct": directs[e.scenario.name]}

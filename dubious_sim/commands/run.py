@@ -172,7 +172,9 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             live_beliefs = scores.live_evaluation(
                 s, log.executed[steps], log.time[steps], duration=trajectory.duration,
                 n_waypoints=s.planner.waypoints).beliefs
-            live_beliefs_by_name = {o.name: live_beliefs[k] for k, o in enumerate(s.observers)}
+            # Observers, then teams (their pooled beliefs, docs/method.md section 20).
+            live_beliefs_by_name = {name: live_beliefs[k] for k, name in enumerate(
+                [o.name for o in s.observers] + [t.name for t in s.teams])}
             if isinstance(helper, background.Background):
                 report(progress, "waiting for the baselines")
                 baselines = helper.baselines()

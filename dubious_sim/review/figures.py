@@ -32,7 +32,7 @@ from dubious_sim.review.palette import (
     observer_hues,
 )
 from dubious_sim.world import free_space
-from dubious_sim.world.scenario import Observer, Scenario
+from dubious_sim.world.scenario import Observer, Scenario, Team
 
 DPI = 150
 """Resolution of every figure [dots per inch] (of a PNG; SVG and PDF are vector files)."""
@@ -154,6 +154,8 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
                                      MAX_TITLE_CHARS)), wrap=True)
         first = None
         hues = dict(zip(scenario.observers, observer_hues(scenario), strict=True))
+        for team in scenario.teams:  # a team in its first member's colour
+            hues[team] = hues[next(o for o in scenario.observers if o.name == team.members[0])]
         for k, obs in enumerate(shown):
             panel = fig.add_subplot(grid[1 + k], sharex=first)
             first = first or panel
@@ -371,7 +373,7 @@ def _draw_path(ax: Axes, label: str, waypoints: np.ndarray, legend: str) -> Arti
     return line
 
 
-def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
+def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer | Team, t: np.ndarray,
                  belief: np.ndarray, color: str) -> None:
     """P(G_i) over time, one line per goal (or, past `MAX_GOAL_LINES` goals, the true goal,
     the decoy and the largest other belief); grey, and no line, where the observer has seen
@@ -409,7 +411,8 @@ def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer, t: np.ndarray,
     ax.set_ylabel("P(G)")
     if t.size:
         ax.set_xlim(t[0], t[-1])
-    ax.set_title(_literal(f"{_short(obs.name)} (M={obs.motive:+.2f})"), loc="left",
+    kind = f"team of {', '.join(obs.members)}, " if isinstance(obs, Team) else ""
+    ax.set_title(_literal(f"{_short(obs.name)} ({kind}M={obs.motive:+.2f})"), loc="left",
                  color=color)
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.grid(alpha=0.3, lw=0.5)
@@ -481,14 +484,16 @@ def _map_height(scenario: Scenario, map_width_in: float, column_in: float) -> fl
 
 
 def _observers_with_beliefs(scenario: Scenario, beliefs: dict[str, np.ndarray],
-                            shape: tuple[int, int]) -> list[Observer]:
-    """The scenario's observers that have beliefs, in scenario order; checks names and shapes."""
-    names = [o.name for o in scenario.observers]
+                            shape: tuple[int, int]) -> list[Observer | Team]:
+    """The scenario's observers, then its teams (docs/method.md section 20), that have
+    beliefs, in scenario order; checks names and shapes."""
+    parties: list[Observer | Team] = [*scenario.observers, *scenario.teams]
+    names = [o.name for o in parties]
     for name, belief in beliefs.items():
         if name not in names:
             raise ValueError(f"beliefs: unknown observer {name!r} (observers: {', '.join(names)})")
         checked_array(belief, f"beliefs[{name!r}]", shape)
-    return [o for o in scenario.observers if o.name in beliefs]
+    return [o for o in parties if o.name in beliefs]
 
 
 def sweep_figure(objectives: dict[str, np.ndarray], gains: dict[str, np.ndarray], *,

@@ -127,7 +127,7 @@ class Review:
                 raise ValueError(f"Review.replans[{k}]: time {when!r}: expected finite, "
                                  "increasing times [s]")
             _finite(path, f"replans[{k}]", (None, 2))
-        names = [o.name for o in sc.observers]
+        names = [o.name for o in sc.observers] + [t.name for t in sc.teams]
         for name, belief in self.beliefs.items():
             if name not in names:
                 raise ValueError(f"Review.beliefs: unknown observer {name!r} "
@@ -668,7 +668,7 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
     colors = goal_colors(sc)
     belief_time = t if review.belief_time is None else np.asarray(review.belief_time,
                                                                    dtype=float)
-    for obs in sc.observers:
+    for obs in [*sc.observers, *sc.teams]:  # a team's pooled belief after its members'
         if obs.name not in review.beliefs:
             continue
         belief = np.asarray(review.beliefs[obs.name], dtype=float)
@@ -774,7 +774,7 @@ def _blueprint_of(sc: Scenario, believers: list[str], *, sim_time: np.ndarray | 
                                 name=f"belief of {obs.name} (M={obs.motive:+.2f})",
                                 axis_x=whole_run, axis_y=rrb.ScalarAxis(range=(-0.02, 1.02)),
                                 plot_legend=rrb.Corner2D.LeftTop)
-             for obs in sc.observers if obs.name in believers]
+             for obs in [*sc.observers, *sc.teams] if obs.name in believers]
     plots.append(rrb.TimeSeriesView(origin="tracking", name="tracking error [mm]",
                                     axis_x=whole_run, plot_legend=rrb.PlotLegend(visible=False)))
     if stomp_costs is not None and len(stomp_costs):
