@@ -67,10 +67,11 @@ def without_section(text: str, header: str) -> str:
 WORLD = ("guarded-doorway", "hide-behind-wall", "warehouse")  # docs/method.md section 9
 MOVING = ("ally-alongside", "patrol-guard")  # docs/method.md section 10
 DEMO = ("decoy-fork",)  # the default of `run` (docs/method.md section 8)
+TEAMS = ("team-disjoint",)  # docs/method.md section 20
 
 
 def test_the_shipped_ids_are_the_paper_world_and_moving_scenarios() -> None:
-    assert shipped_ids() == sorted([*PAPER_SCENARIOS, *WORLD, *MOVING, *DEMO])
+    assert shipped_ids() == sorted([*PAPER_SCENARIOS, *WORLD, *MOVING, *DEMO, *TEAMS])
 
 
 @pytest.mark.parametrize("scenario_id", sorted(PAPER_SCENARIOS))
@@ -103,7 +104,7 @@ def test_the_shipped_scenarios_list_through_the_command_line(run_cli) -> None:
     status, out, err = run_cli("scenarios")
     assert (status, err) == (0, "")
     assert [line.split()[0] for line in out.splitlines()] == sorted([*PAPER_SCENARIOS, *WORLD,
-                                                                   *MOVING, *DEMO])
+                                                                   *MOVING, *DEMO, *TEAMS])
 
 
 def test_omitted_planner_and_robot_sections_give_the_paper_defaults(base_toml: str) -> None:
