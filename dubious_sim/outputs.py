@@ -218,6 +218,10 @@ def _format(data: Any, depth: int) -> str:
 
 CSV_HEADER = "t,x_ref,y_ref,vx_ref,vy_ref,ax_ref,ay_ref,x,y,vx,vy"
 """Columns of trajectory.csv (docs/formats.md section 4)."""
+HEADING_COLUMNS = "heading_ref,heading"
+"""The diff-drive robot's extra columns of trajectory.csv, [rad] (unwrapped)."""
+DIFF_DRIVE_KEYS = ("max_heading_error_deg", "max_lateral_speed")
+"""tracking.json's diff-drive keys, left out for the point robot."""
 
 
 def trajectory_csv(log: TrackingLog) -> str:
@@ -228,17 +232,26 @@ def trajectory_csv(log: TrackingLog) -> str:
         log: from `tracking.track`.
     """
     # + 0.0 turns -0.0 into 0.0 (IEEE 754) and changes nothing else: no "-0" fields.
-    columns = np.column_stack([log.time, log.reference, log.reference_velocity,
-                               log.reference_acceleration, log.executed,
-                               log.executed_velocity]) + 0.0
+    parts = [log.time, log.reference, log.reference_velocity, log.reference_acceleration,
+             log.executed, log.executed_velocity]
+    header = CSV_HEADER
+    if log.heading is not None and log.reference_heading is not None:
+        parts += [log.reference_heading, log.heading]
+        header = f"{CSV_HEADER},{HEADING_COLUMNS}"
+    columns = np.column_stack(parts) + 0.0
     buffer = io.StringIO()
-    np.savetxt(buffer, columns, fmt="%.10g", delimiter=",", header=CSV_HEADER, comments="")
+    np.savetxt(buffer, columns, fmt="%.10g", delimiter=",", header=header, comments="")
     return buffer.getvalue()
 
 
 def tracking_json(summary: TrackingSummary) -> str:
-    """tracking.json: the summary's fields in their order (docs/formats.md section 4)."""
-    return dumps(dataclasses.asdict(summary))
+    """tracking.json: the summary's fields in their order (docs/formats.md section 4); the
+    diff-drive keys only for the diff drive."""
+    record = dataclasses.asdict(summary)
+    for key in DIFF_DRIVE_KEYS:
+        if record[key] is None:
+            del record[key]
+    return dumps(record)
 
 
 def write_atomic(path: str | Path, content: bytes | str) -> None:

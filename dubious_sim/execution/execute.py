@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dubious_sim.execution import timing, tracking
+from dubious_sim.execution import diff_drive, timing, tracking
+from dubious_sim.execution.diff_drive import DriveReference
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 from dubious_sim.observers import scores
@@ -23,8 +24,8 @@ from dubious_sim.world.scenario import Scenario
 class Execution:
     """What happened when the robot carried out a path."""
 
-    trajectory: TimedTrajectory
-    """The ruckig reference through the waypoints."""
+    trajectory: TimedTrajectory | DriveReference
+    """The ruckig reference through the waypoints (for the diff drive with its turns)."""
     log: TrackingLog
     """The simulation, sampled at MuJoCo's timestep."""
     summary: TrackingSummary
@@ -49,6 +50,8 @@ def execute(scenario: Scenario, waypoints: np.ndarray, *,
         TimingError, SimulationError: ruckig or MuJoCo failed.
     """
     waypoints = np.asarray(waypoints, dtype=float)
+    if scenario.robot.diff_drive:
+        return _execute_diff_drive(scenario, waypoints, model)
     if scenario.moving_observers and scenario.duration is not None:
         # On the schedule (docs/method.md section 10): waypoint j at t_j = j dt.
         trajectory = timing.time_schedule(waypoints, scenario.robot,
@@ -65,3 +68,20 @@ def execute(scenario: Scenario, waypoints: np.ndarray, *,
     summary = tracking.tracking_summary(log, trajectory, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
     return Execution(trajectory=trajectory, log=log, summary=summary, executed=executed)
+
+
+def _execute_diff_drive(scenario: Scenario, waypoints: np.ndarray,
+                        model: tracking.Model | None) -> Execution:
+    """`execute` for the diff-drive robot (docs/method.md section 11): its reference, Kanayama's
+    tracking; scored on the executed positions as the point's."""
+    reference = diff_drive.time_diff_drive(scenario, waypoints)
+    tracking.check_duration(reference.duration,
+                            limit=timing.binding_limit(waypoints, scenario.robot)[0])
+    if model is None:
+        model = tracking.build_model(scenario)
+    log = tracking.track_diff_drive(model, reference)
+    executed = scores.executed_evaluation(scenario, log.time, log.executed,
+                                          n_waypoints=len(waypoints))
+    summary = tracking.tracking_summary(log, reference, waypoints, model=model,
+                                        scenario=scenario, executed=executed.objectives)
+    return Execution(trajectory=reference, log=log, summary=summary, executed=executed)

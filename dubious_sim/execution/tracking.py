@@ -27,6 +27,7 @@ import shapely
 from mujoco import rollout
 
 from dubious_sim.errors import InputError, SimulationError
+from dubious_sim.execution.diff_drive import DriveReference, kanayama
 from dubious_sim.execution.timing import TimedTrajectory, max_deviation_from_polyline
 from dubious_sim.observers.objectives import Objectives
 from dubious_sim.observers.visibility import is_box
@@ -88,6 +89,10 @@ class TrackingLog:
     """Actuator force applied from each sample to the next, shape (T, 2), [N]."""
     wall_time: float
     """Wall-clock time of the simulation (the rollout), [s]."""
+    reference_heading: np.ndarray | None = None
+    """Diff drive: reference heading, shape (T,), [rad] (unwrapped); None for the point."""
+    heading: np.ndarray | None = None
+    """Diff drive: executed heading (joint yaw), shape (T,), [rad]; None for the point."""
 
     def __post_init__(self) -> None:
         for value in vars(self).values():
@@ -99,10 +104,20 @@ class TrackingLog:
         """Tracking error ||executed - reference||, shape (T,), [m]."""
         return np.linalg.norm(self.executed - self.reference, axis=1)
 
+    @property
+    def lateral_speed(self) -> np.ndarray | None:
+        """Diff drive: executed velocity across the heading (side slip), shape (T,), [m/s]."""
+        if self.heading is None:
+            return None
+        vx, vy = self.executed_velocity.T
+        return -np.sin(self.heading) * vx + np.cos(self.heading) * vy
 
-def scene_path() -> Path:
-    """Path of the shipped scene.xml (it includes point_robot.xml)."""
-    return Path(str(resources.files("dubious_sim") / "models" / "scene.xml"))
+
+def scene_path(robot: str = "point") -> Path:
+    """Path of the shipped scene of a robot model: scene.xml (it includes point_robot.xml) or
+    diff_drive_scene.xml (it includes diff_drive.xml)."""
+    name = "diff_drive_scene.xml" if robot == "diff_drive" else "scene.xml"
+    return Path(str(resources.files("dubious_sim") / "models" / name))
 
 
 def build_model(scenario: Scenario) -> mujoco.MjModel:
@@ -122,10 +137,11 @@ def build_model(scenario: Scenario) -> mujoco.MjModel:
     Raises:
         SimulationError: the scene does not compile.
     """
+    path = scene_path(scenario.robot.model)
     try:
-        spec = mujoco.MjSpec.from_file(str(scene_path()))
+        spec = mujoco.MjSpec.from_file(str(path))
     except ValueError as exc:
-        raise SimulationError(f"{scene_path()}: cannot load the scene: {exc}") from None
+        raise SimulationError(f"{path}: cannot load the scene: {exc}") from None
     xmin, ymin, xmax, ymax = scenario.bounds
     corners = [(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)]
     _outline(spec, "bounds", corners, (0.9, 0.9, 0.9, 1.0))
@@ -215,7 +231,7 @@ def contact_steps(model: mujoco.MjModel, scenario: Scenario, executed: np.ndarra
     close = np.flatnonzero(free_space.clearances(space, p) < space.radius + _CONTACT_SCREEN)
     if not len(close):
         return 0
-    (qpos, _), _, _, _ = _robot_addresses(model)
+    qpos = np.array([model.jnt_qposadr[model.joint(name).id] for name in AXES])
     robot = model.geom(ROBOT_COLLISION).id
     obstacles = {i for i in range(model.ngeom)
                  if model.geom(i).name.startswith(OBSTACLE_PREFIX)}
@@ -325,6 +341,74 @@ def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
     position, velocity, _ = trajectory.sample(np.zeros(1))
     log, _ = simulate(model, trajectory, initial_state(model, position[0], velocity[0]))
     return log
+
+
+DRIVE_JOINTS = ("x", "y", "yaw")
+"""The diff-drive chassis' planar joints (models/diff_drive.xml), in column order."""
+MOTORS = ("left_motor", "right_motor")
+"""Its wheel velocity servos; the actuator-force sensors are left_torque, right_torque."""
+
+
+def track_diff_drive(model: mujoco.MjModel, reference: DriveReference) -> TrackingLog:
+    """Simulate the diff-drive robot tracking `reference` with Kanayama's law (docs/method.md
+    section 11), one `mj_step` per timestep from rest at the reference's start pose.
+
+    At every step the reference pose, in the robot's frame, gives (v, omega) by
+    `diff_drive.kanayama`, and the wheel servos get omega_{L,R} = (v -+ omega b) / r (b half
+    the track, r the wheel radius, read from the model). The log's effort is the wheel torque
+    [N m]; it adds the reference and executed headings.
+
+    Raises:
+        InputError: the reference lasts longer than `MAX_SIM_SECONDS`.
+        SimulationError: the model is not the diff drive, or MuJoCo warned or diverged.
+    """
+    check_duration(reference.duration)
+    try:
+        joints = [model.joint(name) for name in DRIVE_JOINTS]
+        motors = [model.actuator(name).id for name in MOTORS]
+        torque = [model.sensor_adr[model.sensor(n).id] for n in ("left_torque", "right_torque")]
+        radius = float(model.geom("left_tyre").size[0])
+        half_track = float(abs(model.body("left_wheel").pos[1]))
+    except KeyError as exc:
+        raise SimulationError(f"model: no {exc.args[0]}; expected the diff drive of "
+                              "models/diff_drive.xml") from None
+    qpos = [int(model.jnt_qposadr[j.id]) for j in joints]
+    dof = [int(model.jnt_dofadr[j.id]) for j in joints]
+    dt = model.opt.timestep
+    times = np.arange(math.ceil(reference.duration / dt - 1e-9) + 1) * dt
+    position, velocity, acceleration = reference.sample(times)
+    heading_ref, rate = reference.sample_heading(times)
+    speed = np.linalg.norm(velocity, axis=1)
+    data = mujoco.MjData(model)
+    data.qpos[qpos] = [*position[0], heading_ref[0]]
+    mujoco.mj_forward(model, data)
+    pose = np.empty((len(times), 5))  # x, y, yaw, vx, vy
+    effort = np.empty((len(times), 2))
+    x_ref, y_ref, th_ref = position[:, 0].tolist(), position[:, 1].tolist(), heading_ref.tolist()
+    v_ref, w_ref = speed.tolist(), rate.tolist()
+    sin, cos = math.sin, math.cos
+    with _quiet_mujoco():
+        start = time.perf_counter()
+        for k in range(len(times)):
+            x, y, th = data.qpos[qpos]
+            pose[k] = x, y, th, data.qvel[dof[0]], data.qvel[dof[1]]
+            dx, dy = x_ref[k] - x, y_ref[k] - y
+            c, s_ = cos(th), sin(th)
+            v, w = kanayama((c * dx + s_ * dy, -s_ * dx + c * dy,
+                             math.remainder(th_ref[k] - th, math.tau)), v_ref[k], w_ref[k])
+            data.ctrl[motors] = (v - w * half_track) / radius, (v + w * half_track) / radius
+            mujoco.mj_step(model, data)
+            effort[k] = data.sensordata[torque]
+        wall = time.perf_counter() - start
+    raised = [(mujoco.mjtWarning(i), w) for i, w in enumerate(data.warning) if w.number > 0]
+    if raised or not np.isfinite(pose).all():
+        details = "; ".join(f"{kind.name}, count {w.number}" for kind, w in raised)
+        raise SimulationError(f"MuJoCo diverged while tracking the diff drive "
+                              f"({details or 'non-finite state'})")
+    return TrackingLog(time=times, reference=position, reference_velocity=velocity,
+                       reference_acceleration=acceleration, executed=pose[:, :2],
+                       executed_velocity=pose[:, 3:], effort=effort, wall_time=wall,
+                       reference_heading=heading_ref, heading=pose[:, 2])
 
 
 @dataclass(frozen=True)
@@ -570,9 +654,14 @@ class TrackingSummary:
     replan_ms: dict[str, float] | None = None
     """Wall time of a replan, {median, max}, [ms]; None without replans (differs between
     identical runs)."""
+    max_heading_error_deg: float | None = None
+    """Diff drive: largest |heading_ref - heading| (wrapped), [deg]; None for the point."""
+    max_lateral_speed: float | None = None
+    """Diff drive: largest executed speed across the heading (side slip), [m/s]."""
 
 
-def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory, waypoints: np.ndarray, *,
+def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory | DriveReference,
+                     waypoints: np.ndarray, *,
                      model: mujoco.MjModel | None = None,
                      scenario: Scenario | None = None,
                      executed: Objectives | None = None) -> TrackingSummary:
@@ -603,4 +692,8 @@ def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory, waypoints: n
                                                                            log.executed),
         min_clearance_m=None if scenario is None else min_clearance(scenario, log.executed),
         executed_objective=None if executed is None else float(executed.J),
-        executed_objectives=None if executed is None else executed.to_json())
+        executed_objectives=None if executed is None else executed.to_json(),
+        **({} if log.heading is None or log.reference_heading is None else {
+            "max_heading_error_deg": math.degrees(float(np.abs(np.remainder(
+                log.reference_heading - log.heading + math.pi, math.tau) - math.pi).max())),
+            "max_lateral_speed": float(np.abs(log.lateral_speed).max())}))

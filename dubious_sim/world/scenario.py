@@ -57,6 +57,9 @@ class Goal:
     """Position (2,), [m]."""
     prior: float = 1.0
     """Unnormalised prior weight P(G), > 0 (uniform unless given)."""
+    heading_deg: float | None = None
+    """Heading the diff-drive robot ends in at this goal, [deg] (counter-clockwise from +x);
+    None: as it arrives (docs/method.md section 11)."""
 
 
 @dataclass(frozen=True)
@@ -264,6 +267,12 @@ class PlannerSettings:
                 raise ValueError(f"planner.{name} = {getattr(self, name)!r}: {problem}")
 
 
+ROBOT_MODELS = ("point", "diff_drive")
+"""Valid values of [robot] model."""
+DIFF_DRIVE_LIMITS = ("max_forward_speed", "max_forward_acceleration", "max_turn_rate_deg")
+"""The [robot] limits of the diff-drive robot."""
+
+
 @dataclass(frozen=True)
 class RobotLimits:
     """The robot: collision radius and per-axis limits (docs/method.md sections 9, 11)."""
@@ -276,6 +285,21 @@ class RobotLimits:
     """Jerk limits (x, y), [m/s^3]."""
     radius: float = 0.15
     """Radius of the robot's body, [m]: free space is E minus the obstacles grown by it."""
+    model: str = "point"
+    """"point" (the holonomic point robot) or "diff_drive" (two driven wheels and a caster:
+    it moves only along its heading; docs/method.md section 11)."""
+    max_forward_speed: float = 1.0
+    """Diff drive: limit on the forward speed, [m/s] (the per-axis velocity limits are then
+    max_forward_speed / sqrt(2))."""
+    max_forward_acceleration: float = 1.0
+    """Diff drive: limit on the acceleration, [m/s^2] (per axis: / sqrt(2))."""
+    max_turn_rate_deg: float = 120.0
+    """Diff drive: limit on the turn rate, [deg/s]."""
+
+    @property
+    def diff_drive(self) -> bool:
+        """True for the differential-drive robot."""
+        return self.model == "diff_drive"
 
 
 @dataclass(frozen=True)
@@ -314,6 +338,9 @@ class Scenario:
     its pose at planning time)."""
     replan_period: float | None = None
     """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
+    start_heading_deg: float | None = None
+    """environment.start_heading_deg: the diff-drive robot's heading at the start, [deg]
+    (counter-clockwise from +x); None: facing the path's first direction."""
 
     @property
     def goal_names(self) -> tuple[str, ...]:

@@ -17,6 +17,7 @@ import shapely
 
 from dubious_sim.errors import ScenarioError
 from dubious_sim.world.scenario import (
+    DIFF_DRIVE_LIMITS,
     KNOWLEDGE,
     MAX_COORDINATE,
     MAX_DESCRIPTION_LENGTH,
@@ -27,6 +28,7 @@ from dubious_sim.world.scenario import (
     MAX_OBSTACLES,
     MAX_REGION_VERTICES,
     MAX_ROLLOUT_CELLS,
+    ROBOT_MODELS,
     SCENARIO_ID,
     STRATEGIES,
     Goal,
@@ -218,7 +220,8 @@ class ScenarioParser:
                                 f"most {MAX_DESCRIPTION_LENGTH} (hard cap)")
         if "environment" not in top:
             raise self.missing("environment", "an [environment] table with bounds and start")
-        env = self.table(top["environment"], "environment", ("bounds", "start"))
+        env = self.table(top["environment"], "environment", ("bounds", "start",
+                                                             "start_heading_deg"))
         bounds = self.bounds(env)
         robot = self.robot(top.get("robot", {}))
         obstacles = self.obstacles(top, bounds)
@@ -254,6 +257,10 @@ class ScenarioParser:
         knowledge = self.string(task, "observer_knowledge", "task.observer_knowledge",
                                 default="full", choices=KNOWLEDGE)
         replan = self.optional_positive(task, "replan_period", "task.replan_period")
+        if robot.diff_drive and replan is not None:
+            raise self.fail("task.replan_period", task["replan_period"],
+                            'the closed loop drives the point robot only; remove it or set '
+                            'robot.model = "point"')
         if duration is not None and replan is not None:
             step = duration / (planner.waypoints - 1)
             if replan < step:
@@ -264,7 +271,8 @@ class ScenarioParser:
                         goals=goals, true_goal=true_goal, decoy_goal=decoy_goal,
                         strategy=strategy, observers=observers, planner=planner, robot=robot,
                         obstacles=obstacles, duration=duration, observer_knowledge=knowledge,
-                        replan_period=replan)
+                        replan_period=replan,
+                        start_heading_deg=self.heading(env, "environment.start_heading_deg"))
 
     def bounds(self, env: dict[str, Any]) -> tuple[float, float, float, float]:
         xmin, ymin, xmax, ymax = self.vector(env, "bounds", "environment.bounds", 4)
@@ -303,7 +311,7 @@ class ScenarioParser:
         goals: list[Goal] = []
         for i, item in enumerate(raw):
             where = f"goals[{i}]"
-            g = self.table(item, where, ("name", "position", "prior"))
+            g = self.table(item, where, ("name", "position", "prior", "heading_deg"))
             name = self.name(g, f"{where}.name")
             position = self.point(g, "position", f"{where}.position")
             self.inside(bounds, position, f"{where}.position")
@@ -315,7 +323,8 @@ class ScenarioParser:
                 if other.position == position:
                     raise self.fail(f"{where}.position", list(position),
                                     f"must differ from goals[{j}] ({other.name})")
-            goals.append(Goal(name=name, position=position, prior=prior))
+            goals.append(Goal(name=name, position=position, prior=prior,
+                              heading_deg=self.heading(g, f"{where}.heading_deg")))
         return tuple(goals)
 
     def goal_name(self, task: dict[str, Any], key: str, names: tuple[str, ...]) -> str:
@@ -575,10 +584,23 @@ class ScenarioParser:
             raise self.fail(where, data[key], "must be > 0")
         return value
 
+    def heading(self, data: dict[str, Any], where: str) -> float | None:
+        """An optional heading [deg]: a finite number, kept as given (any turn is fine)."""
+        key = where.rsplit(".", 1)[-1]
+        return None if key not in data else self.number(data[key], where)
+
     def robot(self, raw: Any) -> RobotLimits:
-        r = self.table(raw, "robot", ("max_velocity", "max_acceleration", "max_jerk", "radius"))
+        r = self.table(raw, "robot", ("max_velocity", "max_acceleration", "max_jerk", "radius",
+                                      "model", *DIFF_DRIVE_LIMITS))
         d = RobotLimits()
         values: dict[str, Any] = {}
+        model = self.string(r, "model", "robot.model", default="point", choices=ROBOT_MODELS)
+        if model == "diff_drive":
+            return self.diff_drive(r, d)
+        for key in DIFF_DRIVE_LIMITS:
+            if key in r:
+                raise self.fail(f"robot.{key}", r[key],
+                                'a diff-drive limit: expected robot.model = "diff_drive"')
         for key in ("max_velocity", "max_acceleration", "max_jerk"):
             if key not in r:
                 continue
@@ -588,6 +610,29 @@ class ScenarioParser:
             values[key] = vec
         values["radius"] = self.positive(r, "radius", "robot.radius", d.radius)
         return RobotLimits(**values)
+
+    def diff_drive(self, r: dict[str, Any], d: RobotLimits) -> RobotLimits:
+        """The diff-drive robot: its limits give the per-axis ones the timing uses
+        (docs/method.md section 11), so per-axis velocity and acceleration are not given."""
+        for key in ("max_velocity", "max_acceleration"):
+            if key in r:
+                raise self.fail(f"robot.{key}", r[key], "a per-axis limit of the point robot; "
+                                "the diff drive takes max_forward_speed, "
+                                "max_forward_acceleration and max_turn_rate_deg")
+        speed, acceleration, turn = (
+            self.positive(r, key, f"robot.{key}", getattr(d, key)) for key in DIFF_DRIVE_LIMITS)
+        jerk = d.max_jerk
+        if "max_jerk" in r:
+            jerk = self.point(r, "max_jerk", "robot.max_jerk")
+            if min(jerk) <= 0:
+                raise self.fail("robot.max_jerk", r["max_jerk"], "every limit must be > 0")
+        axis = math.sqrt(0.5)
+        return RobotLimits(max_velocity=(speed * axis, speed * axis),
+                           max_acceleration=(acceleration * axis, acceleration * axis),
+                           max_jerk=jerk, radius=self.positive(r, "radius", "robot.radius",
+                                                                d.radius),
+                           model="diff_drive", max_forward_speed=speed,
+                           max_forward_acceleration=acceleration, max_turn_rate_deg=turn)
 
 
 def printable_label(text: str) -> str:
