@@ -5,6 +5,7 @@ Each function returns the file's bytes; `outputs.write_atomic` writes them."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import io
 import unicodedata
@@ -15,6 +16,7 @@ import numpy as np
 from matplotlib import font_manager
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.ft2font import FT2Font
@@ -548,3 +550,45 @@ def _draw_distribution(ax: Axes, values: np.ndarray, y: float,
 def _box(q1: float, q3: float, y: float) -> Polygon:
     return Polygon([(q1, y - 0.25), (q3, y - 0.25), (q3, y + 0.25), (q1, y + 0.25)],
                    closed=True, facecolor="#dde8f4", edgecolor="black", lw=0.8, zorder=1)
+
+
+def video_background(scenario: Scenario, plan: np.ndarray, *, size: tuple[int, int],
+                     map_box: tuple[int, int, int, int],
+                     texts: list[tuple[float, float, str, tuple[int, int, int]]]
+                     ) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """The still part of a video frame (review/video.py draws the rest on it): the map with
+    bounds, obstacles, start, goals, the plan (dashed) and every observer that does not move,
+    in its own colour (`palette.observer_hues` of the whole scenario), and texts.
+
+    Args:
+        scenario: the world.
+        plan: the planned waypoints, shape (N, 2), [m].
+        size: (width, height) of the frame, [px].
+        map_box: the map's axes as (left, top, right, bottom), [px] (the map is drawn inside
+            it at equal scale).
+        texts: (x, y, text, RGB colour) drawn left-aligned and centred on (x, y), [px].
+
+    Returns:
+        The image, shape (height, width, 3), uint8, and the affine map from metres to pixels
+        (sx, ox, sy, oy): column = sx x + ox, row = sy y + oy.
+    """
+    width, height = size
+    left, top, right, bottom = map_box
+    hues = observer_hues(scenario)
+    with matplotlib.rc_context(RC):
+        fig = Figure(figsize=(width / 100, height / 100), dpi=100)
+        canvas = FigureCanvasAgg(fig)
+        ax = fig.add_axes((left / width, 1 - bottom / height, (right - left) / width,
+                           (bottom - top) / height))
+        _draw_map(ax, dataclasses.replace(scenario, observers=()))
+        for obs, hue in zip(scenario.observers, hues, strict=True):
+            if not obs.moving:
+                _draw_observer(ax, scenario, obs, hex_color(hue))
+        ax.plot(plan[:, 0], plan[:, 1], color="#555555", lw=1.0, ls="--", zorder=5)
+        for x, y, text, rgb in texts:
+            fig.text(x / width, 1 - y / height, _literal(_short(text)), color=hex_color(rgb),
+                     fontsize=9, ha="left", va="center")
+        canvas.draw()
+        image = np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        (px0, py0), (px1, py1) = ax.transData.transform([(0.0, 0.0), (1.0, 1.0)])
+    return image, (float(px1 - px0), float(px0), float(py0 - py1), float(height - py0))

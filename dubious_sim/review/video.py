@@ -1,0 +1,275 @@
+"""Videos of a run, for studies with people: frames drawn with numpy on a still background,
+encoded to H.264 by imageio-ffmpeg's bundled ffmpeg; the only imageio_ffmpeg import.
+
+docs/method.md section 12 describes the frames, docs/formats.md the files.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from dubious_sim.errors import OutputError
+from dubious_sim.observers import visibility
+from dubious_sim.review import figures, palette
+from dubious_sim.world.scenario import Scenario
+
+SIZE = (1280, 720)
+"""Frame size (width, height), [px]: 720p, a multiple of H.264's 16-pixel blocks."""
+MAP_BOX = (12, 12, 860, 708)
+"""The map's area (left, top, right, bottom), [px]."""
+PANEL = (890, 1260)
+"""The belief panel's left and right edges, [px]."""
+MAX_PANEL_OBSERVERS = 6
+"""Observers whose beliefs the panel shows (the first ones in file order)."""
+MAX_PANEL_GOALS = 8
+"""Goals per observer in the panel (the first ones in file order)."""
+FPS_RANGE = (1, 120)
+"""Frame rates accepted, [1/s]."""
+VIEW_CELL = 4
+"""A moving observer's view is evaluated on a grid of this many pixels, [px]."""
+ROBOT_COLOR: palette.RGB = (31, 80, 200)
+TRAIL_COLOR: palette.RGB = (20, 20, 20)
+_EMPTY_BAR: palette.RGB = (228, 228, 228)
+_VIEW_ALPHA = 0.28
+
+
+@dataclass(frozen=True)
+class RunMotion:
+    """What a video shows of a run (read from its files)."""
+
+    scenario: Scenario
+    """The world and observers."""
+    plan: np.ndarray
+    """Planned waypoints, shape (N, 2), [m]."""
+    time: np.ndarray
+    """Simulation sample times, shape (T,), [s]."""
+    executed: np.ndarray
+    """Executed positions, shape (T, 2), [m]."""
+    heading: np.ndarray
+    """The robot's heading (the diff drive's yaw, or the point's direction of motion), shape
+    (T,), [rad]."""
+    duration: float
+    """The run's duration (its trajectory's), [s]."""
+    beliefs: np.ndarray
+    """Executed beliefs per observer at `time`, shape (O, T, G)."""
+
+
+def frame_count(duration: float, fps: float) -> int:
+    """Frames of a video of `duration` [s]: round(duration * fps), at least 2 (the first and
+    the last state)."""
+    return max(round(duration * fps), 2)
+
+
+def frame_times(duration: float, fps: float) -> np.ndarray:
+    """The times the frames show, shape (F,), [s]: evenly from 0 to `duration`, so that the
+    last frame shows the state at the end (of the run, or of a clip at its cut)."""
+    return np.linspace(0.0, duration, frame_count(duration, fps))
+
+
+def motion_heading(velocity: np.ndarray, *, rest: float = 1e-3) -> np.ndarray:
+    """The direction of motion, shape (T,), [rad], from velocities (T, 2) [m/s]: held while
+    slower than `rest` [m/s] (the first moving sample's before it moves; 0 if it never
+    moves)."""
+    speed = np.linalg.norm(velocity, axis=1)
+    moving = speed >= rest
+    if not moving.any():
+        return np.zeros(len(velocity))
+    index = np.maximum.accumulate(np.where(moving, np.arange(len(speed)), -1))
+    index = np.where(index < 0, int(np.argmax(moving)), index)
+    return np.arctan2(velocity[index, 1], velocity[index, 0])
+
+
+class _Painter:
+    """Draws frames: the still background once, then per frame the moving views, the trail,
+    the robot with its heading, the beliefs and the clock."""
+
+    def __init__(self, motion: RunMotion) -> None:
+        s = motion.scenario
+        self.motion = motion
+        hues = palette.observer_hues(s)
+        shown = list(range(min(len(s.observers), MAX_PANEL_OBSERVERS)))
+        goals = list(range(min(len(s.goals), MAX_PANEL_GOALS)))
+        self.goal_colours = np.array([palette.goal_colors(s)[g] for g in goals], dtype=float)
+        left, right = PANEL
+        rows = len(shown) * (len(goals) + 1.5) + 2
+        step = float(np.clip((MAP_BOX[3] - MAP_BOX[1] - 40) / rows, 8, 26))
+        texts: list[tuple[float, float, str, palette.RGB]] = [
+            (left, 24, f"{s.name}: what each observer believes", (40, 40, 40))]
+        self.bars: list[tuple[int, int, int, int, int]] = []  # observer, goal, x0, y0, y1
+        y = 24 + 1.5 * step
+        labels = palette.goal_labels(s)
+        for k in shown:
+            obs = s.observers[k]
+            texts.append((left, y, f"{obs.name} (M={obs.motive:+.2f})", hues[k]))
+            y += step
+            for g in goals:
+                texts.append((left + 8, y, labels[g], (60, 60, 60)))
+                self.bars.append((k, g, left + 130, round(y - 0.35 * step),
+                                  round(y + 0.35 * step)))
+                y += step
+            y += 0.5 * step
+        if len(s.observers) > len(shown):
+            texts.append((left, y, f"+ {len(s.observers) - len(shown)} more observers",
+                          (90, 90, 90)))
+        self.clock = (left, right, MAP_BOX[3] - 14, MAP_BOX[3] - 4)
+        texts.append((left, MAP_BOX[3] - 30, f"time 0 to {motion.duration:.1f} s",
+                      (60, 60, 60)))
+        self.background, (sx, ox, sy, oy) = figures.video_background(
+            s, motion.plan, size=SIZE, map_box=MAP_BOX, texts=texts)
+        self.affine = (sx, ox, sy, oy)
+        self.panel_right = right
+        self.columns = np.rint(motion.executed[:, 0] * sx + ox).astype(int)
+        self.rows = np.rint(motion.executed[:, 1] * sy + oy).astype(int)
+        self.radius = max(s.robot.radius * abs(sx), 6.0)
+        self.moving = [(k, s.observers[k], palette.observer_color(s.observers[k], hues[k]))
+                       for k in range(len(s.observers)) if s.observers[k].moving]
+        self.view_model = visibility.view_model(
+            replace(s, observers=tuple(o for _, o, _ in self.moving))) if self.moving else None
+        self.grid = self._view_grid()
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new video: an empty trail."""
+        self.trail = np.zeros(SIZE[::-1], dtype=bool)
+        self.drawn = 0
+
+    def _view_grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cell rows and columns of the map area inside the bounds, and their points (M, 2)."""
+        sx, ox, sy, oy = self.affine
+        xmin, ymin, xmax, ymax = self.motion.scenario.bounds
+        c0, c1 = sorted((xmin * sx + ox, xmax * sx + ox))
+        r0, r1 = sorted((ymin * sy + oy, ymax * sy + oy))
+        cols = np.arange(max(int(c0), 0), min(int(c1) + 1, SIZE[0]), VIEW_CELL)
+        rows = np.arange(max(int(r0), 0), min(int(r1) + 1, SIZE[1]), VIEW_CELL)
+        cc, rr = np.meshgrid(cols, rows)
+        centre = VIEW_CELL / 2
+        points = np.column_stack([((cc + centre - ox) / sx).ravel(),
+                                  ((rr + centre - oy) / sy).ravel()])
+        return rr.ravel(), cc.ravel(), points
+
+    def frame(self, t: float) -> np.ndarray:
+        """The frame at time `t` [s], shape (height, width, 3), uint8; frames of one video are
+        drawn in time order (the trail grows)."""
+        m = self.motion
+        image = self.background.copy()
+        if self.view_model is not None:
+            self._views(image, t)
+        i = max(int(np.searchsorted(m.time, t, side="right")) - 1, 0)
+        _stamp(self.trail, self.rows[self.drawn:i + 1], self.columns[self.drawn:i + 1], 1)
+        self.drawn = i
+        image[self.trail] = TRAIL_COLOR
+        self._robot(image, i)
+        self._beliefs(image, i)
+        left, right, top, bottom = self.clock
+        image[top:bottom, left:right] = _EMPTY_BAR
+        done = left + round((right - left) * min(t / m.duration, 1.0) if m.duration > 0 else 1)
+        image[top:bottom, left:done] = (90, 90, 90)
+        return image
+
+    def _views(self, image: np.ndarray, t: float) -> None:
+        rows, cols, points = self.grid
+        seen = visibility.model_masks(self.view_model, points, times=np.full(len(points), t))
+        for (_, obs, colour), mask in zip(self.moving, seen, strict=True):
+            block = np.zeros(SIZE[::-1], dtype=bool)
+            for dr in range(VIEW_CELL):
+                for dc in range(VIEW_CELL):
+                    r, c = rows[mask] + dr, cols[mask] + dc
+                    keep = (r < SIZE[1]) & (c < SIZE[0])
+                    block[r[keep], c[keep]] = True
+            image[block] = (image[block] * (1 - _VIEW_ALPHA)
+                            + np.array(colour) * _VIEW_ALPHA).astype(np.uint8)
+            (position,), (heading,) = obs.sensor.poses(np.array([t]))
+            self._disc(image, position, 5.0, colour)
+            self._line(image, position, heading, 30.0, colour, 2)
+
+    def _robot(self, image: np.ndarray, i: int) -> None:
+        m = self.motion
+        centre = m.executed[i]
+        self._disc(image, centre, self.radius + 1.5, (15, 15, 15))
+        self._disc(image, centre, self.radius, ROBOT_COLOR)
+        self._line(image, centre, float(m.heading[i]), 2.2 * self.radius, (255, 255, 255), 3)
+        self._line(image, centre, float(m.heading[i]), 2.2 * self.radius, (15, 15, 15), 1)
+
+    def _beliefs(self, image: np.ndarray, i: int) -> None:
+        left = self.panel_right
+        for k, g, x0, y0, y1 in self.bars:
+            p = float(self.motion.beliefs[k, i, g])
+            image[y0:y1, x0:left] = _EMPTY_BAR
+            image[y0:y1, x0:x0 + round((left - x0) * p)] = self.goal_colours[g]
+
+    def _pixel(self, p: np.ndarray) -> tuple[float, float]:
+        sx, ox, sy, oy = self.affine
+        return float(p[1] * sy + oy), float(p[0] * sx + ox)
+
+    def _disc(self, image: np.ndarray, p: np.ndarray, radius: float,
+              colour: palette.RGB) -> None:
+        r, c = self._pixel(p)
+        span = int(math.ceil(radius))
+        rr, cc = np.mgrid[-span:span + 1, -span:span + 1]
+        inside = rr**2 + cc**2 <= radius**2
+        rows, cols = np.rint(r + rr[inside]).astype(int), np.rint(c + cc[inside]).astype(int)
+        keep = (rows >= 0) & (rows < SIZE[1]) & (cols >= 0) & (cols < SIZE[0])
+        image[rows[keep], cols[keep]] = colour
+
+    def _line(self, image: np.ndarray, p: np.ndarray, heading: float, length: float,
+              colour: palette.RGB, width: int) -> None:
+        """A segment from p along `heading` (counter-clockwise from +x), `length` [px]."""
+        r, c = self._pixel(p)
+        s = np.linspace(0.0, length, max(int(length * 2), 2))
+        rows = np.rint(r - s * math.sin(heading)).astype(int)  # rows grow downwards
+        cols = np.rint(c + s * math.cos(heading)).astype(int)
+        mask = np.zeros(SIZE[::-1], dtype=bool)
+        _stamp(mask, rows, cols, width // 2)
+        image[mask] = colour
+
+
+def _stamp(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray, half: int) -> None:
+    """Set the pixels within `half` of each (row, col) (a square), clipped to the mask."""
+    for dr in range(-half, half + 1):
+        for dc in range(-half, half + 1):
+            r, c = rows + dr, cols + dc
+            keep = (r >= 0) & (r < mask.shape[0]) & (c >= 0) & (c < mask.shape[1])
+            mask[r[keep], c[keep]] = True
+
+
+def frames(motion: RunMotion, fps: float, *, fraction: float = 1.0) -> Iterator[np.ndarray]:
+    """The frames of the motion up to `fraction` of its duration (1: the whole run)."""
+    painter = _Painter(motion)
+    for t in frame_times(fraction * motion.duration, fps):
+        yield painter.frame(float(t))
+
+
+def encode(images: Iterator[np.ndarray], fps: float, path: Path) -> None:
+    """Encode frames to an H.264 MP4 at `path` with the bundled ffmpeg (no download).
+
+    Raises:
+        OutputError: ffmpeg failed (one line naming the file).
+    """
+    import imageio_ffmpeg
+
+    writer = imageio_ffmpeg.write_frames(
+        str(path), SIZE, fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
+        quality=None, macro_block_size=16, ffmpeg_log_level="error",
+        output_params=["-crf", "20", "-preset", "veryfast", "-movflags", "+faststart",
+                       "-fflags", "+bitexact", "-flags:v", "+bitexact", "-map_metadata", "-1"])
+    try:
+        writer.send(None)
+        for image in images:
+            writer.send(np.ascontiguousarray(image))
+        writer.close()
+    except (OSError, RuntimeError) as exc:
+        writer.close()
+        raise OutputError(f"{path}: cannot encode the video: {' '.join(str(exc).split())}") \
+            from None
+
+
+def video_frames(path: Path) -> tuple[int, float]:
+    """(frames, seconds) of a video file, counted by ffmpeg."""
+    import imageio_ffmpeg
+
+    return imageio_ffmpeg.count_frames_and_secs(str(path))
