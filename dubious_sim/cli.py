@@ -64,6 +64,21 @@ def _seconds(text: str) -> float:
     return value
 
 
+def _fractions(text: str) -> tuple[float, ...]:
+    """--cut: comma-separated fractions in (0, 1]."""
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected fractions of the run's duration "
+                                         "in (0, 1], e.g. 0.25,0.5,0.75") from None
+    for value in values:
+        if not 0.0 < value <= 1.0:
+            raise argparse.ArgumentTypeError(f"{text}: {value:g} is not in (0, 1]; expected "
+                                             "fractions of the run's duration, e.g. "
+                                             "0.25,0.5,0.75")
+    return values
+
+
 def _choice(names: tuple[str, ...]):
     def parse(text: str) -> str:
         if text not in names:
@@ -181,6 +196,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep in DIR: jobs already finished there are not run "
                    "again")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = sub.add_parser("video", help="render a run folder's motion to OUT/run.mp4 and, with "
+                       "--cut, the clips and clips.csv of a legibility study (docs/formats.md "
+                       "section 9)")
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a folder of dubious-sim run")
+    p.add_argument("--out", type=Path, required=True, metavar="OUT",
+                   help="the video folder; refused if it exists")
+    p.add_argument("--cut", type=_fractions, default=(), metavar="F[,F...]",
+                   help="also a clip of the motion up to each fraction F of its duration, in "
+                   "(0, 1], e.g. 0.25,0.5,0.75")
+    p.add_argument("--fps", type=_count(1, 120, "number of frames per second"), default=30,
+                   help="frames per second (default 30, at most 120)")
+    p.add_argument("--scenario", default=None,
+                   help=f"{scenario_help}: the run's (default: the shipped one its plan.json "
+                   "names)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("bench", help="time the planner on the paper's settings")
@@ -390,6 +422,18 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
     return 0
 
 
+def _video(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    result = pipeline.video(args.run_dir, out=args.out, cuts=args.cut, fps=args.fps,
+                            scenario=args.scenario, force=args.force)
+    print(f"{result.out}/run.mp4: {result.frames} frames at {args.fps} per second "
+          f"({result.duration_s:.2f} s)")
+    print(f"results in {result.out}/: {' '.join(p.name for p in result.files)}")
+    return 0
+
+
 def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
@@ -470,7 +514,7 @@ def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
 
 COMMANDS = {"scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
             "plan": _plan, "run": _run, "reproduce": _reproduce, "generate": _generate,
-            "sweep": _sweep, "bench": _bench}
+            "sweep": _sweep, "bench": _bench, "video": _video}
 """What each command does: parse, call `pipeline`, print."""
 
 

@@ -11,6 +11,7 @@ The tracker follows this reference with Kanayama's law (`kanayama`).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -137,7 +138,8 @@ def turn_duration(angle: float, max_rate: float, max_acceleration: float) -> flo
     """Duration of a quintic turn by `angle` [rad] within a peak rate [rad/s] and a peak
     angular acceleration [rad/s^2], [s] (docs/method.md section 11)."""
     a = abs(angle)
-    return max(_QUINTIC_RATE * a / max_rate, math.sqrt(_QUINTIC_ACCELERATION * a / max_acceleration))
+    return max(_QUINTIC_RATE * a / max_rate,
+               math.sqrt(_QUINTIC_ACCELERATION * a / max_acceleration))
 
 
 def time_diff_drive(scenario: Scenario, waypoints: np.ndarray) -> DriveReference:
@@ -160,7 +162,7 @@ def time_diff_drive(scenario: Scenario, waypoints: np.ndarray) -> DriveReference
     start_heading, goal_heading = (scenario.start_heading_deg,
                                    scenario.goals[scenario.true_index].heading_deg)
     stretches = [_stretch(base, a, b, max_rate)
-                 for a, b in zip(stop_times[:-1], stop_times[1:], strict=True)]
+                 for a, b in itertools.pairwise(stop_times)]
     stretches = [s for s in stretches if s is not None]
     heading = (stretches[0][2][0] if stretches else 0.0) if start_heading is None \
         else math.radians(start_heading)
@@ -208,7 +210,7 @@ def _stretch(base: TimedTrajectory, a: float, b: float, max_rate: float
     (>= 1: at rest at both ends, a stretch slowed uniformly by s turns s times slower), its
     direction of motion (unwrapped; at rest the nearest moving sample's: next to a stop the
     path is straight) every `TURN_CHECK_DT` and those base times; None if it never moves."""
-    times = np.linspace(a, b, max(int(math.ceil((b - a) / TURN_CHECK_DT)) + 1, 2))
+    times = np.linspace(a, b, max(math.ceil((b - a) / TURN_CHECK_DT) + 1, 2))
     _, velocity, acceleration = base.sample(times)
     speed2 = np.einsum("ij,ij->i", velocity, velocity)
     moving = speed2 > _MOVING**2

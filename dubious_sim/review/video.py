@@ -20,7 +20,7 @@ from dubious_sim.world.scenario import Scenario
 
 SIZE = (1280, 720)
 """Frame size (width, height), [px]: 720p, a multiple of H.264's 16-pixel blocks."""
-MAP_BOX = (12, 12, 860, 708)
+MAP_BOX = (60, 14, 870, 680)
 """The map's area (left, top, right, bottom), [px]."""
 PANEL = (890, 1260)
 """The belief panel's left and right edges, [px]."""
@@ -55,8 +55,11 @@ class RunMotion:
     (T,), [rad]."""
     duration: float
     """The run's duration (its trajectory's), [s]."""
+    belief_time: np.ndarray
+    """Times of the executed (live) beliefs, shape (B,), [s]: every simulation sample, or
+    evenly thinned ones for very large runs."""
     beliefs: np.ndarray
-    """Executed beliefs per observer at `time`, shape (O, T, G)."""
+    """Executed beliefs per observer at `belief_time`, shape (O, B, G)."""
 
 
 def frame_count(duration: float, fps: float) -> int:
@@ -99,7 +102,7 @@ class _Painter:
         rows = len(shown) * (len(goals) + 1.5) + 2
         step = float(np.clip((MAP_BOX[3] - MAP_BOX[1] - 40) / rows, 8, 26))
         texts: list[tuple[float, float, str, palette.RGB]] = [
-            (left, 24, f"{s.name}: what each observer believes", (40, 40, 40))]
+            (left, 24, "what each observer believes: P(goal)", (40, 40, 40))]
         self.bars: list[tuple[int, int, int, int, int]] = []  # observer, goal, x0, y0, y1
         y = 24 + 1.5 * step
         labels = palette.goal_labels(s)
@@ -125,17 +128,18 @@ class _Painter:
         self.panel_right = right
         self.columns = np.rint(motion.executed[:, 0] * sx + ox).astype(int)
         self.rows = np.rint(motion.executed[:, 1] * sy + oy).astype(int)
-        self.radius = max(s.robot.radius * abs(sx), 6.0)
+        self.radius = max(s.robot.radius * abs(sx), 10.0)
         self.moving = [(k, s.observers[k], palette.observer_color(s.observers[k], hues[k]))
                        for k in range(len(s.observers)) if s.observers[k].moving]
         self.view_model = visibility.view_model(
             replace(s, observers=tuple(o for _, o, _ in self.moving))) if self.moving else None
         self.grid = self._view_grid()
+        self._cell = [a.ravel() for a in np.mgrid[0:VIEW_CELL, 0:VIEW_CELL]]
         self.reset()
 
     def reset(self) -> None:
-        """Start a new video: an empty trail."""
-        self.trail = np.zeros(SIZE[::-1], dtype=bool)
+        """Start a new video: the background without a trail."""
+        self.canvas = self.background.copy()
         self.drawn = 0
 
     def _view_grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -156,15 +160,15 @@ class _Painter:
         """The frame at time `t` [s], shape (height, width, 3), uint8; frames of one video are
         drawn in time order (the trail grows)."""
         m = self.motion
-        image = self.background.copy()
+        i = max(int(np.searchsorted(m.time, t, side="right")) - 1, 0)
+        rows, cols = _stamp(self.rows[self.drawn:i + 1], self.columns[self.drawn:i + 1], 1)
+        self.canvas[rows, cols] = TRAIL_COLOR  # the trail stays on the canvas
+        self.drawn = i
+        image = self.canvas.copy()
         if self.view_model is not None:
             self._views(image, t)
-        i = max(int(np.searchsorted(m.time, t, side="right")) - 1, 0)
-        _stamp(self.trail, self.rows[self.drawn:i + 1], self.columns[self.drawn:i + 1], 1)
-        self.drawn = i
-        image[self.trail] = TRAIL_COLOR
         self._robot(image, i)
-        self._beliefs(image, i)
+        self._beliefs(image, max(int(np.searchsorted(m.belief_time, t, side="right")) - 1, 0))
         left, right, top, bottom = self.clock
         image[top:bottom, left:right] = _EMPTY_BAR
         done = left + round((right - left) * min(t / m.duration, 1.0) if m.duration > 0 else 1)
@@ -175,14 +179,12 @@ class _Painter:
         rows, cols, points = self.grid
         seen = visibility.model_masks(self.view_model, points, times=np.full(len(points), t))
         for (_, obs, colour), mask in zip(self.moving, seen, strict=True):
-            block = np.zeros(SIZE[::-1], dtype=bool)
-            for dr in range(VIEW_CELL):
-                for dc in range(VIEW_CELL):
-                    r, c = rows[mask] + dr, cols[mask] + dc
-                    keep = (r < SIZE[1]) & (c < SIZE[0])
-                    block[r[keep], c[keep]] = True
-            image[block] = (image[block] * (1 - _VIEW_ALPHA)
-                            + np.array(colour) * _VIEW_ALPHA).astype(np.uint8)
+            r = (rows[mask][:, None] + self._cell[0]).ravel()
+            c = (cols[mask][:, None] + self._cell[1]).ravel()
+            keep = (r < SIZE[1]) & (c < SIZE[0])
+            r, c = r[keep], c[keep]
+            image[r, c] = (image[r, c] * (1 - _VIEW_ALPHA)
+                           + np.array(colour) * _VIEW_ALPHA).astype(np.uint8)
             (position,), (heading,) = obs.sensor.poses(np.array([t]))
             self._disc(image, position, 5.0, colour)
             self._line(image, position, heading, 30.0, colour, 2)
@@ -192,8 +194,16 @@ class _Painter:
         centre = m.executed[i]
         self._disc(image, centre, self.radius + 1.5, (15, 15, 15))
         self._disc(image, centre, self.radius, ROBOT_COLOR)
-        self._line(image, centre, float(m.heading[i]), 2.2 * self.radius, (255, 255, 255), 3)
-        self._line(image, centre, float(m.heading[i]), 2.2 * self.radius, (15, 15, 15), 1)
+        heading = float(m.heading[i])
+        self._line(image, centre, heading, 0.9 * self.radius, (255, 255, 255), 3)
+        # An arrowhead past the body: the way the robot faces.
+        r, c = self._pixel(centre)
+        tip = 2.3 * self.radius
+        ahead, side = np.array([-math.sin(heading), math.cos(heading)]), \
+            np.array([math.cos(heading), math.sin(heading)])
+        base = np.array([r, c]) + ahead * (self.radius + 1.0)
+        _triangle(image, np.array([r, c]) + ahead * tip, base + side * 0.6 * self.radius,
+                  base - side * 0.6 * self.radius, (15, 15, 15))
 
     def _beliefs(self, image: np.ndarray, i: int) -> None:
         left = self.panel_right
@@ -209,7 +219,7 @@ class _Painter:
     def _disc(self, image: np.ndarray, p: np.ndarray, radius: float,
               colour: palette.RGB) -> None:
         r, c = self._pixel(p)
-        span = int(math.ceil(radius))
+        span = math.ceil(radius)
         rr, cc = np.mgrid[-span:span + 1, -span:span + 1]
         inside = rr**2 + cc**2 <= radius**2
         rows, cols = np.rint(r + rr[inside]).astype(int), np.rint(c + cc[inside]).astype(int)
@@ -223,18 +233,34 @@ class _Painter:
         s = np.linspace(0.0, length, max(int(length * 2), 2))
         rows = np.rint(r - s * math.sin(heading)).astype(int)  # rows grow downwards
         cols = np.rint(c + s * math.cos(heading)).astype(int)
-        mask = np.zeros(SIZE[::-1], dtype=bool)
-        _stamp(mask, rows, cols, width // 2)
-        image[mask] = colour
+        image[_stamp(rows, cols, width // 2)] = colour
 
 
-def _stamp(mask: np.ndarray, rows: np.ndarray, cols: np.ndarray, half: int) -> None:
-    """Set the pixels within `half` of each (row, col) (a square), clipped to the mask."""
-    for dr in range(-half, half + 1):
-        for dc in range(-half, half + 1):
-            r, c = rows + dr, cols + dc
-            keep = (r >= 0) & (r < mask.shape[0]) & (c >= 0) & (c < mask.shape[1])
-            mask[r[keep], c[keep]] = True
+def _stamp(rows: np.ndarray, cols: np.ndarray, half: int) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels within `half` of each (row, col) (a square), inside the frame."""
+    offsets = np.arange(-half, half + 1)
+    r = (rows[:, None, None] + offsets[None, :, None]).repeat(len(offsets), 2).ravel()
+    c = (cols[:, None, None] + offsets[None, None, :]).repeat(len(offsets), 1).ravel()
+    keep = (r >= 0) & (r < SIZE[1]) & (c >= 0) & (c < SIZE[0])
+    return r[keep], c[keep]
+
+
+def _triangle(image: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray,
+              colour: palette.RGB) -> None:
+    """Fill the triangle of corners (row, col) a, b, c."""
+    low = np.floor(np.minimum(np.minimum(a, b), c)).astype(int)
+    high = np.ceil(np.maximum(np.maximum(a, b), c)).astype(int)
+    rr, cc = np.mgrid[low[0]:high[0] + 1, low[1]:high[1] + 1]
+    p = np.stack([rr.ravel(), cc.ravel()], axis=1).astype(float)
+
+    def side(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return (v[0] - u[0]) * (p[:, 1] - u[1]) - (v[1] - u[1]) * (p[:, 0] - u[0])
+
+    d1, d2, d3 = side(a, b), side(b, c), side(c, a)
+    inside = ((d1 >= 0) & (d2 >= 0) & (d3 >= 0)) | ((d1 <= 0) & (d2 <= 0) & (d3 <= 0))
+    r, q = rr.ravel()[inside], cc.ravel()[inside]
+    keep = (r >= 0) & (r < SIZE[1]) & (q >= 0) & (q < SIZE[0])
+    image[r[keep], q[keep]] = colour
 
 
 def frames(motion: RunMotion, fps: float, *, fraction: float = 1.0) -> Iterator[np.ndarray]:
