@@ -48,8 +48,8 @@ __all__ = [
     "RUN_FILES", "SNAPSHOT_COUNT", "STOMP_EVENTS", "SWEEP_FILES", "EvaluateResult",
     "GenerateOptions", "GenerateResult", "PlanOptions", "PlanResult", "Progress",
     "ProgressCallback", "ReproduceOptions", "ReproduceResult", "RunOptions", "RunResult",
-    "SweepOptions", "SweepResult", "VideoResult", "bench", "bench_stage", "check_work", "default_out",
+    "SweepOptions", "SweepResult", "bench", "bench_stage", "check_work", "default_out",
     "evaluate", "generate", "load", "outputs", "plan", "plan_work", "planner", "reproduce",
     "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep", "title",
-    "video",
 ]
+__all__ += ["VideoResult", "video"]
