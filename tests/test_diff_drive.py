@@ -15,7 +15,7 @@ from paths import arc, cusp, straight
 
 from dubious_sim import outputs
 from dubious_sim.errors import ScenarioError
-from dubious_sim.execution import diff_drive, execute, tracking
+from dubious_sim.execution import diff_drive, execute, schedule, tracking
 from dubious_sim.planning import planner
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
@@ -152,6 +152,7 @@ def test_point_runs_keep_their_files_unchanged():
 @pytest.mark.parametrize("scenario_id", ["fig4-decoy", "hide-behind-wall", "patrol-guard"])
 def test_the_diff_drive_drives_planned_paths_without_contact_or_slip(scenario_id):
     s = as_diff_drive(scenario_file.load(scenario_id), start_heading=45.0)
-    s = dataclasses.replace(s, planner=dataclasses.replace(s.planner, iterations=200))
+    s = schedule.scheduled(dataclasses.replace(
+        s, planner=dataclasses.replace(s.planner, iterations=200)))
     found = planner.plan(s)
     check_run(planner.as_planned(s, found), found.waypoints)

@@ -185,7 +185,8 @@ def _add_obstacles(spec: mujoco.MjSpec, scenario: Scenario) -> None:
     robot.add_geom(name=ROBOT_COLLISION, type=mujoco.mjtGeom.mjGEOM_SPHERE,
                    size=[radius, 0, 0], contype=1, conaffinity=0, group=3,
                    rgba=(0.2, 0.4, 0.9, 0.4))
-    spec.geom("robot_body").size = [radius, 0, 0]  # drawn at the collision size
+    body = spec.geom("robot_body")  # drawn at the collision size (a sphere, or a cylinder)
+    body.size = [radius, body.size[1], body.size[2]]
     for obstacle in scenario.obstacles:
         ring = obstacle.array
         name = f"{OBSTACLE_PREFIX}{obstacle.name}"

@@ -20,11 +20,17 @@
       </default>
       <default class="wheel">
         <joint type="hinge" axis="0 1 0" damping="0.001" armature="0.0001" limited="false"/>
-        <!-- Contact with the floor only (contype 2 meets the floor's conaffinity 2). -->
-        <geom type="cylinder" size="0.05 0.01" zaxis="0 1 0" mass="0.1" contype="2"
-          conaffinity="0" condim="3" friction="1.0 0.005 0.0001" rgba="0.1 0.1 0.1 1" group="2"/>
-        <!-- Torque kv (omega_ref - omega), [N m]: 0.25 N m at 0.05 m radius is 5 N per wheel. -->
-        <velocity kv="1.0" forcerange="-0.25 0.25"/>
+        <!-- The tyre touches the floor (contype 2 meets the floor's conaffinity 2) at one point
+             under the axle: a sphere of the wheel's radius. A cylinder touches at both rims,
+             which scrub against each other when the robot turns in place. -->
+        <geom type="sphere" size="0.05" mass="0.1" contype="2" conaffinity="0" condim="3"
+          friction="1.0 0.005 0.0001" group="3"/>
+        <default class="wheel_visual">
+          <geom type="cylinder" size="0.05 0.01" zaxis="0 1 0" mass="0" contype="0"
+            conaffinity="0" rgba="0.1 0.1 0.1 1" group="2"/>
+        </default>
+        <!-- Torque kv (omega_ref - omega), at most 1 N m (a TurtleBot3 wheel motor stalls at 1.5). -->
+        <velocity kv="1.0" forcerange="-1 1"/>
       </default>
       <default class="caster">
         <!-- priority 1: its condim 1 (frictionless) wins over the floor's, a ball caster. -->
@@ -54,10 +60,12 @@
       <body name="left_wheel" pos="0 0.1 0">
         <joint name="left_wheel" class="wheel"/>
         <geom name="left_tyre" class="wheel"/>
+        <geom name="left_wheel_visual" class="wheel_visual"/>
       </body>
       <body name="right_wheel" pos="0 -0.1 0">
         <joint name="right_wheel" class="wheel"/>
         <geom name="right_tyre" class="wheel"/>
+        <geom name="right_wheel_visual" class="wheel_visual"/>
       </body>
     </body>
   </worldbody>
