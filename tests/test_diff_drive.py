@@ -156,3 +156,24 @@ def test_the_diff_drive_drives_planned_paths_without_contact_or_slip(scenario_id
         s, planner=dataclasses.replace(s.planner, iterations=200)))
     found = planner.plan(s)
     check_run(planner.as_planned(s, found), found.waypoints)
+
+
+def test_the_figure_and_the_recording_draw_the_heading():
+    from dubious_sim.review import figures, recording
+
+    s = as_diff_drive(scenario_file.load("fig4-decoy"), start_heading=90.0)
+    done = execute.execute(s, arc())
+    log = done.log
+    beliefs = {o.name: np.zeros((len(log.time), len(s.goals))) for o in s.observers}
+    k = np.linspace(0, len(log.time) - 1, 12).round().astype(int)
+    plain = figures.plan_figure(s, {"dubious": arc()}, beliefs, log.time)
+    posed = figures.plan_figure(s, {"dubious": arc()}, beliefs, log.time,
+                                robot_poses=(log.executed[k], log.heading[k]))
+    assert posed != plain
+    review = dict(scenario=s, paths={"dubious": arc()}, snapshots={}, sim_time=log.time,
+                  reference=log.reference, executed=log.executed, beliefs=beliefs,
+                  tracking_error=log.error)
+    with_heading = recording.rrd_bytes(recording.Review(**review, heading=log.heading))
+    assert len(with_heading) > len(recording.rrd_bytes(recording.Review(**review)))
+    with pytest.raises(ValueError, match="heading"):
+        recording.Review(**review, heading=log.heading[:-1])

@@ -193,7 +193,8 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             stomp_costs=None if result is not None or found.result is None
             else found.result.costs,
             replans=() if not replans else ((0.0, found.waypoints),
-                                            *((r.time, r.waypoints) for r in replans)))
+                                            *((r.time, r.waypoints) for r in replans)),
+            heading=log.heading)
         outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(review))
         names = run_files(options.figure_format)
         drawn = paths if not replans else paths | {
@@ -201,7 +202,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             EXECUTED: log.executed[::FIGURE_STRIDE]}
         outputs.write_atomic(work / names[-1], figures.plan_figure(
             used, drawn, live_beliefs_by_name, log.time[steps], title=title(s),
-            file_format=options.figure_format))
+            file_format=options.figure_format, robot_poses=_poses(log)))
         warnings: list[str] = []
         if live is not None:
             report(progress, "streaming to the viewer")
@@ -235,3 +236,16 @@ def closed_loop_run(s: Scenario, found: planner.Plan, period: float, live, progr
             report(progress, stage, min(done, total), total)
 
     return closed_loop.run(s, found, period=period, callback=event)
+
+
+POSES_DRAWN = 12
+"""The diff-drive robot is drawn in the figure at this many evenly spaced times."""
+
+
+def _poses(log) -> tuple[np.ndarray, np.ndarray] | None:
+    """The diff drive's positions (K, 2) [m] and headings (K,) [rad] for the figure; None for
+    the point robot."""
+    if log.heading is None:
+        return None
+    k = np.linspace(0, len(log.time) - 1, POSES_DRAWN).round().astype(int)
+    return log.executed[k], log.heading[k]

@@ -103,7 +103,8 @@ _NO_STAMPS: dict[str, dict[str, None]] = {
 
 def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
                 beliefs: dict[str, np.ndarray], times: np.ndarray, *, title: str | None = None,
-                time_label: str = "time [s]", file_format: str = "png") -> bytes:
+                time_label: str = "time [s]", file_format: str = "png",
+                robot_poses: tuple[np.ndarray, np.ndarray] | None = None) -> bytes:
     """The map with regions, goals and paths, and under it P(G_i) over time per observer.
 
     The figure is `WIDTH_IN` wide (at `DPI` for a PNG); its height is the map's (equal axes;
@@ -125,6 +126,8 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
         title: figure title; the scenario name by default.
         time_label: label of the time axis.
         file_format: one of `FIGURE_FORMATS`.
+        robot_poses: the diff-drive robot's positions (K, 2) [m] and headings (K,) [rad],
+            drawn as arrows where it was; None: none drawn (the point robot).
 
     Returns:
         The file's bytes.
@@ -149,6 +152,8 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
         for label, waypoints in paths.items():
             handles.append(_draw_path(ax, label, np.asarray(waypoints, dtype=float),
                                       legend[label]))
+        if robot_poses is not None:
+            handles.append(_draw_poses(ax, scenario, *robot_poses))
         # The handles given: matplotlib would leave out a label that starts with "_".
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0),
                   borderaxespad=0.0)
@@ -550,6 +555,17 @@ def _draw_distribution(ax: Axes, values: np.ndarray, y: float,
 def _box(q1: float, q3: float, y: float) -> Polygon:
     return Polygon([(q1, y - 0.25), (q3, y - 0.25), (q3, y + 0.25), (q1, y + 0.25)],
                    closed=True, facecolor="#dde8f4", edgecolor="black", lw=0.8, zorder=1)
+
+
+def _draw_poses(ax: Axes, scenario: Scenario, positions: np.ndarray,
+                headings: np.ndarray) -> Artist:
+    """The robot where it was, facing its heading: one arrow per pose, twice its radius."""
+    p, h = checked_array(positions, "robot_poses", (None, 2)), np.asarray(headings, float)
+    xmin, ymin, xmax, ymax = scenario.bounds
+    length = max(2.0 * scenario.robot.radius, 0.03 * max(xmax - xmin, ymax - ymin))
+    return ax.quiver(p[:, 0], p[:, 1], length * np.cos(h), length * np.sin(h), angles="xy",
+                     scale_units="xy", scale=1.0, color="#1f50c8", width=0.006, zorder=9,
+                     label="robot heading")
 
 
 def video_background(scenario: Scenario, plan: np.ndarray, *, size: tuple[int, int],

@@ -98,6 +98,9 @@ class Review:
     """The DUBIOUS plan's total cost sum_j F(j) before each STOMP update (I,), as STOMP traces it
     (`StompResult.costs`); entry k is the cost of the path after k updates, recorded at
     `stomp_iter` k beside the snapshots. None: no cost plot."""
+    heading: np.ndarray | None = None
+    """The diff-drive robot's executed heading (T,), [rad], drawn as an arrow
+    `world/robot/heading` over sim_time; None: the point robot (no heading)."""
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -108,6 +111,8 @@ class Review:
         _finite(self.reference, "reference", (n_steps, 2))
         _finite(self.executed, "executed", (n_steps, 2))
         _finite(self.tracking_error, "tracking_error", (n_steps,))
+        if self.heading is not None:
+            _finite(self.heading, "heading", (n_steps,))
         for label, path in self.paths.items():
             _finite(path, f"paths[{label!r}]", (None, 2))
         for iteration, path in self.snapshots.items():
@@ -646,6 +651,21 @@ def _fill_stripes(obstacle: Obstacle, width: float) -> list[np.ndarray]:
     return out
 
 
+def _log_heading(rec: rr.RecordingStream, review: Review, t: np.ndarray,
+                 keep: np.ndarray) -> None:
+    """The robot's heading: an arrow from its centre, twice its radius, at the trail's rate."""
+    heading = np.asarray(review.heading, dtype=float)[keep]
+    length = 2.0 * review.scenario.robot.radius
+    rec.log("world/robot/heading", rr.Arrows2D.from_fields(
+        colors=[(20, 20, 20)], radii=rr.Radius.ui_points(2.0), draw_order=51.0),
+        static=True, strict=True)
+    rec.send_columns("world/robot/heading", [rr.TimeColumn(SIM_TIME, duration=t[keep])],
+                     rr.Arrows2D.columns(
+                         origins=np.asarray(review.executed, dtype=float)[keep],
+                         vectors=length * np.column_stack([np.cos(heading), np.sin(heading)])),
+                     strict=True)
+
+
 def _log_run(rec: rr.RecordingStream, review: Review) -> None:
     """The series: robot, beliefs and tracking error over sim_time; STOMP over stomp_iter."""
     sc = review.scenario
@@ -665,6 +685,8 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
             static=True, strict=True)
         rec.send_columns("world/robot/trail", [rr.TimeColumn(SIM_TIME, duration=t[keep[1:]])],
                          rr.LineStrips2D.columns(strips=segments), strict=True)
+        if review.heading is not None:
+            _log_heading(rec, review, t, keep)
     colors = goal_colors(sc)
     belief_time = t if review.belief_time is None else np.asarray(review.belief_time,
                                                                    dtype=float)
