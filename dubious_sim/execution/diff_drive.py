@@ -238,6 +238,16 @@ def _new_times(reference: DriveReference, base_times: np.ndarray) -> np.ndarray:
     return np.minimum(out, reference.ends[k])
 
 
+def pose_error(pose: tuple[float, float, float], reference: tuple[float, float, float]
+               ) -> tuple[float, float, float]:
+    """The reference pose (x_r [m], y_r [m], theta_r [rad]) in the frame of the robot's pose
+    (x, y, theta): (e_x, e_y, e_theta), e_theta wrapped to [-pi, pi]."""
+    x, y, th = pose
+    dx, dy = reference[0] - x, reference[1] - y
+    c, s = math.cos(th), math.sin(th)
+    return c * dx + s * dy, -s * dx + c * dy, math.remainder(reference[2] - th, math.tau)
+
+
 def kanayama(error: tuple[float, float, float], speed: float, rate: float,
              gains: tuple[float, float, float, float] = GAINS) -> tuple[float, float]:
     """Kanayama et al.'s tracking law (1990), with an in-place heading term.
@@ -257,3 +267,20 @@ def kanayama(error: tuple[float, float, float], speed: float, rate: float,
     kx, ky, kth, kh = gains
     s = math.sin(eth)
     return (speed * math.cos(eth) + kx * ex, rate + speed * (ky * ey + kth * s) + kh * s)
+
+
+def lateral_speed(velocity: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Speed across the heading, -sin(theta) v_x + cos(theta) v_y, shape (T,), [m/s], from
+    velocities (T, 2) [m/s] and headings (T,) [rad]: the side slip."""
+    return -np.sin(heading) * velocity[:, 0] + np.cos(heading) * velocity[:, 1]
+
+
+def heading_summary(reference: np.ndarray | None, heading: np.ndarray | None,
+                    lateral: np.ndarray | None) -> dict[str, float]:
+    """tracking.json's diff-drive keys (docs/formats.md section 4): the largest wrapped heading
+    error [deg] and side slip [m/s]; empty for the point robot (no headings)."""
+    if reference is None or heading is None or lateral is None or not len(heading):
+        return {}
+    error = np.abs(_wrap(np.asarray(reference) - np.asarray(heading)))
+    return {"max_heading_error_deg": math.degrees(float(error.max())),
+            "max_lateral_speed": float(np.abs(lateral).max())}

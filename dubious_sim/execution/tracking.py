@@ -27,7 +27,7 @@ import shapely
 from mujoco import rollout
 
 from dubious_sim.errors import InputError, SimulationError
-from dubious_sim.execution.diff_drive import DriveReference, kanayama
+from dubious_sim.execution import diff_drive
 from dubious_sim.execution.timing import TimedTrajectory, max_deviation_from_polyline
 from dubious_sim.observers.objectives import Objectives
 from dubious_sim.observers.visibility import is_box
@@ -107,10 +107,8 @@ class TrackingLog:
     @property
     def lateral_speed(self) -> np.ndarray | None:
         """Diff drive: executed velocity across the heading (side slip), shape (T,), [m/s]."""
-        if self.heading is None:
-            return None
-        vx, vy = self.executed_velocity.T
-        return -np.sin(self.heading) * vx + np.cos(self.heading) * vy
+        return None if self.heading is None else diff_drive.lateral_speed(
+            self.executed_velocity, self.heading)
 
 
 def scene_path(robot: str = "point") -> Path:
@@ -344,13 +342,12 @@ def track(model: mujoco.MjModel, trajectory: TimedTrajectory) -> TrackingLog:
     return log
 
 
-DRIVE_JOINTS = ("x", "y", "yaw")
-"""The diff-drive chassis' planar joints (models/diff_drive.xml), in column order."""
-MOTORS = ("left_motor", "right_motor")
-"""Its wheel velocity servos; the actuator-force sensors are left_torque, right_torque."""
+DRIVE_JOINTS, MOTORS = ("x", "y", "yaw"), ("left_motor", "right_motor")
+"""The diff drive's planar joints and wheel servos (models/diff_drive.xml)."""
 
 
-def track_diff_drive(model: mujoco.MjModel, reference: DriveReference) -> TrackingLog:
+def track_diff_drive(model: mujoco.MjModel,
+                     reference: diff_drive.DriveReference) -> TrackingLog:
     """Simulate the diff-drive robot tracking `reference` with Kanayama's law (docs/method.md
     section 11), one `mj_step` per timestep from rest at the reference's start pose.
 
@@ -387,16 +384,13 @@ def track_diff_drive(model: mujoco.MjModel, reference: DriveReference) -> Tracki
     effort = np.empty((len(times), 2))
     x_ref, y_ref, th_ref = position[:, 0].tolist(), position[:, 1].tolist(), heading_ref.tolist()
     v_ref, w_ref = speed.tolist(), rate.tolist()
-    sin, cos = math.sin, math.cos
     with _quiet_mujoco():
         start = time.perf_counter()
         for k in range(len(times)):
             x, y, th = data.qpos[qpos]
             pose[k] = x, y, th, data.qvel[dof[0]], data.qvel[dof[1]]
-            dx, dy = x_ref[k] - x, y_ref[k] - y
-            c, s_ = cos(th), sin(th)
-            v, w = kanayama((c * dx + s_ * dy, -s_ * dx + c * dy,
-                             math.remainder(th_ref[k] - th, math.tau)), v_ref[k], w_ref[k])
+            error = diff_drive.pose_error((x, y, th), (x_ref[k], y_ref[k], th_ref[k]))
+            v, w = diff_drive.kanayama(error, v_ref[k], w_ref[k])
             data.ctrl[motors] = (v - w * half_track) / radius, (v + w * half_track) / radius
             mujoco.mj_step(model, data)
             effort[k] = data.sensordata[torque]
@@ -661,7 +655,7 @@ class TrackingSummary:
     """Diff drive: largest executed speed across the heading (side slip), [m/s]."""
 
 
-def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory | DriveReference,
+def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory | diff_drive.DriveReference,
                      waypoints: np.ndarray, *,
                      model: mujoco.MjModel | None = None,
                      scenario: Scenario | None = None,
@@ -694,7 +688,4 @@ def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory | DriveRefere
         min_clearance_m=None if scenario is None else min_clearance(scenario, log.executed),
         executed_objective=None if executed is None else float(executed.J),
         executed_objectives=None if executed is None else executed.to_json(),
-        **({} if log.heading is None or log.reference_heading is None else {
-            "max_heading_error_deg": math.degrees(float(np.abs(np.remainder(
-                log.reference_heading - log.heading + math.pi, math.tau) - math.pi).max())),
-            "max_lateral_speed": float(np.abs(log.lateral_speed).max())}))
+        **diff_drive.heading_summary(log.reference_heading, log.heading, log.lateral_speed))
