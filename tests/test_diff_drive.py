@@ -177,3 +177,28 @@ def test_the_figure_and_the_recording_draw_the_heading():
     assert len(with_heading) > len(recording.rrd_bytes(recording.Review(**review)))
     with pytest.raises(ValueError, match="heading"):
         recording.Review(**review, heading=log.heading[:-1])
+
+
+EXAMPLE = Path(__file__).parent.parent / "examples" / "diff-drive.toml"
+
+
+def test_the_closed_loop_refuses_the_diff_drive_with_one_line(tmp_path, capsys):
+    from dubious_sim import cli
+
+    assert cli.main(["run", str(EXAMPLE), "--replan", "1", "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "closed loop drives the point robot only" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "r").exists()
+    text = EXAMPLE.read_text().replace("[task]\n", "[task]\nreplan_period = 1.0\n")
+    with pytest.raises(ScenarioError, match=r"task\.replan_period.*point robot only"):
+        scenario_file.loads(text)
+
+
+def test_the_example_starts_and_ends_in_its_headings():
+    s = scenario_file.load(EXAMPLE)
+    assert s.robot.diff_drive and s.start_heading_deg == 90.0
+    assert s.goals[s.true_index].heading_deg == 0.0
+    reference = diff_drive.time_diff_drive(s, straight())
+    heading, _ = reference.sample_heading(np.array([0.0, reference.duration]))
+    assert heading[0] == pytest.approx(math.pi / 2)
+    assert math.remainder(heading[1], math.tau) == pytest.approx(0.0, abs=1e-9)

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dubious_sim import background, folders, outputs
+from dubious_sim.errors import InputError
 from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import direct, planner
 from dubious_sim.review.palette import EXECUTED
@@ -104,6 +105,9 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
     s = load(source, options)
     check_work(s, label(source), baselines=True)
     period = options.replan if options.replan is not None else s.replan_period
+    if period is not None and s.robot.diff_drive:
+        raise InputError(f"--replan {period:g}: the closed loop drives the point robot only; "
+                         f'{label(source)} has robot.model = "diff_drive"')
     if period is not None:
         from dubious_sim.execution import schedule  # ruckig only
 
