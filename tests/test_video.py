@@ -136,3 +136,19 @@ def test_an_existing_video_folder_is_kept_without_force(made, capsys):
     assert cli.main(argv) == 2
     assert "already exists" in capsys.readouterr().err
     assert (result.out / "run.mp4").read_bytes() == before
+
+
+@pytest.mark.slow
+def test_a_clip_gives_nothing_away_about_the_true_goal(made):
+    run, result, source = made
+    motion = command.read_run(run.out, None if source == "fig1-decoy" else source)
+    sx, ox, sy, oy = video._Painter(motion).affine
+    reader = imageio_ffmpeg.read_frames(str(result.out / "clip-25.mp4"))
+    meta = next(reader)
+    *_, last = reader
+    frame = np.frombuffer(last, dtype=np.uint8).reshape(meta["size"][1], meta["size"][0], 3)
+    for goal in motion.scenario.goals:  # every goal the same grey disc
+        x, y = goal.position
+        centre = frame[round(y * sy + oy), round(x * sx + ox)].astype(int)
+        assert np.abs(centre - 140).max() < 30, (goal.name, centre)
+    assert (frame[:, video.PANEL[0]:] > 245).all()  # no belief panel, no clock

@@ -107,7 +107,9 @@ def video(run_dir: str | Path, *, out: str | Path, cuts: tuple[float, ...] = (),
         names = ["run.mp4"] + [f"{clip_name(c)}.mp4" for c in cuts]
         for name, fraction in zip(names, (1.0, *cuts), strict=True):
             scratch = work / f".{name}.encoding.mp4"
-            render.encode(render.frames(motion, fps, fraction=fraction), fps, scratch)
+            # The clips are a study's stimuli: nothing on them gives the true goal away.
+            render.encode(render.frames(motion, fps, fraction=fraction,
+                                        stimulus=name != "run.mp4"), fps, scratch)
             outputs.write_atomic(work / name, scratch.read_bytes())
             scratch.unlink()
         for cut in cuts:

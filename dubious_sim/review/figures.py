@@ -568,17 +568,19 @@ def _draw_poses(ax: Axes, scenario: Scenario, positions: np.ndarray,
                      label="robot heading")
 
 
-def video_background(scenario: Scenario, plan: np.ndarray, *, size: tuple[int, int],
+def video_background(scenario: Scenario, plan: np.ndarray | None, *, size: tuple[int, int],
                      map_box: tuple[int, int, int, int],
                      texts: list[tuple[float, float, str, tuple[int, int, int]]]
                      ) -> tuple[np.ndarray, tuple[float, float, float, float]]:
     """The still part of a video frame (review/video.py draws the rest on it): the map with
     bounds, obstacles, start, goals, the plan (dashed) and every observer that does not move,
-    in its own colour (`palette.observer_hues` of the whole scenario), and texts.
+    in its own colour (`palette.observer_hues` of the whole scenario), and texts. Without a
+    plan it is a stimulus for a study: every goal looks the same (a grey disc and its name, no
+    true goal or decoy marked) and no plan gives the destination away.
 
     Args:
         scenario: the world.
-        plan: the planned waypoints, shape (N, 2), [m].
+        plan: the planned waypoints, shape (N, 2), [m]; None: the stimulus.
         size: (width, height) of the frame, [px].
         map_box: the map's axes as (left, top, right, bottom), [px] (the map is drawn inside
             it at equal scale).
@@ -596,11 +598,14 @@ def video_background(scenario: Scenario, plan: np.ndarray, *, size: tuple[int, i
         canvas = FigureCanvasAgg(fig)
         ax = fig.add_axes((left / width, 1 - bottom / height, (right - left) / width,
                            (bottom - top) / height))
-        _draw_map(ax, dataclasses.replace(scenario, observers=()))
+        if plan is not None:
+            _draw_map(ax, dataclasses.replace(scenario, observers=()))
+            ax.plot(plan[:, 0], plan[:, 1], color="#555555", lw=1.0, ls="--", zorder=5)
+        else:
+            _draw_neutral_map(ax, scenario)
         for obs, hue in zip(scenario.observers, hues, strict=True):
             if not obs.moving:
                 _draw_observer(ax, scenario, obs, hex_color(hue))
-        ax.plot(plan[:, 0], plan[:, 1], color="#555555", lw=1.0, ls="--", zorder=5)
         for x, y, text, rgb in texts:
             fig.text(x / width, 1 - y / height, _literal(_short(text)), color=hex_color(rgb),
                      fontsize=9, ha="left", va="center")
@@ -608,3 +613,21 @@ def video_background(scenario: Scenario, plan: np.ndarray, *, size: tuple[int, i
         image = np.asarray(canvas.buffer_rgba())[..., :3].copy()
         (px0, py0), (px1, py1) = ax.transData.transform([(0.0, 0.0), (1.0, 1.0)])
     return image, (float(px1 - px0), float(px0), float(py0 - py1), float(height - py0))
+
+
+def _draw_neutral_map(ax: Axes, scenario: Scenario) -> None:
+    """`_draw_map` with every goal alike: a grey disc and its name (a study's stimulus)."""
+    _draw_map(ax, dataclasses.replace(scenario, observers=(), goals=scenario.goals[:1],
+                                      true_goal=scenario.goals[0].name, decoy_goal=None))
+    for artist in [*ax.lines, *ax.texts]:
+        if artist.get_label() != "start":
+            artist.remove()
+    xmin, _, xmax, _ = scenario.bounds
+    size = max(xmax - xmin, scenario.bounds[3] - scenario.bounds[1])
+    for goal in scenario.goals:
+        ax.plot(*goal.position, marker="o", ms=9, mec="black", mew=0.6, color="#8c8c8c",
+                ls="none", zorder=7)
+        left = goal.position[0] > xmax - 0.2 * (xmax - xmin)
+        ax.text(goal.position[0] + (-0.025 if left else 0.025) * size, goal.position[1],
+                _literal(_short(goal.name)), fontsize=7.5, va="center",
+                ha="right" if left else "left", zorder=8)

@@ -89,11 +89,15 @@ def motion_heading(velocity: np.ndarray, *, rest: float = 1e-3) -> np.ndarray:
 
 class _Painter:
     """Draws frames: the still background once, then per frame the moving views, the trail,
-    the robot with its heading, the beliefs and the clock."""
+    the robot with its heading, and (unless a stimulus) the beliefs and the clock.
 
-    def __init__(self, motion: RunMotion) -> None:
+    A stimulus (`stimulus=True`, the clips) shows what a study's viewer may see: no plan, no
+    true goal or decoy marked, no beliefs, no clock."""
+
+    def __init__(self, motion: RunMotion, *, stimulus: bool = False) -> None:
         s = motion.scenario
         self.motion = motion
+        self.stimulus = stimulus
         hues = palette.observer_hues(s)
         shown = list(range(min(len(s.observers), MAX_PANEL_OBSERVERS)))
         goals = list(range(min(len(s.goals), MAX_PANEL_GOALS)))
@@ -122,8 +126,10 @@ class _Painter:
         self.clock = (left, right, MAP_BOX[3] - 14, MAP_BOX[3] - 4)
         texts.append((left, MAP_BOX[3] - 30, f"time 0 to {motion.duration:.1f} s",
                       (60, 60, 60)))
+        if stimulus:
+            texts, self.bars = [], []
         self.background, (sx, ox, sy, oy) = figures.video_background(
-            s, motion.plan, size=SIZE, map_box=MAP_BOX, texts=texts)
+            s, None if stimulus else motion.plan, size=SIZE, map_box=MAP_BOX, texts=texts)
         self.affine = (sx, ox, sy, oy)
         self.panel_right = right
         self.columns = np.rint(motion.executed[:, 0] * sx + ox).astype(int)
@@ -140,6 +146,7 @@ class _Painter:
     def reset(self) -> None:
         """Start a new video: the background without a trail."""
         self.canvas = self.background.copy()
+        self.trail = np.zeros(SIZE[::-1], dtype=bool)
         self.drawn = 0
 
     def _view_grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -163,11 +170,15 @@ class _Painter:
         i = max(int(np.searchsorted(m.time, t, side="right")) - 1, 0)
         rows, cols = _stamp(self.rows[self.drawn:i + 1], self.columns[self.drawn:i + 1], 1)
         self.canvas[rows, cols] = TRAIL_COLOR  # the trail stays on the canvas
+        self.trail[rows, cols] = True
         self.drawn = i
         image = self.canvas.copy()
         if self.view_model is not None:
             self._views(image, t)
+            image[self.trail] = TRAIL_COLOR  # over the views
         self._robot(image, i)
+        if self.stimulus:
+            return image
         self._beliefs(image, max(int(np.searchsorted(m.belief_time, t, side="right")) - 1, 0))
         left, right, top, bottom = self.clock
         image[top:bottom, left:right] = _EMPTY_BAR
@@ -263,9 +274,11 @@ def _triangle(image: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray,
     image[r[keep], q[keep]] = colour
 
 
-def frames(motion: RunMotion, fps: float, *, fraction: float = 1.0) -> Iterator[np.ndarray]:
-    """The frames of the motion up to `fraction` of its duration (1: the whole run)."""
-    painter = _Painter(motion)
+def frames(motion: RunMotion, fps: float, *, fraction: float = 1.0,
+           stimulus: bool = False) -> Iterator[np.ndarray]:
+    """The frames of the motion up to `fraction` of its duration (1: the whole run); a
+    stimulus shows no plan, goal marks, beliefs or clock (`_Painter`)."""
+    painter = _Painter(motion, stimulus=stimulus)
     for t in frame_times(fraction * motion.duration, fps):
         yield painter.frame(float(t))
 
