@@ -59,10 +59,11 @@ SCENARIO_CASES = [
     pytest.param([(TOP, TOP + 'nmae = "x"\n')], f"unknown key 'nmae' (valid keys: {VALID_TOP})",
                  id="unknown-top"),
     pytest.param([("start = [-6.0, 0.0]\n", "start = [-6.0, 0.0]\nstrat = 1\n")],
-                 "unknown key 'environment.strat' (valid keys: bounds, start)",
+                 "unknown key 'environment.strat' (valid keys: bounds, start, start_heading_deg)",
                  id="unknown-environment"),
     pytest.param([("position = [4.0, 0.0]\n", "position = [4.0, 0.0]\npriro = 2.0\n")],
-                 "unknown key 'goals[1].priro' (valid keys: name, position, prior)",
+                 "unknown key 'goals[1].priro' (valid keys: name, position, prior, "
+                 "heading_deg)",
                  id="unknown-goal"),
     pytest.param([('strategy = "decoy"\n', 'strategy = "decoy"\ntrue_gaol = "G3"\n')],
                  "unknown key 'task.true_gaol' (valid keys: true_goal, decoy_goal, strategy, "
@@ -76,7 +77,8 @@ SCENARIO_CASES = [
                  id="unknown-planner"),
     pytest.param([("max_jerk = [10.0, 10.0]\n", "max_jerk = [10.0, 10.0]\nmax_speed = 1\n")],
                  "unknown key 'robot.max_speed' (valid keys: max_velocity, max_acceleration, "
-                 "max_jerk, radius)", id="unknown-robot"),
+                 "max_jerk, radius, model, max_forward_speed, max_forward_acceleration, "
+                 "max_turn_rate_deg)", id="unknown-robot"),
     pytest.param([(TOP, TOP + '"a\\nb" = 1\n')],
                  f"unknown key 'a\\nb' (valid keys: {VALID_TOP})", id="unknown-key-newline"),
     pytest.param([(TOP, TOP + '"' + "k" * 100 + '" = 1\n')],
@@ -699,7 +701,7 @@ def test_an_unknown_command(run_cli) -> None:
     status, out, err = run_cli("bogus")
     assert (status, out) == (2, "")
     commands = ("scenarios", "validate", "evaluate", "plan", "run", "reproduce", "generate",
-                "sweep", "bench")
+                "sweep", "video", "bench")
     assert err.removesuffix("\n") in choice_error("dubious-sim", "COMMAND", "bogus", commands)
 
 
