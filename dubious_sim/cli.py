@@ -427,7 +427,8 @@ def _video(args: argparse.Namespace, bar: ProgressBar) -> int:
         from dubious_sim import pipeline
 
     result = pipeline.video(args.run_dir, out=args.out, cuts=args.cut, fps=args.fps,
-                            scenario=args.scenario, force=args.force)
+                            scenario=args.scenario, force=args.force, progress=bar)
+    bar.close()
     print(f"{result.out}/run.mp4: {result.frames} frames at {args.fps} per second "
           f"({result.duration_s:.2f} s)")
     print(f"results in {result.out}/: {' '.join(p.name for p in result.files)}")

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from dubious_sim import folders, outputs
-from dubious_sim.commands.common import load, review_steps
+from dubious_sim.commands.common import ProgressCallback, load, report, review_steps
 from dubious_sim.errors import InputError
 from dubious_sim.observers import scores
 from dubious_sim.world import scenario_file
@@ -77,7 +77,7 @@ def check_fps(fps: int) -> int:
 
 def video(run_dir: str | Path, *, out: str | Path, cuts: tuple[float, ...] = (),
           fps: int = DEFAULT_FPS, scenario: str | Path | None = None,
-          force: bool = False) -> VideoResult:
+          force: bool = False, progress: ProgressCallback | None = None) -> VideoResult:
     """Render a run folder's motion to `out`/run.mp4 and, per cut, a clip and a row of
     clips.csv (docs/formats.md section 9).
 
@@ -89,6 +89,7 @@ def video(run_dir: str | Path, *, out: str | Path, cuts: tuple[float, ...] = (),
         scenario: the scenario the run was made from; by default the shipped one named in
             its plan.json.
         force: replace an existing `out` folder.
+        progress: called as each video starts (done / total videos).
 
     Raises:
         InputError: not a run folder, its files do not parse, bad cuts or fps.
@@ -98,6 +99,7 @@ def video(run_dir: str | Path, *, out: str | Path, cuts: tuple[float, ...] = (),
 
     cuts = check_cuts(tuple(cuts))
     check_fps(fps)
+    report(progress, "reading the run and its live beliefs")
     motion = read_run(Path(run_dir), scenario)
     if render.frame_count(motion.duration, fps) > MAX_VIDEO_FRAMES:
         raise InputError(f"{run_dir}: a {motion.duration:.6g} s run at {fps} frames per "
@@ -105,7 +107,8 @@ def video(run_dir: str | Path, *, out: str | Path, cuts: tuple[float, ...] = (),
     rows: list[dict[str, float | str]] = []
     with folders.output_folder(out, force=force) as work:
         names = ["run.mp4"] + [f"{clip_name(c)}.mp4" for c in cuts]
-        for name, fraction in zip(names, (1.0, *cuts), strict=True):
+        for k, (name, fraction) in enumerate(zip(names, (1.0, *cuts), strict=True)):
+            report(progress, f"rendering and encoding {name}", k, len(names))
             scratch = work / f".{name}.encoding.mp4"
             # The clips are a study's stimuli: nothing on them gives the true goal away.
             render.encode(render.frames(motion, fps, fraction=fraction,
