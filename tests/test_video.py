@@ -142,7 +142,7 @@ def test_an_existing_video_folder_is_kept_without_force(made, capsys):
 def test_a_clip_gives_nothing_away_about_the_true_goal(made):
     run, result, source = made
     motion = command.read_run(run.out, None if source == "fig1-decoy" else source)
-    sx, ox, sy, oy = video._Painter(motion).affine
+    sx, ox, sy, oy = video._Painter(motion, stimulus=True).affine
     reader = imageio_ffmpeg.read_frames(str(result.out / "clip-25.mp4"))
     meta = next(reader)
     *_, last = reader
@@ -151,4 +151,4 @@ def test_a_clip_gives_nothing_away_about_the_true_goal(made):
         x, y = goal.position
         centre = frame[round(y * sy + oy), round(x * sx + ox)].astype(int)
         assert np.abs(centre - 140).max() < 30, (goal.name, centre)
-    assert (frame[:, video.PANEL[0]:] > 245).all()  # no belief panel, no clock
+    assert (frame[:, video.STIMULUS_MAP_BOX[2] + 5:] > 245).all()  # no belief panel, no clock

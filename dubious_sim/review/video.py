@@ -22,6 +22,8 @@ SIZE = (1280, 720)
 """Frame size (width, height), [px]: 720p, a multiple of H.264's 16-pixel blocks."""
 MAP_BOX = (60, 14, 870, 680)
 """The map's area (left, top, right, bottom), [px]."""
+STIMULUS_MAP_BOX = (235, 14, 1045, 680)
+"""The map's area in a stimulus (no belief panel beside it: centred), [px]."""
 PANEL = (890, 1260)
 """The belief panel's left and right edges, [px]."""
 MAX_PANEL_OBSERVERS = 6
@@ -129,7 +131,8 @@ class _Painter:
         if stimulus:
             texts, self.bars = [], []
         self.background, (sx, ox, sy, oy) = figures.video_background(
-            s, None if stimulus else motion.plan, size=SIZE, map_box=MAP_BOX, texts=texts)
+            s, None if stimulus else motion.plan, size=SIZE,
+            map_box=STIMULUS_MAP_BOX if stimulus else MAP_BOX, texts=texts)
         self.affine = (sx, ox, sy, oy)
         self.panel_right = right
         self.columns = np.rint(motion.executed[:, 0] * sx + ox).astype(int)
