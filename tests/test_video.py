@@ -152,3 +152,11 @@ def test_a_clip_gives_nothing_away_about_the_true_goal(made):
         centre = frame[round(y * sy + oy), round(x * sx + ox)].astype(int)
         assert np.abs(centre - 140).max() < 30, (goal.name, centre)
     assert (frame[:, video.STIMULUS_MAP_BOX[2] + 5:] > 245).all()  # no belief panel, no clock
+
+
+@pytest.mark.slow
+def test_the_same_run_gives_the_same_video(made, tmp_path):
+    run, result, source = made
+    again = pipeline.video(run.out, out=tmp_path / "again", fps=FPS,
+                           scenario=None if source == "fig1-decoy" else source)
+    assert (again.out / "run.mp4").read_bytes() == (result.out / "run.mp4").read_bytes()
