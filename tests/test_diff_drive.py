@@ -202,3 +202,20 @@ def test_the_example_starts_and_ends_in_its_headings():
     heading, _ = reference.sample_heading(np.array([0.0, reference.duration]))
     assert heading[0] == pytest.approx(math.pi / 2)
     assert math.remainder(heading[1], math.tau) == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_heading_observer_reads_the_robots_real_heading():
+    from dubious_sim.observers import scores
+
+    text = scenario_file.shipped_text("fig1-decoy").replace(
+        "motive = -1.0\n", 'motive = -1.0\nmodel = "heading"\n')
+    s = as_diff_drive(scenario_file.loads(text), start_heading=90.0)
+    done = execute.execute(s, straight())
+    log = done.log
+    real = scores.executed_evaluation(s, log.time, log.executed, n_waypoints=40,
+                                      headings=log.heading)
+    of_the_path = scores.executed_evaluation(s, log.time, log.executed, n_waypoints=40)
+    assert np.array_equal(done.executed.beliefs, real.beliefs)
+    # Turning in place at the start, facing G1 (+y): the real heading says so, the path not.
+    assert not np.allclose(real.beliefs, of_the_path.beliefs)
+    assert done.summary.executed_objective == pytest.approx(float(real.objectives.J))

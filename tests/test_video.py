@@ -59,7 +59,8 @@ def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
 
 DIFF_DRIVE = scenario_file.shipped_text("fig1-decoy").split("[robot]")[0].replace(
     'name = "fig1-decoy"', 'name = "fig1-diff-drive"').replace(
-    "start = [-6.0, 0.0]", "start = [-6.0, 0.0]\nstart_heading_deg = 90.0") \
+    "start = [-6.0, 0.0]", "start = [-6.0, 0.0]\nstart_heading_deg = 90.0").replace(
+    "motive = -1.0\n", 'motive = -1.0\nmodel = "heading"\n') \
     + '[robot]\nmodel = "diff_drive"\n'
 
 
@@ -97,8 +98,10 @@ def test_clips_csv_holds_the_executed_beliefs_at_each_cut(made):
     s, log = run.scenario, run.log
     rows = list(csv.DictReader((result.out / "clips.csv").open()))
     assert [r["clip"] for r in rows] == ["clip-25", "clip-50", "clip-75"]
+    # The diff drive's observer reads its real heading (the heading model).
     beliefs = scores.live_evaluation(s, log.executed, log.time, duration=run.trajectory.duration,
-                                     n_waypoints=len(run.plan.waypoints)).beliefs
+                                     n_waypoints=len(run.plan.waypoints),
+                                     headings=log.heading).beliefs
     for row in rows:
         fraction = float(row["fraction"])
         step = int(np.searchsorted(log.time, fraction * run.trajectory.duration, "right")) - 1

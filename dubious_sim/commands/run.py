@@ -175,7 +175,8 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             steps = review_steps(len(log.time), len(s.observers), len(s.goals))
             live_beliefs = scores.live_evaluation(
                 s, log.executed[steps], log.time[steps], duration=trajectory.duration,
-                n_waypoints=s.planner.waypoints).beliefs
+                n_waypoints=s.planner.waypoints,
+                headings=None if log.heading is None else log.heading[steps]).beliefs
             live_beliefs_by_name = {o.name: live_beliefs[k] for k, o in enumerate(s.observers)}
             if isinstance(helper, background.Background):
                 report(progress, "waiting for the baselines")

@@ -198,8 +198,9 @@ def read_run(run_dir: Path, scenario: str | Path | None):
         motion_heading(np.column_stack([table["vx"], table["vy"]]))
     # Thinned as `run` thins them (at most MAX_REVIEW_VALUES values).
     steps = review_steps(len(time), len(s.observers), len(s.goals))
-    beliefs = scores.live_evaluation(s, executed[steps], time[steps], duration=duration,
-                                     n_waypoints=len(waypoints)).beliefs
+    beliefs = scores.live_evaluation(
+        s, executed[steps], time[steps], duration=duration, n_waypoints=len(waypoints),
+        headings=table["heading"][steps] if "heading" in table else None).beliefs
     return RunMotion(scenario=s, plan=waypoints, time=time, executed=executed,
                      heading=heading, duration=duration, belief_time=time[steps],
                      beliefs=beliefs)

@@ -73,15 +73,17 @@ def execute(scenario: Scenario, waypoints: np.ndarray, *,
 def _execute_diff_drive(scenario: Scenario, waypoints: np.ndarray,
                         model: tracking.Model | None) -> Execution:
     """`execute` for the diff-drive robot (docs/method.md section 11): its reference, Kanayama's
-    tracking; scored on the executed positions as the point's."""
+    tracking; scored on the executed positions as the point's, the heading observer model
+    given the robot's real heading (docs/method.md section 15)."""
     reference = diff_drive.time_diff_drive(scenario, waypoints)
     tracking.check_duration(reference.duration,
                             limit=timing.binding_limit(waypoints, scenario.robot)[0])
     if model is None:
         model = tracking.build_model(scenario)
     log = tracking.track_diff_drive(model, reference)
+    # The heading observer reads the robot's real heading, not its direction of motion.
     executed = scores.executed_evaluation(scenario, log.time, log.executed,
-                                          n_waypoints=len(waypoints))
+                                          n_waypoints=len(waypoints), headings=log.heading)
     summary = tracking.tracking_summary(log, reference, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
     return Execution(trajectory=reference, log=log, summary=summary, executed=executed)
