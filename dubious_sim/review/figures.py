@@ -5,6 +5,7 @@ Each function returns the file's bytes; `outputs.write_atomic` writes them."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import io
 import unicodedata
@@ -15,6 +16,7 @@ import numpy as np
 from matplotlib import font_manager
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.ft2font import FT2Font
@@ -101,7 +103,8 @@ _NO_STAMPS: dict[str, dict[str, None]] = {
 
 def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
                 beliefs: dict[str, np.ndarray], times: np.ndarray, *, title: str | None = None,
-                time_label: str = "time [s]", file_format: str = "png") -> bytes:
+                time_label: str = "time [s]", file_format: str = "png",
+                robot_poses: tuple[np.ndarray, np.ndarray] | None = None) -> bytes:
     """The map with regions, goals and paths, and under it P(G_i) over time per observer.
 
     The figure is `WIDTH_IN` wide (at `DPI` for a PNG); its height is the map's (equal axes;
@@ -123,6 +126,8 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
         title: figure title; the scenario name by default.
         time_label: label of the time axis.
         file_format: one of `FIGURE_FORMATS`.
+        robot_poses: the diff-drive robot's positions (K, 2) [m] and headings (K,) [rad],
+            drawn as arrows where it was; None: none drawn (the point robot).
 
     Returns:
         The file's bytes.
@@ -147,6 +152,8 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
         for label, waypoints in paths.items():
             handles.append(_draw_path(ax, label, np.asarray(waypoints, dtype=float),
                                       legend[label]))
+        if robot_poses is not None:
+            handles.append(_draw_poses(ax, scenario, *robot_poses))
         # The handles given: matplotlib would leave out a label that starts with "_".
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0),
                   borderaxespad=0.0)
@@ -553,3 +560,79 @@ def _draw_distribution(ax: Axes, values: np.ndarray, y: float,
 def _box(q1: float, q3: float, y: float) -> Polygon:
     return Polygon([(q1, y - 0.25), (q3, y - 0.25), (q3, y + 0.25), (q1, y + 0.25)],
                    closed=True, facecolor="#dde8f4", edgecolor="black", lw=0.8, zorder=1)
+
+
+def _draw_poses(ax: Axes, scenario: Scenario, positions: np.ndarray,
+                headings: np.ndarray) -> Artist:
+    """The robot where it was, facing its heading: one arrow per pose, twice its radius."""
+    p, h = checked_array(positions, "robot_poses", (None, 2)), np.asarray(headings, float)
+    xmin, ymin, xmax, ymax = scenario.bounds
+    length = max(2.0 * scenario.robot.radius, 0.03 * max(xmax - xmin, ymax - ymin))
+    return ax.quiver(p[:, 0], p[:, 1], length * np.cos(h), length * np.sin(h), angles="xy",
+                     scale_units="xy", scale=1.0, color="#1f50c8", width=0.006, zorder=9,
+                     label="robot heading")
+
+
+def video_background(scenario: Scenario, plan: np.ndarray | None, *, size: tuple[int, int],
+                     map_box: tuple[int, int, int, int],
+                     texts: list[tuple[float, float, str, tuple[int, int, int]]]
+                     ) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """The still part of a video frame (review/video.py draws the rest on it): the map with
+    bounds, obstacles, start, goals, the plan (dashed) and every observer that does not move,
+    in its own colour (`palette.observer_hues` of the whole scenario), and texts. Without a
+    plan it is a stimulus for a study: every goal looks the same (a grey disc and its name, no
+    true goal or decoy marked) and no plan gives the destination away.
+
+    Args:
+        scenario: the world.
+        plan: the planned waypoints, shape (N, 2), [m]; None: the stimulus.
+        size: (width, height) of the frame, [px].
+        map_box: the map's axes as (left, top, right, bottom), [px] (the map is drawn inside
+            it at equal scale).
+        texts: (x, y, text, RGB colour) drawn left-aligned and centred on (x, y), [px].
+
+    Returns:
+        The image, shape (height, width, 3), uint8, and the affine map from metres to pixels
+        (sx, ox, sy, oy): column = sx x + ox, row = sy y + oy.
+    """
+    width, height = size
+    left, top, right, bottom = map_box
+    hues = observer_hues(scenario)
+    with matplotlib.rc_context(RC):
+        fig = Figure(figsize=(width / 100, height / 100), dpi=100)
+        canvas = FigureCanvasAgg(fig)
+        ax = fig.add_axes((left / width, 1 - bottom / height, (right - left) / width,
+                           (bottom - top) / height))
+        if plan is not None:
+            _draw_map(ax, dataclasses.replace(scenario, observers=()))
+            ax.plot(plan[:, 0], plan[:, 1], color="#555555", lw=1.0, ls="--", zorder=5)
+        else:
+            _draw_neutral_map(ax, scenario)
+        for obs, hue in zip(scenario.observers, hues, strict=True):
+            if not obs.moving:
+                _draw_observer(ax, scenario, obs, hex_color(hue))
+        for x, y, text, rgb in texts:
+            fig.text(x / width, 1 - y / height, _literal(_short(text)), color=hex_color(rgb),
+                     fontsize=9, ha="left", va="center")
+        canvas.draw()
+        image = np.asarray(canvas.buffer_rgba())[..., :3].copy()
+        (px0, py0), (px1, py1) = ax.transData.transform([(0.0, 0.0), (1.0, 1.0)])
+    return image, (float(px1 - px0), float(px0), float(py0 - py1), float(height - py0))
+
+
+def _draw_neutral_map(ax: Axes, scenario: Scenario) -> None:
+    """`_draw_map` with every goal alike: a grey disc and its name (a study's stimulus)."""
+    _draw_map(ax, dataclasses.replace(scenario, observers=(), goals=scenario.goals[:1],
+                                      true_goal=scenario.goals[0].name, decoy_goal=None))
+    for artist in [*ax.lines, *ax.texts]:
+        if artist.get_label() != "start":
+            artist.remove()
+    xmin, _, xmax, _ = scenario.bounds
+    size = max(xmax - xmin, scenario.bounds[3] - scenario.bounds[1])
+    for goal in scenario.goals:
+        ax.plot(*goal.position, marker="o", ms=9, mec="black", mew=0.6, color="#8c8c8c",
+                ls="none", zorder=7)
+        left = goal.position[0] > xmax - 0.2 * (xmax - xmin)
+        ax.text(goal.position[0] + (-0.025 if left else 0.025) * size, goal.position[1],
+                _literal(_short(goal.name)), fontsize=7.5, va="center",
+                ha="right" if left else "left", zorder=8)
