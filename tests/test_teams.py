@@ -204,3 +204,14 @@ def test_the_recording_holds_the_team_belief(tmp_path) -> None:
     for i, goal in enumerate(s.goal_names):
         values = np.array(content[f"belief/reds/{goal}"]["sim_time"]["Scalars:scalars"]).ravel()
         np.testing.assert_array_equal(values, team[seen, i])
+
+
+def test_a_negative_team_needs_a_decoy(run_cli, scenario_file) -> None:
+    last = "max_jerk = [10.0, 10.0]\n"
+    green = 'name = "green"\nmotive = 1.0\n'
+    red = 'name = "red"\nmotive = -1.0\n'
+    status = run_cli("validate", scenario_file((last, last + TEAM), ('decoy_goal = "G1"\n', ""),
+                                               (red, red.replace("-1.0", "0.5")),
+                                               (green, green)))
+    assert_fails(status, "s.toml: task.decoy_goal: missing; expected a goal name, since "
+                 "teams[0] (both) has a negative motive")

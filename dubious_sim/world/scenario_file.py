@@ -246,7 +246,7 @@ class ScenarioParser:
         strategy = self.string(task, "strategy", "task.strategy", default="decoy",
                                choices=STRATEGIES)
         observers = self.observers(top, bounds, obstacles)
-        teams = team_file.teams(self, top, observers)
+        teams = team_file.teams(self, top, observers, decoy_goal)
         if decoy_goal is None:
             for i, obs in enumerate(observers):
                 if not obs.positive:
@@ -254,10 +254,6 @@ class ScenarioParser:
                         "task.decoy_goal",
                         f"a goal name, since observers[{i}] ({obs.name}) has a negative motive",
                     )
-            for i, team in enumerate(teams):
-                if team.motive < 0:
-                    raise self.missing("task.decoy_goal", f"a goal name, since teams[{i}] "
-                                       f"({team.name}) has a negative motive")
         planner = self.planner(top.get("planner", {}), len(observers))
         duration = self.optional_positive(task, "duration", "task.duration")
         knowledge = self.string(task, "observer_knowledge", "task.observer_knowledge",

@@ -9,8 +9,8 @@ from dubious_sim.errors import ScenarioError
 from dubious_sim.world.scenario import MAX_TEAMS, POOLING_RULES, Observer, Team
 
 
-def teams(parser: Any, top: dict[str, Any], observers: tuple[Observer, ...]
-          ) -> tuple[Team, ...]:
+def teams(parser: Any, top: dict[str, Any], observers: tuple[Observer, ...],
+          decoy_goal: str | None) -> tuple[Team, ...]:
     """The scenario's teams, or () without [[teams]].
 
     Args:
@@ -18,6 +18,7 @@ def teams(parser: Any, top: dict[str, Any], observers: tuple[Observer, ...]
             label).
         top: the parsed document.
         observers: the observers read from it.
+        decoy_goal: task.decoy_goal (a negative team needs one), or None.
 
     Raises:
         ScenarioError: one line naming the field and the expectation.
@@ -61,6 +62,9 @@ def teams(parser: Any, top: dict[str, Any], observers: tuple[Observer, ...]
         motive = parser.number(t["motive"], f"{where}.motive")
         if not -1.0 <= motive <= 1.0:
             raise parser.fail(f"{where}.motive", t["motive"], "must lie in [-1, 1]")
+        if motive < 0 and decoy_goal is None:
+            raise parser.missing("task.decoy_goal", f"a goal name, since {where} ({name}) has "
+                                 "a negative motive")
         rule = parser.string(t, "rule", f"{where}.rule", default="log_linear",
                              choices=POOLING_RULES)
         trust: tuple[float, ...] = ()
