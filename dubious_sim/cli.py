@@ -454,6 +454,7 @@ def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     _print_claims(table, "the direct planner's",
                   [*result.method_claims, *result.world_method_claims], where=None)
     _print_claims(table, "robust planning's", result.robust_claims, where=None)
+    _print_claims(table, "the teams'", result.team_claims)
     return 0
 
 

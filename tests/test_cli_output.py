@@ -63,6 +63,7 @@ def test_reproduce_writes_every_figure_in_the_format_asked_for(capsys, tmp_path,
         reproduction.run, ("fig1-legible", "fig1-decoy")))
     monkeypatch.setattr(reproduction, "run_world", functools.partial(reproduction.run_world, ()))
     monkeypatch.setattr(reproduction, "run_moving", functools.partial(reproduction.run_moving, ()))
+    monkeypatch.setattr(reproduction, "run_teams", functools.partial(reproduction.run_teams, ()))
     drawn: list[Figure] = []
     save = figures._saved
     monkeypatch.setattr(figures, "_saved", lambda fig, fmt: drawn.append(fig) or save(fig, fmt))
