@@ -43,13 +43,13 @@ def direct_pool(member_beliefs: list[np.ndarray], member_visible: list[np.ndarra
     for j in range(n_steps):
         if not any(v[: j + 1].any() for v in member_visible):
             continue
-        rows = [b[j] if v[: j + 1].any() else prior for b, v in zip(member_beliefs,
-                                                                      member_visible)]
+        pairs = zip(member_beliefs, member_visible, strict=True)
+        rows = [b[j] if v[: j + 1].any() else prior for b, v in pairs]
         if rule == "linear":
-            out[j] = sum(w * r for w, r in zip(trust, rows)) / trust.sum()
+            out[j] = sum(w * r for w, r in zip(trust, rows, strict=True)) / trust.sum()
         else:
             prod = np.ones(n_goals)
-            for w, r in zip(trust, rows):
+            for w, r in zip(trust, rows, strict=True):
                 prod = prod * r ** w
             out[j] = prod / prod.sum()
     return out

@@ -47,7 +47,8 @@ def cost_model(scenario: Scenario, *, alpha: float, normalize: str) -> CostModel
         raise ValueError(f"normalize = {normalize!r}: expected one of {', '.join(NORMALIZATIONS)}")
     # A team counts as one observer of its motive in place of its members (docs/method.md
     # section 20); `dubious_cost` then takes `teams.team_masks`.
-    observers = [o for o, member in zip(scenario.observers, teams.in_team(scenario))
+    members = teams.in_team(scenario)
+    observers = [o for o, member in zip(scenario.observers, members, strict=True)
                  if not member] + list(scenario.teams)
     decoy = scenario.decoy_index
     targets, weights = [], []

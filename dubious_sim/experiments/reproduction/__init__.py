@@ -3,8 +3,9 @@ scenarios with Table 1 and its claims (`paper`); the world scenarios, obstacles 
 (`worlds`, docs/method.md section 9); both planners, DUBIOUS and the direct one, side by side,
 planned and executed (`methods`, section 8); the moving observers' open and closed loops
 (`moving`, section 10); the plans under other observer models, and plans robust to several
-(`models`, section 15); teams of observers who pool what they saw (`teams`, section 20). What they share is in `common`. The names below are the groups' public
-ones, so `reproduction.run_world` and `reproduction.worlds.run_world` are the same."""
+(`models`, section 15); teams of observers who pool what they saw (`teams`, section 20).
+What they share is in `common`. The names below are the groups' public ones, so
+`reproduction.run_world` and `reproduction.worlds.run_world` are the same."""
 
 from dubious_sim.experiments.reproduction.common import (
     MARK,
@@ -91,6 +92,7 @@ __all__ = [
     "methods_json", "methods_markdown", "methods_rows", "moving_claims", "moving_rows",
     "moving_table_json", "moving_table_markdown", "robust_claims", "robust_json",
     "robust_markdown", "rows", "run", "run_methods", "run_moving", "run_robust", "run_teams",
-    "run_world", "table_json", "table_markdown", "team_claims", "teams_json", "teams_markdown", "transfer", "transfer_json", "transfer_markdown",
+    "run_world", "table_json", "table_markdown", "team_claims", "teams_json", "teams_markdown",
+    "transfer", "transfer_json", "transfer_markdown",
     "world_claims", "world_rows", "world_table_json", "world_table_markdown",
 ]
