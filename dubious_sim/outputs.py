@@ -194,7 +194,10 @@ def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] =
     # Observers, then teams (their pooled beliefs, docs/method.md section 20).
     names = [obs.name for obs in scenario.observers] + [t.name for t in scenario.teams]
     beliefs = {name: evaluation.beliefs[(o, *index)].tolist() for o, name in enumerate(names)}
-    return {**metrics_.path_metrics(scenario, evaluation, index).to_json(), "beliefs": beliefs}
+    found = {**metrics_.path_metrics(scenario, evaluation, index).to_json(), "beliefs": beliefs}
+    if scenario.teams:  # what each team made of the path, as an observer's entry
+        found["teams"] = [t.to_json() for t in metrics_.team_metrics(scenario, evaluation, index)]
+    return found
 
 
 def dumps(data: Any) -> str:

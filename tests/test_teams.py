@@ -123,8 +123,18 @@ def test_plan_json_beliefs_name_the_team() -> None:
     s = two_reds()
     path = curved_paths(s)[2]
     metrics = outputs.metrics(s, scores.evaluate(s, path))
+    assert list(metrics)[-2:] == ["beliefs", "teams"]
     assert list(metrics["beliefs"]) == ["red_west", "red_east", "reds"]
     assert [o["name"] for o in metrics["observers"]] == ["red_west", "red_east"]
+    (team,) = metrics["teams"]
+    e = scores.evaluate(s, path)
+    assert (team["name"], team["motive"], team["model"]) == ("reds", -1.0, "pool:log_linear")
+    assert team["illeg_decoy"] == float(e.scores.illeg_decoy[2])
+    assert team["visible_steps"] == int(e.visible[2].sum())
+    assert metrics["objectives"]["J_decoy"] == team["illeg_decoy"]
+    # Without teams the metrics have no "teams" key (every other output stays as it was).
+    alone = dataclasses.replace(s, teams=())
+    assert "teams" not in outputs.metrics(alone, scores.evaluate(alone, path))
 
 
 def test_the_shipped_team_scenario_loads() -> None:

@@ -117,24 +117,9 @@ def path_metrics(scenario: Scenario, evaluation: Evaluation,
         evaluation: from `scores.evaluate`.
         index: which path, when `evaluation` holds a batch (e.g. (k,)).
     """
-    s = evaluation.scores
-    observers = []
-    for o, obs in enumerate(scenario.observers):
-        at = (o, *index)
-        last = int(s.last_visible_step[at])
-        final = None if last < 0 else {
-            name: float(p) for name, p in zip(scenario.goal_names,
-                                              evaluation.beliefs[(*at, last)], strict=True)}
-        observers.append(ObserverMetrics(
-            name=obs.name, motive=obs.motive, model=evaluation.models[o],
-            visible_steps=int(s.visible_steps[at]),
-            legibility=float(s.legibility[at]), illegibility=float(s.illegibility[at]),
-            illeg_decoy=None if s.illeg_decoy is None else float(s.illeg_decoy[at]),
-            illeg_ambiguous=float(s.illeg_ambiguous[at]),
-            first_correct_step=_step(s.first_correct_step[at]), final_belief=final,
-            final_entropy=_fraction(s.final_entropy[at]),
-            truthful_fraction=_fraction(s.truthful_fraction[at]),
-            last_deceptive_step=_step(s.last_deceptive_step[at])))
+    observers = tuple(_party_metrics(scenario, evaluation, (o, *index), obs.name, obs.motive,
+                                     evaluation.models[o])
+                      for o, obs in enumerate(scenario.observers))
     found = evaluation.objectives
     length = float(evaluation.length[index])
     return PathMetrics(
@@ -142,7 +127,36 @@ def path_metrics(scenario: Scenario, evaluation: Evaluation,
         J_decoy=None if found.J_decoy is None else float(found.J_decoy[index]),
         J_ambiguous=float(found.J_ambiguous[index]), length_m=length,
         length_ratio=length / evaluation.reference_length,
-        extra_length_m=length - evaluation.reference_length, observers=tuple(observers))
+        extra_length_m=length - evaluation.reference_length, observers=observers)
+
+
+def team_metrics(scenario: Scenario, evaluation: Evaluation,
+                 index: tuple[int, ...] = ()) -> tuple[ObserverMetrics, ...]:
+    """What each team made of one path (docs/method.md section 20): its rows after the
+    observers' in `evaluation`; `model` names the pool, e.g. "pool:log_linear"."""
+    n_obs = len(scenario.observers)
+    return tuple(_party_metrics(scenario, evaluation, (n_obs + k, *index), team.name,
+                                team.motive, f"pool:{team.rule}")
+                 for k, team in enumerate(scenario.teams))
+
+
+def _party_metrics(scenario: Scenario, evaluation: Evaluation, at: tuple[int, ...], name: str,
+                   motive: float, model: str) -> ObserverMetrics:
+    """One observer's (or team's, by its row) metrics of one path; `at` = (row, *index)."""
+    s = evaluation.scores
+    last = int(s.last_visible_step[at])
+    final = None if last < 0 else {
+        goal: float(p) for goal, p in zip(scenario.goal_names,
+                                          evaluation.beliefs[(*at, last)], strict=True)}
+    return ObserverMetrics(
+        name=name, motive=motive, model=model, visible_steps=int(s.visible_steps[at]),
+        legibility=float(s.legibility[at]), illegibility=float(s.illegibility[at]),
+        illeg_decoy=None if s.illeg_decoy is None else float(s.illeg_decoy[at]),
+        illeg_ambiguous=float(s.illeg_ambiguous[at]),
+        first_correct_step=_step(s.first_correct_step[at]), final_belief=final,
+        final_entropy=_fraction(s.final_entropy[at]),
+        truthful_fraction=_fraction(s.truthful_fraction[at]),
+        last_deceptive_step=_step(s.last_deceptive_step[at]))
 
 
 def _step(value: np.integer) -> int | None:
