@@ -225,3 +225,11 @@ def test_a_negative_team_needs_a_decoy(run_cli, scenario_file) -> None:
                                                (green, green)))
     assert_fails(status, "s.toml: task.decoy_goal: missing; expected a goal name, since "
                  "teams[0] (both) has a negative motive")
+
+
+def test_a_team_record_with_an_unknown_member_is_refused() -> None:
+    s = two_reds()
+    bad = dataclasses.replace(s, teams=(dataclasses.replace(s.teams[0],
+                                                            members=("red_west", "x")),))
+    with pytest.raises(ValueError, match="member 'x' is not an observer"):
+        scores.evaluate(bad, curved_paths(s))

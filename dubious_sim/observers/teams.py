@@ -30,6 +30,10 @@ LOG_FLOOR = 1e-300
 def member_indices(scenario: Scenario, team: Team) -> np.ndarray:
     """Indices of the team's members among the scenario's observers, shape (M,), int."""
     names = [o.name for o in scenario.observers]
+    unknown = [m for m in team.members if m not in names]
+    if unknown:  # a Python caller's record (the scenario file checks its own)
+        raise ValueError(f"team {team.name!r}: member {unknown[0]!r} is not an observer "
+                         f"(observers: {', '.join(names)})")
     return np.array([names.index(m) for m in team.members], dtype=np.int64)
 
 
