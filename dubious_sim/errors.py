@@ -36,3 +36,10 @@ class SimulationError(DubiousError):
     """MuJoCo reported a warning or diverged while tracking."""
 
     exit_status = 1
+
+
+class WorkerLostError(DubiousError):
+    """A sweep's worker died (killed, out of memory) before its job finished: the finished
+    jobs are kept and `--resume` runs the rest (docs/formats.md section 5)."""
+
+    exit_status = 3

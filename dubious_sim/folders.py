@@ -19,13 +19,15 @@ import json
 import os
 import re
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from dubious_sim.errors import DubiousError, OutputError
-from dubious_sim.outputs import dumps, write_atomic
+from dubious_sim.outputs import dumps, name_head, write_atomic
+from dubious_sim.world import files
 
 MANIFEST = ".dubious-sim"
 """The manifest's name inside every result folder (and the marker inside a hidden sibling)."""
@@ -36,7 +38,7 @@ MAX_MANIFEST_BYTES = 1 << 20
 
 _PARTIAL = "partial"
 _NOT_OURS = "exists and is not a dubious-sim result folder"
-_STEM_LENGTH = 100  # longer folder names are shortened in the hidden sibling's name (NAME_MAX)
+_STEM_BYTES = 100  # longer folder names are shortened in the hidden sibling's name (NAME_MAX)
 _REPLACE_ATTEMPTS = 5  # concurrent runs into one folder: give up after this many lost races
 _RENAME_NOREPLACE, _RENAME_EXCHANGE = 1, 2  # renameat2(2) flags (Linux)
 _AT_FDCWD = -100
@@ -48,10 +50,12 @@ def _refusal(shown: Path, reason: str) -> OutputError:
 
 def _stem(name: str) -> str:
     """The folder name as it appears in its hidden sibling's name: the name itself, or for a
-    long one its start and a hash, so that the sibling's name stays within NAME_MAX."""
-    if len(name) <= _STEM_LENGTH:
+    long one (in UTF-8 bytes, what NAME_MAX counts) its start, cut between characters, and a
+    hash, so that the sibling's name stays within NAME_MAX."""
+    encoded = name.encode("utf-8", "surrogateescape")
+    if len(encoded) <= _STEM_BYTES:
         return name
-    return f"{name[:_STEM_LENGTH - 9]}~{hashlib.sha256(name.encode()).hexdigest()[:8]}"
+    return f"{name_head(name, _STEM_BYTES - 9)}~{hashlib.sha256(encoded).hexdigest()[:8]}"
 
 
 def _sibling_pattern(name: str) -> re.Pattern[str]:
@@ -85,20 +89,23 @@ def _read_manifest(folder: Path) -> dict[str, Any] | None:
     """The folder's manifest if it is one this tool wrote for this very folder, else None."""
     try:
         info = os.lstat(folder)
-        path = folder / MANIFEST
-        if os.lstat(path).st_size > MAX_MANIFEST_BYTES:
-            return None
-        data = json.loads(path.read_text("utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        raw = files.read_bounded(folder / MANIFEST, MAX_MANIFEST_BYTES, follow=False)
+        data = json.loads(raw.decode("utf-8"))
+    except (OSError, files.ReadRefused, UnicodeDecodeError, ValueError, RecursionError):
         return None
     ok = (isinstance(data, dict) and data.get("format") == FORMAT
           and data.get("folder_inode") == info.st_ino)
     return data if ok else None
 
 
-def _sha256(path: Path) -> str:
+def _sha256(path: Path) -> str | None:
+    """The file's SHA-256, or None unless it is a regular file (not followed if a symlink;
+    opened without blocking, so that a FIFO put there meanwhile cannot hang the command)."""
     digest = hashlib.sha256()
-    with open(path, "rb") as handle:
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW | os.O_CLOEXEC)
+    with open(fd, "rb") as handle:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            return None
         for block in iter(lambda: handle.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
@@ -174,13 +181,13 @@ def _remove_if_empty(folder: Path, pid: int) -> None:
         return
     try:
         entries = [e.name for e in folder.iterdir()]
-        if entries == [MANIFEST] and os.lstat(folder / MANIFEST).st_size <= MAX_MANIFEST_BYTES:
-            marker = (folder / MANIFEST).read_text("utf-8", errors="replace")
-            if marker and FORMAT not in marker:
+        if entries == [MANIFEST]:
+            marker = files.read_bounded(folder / MANIFEST, MAX_MANIFEST_BYTES, follow=False)
+            if marker and FORMAT.encode() not in marker:
                 return
             (folder / MANIFEST).unlink()
         folder.rmdir()  # fails unless empty
-    except OSError:
+    except (OSError, files.ReadRefused):
         pass
 
 
@@ -306,15 +313,15 @@ def _new_work_folder(parent: Path, name: str) -> Path:
 
 def _write_manifest(work: Path) -> None:
     """The complete manifest: every file's size and SHA-256, and the folder's inode."""
-    files = {}
+    listing = {}
     for path in sorted(work.iterdir()):
         if path.name == MANIFEST:
             continue
         if path.is_symlink() or not path.is_file():
             raise OutputError(f"{path}: a result folder holds only files")
-        files[path.name] = {"size": os.lstat(path).st_size, "sha256": _sha256(path)}
+        listing[path.name] = {"size": os.lstat(path).st_size, "sha256": _sha256(path)}
     manifest = {"format": FORMAT, "state": "complete", "folder_inode": os.lstat(work).st_ino,
-                "files": files}
+                "files": listing}
     write_atomic(work / MANIFEST, dumps(manifest))
 
 
@@ -324,12 +331,12 @@ def _umask() -> int:
     return mask
 
 
-def _check_target(out: Path, force: bool, shown: Path) -> None:
+def _check_target(out: Path, force: bool, shown: Path, option: str = "--out") -> None:
     if not os.path.lexists(out):
         return
     if not force:
-        raise OutputError(f"{shown}: already exists; choose another --out or pass --force to "
-                          "replace it")
+        raise OutputError(f"{shown}: already exists; choose another {option} or pass --force "
+                          "to replace it")
     for _ in range(_REPLACE_ATTEMPTS):  # a concurrent run may swap `out` while it is read
         before = _inode(out)
         reason = _unchanged_result(out)
@@ -390,8 +397,26 @@ def resolve(out: str | Path) -> Path:
     return Path(os.path.realpath(path.parent)) / path.name
 
 
+def refuse_package_folder(out: str | Path) -> None:
+    """Refuse an output folder inside the installed package (its shipped scenarios and
+    code): a folder made there would change what the package lists and loads.
+
+    Raises:
+        OutputError: one line naming `out`.
+    """
+    package = Path(os.path.realpath(Path(__file__).parent))
+    try:
+        where = resolve(out)
+    except OSError:
+        return  # refused later, with the reason
+    if where == package or package in where.parents:
+        raise OutputError(f"{out}: inside the dubious-sim package ({package}); choose an "
+                          "output folder outside it")
+
+
 @contextlib.contextmanager
-def output_folder(out: str | Path, *, force: bool = False) -> Iterator[Path]:
+def output_folder(out: str | Path, *, force: bool = False,
+                  option: str = "--out") -> Iterator[Path]:
     """Build a result folder completely in a hidden sibling, then move it into place.
 
     A run killed at any point leaves either the complete folder or nothing at `out` (or,
@@ -401,7 +426,13 @@ def output_folder(out: str | Path, *, force: bool = False) -> Iterator[Path]:
     replaced: its manifest must be this tool's, written in that very folder, and list exactly
     its files with their sizes and SHA-256. The check is made again after the folder has been
     swapped out, so a folder that appeared or changed meanwhile is put back, not deleted.
-    Folders created above `out` are removed on failure.
+    Folders created above `out` are removed on failure. A folder inside the package itself is
+    refused.
+
+    Args:
+        out: the folder to make.
+        force: replace an unchanged result folder at `out`.
+        option: how the command names `out`, for the message when it exists ("--out", "DIR").
 
     Yields:
         The temporary folder to write into (it holds the manifest, which is rewritten last).
@@ -417,7 +448,8 @@ def output_folder(out: str | Path, *, force: bool = False) -> Iterator[Path]:
         out = resolve(shown)
     except OSError as exc:  # a symlink loop above it, say
         raise OutputError(f"{shown}: cannot resolve the path: {exc.strerror}") from None
-    _check_target(out, force, shown)
+    refuse_package_folder(shown)
+    _check_target(out, force, shown, option)
     parent = out.parent
     created = _make_parents(parent, shown)
     try:

@@ -1,5 +1,6 @@
-"""File formats (docs/formats.md sections 2-4): waypoint files in, metrics, plan.json,
-trajectory.csv and tracking.json out, and the one atomic writer of every output file.
+"""File formats (docs/formats.md sections 2-4): waypoint files in (through the one bounded
+reader, `world.files.read_bounded`), metrics, plan.json, trajectory.csv and tracking.json out,
+and the one atomic writer of every output file.
 
 Kept out of `cli.py` (argument parsing only) and `pipeline.py` (wiring only) so that every
 command reads and writes the same formats the same way.
@@ -13,6 +14,7 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,6 +27,7 @@ from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.observers.scores import Evaluation
 from dubious_sim.planning.direct import DirectResult
 from dubious_sim.planning.planner import Candidate, Plan
+from dubious_sim.world.files import ReadRefused, name_head, read_bounded
 from dubious_sim.world.scenario import MAX_WAYPOINTS, PlannerSettings, Scenario
 
 if TYPE_CHECKING:  # the records only: importing tracking would load MuJoCo
@@ -78,8 +81,8 @@ def read_waypoints_file(path: str | Path, scenario: Scenario) -> WaypointsFile:
     """Read a path for `evaluate`: a JSON list of [x, y], or a plan.json with "waypoints".
 
     The path must run from the scenario's start to its true goal inside the bounds
-    (docs/method.md section 1). The file's size is checked before it is read
-    (`max_waypoints_file_bytes`).
+    (docs/method.md section 1). Only a regular file is read, its size checked before it is
+    read (`max_waypoints_file_bytes`, `read_bounded`).
 
     Raises:
         InputError: one line naming the file, the entry and what was expected.
@@ -87,19 +90,16 @@ def read_waypoints_file(path: str | Path, scenario: Scenario) -> WaypointsFile:
     label = str(path) if str(path).isprintable() else repr(str(path))
     limit = max_waypoints_file_bytes(scenario)
     try:
-        with open(path, "rb") as handle:
-            size = os.fstat(handle.fileno()).st_size
-            if size > limit:
-                raise InputError(f"{label}: {size} bytes; a waypoints file for this scenario "
-                                 f"may hold at most {limit} (hard cap)")
-            raw = handle.read(limit + 1)  # it may grow meanwhile
+        raw = read_bounded(path, limit)
     except FileNotFoundError:
         raise InputError(f"{label}: no such file; expected a JSON waypoints file") from None
     except OSError as exc:
         raise InputError(f"{label}: cannot read: {exc.strerror}") from None
-    if len(raw) > limit:
-        raise InputError(f"{label}: more than {limit} bytes; a waypoints file for this scenario "
-                         "may hold at most that many (hard cap)")
+    except ReadRefused as exc:
+        if exc.size is None:
+            raise InputError(f"{label}: {exc}; expected a JSON waypoints file") from None
+        raise InputError(f"{label}: {exc.size}; a waypoints file for this scenario may hold "
+                         f"at most {limit} (hard cap)") from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
@@ -252,17 +252,24 @@ def write_atomic(path: str | Path, content: bytes | str) -> None:
         OutputError: the file cannot be written (no folder, no permission, disk full, ...);
             one line naming `path`. Nothing is left behind and an existing file is kept whole.
     """
-    target = Path(path)
     data = content.encode("utf-8") if isinstance(content, str) else bytes(content)
+    write_atomic_chunks(path, (data,))
+
+
+def write_atomic_chunks(path: str | Path, chunks: Iterable[bytes | str]) -> None:
+    """`write_atomic` for content made piece by piece (results.csv of a large sweep): each
+    chunk is written as it comes, never all of it held at once; the same guarantees."""
+    target = Path(path)
     # The name is shortened so that prefix and suffix never push it past NAME_MAX.
     try:
-        fd, temporary = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name[:100]}.",
-                                         suffix=".tmp")
+        fd, temporary = tempfile.mkstemp(dir=target.parent,
+                                         prefix=f".{name_head(target.name, 100)}.", suffix=".tmp")
     except OSError as exc:
         raise OutputError(f"{target}: cannot write: {exc.strerror}") from None
     try:
         try:
-            _write_all(fd, data)
+            for chunk in chunks:
+                _write_all(fd, chunk.encode("utf-8") if isinstance(chunk, str) else chunk)
         finally:
             os.close(fd)
         os.chmod(temporary, 0o666 & ~_umask())  # mkstemp's 0600 would hide results from others

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tomllib
 
 import pytest
@@ -574,7 +575,7 @@ def test_a_missing_waypoints_file(run_cli) -> None:
 def test_a_waypoints_folder(run_cli, workdir) -> None:
     (workdir / "w.json").mkdir()
     assert_fails(run_cli("evaluate", "fig4-decoy", "--waypoints", "w.json"),
-                 "w.json: cannot read: Is a directory")
+                 "w.json: is a folder; expected a JSON waypoints file")
 
 
 def test_a_non_utf8_waypoints_file(run_cli, workdir) -> None:
@@ -739,3 +740,99 @@ def test_plan_refuses_an_existing_out_folder(run_cli, workdir) -> None:
     assert_fails(run_cli("plan", "fig4-decoy", "--out", "out"),
                  "out: already exists; choose another --out or pass --force to replace it")
     assert [p.name for p in (workdir / "out").iterdir()] == ["keep.txt"]
+
+
+# --- files that are not regular files: FIFOs (a hang) and devices (an endless read) --------
+
+
+@pytest.fixture
+def no_hang():
+    """Fail, instead of hanging the suite, when a command waits on a FIFO."""
+    import signal
+
+    def hung(signum, frame):
+        raise AssertionError("the command hung (it opened a FIFO and waited)")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.alarm(60)
+    yield
+    signal.alarm(0)
+    signal.signal(signal.SIGALRM, previous)
+
+
+def plant(path, kind: str) -> None:
+    """A FIFO, or a symlink to /dev/zero (endless), where the tool reads a file."""
+    if kind == "fifo":
+        os.mkfifo(path)
+    else:
+        os.symlink("/dev/zero", path)
+
+
+KINDS = ["fifo", "zero"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_sweep_file_that_is_not_a_regular_file(run_cli, workdir, no_hang, kind) -> None:
+    plant(workdir / "s.toml", kind)
+    assert_fails(run_cli("sweep", "s.toml", "--out", "o"),
+                 "s.toml: not a regular file; expected a sweep file (TOML)")
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_waypoints_file_that_is_not_a_regular_file(run_cli, workdir, no_hang, kind) -> None:
+    plant(workdir / "w.json", kind)
+    assert_fails(run_cli("evaluate", "fig4-decoy", "--waypoints", "w.json"),
+                 "w.json: not a regular file; expected a JSON waypoints file")
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_scenario_file_that_is_not_a_regular_file(run_cli, workdir, no_hang, kind) -> None:
+    plant(workdir / "s.toml", kind)
+    assert_fails(run_cli("validate", "s.toml"),
+                 "s.toml: not a regular file; expected a TOML scenario file")
+
+
+def test_the_bounded_reader_refuses_what_is_not_a_small_regular_file(workdir, no_hang) -> None:
+    from dubious_sim.world import files
+
+    plant(workdir / "fifo", "fifo")
+    plant(workdir / "zero", "zero")
+    (workdir / "big").write_bytes(b"x" * 11)
+    (workdir / "dir").mkdir()
+    (workdir / "ok").write_bytes(b"x" * 10)
+    os.symlink("ok", workdir / "link")
+    for name, reason in (("fifo", "not a regular file"), ("zero", "not a regular file"),
+                         ("dir", "is a folder"), ("big", "11 bytes; at most 10 (hard cap)")):
+        with pytest.raises(files.ReadRefused, match=f"^{re.escape(reason)}$"):
+            files.read_bounded(workdir / name, 10)
+    assert files.read_bounded(workdir / "ok", 10) == b"x" * 10
+    assert files.read_bounded(workdir / "link", 10) == b"x" * 10
+    with pytest.raises(OSError):
+        files.read_bounded(workdir / "link", 10, follow=False)  # the tool's own files
+
+
+PLAN_QUICK = ("plan", "fig3a", "--iterations", "5", "--quiet")
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_force_over_a_folder_whose_manifest_is_not_a_regular_file(run_cli, workdir, no_hang,
+                                                                  kind) -> None:
+    (workdir / "r").mkdir()
+    plant(workdir / "r" / ".dubious-sim", kind)
+    assert_fails(run_cli(*PLAN_QUICK, "--out", "r", "--force"),
+                 "r: exists and is not a dubious-sim result folder; refusing to replace it, "
+                 "even with --force")
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_planted_hidden_sibling_with_a_marker_that_is_not_a_file(run_cli, workdir, no_hang,
+                                                                   kind) -> None:
+    """Anyone who may write to a shared parent folder can plant one: it must neither hang nor
+    exhaust memory, and it is left alone (it is not this tool's)."""
+    planted = workdir / ".r.partial-999999-abcdefgh"
+    planted.mkdir()
+    plant(planted / ".dubious-sim", kind)
+    status, _, err = run_cli(*PLAN_QUICK, "--out", "r")
+    assert status == 0 and "Traceback" not in err
+    assert (workdir / "r" / "plan.json").is_file()
+    assert os.path.lexists(planted / ".dubious-sim")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import dataclasses
+import math
 import multiprocessing
 import os
 import re
@@ -22,10 +23,11 @@ from collections.abc import Callable, Generator, Iterator, Sequence
 from typing import Any
 
 from dubious_sim import background
-from dubious_sim.errors import DubiousError, InputError
+from dubious_sim.errors import DubiousError, InputError, WorkerLostError
 from dubious_sim.experiments.sweep_file import JOB_FORMAT, Job, scenario_of
 from dubious_sim.observers import metrics, scores
 from dubious_sim.planning import planner
+from dubious_sim.world import files
 from dubious_sim.world.scenario import Scenario
 
 BACKENDS = ("serial", "process", "ray")
@@ -69,10 +71,27 @@ def run_job(job: Job) -> dict[str, Any]:
             waypoints=found.waypoints.tolist())
         if job.simulate:
             record["executed"] = _executed(used, found.waypoints, s.strategy)
+        _check_finite(record)
     except DubiousError as exc:
         record.update(status="failed", error=" ".join(str(exc).split()))
     record["elapsed_s"] = time.perf_counter() - began
     return record
+
+
+def _check_finite(record: dict[str, Any]) -> None:
+    """A record's objectives must be numbers: a NaN or infinite one (a degenerate plan) fails
+    the job instead of reaching results.csv.
+
+    Raises:
+        DubiousError: naming the value.
+    """
+    executed = record["executed"] or {}
+    for name, value in (("objective", record["objective"]),
+                        ("straight_objective", record["straight_objective"]),
+                        ("executed objective", executed.get("objective")),
+                        *record["metrics"]["objectives"].items()):
+        if value is not None and not math.isfinite(value):
+            raise DubiousError(f"the plan's {name} is {value!r}; expected a finite number")
 
 
 def _objective(objectives: Any, strategy: str) -> float | None:
@@ -117,6 +136,9 @@ def check_backend(backend: str, *, workers: int | None = None,
                          "backend runs one job at a time")
     if address is not None and backend != "ray":
         raise InputError("--address applies only to --backend ray (the Ray cluster to join)")
+    if workers is not None and address is None and workers > max_workers():
+        raise InputError(f"--workers {workers}: at most {max_workers()} on this machine "
+                         f"({worker_rule()})")
     if backend == "ray":
         _ray_module()
 
@@ -187,7 +209,7 @@ def _serial(jobs: Sequence[Job]) -> Records:
         yield run_job(job)
 
 
-def default_workers() -> int:
+def cpus() -> int:
     """The CPUs this process may use."""
     try:
         return len(os.sched_getaffinity(0))
@@ -195,18 +217,78 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+WORKER_MEMORY_BYTES = 512 * 2**20
+"""Memory set aside per worker: a job at the caps holds about 160 MB of rollouts per iteration
+(docs/formats.md section 6) beside the interpreter, numpy, numba's kernels and shapely."""
+
+
+def available_memory() -> int:
+    """Bytes of memory this process may still take: the kernel's MemAvailable, or less under
+    a cgroup (container) limit."""
+    found = []
+    with contextlib.suppress(OSError, ValueError):
+        for line in _small_text("/proc/meminfo").splitlines():
+            if line.startswith("MemAvailable:"):
+                found.append(int(line.split()[1]) * 1024)
+    with contextlib.suppress(OSError, ValueError):
+        limit = _small_text("/sys/fs/cgroup/memory.max").strip()
+        used = _small_text("/sys/fs/cgroup/memory.current").strip()
+        if limit != "max":
+            found.append(int(limit) - int(used))
+    if not found:
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            found.append(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    return max(min(found), 0) if found else 1 << 62
+
+
+def _small_text(path: str) -> str:
+    try:
+        return files.read_bounded(path, 1 << 16).decode("ascii")
+    except files.ReadRefused as exc:
+        raise ValueError(str(exc)) from None
+
+
+def max_workers() -> int:
+    """The most jobs this machine runs at once: one per CPU (more only wait for a CPU and
+    take memory), and no more than the memory available holds at `WORKER_MEMORY_BYTES` each;
+    at least 1."""
+    return max(1, min(cpus(), available_memory() // WORKER_MEMORY_BYTES))
+
+
+def worker_rule() -> str:
+    """`max_workers`' rule with this machine's numbers, for messages."""
+    return (f"one per CPU, {cpus()} here, and {WORKER_MEMORY_BYTES // 2**20} MB of memory "
+            f"each, {available_memory() / 2**30:.1f} GB available")
+
+
+def default_workers() -> int:
+    """The jobs at once when --workers is not given: `max_workers`."""
+    return max_workers()
+
+
 def _processes(jobs: Sequence[Job], workers: int | None) -> Records:
     """Local worker processes (concurrent.futures) that die with this process, even on
     SIGKILL."""
+    if not jobs:  # every job done already (a resumed sweep): no pool, no workers
+        return
     context = _start_method()
     count = min(workers or default_workers(), len(jobs))
     pool = concurrent.futures.ProcessPoolExecutor(count, mp_context=context,
                                                   initializer=background.die_with_parent)
+    lost = 0
     try:
         with background.interrupts_deferred():  # the workers start here: a Ctrl-C lands after
             futures = [pool.submit(run_job, job) for job in jobs]
         for future in concurrent.futures.as_completed(futures):
-            yield future.result()
+            try:
+                record = future.result()
+            except concurrent.futures.process.BrokenProcessPool:
+                lost += 1  # a worker died: every job not yet finished fails so
+                continue
+            yield record  # finished before the pool broke: kept
+        if lost:
+            raise WorkerLostError(f"--backend process: a worker process died (killed, or out "
+                                  f"of memory) and {_jobs(lost)} did not finish")
     finally:
         # Python 3.11's pool has no public way to end running workers; shutdown alone would
         # wait for every running job.
@@ -214,6 +296,10 @@ def _processes(jobs: Sequence[Job], workers: int | None) -> Records:
             with contextlib.suppress(OSError):
                 process.kill()
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _jobs(n: int) -> str:
+    return f"{n} job{'' if n == 1 else 's'}"
 
 
 def _start_method() -> multiprocessing.context.BaseContext:
@@ -252,33 +338,73 @@ def _ray_session(workers: int | None, address: str | None) -> Iterator[tuple[Any
             raise InputError(f"--backend ray: cannot start or reach {where}: "
                              f"{' '.join(str(exc).split())}") from None
     try:
-        cpus = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+        cluster = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+        if address is not None and workers is not None and workers > cluster:
+            raise InputError(f"--workers {workers}: at most {cluster} on the Ray cluster at "
+                             f"{address} (one per CPU it has)")
         # On a cluster --workers caps the tasks in flight; locally it sized the instance.
-        yield ray, (max(1, workers or cpus) if address is not None else 2 * cpus)
+        yield ray, (max(1, workers or cluster) if address is not None else 2 * cluster)
     finally:
         if started:
             ray.shutdown()
 
 
 def _check_reachable(address: str | None) -> None:
-    """Refuse at once a HOST:PORT (or ray://HOST:PORT) that nothing answers on."""
+    """Refuse at once a HOST:PORT (or ray://HOST:PORT) where no Ray cluster answers: nothing
+    listens, or something that does not speak gRPC (every Ray endpoint, the GCS and the Ray
+    Client server, is a gRPC server: HTTP/2, which answers a client's preface with its
+    SETTINGS frame). Otherwise Ray would retry for minutes, printing its C++ log lines."""
     found = None if address is None else re.fullmatch(r"(?:ray://)?([^:/]+):(\d+)", address)
     if found is None:
         return  # None (a local instance) or "auto": Ray says at once if there is none
     try:
-        socket.create_connection((found[1], int(found[2])), RAY_CONNECT_TIMEOUT_S).close()
-    except (OSError, ValueError) as exc:
+        with socket.create_connection((found[1], int(found[2])), RAY_CONNECT_TIMEOUT_S) as link:
+            link.settimeout(RAY_CONNECT_TIMEOUT_S)
+            link.sendall(_HTTP2_PREFACE + _HTTP2_SETTINGS)
+            head = _receive(link, 9, time.monotonic() + RAY_CONNECT_TIMEOUT_S)
+    except (OSError, ValueError, OverflowError) as exc:
         reason = getattr(exc, "strerror", None) or str(exc) or type(exc).__name__
         raise InputError(f"--address {address}: no Ray cluster answers there ({reason}); "
                          "start one with `ray start --head`") from None
+    if len(head) < 9 or head[3] != _HTTP2_SETTINGS_TYPE:
+        what = "closed the connection" if not head else "answered something else"
+        raise InputError(f"--address {address}: not a Ray cluster (it {what}; Ray speaks "
+                         "gRPC); check the host and port (`ray status` on the head node "
+                         "shows them)")
+
+
+_HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n"
+_HTTP2_SETTINGS = b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"  # an empty SETTINGS frame
+_HTTP2_SETTINGS_TYPE = 0x04
+
+
+def _receive(link: socket.socket, size: int, deadline: float) -> bytes:
+    """Up to `size` bytes, fewer if the peer closes the connection; a timeout past
+    `deadline` raises OSError."""
+    data = b""
+    while len(data) < size:
+        link.settimeout(max(deadline - time.monotonic(), 0.001))
+        chunk = link.recv(size - len(data))
+        if not chunk:
+            break
+        data += chunk
+    return data
+
+
+_RAY_DEATHS = ("WorkerCrashedError", "NodeDiedError", "OutOfMemoryError", "ObjectLostError",
+               "LocalRayletDiedError", "TaskUnschedulableError")
+"""Ray's errors for a task whose worker or node went away (not the job's own failure)."""
 
 
 def _ray_tasks(ray: Any, jobs: Sequence[Job], window: int) -> Records:
     """One Ray task per job, at most `window` in flight; records streamed back with
     `ray.wait` as tasks finish."""
     task = ray.remote(num_cpus=1, max_retries=0)(run_job)
+    died = tuple(getattr(ray.exceptions, name) for name in _RAY_DEATHS
+                 if hasattr(ray.exceptions, name))
     waiting = list(jobs)[::-1]
     pending: list[Any] = []
+    lost = 0
     try:
         while waiting or pending:
             while waiting and len(pending) < window:
@@ -286,9 +412,16 @@ def _ray_tasks(ray: Any, jobs: Sequence[Job], window: int) -> Records:
             ready, pending = ray.wait(pending, num_returns=1)
             for ref in ready:
                 try:
-                    yield ray.get(ref)
+                    record = ray.get(ref)
                 except ray.exceptions.RayTaskError as exc:
                     raise exc.as_instanceof_cause() from None  # the job's own exception
+                except died:
+                    lost += 1  # its worker died; the others run on
+                    continue
+                yield record
+        if lost:
+            raise WorkerLostError(f"--backend ray: {_jobs(lost)} did not finish: the worker "
+                                  "running it died (killed, or out of memory)")
     finally:
         for ref in pending:
             with contextlib.suppress(Exception):

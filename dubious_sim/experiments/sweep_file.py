@@ -13,6 +13,7 @@ import glob
 import hashlib
 import itertools
 import json
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -21,7 +22,7 @@ from typing import Any
 
 from dubious_sim import __version__
 from dubious_sim.errors import InputError, ScenarioError
-from dubious_sim.world import scenario_file
+from dubious_sim.world import files, scenario_file
 from dubious_sim.world.scenario import (
     MAX_ROLLOUT_CELLS,
     STRATEGIES,
@@ -103,12 +104,10 @@ def load(path: str | Path) -> Sweep:
     simulate = top.get("simulate", False)
     if not isinstance(simulate, bool):
         raise _fail(parser, "simulate", simulate, "expected true or false")
-    sources = _scenarios(parser, top, path.parent)
-    grid = _grid(parser, top)
+    grid = _grid(parser, top)  # checks its own size first: a grid past the cap costs nothing
+    points = math.prod(len(values) for _, values in grid)
+    sources = _scenarios(parser, top, path.parent, MAX_JOBS // points)
     combos = list(itertools.product(*(values for _, values in grid)))
-    if len(sources) * len(combos) > MAX_JOBS:
-        raise InputError(f"{label}: {len(sources)} scenarios x {len(combos)} grid points = "
-                         f"{len(sources) * len(combos)} jobs; at most {MAX_JOBS} (hard cap)")
     jobs: list[Job] = []
     for source, s, text in sources:
         for values in combos:
@@ -148,16 +147,16 @@ def _read_toml(path: Path, label: str) -> dict[str, Any]:
     import tomllib
 
     try:
-        raw = path.read_bytes()
+        raw = files.read_bounded(path, scenario_file.MAX_FILE_BYTES)
     except FileNotFoundError:
         raise InputError(f"{label}: no such file; expected a sweep file (TOML)") from None
-    except IsADirectoryError:
-        raise InputError(f"{label}: is a folder; expected a sweep file (TOML)") from None
     except OSError as exc:
         raise InputError(f"{label}: cannot read: {exc.strerror}") from None
-    if len(raw) > scenario_file.MAX_FILE_BYTES:
-        raise InputError(f"{label}: {len(raw)} bytes; a sweep file may hold at most "
-                         f"{scenario_file.MAX_FILE_BYTES} (hard cap)")
+    except files.ReadRefused as exc:
+        if exc.size is None:
+            raise InputError(f"{label}: {exc}; expected a sweep file (TOML)") from None
+        raise InputError(f"{label}: {exc.size}; a sweep file may hold at most "
+                         f"{scenario_file.MAX_FILE_BYTES} (hard cap)") from None
     try:
         return tomllib.loads(raw.decode("utf-8-sig"))
     except UnicodeDecodeError:
@@ -171,10 +170,12 @@ def _fail(parser: scenario_file.ScenarioParser, where: str, value: Any,
     return InputError(str(parser.fail(where, value, expected)))
 
 
-def _scenarios(parser: scenario_file.ScenarioParser, top: dict[str, Any],
-               base: Path) -> list[tuple[str, Scenario, str]]:
+def _scenarios(parser: scenario_file.ScenarioParser, top: dict[str, Any], base: Path,
+               points: int) -> list[tuple[str, Scenario, str]]:
     """(source, scenario, text) of every scenario named, in order, each file once; a glob's
-    matches sorted. Names must be unique: rows are compared by scenario."""
+    matches sorted. Names must be unique: rows are compared by scenario. More scenarios than
+    the job cap allows with the grid's `points` are refused as soon as they are found, before
+    any is read, and a glob's walk stops there."""
     if "scenarios" not in top:
         raise InputError(f"{parser.label}: scenarios: missing; expected a list of shipped ids, "
                          "paths and globs (relative to the sweep file)")
@@ -182,37 +183,47 @@ def _scenarios(parser: scenario_file.ScenarioParser, top: dict[str, Any],
     if not isinstance(entries, list) or not entries:
         raise _fail(parser, "scenarios", entries, "expected a non-empty list of shipped ids, "
                     "paths and globs")
-    found: list[tuple[str, Scenario, str]] = []
+    most = MAX_JOBS // points
     seen_files: set[Path] = set()
-    names: dict[str, str] = {}
+    named: list[tuple[str, str, str, Path | None]] = []  # where, entry, source, file
     for k, entry in enumerate(entries):
         where = f"scenarios[{k}]"
         if not isinstance(entry, str) or not entry:
             raise _fail(parser, where, entry, "expected a shipped id, a path or a glob")
-        for source, file in _resolve(parser, where, entry, base):
+        for source, file in _resolve(parser, where, entry, base, most - len(named) + 1):
             if file is not None:
                 if file.resolve() in seen_files:
                     continue
                 seen_files.add(file.resolve())
-            s = scenario_file.load(file if file is not None else source)
-            text = (scenario_file.shipped_text(source) if file is None
-                    else file.read_bytes().decode("utf-8-sig"))
-            if s.name in names:
-                raise _fail(parser, where, entry, f"{source} has the name {s.name!r}, as "
-                            f"{names[s.name]} has; scenario names must be unique in a sweep")
-            names[s.name] = source
-            found.append((source, s, text))
+            named.append((where, entry, source, file))
+            if len(named) > most:
+                raise InputError(f"{parser.label}: scenarios: more than {most} scenarios x "
+                                 f"{points} grid points = more than {MAX_JOBS} jobs; at most "
+                                 f"{MAX_JOBS} (hard cap)")
+    found: list[tuple[str, Scenario, str]] = []
+    names: dict[str, str] = {}
+    for where, entry, source, file in named:
+        # Read once: the text parsed is the text shipped to the workers.
+        text = (scenario_file.shipped_text(source) if file is None
+                else scenario_file.read_text(file))
+        s = scenario_file.loads(text, label=scenario_file.printable_label(
+            str(file) if file is not None else f"{source}.toml"))
+        if s.name in names:
+            raise _fail(parser, where, entry, f"{source} has the name {s.name!r}, as "
+                        f"{names[s.name]} has; scenario names must be unique in a sweep")
+        names[s.name] = source
+        found.append((source, s, text))
     return found
 
 
 def _resolve(parser: scenario_file.ScenarioParser, where: str, entry: str,
-             base: Path) -> list[tuple[str, Path | None]]:
-    """(source, file) for one entry: a glob's matches, a file (relative to `base`), or a
-    shipped id (file None)."""
+             base: Path, most: int) -> list[tuple[str, Path | None]]:
+    """(source, file) for one entry: a glob's matches (at most `most`: the walk stops
+    there), a file (relative to `base`), or a shipped id (file None)."""
     if _GLOB_CHARACTERS & set(entry):
         pattern = entry if os.path.isabs(entry) else str(base / entry)
-        matches = sorted(Path(m) for m in glob.glob(pattern, recursive=True)
-                         if Path(m).is_file())
+        found = (Path(m) for m in glob.iglob(pattern, recursive=True))
+        matches = sorted(itertools.islice((m for m in found if m.is_file()), most))
         if not matches:
             raise _fail(parser, where, entry, f"matches no file (relative to {base}/)")
         return [(_shown(m, base), m) for m in matches]
@@ -245,12 +256,18 @@ def _grid(parser: scenario_file.ScenarioParser,
     if not table:
         raise InputError(f"{parser.label}: grid: empty; expected at least one override "
                          f"({', '.join(GRID_KEYS)}) with a list of values")
+    lists = {key: raw if isinstance(raw, list) else [raw] for key, raw in table.items()}
+    points = math.prod(len(values) for values in lists.values())
+    if points > MAX_JOBS:  # before any value is looked at: a million seeds cost nothing
+        raise InputError(f"{parser.label}: grid: " + " x ".join(
+            str(len(v)) for v in lists.values()) + f" = {points} grid points; at most "
+            f"{MAX_JOBS} jobs (hard cap)")
     grid = []
-    for key, raw in table.items():
-        values = raw if isinstance(raw, list) else [raw]
+    for key, values in lists.items():
         if not values:
-            raise _fail(parser, f"grid.{key}", raw, "expected a non-empty list of values")
-        checked = []
+            raise _fail(parser, f"grid.{key}", table[key], "expected a non-empty list of values")
+        checked: list[Any] = []
+        seen: set[Any] = set()
         for i, value in enumerate(values):
             problem = (None if value in STRATEGIES else f"expected one of {', '.join(STRATEGIES)}"
                        ) if key == "strategy" else planner_problem(key, value)
@@ -258,9 +275,10 @@ def _grid(parser: scenario_file.ScenarioParser,
                 raise _fail(parser, f"grid.{key}[{i}]", value, problem)
             if isinstance(getattr(PlannerSettings(), key, None), float):
                 value = float(value)  # 1 and 1.0 are one setting, and one job id
-            if value in checked:
+            if value in seen:  # a set: 1 and 1.0 are one, as == says
                 raise _fail(parser, f"grid.{key}[{i}]", value, "repeated; expected distinct "
                             "values")
+            seen.add(value)
             checked.append(value)
         grid.append((key, tuple(checked)))
     return tuple(grid)

@@ -14,7 +14,7 @@ import csv
 import io
 import math
 import statistics
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -58,14 +58,20 @@ def varying_keys(records: Sequence[dict[str, Any]]) -> list[str]:
 def columns(records: Sequence[dict[str, Any]]) -> list[str]:
     """results.csv's header: fixed columns, the executed ones when any job simulated, one
     group per observer (as many as the scenario with the most), elapsed_s last."""
+    observers = max((len(r["metrics"]["observers"]) for r in records if r["metrics"]),
+                    default=0)
+    return header(any(r["simulate"] for r in records), observers)
+
+
+def header(simulated: bool, observers: int) -> list[str]:
+    """results.csv's header for a sweep that simulates or not, with this many observer
+    groups (`columns` of its records)."""
     head = ["job", "scenario", "source", "overrides", "method", "strategy", "seed",
             "iterations", "status", "error", "strategy_used", "decoy_goal", "objective",
             "straight_objective", "J", "J_decoy", "J_ambiguous", "length_ratio",
             "extra_length_m"]
-    if any(r["simulate"] for r in records):
+    if simulated:
         head += list(EXECUTED_COLUMNS)
-    observers = max((len(r["metrics"]["observers"]) for r in records if r["metrics"]),
-                    default=0)
     head += [f"obs{k}_{f}" for k in range(observers) for f in OBSERVER_FIELDS]
     return [*head, "elapsed_s"]
 
@@ -101,14 +107,35 @@ def row(record: dict[str, Any]) -> dict[str, Any]:
 def results_csv(records: Sequence[dict[str, Any]]) -> str:
     """results.csv: one row per record, in the order given (the sweep's job order); floats
     in full precision (repr), None as an empty field."""
-    header = columns(records)
+    return "".join(csv_lines(columns(records), records))
+
+
+def csv_lines(head: Sequence[str], records: Iterable[dict[str, Any]]) -> Iterator[str]:
+    """results.csv line by line under `head`, each record read as it comes (a sweep's
+    records are streamed from its folder, never all held at once)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(header)
+    writer.writerow(head)
+    yield buffer.getvalue()
     for record in records:
+        buffer.seek(0)
+        buffer.truncate()
         values = row(record)
-        writer.writerow([_cell(values.get(c)) for c in header])
-    return buffer.getvalue()
+        writer.writerow([_cell(values.get(c)) for c in head])
+        yield buffer.getvalue()
+
+
+def brief(record: dict[str, Any]) -> dict[str, Any]:
+    """What the summary's statistics read of a record (`groups`, `summary_markdown`): the
+    record without its waypoints, observers and settings, so that the summary of a large
+    sweep holds a few hundred bytes per job."""
+    m, executed = record["metrics"], record["executed"]
+    return {"source": record["source"], "overrides": record["overrides"],
+            "method": record["method"], "status": record["status"],
+            "objective": record["objective"], "straight_objective": record["straight_objective"],
+            "simulate": record["simulate"],
+            "metrics": None if m is None else {"length_ratio": m["length_ratio"]},
+            "executed": None if executed is None else {"objective": executed["objective"]}}
 
 
 @dataclass(frozen=True)
@@ -258,8 +285,9 @@ def summary_markdown(records: Sequence[dict[str, Any]], *, title: str) -> str:
     scenarios = len({r["source"] for r in records})
     failed = sum(g.failed for g in found)
     simulated = any(g.executed is not None for g in found)
-    lines = [f"# {title}", "",
-             f"{len(records)} jobs over {scenarios} scenarios, {failed} failed. The objective "
+    lines = [f"# {escaped(title)}", "",
+             f"{_count(len(records), 'job')} over {_count(scenarios, 'scenario')}, {failed} "
+             "failed. The objective "
              "is each plan's own, by its strategy (decoy: J_decoy, ambiguous: J_ambiguous, "
              "auto: J; docs/method.md section 4), higher is better, scored on the planned "
              "waypoints" + ("; executed: on the simulated trajectory" if simulated else "")
@@ -273,7 +301,7 @@ def summary_markdown(records: Sequence[dict[str, Any]], *, title: str) -> str:
         head += " mean executed | median executed |"
     lines += [head, "|" + "---|" * (head.count("|") - 1)]
     for g in found:
-        cells = [g.label, str(g.jobs), str(g.failed), _mean(g.objectives),
+        cells = [escaped(g.label), str(g.jobs), str(g.failed), _mean(g.objectives),
                  _median(g.objectives), _mean(g.length_ratios)]
         if simulated:
             cells += [_mean(g.executed), _median(g.executed)]
@@ -300,10 +328,21 @@ def summary_markdown(records: Sequence[dict[str, Any]], *, title: str) -> str:
                   f"[{CONFIDENCE:.0%} interval] | sign test p |",
                   "|---|---|---|---|---|---|---|---|"]
         for label, c in rows:
-            lines.append(f"| {label} | {c.pairs} | {c.wins} | {c.ties} | {c.losses} | "
+            lines.append(f"| {escaped(label)} | {c.pairs} | {c.wins} | {c.ties} | {c.losses} | "
                          f"{c.win_rate:.0%} | {c.mean_gain:+.3f} [{c.low:+.3f}, "
                          f"{c.high:+.3f}] | {_p(c.p_value)} |")
     return "\n".join(lines) + "\n"
+
+
+def escaped(text: str) -> str:
+    """Text for one line of Markdown: control characters (a newline, an escape sequence) as
+    Python escapes, never raw; a table's "|" escaped."""
+    shown = "".join(c if c.isprintable() or c == "\u200d" else repr(c)[1:-1] for c in text)
+    return shown.replace("|", "\\|")
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def _mean(values: np.ndarray | None) -> str:

@@ -7,7 +7,6 @@ the field and what was expected, before any work is done.
 from __future__ import annotations
 
 import math
-import os
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -16,6 +15,7 @@ from typing import Any
 import shapely
 
 from dubious_sim.errors import ScenarioError
+from dubious_sim.world import files
 from dubious_sim.world.scenario import (
     KNOWLEDGE,
     MAX_COORDINATE,
@@ -49,7 +49,8 @@ well below it: 64 observers of 1000 vertices take about 2 MB)."""
 def shipped_ids() -> list[str]:
     """Ids of the scenarios shipped inside the package, sorted."""
     folder = resources.files("dubious_sim") / "scenarios"
-    return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
+    return sorted(p.name[: -len(".toml")] for p in folder.iterdir()
+                  if p.name.endswith(".toml") and p.is_file())  # a folder named x.toml: no
 
 
 def shipped_text(scenario_id: str) -> str:
@@ -73,23 +74,7 @@ def load(source: str | Path) -> Scenario:
     except OSError as exc:  # e.g. a name too long; is_file() only swallows "not found" errors
         raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
     if is_file:
-        try:
-            with open(path, "rb") as handle:
-                size = os.fstat(handle.fileno()).st_size
-                if size > MAX_FILE_BYTES:
-                    raise ScenarioError(f"{label}: {size} bytes; a scenario file may hold at "
-                                        f"most {MAX_FILE_BYTES} bytes (hard cap)")
-                raw = handle.read(MAX_FILE_BYTES + 1)  # the file may grow meanwhile
-        except OSError as exc:
-            raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
-        if len(raw) > MAX_FILE_BYTES:
-            raise ScenarioError(f"{label}: more than {MAX_FILE_BYTES} bytes; a scenario file may "
-                                "hold at most that many (hard cap)")
-        try:
-            text = raw.decode("utf-8-sig")  # a byte-order mark (Windows editors) is harmless
-        except UnicodeDecodeError:
-            raise ScenarioError(f"{label}: not UTF-8 text; expected a TOML scenario") from None
-        return loads(text, label=label)
+        return loads(read_text(path), label=label)
     if is_dir:
         raise ScenarioError(f"{label}: is a folder; expected a TOML scenario file")
     if exists:
@@ -99,6 +84,30 @@ def load(source: str | Path) -> Scenario:
     raise ScenarioError(
         f"{label}: no such file or shipped scenario (shipped: {', '.join(shipped_ids())})"
     )
+
+
+def read_text(path: str | Path) -> str:
+    """The text of a scenario file: a regular file of at most `MAX_FILE_BYTES`, UTF-8 (a
+    byte-order mark is dropped), read once by the bounded reader (`files.read_bounded`: a
+    FIFO or a device there is refused, never waited on or read without end).
+
+    Raises:
+        ScenarioError: one line naming the file.
+    """
+    label = printable_label(str(path))
+    try:
+        raw = files.read_bounded(path, MAX_FILE_BYTES)
+    except OSError as exc:
+        raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
+    except files.ReadRefused as exc:
+        if exc.size is None:
+            raise ScenarioError(f"{label}: {exc}; expected a TOML scenario file") from None
+        raise ScenarioError(f"{label}: {exc.size}; a scenario file may hold at most "
+                            f"{MAX_FILE_BYTES} bytes (hard cap)") from None
+    try:
+        return raw.decode("utf-8-sig")  # a byte-order mark (Windows editors) is harmless
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{label}: not UTF-8 text; expected a TOML scenario") from None
 
 
 def loads(text: str, *, label: str = "<string>") -> Scenario:
@@ -160,7 +169,7 @@ class ScenarioParser:
         value = self.string(data, "name", where)
         if not value.strip():
             raise self.fail(where, value, "expected a non-empty name")
-        if not value.isprintable():
+        if not printable_name(value):
             raise self.fail(where, value, "expected a name without control characters")
         if len(value) > MAX_NAME_LENGTH:
             raise self.fail(where, value, f"expected at most {MAX_NAME_LENGTH} characters")
@@ -588,6 +597,20 @@ class ScenarioParser:
             values[key] = vec
         values["radius"] = self.positive(r, "radius", "robot.radius", d.radius)
         return RobotLimits(**values)
+
+
+ZERO_WIDTH_JOINER = "\u200d"
+"""Joins emoji into one (a family, a flag): invisible by itself, so Python does not count it
+printable, but part of what is drawn."""
+
+
+def printable_name(text: str) -> bool:
+    """Whether a name holds only printable characters, counting a zero-width joiner between
+    two of them as printable (emoji sequences such as "\U0001f469\u200d\U0001f52c")."""
+    if ZERO_WIDTH_JOINER * 2 in text or text.startswith(ZERO_WIDTH_JOINER) \
+            or text.endswith(ZERO_WIDTH_JOINER):
+        return False
+    return text.replace(ZERO_WIDTH_JOINER, "").isprintable()
 
 
 def printable_label(text: str) -> str:
