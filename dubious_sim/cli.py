@@ -440,14 +440,14 @@ def _sweep(args: argparse.Namespace, bar: ProgressBar) -> int:
                                     address=args.address, resume=args.resume)
     result = pipeline.sweep(args.sweep, options, progress=bar)
     bar.close()
-    jobs = len(result.records)
+    jobs = result.jobs
     reused = f", {jobs - result.ran} already done" if jobs != result.ran else ""
     print(f"{result.out}/: {_count_of(jobs, 'job')} ({result.ran} run{reused}), "
           f"{result.failed} failed; {' '.join(p.name for p in result.files)}")
-    if result.failed:
-        first = next(r for r in result.records if r["status"] != "ok")
-        print(one_line(f"  first failure: {first['source']} {first['overrides']}: "
-                       f"{first['error']}"))
+    first = result.first_failure
+    if first is not None:
+        source = first["source"] if first["source"].isprintable() else repr(first["source"])
+        print(one_line(f"  first failure: {source} {first['overrides']}: {first['error']}"))
     return 0
 
 

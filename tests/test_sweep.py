@@ -5,6 +5,7 @@ the summary's statistics, and bad input in one line with exit status 2."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import os
@@ -227,7 +228,7 @@ def test_a_job_that_cannot_be_served_is_a_failed_row(workdir):
     (row,) = rows(workdir / "out")  # planned, then refused by the simulation's cap
     assert row["status"] == "failed" and row["objective"] and not row["executed_objective"]
     summary = (workdir / "out" / "summary.md").read_text()
-    assert "1 jobs over 1 scenarios, 1 failed." in summary
+    assert "1 job over 1 scenario, 1 failed." in summary  # not "1 jobs over 1 scenarios"
     assert "| all jobs | 1 | 1 | - | - | - |" in summary
 
 
@@ -428,3 +429,117 @@ def test_the_backend_benchmark_runs_and_compares_rows():
     for name in ("serial", "process_1", "process_2"):
         assert report[name]["same_rows"] is True and report[name]["wall_s"] > 0
     assert "process_1" in sweep_bench.format_report(report)
+
+
+# --- issue 23: resume, dead workers, hostile records and folders, caps ------------------------
+
+TINY_GRID = "[grid]\nseed = [0, 1, 2, 3]\niterations = [5]\nrollouts = [10]\n"
+_RUN_JOB = sweep.run_job
+
+
+@pytest.fixture
+def tiny(workdir: Path) -> Path:
+    """One generated scenario x 4 seeds at 5 iterations, not simulated: seconds."""
+    write_suite(workdir / "suite", count=1)
+    return write_sweep(workdir, 'scenarios = ["suite/*.toml"]\n' + TINY_GRID)
+
+
+def test_resume_when_every_job_is_done_finishes_on_the_process_backend(tiny, workdir, run_cli):
+    """Killed after its last record, before results.csv: --resume has nothing left to run."""
+    assert run_cli("sweep", tiny, "--out", "out", "--quiet")[0] == 0
+    reference = rows(workdir / "out")
+    for name in pipeline.SWEEP_FILES:
+        (workdir / "out" / name).unlink()
+    status, out, err = run_cli("sweep", tiny, "--out", "out", "--resume", "--backend", "process",
+                               "--quiet")
+    assert (status, err) == (0, "")
+    assert "(0 run, 4 already done)" in out
+    assert rows(workdir / "out") == reference
+
+
+def _dying_job(job):
+    """A job whose worker is killed (the OOM killer, a user's kill -9) while it runs."""
+    if dict(job.overrides)["seed"] == 2:
+        time.sleep(1.0)  # the jobs beside it finish first: their records must be kept
+        os.kill(os.getpid(), signal.SIGKILL)
+    return _RUN_JOB(job)
+
+
+def test_a_killed_worker_keeps_the_finished_records_and_says_resume(tiny, workdir, run_cli,
+                                                                   monkeypatch, capsys):
+    monkeypatch.setattr(sweep, "run_job", _dying_job)  # the forked workers inherit it
+    capsys.readouterr()
+    status = cli.main(["sweep", str(tiny), "--out", "out", "--backend", "process",
+                       "--workers", "2", "--quiet"])  # not run_cli: the folder is kept
+    out, err = capsys.readouterr()
+    assert (status, out) == (3, "")
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("out: the sweep stopped: --backend process: a worker process died")
+    assert "run the same command with --resume" in err
+    kept = sorted(p.stem for p in (workdir / "out" / "jobs").iterdir())
+    seeds = {json.loads((workdir / "out" / "jobs" / f"{k}.json").read_text())["seed"]
+             for k in kept}
+    assert 2 not in seeds and {0, 1} <= seeds  # finished before the kill: on disk
+    assert not (workdir / "out" / "results.csv").exists()
+    monkeypatch.setattr(sweep, "run_job", _RUN_JOB)
+    status, out, err = run_cli("sweep", tiny, "--out", "out", "--resume", "--quiet")
+    assert (status, err) == (0, "")
+    assert f"({4 - len(kept)} run, {len(kept)} already done)" in out  # the lost ones run again
+    assert len(rows(workdir / "out")) == 4
+
+
+def _break(record: dict, how: str) -> str | dict:
+    if how == "no overrides":
+        del record["overrides"]
+    elif how == "simulate as text":
+        record["simulate"] = "false"
+    elif how == "objective as text":
+        record["objective"] = str(record["objective"])
+    elif how == "seed as text":
+        record["seed"] = str(record["seed"])
+    elif how == "other overrides":
+        record["overrides"] = {"seed": 99}
+    elif how == "no metrics":
+        del record["metrics"]
+    elif how == "observers not a list":
+        record["metrics"]["observers"] = {"name": "x"}
+    elif how == "NaN objective":
+        return json.dumps(record).replace(f'"objective": {record["objective"]!r}',
+                                          '"objective": NaN', 1)
+    return record
+
+
+BROKEN = ["no overrides", "simulate as text", "objective as text", "seed as text",
+          "other overrides", "no metrics", "observers not a list", "NaN objective"]
+
+
+@pytest.mark.parametrize("how", BROKEN)
+def test_a_record_with_a_missing_or_mistyped_key_runs_again(tiny, workdir, run_cli, how):
+    assert run_cli("sweep", tiny, "--out", "out", "--quiet")[0] == 0
+    reference = rows(workdir / "out")
+    path = sorted((workdir / "out" / "jobs").iterdir())[0]
+    broken = _break(json.loads(path.read_text()), how)
+    text = broken if isinstance(broken, str) else json.dumps(broken)
+    assert text != path.read_text()
+    path.write_text(text)
+    status, out, err = run_cli("sweep", tiny, "--out", "out", "--resume", "--quiet")
+    assert (status, err) == (0, "")
+    assert "(1 run, 3 already done)" in out
+    assert rows(workdir / "out") == reference
+    assert "nan" not in (workdir / "out" / "results.csv").read_text().lower()
+
+
+def test_a_nan_objective_fails_the_job_instead_of_reaching_the_rows(tiny, monkeypatch):
+    from dubious_sim.observers import scores
+
+    evaluate = scores.evaluate
+
+    def nan_scores(*args, **kwargs):
+        found = evaluate(*args, **kwargs)
+        return dataclasses.replace(found, objectives=dataclasses.replace(
+            found.objectives, J_decoy=np.full_like(found.objectives.J_decoy, np.nan)))
+
+    monkeypatch.setattr(scores, "evaluate", nan_scores)
+    record = sweep.run_job(sweep_file.load(tiny).jobs[0])
+    assert record["status"] == "failed" and record["objective"] is None
+    assert "expected a finite number" in record["error"]

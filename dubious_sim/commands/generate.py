@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -12,7 +13,7 @@ from dubious_sim.experiments import generate as generation
 if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
     pass
 
-from dubious_sim.commands.common import ProgressCallback, report
+from dubious_sim.commands.common import Progress, ProgressCallback
 from dubious_sim.commands.options import GenerateOptions
 
 
@@ -31,15 +32,33 @@ class GenerateResult:
 def generate(out: str | Path, options: GenerateOptions, *,
              progress: ProgressCallback | None = None) -> GenerateResult:
     """Write a suite of generated scenarios into a new folder, one TOML file each
-    (docs/method.md section 14): the same files for the same options."""
+    (docs/method.md section 14): the same files for the same options.
+
+    With `force`, a folder without a manifest that holds exactly these files, byte for byte,
+    and nothing else (a suite kept in a repository, as cloned) is left as it is: it already is
+    the result. Progress reports the scenarios made and the time left (a suite at its maxima
+    takes many minutes)."""
     settings = generation.SuiteSettings(
         count=options.count, seed=options.seed, goals=options.goals,
         observers=options.observers, obstacles=options.obstacles, sensors=options.sensors)
     out = Path(out)
+    folders.refuse_package_folder(out)
+    if options.force:
+        try:
+            same = generation.existing_suite(folders.resolve(out), settings)
+        except OSError:  # a symlink loop above it, say: output_folder says so
+            same = None
+        if same is not None:
+            return GenerateResult(scenarios=tuple(same), out=out,
+                                  files=tuple(out / f"{g.name}.toml" for g in same))
     made = []
-    with folders.output_folder(out, force=options.force) as work:
+    stage, began = "generating scenarios", time.perf_counter()
+    with folders.output_folder(out, force=options.force, option="DIR") as work:
         for index in range(1, settings.count + 1):
-            report(progress, "generating scenarios", index - 1, settings.count)
+            eta = None if index == 1 else \
+                (time.perf_counter() - began) / (index - 1) * (settings.count - index + 1)
+            if progress is not None:
+                progress(Progress(stage, index - 1, settings.count, eta_s=eta))
             found = generation.scenario(settings, index)
             outputs.write_atomic(work / f"{found.name}.toml", found.text)
             made.append(found)

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
-import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from dubious_sim import background, outputs
-from dubious_sim.experiments import sweep_file, sweep_folder, sweep_summary
+from dubious_sim.experiments import sweep_file, sweep_folder, sweep_run
 from dubious_sim.world import scenario_file
 
 if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
@@ -21,23 +19,39 @@ from dubious_sim.commands.options import SweepOptions
 
 @dataclass(frozen=True)
 class SweepResult:
-    """What `sweep` made."""
+    """What `sweep` made. The records stay in the folder (a large sweep's would fill memory):
+    `records` reads them back, one at a time."""
 
     sweep: sweep_file.Sweep
     """The sweep file, checked, and its jobs."""
-    records: tuple[dict, ...]
-    """Every job's record, in job order (docs/formats.md section 8)."""
     ran: int
     """Jobs run by this call (the others' records were in the folder already)."""
     failed: int
     """Jobs whose record says "failed"."""
+    first_failure: dict | None
+    """The first failed job's record in job order, or None."""
     out: Path
     """The sweep folder, as given."""
     files: tuple[Path, ...]
     """results.csv, summary.md and summary.png, inside `out`."""
 
+    @property
+    def jobs(self) -> int:
+        """Jobs in the sweep."""
+        return len(self.sweep.jobs)
 
-SWEEP_FILES = ("results.csv", "summary.md", "summary.png")
+    @property
+    def records(self) -> tuple[dict, ...]:
+        """Every job's record, in job order (docs/formats.md section 8), read from the
+        folder: all of them in memory at once, so for a small sweep; `iter_records` streams."""
+        return tuple(self.iter_records())
+
+    def iter_records(self) -> Iterator[dict]:
+        """Every job's record, in job order, read from the folder one at a time."""
+        return sweep_run.records(self.sweep, Path(self.out))
+
+
+SWEEP_FILES = sweep_run.FILES
 """What `sweep` writes into its folder once every job is done (beside jobs/ and sweep.json)."""
 
 
@@ -46,9 +60,13 @@ def sweep(source: str | Path, options: SweepOptions, *,
     """Run a sweep file's jobs and write their results (docs/formats.md section 8).
 
     Everything is checked before any work: the sweep file, every scenario and override, the
-    planning cap of every job, the backend (Ray installed). Each finished job's record is
-    written at once, so a sweep that is killed keeps its finished jobs, and `resume` runs only
-    the others.
+    planning cap of every job, the backend (Ray installed, --workers within the machine's
+    `sweep.max_workers`), the folder (with `resume` it must exist). Each finished job's record
+    is written at once, so a sweep that is killed keeps its finished jobs, and `resume` runs
+    only the others; no more than one record is held at a time.
+
+    Raises:
+        WorkerLostError: a worker died (exit status 3); the finished records are kept.
     """
     from dubious_sim.experiments import sweep as backends
 
@@ -58,36 +76,19 @@ def sweep(source: str | Path, options: SweepOptions, *,
     for job in spec.jobs:
         check_work(sweep_file.apply(scenarios[job.source], job.overrides),
                    f"{label}: {job.source}", baselines=False)
+    stage = f"sweep {spec.path.name}"
+
+    def jobs_done(done: int, total: int, eta_s: float | None) -> None:
+        if progress is not None:
+            progress(Progress(stage, done, total, eta_s=eta_s))
+
     with backends.session(options.backend, workers=options.workers,
                           address=options.address) as run_jobs:  # Ray reached: then files
         folder = sweep_folder.open_folder(options.out, spec, resume=options.resume)
-        done = sweep_folder.finished(folder, spec.jobs) if options.resume else {}
-        pending = [job for job in spec.jobs if job.id not in done]
-        total, stage = len(spec.jobs), f"sweep {spec.path.name}"
-        report(progress, stage, len(done), total)
-        began = time.perf_counter()
-        ran = 0
-        with contextlib.closing(run_jobs(pending)) as finished:
-            for record in finished:
-                done[record["id"]] = sweep_folder.write_record(folder, record)
-                ran += 1
-                rate = (time.perf_counter() - began) / ran
-                if progress is not None:
-                    progress(Progress(stage, len(done), total,
-                                      eta_s=rate * (total - len(done))))
-    # The job, not an older record, says where its scenario is now (the id is the same).
-    records = tuple({**done[job.id], "source": job.source} for job in spec.jobs)
+        ran = sweep_run.run_jobs(spec, folder, run_jobs, resume=options.resume,
+                                 report=jobs_done)
     report(progress, "writing results.csv, summary.md and summary.png")
-    title = spec.description or f"Sweep {spec.path.name}"
-    outputs.write_atomic(folder / "results.csv", sweep_summary.results_csv(records))
-    outputs.write_atomic(folder / "summary.md",
-                         sweep_summary.summary_markdown(records, title=title))
-    with background.interrupts_deferred():  # matplotlib only where the figure is drawn
-        from dubious_sim.review import figures
-    found = sweep_summary.groups(records)
-    outputs.write_atomic(folder / "summary.png", figures.sweep_figure(
-        {g.label: g.objectives for g in found}, {g.label: g.gains for g in found},
-        title=title))
-    return SweepResult(sweep=spec, records=records, ran=ran,
-                       failed=sum(r["status"] != "ok" for r in records), out=Path(options.out),
+    outcome = sweep_run.write_results(spec, folder, ran)
+    return SweepResult(sweep=spec, ran=ran, failed=outcome.failed,
+                       first_failure=outcome.first_failure, out=Path(options.out),
                        files=tuple(Path(options.out) / name for name in SWEEP_FILES))

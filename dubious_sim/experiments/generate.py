@@ -12,13 +12,15 @@ written.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from dubious_sim.errors import InputError, ScenarioError
 from dubious_sim.observers import visibility
-from dubious_sim.world import scenario_file, shortest_paths
+from dubious_sim.world import files, scenario_file, shortest_paths
 from dubious_sim.world.scenario import Scenario
 
 MAX_COUNT = 10_000
@@ -122,6 +124,34 @@ def scenario(settings: SuiteSettings, index: int) -> GeneratedScenario:
     raise InputError(f"dubious-sim generate: scenario {name}: no valid scenario in {MAX_DRAWS} "
                      f"draws with {settings.goals} goals and {settings.obstacles} obstacles; "
                      "ask for fewer")
+
+
+def existing_suite(folder: Path, settings: SuiteSettings) -> list[GeneratedScenario] | None:
+    """The suite, if `folder` already holds exactly its files, byte for byte, and nothing
+    else (a suite kept in a repository: a clone has the files but no manifest, so `--force`
+    could not replace it); else None. Only regular files are read (never a symlink, FIFO or
+    device), each no larger than a scenario file may be; a folder that differs anywhere is
+    not this suite, and is left to `--force`'s own rules."""
+    expected = [f"gen-{settings.seed}-{k:04d}.toml" for k in range(1, settings.count + 1)]
+    try:
+        if os.path.islink(folder) or not folder.is_dir():
+            return None
+        names = sorted(e.name for e in folder.iterdir())
+    except OSError:
+        return None
+    if names != sorted(expected):
+        return None
+    found = []
+    for index, name in enumerate(expected, start=1):
+        try:
+            held = files.read_bounded(folder / name, scenario_file.MAX_FILE_BYTES, follow=False)
+        except (OSError, files.ReadRefused):
+            return None
+        made = scenario(settings, index)
+        if held != made.text.encode("utf-8"):
+            return None
+        found.append(made)
+    return found
 
 
 def _usable(s: Scenario) -> bool:

@@ -91,6 +91,8 @@ def _check_finite(record: dict[str, Any]) -> None:
                         ("executed objective", executed.get("objective")),
                         *record["metrics"]["objectives"].items()):
         if value is not None and not math.isfinite(value):
+            record.update(objective=None, straight_objective=None, metrics=None,
+                          executed=None)  # a failed record holds no non-numbers
             raise DubiousError(f"the plan's {name} is {value!r}; expected a finite number")
 
 

@@ -106,7 +106,7 @@ def load(path: str | Path) -> Sweep:
         raise _fail(parser, "simulate", simulate, "expected true or false")
     grid = _grid(parser, top)  # checks its own size first: a grid past the cap costs nothing
     points = math.prod(len(values) for _, values in grid)
-    sources = _scenarios(parser, top, path.parent, MAX_JOBS // points)
+    sources = _scenarios(parser, top, path.parent, points)
     combos = list(itertools.product(*(values for _, values in grid)))
     jobs: list[Job] = []
     for source, s, text in sources:
