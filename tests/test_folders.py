@@ -367,3 +367,37 @@ def test_a_killed_run_with_a_long_name_is_cleaned_up(tmp_path):
 def test_a_write_into_a_missing_folder_names_it():
     with pytest.raises(OutputError, match=r"^/nonexistent/x\.json: cannot write: No such file"):
         outputs.write_atomic(Path("/nonexistent/x.json"), "{}")
+
+
+def test_a_name_under_100_characters_but_over_200_bytes_fits(tmp_path):
+    """NAME_MAX counts bytes: 60 four-byte emoji are 240 bytes, and the hidden sibling's name
+    (prefix, pid, random suffix) must still fit, cut between characters."""
+    name = "\U0001f600" * 60
+    out = tmp_path / name
+    assert plan_into(out) == 0
+    assert plan_into(out, "--force") == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+    stem = folders._stem(name)
+    assert len(stem.encode()) <= 100 and stem.startswith("\U0001f600" * 22)  # whole characters
+    assert folders._sibling_pattern(name).fullmatch(f".{stem}.partial-1-abcdefgh")
+
+
+def test_a_sweep_folder_with_a_long_multibyte_name(tmp_path):
+    from dubious_sim.experiments import sweep_file, sweep_folder
+
+    (tmp_path / "s.toml").write_text('scenarios = ["fig3a"]\n[grid]\nseed = [0]\n')
+    name = "\u00e9" * 120  # 240 bytes
+    folder = sweep_folder.open_folder(tmp_path / name, sweep_file.load(tmp_path / "s.toml"),
+                                      resume=False)
+    assert folder.is_dir() and (folder / "sweep.json").is_file()
+    outputs.write_atomic(folder / ("\u00e9" * 125 + ".json"), "{}")  # 255 bytes: fits
+
+
+def test_names_with_zero_width_joiners_are_printable(base_toml):
+    from dubious_sim.world import scenario_file
+
+    family = "\U0001f469\u200d\U0001f52c"  # woman scientist: three code points, one glyph
+    s = scenario_file.loads(base_toml.replace('name = "green"', f'name = "{family}"'))
+    assert s.observers[0].name == family
+    for bad in ("\u200d", "a\u200d", "\u200da", "a\u200d\u200db", "a\x1bb"):
+        assert not scenario_file.printable_name(bad)

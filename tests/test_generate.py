@@ -3,6 +3,7 @@ start and goals in free space, some observer sees the shortest path; bad options
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -81,8 +82,8 @@ def test_an_existing_folder_is_refused_and_left_alone(run_cli, workdir):
     (workdir / "suite" / "mine.txt").write_text("keep")
     status, _, err = run_cli("generate", "suite", "--count", 2)
     assert status == 2
-    assert err == ("suite: already exists; choose another --out or pass --force to replace "
-                   "it\n")
+    assert err == ("suite: already exists; choose another DIR or pass --force to replace "
+                   "it\n")  # generate has no --out: its folder is the argument DIR
     assert (workdir / "suite" / "mine.txt").read_text() == "keep"
 
 
@@ -140,3 +141,46 @@ def test_draws_are_retried_until_valid():
     s = generate.SuiteSettings(count=8, seed=1, goals=12, obstacles=12)
     draws = [g.draws for g in generate.generate(s)]
     assert max(draws) > 1
+
+
+def test_the_readme_command_works_on_a_fresh_clone_of_the_shipped_suite(run_cli, workdir):
+    """A clone has examples/suite but no manifest (it records the original folder's inode):
+    `generate examples/suite --count 50 --seed 0 --force` must pass, and change nothing."""
+    shutil.copytree(ROOT / "examples" / "suite", workdir / "examples" / "suite")
+    before = toml_files(workdir / "examples" / "suite")
+    status, out, err = run_cli("generate", "examples/suite", "--count", 50, "--seed", 0,
+                               "--force")
+    assert (status, err) == (0, "")
+    assert out == ("examples/suite/: 50 scenarios (gen-0-0001.toml ... gen-0-0050.toml), "
+                   "seed 0\n")
+    assert toml_files(workdir / "examples" / "suite") == before
+    assert sorted(p.name for p in (workdir / "examples").iterdir()) == ["suite"]
+
+
+@pytest.mark.parametrize("change", ["edit", "extra", "missing", "other seed"])
+def test_a_folder_that_is_not_exactly_the_suite_is_still_refused(run_cli, workdir, change):
+    suite = workdir / "suite"
+    shutil.copytree(ROOT / "examples" / "suite", suite)
+    seed = 0
+    if change == "edit":
+        (suite / "gen-0-0007.toml").write_text((suite / "gen-0-0007.toml").read_text() + "#\n")
+    elif change == "extra":
+        (suite / "notes.txt").write_text("mine")
+    elif change == "missing":
+        (suite / "gen-0-0050.toml").unlink()
+    else:
+        seed = 1
+    before = {p.name: p.read_bytes() for p in suite.iterdir()}
+    status, _, err = run_cli("generate", "suite", "--count", 50, "--seed", seed, "--force")
+    assert (status, err) == (2, "suite: exists and is not a dubious-sim result folder; "
+                                "refusing to replace it, even with --force\n")
+    assert {p.name: p.read_bytes() for p in suite.iterdir()} == before
+
+
+def test_progress_estimates_the_time_left(workdir):
+    from dubious_sim import pipeline
+
+    events = []
+    pipeline.generate("suite", pipeline.GenerateOptions(count=3, seed=2), progress=events.append)
+    assert [(e.done, e.total) for e in events] == [(0, 3), (1, 3), (2, 3)]
+    assert events[0].eta_s is None and all(e.eta_s >= 0 for e in events[1:])

@@ -9,6 +9,7 @@ import dataclasses
 import io
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -543,3 +544,189 @@ def test_a_nan_objective_fails_the_job_instead_of_reaching_the_rows(tiny, monkey
     record = sweep.run_job(sweep_file.load(tiny).jobs[0])
     assert record["status"] == "failed" and record["objective"] is None
     assert "expected a finite number" in record["error"]
+
+
+def test_resume_never_follows_a_symlink_at_out(tiny, workdir, run_cli):
+    assert run_cli("sweep", tiny, "--out", "real", "--quiet")[0] == 0
+    os.symlink("real", workdir / "link")
+    status, out, err = run_cli("sweep", tiny, "--out", "link", "--resume", "--quiet")
+    assert (status, out) == (2, "")
+    assert err == ("link: is a symlink; --resume never follows one: give the sweep folder "
+                   "itself\n")
+
+
+def test_resume_of_a_folder_that_does_not_exist_is_refused(tiny, workdir, run_cli):
+    status, out, err = run_cli("sweep", tiny, "--out", "typo", "--resume", "--quiet")
+    assert (status, out) == (2, "")
+    assert err == "typo: no such sweep folder to resume; drop --resume to start the sweep there\n"
+    assert not (workdir / "typo").exists()
+
+
+@pytest.mark.parametrize("what", ["sweep.json", "record"])
+def test_resume_reads_no_device_or_fifo_in_the_folder(tiny, workdir, run_cli, what):
+    assert run_cli("sweep", tiny, "--out", "out", "--quiet")[0] == 0
+    if what == "sweep.json":
+        (workdir / "out" / "sweep.json").unlink()
+        os.symlink("/dev/zero", workdir / "out" / "sweep.json")
+        status, _, err = run_cli("sweep", tiny, "--out", "out", "--resume", "--quiet")
+        assert (status, err) == (2, "out: exists and is not a dubious-sim sweep folder; "
+                                    "refusing to write into it\n")
+        return
+    records = sorted((workdir / "out" / "jobs").iterdir())
+    records[0].unlink()
+    os.symlink("/dev/zero", records[0])
+    records[1].unlink()
+    os.mkfifo(records[1])
+    status, out, err = run_cli("sweep", tiny, "--out", "out", "--resume", "--quiet")
+    assert (status, err) == (0, "")
+    assert "(2 run, 2 already done)" in out  # not records: run again, replaced by files
+    assert all(p.is_file() and not p.is_symlink() for p in records)
+
+
+def test_out_inside_the_package_is_refused(tiny, run_cli):
+    package = Path(sweep.__file__).resolve().parents[1]
+    for command in (("sweep", tiny, "--out", package / "scenarios" / "x.toml"),
+                    ("plan", "fig3a", "--out", package / "scenarios" / "fig3a-plan"),
+                    ("generate", package / "scenarios" / "suite", "--count", "1")):
+        status, out, err = run_cli(*command, "--quiet") if command[0] != "generate" else \
+            run_cli(*command)
+        assert (status, out) == (2, "")
+        assert err == (f"{command[-1] if command[0] != 'generate' else command[1]}: inside the "
+                       f"dubious-sim package ({package}); choose an output folder outside it\n")
+    assert not list((package / "scenarios").glob("x.toml")) and \
+        not (package / "scenarios" / "suite").exists()
+
+
+def test_the_shipped_listing_skips_what_is_not_a_file(tmp_path, monkeypatch, run_cli):
+    """A folder named <id>.toml among the shipped scenarios (made by an --out there before
+    such an --out was refused) must not break `scenarios` or `plan <id>`."""
+    from importlib import resources
+
+    from dubious_sim.world import scenario_file
+
+    copy = tmp_path / "package"
+    shutil.copytree(Path(sweep.__file__).resolve().parents[1] / "scenarios", copy / "scenarios")
+    (copy / "scenarios" / "zz-folder.toml").mkdir()
+    real = resources.files
+    monkeypatch.setattr(scenario_file.resources, "files",
+                        lambda name: copy if name == "dubious_sim" else real(name))
+    assert "zz-folder" not in scenario_file.shipped_ids()
+    status, out, err = run_cli("scenarios")
+    assert (status, err) == (0, "") and "fig3a" in out and "zz-folder" not in out
+    status, _, err = run_cli("validate", "fig3a")
+    assert (status, err) == (0, "")
+
+
+def test_workers_past_the_machine_are_refused_with_the_maximum(tiny, run_cli):
+    most = sweep.max_workers()
+    assert 1 <= most <= sweep.cpus()
+    status, out, err = run_cli("sweep", tiny, "--out", "out", "--backend", "process",
+                               "--workers", most + 1, "--quiet")
+    assert (status, out) == (2, "")
+    assert err.startswith(f"--workers {most + 1}: at most {most} on this machine (one per CPU, "
+                          f"{sweep.cpus()} here, and 512 MB of memory each, ")
+    assert err.count("\n") == 1
+
+
+def test_the_worker_rule_counts_memory(monkeypatch):
+    monkeypatch.setattr(sweep, "cpus", lambda: 64)
+    monkeypatch.setattr(sweep, "available_memory", lambda: 3 * sweep.WORKER_MEMORY_BYTES + 1)
+    assert sweep.max_workers() == 3
+    monkeypatch.setattr(sweep, "available_memory", lambda: 0)
+    assert sweep.max_workers() == 1
+
+
+@pytest.mark.parametrize("answer", [b"HTTP/1.1 400 Bad Request\r\n\r\n", b"", None])
+def test_a_ray_address_where_something_else_answers_fails_in_seconds(tiny, run_cli, answer):
+    """Garbage, a closed connection, or silence: one line, within the probe's few seconds,
+    instead of Ray retrying for minutes (loopback only)."""
+    pytest.importorskip("ray")
+    import socket
+    import threading
+
+    server = socket.create_server(("127.0.0.1", 0))
+    held = []
+
+    def serve():
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                return
+            if answer is None:
+                held.append(conn)  # accepts and says nothing
+                continue
+            conn.sendall(answer)
+            conn.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    port = server.getsockname()[1]
+    began = time.monotonic()
+    try:
+        status, out, err = run_cli("sweep", tiny, "--out", "out", "--backend", "ray",
+                                   "--address", f"127.0.0.1:{port}", "--quiet")
+    finally:
+        server.close()
+        for conn in held:
+            conn.close()
+    assert time.monotonic() - began < 4 * sweep.RAY_CONNECT_TIMEOUT_S
+    assert (status, out) == (2, "")
+    assert err.startswith(f"--address 127.0.0.1:{port}: ") and err.count("\n") == 1
+    assert "Ray" in err
+
+
+def test_a_huge_grid_is_refused_before_its_values_are_checked(run_cli, workdir):
+    """300 000 seeds: the duplicate check was quadratic (hours) before the job cap."""
+    write_suite(workdir / "suite", count=1)
+    seeds = ", ".join(str(k) for k in range(300_000))
+    write_sweep(workdir, f'scenarios = ["suite/*.toml"]\n[grid]\nseed = [{seeds}]\n'
+                'method = ["dubious"]\n', "s.toml")
+    began = time.monotonic()
+    status, out, err = run_cli("sweep", "s.toml", "--out", "out")
+    assert (status, out) == (2, "")
+    assert err == ("s.toml: grid: 300000 x 1 = 300000 grid points; at most 100000 jobs "
+                   "(hard cap)\n")
+    assert time.monotonic() - began < 60  # hours before
+
+
+def test_a_glob_past_the_job_cap_stops_its_walk(run_cli, workdir):
+    for k in range(3):
+        write_suite(workdir / f"s{k}", count=1)
+    seeds = ", ".join(str(k) for k in range(50_000))
+    write_sweep(workdir, f'scenarios = ["**/*.toml"]\n[grid]\nseed = [{seeds}]\n', "s.toml")
+    status, out, err = run_cli("sweep", "s.toml", "--out", "out")
+    assert (status, out) == (2, "")
+    assert err == ("s.toml: scenarios: more than 2 scenarios x 50000 grid points = more than "
+                   "100000 jobs; at most 100000 (hard cap)\n")
+
+
+def test_a_grid_still_refuses_repeated_values(run_cli, workdir):
+    write_suite(workdir / "suite", count=1)
+    write_sweep(workdir, 'scenarios = ["suite/*.toml"]\n[grid]\ntemperature = [0.1, 1, 1.0]\n',
+                "s.toml")
+    status, _, err = run_cli("sweep", "s.toml", "--out", "out")
+    assert (status, err) == (2, "s.toml: grid.temperature[2] = 1.0: repeated; expected "
+                                "distinct values\n")
+
+
+def test_the_summary_escapes_control_characters_and_counts_in_words(workdir, run_cli):
+    write_suite(workdir / "suite", count=1)
+    write_sweep(workdir, 'description = "red \\u001b[31mALERT\\u001b[0m\\nsecond line"\n'
+                'scenarios = ["suite/*.toml"]\n[grid]\nseed = [0]\niterations = [5]\n'
+                'rollouts = [10]\n', "s.toml")
+    status, out, err = run_cli("sweep", "s.toml", "--out", "out", "--quiet")
+    assert (status, err) == (0, "")
+    summary = (workdir / "out" / "summary.md").read_text()
+    assert "\x1b" not in summary
+    assert summary.startswith("# red \\x1b[31mALERT\\x1b[0m\\nsecond line\n\n1 job over 1 "
+                              "scenario, 0 failed.")
+    assert "out/: 1 job (1 run)" in out
+
+
+def test_streamed_results_equal_the_results_of_the_records_in_memory(tiny, workdir):
+    result = pipeline.sweep(tiny, pipeline.SweepOptions(out="out"))
+    records = result.records
+    assert (workdir / "out" / "results.csv").read_text() == sweep_summary.results_csv(records)
+    assert (workdir / "out" / "summary.md").read_text() == sweep_summary.summary_markdown(
+        records, title=f"Sweep {tiny.name}")
+    assert not [f for f in dataclasses.fields(result) if f.name == "records"]  # not kept
