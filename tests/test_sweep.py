@@ -730,3 +730,51 @@ def test_streamed_results_equal_the_results_of_the_records_in_memory(tiny, workd
     assert (workdir / "out" / "summary.md").read_text() == sweep_summary.summary_markdown(
         records, title=f"Sweep {tiny.name}")
     assert not [f for f in dataclasses.fields(result) if f.name == "records"]  # not kept
+
+
+@pytest.mark.slow
+def test_a_killed_ray_worker_is_reported_in_one_line_and_the_rest_run_on(workdir):
+    """SIGKILL of the Ray worker running a job (as the OOM killer would): exit 3, one line on
+    stderr naming --resume, nothing on stdout (Ray prints its raylet's message there), and the
+    other jobs' records kept; --resume then runs only the lost one."""
+    pytest.importorskip("ray")
+    write_suite(workdir / "suite", count=1)
+    path = write_sweep(workdir, 'scenarios = ["suite/*.toml"]\n[grid]\nseed = [0, 1, 2, 3]\n'
+                       "iterations = [400]\nrollouts = [40]\n")
+    proc = subprocess.Popen([sys.executable, "-m", "dubious_sim.cli", "sweep", str(path),
+                             "--out", "out", "--backend", "ray", "--workers", "2", "--quiet"],
+                            cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline, killed = time.monotonic() + 240, None
+    while killed is None and time.monotonic() < deadline and proc.poll() is None:
+        workers = [int(p) for p in subprocess.run(["pgrep", "-f", "^ray::run_job"],
+                                                  capture_output=True, text=True).stdout.split()
+                   if _descends_from(int(p), proc.pid)]  # ours, not another test's
+        if workers:
+            time.sleep(1.0)
+            killed = workers[0]
+            os.kill(killed, signal.SIGKILL)
+        time.sleep(0.2)
+    out, err = proc.communicate(timeout=300)
+    assert killed is not None, err
+    assert (proc.returncode, out) == (3, "")
+    assert err.count("\n") == 1 and "--backend ray: 1 job did not finish" in err
+    assert "run the same command with --resume" in err
+    kept = len(list((workdir / "out" / "jobs").iterdir()))
+    assert kept == 3
+    resumed = pipeline.sweep(path, pipeline.SweepOptions(out="out", resume=True))
+    assert resumed.ran == 1
+
+
+def _descends_from(pid: int, ancestor: int) -> bool:
+    """Whether process `pid` is a descendant of `ancestor` (Ray's workers are the raylet's
+    children, and the raylet the sweep's)."""
+    while pid > 1:
+        if pid == ancestor:
+            return True
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            return False
+        pid = int(stat[stat.rfind(")") + 2:].split()[1])
+    return False

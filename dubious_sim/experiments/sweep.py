@@ -11,6 +11,7 @@ from __future__ import annotations
 import concurrent.futures
 import contextlib
 import dataclasses
+import io
 import math
 import multiprocessing
 import os
@@ -324,9 +325,29 @@ for minutes before it gives up)."""
 @contextlib.contextmanager
 def _ray_session(workers: int | None, address: str | None) -> Iterator[tuple[Any, int]]:
     """Ray, initialised, and how many tasks to keep in flight; shut down on exit if started
-    here. Ray's errors are translated into ours here."""
+    here. Ray's errors are translated into ours here. While a Ray started here runs,
+    `sys.stdout` drops what is written to it (Ray's driver prints the raylet's messages
+    there); the sweep itself prints nothing meanwhile."""
     ray = _ray_module()
     started = not ray.is_initialized()
+    with contextlib.redirect_stdout(_Discard()) if started else contextlib.nullcontext():
+        # Ray's driver prints the raylet's messages ("(raylet) A worker died ...") on
+        # sys.stdout, where a command's results go: a dead worker is reported in our one line.
+        with _ray_started(ray, started, workers, address) as found:
+            yield found
+
+
+class _Discard(io.TextIOBase):
+    """A text stream that drops what is written to it."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+
+@contextlib.contextmanager
+def _ray_started(ray: Any, started: bool, workers: int | None,
+                 address: str | None) -> Iterator[tuple[Any, int]]:
+    """`_ray_session`'s body: Ray started here (or already running) and the window."""
     if started:
         _check_reachable(address)
         options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
