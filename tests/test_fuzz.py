@@ -239,3 +239,74 @@ def test_random_bytes(fuzz_file: Path, base_toml: str, source: str, cut: float,
 def test_pure_random_bytes(fuzz_file: Path, noise: bytes) -> None:
     fuzz_file.write_bytes(noise)
     check(fuzz_file)
+
+
+# --- job records on --resume (docs/formats.md section 8) ---------------------------------------
+
+JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-10, 10) | st.floats(allow_nan=True)
+    | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner,
+                                                                max_size=3),
+    max_leaves=6)
+
+
+@pytest.fixture(scope="module")
+def job_and_record():
+    """A real job (a shipped scenario at 5 iterations) and its record as read back."""
+    from dubious_sim.experiments import sweep, sweep_file, sweep_folder
+
+    overrides = (("seed", 0), ("iterations", 5), ("rollouts", 10))
+    text = scenario_file.shipped_text("fig3a")
+    job = sweep_file.Job(id=sweep_file.job_id(text, overrides, False), index=0,
+                         scenario="fig3a", source="fig3a", text=text, overrides=overrides,
+                         simulate=False)
+    record = json.loads(json.dumps(sweep.run_job(job)))
+    assert sweep_folder.whole(record, job)
+    return job, record
+
+
+def _paths(value, prefix=()):
+    """Every (path of keys and indices) inside a JSON value."""
+    yield prefix
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(value, list):
+        for i, v in enumerate(value[:3]):
+            yield from _paths(v, (*prefix, i))
+
+
+@FUZZ
+@given(data=st.data())
+def test_a_mutated_record_is_whole_or_runs_again_and_never_breaks_the_rows(job_and_record,
+                                                                           data) -> None:
+    """A record with a key dropped or a value replaced (any JSON, NaN too) is either judged
+    not whole (the job runs again) or is one that results.csv and the summary read without an
+    error and without a non-finite number."""
+    import copy
+
+    from dubious_sim.experiments import sweep_folder, sweep_summary
+
+    job, record = job_and_record
+    mutated = copy.deepcopy(record)
+    paths = [p for p in _paths(mutated) if p]
+    for _ in range(data.draw(st.integers(1, 3))):
+        path = data.draw(st.sampled_from(paths))
+        holder = mutated
+        try:
+            for key in path[:-1]:
+                holder = holder[key]
+            if data.draw(st.booleans()) and isinstance(holder, dict):
+                holder.pop(path[-1], None)
+            else:
+                holder[path[-1]] = data.draw(JSON_VALUES)
+        except (KeyError, IndexError, TypeError):
+            continue
+    if not sweep_folder.whole(mutated, job):
+        return
+    row = sweep_summary.row(mutated)
+    line = sweep_summary.results_csv([mutated])
+    assert "nan" not in line.lower().split(",") and "inf" not in line.lower().split(",")
+    sweep_summary.summary_markdown([sweep_summary.brief(mutated)], title="t")
+    assert row["job"] == job.id
