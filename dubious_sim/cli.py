@@ -174,7 +174,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where jobs run: here one by one (default), in local processes, or "
                    "on Ray (pip install 'dubious-sim[ray]')")
     p.add_argument("--workers", type=_count(1, 100_000, "number of workers"), default=None,
-                   help="at most this many jobs at once (process, ray; default every CPU)")
+                   help="at most this many jobs at once (process, ray; default and maximum: "
+                   "one per CPU, as memory allows at 512 MB each)")
     p.add_argument("--address", default=None, metavar="ADDR",
                    help="the Ray cluster to join, e.g. auto or HOST:6379 (default: start a "
                    "local Ray instance)")
