@@ -22,6 +22,7 @@ from typing import Any
 
 from dubious_sim import __version__
 from dubious_sim.errors import InputError, ScenarioError
+from dubious_sim.observers.models import registry
 from dubious_sim.world import files, scenario_file
 from dubious_sim.world.scenario import (
     MAX_ROLLOUT_CELLS,
@@ -206,8 +207,10 @@ def _scenarios(parser: scenario_file.ScenarioParser, top: dict[str, Any], base: 
         # Read once: the text parsed is the text shipped to the workers.
         text = (scenario_file.shipped_text(source) if file is None
                 else scenario_file.read_text(file))
-        s = scenario_file.loads(text, label=scenario_file.printable_label(
-            str(file) if file is not None else f"{source}.toml"))
+        label = (scenario_file.printable_label(str(file)) if file is not None
+                 else f"{source}.toml")
+        s = scenario_file.loads(text, label=label)
+        registry.check_scenario(s, label)
         if s.name in names:
             raise _fail(parser, where, entry, f"{source} has the name {s.name!r}, as "
                         f"{names[s.name]} has; scenario names must be unique in a sweep")
