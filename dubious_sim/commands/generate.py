@@ -21,8 +21,9 @@ from dubious_sim.commands.options import GenerateOptions
 class GenerateResult:
     """What `generate` made."""
 
-    scenarios: tuple[generation.GeneratedScenario, ...]
-    """The scenarios, in order."""
+    names: tuple[str, ...]
+    """The scenarios' names, in order (the files hold the scenarios: a suite of 10 000 at the
+    maxima kept in memory took about 1 GB)."""
     out: Path
     """The output folder, as given."""
     files: tuple[Path, ...]
@@ -49,8 +50,8 @@ def generate(out: str | Path, options: GenerateOptions, *,
         except OSError:  # a symlink loop above it, say: output_folder says so
             same = None
         if same is not None:
-            return GenerateResult(scenarios=tuple(same), out=out,
-                                  files=tuple(out / f"{g.name}.toml" for g in same))
+            return GenerateResult(names=tuple(same), out=out,
+                                  files=tuple(out / f"{name}.toml" for name in same))
     made = []
     stage, began = "generating scenarios", time.perf_counter()
     with folders.output_folder(out, force=options.force, option="DIR") as work:
@@ -61,6 +62,6 @@ def generate(out: str | Path, options: GenerateOptions, *,
                 progress(Progress(stage, index - 1, settings.count, eta_s=eta))
             found = generation.scenario(settings, index)
             outputs.write_atomic(work / f"{found.name}.toml", found.text)
-            made.append(found)
-    return GenerateResult(scenarios=tuple(made), out=out,
-                          files=tuple(out / f"{g.name}.toml" for g in made))
+            made.append(found.name)  # the name only: the scenario is in its file
+    return GenerateResult(names=tuple(made), out=out,
+                          files=tuple(out / f"{name}.toml" for name in made))

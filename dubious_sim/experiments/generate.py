@@ -126,10 +126,10 @@ def scenario(settings: SuiteSettings, index: int) -> GeneratedScenario:
                      "ask for fewer")
 
 
-def existing_suite(folder: Path, settings: SuiteSettings) -> list[GeneratedScenario] | None:
-    """The suite, if `folder` already holds exactly its files, byte for byte, and nothing
-    else (a suite kept in a repository: a clone has the files but no manifest, so `--force`
-    could not replace it); else None. Only regular files are read (never a symlink, FIFO or
+def existing_suite(folder: Path, settings: SuiteSettings) -> list[str] | None:
+    """The names of the suite's scenarios, if `folder` already holds exactly its files, byte
+    for byte, and nothing else (a suite kept in a repository: a clone has the files but no
+    manifest, so `--force` could not replace it); else None. Only regular files are read (never a symlink, FIFO or
     device), each no larger than a scenario file may be; a folder that differs anywhere is
     not this suite, and is left to `--force`'s own rules."""
     expected = [f"gen-{settings.seed}-{k:04d}.toml" for k in range(1, settings.count + 1)]
@@ -150,7 +150,7 @@ def existing_suite(folder: Path, settings: SuiteSettings) -> list[GeneratedScena
         made = scenario(settings, index)
         if held != made.text.encode("utf-8"):
             return None
-        found.append(made)
+        found.append(made.name)
     return found
 
 
