@@ -129,9 +129,9 @@ def scenario(settings: SuiteSettings, index: int) -> GeneratedScenario:
 def existing_suite(folder: Path, settings: SuiteSettings) -> list[str] | None:
     """The names of the suite's scenarios, if `folder` already holds exactly its files, byte
     for byte, and nothing else (a suite kept in a repository: a clone has the files but no
-    manifest, so `--force` could not replace it); else None. Only regular files are read (never a symlink, FIFO or
-    device), each no larger than a scenario file may be; a folder that differs anywhere is
-    not this suite, and is left to `--force`'s own rules."""
+    manifest, so `--force` could not replace it); else None. Only regular files are read
+    (never a symlink, FIFO or device), each no larger than a scenario file may be; a folder
+    that differs anywhere is not this suite, and is left to `--force`'s own rules."""
     expected = [f"gen-{settings.seed}-{k:04d}.toml" for k in range(1, settings.count + 1)]
     try:
         if os.path.islink(folder) or not folder.is_dir():
