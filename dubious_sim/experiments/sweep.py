@@ -181,8 +181,9 @@ def session(name: str = "serial", *, workers: int | None = None,
 
     Args:
         name: "serial", "process" or "ray".
-        workers: at most this many jobs at once (process: worker processes, default every
-            CPU; ray: the local instance's CPUs, or the tasks in flight on a cluster).
+        workers: at most this many jobs at once (process: worker processes; ray: the local
+            instance's CPUs, or the tasks in flight on a cluster); default and maximum
+            `max_workers` (on a cluster: its CPUs).
         address: the Ray cluster to join ("auto", "HOST:PORT", "ray://HOST:PORT"); None
             starts a local instance.
 
@@ -352,8 +353,8 @@ def _ray_started(ray: Any, started: bool, workers: int | None,
         _check_reachable(address)
         options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                    "logging_level": "ERROR"}
-        if address is None and workers is not None:
-            options["num_cpus"] = workers
+        if address is None:  # a local instance: as many CPUs as jobs may run at once here
+            options["num_cpus"] = workers if workers is not None else max_workers()
         try:
             ray.init(address=address, **options)
         except (ConnectionError, RuntimeError, ValueError) as exc:
