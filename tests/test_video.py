@@ -163,3 +163,25 @@ def test_the_same_run_gives_the_same_video(made, tmp_path):
     again = pipeline.video(run.out, out=tmp_path / "again", fps=FPS,
                            scenario=None if source == "fig1-decoy" else source)
     assert (again.out / "run.mp4").read_bytes() == (result.out / "run.mp4").read_bytes()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["trajectory.csv", "plan.json"])
+def test_a_run_folder_file_that_is_not_a_regular_file_is_refused(made, tmp_path, capsys, name):
+    """A FIFO (a hang) or a device (an endless read) in place of a run's file: one line."""
+    import os
+    import shutil
+
+    run, _, source = made
+    copy = tmp_path / "run"
+    shutil.copytree(run.out, copy)
+    (copy / name).unlink()
+    os.mkfifo(copy / name)
+    argv = ["video", str(copy), "--out", str(tmp_path / "v")]
+    if source != "fig1-decoy":
+        argv += ["--scenario", str(source)]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "not a run folder" in err or "not a regular file" in err
+    assert not (tmp_path / "v").exists()

@@ -15,7 +15,7 @@ from dubious_sim import folders, outputs
 from dubious_sim.commands.common import ProgressCallback, load, report, review_steps
 from dubious_sim.errors import InputError
 from dubious_sim.observers import scores
-from dubious_sim.world import scenario_file
+from dubious_sim.world import files, scenario_file
 from dubious_sim.world.scenario import Scenario
 
 RUN_INPUTS = ("plan.json", "trajectory.csv", "tracking.json")
@@ -206,10 +206,18 @@ def read_run(run_dir: Path, scenario: str | Path | None):
                      beliefs=beliefs)
 
 
+MAX_RUN_JSON_BYTES = 1 << 26
+"""plan.json and tracking.json of a run folder: larger ones are not `run`'s (a plan at every
+cap holds a few megabytes)."""
+MAX_TRAJECTORY_BYTES = 1 << 28
+"""trajectory.csv of a run folder: 300 000 steps (the simulated-time cap) of 13 columns in
+full precision take about 100 MB."""
+
+
 def _json(path: Path) -> dict:
     try:
-        data = json.loads(path.read_text("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = json.loads(files.read_bounded(path, MAX_RUN_JSON_BYTES).decode("utf-8"))
+    except (OSError, files.ReadRefused, UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise InputError(f"{scenario_file.printable_label(str(path))}: cannot read it: "
                          f"{' '.join(str(exc).split())}") from None
     if not isinstance(data, dict):
@@ -220,10 +228,10 @@ def _json(path: Path) -> dict:
 def _trajectory(path: Path, shown: str) -> dict[str, np.ndarray]:
     """trajectory.csv's columns by name (docs/formats.md section 4)."""
     try:
-        text = path.read_text("utf-8")
+        text = files.read_bounded(path, MAX_TRAJECTORY_BYTES).decode("utf-8")
         header = text.split("\n", 1)[0].strip().split(",")
         values = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+    except (OSError, files.ReadRefused, UnicodeDecodeError, ValueError) as exc:
         raise InputError(f"{shown}/trajectory.csv: cannot read it: "
                          f"{' '.join(str(exc).split())}") from None
     needed = {"t", "x", "y", "vx", "vy"}
