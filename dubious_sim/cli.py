@@ -193,7 +193,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where jobs run: here one by one (default), in local processes, or "
                    "on Ray (pip install 'dubious-sim[ray]')")
     p.add_argument("--workers", type=_count(1, 100_000, "number of workers"), default=None,
-                   help="at most this many jobs at once (process, ray; default every CPU)")
+                   help="at most this many jobs at once (process, ray; default and maximum: "
+                   "one per CPU, as memory allows at 512 MB each)")
     p.add_argument("--address", default=None, metavar="ADDR",
                    help="the Ray cluster to join, e.g. auto or HOST:6379 (default: start a "
                    "local Ray instance)")
@@ -491,14 +492,14 @@ def _sweep(args: argparse.Namespace, bar: ProgressBar) -> int:
                                     address=args.address, resume=args.resume)
     result = pipeline.sweep(args.sweep, options, progress=bar)
     bar.close()
-    jobs = len(result.records)
+    jobs = result.jobs
     reused = f", {jobs - result.ran} already done" if jobs != result.ran else ""
     print(f"{result.out}/: {_count_of(jobs, 'job')} ({result.ran} run{reused}), "
           f"{result.failed} failed; {' '.join(p.name for p in result.files)}")
-    if result.failed:
-        first = next(r for r in result.records if r["status"] != "ok")
-        print(one_line(f"  first failure: {first['source']} {first['overrides']}: "
-                       f"{first['error']}"))
+    first = result.first_failure
+    if first is not None:
+        source = first["source"] if first["source"].isprintable() else repr(first["source"])
+        print(one_line(f"  first failure: {source} {first['overrides']}: {first['error']}"))
     return 0
 
 
