@@ -254,7 +254,7 @@ CASES = [
                  "task.replan_period = 0.25: must be at least one waypoint step, task.duration / "
                  "(planner.waypoints - 1) = 0.25641 s", id="replan-just-short-of-a-step"),
     pytest.param([task('observer_knowledge = "past"\n')],
-                 "task.observer_knowledge = 'past': expected one of full, current",
+                 "task.observer_knowledge = 'past': expected one of full, current, forecast",
                  id="knowledge-unknown"),
     pytest.param([task("observer_knowledge = true\n")],
                  "task.observer_knowledge = true: expected a string", id="knowledge-bool"),
@@ -440,6 +440,8 @@ def test_the_task_fields_default_to_an_open_loop_with_full_knowledge(edited) -> 
     assert (s.duration, s.observer_knowledge, s.replan_period) == (None, "full", None)
     s = loads(edited(task('duration = 39\nobserver_knowledge = "current"\nreplan_period = 2\n')))
     assert (s.duration, s.observer_knowledge, s.replan_period) == (39.0, "current", 2.0)
+    s = loads(edited(task('observer_knowledge = "forecast"\n')))
+    assert s.observer_knowledge == "forecast"
 
 
 def test_a_replan_period_of_exactly_one_waypoint_step_is_accepted(edited) -> None:

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dubious_sim.observers import scores, visibility
+from dubious_sim.observers import forecast, scores, visibility
 from dubious_sim.planning import collision, cost, pacing, stomp
 from dubious_sim.world import distances, free_space, shortest_paths
 from dubious_sim.world.scenario import (
@@ -346,9 +346,16 @@ def known_scenario(scenario: Scenario, at: float) -> Scenario:
     """The scenario as the planner knows it at planning time `at` [s] (docs/method.md section
     10): with `observer_knowledge = "full"` the scenario itself (every keyframe); with
     "current", each moving sensor's keyframes before `at`, then its pose at `at`, held from
-    then on (its past is known: it was watched; its future is assumed)."""
+    then on (its past is known: it was watched; its future is assumed); with "forecast", its
+    motion fitted from the poses seen before `at` (`forecast.forecast_observer`; at `at` = 0
+    nothing is seen yet: held, as "current")."""
     if scenario.observer_knowledge == "full" or not scenario.moving_observers:
         return scenario
+    if scenario.observer_knowledge == "forecast":
+        until = at if scenario.duration is None else scenario.duration
+        return dataclasses.replace(scenario, observers=tuple(
+            forecast.forecast_observer(o, at, until, scenario.bounds) if o.moving else o
+            for o in scenario.observers))
     return dataclasses.replace(scenario, observers=tuple(
         _held_from(o, at) if o.moving else o for o in scenario.observers))
 

@@ -21,7 +21,7 @@ WEIGHTINGS = ("softmax", "minmax")
 """planner.weighting: STOMP's rollout weights (the authors' code, or Kalakrishnan's form)."""
 NORMALIZATIONS = ("count", "motive")
 """planner.normalize: the DUBIOUS cost's divisor D(j) (paper eq. 11, or the authors' code)."""
-KNOWLEDGE = ("full", "current")
+KNOWLEDGE = ("full", "current", "forecast")
 """task.observer_knowledge: what the planner knows of moving observers' future poses."""
 ROBUST = ("worst", "mean")
 """planner.robust: how the direct planner combines the objectives under several observer
@@ -342,8 +342,9 @@ class Scenario:
     """task.duration T, [s]: waypoint j is planned at t_j = j T / (N - 1); None: 1.3 x the
     minimum-time duration of the initial path (used when an observer moves)."""
     observer_knowledge: str = "full"
-    """"full" (the planner knows every keyframe) or "current" (it assumes each observer holds
-    its pose at planning time)."""
+    """"full" (the planner knows every keyframe), "current" (it assumes each observer holds
+    its pose at planning time) or "forecast" (it fits each observer's motion from the poses
+    seen so far, docs/method.md section 10)."""
     replan_period: float | None = None
     """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
 
