@@ -209,6 +209,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "per iteration and its warm replans")
     stage.add_argument("--sweep", action="store_true", help="instead, the sweep backends' "
                        "overhead per job on 100 short jobs (serial, process, Ray)")
+    stage.add_argument("--loop", action="store_true", help="instead, the closed loops' own "
+                       "replans on the shipped moving scenarios (run --replan 1), after one "
+                       "warm-up loop (--repeats: timed loops, default 1)")
     return parser
 
 

@@ -165,3 +165,39 @@ def test_a_state_at_the_goal_comes_to_rest_there():
     np.testing.assert_allclose(position[0], [1.0, 2.0], atol=1e-9)
     np.testing.assert_allclose(velocity[0], 0.0, atol=1e-9)
     within_limits(trajectory)
+
+
+def _schedule_cost_numpy(paths, dt, limits, junction, shares):
+    """The schedule cost written out in numpy: what the compiled kernel must give, bit for
+    bit."""
+    vmax = shares[0] * np.asarray(limits.max_velocity, dtype=float)
+    amax = shares[1] * np.asarray(limits.max_acceleration, dtype=float)
+    out = np.zeros(paths.shape[:2])
+    speed = np.abs(np.diff(paths, axis=1)) / dt
+    excess = planner.SCHEDULE_SPEED_WEIGHT * np.maximum(speed - vmax, 0.0).sum(axis=-1) / 2
+    out[:, 1:] += excess
+    out[:, :-1] += excess
+    rest = np.concatenate([paths, paths[:, -1:]], axis=1)
+    accel = np.abs(rest[:, 2:] - 2 * rest[:, 1:-1] + rest[:, :-2]) / dt**2
+    out[:, 1:] += planner.SCHEDULE_ACCELERATION_WEIGHT * np.maximum(accel - amax,
+                                                                    0.0).sum(axis=-1)
+    m = junction
+    if 1 < m < paths.shape[1] - 1:
+        q = paths[:, m - 2:m + 2]
+        miss = q[:, 3] - 2.5 * q[:, 2] + 2.0 * q[:, 1] - 0.5 * q[:, 0]
+        jerk = 6.0 * np.abs(miss) / dt**3
+        jmax = shares[2] * np.asarray(limits.max_jerk, dtype=float)
+        out[:, m + 1] += planner.SCHEDULE_ACCELERATION_WEIGHT * dt * np.maximum(
+            jerk - jmax, 0.0).sum(axis=-1)
+    return out
+
+
+@pytest.mark.parametrize("junction", [0, 1, 5, 38])
+def test_the_compiled_schedule_cost_is_numpys_bit_for_bit(junction) -> None:
+    rng = np.random.default_rng(3)
+    paths = np.cumsum(rng.normal(0.0, 0.3, (21, 40, 2)), axis=1)
+    limits = RobotLimits()
+    for shares in (planner.SCHEDULE_COST_SHARES, planner.SCHEDULE_FEASIBLE_SHARES):
+        got = planner.schedule_cost(paths, 0.37, limits, junction=junction, shares=shares)
+        want = _schedule_cost_numpy(paths, 0.37, limits, junction, shares)
+        assert got.any() and np.array_equal(got, want)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
+
 from dubious_sim.experiments import stomp_bench
 from dubious_sim.world import scenario_file
 
@@ -19,3 +21,14 @@ def test_bench_reports_plan_overhead_normals_and_replans():
     assert all(t > 0.0 for t in times)
     text = stomp_bench.format_report(report)
     assert "STOMP overhead" in text and "warm replan, fixed 3" in text
+
+
+@pytest.mark.slow
+def test_the_loop_bench_times_the_closed_loops_own_replans() -> None:
+    from dubious_sim.experiments import loop_bench
+
+    assert "patrol-guard" in loop_bench.moving_scenarios()
+    r = loop_bench.run(ids=("ally-alongside",))
+    one = r["scenarios"]["ally-alongside"]
+    assert one["replans"] == 13 and 0 < one["median_ms"] <= one["max_ms"]
+    assert "ally-alongside" in loop_bench.format_report(r)

@@ -42,7 +42,7 @@ def bench(scenario: str | Path | None = None, *, repeats: int | None = None,
                                                  methods=methods))
 
 
-BENCH_STAGES = ("world", "visibility", "stomp", "sweep")
+BENCH_STAGES = ("world", "visibility", "stomp", "sweep", "loop")
 """The stage benchmarks of `bench_stage`, beside the planners' (`bench`)."""
 
 
@@ -50,7 +50,8 @@ def bench_stage(stage: str, *, repeats: int | None = None) -> str:
     """One stage's benchmark report (medians over `repeats`, the benchmark's default if None):
     "world" planning around obstacles (docs/method.md section 9), "visibility" the masks
     (section 2), "stomp" STOMP's overhead and warm replans (sections 6, 10), "sweep" the
-    backends' overhead per job (section 14).
+    backends' overhead per job (section 14), "loop" the closed loops' own replans on the
+    shipped moving scenarios (section 10).
 
     Raises:
         InputError: an unknown stage.
@@ -71,6 +72,10 @@ def bench_stage(stage: str, *, repeats: int | None = None) -> str:
         from dubious_sim.experiments import stomp_bench
 
         return stomp_bench.format_report(stomp_bench.run(**options))
+    if stage == "loop":
+        from dubious_sim.experiments import loop_bench
+
+        return loop_bench.format_report(loop_bench.run(**options))
     from dubious_sim.experiments import sweep, sweep_bench
 
     return sweep_bench.format_report(sweep_bench.run(**options, ray=sweep.ray_available()))

@@ -12,6 +12,7 @@ The speed profile and the waypoint states that set each segment's target come fr
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -480,7 +481,12 @@ class _Segment:
         return self.in_plane(np.array(self.trajectory.at_time(t)[:3], dtype=float))
 
     def sections(self) -> tuple[np.ndarray, np.ndarray]:
-        """Every axis' constant-jerk phases on one knot vector: (K + 1,) [s] and (K, 4, 2)."""
+        """Every axis' constant-jerk phases on one knot vector: (K + 1,) [s] and (K, 4, 2)
+        (computed once: the trajectory is assembled from them and checked against them)."""
+        return self._sections
+
+    @functools.cached_property
+    def _sections(self) -> tuple[np.ndarray, np.ndarray]:
         duration = self.trajectory.duration
         phases = [_phases(profile, duration) for profile in self.trajectory.profiles[0]]
         knots = np.unique(np.concatenate([np.r_[0.0, np.cumsum(t)] for t, _ in phases]))

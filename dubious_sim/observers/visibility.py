@@ -26,8 +26,8 @@ from dubious_sim.observers.view_model import (
 from dubious_sim.world.scenario import Observer, Scenario
 
 __all__ = ["BOUNDARY_TOLERANCE", "ViewModel", "edge_tolerance", "in_polygon", "is_box", "masks",
-           "model_masks", "pack", "sees_everything", "sensor_tolerance", "view_model",
-           "waypoint_times"]
+           "model_masks", "pack", "schedule_poses", "sees_everything", "sensor_tolerance",
+           "view_model", "waypoint_times"]
 
 def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = None
           ) -> np.ndarray:
@@ -54,14 +54,16 @@ def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = 
     return model_masks(view_model(scenario), points, times=times)
 
 
-def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | None = None
-                ) -> np.ndarray:
+def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | None = None,
+                poses: np.ndarray | None = None) -> np.ndarray:
     """`masks` on a packed scenario (`view_model`): for loops that ask again and again.
 
     Args:
         model: from `view_model`.
         points: shape (..., N, 2), [m].
         times: as in `masks`.
+        poses: the sensors' poses at `times` (N,), from `schedule_poses(model, times)`: for
+            a loop whose points keep one schedule, computed once instead of at every call.
 
     Returns:
         Boolean array, shape (O, ..., N).
@@ -78,7 +80,10 @@ def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | Non
     if len(model.region_rows):
         view_rules.region_masks(batch, model.polygons, model.counts, model.tolerances,
                                 model.boxes, model.rectangles, model.region_rows, out)
-    timed = None if times is None else _timed_poses(model, times, leading)
+    if poses is not None:
+        timed = poses
+    else:
+        timed = None if times is None else _timed_poses(model, times, leading)
     if model.moving and timed is None:
         name = model.names[model.sensor_rows[[s.moving for s in model.sensors].index(True)]]
         raise ValueError(f"observer {name!r} moves (sensor.path): masks need times, when "
@@ -92,6 +97,13 @@ def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | Non
             model.obstacle_tolerances, model.table_gaps, model.table_starts, model.table_q,
             model.table_near2, model.table_far2, out)
     return out.reshape((model.n_observers, *leading))
+
+
+def schedule_poses(model: ViewModel, times: np.ndarray) -> np.ndarray | None:
+    """The sensors' poses at a schedule's times (N,) [s], for `model_masks(..., poses=)`:
+    shape (S, 1, N, 4); None when no sensor moves."""
+    t = np.asarray(times, dtype=float).reshape(-1)
+    return _timed_poses(model, t, (1, len(t)))
 
 
 def _timed_poses(model: ViewModel, times: np.ndarray, leading: tuple[int, ...]

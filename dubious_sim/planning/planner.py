@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dubious_sim.observers import forecast, scores, visibility
-from dubious_sim.planning import collision, cost, pacing, stomp
+from dubious_sim.planning import collision, cost, pacing, schedule_kernels, stomp
 from dubious_sim.world import distances, free_space, shortest_paths
 from dubious_sim.world.scenario import (
     Keyframe,
@@ -126,9 +126,11 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
     model = cost.cost_model(target, alpha=ALPHA[strategy], normalize=scenario.planner.normalize)
     view = visibility.view_model(target)
     times = visibility.waypoint_times(scenario, scenario.planner.waypoints)
+    poses = None if times is None else visibility.schedule_poses(view, times)
 
     def dubious(paths: np.ndarray) -> np.ndarray:
-        return cost.dubious_cost(model, visibility.model_masks(view, paths, times=times),
+        return cost.dubious_cost(model, visibility.model_masks(view, paths, times=times,
+                                                               poses=poses),
                                  distances.goal_sq_distances(target, paths))
 
     return dubious
@@ -248,26 +250,13 @@ def schedule_cost(paths: np.ndarray, dt: float, limits: RobotLimits, *, junction
         junction: m, the last fixed waypoint; 0 or 1: no junction term.
         shares: of the velocity, acceleration and jerk limits.
     """
-    vmax = shares[0] * np.asarray(limits.max_velocity, dtype=float)
-    amax = shares[1] * np.asarray(limits.max_acceleration, dtype=float)
+    paths = np.ascontiguousarray(paths, dtype=float)
     out = np.zeros(paths.shape[:2])
-    speed = np.abs(np.diff(paths, axis=1)) / dt  # (K, N - 1, 2)
-    # Each segment's excess shared by both its ends: either may have moved too far.
-    excess = SCHEDULE_SPEED_WEIGHT * np.maximum(speed - vmax, 0.0).sum(axis=-1) / 2
-    out[:, 1:] += excess
-    out[:, :-1] += excess
-    # At rest at the goal: a waypoint repeated past the end (the robot stops there).
-    rest = np.concatenate([paths, paths[:, -1:]], axis=1)
-    accel = np.abs(rest[:, 2:] - 2 * rest[:, 1:-1] + rest[:, :-2]) / dt**2
-    out[:, 1:] += SCHEDULE_ACCELERATION_WEIGHT * np.maximum(accel - amax, 0.0).sum(axis=-1)
-    m = junction
-    if 1 < m < paths.shape[1] - 1:
-        q = paths[:, m - 2:m + 2]  # q_{m-2}, q_{m-1}, q_m, q_{m+1}
-        miss = q[:, 3] - 2.5 * q[:, 2] + 2.0 * q[:, 1] - 0.5 * q[:, 0]
-        jerk = 6.0 * np.abs(miss) / dt**3
-        jmax = shares[2] * np.asarray(limits.max_jerk, dtype=float)
-        out[:, m + 1] += SCHEDULE_ACCELERATION_WEIGHT * dt * np.maximum(jerk - jmax,
-                                                                         0.0).sum(axis=-1)
+    schedule_kernels.schedule_cost(
+        paths, float(dt), shares[0] * np.asarray(limits.max_velocity, dtype=float),
+        shares[1] * np.asarray(limits.max_acceleration, dtype=float),
+        shares[2] * np.asarray(limits.max_jerk, dtype=float), SCHEDULE_SPEED_WEIGHT,
+        SCHEDULE_ACCELERATION_WEIGHT, int(junction), out)
     return out
 
 
