@@ -16,14 +16,21 @@ from dubious_sim.planning import planner
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
-MOVING_SCENARIOS = ("patrol-guard", "ally-alongside")
+MOVING_SCENARIOS = ("patrol-guard", "ally-alongside", "sweeping-guard")
 """The shipped scenarios with moving observers whose closed-loop claim the third table checks."""
 
 REPLAN_PERIOD = 1.0
 """The closed loops of the third table replan every this many seconds, [s]."""
 
-LOOPS = ("open, current", "closed, current", "open, full", "closed, full")
-"""The third table's runs: (loop, what the planner knows), the claim's two first."""
+LOOPS = ("open, current", "closed, current", "open, forecast", "closed, forecast",
+         "open, full", "closed, full")
+"""The third table's runs: (loop, what the planner knows)."""
+
+FORECAST_GAIN = 0.02
+"""The forecast claim: the closed loop with "forecast" executes at least the open loop's J plus
+this on most moving scenarios ..."""
+FORECAST_LOSS = 0.01
+"""... and never less than the open loop's J minus this."""
 
 
 
@@ -61,10 +68,19 @@ def run_moving(ids: tuple[str, ...] = MOVING_SCENARIOS, *, period: float = REPLA
         if progress is not None:
             progress(scenario_id)
         runs = {}
-        for knowledge in ("current", "full"):
+        opened = None
+        for knowledge in ("current", "forecast", "full"):
             known = dataclasses.replace(s, observer_knowledge=knowledge)
-            found = planner.plan(known)
-            opened = execute.execute(known, found.waypoints).summary
+            if knowledge == "forecast":
+                # At t = 0 nothing is seen: "forecast" holds each observer, as "current"
+                # does, so the open loop is the same plan, carried out the same way.
+                assert planner.known_scenario(known, 0.0).observers == \
+                    planner.known_scenario(s_current, 0.0).observers
+            else:
+                found = planner.plan(known)
+                opened = execute.execute(known, found.waypoints).summary
+                s_current = known
+            assert opened is not None
             closed = closed_loop.run(known, found, period=period).summary
             for loop, summary in (("open", opened), ("closed", closed)):
                 assert summary.executed_objective is not None
@@ -78,15 +94,34 @@ def run_moving(ids: tuple[str, ...] = MOVING_SCENARIOS, *, period: float = REPLA
 
 
 def moving_claims(experiments: list[LoopExperiment]) -> list[Claim]:
-    """docs/method.md section 10's claim, per scenario: with observer knowledge "current" the
-    closed loop's executed J is at least the open loop's ("full" reported beside them)."""
+    """docs/method.md section 10's claims, per scenario: with observer knowledge "current" the
+    closed loop's executed J is at least the open loop's; with "forecast" at least the open
+    loop's + `FORECAST_GAIN`, and never below it by more than `FORECAST_LOSS`; with "full" at
+    least the closed loop with "forecast" (the informed reference). Then over the scenarios:
+    the forecast gain on most (more than half) and the loss bound on every one."""
     out = []
+    gains, bounded = [], []
     for e in experiments:
         j = {k: r.executed_objective for k, r in e.runs.items()}
+        detail = fmt({f"{k}": v for k, v in j.items()})
         out.append(Claim(e.scenario.name, "with observer knowledge \"current\", the closed loop's "
                          "executed J >= the open loop's (\"full\": the informed reference)",
-                         bool(j["closed, current"] >= j["open, current"]),
-                         fmt({f"{k}": v for k, v in j.items()})))
+                         bool(j["closed, current"] >= j["open, current"]), detail))
+        gain = j["closed, forecast"] - j["open, forecast"]
+        gains.append(bool(gain >= FORECAST_GAIN))
+        bounded.append(bool(gain >= -FORECAST_LOSS))
+        out.append(Claim(e.scenario.name, "with observer knowledge \"forecast\", the closed "
+                         f"loop's executed J >= the open loop's + {FORECAST_GAIN:g}",
+                         gains[-1], f"gain {gain:+.4f}; {detail}"))
+        out.append(Claim(e.scenario.name, "with observer knowledge \"full\", the closed loop's "
+                         "executed J >= the closed loop's with \"forecast\" (the upper "
+                         "reference)", bool(j["closed, full"] >= j["closed, forecast"]), detail))
+    if experiments:
+        out.append(Claim("all", f"\"forecast\": the closed loop gains >= {FORECAST_GAIN:g} on "
+                         f"most scenarios and never loses more than {FORECAST_LOSS:g}",
+                         bool(2 * sum(gains) > len(gains) and all(bounded)),
+                         f"gains on {sum(gains)} of {len(gains)}; within the loss bound on "
+                         f"{sum(bounded)} of {len(bounded)}"))
     return out
 
 
@@ -107,9 +142,10 @@ def moving_table_markdown(experiments: list[LoopExperiment], found: list[Claim])
         "# Moving observers: open and closed loop",
         "",
         "Each scenario planned at t = 0 and executed open loop, and in a closed loop that",
-        f"replans every {REPLAN_PERIOD:g} s; the planner knowing every keyframe (\"full\") or "
+        f"replans every {REPLAN_PERIOD:g} s; the planner knowing every keyframe (\"full\"), "
         "assuming",
-        "each observer holds its pose from the planning time on (\"current\"). Executed J: the",
+        "each observer holds its pose from the planning time on (\"current\"), or forecasting it",
+        "from the poses seen so far (\"forecast\"; held at t = 0). Executed J: the",
         "simulated robot at N uniform times, scored against the observers as they really move.",
         "",
         "| scenario | run | executed J | duration [s] | schedule [s] | replans |",
