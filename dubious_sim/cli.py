@@ -400,6 +400,11 @@ def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
           f"in {result.plan.elapsed_s:.2f} s")
     for line in notes(result.scenario.name, result.record):
         print(one_line(line), file=sys.stderr)
+    from dubious_sim.observers.reaction import plan_assumes_path  # loaded by the plan
+
+    reacting = plan_assumes_path(result.scenario)
+    if reacting is not None:
+        print(one_line(f"{result.scenario.name}: {reacting}"), file=sys.stderr)
     return 0
 
 

@@ -246,9 +246,9 @@ def trajectory_csv(log: TrackingLog) -> str:
 
 def tracking_json(summary: TrackingSummary) -> str:
     """tracking.json: the summary's fields in their order (docs/formats.md section 4); the
-    diff-drive keys only for the diff drive."""
+    diff-drive keys only for the diff drive, `observer_poses` only when an observer moves."""
     record = dataclasses.asdict(summary)
-    for key in DIFF_DRIVE_KEYS:
+    for key in (*DIFF_DRIVE_KEYS, "observer_poses"):
         if record[key] is None:
             del record[key]
     return dumps(record)

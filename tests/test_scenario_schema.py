@@ -256,6 +256,19 @@ CASES = [
     pytest.param([task('observer_knowledge = "past"\n')],
                  "task.observer_knowledge = 'past': expected one of full, current, forecast",
                  id="knowledge-unknown"),
+    pytest.param([sensor(CONE + ", position = [0.0, -3.0], react = { turn_rate_deg_s = 30, "
+                         "after_s = 0 }")],
+                 "observers[0].sensor.react: needs observers[0].sensor.path (two keyframes or "
+                 "more): a reactive sensor goes back to its path when it loses the robot",
+                 id="react-without-path"),
+    pytest.param([sensor("path = [[0, 0.0, -3.0, 90], [4, 1.0, -3.0, 90]], fov_deg = 90, "
+                         "range = 4, react = { turn_rate_deg_s = 0, after_s = 0 }")],
+                 "observers[0].sensor.react.turn_rate_deg_s = 0: must lie in (0, 3600] [deg/s]",
+                 id="react-turn-rate"),
+    pytest.param([sensor("path = [[0, 0.0, -3.0, 90], [4, 1.0, -3.0, 90]], fov_deg = 90, "
+                         "range = 4, react = { turn_rate_deg_s = 30 }")],
+                 "observers[0].sensor.react.after_s: missing; expected a number",
+                 id="react-after-missing"),
     pytest.param([task("observer_knowledge = true\n")],
                  "task.observer_knowledge = true: expected a string", id="knowledge-bool"),
     # the planner's method and length budget

@@ -10,7 +10,7 @@ import numpy as np
 
 from dubious_sim import background, folders, outputs
 from dubious_sim.errors import InputError
-from dubious_sim.observers import scores, visibility
+from dubious_sim.observers import reaction, scores, visibility
 from dubious_sim.planning import direct, planner
 from dubious_sim.review.palette import EXECUTED
 from dubious_sim.world import distances
@@ -171,10 +171,13 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 loop = closed_loop_run(used, found, period, live, progress)
                 trajectory, log, summary = loop.trajectory, loop.log, loop.summary
                 replans = loop.replans
+            # Reactive sensors as they turned (tracking.json's observer_poses), for the
+            # live beliefs and the recording.
+            seen = reaction.with_poses(s, summary.observer_poses)
             # At most MAX_REVIEW_VALUES observer x goal x step values: bounded memory.
             steps = review_steps(len(log.time), len(s.observers), len(s.goals))
             live_beliefs = scores.live_evaluation(
-                s, log.executed[steps], log.time[steps], duration=trajectory.duration,
+                seen, log.executed[steps], log.time[steps], duration=trajectory.duration,
                 n_waypoints=s.planner.waypoints,
                 headings=None if log.heading is None else log.heading[steps]).beliefs
             live_beliefs_by_name = {o.name: live_beliefs[k] for k, o in enumerate(s.observers)}
@@ -191,7 +194,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
         report(progress, "recording")
         paths = {found.label: found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
         review = recording.Review(
-            scenario=used, paths=paths, snapshots=progression, sim_time=log.time,
+            scenario=reaction.with_poses(used, summary.observer_poses), paths=paths, snapshots=progression, sim_time=log.time,
             reference=log.reference, executed=log.executed, beliefs=live_beliefs_by_name,
             tracking_error=log.error,
             belief_time=None if len(steps) == len(log.time) else log.time[steps],

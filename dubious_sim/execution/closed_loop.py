@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dubious_sim.execution import schedule, timing, tracking
+from dubious_sim.execution import execute, schedule, timing, tracking
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
-from dubious_sim.observers import scores
+from dubious_sim.observers import reaction
 from dubious_sim.observers.scores import Evaluation
 from dubious_sim.planning import direct, planner
 from dubious_sim.planning.planner import Plan
@@ -125,6 +125,7 @@ def run(scenario: Scenario, found: Plan, *, period: float,
     pieces = [(0.0, waypoints)]  # (start time, the plan that piece of the reference follows)
     logs: list[TrackingLog] = []
     replans: list[Replan] = []
+    reactive = reaction.ReactiveSensors(scenario)
     for m in replan_steps(period, dt, n):
         t_p = m * dt
         if t_p >= reference.duration:
@@ -133,8 +134,11 @@ def run(scenario: Scenario, found: Plan, *, period: float,
         logs.append(chunk)
         began = time.perf_counter()
         passed = _executed_at(logs, state, model, np.arange(m + 1) * dt, scenario)
+        if reactive:  # the poses reactive sensors took so far, then their paths
+            reactive.advance(*_samples(logs, state, model))
         warm = _warm_start(waypoints, passed)
-        remainder = _replanned(scenario, found, warm, m, t_p)
+        remainder = _replanned(reactive.recorded(scenario, then_path=True), found, warm, m,
+                               t_p)
         p, v, a = reference.sample(np.array([t_p]))
         after = timing.time_schedule(remainder[m:], scenario.robot, dt,
                                      state=np.stack([p[0], v[0], a[0]]))
@@ -149,12 +153,13 @@ def run(scenario: Scenario, found: Plan, *, period: float,
     if callback is not None:
         callback(LoopEvent(chunk, None))
     log = tracking.joined(logs)
-    executed = scores.executed_evaluation(scenario, log.time, log.executed, n_waypoints=n)
+    executed, poses = execute.scored(scenario, log, n, reactive=reactive)
     summary = tracking.tracking_summary(log, reference, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
     wall = [r.wall_ms for r in replans]
     summary = dataclasses.replace(
-        summary, max_deviation_m=_deviation(reference, pieces), replans=len(replans),
+        summary, observer_poses=poses, max_deviation_m=_deviation(reference, pieces),
+        replans=len(replans),
         replan_ms=None if not wall else {"median": statistics.median(wall), "max": max(wall)})
     return ClosedLoop(plan=found, waypoints=waypoints, replans=tuple(replans),
                       trajectory=reference, log=log, summary=summary, executed=executed)
@@ -217,12 +222,20 @@ def replan_generator(seed: int, fixed: int) -> np.random.Generator:
     return np.random.Generator(np.random.SFC64([seed, fixed]))
 
 
+def _samples(logs: list[TrackingLog], state: tracking.SimulationState, model: tracking.Model
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """The simulation's samples so far, the state after the last chunk included: times (S,)
+    [s] and executed positions (S, 2) [m]."""
+    t = np.concatenate([log.time for log in logs] + [[state.step * model.opt.timestep]])
+    xy = np.concatenate([log.executed for log in logs] + [state.position[None]])
+    return t, xy
+
+
 def _executed_at(logs: list[TrackingLog], state: tracking.SimulationState,
                  model: tracking.Model, times: np.ndarray, scenario: Scenario) -> np.ndarray:
     """The executed positions at `times` (K,) [s], interpolated between the simulation's
     samples (the state after the last chunk included), kept inside E; shape (K, 2), [m]."""
-    t = np.concatenate([log.time for log in logs] + [[state.step * model.opt.timestep]])
-    xy = np.concatenate([log.executed for log in logs] + [state.position[None]])
+    t, xy = _samples(logs, state, model)
     out = np.column_stack([np.interp(times, t, xy[:, 0]), np.interp(times, t, xy[:, 1])])
     out[0] = scenario.start  # exactly: the robot starts at rest there
     xmin, ymin, xmax, ymax = scenario.bounds

@@ -7,6 +7,7 @@ section 11) are computed one way.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,7 +16,7 @@ from dubious_sim.execution import diff_drive, timing, tracking
 from dubious_sim.execution.diff_drive import DriveReference
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
-from dubious_sim.observers import scores
+from dubious_sim.observers import reaction, scores
 from dubious_sim.observers.scores import Evaluation
 from dubious_sim.world.scenario import Scenario
 
@@ -63,10 +64,10 @@ def execute(scenario: Scenario, waypoints: np.ndarray, *,
     if model is None:
         model = tracking.build_model(scenario)
     log = tracking.track(model, trajectory)
-    executed = scores.executed_evaluation(scenario, log.time, log.executed,
-                                          n_waypoints=len(waypoints))
+    executed, poses = scored(scenario, log, len(waypoints))
     summary = tracking.tracking_summary(log, trajectory, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
+    summary = dataclasses.replace(summary, observer_poses=poses)
     return Execution(trajectory=trajectory, log=log, summary=summary, executed=executed)
 
 
@@ -82,8 +83,28 @@ def _execute_diff_drive(scenario: Scenario, waypoints: np.ndarray,
         model = tracking.build_model(scenario)
     log = tracking.track_diff_drive(model, reference)
     # The heading observer reads the robot's real heading, not its direction of motion.
-    executed = scores.executed_evaluation(scenario, log.time, log.executed,
-                                          n_waypoints=len(waypoints), headings=log.heading)
+    executed, poses = scored(scenario, log, len(waypoints), headings=log.heading)
     summary = tracking.tracking_summary(log, reference, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
+    summary = dataclasses.replace(summary, observer_poses=poses)
     return Execution(trajectory=reference, log=log, summary=summary, executed=executed)
+
+
+def scored(scenario: Scenario, log: TrackingLog, n_waypoints: int, *,
+           headings: np.ndarray | None = None,
+           reactive: reaction.ReactiveSensors | None = None
+           ) -> tuple[Evaluation, dict[str, list[list[float]]] | None]:
+    """The executed evaluation of a simulation, and tracking.json's `observer_poses`.
+
+    Reactive sensors turn as the robot goes (docs/method.md section 10); they do not move it,
+    so they are stepped from its log (`reactive`, already stepped chunk by chunk in a closed
+    loop, is stepped to the end), and the executed objectives are scored with the poses they
+    took.
+    """
+    if reactive is None:
+        reactive = reaction.ReactiveSensors(scenario)
+    reactive.advance(log.time, log.executed)
+    seen = reactive.recorded(scenario)
+    executed = scores.executed_evaluation(seen, log.time, log.executed,
+                                          n_waypoints=n_waypoints, headings=headings)
+    return executed, reaction.observer_poses(seen, float(log.time[-1]))

@@ -653,6 +653,9 @@ class TrackingSummary:
     """Diff drive: largest |heading_ref - heading| (wrapped), [deg]; None for the point."""
     max_lateral_speed: float | None = None
     """Diff drive: largest executed speed across the heading (side slip), [m/s]."""
+    observer_poses: dict[str, list[list[float]]] | None = None
+    """Every moving observer's pose [t, x, y, heading_deg] every 0.1 s, reactive sensors as
+    they turned (docs/method.md section 10); None when no observer moves."""
 
 
 def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory | diff_drive.DriveReference,

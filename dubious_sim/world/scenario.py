@@ -37,6 +37,7 @@ MAX_OBSERVERS = 64
 MAX_OBSTACLES = 64
 MAX_REGION_VERTICES = 1000
 MAX_KEYFRAMES = 1000
+MAX_REACT_TURN_RATE = 3600.0  # deg/s: a reactive sensor's turn (10 turns a second)
 MAX_WAYPOINTS = 1000
 MAX_ROLLOUTS = 5000
 MAX_ITERATIONS = 1_000_000
@@ -80,6 +81,16 @@ class Keyframe:
 
 
 @dataclass(frozen=True)
+class Reaction:
+    """How a reactive sensor turns toward the robot (docs/method.md section 10)."""
+
+    turn_rate_deg_s: float
+    """How fast it turns, toward the robot or back to its path's heading, > 0, [deg/s]."""
+    after_s: float
+    """It turns toward the robot once it has seen it this long without a break, >= 0, [s]."""
+
+
+@dataclass(frozen=True)
 class Sensor:
     """A field-of-view observer: a cone of `fov_deg` and `range` that obstacles occlude.
 
@@ -97,6 +108,8 @@ class Sensor:
     """Sensing range, > 0, [m]."""
     path: tuple[Keyframe, ...] = ()
     """Keyframes, t strictly increasing from 0; empty (or one keyframe) for a static sensor."""
+    react: Reaction | None = None
+    """A reactive sensor's reaction (it needs a path); None: it follows its path."""
 
     @property
     def moving(self) -> bool:
@@ -164,6 +177,11 @@ class Observer:
     def moving(self) -> bool:
         """True for a sensor with a keyframe path."""
         return self.sensor is not None and self.sensor.moving
+
+    @property
+    def reactive(self) -> bool:
+        """True for a sensor that turns toward the robot (`Sensor.react`)."""
+        return self.sensor is not None and self.sensor.react is not None
 
     @property
     def region_array(self) -> np.ndarray:

@@ -26,6 +26,7 @@ from dubious_sim.world.scenario import (
     MAX_NAME_LENGTH,
     MAX_OBSERVERS,
     MAX_OBSTACLES,
+    MAX_REACT_TURN_RATE,
     MAX_REGION_VERTICES,
     MAX_ROLLOUT_CELLS,
     ROBOT_MODELS,
@@ -37,6 +38,7 @@ from dubious_sim.world.scenario import (
     Obstacle,
     PlannerSettings,
     Polygon,
+    Reaction,
     RobotLimits,
     Scenario,
     Sensor,
@@ -481,7 +483,8 @@ class ScenarioParser:
 
     def sensor(self, raw: Any, where: str, bounds: tuple[float, ...],
                obstacles: tuple[Obstacle, ...]) -> Sensor:
-        s = self.table(raw, where, ("position", "heading_deg", "fov_deg", "range", "path"))
+        s = self.table(raw, where, ("position", "heading_deg", "fov_deg", "range", "path",
+                                    "react"))
         if "fov_deg" not in s:
             raise self.missing(f"{where}.fov_deg", "a number in (0, 360]")
         fov = self.number(s["fov_deg"], f"{where}.fov_deg")
@@ -512,9 +515,30 @@ class ScenarioParser:
             if inside is not None:
                 raise self.fail(f"{where}.position", list(path[0].position),
                                 f"inside {inside}; a sensor must stand in the open")
+        react = None
+        if "react" in s:
+            if len(path) < 2:
+                raise ScenarioError(f"{self.label}: {where}.react: needs {where}.path (two "
+                                    "keyframes or more): a reactive sensor goes back to its "
+                                    "path when it loses the robot")
+            react = self.reaction(s["react"], f"{where}.react")
         sensor = Sensor(position=path[0].position, heading_deg=path[0].heading_deg,
-                        fov_deg=fov, range=reach, path=path if "path" in s else ())
+                        fov_deg=fov, range=reach, path=path if "path" in s else (), react=react)
         return sensor
+
+    def reaction(self, raw: Any, where: str) -> Reaction:
+        r = self.table(raw, where, ("turn_rate_deg_s", "after_s"))
+        for key in ("turn_rate_deg_s", "after_s"):
+            if key not in r:
+                raise self.missing(f"{where}.{key}", "a number")
+        rate = self.number(r["turn_rate_deg_s"], f"{where}.turn_rate_deg_s")
+        if not 0.0 < rate <= MAX_REACT_TURN_RATE:
+            raise self.fail(f"{where}.turn_rate_deg_s", r["turn_rate_deg_s"],
+                            f"must lie in (0, {MAX_REACT_TURN_RATE:g}] [deg/s]")
+        after = self.number(r["after_s"], f"{where}.after_s")
+        if after < 0:
+            raise self.fail(f"{where}.after_s", r["after_s"], "must be >= 0 [s]")
+        return Reaction(turn_rate_deg_s=rate, after_s=after)
 
     def path_in_the_open(self, path: tuple[Keyframe, ...], raw: list[Any], where: str,
                          bounds: tuple[float, ...], obstacles: tuple[Obstacle, ...]) -> None:
