@@ -1,9 +1,9 @@
-"""The closed loop's claim on the shipped moving scenarios (docs/method.md sections 10, 13),
-asserted as it stands at seed 0.
+"""The closed loop's claims on the shipped moving scenarios (docs/method.md sections 10, 13),
+asserted as they stand at seed 0.
 
-Runs each moving scenario open and closed loop, with both kinds of observer knowledge (about
-10 s). The status of each claim is pinned, holding or not: if one flips, this test says so, and
-the docs and the report must be updated (a claim is never tuned to pass).
+Runs each moving scenario open and closed loop, with the three kinds of observer knowledge
+(about a minute). The status of each claim is pinned, holding or not: if one flips, this test
+says so, and the docs and the report must be updated (a claim is never tuned to pass).
 """
 
 from __future__ import annotations
@@ -12,16 +12,32 @@ import pytest
 
 from dubious_sim.experiments import reproduction
 
-TEXT = ("with observer knowledge \"current\", the closed loop's executed J >= the open loop's "
-        "(\"full\": the informed reference)")
+CURRENT = ("with observer knowledge \"current\", the closed loop's executed J >= the open "
+           "loop's (\"full\": the informed reference)")
+FORECAST = "with observer knowledge \"forecast\", the closed loop's executed J >= the open " \
+           "loop's + 0.02"
+FULL = ("with observer knowledge \"full\", the closed loop's executed J >= the closed loop's "
+        "with \"forecast\" (the upper reference)")
 EXPECTED = {
-    # Neither holds at seed 0 (closed against open, "current"): 0.481 against 0.482, and
-    # 0.4287 against 0.4290; with "full" the closed loop is at least the open loop (0.491
-    # against 0.461, 0.497 against 0.497). The margins are within what the replans' own
-    # randomness moves, and the statuses moved with details of the timing while it was built
-    # (docs/method.md section 10).
-    "patrol-guard": False,
-    "ally-alongside": False,
+    # "current" (docs/method.md section 10): neither of the first two holds at seed 0 (0.481
+    # against 0.482, 0.4288 against 0.4291); the margins are within what the replans' own
+    # randomness moves.
+    ("patrol-guard", CURRENT): False,
+    ("ally-alongside", CURRENT): False,
+    ("sweeping-guard", CURRENT): True,
+    ("reactive-guard", CURRENT): True,
+    # "forecast": +0.026 for the walker; the sweeps gain less than 0.02 (patrol-guard -0.004,
+    # sweeping-guard +0.006: there even "full" gains only +0.015); the reactive guard +0.39.
+    ("patrol-guard", FORECAST): False,
+    ("ally-alongside", FORECAST): True,
+    ("sweeping-guard", FORECAST): False,
+    ("reactive-guard", FORECAST): True,
+    ("patrol-guard", FULL): True,
+    ("ally-alongside", FULL): True,
+    ("sweeping-guard", FULL): True,
+    ("reactive-guard", FULL): True,
+    # Gains on 1 of the 3 predictable ones, within the loss bound on all 3.
+    ("predictable", None): False,
 }
 
 
@@ -30,24 +46,29 @@ def experiments():
     return reproduction.run_moving()
 
 
+@pytest.mark.slow
 def test_every_moving_claim_has_its_expected_status(experiments):
-    found = {c.figure: c for c in reproduction.moving_claims(experiments)}
+    found = {(c.figure, None if c.figure == "predictable" else c.text): c
+             for c in reproduction.moving_claims(experiments)}
     assert set(found) == set(EXPECTED)
-    assert {c.text for c in found.values()} == {TEXT}
     wrong = [f"{k}: holds={found[k].holds} ({found[k].detail})"
              for k, v in EXPECTED.items() if found[k].holds != v]
     assert not wrong, "\n".join(wrong)
+    assert found[("predictable", None)].detail == \
+        "gains on 1 of 3; within the loss bound on 3 of 3"
 
 
-def test_each_scenario_runs_open_and_closed_with_both_knowledges(experiments):
+@pytest.mark.slow
+def test_each_scenario_runs_open_and_closed_with_every_knowledge(experiments):
     for e in experiments:
         assert set(e.runs) == set(reproduction.LOOPS)
+        assert e.runs["open, forecast"] == e.runs["open, current"]  # held at t = 0
         for label, run in e.runs.items():
             assert (run.replans > 0) == label.startswith("closed")
             assert 0.0 <= run.executed_objective <= 1.0  # one observer, |M| = 1
             assert run.duration_s >= e.scenario.duration - 1e-6
     text = reproduction.moving_table_markdown(experiments,
                                               reproduction.moving_claims(experiments))
-    assert text.count("| patrol-guard |") == 4 + 1 and text.count("| ally-alongside |") == 5
+    assert text.count("| patrol-guard |") == 6 + 3 and text.count("| reactive-guard |") == 9
     data = reproduction.moving_table_json(experiments, reproduction.moving_claims(experiments))
-    assert len(data["rows"]) == 8 and len(data["claims"]) == 2
+    assert len(data["rows"]) == 24 and len(data["claims"]) == 13

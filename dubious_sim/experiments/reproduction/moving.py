@@ -16,7 +16,7 @@ from dubious_sim.planning import planner
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
-MOVING_SCENARIOS = ("patrol-guard", "ally-alongside", "sweeping-guard")
+MOVING_SCENARIOS = ("patrol-guard", "ally-alongside", "sweeping-guard", "reactive-guard")
 """The shipped scenarios with moving observers whose closed-loop claim the third table checks."""
 
 REPLAN_PERIOD = 1.0
@@ -97,8 +97,9 @@ def moving_claims(experiments: list[LoopExperiment]) -> list[Claim]:
     """docs/method.md section 10's claims, per scenario: with observer knowledge "current" the
     closed loop's executed J is at least the open loop's; with "forecast" at least the open
     loop's + `FORECAST_GAIN`, and never below it by more than `FORECAST_LOSS`; with "full" at
-    least the closed loop with "forecast" (the informed reference). Then over the scenarios:
-    the forecast gain on most (more than half) and the loss bound on every one."""
+    least the closed loop with "forecast" (the informed reference). Then over the scenarios
+    whose observers move predictably (none reacts): the forecast gain on most (more than
+    half) and the loss bound on every one."""
     out = []
     gains, bounded = [], []
     for e in experiments:
@@ -108,17 +109,19 @@ def moving_claims(experiments: list[LoopExperiment]) -> list[Claim]:
                          "executed J >= the open loop's (\"full\": the informed reference)",
                          bool(j["closed, current"] >= j["open, current"]), detail))
         gain = j["closed, forecast"] - j["open, forecast"]
-        gains.append(bool(gain >= FORECAST_GAIN))
-        bounded.append(bool(gain >= -FORECAST_LOSS))
+        if not any(o.reactive for o in e.scenario.observers):  # moves predictably
+            gains.append(bool(gain >= FORECAST_GAIN))
+            bounded.append(bool(gain >= -FORECAST_LOSS))
         out.append(Claim(e.scenario.name, "with observer knowledge \"forecast\", the closed "
                          f"loop's executed J >= the open loop's + {FORECAST_GAIN:g}",
-                         gains[-1], f"gain {gain:+.4f}; {detail}"))
+                         bool(gain >= FORECAST_GAIN), f"gain {gain:+.4f}; {detail}"))
         out.append(Claim(e.scenario.name, "with observer knowledge \"full\", the closed loop's "
                          "executed J >= the closed loop's with \"forecast\" (the upper "
                          "reference)", bool(j["closed, full"] >= j["closed, forecast"]), detail))
-    if experiments:
-        out.append(Claim("all", f"\"forecast\": the closed loop gains >= {FORECAST_GAIN:g} on "
-                         f"most scenarios and never loses more than {FORECAST_LOSS:g}",
+    if gains:
+        out.append(Claim("predictable", f"\"forecast\": on the scenarios whose observers do not "
+                         f"react, the closed loop gains >= {FORECAST_GAIN:g} on most and never "
+                         f"loses more than {FORECAST_LOSS:g}",
                          bool(2 * sum(gains) > len(gains) and all(bounded)),
                          f"gains on {sum(gains)} of {len(gains)}; within the loss bound on "
                          f"{sum(bounded)} of {len(bounded)}"))
