@@ -65,7 +65,7 @@ def without_section(text: str, header: str) -> str:
 
 
 WORLD = ("guarded-doorway", "hide-behind-wall", "warehouse")  # docs/method.md section 9
-MOVING = ("ally-alongside", "patrol-guard")  # docs/method.md section 10
+MOVING = ("ally-alongside", "patrol-guard", "reactive-guard", "sweeping-guard")  # method.md 10
 DEMO = ("decoy-fork",)  # the default of `run` (docs/method.md section 8)
 
 

@@ -170,7 +170,7 @@ CASES = [
                  f"{IN_THE_OPEN}", id="sensor-in-obstacle"),
     pytest.param([sensor(f"position = [2.0, 3.0], {CONE}, fov = 90")],
                  "unknown key 'observers[0].sensor.fov' (valid keys: position, heading_deg, "
-                 "fov_deg, range, path)", id="sensor-unknown-key"),
+                 "fov_deg, range, path, react)", id="sensor-unknown-key"),
     pytest.param([(GREEN_BOX, "sensor = 5")], "observers[0].sensor = 5: expected a table",
                  id="sensor-number"),
     pytest.param([(GREEN_BOX, GREEN_BOX + f"\nsensor = {{ position = [2.0, 3.0], {CONE} }}")],
