@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
 from dubious_sim.observers import forecast
 from dubious_sim.planning import planner
 from dubious_sim.world import scenario_file

@@ -49,7 +49,7 @@ def test_the_recorded_poses_show_the_guard_turning_toward_the_robot(guard, carri
 
 
 def test_the_executed_objective_recomputed_from_the_recorded_poses_matches(guard, carried_out):
-    found, done = carried_out
+    _, done = carried_out
     n = guard.planner.waypoints
     seen = reaction.with_poses(guard, done.summary.observer_poses)
     again = scores.executed_evaluation(seen, done.log.time, done.log.executed, n_waypoints=n)

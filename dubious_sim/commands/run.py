@@ -194,7 +194,8 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
         report(progress, "recording")
         paths = {found.label: found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
         review = recording.Review(
-            scenario=reaction.with_poses(used, summary.observer_poses), paths=paths, snapshots=progression, sim_time=log.time,
+            scenario=reaction.with_poses(used, summary.observer_poses), paths=paths,
+            snapshots=progression, sim_time=log.time,
             reference=log.reference, executed=log.executed, beliefs=live_beliefs_by_name,
             tracking_error=log.error,
             belief_time=None if len(steps) == len(log.time) else log.time[steps],

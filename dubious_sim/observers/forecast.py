@@ -12,6 +12,7 @@ numpy only: the planner calls it at every replan.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -133,7 +134,7 @@ def _sweep(times: np.ndarray, heading: np.ndarray) -> tuple[float, tuple[float, 
         return None
     # Leg boundaries in samples: the start, each turn-around, now.
     ends = [0] + [int(index[i]) + 1 for i in turns] + [len(heading) - 1]
-    legs = [(a, b) for a, b in zip(ends[:-1], ends[1:], strict=True)]
+    legs = list(itertools.pairwise(ends))
     whole = legs[:-1]
     arcs = [abs(math.degrees(heading[b] - heading[a])) for a, b in whole]
     if min(arcs) < SWEEP_MIN_DEG:

@@ -68,19 +68,17 @@ def run_moving(ids: tuple[str, ...] = MOVING_SCENARIOS, *, period: float = REPLA
         if progress is not None:
             progress(scenario_id)
         runs = {}
-        opened = None
+        current = dataclasses.replace(s, observer_knowledge="current")
         for knowledge in ("current", "forecast", "full"):
             known = dataclasses.replace(s, observer_knowledge=knowledge)
             if knowledge == "forecast":
                 # At t = 0 nothing is seen: "forecast" holds each observer, as "current"
                 # does, so the open loop is the same plan, carried out the same way.
                 assert planner.known_scenario(known, 0.0).observers == \
-                    planner.known_scenario(s_current, 0.0).observers
+                    planner.known_scenario(current, 0.0).observers
             else:
                 found = planner.plan(known)
                 opened = execute.execute(known, found.waypoints).summary
-                s_current = known
-            assert opened is not None
             closed = closed_loop.run(known, found, period=period).summary
             for loop, summary in (("open", opened), ("closed", closed)):
                 assert summary.executed_objective is not None
