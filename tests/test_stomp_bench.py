@@ -31,4 +31,5 @@ def test_the_loop_bench_times_the_closed_loops_own_replans() -> None:
     r = loop_bench.run(ids=("ally-alongside",))
     one = r["scenarios"]["ally-alongside"]
     assert one["replans"] == 13 and 0 < one["median_ms"] <= one["max_ms"]
+    assert one["cpu_median_ms"] > 0
     assert "ally-alongside" in loop_bench.format_report(r)

@@ -44,6 +44,9 @@ class Replan:
     """The plan after the replan, shape (N, 2), [m]."""
     wall_ms: float
     """Wall time of the replan: re-optimising the rest and timing it, [ms]."""
+    cpu_ms: float = 0.0
+    """CPU time of the process over the replan (every thread), [ms]: on a loaded machine,
+    nearer than the wall time to what the replan takes on an idle one."""
 
 
 @dataclass(frozen=True)
@@ -132,7 +135,7 @@ def run(scenario: Scenario, found: Plan, *, period: float,
             break  # already there
         chunk, state = tracking.simulate(model, reference, state, until=t_p)
         logs.append(chunk)
-        began = time.perf_counter()
+        began, began_cpu = time.perf_counter(), time.process_time()
         passed = _executed_at(logs, state, model, np.arange(m + 1) * dt, scenario)
         if reactive:  # the poses reactive sensors took so far, then their paths
             reactive.advance(*_samples(logs, state, model))
@@ -144,7 +147,8 @@ def run(scenario: Scenario, found: Plan, *, period: float,
                                      state=np.stack([p[0], v[0], a[0]]))
         reference = timing.spliced(reference, t_p, after)
         waypoints = remainder
-        replans.append(Replan(t_p, m, waypoints, 1e3 * (time.perf_counter() - began)))
+        replans.append(Replan(t_p, m, waypoints, 1e3 * (time.perf_counter() - began),
+                              1e3 * (time.process_time() - began_cpu)))
         pieces.append((t_p, waypoints[m:]))
         if callback is not None:
             callback(LoopEvent(chunk, replans[-1]))

@@ -36,11 +36,13 @@ def run(*, repeats: int = 1, ids: tuple[str, ...] | None = None) -> dict:
 
     Returns:
         Per scenario id: `replans` (per loop), `median_ms`, `max_ms` (wall time of a replan,
-        over every timed replan) and `plan_s` (the initial plan); and `all` over every
-        scenario.
+        over every timed replan), `cpu_median_ms` (the process's CPU time over a replan, every
+        thread: on a loaded machine nearer the idle wall time) and `plan_s` (the initial
+        plan); and `all` over every scenario.
     """
     out: dict = {"scenarios": {}}
     everything: list[float] = []
+    every_cpu: list[float] = []
     for scenario_id in moving_scenarios() if ids is None else ids:
         s = schedule.scheduled(scenario_file.load(scenario_id))
         began = time.perf_counter()
@@ -49,15 +51,19 @@ def run(*, repeats: int = 1, ids: tuple[str, ...] | None = None) -> dict:
         model = tracking.build_model(s)
         closed_loop.run(s, found, period=PERIOD, model=model)  # warm-up
         walls: list[float] = []
+        cpus: list[float] = []
         for _ in range(repeats):
             loop = closed_loop.run(s, found, period=PERIOD, model=model)
             walls += [r.wall_ms for r in loop.replans]
+            cpus += [r.cpu_ms for r in loop.replans]
         everything += walls
+        every_cpu += cpus
         out["scenarios"][scenario_id] = {
             "knowledge": s.observer_knowledge, "replans": len(walls) // repeats,
-            "median_ms": statistics.median(walls), "max_ms": max(walls), "plan_s": plan_s}
+            "median_ms": statistics.median(walls), "max_ms": max(walls),
+            "cpu_median_ms": statistics.median(cpus), "plan_s": plan_s}
     out["all"] = {"replans": len(everything), "median_ms": statistics.median(everything),
-                  "max_ms": max(everything)}
+                  "max_ms": max(everything), "cpu_median_ms": statistics.median(every_cpu)}
     return out
 
 
@@ -67,9 +73,9 @@ def format_report(r: dict) -> str:
              "plan's iterations each; wall time of re-optimising and timing the rest)"]
     for name, s in r["scenarios"].items():
         lines.append(f"  {name:<22} {s['knowledge']:<9} {s['replans']:>3d} replans: median "
-                     f"{s['median_ms']:6.1f} ms, max {s['max_ms']:6.1f} ms "
-                     f"(initial plan {s['plan_s']:.2f} s)")
+                     f"{s['median_ms']:6.1f} ms, max {s['max_ms']:6.1f} ms, CPU median "
+                     f"{s['cpu_median_ms']:6.1f} ms (initial plan {s['plan_s']:.2f} s)")
     a = r["all"]
     lines.append(f"  {'all':<32} {a['replans']:>3d} replans: median {a['median_ms']:6.1f} ms, "
-                 f"max {a['max_ms']:6.1f} ms")
+                 f"max {a['max_ms']:6.1f} ms, CPU median {a['cpu_median_ms']:6.1f} ms")
     return "\n".join(lines)
