@@ -242,6 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "per iteration and its warm replans")
     stage.add_argument("--sweep", action="store_true", help="instead, the sweep backends' "
                        "overhead per job on 100 short jobs (serial, process, Ray)")
+    stage.add_argument("--loop", action="store_true", help="instead, the closed loops' own "
+                       "replans on the shipped moving scenarios (run --replan 1), after one "
+                       "warm-up loop (--repeats: timed loops, default 1)")
     return parser
 
 
@@ -398,6 +401,11 @@ def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
           f"in {result.plan.elapsed_s:.2f} s")
     for line in notes(result.scenario.name, result.record):
         print(one_line(line), file=sys.stderr)
+    from dubious_sim.observers.reaction import plan_assumes_path  # loaded by the plan
+
+    reacting = plan_assumes_path(result.scenario)
+    if reacting is not None:
+        print(one_line(f"{result.scenario.name}: {reacting}"), file=sys.stderr)
     return 0
 
 

@@ -170,7 +170,7 @@ CASES = [
                  f"{IN_THE_OPEN}", id="sensor-in-obstacle"),
     pytest.param([sensor(f"position = [2.0, 3.0], {CONE}, fov = 90")],
                  "unknown key 'observers[0].sensor.fov' (valid keys: position, heading_deg, "
-                 "fov_deg, range, path)", id="sensor-unknown-key"),
+                 "fov_deg, range, path, react)", id="sensor-unknown-key"),
     pytest.param([(GREEN_BOX, "sensor = 5")], "observers[0].sensor = 5: expected a table",
                  id="sensor-number"),
     pytest.param([(GREEN_BOX, GREEN_BOX + f"\nsensor = {{ position = [2.0, 3.0], {CONE} }}")],
@@ -254,8 +254,21 @@ CASES = [
                  "task.replan_period = 0.25: must be at least one waypoint step, task.duration / "
                  "(planner.waypoints - 1) = 0.25641 s", id="replan-just-short-of-a-step"),
     pytest.param([task('observer_knowledge = "past"\n')],
-                 "task.observer_knowledge = 'past': expected one of full, current",
+                 "task.observer_knowledge = 'past': expected one of full, current, forecast",
                  id="knowledge-unknown"),
+    pytest.param([sensor(CONE + ", position = [0.0, -3.0], react = { turn_rate_deg_s = 30, "
+                         "after_s = 0 }")],
+                 "observers[0].sensor.react: needs observers[0].sensor.path (two keyframes or "
+                 "more): a reactive sensor goes back to its path when it loses the robot",
+                 id="react-without-path"),
+    pytest.param([sensor("path = [[0, 0.0, -3.0, 90], [4, 1.0, -3.0, 90]], fov_deg = 90, "
+                         "range = 4, react = { turn_rate_deg_s = 0, after_s = 0 }")],
+                 "observers[0].sensor.react.turn_rate_deg_s = 0: must lie in (0, 3600] [deg/s]",
+                 id="react-turn-rate"),
+    pytest.param([sensor("path = [[0, 0.0, -3.0, 90], [4, 1.0, -3.0, 90]], fov_deg = 90, "
+                         "range = 4, react = { turn_rate_deg_s = 30 }")],
+                 "observers[0].sensor.react.after_s: missing; expected a number",
+                 id="react-after-missing"),
     pytest.param([task("observer_knowledge = true\n")],
                  "task.observer_knowledge = true: expected a string", id="knowledge-bool"),
     # the planner's method and length budget
@@ -440,6 +453,8 @@ def test_the_task_fields_default_to_an_open_loop_with_full_knowledge(edited) -> 
     assert (s.duration, s.observer_knowledge, s.replan_period) == (None, "full", None)
     s = loads(edited(task('duration = 39\nobserver_knowledge = "current"\nreplan_period = 2\n')))
     assert (s.duration, s.observer_knowledge, s.replan_period) == (39.0, "current", 2.0)
+    s = loads(edited(task('observer_knowledge = "forecast"\n')))
+    assert s.observer_knowledge == "forecast"
 
 
 def test_a_replan_period_of_exactly_one_waypoint_step_is_accepted(edited) -> None:

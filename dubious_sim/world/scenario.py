@@ -21,7 +21,7 @@ WEIGHTINGS = ("softmax", "minmax")
 """planner.weighting: STOMP's rollout weights (the authors' code, or Kalakrishnan's form)."""
 NORMALIZATIONS = ("count", "motive")
 """planner.normalize: the DUBIOUS cost's divisor D(j) (paper eq. 11, or the authors' code)."""
-KNOWLEDGE = ("full", "current")
+KNOWLEDGE = ("full", "current", "forecast")
 """task.observer_knowledge: what the planner knows of moving observers' future poses."""
 ROBUST = ("worst", "mean")
 """planner.robust: how the direct planner combines the objectives under several observer
@@ -37,6 +37,7 @@ MAX_OBSERVERS = 64
 MAX_OBSTACLES = 64
 MAX_REGION_VERTICES = 1000
 MAX_KEYFRAMES = 1000
+MAX_REACT_TURN_RATE = 3600.0  # deg/s: a reactive sensor's turn (10 turns a second)
 MAX_WAYPOINTS = 1000
 MAX_ROLLOUTS = 5000
 MAX_ITERATIONS = 1_000_000
@@ -80,6 +81,16 @@ class Keyframe:
 
 
 @dataclass(frozen=True)
+class Reaction:
+    """How a reactive sensor turns toward the robot (docs/method.md section 10)."""
+
+    turn_rate_deg_s: float
+    """How fast it turns, toward the robot or back to its path's heading, > 0, [deg/s]."""
+    after_s: float
+    """It turns toward the robot once it has seen it this long without a break, >= 0, [s]."""
+
+
+@dataclass(frozen=True)
 class Sensor:
     """A field-of-view observer: a cone of `fov_deg` and `range` that obstacles occlude.
 
@@ -97,6 +108,8 @@ class Sensor:
     """Sensing range, > 0, [m]."""
     path: tuple[Keyframe, ...] = ()
     """Keyframes, t strictly increasing from 0; empty (or one keyframe) for a static sensor."""
+    react: Reaction | None = None
+    """A reactive sensor's reaction (it needs a path); None: it follows its path."""
 
     @property
     def moving(self) -> bool:
@@ -164,6 +177,11 @@ class Observer:
     def moving(self) -> bool:
         """True for a sensor with a keyframe path."""
         return self.sensor is not None and self.sensor.moving
+
+    @property
+    def reactive(self) -> bool:
+        """True for a sensor that turns toward the robot (`Sensor.react`)."""
+        return self.sensor is not None and self.sensor.react is not None
 
     @property
     def region_array(self) -> np.ndarray:
@@ -366,8 +384,9 @@ class Scenario:
     """task.duration T, [s]: waypoint j is planned at t_j = j T / (N - 1); None: 1.3 x the
     minimum-time duration of the initial path (used when an observer moves)."""
     observer_knowledge: str = "full"
-    """"full" (the planner knows every keyframe) or "current" (it assumes each observer holds
-    its pose at planning time)."""
+    """"full" (the planner knows every keyframe), "current" (it assumes each observer holds
+    its pose at planning time) or "forecast" (it fits each observer's motion from the poses
+    seen so far, docs/method.md section 10)."""
     replan_period: float | None = None
     """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
     start_heading_deg: float | None = None
