@@ -225,6 +225,38 @@ def test_a_ruckig_error_is_translated_and_names_the_segment(monkeypatch):
     assert "exceeds its maximum velocity limit" in message
 
 
+def test_a_scheduled_segment_that_fails_once_falls_back_to_rest_to_rest(monkeypatch):
+    """time_schedule, as time_parameterize: when ruckig rejects a segment, the next pass is
+    the last resort (a stop at every waypoint), not the same pass again."""
+    real = timing._time_segment
+    calls = {"segment": 0, "passes": 0}
+
+    def fails_once(name, *args, **kwargs):
+        calls["segment"] += 1
+        if calls["segment"] == 1:
+            raise TimingError(f"{name}: ruckig returned Error")
+        return real(name, *args, **kwargs)
+
+    real_passes = timing._time_segments
+
+    def counted(*args, **kwargs):
+        calls["passes"] += 1
+        return real_passes(*args, **kwargs)
+
+    monkeypatch.setattr(timing, "_time_segment", fails_once)
+    monkeypatch.setattr(timing, "_time_segments", counted)
+    path = arc()
+    trajectory = timing.time_schedule(path, LIMITS, 0.3)
+    assert calls["passes"] == 2  # the failed pass, then rest to rest
+    _, velocity, acceleration = trajectory.sample(trajectory.waypoint_times)
+    np.testing.assert_allclose(velocity, 0.0, atol=1e-9)  # at rest at every waypoint
+    np.testing.assert_allclose(acceleration, 0.0, atol=1e-9)
+    np.testing.assert_allclose(trajectory.sample(trajectory.waypoint_times)[0], path, atol=1e-6)
+    monkeypatch.setattr(timing, "_time_segment", real)
+    smooth = timing.time_schedule(path, LIMITS, 0.3)  # without the failure it moves on
+    assert np.abs(smooth.sample(smooth.waypoint_times[1:-1])[1]).max() > 0.1
+
+
 def test_the_record_is_read_only_and_leaves_the_input_alone():
     path = arc()
     trajectory = time_parameterize(path, LIMITS)

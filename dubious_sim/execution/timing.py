@@ -348,7 +348,8 @@ def time_schedule(waypoints: np.ndarray, limits: RobotLimits, dt: float, *,
     names = [f"segment {f - 1} (waypoint {f - 1} -> {f})" for f in first[1:]]
     velocity0 = None if start is None else start[1]
     acceleration0 = None if start is None else start[2]
-    for attempt in range(_MAX_PASSES + 1):
+    attempt = 0
+    while attempt <= _MAX_PASSES:
         if attempt == _MAX_PASSES:
             stops[:] = True  # ruckig failed: rest to rest everywhere, always straight
         stops, velocity, acceleration = scheduled_states(unique, planned, stops,
@@ -362,7 +363,7 @@ def time_schedule(waypoints: np.ndarray, limits: RobotLimits, dt: float, *,
         except TimingError:
             if attempt == _MAX_PASSES:
                 raise
-            attempt = _MAX_PASSES - 1  # as time_parameterize: rest to rest on the next pass
+            attempt = _MAX_PASSES  # as time_parameterize: rest to rest on the next pass
             continue
         ends = np.r_[0.0, np.cumsum([s.trajectory.duration for s in segments])]
         trajectory = _assemble(points, ends[run], segments)
@@ -396,6 +397,7 @@ def time_schedule(waypoints: np.ndarray, limits: RobotLimits, dt: float, *,
         slower = longer | np.r_[longer[1:], False]
         planned = np.where(slower, planned / _SLOWEST_STEP, planned)
         stops[stop_at] = True
+        attempt += 1
     for segment in segments:
         segment.check()
     return trajectory
