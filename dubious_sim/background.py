@@ -1,13 +1,15 @@
-"""Planning in a helper process while the caller does other work (`run`'s start-up).
+"""Planning on every core: which process plans what, and in which order numba compiles.
 
-OS plumbing only (fork, a pipe, PR_SET_PDEATHSIG), kept beside the wiring it serves and out
-of the planner, which stays a set of pure functions.
+`planning` makes a plan and the existing paths it is compared with, for any `Planner`: OS
+plumbing (fork, a pipe, PR_SET_PDEATHSIG) and the first run's compile order, kept out of the
+planners, which stay pure functions of their problem, settings and generator.
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
+import dataclasses
 import multiprocessing
 import os
 import signal
@@ -17,15 +19,16 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the planner is imported where it is used: `cli` imports this module early
-    from dubious_sim.planning import stomp
-    from dubious_sim.planning.direct import DirectLog, DirectResult
-    from dubious_sim.planning.planner import Plan
-    from dubious_sim.world.scenario import Scenario
+    import numpy as np
 
-JOBS = ("plan", "baselines", "existing")
-"""What a helper process can plan: the DUBIOUS plan (`planner.plan`), the baselines
-(`planner.planned_baselines`), or every path the direct planner must beat (rule 1,
-`direct.existing_plans`, the baselines among them)."""
+    from dubious_sim.planning.planner import Plan
+    from dubious_sim.planning.problem import Problem
+    from dubious_sim.planning.protocol import ExistingJob, PlanLog, Planner
+    from dubious_sim.world.scenario import PlannerSettings, Scenario
+
+Task = Callable[[Callable[[Any], None]], Any]
+"""What a helper process runs: called with a function that sends a progress value to the
+caller; its result is sent back when done."""
 
 
 def die_with_parent() -> None:
@@ -67,41 +70,23 @@ def _first_run_turn(scenario: Scenario, first_run: tuple[Any, bool]
     return None
 
 
-def _worker(scenario: Scenario, snapshots: Sequence[int], every: int, conn: Any,
-            jobs: Sequence[str] = ("plan", "baselines"), part: tuple[int, int] = (0, 1),
-            first_run: tuple[Any, bool] | None = None) -> None:
-    """The helper process: each job of `JOBS` in order, each sent when done (of the existing
-    paths the `part` of `direct.existing_plans`); before the DUBIOUS plan, its progress every
-    `every` iterations (0: none). `first_run` ((scored, planned) events, leader): see
-    `existing_in_background`."""
+def _worker(tasks: Sequence[Task], conn: Any) -> None:
+    """The helper process: each task in order, each result sent when done, its progress
+    values before it."""
     die_with_parent()
-    from dubious_sim.planning import direct, planner
 
-    def report(log: stomp.IterLog) -> None:
-        if log.iteration % every == 0 or log.iteration == scenario.planner.iterations:
-            conn.send(("progress", log.iteration))
+    def report(value: Any) -> None:
+        conn.send(("progress", value))
 
-    after_first: Callable[[], None] | None = None
     try:
-        if first_run is not None:
-            after_first = _first_run_turn(scenario, first_run)
-        for job in jobs:
-            if job == "plan":
-                conn.send(("ok", planner.plan(scenario, snapshots=snapshots,
-                                              callback=report if every > 0 else None)))
-            elif job == "baselines":
-                conn.send(("ok", planner.planned_baselines(scenario)))
-            else:
-                conn.send(("ok", direct.existing_plans(scenario, part=part,
-                                                       after_first=after_first)))
+        for task in tasks:
+            conn.send(("ok", task(report)))
     except BaseException as exc:  # re-raised in the parent
         try:
             conn.send(("error", exc))
         except Exception:  # an exception that does not pickle: its text then
             conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
     finally:
-        if first_run is not None and first_run[1]:
-            first_run[0][1].set()  # the leader never leaves another helper waiting
         conn.close()
 
 
@@ -136,87 +121,45 @@ def interrupts_deferred() -> Iterator[None]:
             previous(signal.SIGINT, None)  # Python's (or cli's) handler: KeyboardInterrupt
 
 
-class Background:
-    """Plans made in a helper process, one result per job, in order (by default the DUBIOUS
-    plan, then the baselines)."""
+class Helper:
+    """Results of tasks run in a helper process, one per task, in order."""
 
     def __init__(self, receive: Callable[[], tuple[str, Any]],
-                 progress: Callable[[int], None] | None,
-                 jobs: Sequence[str] = ("plan", "baselines")) -> None:
+                 progress: Callable[[Any], None] | None) -> None:
         self._receive = receive
         self._progress = progress
-        self._jobs = tuple(jobs)
         self._results: list[Any] = []
 
-    def _result(self, index: int) -> Any:
+    def result(self, index: int) -> Any:
+        """Wait for the result of task `index`; the progress values sent meanwhile go to
+        `progress`, in this process, in order."""
         while len(self._results) <= index:
             kind, value = self._receive()
             if kind == "progress":
                 if self._progress is not None:
-                    self._progress(value)  # in this process, in order, while waiting
+                    self._progress(value)
             else:
                 self._results.append(value)
         return self._results[index]
 
-    def _job(self, job: str) -> Any:
-        if job not in self._jobs:
-            raise ValueError(f"the helper was not asked for {job!r} (jobs: {self._jobs})")
-        return self._result(self._jobs.index(job))
-
-    def plan(self) -> Plan:
-        """Wait for the DUBIOUS plan (as `plan(scenario, snapshots=..., callback=...)`)."""
-        return self._job("plan")
-
-    def baselines(self) -> dict[str, Plan]:
-        """Wait for every defined baseline, {label: Plan}."""
-        return self._job("baselines")
-
-    def existing(self) -> dict[str, Plan]:
-        """Wait for every path the direct planner must beat, {label: Plan}
-        (`direct.existing_plans`)."""
-        return self._job("existing")
-
 
 @contextlib.contextmanager
-def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
-                        progress: Callable[[int], None] | None = None, every: int = 1,
-                        jobs: Sequence[str] = ("plan", "baselines"),
-                        part: tuple[int, int] = (0, 1),
-                        first_run: tuple[Any, bool] | None = None) -> Iterator[Background]:
-    """Plan in a forked process while the caller does other work: the `jobs` of `JOBS`, in
-    order (by default DUBIOUS, then the baselines).
+def in_background(tasks: Sequence[Task], *, progress: Callable[[Any], None] | None = None
+                  ) -> Iterator[Helper]:
+    """Run `tasks` in order in a forked process while the caller does other work.
 
-    On two cores the caller's own work (importing the engines, the direct planner's search)
-    overlaps the planning. Each plan seeds its own generator, so the paths are the same as
-    planned in-process. The helper reports the DUBIOUS plan's progress every `every` STOMP
-    iterations (and at the last); `progress(iteration)` is called with it in this process,
-    while `plan()` waits. The helper dies with this process (even on SIGKILL) and is killed
-    when the block exits early. Falls back to planning on demand where fork is unavailable.
-    `part` (k, m) asks for the k-th of every m existing paths (`direct.existing_plans`).
+    On two cores the caller's own work (importing the engines, a search) overlaps them. The
+    helper dies with this process (even on SIGKILL) and is killed when the block exits early.
+    Falls back to running each task on demand where fork is unavailable.
     """
-    from dubious_sim.planning import direct, planner
-
-    unknown = [job for job in jobs if job not in JOBS]
-    if unknown:
-        raise ValueError(f"jobs: {unknown}: expected some of {', '.join(JOBS)}")
     try:
         context = multiprocessing.get_context("fork")
     except ValueError:
-        def advance(log: stomp.IterLog) -> None:
-            if progress is not None and (log.iteration % every == 0
-                                         or log.iteration == scenario.planner.iterations):
-                progress(log.iteration)
-
-        make = {"plan": lambda: planner.plan(scenario, snapshots=snapshots, callback=advance),
-                "baselines": lambda: planner.planned_baselines(scenario),
-                "existing": lambda: direct.existing_plans(scenario, part=part)}
-        pending = iter([make[job] for job in jobs])
-        yield Background(lambda: ("ok", next(pending)()), None, jobs)
+        pending = iter(tasks)
+        yield Helper(lambda: ("ok", next(pending)(progress or (lambda value: None))), None)
         return
     receiver, sender = context.Pipe(duplex=False)
-    worker = context.Process(target=_worker, daemon=True,
-                             args=(scenario, snapshots, every if progress else 0, sender,
-                                   tuple(jobs), part, first_run))
+    worker = context.Process(target=_worker, daemon=True, args=(tuple(tasks), sender))
     with interrupts_deferred():  # the helper ignores SIGINT from its first instruction on
         worker.start()
     sender.close()
@@ -233,7 +176,7 @@ def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
         return status, value
 
     try:
-        yield Background(receive, progress, jobs)
+        yield Helper(receive, progress)
     finally:
         receiver.close()
         if worker.is_alive():
@@ -242,25 +185,23 @@ def plans_in_background(scenario: Scenario, *, snapshots: Sequence[int] = (),
 
 
 EXISTING_PROCESSES = 2
-"""Helper processes that share the paths a direct plan must beat (rule 1) while this one
-searches: on two cores the three keep both busy (one helper would leave the search's core idle
-once it is done, and the existing paths take about three times as long as the search)."""
+"""Helper processes that share the paths a plan must beat while this one searches: on two
+cores the three keep both busy (one helper would leave the search's core idle once it is done,
+and the direct planner's existing paths take about three times as long as its search)."""
 
 
 class Existing:
-    """The paths a direct plan must beat, planned by helper processes (`existing_in_background`)."""
+    """The existing paths of a plan, planned by helper processes (`existing_in_background`)."""
 
-    def __init__(self, scenario: Scenario, helpers: Sequence[Background]) -> None:
-        self._scenario, self._helpers = scenario, helpers
+    def __init__(self, jobs: list[ExistingJob], helpers: Sequence[Helper], index: int) -> None:
+        self._jobs, self._helpers, self._index = jobs, helpers, index
 
     def existing(self) -> dict[str, Plan]:
-        """Wait for every one, {label: Plan} in `direct.existing_labels` order."""
-        from dubious_sim.planning import direct
-
+        """Wait for every one, {label: Plan} in the jobs' order."""
         found: dict[str, Plan] = {}
         for helper in self._helpers:
-            found.update(helper.existing())
-        return {k: found[k] for k in direct.existing_labels(self._scenario) if k in found}
+            found.update(helper.result(self._index))
+        return {label: found[label] for label, _ in self._jobs if label in found}
 
 
 def stomp_compiled() -> bool:
@@ -270,11 +211,30 @@ def stomp_compiled() -> bool:
     return bool(stomp_kernels.rollouts.signatures)
 
 
+def _existing_task(scenario: Scenario, jobs: list[ExistingJob], part: tuple[int, int],
+                   first_run: tuple[Any, bool] | None) -> Task:
+    """The task of planning the `part` of `jobs` (`protocol.existing_plans`), on a first run
+    taking its turn at compiling (`_first_run_turn`)."""
+    def task(report: Callable[[Any], None]) -> dict[str, Plan]:
+        from dubious_sim.planning import protocol
+
+        after_first = None
+        try:
+            if first_run is not None:
+                after_first = _first_run_turn(scenario, first_run)
+            return protocol.existing_plans(jobs, part=part, after_first=after_first)
+        finally:
+            if first_run is not None and first_run[1]:
+                first_run[0][1].set()  # the leader never leaves another helper waiting
+
+    return task
+
+
 @contextlib.contextmanager
-def existing_in_background(scenario: Scenario, *, processes: int = EXISTING_PROCESSES
-                           ) -> Iterator[Existing]:
-    """Plan every path the direct planner must beat in `processes` forked helpers, each a
-    share of them (`direct.existing_plans(part=...)`), while the caller searches.
+def existing_in_background(scenario: Scenario, jobs: list[ExistingJob], *,
+                           processes: int = EXISTING_PROCESSES) -> Iterator[Existing]:
+    """Plan the existing paths `jobs` in `processes` forked helpers, each a share of them,
+    while the caller searches.
 
     On a first run (this process has not compiled STOMP's kernels: every helper would compile
     them, at once, on the same two cores) the first helper leads: the others compile the
@@ -290,29 +250,136 @@ def existing_in_background(scenario: Scenario, *, processes: int = EXISTING_PROC
         except ValueError:  # no fork: the helpers plan on demand, in this process
             first = None
     with contextlib.ExitStack() as stack:
-        helpers = [stack.enter_context(plans_in_background(
-            scenario, jobs=("existing",), part=(k, processes),
-            first_run=None if first is None else (first, k == 0)))
-                   for k in range(processes)]
-        yield Existing(scenario, helpers)
+        helpers = [stack.enter_context(in_background([_existing_task(
+            scenario, jobs, (k, processes), None if first is None else (first, k == 0))]))
+            for k in range(processes)]
+        yield Existing(jobs, helpers, 0)
 
 
-def direct_plan(scenario: Scenario, *, callback: Callable[[DirectLog], None] | None = None,
-                processes: int = EXISTING_PROCESSES
-                ) -> tuple[DirectResult, dict[str, Plan], float]:
-    """The direct plan (docs/method.md section 8) with the paths it must beat (rule 1)
-    planned in helper processes while this one searches: the same result as
-    `direct.optimise`, sooner on two cores.
+class Planning:
+    """A plan and its existing paths, made by `planning`."""
 
-    Returns:
-        The result, every existing plan {label: Plan} (the baselines among them) and the
-        wall time of the whole, [s].
+    def __init__(self, plan: Callable[[], Plan], existing: Callable[[], dict[str, Plan]]
+                 ) -> None:
+        self._plan, self._existing = plan, existing
+        self._made: list[Plan] = []
+
+    def plan(self) -> Plan:
+        """Make or wait for the plan."""
+        if not self._made:
+            self._made.append(self._plan())
+        return self._made[0]
+
+    def existing(self) -> dict[str, Plan]:
+        """Wait for the existing plans, {label: Plan} in `Planner.existing_jobs` order."""
+        return self._existing()
+
+
+@contextlib.contextmanager
+def planning(planner: Planner, problem: Problem, settings: PlannerSettings,
+             rng: np.random.Generator, *, progress: Callable[[PlanLog], None] | None = None,
+             every: int = 1, snapshots: tuple[int, ...] = (),
+             meanwhile: Callable[[], object] | None = None,
+             processes: int = EXISTING_PROCESSES) -> Iterator[Planning]:
+    """A plan and its existing paths (`Planner.existing_jobs`), made on every core: which
+    process makes what, and in which order numba compiles, is decided here.
+
+    - A planner that `needs_existing` searches here while `processes` helpers plan the
+      existing paths; `meanwhile` runs when it asks for them, before waiting.
+    - Another, with work to do `meanwhile` (`run` imports the engines): first the visibility
+      masks and goal distances of the straight line here (what both processes need is then
+      compiled once, on a first run, and inherited), then the plan and after it the existing
+      paths in one helper, reporting every `every` steps; `meanwhile` here.
+    - Another, with nothing to do meanwhile: the plan here, the existing paths in a helper.
+
+    The plan is the same in every arrangement (each existing path seeds its own generator; the
+    plan's comes from `rng`).
+
+    Args:
+        planner: from `registry.planner_for`.
+        problem: the prepared problem.
+        settings: the plan's settings.
+        rng: the plan's generator.
+        progress: the planner's progress, in this process (from a helper: every `every`
+            steps and at the last, without the path).
+        every: see `progress`.
+        snapshots: passed to `Planner.plan`.
+        meanwhile: work for this process while the plan is made.
+        processes: the helpers that share the existing paths of a planner that needs them.
     """
-    from dubious_sim.planning import direct
+    jobs = planner.existing_jobs(problem)
+    scenario = problem.scenario
+    if planner.needs_existing:
+        with existing_in_background(scenario, jobs, processes=processes) as helpers:
+            waited: list[object] = []
 
+            def existing() -> dict[str, Plan]:
+                if meanwhile is not None and not waited:
+                    waited.append(meanwhile())
+                return helpers.existing()
+
+            def plan_here() -> Plan:
+                found = planner.plan(problem, settings, rng, existing=existing,
+                                     progress=progress, snapshots=snapshots)
+                if meanwhile is not None and not waited:
+                    waited.append(meanwhile())
+                return found
+
+            yield Planning(plan_here, helpers.existing)
+        return
+    if meanwhile is None:
+        with in_background([_existing_task(scenario, jobs, (0, 1), None)]) as helper:
+            yield Planning(lambda: planner.plan(problem, settings, rng,
+                                                existing=lambda: helper.result(0),
+                                                progress=progress, snapshots=snapshots),
+                           lambda: helper.result(0))
+        return
+    _compile_shared(scenario)
+
+    def plan_task(report: Callable[[Any], None]) -> Plan:
+        def sent(log: PlanLog) -> None:
+            if log.done % every == 0 or log.done == log.total:
+                report(dataclasses.replace(log, path=None))
+
+        return planner.plan(problem, settings, rng, existing=dict,
+                            progress=sent if progress is not None else None,
+                            snapshots=snapshots)
+
+    with in_background([plan_task, _existing_task(scenario, jobs, (0, 1), None)],
+                       progress=progress) as helper:
+        def wait_for_plan() -> Plan:
+            meanwhile()
+            return helper.result(0)
+
+        yield Planning(wait_for_plan, lambda: helper.result(1))
+
+
+def _compile_shared(scenario: Scenario) -> None:
+    """What the observers see of the straight line and how far it is from the goals, before a
+    helper forks: what the planner and the scoring both need is then made once, here, and the
+    helper inherits it: on a first run (a fresh numba cache) the visibility and distance
+    kernels, around obstacles the distance fields."""
+    from dubious_sim.observers import visibility
+    from dubious_sim.planning import planner
+    from dubious_sim.world import distances
+
+    line = planner.straight_line(scenario.start, scenario.goal_position,
+                                 scenario.planner.waypoints)
+    visibility.masks(scenario, line, times=visibility.waypoint_times(scenario, len(line)))
+    distances.goal_sq_distances(scenario, line)
+
+
+def planned(planner: Planner, problem: Problem, *, settings: PlannerSettings | None = None,
+            progress: Callable[[PlanLog], None] | None = None,
+            processes: int = EXISTING_PROCESSES) -> tuple[Plan, dict[str, Plan], float]:
+    """`planning` at once, with the plan's own generator (`default_rng(settings.seed)`):
+    the plan, its existing plans {label: Plan} and the wall time of the whole, [s]."""
+    import numpy as np
+
+    settings = problem.scenario.planner if settings is None else settings
     began = time.perf_counter()
-    with existing_in_background(scenario, processes=processes) as helpers:
-        found = direct.search(scenario, callback=callback)
-        existing = helpers.existing()
-    result = direct.decide(scenario, found, {k: p.waypoints for k, p in existing.items()})
-    return result, existing, time.perf_counter() - began
+    with planning(planner, problem, settings, np.random.default_rng(settings.seed),
+                  progress=progress, processes=processes) as made:
+        found = made.plan()
+        existing = made.existing()
+    return found, existing, time.perf_counter() - began

@@ -8,7 +8,7 @@ import os
 import select
 import signal
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
@@ -64,10 +64,13 @@ def _seconds(text: str) -> float:
     return value
 
 
-def _choice(names: tuple[str, ...]):
+def _choice(names: tuple[str, ...] | Callable[[], tuple[str, ...]]):
+    """An argument type that takes one of `names` (or of what `names()` gives, asked only
+    when the option is given: the plug-ins' planners are found then)."""
     def parse(text: str) -> str:
-        if text not in names:
-            raise argparse.ArgumentTypeError(f"{text!r}: expected one of {', '.join(names)}")
+        valid = names() if callable(names) else names
+        if text not in valid:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected one of {', '.join(valid)}")
         return text
     return parse
 
@@ -76,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     # Imported here, not at the top: a Ctrl-C while this module loads would escape `main`.
     from dubious_sim.review.palette import FIGURE_FORMATS
-    from dubious_sim.world.scenario import MAX_ITERATIONS, METHODS, STRATEGIES
+    from dubious_sim.world.scenario import MAX_ITERATIONS, METHODS, STRATEGIES, method_names
 
     parser = _Parser(prog="dubious-sim", description="DUBIOUS (il)legible motion planning for "
                      "mixed-motive, limited-observability observers.")
@@ -119,8 +122,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override planner.iterations")
         p.add_argument("--strategy", type=_choice(STRATEGIES), default=None,
                        metavar="{" + ",".join(STRATEGIES) + "}", help="override task.strategy")
-        p.add_argument("--method", type=_choice(METHODS), default=None,
-                       metavar="{" + ",".join(METHODS) + "}", help="override planner.method")
+        p.add_argument("--method", type=_choice(method_names), default=None,
+                       metavar="METHOD", help="override planner.method: "
+                       f"{', '.join(METHODS)} or an installed plug-in's")
         if name == "run":
             p.add_argument("--figure-format", **figure_format)
         p.add_argument("--force", action="store_true", help="replace an existing --out folder")
@@ -281,8 +285,10 @@ def _count_of(n: int, noun: str) -> str:
 
 
 def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
-    if found.label == "direct":
-        return f"{found.strategy}, direct planner"
+    from dubious_sim.world.scenario import PlannerSettings  # loaded with the pipeline already
+
+    if found.label != PlannerSettings.method:  # a planner other than the paper's names itself
+        return f"{found.strategy}, {found.label} planner"
     if requested != "auto":
         return found.strategy
     decoy = f", decoy {found.decoy_goal}" if found.decoy_goal is not None else ""

@@ -410,7 +410,7 @@ class PlanRecord:
     """The metrics JSON of the path (`metrics`): objective, objectives, lengths, observers,
     beliefs."""
     method: str = "dubious"
-    """The planner: "dubious" or "direct"."""
+    """The planner's registered name: "dubious", "direct" or a plug-in's."""
     direct: DirectSummary | None = None
     """The direct planner's search; None for a DUBIOUS plan."""
     comparison: Comparison | None = None
@@ -451,18 +451,18 @@ class PlanRecord:
 
 
 def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation, *,
-                direct: DirectResult | None = None,
                 comparison: Comparison | None = None) -> PlanRecord:
     """The plan.json record of a plan.
 
     Args:
         scenario: the scenario as planned (overrides applied, the decoy the plan used).
-        plan: from `planner.plan` (or `direct.as_plan`).
+        plan: from its planner (`Planner.plan`); a direct plan's `details` give the
+            `direct` block.
         evaluation: `scores.evaluate(scenario, plan.waypoints)`.
-        direct: the direct planner's result, for a direct plan.
         comparison: the plan against the straight path and the baselines (`compare`).
     """
     result = plan.result
+    direct = plan.details if isinstance(plan.details, DirectResult) else None
     return PlanRecord(
         scenario=scenario.name, settings=scenario.planner, elapsed_s=plan.elapsed_s,
         strategy=plan.strategy, requested_strategy=scenario.strategy,
@@ -473,7 +473,7 @@ def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation, *,
             initial_cost=float(result.costs[0]), final_cost=float(result.costs[-1])),
         candidates=plan.candidates, waypoints=np.array(plan.waypoints),
         metrics=metrics(scenario, evaluation),
-        method="direct" if direct is not None else "dubious",
+        method=scenario.planner.method,
         direct=None if direct is None else direct_summary(direct), comparison=comparison)
 
 

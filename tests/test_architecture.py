@@ -15,6 +15,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "dubious_sim"
 
 LAYERS = {
     "errors": 0,
+    "plugins": 0,
     "world": 1,
     "observers": 2,
     "planning": 3,

@@ -10,7 +10,8 @@ import pytest
 
 from dubious_sim.execution import closed_loop, execute, schedule, timing, tracking
 from dubious_sim.observers import scores, visibility
-from dubious_sim.planning import direct, planner
+from dubious_sim.planning import direct, planner, registry
+from dubious_sim.planning.problem import Problem
 from dubious_sim.world import scenario_file
 
 PERIOD = 1.0
@@ -22,6 +23,12 @@ def quick(scenario_id: str, iterations: int = 200):
                                                               iterations=iterations))
 
 
+def loop_of(s, found, **options):
+    """The closed loop of `found`, replanned by the planner that made it."""
+    return closed_loop.run(Problem(s, f"{s.name}.toml"), found,
+                           planner=registry.planner_for(found.label), period=PERIOD, **options)
+
+
 @pytest.fixture(scope="module")
 def ally():
     return quick("ally-alongside")
@@ -31,7 +38,7 @@ def ally():
 def loop(ally):
     found = planner.plan(ally)
     events: list[closed_loop.LoopEvent] = []
-    return found, closed_loop.run(ally, found, period=PERIOD, callback=events.append), events
+    return found, loop_of(ally, found, callback=events.append), events
 
 
 # --- a simulation in chunks ---------------------------------------------------------------
@@ -209,7 +216,7 @@ def test_the_loop_is_scored_against_the_observers_as_they_move(ally, loop):
 
 def test_the_same_input_gives_the_same_loop(ally, loop):
     found, done, _ = loop
-    again = closed_loop.run(ally, found, period=PERIOD)
+    again = loop_of(ally, found)
     np.testing.assert_array_equal(again.waypoints, done.waypoints)
     np.testing.assert_array_equal(again.log.executed, done.log.executed)
     assert again.summary.executed_objective == done.summary.executed_objective

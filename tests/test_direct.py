@@ -17,7 +17,8 @@ from worlds import rotation
 from dubious_sim.execution import timing, tracking
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores
-from dubious_sim.planning import direct, planner
+from dubious_sim.planning import direct, planner, protocol, registry
+from dubious_sim.planning.problem import Problem
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
@@ -188,12 +189,15 @@ def test_an_unbeaten_existing_path_is_returned(planned):
     assert len(kept.trace) == 1
 
 
-def test_planner_plan_dispatches_on_the_method():
+def test_the_registry_gives_the_direct_planner_by_its_method():
     s = scenario_file.load("fig3a")
     settings = dataclasses.replace(s.planner, method="direct", iterations=3)
-    found = planner.plan(dataclasses.replace(s, planner=settings))
+    s = dataclasses.replace(s, planner=settings)
+    found = protocol.plan_here(registry.planner_for(s.planner.method), Problem(s, "fig3a.toml"))
     assert found.label == "direct" and found.result is None
     assert found.waypoints.shape == (40, 2)
+    assert np.array_equal(found.waypoints, found.details.path)
+    assert np.array_equal(found.waypoints, direct.optimise(s).path)  # the same search
 
 
 def test_auto_maximises_j_itself(planned):
@@ -244,7 +248,8 @@ def test_the_plan_made_with_helper_processes_is_the_one_made_in_process():
     from dubious_sim import background
 
     s = quick("fig3a", iterations=40)
-    parallel, existing, _ = background.direct_plan(s)
+    made, existing, _ = background.planned(registry.planner_for("direct"), Problem(s, "s"))
+    parallel = made.details
     serial = direct.optimise(s)
     assert np.array_equal(parallel.path, serial.path)
     assert np.array_equal(parallel.trace, serial.trace)
@@ -277,7 +282,7 @@ def test_the_first_run_order_of_the_helpers_gives_the_same_paths(monkeypatch):
 
     monkeypatch.setattr(background.multiprocessing, "get_context", lambda method: Context()
                         if method == "fork" else multiprocessing.get_context(method))
-    with background.existing_in_background(s) as helpers:
+    with background.existing_in_background(s, direct.existing_jobs(s)) as helpers:
         found = helpers.existing()
     assert len(events) == 2 and all(e.is_set() for e in events)  # scored, first plan made
     assert list(found) == list(serial)

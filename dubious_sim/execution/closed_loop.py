@@ -1,8 +1,8 @@
 """The schedule and the closed loop: simulate in chunks, replan the rest at each replan time
 (docs/method.md section 10).
 
-Three plain building blocks do the work: the planners' replans (a fixed prefix and a warm
-start, `planner.replan` and `direct.replan`), timing from any state (`timing.time_schedule`)
+Three plain building blocks do the work: the planner's replan (a fixed prefix and a warm
+start, `Planner.replan`), timing from any state (`timing.time_schedule`)
 and a simulation that runs in chunks (`tracking.simulate`). This module strings them together;
 it plans, so it may import planning and observers.
 """
@@ -23,8 +23,9 @@ from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 from dubious_sim.observers import scores
 from dubious_sim.observers.scores import Evaluation
-from dubious_sim.planning import direct, planner
 from dubious_sim.planning.planner import Plan
+from dubious_sim.planning.problem import Problem
+from dubious_sim.planning.protocol import Planner
 from dubious_sim.world.scenario import Scenario
 
 REPLAN_SHARE = 0.1
@@ -92,22 +93,23 @@ def replan_steps(period: float, dt: float, n_waypoints: int) -> list[int]:
         k += 1
 
 
-def run(scenario: Scenario, found: Plan, *, period: float,
+def run(problem: Problem, found: Plan, *, planner: Planner, period: float,
         model: tracking.Model | None = None,
         callback: Callable[[LoopEvent], None] | None = None) -> ClosedLoop:
     """Carry out `found` in a closed loop (docs/method.md section 10).
 
     The simulation runs in chunks. At each replan time t_p = m dt the executed positions at
     t_0..t_m become waypoints 0..m, waypoints m+1..N-2 are re-optimised from the previous plan
-    (the same method, strategy and decoy; the observers as known at t_p, `planner.
-    known_scenario`), and the new remainder is timed on the schedule from the reference's state
+    by the plan's planner (its strategy and decoy; the observers as known at t_p,
+    `Problem.known`), and the new remainder is timed on the schedule from the reference's state
     at t_p (position, velocity, acceleration: no stop), then spliced into the reference. The
     simulation waits for the replan (its wall time is reported, not simulated).
 
     Args:
-        scenario: on its schedule (`schedule.scheduled`), the true observers (what is
-            scored).
+        problem: the prepared problem (on its schedule), the true observers (what is
+            scored), with the decoy goal the plan used.
         found: the initial plan, made with what was known at t = 0.
+        planner: the planner that made it, which replans.
         period: the replan period, [s] (checked with `schedule.check_replan_period`).
         model: the scene from `tracking.build_model(scenario)`, if already built.
         callback: called after every chunk, with the replan made at its end.
@@ -115,6 +117,7 @@ def run(scenario: Scenario, found: Plan, *, period: float,
     Raises:
         InputError, TimingError, SimulationError: as `execute.execute`.
     """
+    scenario = problem.scenario
     dt = schedule.step(scenario)
     n = scenario.planner.waypoints
     if model is None:
@@ -134,7 +137,9 @@ def run(scenario: Scenario, found: Plan, *, period: float,
         began = time.perf_counter()
         passed = _executed_at(logs, state, model, np.arange(m + 1) * dt, scenario)
         warm = _warm_start(waypoints, passed)
-        remainder = _replanned(scenario, found, warm, m, t_p)
+        remainder = planner.replan(
+            problem, found, warm, fixed=m, rng=replan_generator(scenario.planner.seed, m),
+            iterations=max(1, round(REPLAN_SHARE * scenario.planner.iterations)), at=t_p)
         p, v, a = reference.sample(np.array([t_p]))
         after = timing.time_schedule(remainder[m:], scenario.robot, dt,
                                      state=np.stack([p[0], v[0], a[0]]))
@@ -158,19 +163,6 @@ def run(scenario: Scenario, found: Plan, *, period: float,
         replan_ms=None if not wall else {"median": statistics.median(wall), "max": max(wall)})
     return ClosedLoop(plan=found, waypoints=waypoints, replans=tuple(replans),
                       trajectory=reference, log=log, summary=summary, executed=executed)
-
-
-def _replanned(scenario: Scenario, found: Plan, warm: np.ndarray, m: int, t_p: float
-               ) -> np.ndarray:
-    """The plan re-optimised at t_p with waypoints 0..m fixed, as `found`'s method does it."""
-    known = planner.known_scenario(scenario, t_p)
-    iterations = max(1, round(REPLAN_SHARE * scenario.planner.iterations))
-    rng = replan_generator(scenario.planner.seed, m)
-    if found.label == "direct":
-        return direct.replan(known, warm, fixed=m, rng=rng).path
-    strategy = found.strategy if found.strategy in planner.ALPHA else "decoy"
-    return planner.replan(known, warm, fixed=m, strategy=strategy, decoy_goal=found.decoy_goal,
-                          iterations=iterations, rng=rng).waypoints
 
 
 OFF_SCHEDULE = 0.01

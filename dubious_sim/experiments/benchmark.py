@@ -20,7 +20,8 @@ from dubious_sim import background
 from dubious_sim.execution import execute
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores, visibility
-from dubious_sim.planning import cost, direct, planner
+from dubious_sim.planning import cost, direct, planner, registry
+from dubious_sim.planning.problem import Problem
 from dubious_sim.world import distances, scenario_file
 from dubious_sim.world.scenario import Goal, Observer, Scenario
 
@@ -120,12 +121,10 @@ def run(s: Scenario, *, repeats: int = 7, methods: tuple[str, ...] = METHODS) ->
     out: dict = {"scenario": s.name, "observers": len(s.observers),
                  "waypoints": s.planner.waypoints, "rollouts": s.planner.rollouts,
                  "iterations": s.planner.iterations, "methods": list(methods)}
-    paper = dataclasses.replace(s, planner=dataclasses.replace(s.planner, method="dubious"))
     if "dubious" in methods:
-        out |= _dubious(paper, repeats)
+        out |= _dubious(s, repeats)
     if "direct" in methods:
-        out |= _direct(dataclasses.replace(paper, planner=dataclasses.replace(
-            paper.planner, method="direct")), repeats)
+        out |= _direct(s, repeats)
     out["process_peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return out
 
@@ -162,12 +161,15 @@ def _dubious(s: Scenario, repeats: int) -> dict:
 
 def _direct(s: Scenario, repeats: int) -> dict:
     walls: list[float] = []
+    problem = Problem(s, s.name)
+    direct_planner = registry.planner_for("direct")
 
     def whole() -> None:
-        walls.append(background.direct_plan(s)[2])
+        walls.append(background.planned(direct_planner, problem)[2])
 
     _times(whole, repeats)
-    found, existing, _ = background.direct_plan(s)
+    plan, existing, _ = background.planned(direct_planner, problem)
+    found = plan.details
     search_times = _times(lambda: direct.search(s), repeats)
     existing_times = _times(lambda: direct.existing_plans(s), max(1, min(repeats, 3)))
     return {"direct_plan": _summary(walls[1:]),

@@ -185,7 +185,7 @@ def existing_plans(scenario: Scenario, *, part: tuple[int, int] = (0, 1),
     """
     k, m = part
     plans: dict[str, planner.Plan] = {}
-    for index, (label, make) in enumerate(_existing_jobs(scenario)[k::m]):
+    for index, (label, make) in enumerate(existing_jobs(scenario)[k::m]):
         found = make()
         if found is not None:
             plans[label] = found
@@ -198,28 +198,26 @@ def existing_labels(scenario: Scenario) -> list[str]:
     """The labels of `existing_plans`, in order: DUBIOUS for every strategy and decoy (as
     "auto" tries them), then the baselines (one undefined for the scenario, max-decoy
     without a decoy, is left out of the plans)."""
-    return [label for label, _ in _existing_jobs(scenario)]
+    return [label for label, _ in existing_jobs(scenario)]
 
 
-def _existing_jobs(scenario: Scenario
+def existing_jobs(scenario: Scenario
                    ) -> list[tuple[str, Callable[[], planner.Plan | None]]]:
     """(label, how to plan it) of every existing path, in order."""
-    paper = dataclasses.replace(scenario, planner=dataclasses.replace(scenario.planner,
-                                                                      method="dubious"))
 
     def dubious(strategy: str, decoy: str | None) -> planner.Plan:
         began = time.perf_counter()
-        found = planner.search(paper, strategy=strategy, decoy_goal=decoy)
+        found = planner.search(scenario, strategy=strategy, decoy_goal=decoy)
         return planner.Plan(label="dubious", waypoints=found.waypoints, strategy=strategy,
                             decoy_goal=decoy, result=found.result,
                             elapsed_s=time.perf_counter() - began, status=found.status,
                             iteration=found.iteration)
 
-    pairs = planner.candidates(dataclasses.replace(paper, strategy="auto"))
+    pairs = planner.candidates(dataclasses.replace(scenario, strategy="auto"))
     jobs: list[tuple[str, Callable[[], planner.Plan | None]]] = [
         (dubious_label(*pair), functools.partial(dubious, *pair)) for pair in pairs]
-    jobs += [(label, functools.partial(planner.baseline, paper, label))
-             for label in planner.baseline_labels(paper)]
+    jobs += [(label, functools.partial(planner.baseline, scenario, label))
+             for label in planner.baseline_labels(scenario)]
     return jobs
 
 
@@ -240,23 +238,17 @@ def dubious_of(scenario: Scenario, plans: Mapping[str, planner.Plan]) -> planner
     pairs = planner.candidates(scenario)
     if scenario.strategy != "auto":
         return plans[dubious_label(*pairs[0])]
-    best: tuple[float, planner.Plan] | None = None
-    tried = []
-    for strategy, decoy in pairs:
-        found = plans[dubious_label(strategy, decoy)]
-        j = float(scores.evaluate(scenario, found.waypoints).objective)
-        tried.append(planner.Candidate(strategy, decoy, j))
-        if best is None or j > best[0]:
-            best = (j, found)
-    assert best is not None
-    return dataclasses.replace(best[1], candidates=tuple(tried),
-                               elapsed_s=sum(plans[dubious_label(*c)].elapsed_s
-                                             for c in pairs))
+    found = [plans[dubious_label(*pair)] for pair in pairs]
+    best, tried = planner.best_candidate(scenario, [(*pair, p.waypoints)
+                                                    for pair, p in zip(pairs, found, strict=True)])
+    return dataclasses.replace(found[best], candidates=tried,
+                               elapsed_s=sum(p.elapsed_s for p in found))
 
 
 def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
            violation: Violation | None = None,
-           callback: Callable[[DirectLog], None] | None = None) -> Search:
+           callback: Callable[[DirectLog], None] | None = None,
+           rng: np.random.Generator | None = None) -> Search:
     """The coarse-to-fine cross-entropy search alone (rules 2 and 3; rule 1 is `decide`'s).
 
     One search from the straight line (around obstacles: the shortest path), then one from
@@ -271,10 +263,11 @@ def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
         violation: a further constraint on the waypoints (collision with the obstacles is
             always one).
         callback: called with a `DirectLog` after every generation.
+        rng: the search's generator; None: `numpy.random.default_rng(planner.seed)`.
     """
     began = time.perf_counter()
     problem = _Problem(scenario, violation)
-    rng = np.random.default_rng(scenario.planner.seed)
+    rng = np.random.default_rng(scenario.planner.seed) if rng is None else rng
     trace: list[float] = []
     best: tuple[float, np.ndarray, float] | None = None
     label = "straight"
@@ -479,8 +472,7 @@ class _Problem:
         self.collision = collision_violation(scenario)
         # On a schedule (docs/method.md section 10) the robot must drive the curve in T: a
         # curve whose speed profile takes longer would slip.
-        self.duration = (scenario.duration if scenario.moving_observers
-                         and scenario.duration is not None else None)
+        self.duration = scenario.duration if scenario.on_schedule else None
 
     def objective(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The strategy's objective and the length ratio of paths (K, N, 2)."""
@@ -551,8 +543,8 @@ class _Problem:
             path = np.asarray(path, dtype=float)
             value, ratio = self.objective(path[None])
             feasible = self.constraint(path[None], ratio)[0] <= 0.0
-            if self.duration is not None:  # it must keep the schedule too
-                dt = self.duration / (self.n_waypoints - 1)
+            dt = self.scenario.waypoint_step
+            if dt is not None:  # it must keep the schedule too
                 feasible = feasible and planner.schedule_feasible(path, dt, self.scenario.robot)
             out.append(ExistingPath(label, path, float(value[0]), float(ratio[0]),
                                     bool(feasible)))
@@ -741,8 +733,7 @@ def _replan_feasibility(scenario: Scenario, fixed: int) -> Callable[[np.ndarray]
     shortfall of clearance around obstacles and, on a schedule, what the path asks beyond the
     robot's limits (`planner.schedule_cost`), from waypoint `fixed` on."""
     space = free_space.free_space(scenario) if scenario.obstacles else None
-    on_schedule = scenario.moving_observers and scenario.duration is not None
-    dt = float(scenario.duration or 0.0) / (scenario.planner.waypoints - 1)
+    dt = scenario.waypoint_step
 
     def violation(paths: np.ndarray) -> np.ndarray:
         out = np.zeros(len(paths))
@@ -751,7 +742,7 @@ def _replan_feasibility(scenario: Scenario, fixed: int) -> Callable[[np.ndarray]
             for k, path in enumerate(paths):
                 room = free_space.segment_clearances(space, path[fixed:]).min()
                 out[k] += max(need - room, 0.0)
-        if on_schedule:
+        if dt is not None:
             out += planner.schedule_cost(paths, dt, scenario.robot, junction=fixed,
                                          shares=planner.SCHEDULE_FEASIBLE_SHARES).sum(axis=1)
         return out

@@ -18,6 +18,7 @@ import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -26,6 +27,8 @@ from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import collision, cost, pacing, stomp
 from dubious_sim.world import distances, free_space, shortest_paths
 from dubious_sim.world.scenario import (
+    BASELINES,
+    WORLD_BASELINES,
     Keyframe,
     Observer,
     PlannerSettings,
@@ -36,10 +39,6 @@ from dubious_sim.world.scenario import (
 ALPHA = {"decoy": 1.0, "ambiguous": -1.0}
 """alpha_neg of paper eq. 10 per strategy (docs/method.md section 5)."""
 
-BASELINES = ("straight", "max-legible", "max-decoy")
-"""Baselines of a scenario without obstacles (docs/method.md section 7)."""
-WORLD_BASELINES = ("shortest", "max-legible", "max-decoy")
-"""Baselines around obstacles: the shortest path in free space replaces the straight line."""
 FINAL = "final"
 """`Plan.status`: STOMP's final path (collision-free, or there are no obstacles)."""
 PACED_SAMPLES_PER_CHORD = 4
@@ -67,7 +66,7 @@ class Plan:
     """A planned path and how it was made."""
 
     label: str
-    """"dubious" or a baseline name."""
+    """The planner's registered name ("dubious", "direct", a plug-in's) or a baseline's."""
     waypoints: np.ndarray
     """Waypoints, shape (N, 2), [m]; q_0 = S, q_{N-1} = G_R."""
     strategy: str
@@ -85,6 +84,9 @@ class Plan:
     iteration: int | None = None
     """The STOMP iteration whose path `waypoints` is (0: the initial path); None for a path
     STOMP did not make."""
+    details: Any = None
+    """The planner's own record of how it planned (the direct planner's `DirectResult`);
+    None for DUBIOUS and the baselines."""
 
 
 @dataclass(frozen=True)
@@ -166,7 +168,7 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
             return dubious(paths) + collision.collision_cost(space, paths)
 
         cost_function = world_cost
-    if _on_a_schedule(scenario):
+    if scenario.on_schedule:
         cost_function = _on_schedule(cost_function, scenario, fixed)
 
     def feasible(path: np.ndarray) -> bool:
@@ -186,11 +188,6 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     return Search(result, best.path, best.iteration)
 
 
-def _on_a_schedule(scenario: Scenario) -> bool:
-    """True when the plan keeps a schedule (docs/method.md section 10): an observer moves."""
-    return scenario.moving_observers and scenario.duration is not None
-
-
 def _feasibility_checks(scenario: Scenario, fixed: int) -> list[Callable[[np.ndarray], bool]]:
     """What a kept iterate must pass, from waypoint `fixed` on (the prefix is where the robot
     has been): collision-free with `free_space.EXECUTION_MARGIN` around obstacles, and on a
@@ -200,8 +197,8 @@ def _feasibility_checks(scenario: Scenario, fixed: int) -> list[Callable[[np.nda
         space = free_space.free_space(scenario)
         checks.append(lambda path: free_space.collision_free(
             space, path[fixed:], margin=free_space.EXECUTION_MARGIN))
-    if _on_a_schedule(scenario):
-        dt = float(scenario.duration or 0.0) / (scenario.planner.waypoints - 1)
+    dt = scenario.waypoint_step
+    if dt is not None:
         limits = scenario.robot
         checks.append(lambda path: schedule_feasible(path, dt, limits, junction=fixed))
     return checks
@@ -282,7 +279,8 @@ def schedule_feasible(path: np.ndarray, dt: float, limits: RobotLimits, *, junct
 def _on_schedule(cost_function: Callable[[np.ndarray], np.ndarray], scenario: Scenario,
                  fixed: int = 0) -> Callable[[np.ndarray], np.ndarray]:
     """The cost plus `schedule_cost` at the scenario's step (with the junction at `fixed`)."""
-    dt = float(scenario.duration or 0.0) / (scenario.planner.waypoints - 1)
+    dt = scenario.waypoint_step
+    assert dt is not None
     limits = scenario.robot
 
     def scheduled(paths: np.ndarray) -> np.ndarray:
@@ -420,34 +418,59 @@ def candidates(scenario: Scenario) -> list[tuple[str, str | None]]:
 
 def plan(scenario: Scenario, *, snapshots: Sequence[int] = (),
          callback: Callable[[stomp.IterLog], None] | None = None) -> Plan:
-    """Plan with the scenario's strategy; "auto" keeps the candidate with the highest J.
-    `[planner] method = "direct"` plans with the direct planner instead (docs/method.md
-    section 8). Moving observers are planned with as `[task] observer_knowledge` says the
-    planner knows them at t = 0 (`known_scenario`)."""
-    scenario = known_scenario(scenario, 0.0)
-    if scenario.planner.method == "direct":
-        from dubious_sim.planning import direct  # direct builds on this module's plans
-        return direct.plan(scenario)
+    """The DUBIOUS plan with the scenario's strategy and settings, seeded by its
+    `planner.seed` (`planned`); "auto" keeps the candidate with the highest J. Moving
+    observers are planned with as `[task] observer_knowledge` says the planner knows them at
+    t = 0 (`known_scenario`). Whatever `planner.method` says: the registry chooses the planner
+    (`registry.planner_for`), this is DUBIOUS."""
+    return planned(known_scenario(scenario, 0.0), scenario.planner,
+                   np.random.default_rng(scenario.planner.seed), snapshots=snapshots,
+                   callback=callback)
+
+
+def planned(scenario: Scenario, settings: PlannerSettings, rng: np.random.Generator, *,
+            snapshots: Sequence[int] = (),
+            callback: Callable[[stomp.IterLog], None] | None = None) -> Plan:
+    """The DUBIOUS plan of `scenario` (as the planner knows it) with `settings`: one search per
+    candidate (`candidates`), each from the state `rng` is in (so auto's candidates are
+    compared on the same noise, and `default_rng(seed)` gives the paper's plans)."""
     start = time.perf_counter()
-    best: tuple[float, str, str | None, Search] | None = None
     tried = []
     for strategy, decoy in candidates(scenario):
         found = search(scenario, strategy=strategy, decoy_goal=decoy, snapshots=snapshots,
-                       callback=callback)
-        # J chooses among auto's candidates; the one candidate of another strategy is left to
-        # the caller to score, so that `run`'s planning process compiles no scoring kernels on
-        # a fresh cache (README, the first run).
-        j = float(scores.evaluate(scenario, found.waypoints).objective) \
-            if scenario.strategy == "auto" else 0.0
-        tried.append(Candidate(strategy, decoy, j))
-        if best is None or j > best[0]:
-            best = (j, strategy, decoy, found)
-    assert best is not None
-    _, strategy, decoy, found = best
+                       callback=callback, settings=settings, rng=_same_state(rng))
+        tried.append((strategy, decoy, found))
+    # J chooses among auto's candidates; the one candidate of another strategy is left to the
+    # caller to score, so that `run`'s planning process compiles no scoring kernels on a
+    # fresh cache (README, the first run).
+    best, scored = best_candidate(scenario, [(s, d, f.waypoints) for s, d, f in tried])
+    strategy, decoy, found = tried[best]
     return Plan(label="dubious", waypoints=found.waypoints, strategy=strategy,
                 decoy_goal=decoy, result=found.result, elapsed_s=time.perf_counter() - start,
-                candidates=tuple(tried) if scenario.strategy == "auto" else (),
-                status=found.status, iteration=found.iteration)
+                candidates=scored, status=found.status, iteration=found.iteration)
+
+
+def _same_state(rng: np.random.Generator) -> np.random.Generator:
+    """A generator in the state `rng` is in, drawing the same numbers from here on."""
+    bit_generator = type(rng.bit_generator)()
+    bit_generator.state = rng.bit_generator.state
+    return np.random.Generator(bit_generator)
+
+
+def best_candidate(scenario: Scenario, tried: Sequence[tuple[str, str | None, np.ndarray]]
+                   ) -> tuple[int, tuple[Candidate, ...]]:
+    """Auto's choice (docs/method.md section 7): of the (strategy, decoy, waypoints) tried, in
+    `candidates` order, the index of the one of highest J (the first on a tie) and every
+    candidate with its J; for another strategy, its one candidate and no record."""
+    if scenario.strategy != "auto":
+        return 0, ()
+    scored = tuple(Candidate(strategy, decoy, float(scores.evaluate(scenario, path).objective))
+                   for strategy, decoy, path in tried)
+    best = 0
+    for k, c in enumerate(scored):
+        if c.objective > scored[best].objective:
+            best = k
+    return best, scored
 
 
 def as_planned(scenario: Scenario, found: Plan) -> Scenario:

@@ -365,7 +365,7 @@ def _draw_path(ax: Axes, label: str, waypoints: np.ndarray, legend: str) -> Arti
     """
     style = PLAN_STYLES.get(label, OTHER_PLAN_STYLE)
     (line,) = ax.plot(waypoints[:, 0], waypoints[:, 1], label=_literal(legend), **style)
-    if label in palette.MAIN_PLANS:
+    if palette.main_plan(label):
         ax.plot(waypoints[:, 0], waypoints[:, 1], ls="none", marker="o", ms=2.2,
                 color=style["color"], zorder=style["zorder"])
     return line

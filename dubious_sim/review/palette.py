@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dubious_sim.world.scenario import Observer, Scenario
+from dubious_sim.world.scenario import BASELINES, WORLD_BASELINES, Observer, Scenario
 
 RGB = tuple[int, int, int]
 
@@ -31,8 +31,14 @@ EXECUTED = "executed (closed loop)"
 """The label of the path the robot drove in a closed loop, drawn in the figure beside the plans
 (its plan at t = 0 changed at every replan)."""
 PLAN_COLORS[EXECUTED] = REPLANNED_COLOR
-MAIN_PLANS = ("dubious", "direct")
-"""Path labels drawn bold, with their waypoints: a run's own plan (DUBIOUS or direct)."""
+SHOWN_BESIDE = frozenset({*BASELINES, *WORLD_BASELINES, EXECUTED})
+"""Path labels drawn thin beside a plan: the baselines and what a closed loop drove."""
+
+
+def main_plan(label: str) -> bool:
+    """Whether a path label is a plan drawn bold with its waypoints: any planner's (DUBIOUS,
+    direct, a plug-in's), not a baseline."""
+    return label not in SHOWN_BESIDE
 OTHER_PLAN_COLOR: RGB = (90, 90, 160)
 """Colour of a path label not in PLAN_COLORS."""
 POSITIVE_COLOR: RGB = (34, 139, 34)

@@ -22,7 +22,6 @@ import shapely
 from dubious_sim.errors import InputError, OutputError
 from dubious_sim.observers.visible_set import visible_set
 from dubious_sim.review.palette import (
-    MAIN_PLANS,
     OBSTACLE_COLOR,
     OBSTACLE_EDGE_COLOR,
     OTHER_PLAN_COLOR,
@@ -33,6 +32,7 @@ from dubious_sim.review.palette import (
     faded,
     goal_colors,
     goal_labels,
+    main_plan,
     observer_color,
     observer_hues,
     same_paths,
@@ -401,12 +401,12 @@ def _log_scene(rec: rr.RecordingStream, sc: Scenario, cone_times: np.ndarray) ->
 
 
 def _log_plans(rec: rr.RecordingStream, paths: dict[str, np.ndarray]) -> None:
-    """The plans, `world/plan/<label>`, the main plans (`MAIN_PLANS`) bold, each labelled on
+    """The plans, `world/plan/<label>`, the main plans (`main_plan`) bold, each labelled on
     its own line."""
     same = same_paths(paths)
     spots = _label_spots(paths, same)
     for label, waypoints in paths.items():
-        bold = label in MAIN_PLANS
+        bold = main_plan(label)
         color = PLAN_COLORS.get(label, OTHER_PLAN_COLOR)
         text = f"{label} (= {same[label]})" if label in same else label
         # The label on a point of its own line, not where Rerun puts a strip's label (the middle

@@ -13,10 +13,17 @@ from numbers import Integral, Real
 
 import numpy as np
 
+from dubious_sim import plugins
+
 STRATEGIES = ("decoy", "ambiguous", "auto")
 """task.strategy: the decoy (alpha = +1) or ambiguous (alpha = -1) cost, or every one (auto)."""
 METHODS = ("dubious", "direct")
-"""planner.method: DUBIOUS's per-waypoint cost (the paper), or the objective itself."""
+"""planner.method, built in: DUBIOUS's per-waypoint cost (the paper), or the objective itself;
+plug-ins add theirs (`method_names`)."""
+BASELINES = ("straight", "max-legible", "max-decoy")
+"""Baselines of a scenario without obstacles (docs/method.md section 7)."""
+WORLD_BASELINES = ("shortest", "max-legible", "max-decoy")
+"""Baselines around obstacles: the shortest path in free space replaces the straight line."""
 WEIGHTINGS = ("softmax", "minmax")
 """planner.weighting: STOMP's rollout weights (the authors' code, or Kalakrishnan's form)."""
 NORMALIZATIONS = ("count", "motive")
@@ -183,8 +190,14 @@ _INTEGER_RULES = {"waypoints": (3, MAX_WAYPOINTS), "iterations": (1, MAX_ITERATI
 _NUMBER_RULES = {"temperature": (0, True), "noise_divisor": (0, True), "tolerance": (0, False),
                  "max_length_ratio": (1, True)}
 """Real planner fields: (bound, strict): value > bound when strict, else value >= bound."""
-_CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "method": METHODS}
+_CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS}
 """Planner fields that name a choice, and the valid names."""
+
+
+def method_names() -> tuple[str, ...]:
+    """Every valid planner.method: the built-in `METHODS`, then those of the installed
+    plug-ins (entry-point group `plugins.PLANNERS`)."""
+    return plugins.names(plugins.PLANNERS, METHODS)
 
 
 def planner_problem(name: str, value: object) -> str | None:
@@ -220,6 +233,10 @@ def planner_problem(name: str, value: object) -> str | None:
         if number > bound or (not strict and number == bound):
             return None
         return f"must be {'>' if strict else '>='} {bound}"
+    if name == "method":
+        if not isinstance(value, str):
+            return "expected a string"
+        return plugins.choice_problem(plugins.PLANNERS, METHODS, value)
     if name in _CHOICE_RULES:
         choices = _CHOICE_RULES[name]
         return None if value in choices else f"expected one of {', '.join(choices)}"
@@ -253,7 +270,8 @@ class PlannerSettings:
     tolerance: float = 0.0
     """Stop early when the path moves less than this between iterations, [m]; 0 disables."""
     method: str = "dubious"
-    """"dubious" (the paper's per-waypoint cost) or "direct" (the strategy's objective)."""
+    """The planner, by its registered name (`method_names`): "dubious" (the paper's
+    per-waypoint cost), "direct" (the strategy's objective) or a plug-in's."""
     max_length_ratio: float = 1.6
     """Length budget of a plan: L / L_0 <= this (L_0 the shortest path's length), > 1."""
 
@@ -355,3 +373,18 @@ class Scenario:
     def moving_observers(self) -> bool:
         """True when any observer moves: the plan then keeps a schedule (t_j = j dt)."""
         return any(o.moving for o in self.observers)
+
+    @property
+    def on_schedule(self) -> bool:
+        """True when the plan keeps a schedule (docs/method.md section 10): an observer moves
+        and the duration T is known (the prepare step sets its default)."""
+        return self.moving_observers and self.duration is not None
+
+    @property
+    def waypoint_step(self) -> float | None:
+        """The schedule's step dt = T / (N - 1), [s], waypoint j at t_j = j dt; None when the
+        plan keeps no schedule (`on_schedule`)."""
+        if not self.on_schedule:
+            return None
+        assert self.duration is not None
+        return self.duration / (self.planner.waypoints - 1)
