@@ -313,7 +313,8 @@ def test_the_progress_line_is_wiped_before_an_error(capsys, tmp_path, monkeypatc
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
     assert cli.main(["run", str(tmp_path / "slow.toml"), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert err == ("\r\033[KSTOMP on fig3a (a helper process; the baselines follow)\r\033[K"
+    assert err == ("\r\033[KSTOMP on fig3a (a helper process; the paths it is compared with "
+                   "follow)\r\033[K"
                    "trajectory lasts at least 1000 s: longer than the 600 s cap on simulated "
                    "time; raise robot.max_velocity or use a smaller map\n")
 

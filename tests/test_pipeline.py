@@ -54,10 +54,11 @@ def test_records_are_frozen(ran):
 def test_progress_reaches_the_callback_in_this_process_in_order(ran):
     _, events, _ = ran
     stages = [e.stage for e in events]
-    stomp = "STOMP on fig3a (a helper process; the baselines follow)"
+    stomp = "STOMP on fig3a (a helper process; the paths it is compared with follow)"
     firsts = list(dict.fromkeys(stages))
     assert firsts == [stomp, "timing with ruckig and simulating in MuJoCo",
-                      "waiting for the baselines", "writing results", "recording"]
+                      "waiting for the paths it is compared with", "writing results",
+                      "recording"]
     counted = [e for e in events if e.stage == stomp and e.total]
     assert [e.done for e in counted] == list(range(4, 201, 4))  # every 2 %, the last included
     assert all(e.total == 200 for e in counted)

@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from dubious_sim.errors import InputError
 from dubious_sim.observers import scores
 from dubious_sim.observers.visibility import sees_everything
 from dubious_sim.planning import planner
@@ -143,7 +144,7 @@ def test_world_baselines_are_shortest_max_legible_and_max_decoy():
     space = free_space.free_space(s)
     for p in found.values():
         assert free_space.collision_free(space, p.waypoints, margin=free_space.EXECUTION_MARGIN)
-    with pytest.raises(ValueError, match='efficient baseline is "shortest"'):
+    with pytest.raises(InputError, match='efficient baseline is "shortest"'):
         planner.baseline(s, "straight")
     # Without obstacles the paper's baselines, and "shortest" is the straight line itself.
     paper = short("fig4-decoy", iterations=60)

@@ -25,6 +25,7 @@ class Straight:
 
     name = "toy"
     needs_existing = False
+    searching = "the straight line"
 
     def existing_jobs(self, problem):
         return []

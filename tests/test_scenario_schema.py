@@ -247,12 +247,6 @@ CASES = [
                  id="replan-0"),
     pytest.param([task("replan_period = -1\n")], "task.replan_period = -1: must be > 0",
                  id="replan-negative"),
-    pytest.param([task("duration = 39.0\nreplan_period = 0.5\n")],
-                 "task.replan_period = 0.5: must be at least one waypoint step, task.duration / "
-                 "(planner.waypoints - 1) = 1 s", id="replan-shorter-than-a-step"),
-    pytest.param([task("duration = 10.0\nreplan_period = 0.25\n")],
-                 "task.replan_period = 0.25: must be at least one waypoint step, task.duration / "
-                 "(planner.waypoints - 1) = 0.25641 s", id="replan-just-short-of-a-step"),
     pytest.param([task('observer_knowledge = "past"\n')],
                  "task.observer_knowledge = 'past': expected one of full, current",
                  id="knowledge-unknown"),

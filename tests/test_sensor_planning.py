@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import planner
 from dubious_sim.world import scenario_file
@@ -32,9 +33,10 @@ def test_the_schedule_is_uniform_over_the_duration_once_an_observer_moves():
 
 def test_a_moving_observer_without_a_duration_is_refused_in_one_line():
     s = sensor_scenario()
-    with pytest.raises(ValueError, match=r"^observer 'patrol' moves: planning and scoring need "
-                                         r"\[task\] duration \(execution.schedule.scheduled "
-                                         r"fills in the default"):
+    with pytest.raises(ScenarioError, match=r"^fig4-decoy: observer 'patrol' moves: planning "
+                                            r"and scoring need \[task\] duration \(the prepare "
+                                            r"step, execution\.prepare\.prepare, fills in the "
+                                            r"default"):
         planner.plan(s)
 
 

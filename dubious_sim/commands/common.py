@@ -12,7 +12,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dubious_sim.errors import InputError
-from dubious_sim.planning import direct, planner
+from dubious_sim.execution import prepare
+from dubious_sim.execution.prepare import Prepared
+from dubious_sim.planning import registry
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
@@ -57,10 +59,11 @@ SNAPSHOT_COUNT = 50
 
 
 
-def load(source: str | Path | Scenario, options: PlanOptions | None = None) -> Scenario:
-    """A scenario (a TOML file, a shipped id, or a record) with the options' overrides, and,
-    when an observer moves, on its schedule (docs/method.md section 10: `[task] duration`
-    defaulted and checked)."""
+def prepared(source: str | Path | Scenario, options: PlanOptions | None = None, *,
+             replan: float | None = None) -> Prepared:
+    """A scenario (a TOML file, a shipped id, or a record) with the options' overrides,
+    through the one prepare step (`prepare.prepare`: on its schedule, its planner, the replan
+    period `replan` or the file's checked)."""
     s = source if isinstance(source, Scenario) else scenario_file.load(source)
     if options is not None:
         settings = s.planner
@@ -70,11 +73,13 @@ def load(source: str | Path | Scenario, options: PlanOptions | None = None) -> S
                 settings = dataclasses.replace(settings, **{name: value})
         strategy = options.strategy if options.strategy is not None else s.strategy
         s = dataclasses.replace(s, planner=settings, strategy=strategy)
-    if s.moving_observers:
-        from dubious_sim.execution import schedule  # ruckig only; no engine starts threads
+    return prepare.prepare(s, label=label(source), replan=replan)
 
-        s = schedule.scheduled(s, label=label(source))
-    return s
+
+def load(source: str | Path | Scenario, options: PlanOptions | None = None) -> Scenario:
+    """The scenario of `prepared`: with the options' overrides, and when an observer moves on
+    its schedule (docs/method.md section 10: `[task] duration` defaulted and checked)."""
+    return prepared(source, options).scenario
 
 
 def default_out(s: Scenario, out: str | Path | None, suffix: str = "") -> Path:
@@ -85,28 +90,10 @@ def default_out(s: Scenario, out: str | Path | None, suffix: str = "") -> Path:
 
 
 def plan_work(s: Scenario, *, baselines: bool) -> tuple[float, int]:
-    """The planning a command makes for `s` in `MAX_PLAN_WORK` units, and how many plans.
-
-    A direct plan counts every path it must beat (DUBIOUS for every strategy and decoy and
-    the baselines) and its search: each generation scores its population under every time
-    law (an upper bound), once per starting path (at most one per side of each obstacle).
-    """
-    p = s.planner
-    per_observer = p.iterations * (p.rollouts + 1) * p.waypoints
-    planned = dataclasses.replace(s, strategy="auto") if p.method == "direct" else s
-    plans = [len(s.observers)] * len(planner.candidates(planned))
-    if baselines or p.method == "direct":  # max-legible, max-decoy: one observer each
-        plans += [1] * sum(planner.baseline_scenario(s, label) is not None
-                           for label in planner.BASELINES if label != "straight")
-    work = float(sum(per_observer * (o + len(s.goals)) for o in plans))
-    if p.method == "direct":
-        starts = 1 + 2 * len(s.obstacles)
-        generations = min(p.iterations, starts * sum(g for _, g, _ in direct.LEVELS))
-        laws = len(direct.TIME_LAWS) + 4  # the other time laws, constant speed, stops, sides
-        work += (generations * (p.rollouts + 1) * direct.SAMPLES_PER_WAYPOINT * p.waypoints
-                 * laws * (len(s.observers) + len(s.goals)))
-        return work, len(plans) + 1
-    return work, len(plans)
+    """The planning a command makes for `s` in `MAX_PLAN_WORK` units, and how many plans: as
+    its planner counts them (`Planner.work`), the paths it is shown with included when
+    `baselines`."""
+    return registry.planner_for(s.planner.method).work(s, shown=baselines)
 
 
 def check_work(s: Scenario, label: str, *, baselines: bool) -> None:
@@ -139,15 +126,6 @@ def label(source: str | Path | Scenario) -> str:
     if Path(source).is_file() or str(source) not in scenario_file.shipped_ids():
         return scenario_file.printable_label(str(source))
     return f"{source}.toml"
-
-
-def stomp_progress(stage: str, total: int, progress: ProgressCallback | None
-                    ) -> tuple[int, Callable[[int], None] | None]:
-    """How often a plan of `total` iterations reports, and what it calls (None: nobody asks)."""
-    every = max(total // STOMP_EVENTS, 1)
-    if progress is None:
-        return every, None
-    return every, lambda iteration: progress(Progress(stage, iteration, total))
 
 
 def title(s: Scenario) -> str:

@@ -6,8 +6,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from dubious_sim.errors import InputError
 from dubious_sim.experiments import generate as generation
 from dubious_sim.review.palette import FIGURE_FORMATS
@@ -32,7 +30,7 @@ class PlanOptions:
     strategy: str | None = None
     """Overrides task.strategy: "decoy", "ambiguous" or "auto"."""
     method: str | None = None
-    """Overrides planner.method: "dubious" or "direct"."""
+    """Overrides planner.method: "dubious", "direct" or a plug-in's (`registry.names`)."""
 
     def __post_init__(self) -> None:
         kind = type(self).__name__
@@ -52,7 +50,8 @@ class RunOptions(PlanOptions):
 
     replan: float | None = None
     """Overrides task.replan_period: replan the rest of the path every this many seconds in a
-    closed loop (docs/method.md section 10), [s]; None: the file's (open loop without one)."""
+    closed loop (docs/method.md section 10), [s]; None: the file's (open loop without one).
+    Checked with the scenario, by the prepare step."""
     live: str | None = None
     """Also stream the run to a Rerun viewer: "spawn" (a viewer Rerun starts) or a viewer's
     address rerun+http://HOST:PORT/proxy; None: only the file."""
@@ -63,11 +62,6 @@ class RunOptions(PlanOptions):
     def __post_init__(self) -> None:
         super().__post_init__()
         check_figure_format(type(self).__name__, self.figure_format)
-        if self.replan is not None and (isinstance(self.replan, bool) or not (
-                isinstance(self.replan, float | int) and np.isfinite(self.replan)
-                and self.replan > 0)):
-            raise InputError(f"--replan {self.replan!r}: expected a finite number of seconds "
-                             "> 0")
         if self.live is not None and self.live != LIVE_SPAWN:
             from dubious_sim.review import recording  # Rerun, late: only to check the address
 

@@ -9,10 +9,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dubious_sim import background, folders, outputs
-from dubious_sim.observers import scores, visibility
+from dubious_sim.observers import scores
 from dubious_sim.planning import direct, planner
+from dubious_sim.planning.problem import Problem
+from dubious_sim.planning.protocol import Planner
 from dubious_sim.review.palette import EXECUTED
-from dubious_sim.world import distances
 from dubious_sim.world.scenario import Scenario
 
 if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
@@ -22,18 +23,23 @@ if TYPE_CHECKING:  # the records only: the engines are imported when a job needs
 
 from dubious_sim.commands.common import (
     SNAPSHOT_COUNT,
+    STOMP_EVENTS,
     ProgressCallback,
     check_work,
     default_out,
-    label,
-    load,
+    prepared,
     report,
     review_steps,
-    stomp_progress,
     title,
 )
 from dubious_sim.commands.options import LIVE_SPAWN, RunOptions
-from dubious_sim.commands.plan import baselines_of, comparison, direct_plan
+from dubious_sim.commands.plan import (
+    comparison,
+    direct_details,
+    planner_progress,
+    planning_stage,
+    waiting_stage,
+)
 
 
 @dataclass(frozen=True)
@@ -101,57 +107,41 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
         progress: ProgressCallback | None = None) -> RunResult:
     """Plan, time, simulate, record: the main job (docs/method.md sections 6-12); with a
     replan period (`RunOptions.replan` or task.replan_period), in a closed loop (section 10)."""
-    s = load(source, options)
-    check_work(s, label(source), baselines=True)
-    period = options.replan if options.replan is not None else s.replan_period
-    if period is not None:
-        from dubious_sim.execution import schedule  # ruckig only
-
-        schedule.check_replan_period(s, period, field="--replan" if options.replan is not None
-                                     else f"{label(source)}: task.replan_period")
+    ready = prepared(source, options, replan=options.replan)
+    s, problem, chosen, period = ready.scenario, ready.problem, ready.planner, ready.replan_period
+    check_work(s, problem.label, baselines=True)
     out = default_out(s, options.out)
     iterations = s.planner.iterations
-    snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
-                        for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
-                       & set(range(iterations + 1)))
-    is_direct = s.planner.method == "direct"
-    stage = f"STOMP on {s.name} (a helper process; the baselines follow)"
-    every, advance = stomp_progress(stage, iterations, progress)
-    result: direct.DirectResult | None = None
+    snapshots = tuple(sorted({round(i * iterations / SNAPSHOT_COUNT)
+                              for i in range(SNAPSHOT_COUNT + 1)} | {80, 480, 700, 1000}
+                             & set(range(iterations + 1))))
+    stage = planning_stage(chosen, s, here=False)
+    best: dict[int, np.ndarray] = {}
     with folders.output_folder(out, force=options.force) as work:
-        report(progress, "starting the helper processes" if is_direct else stage)
+        report(progress, stage)
         line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
-        if not is_direct:
-            # What the observers see of the straight line and how far it is from the goals,
-            # before the helper forks: what the planner and the scoring both need is then made
-            # once, here, and the helper inherits it: on a first run (a fresh numba cache) the
-            # visibility and distance kernels, around obstacles the distance fields. (For a
-            # direct plan a helper makes them meanwhile: `existing_in_background`.)
-            visibility.masks(s, line, times=visibility.waypoint_times(s, len(line)))
-            distances.goal_sq_distances(s, line)
-        helping = background.existing_in_background(s) if is_direct else \
-            background.plans_in_background(s, snapshots=snapshots, progress=advance, every=every)
-        with helping as helper:
-            if isinstance(helper, background.Existing):
-                # The search here, the paths it must beat in the helpers (docs/method.md
-                # section 8); the baselines are among them. The engines are imported after
-                # the search, while the helpers finish: on a first run the search's kernels
-                # compile first, and nothing waits for the imports.
-                engines: list[tuple[Any, Any, Any]] = []
-                found, result, existing, progression = direct_plan(
-                    s, helper, progress,
-                    meanwhile=lambda: engines.append(engines_checked(s, line)))
-                baselines = baselines_of(s, existing)
-                ((execute, figures, recording),) = engines
-            else:
-                execute, figures, recording = engines_checked(s, line)
-                # Scoring the straight line here, while the helper plans on the other core, is
-                # how a first run compiles the scoring kernels beside the planner's, not after
-                # them; later runs load both from the cache.
-                scores.evaluate(s, line)
-                found = helper.plan()
-                assert found.result is not None
-                progression = found.result.snapshots
+        engines: list[tuple[Any, Any, Any]] = []
+
+        def meanwhile() -> None:
+            # The engines are imported once the planner processes forked (no engine threads
+            # get forked), while they plan; scoring the straight line here is how a first run
+            # compiles the scoring kernels beside the planner's, not after them. A planner
+            # that needs the existing paths calls this after its search, before waiting.
+            if chosen.needs_existing:
+                report(progress, "importing the engines")
+            engines.append(engines_checked(s, line))
+            scores.evaluate(s, line)
+            if chosen.needs_existing:
+                report(progress, waiting_stage(chosen))
+
+        with background.planning(chosen, problem, s.planner,
+                                 np.random.default_rng(s.planner.seed),
+                                 progress=planner_progress(stage, progress, best),
+                                 every=max(iterations // STOMP_EVENTS, 1), snapshots=snapshots,
+                                 meanwhile=meanwhile) as made:
+            found = made.plan()
+            ((execute, figures, recording),) = engines
+            progression = found.result.snapshots if found.result is not None else best
             used = planner.as_planned(s, found)
             live = None if options.live is None else recording.LiveViewer(
                 used, url=None if options.live == LIVE_SPAWN else options.live)
@@ -164,7 +154,8 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 done = execute.execute(used, found.waypoints)
                 trajectory, log, summary = done.trajectory, done.log, done.summary
             else:
-                loop = closed_loop_run(used, found, period, live, progress)
+                loop = closed_loop_run(Problem(used, problem.label), found, chosen, period, live,
+                                       progress)
                 trajectory, log, summary = loop.trajectory, loop.log, loop.summary
                 replans = loop.replans
             # At most MAX_REVIEW_VALUES observer x goal x step values: bounded memory.
@@ -173,12 +164,11 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 s, log.executed[steps], log.time[steps], duration=trajectory.duration,
                 n_waypoints=s.planner.waypoints).beliefs
             live_beliefs_by_name = {o.name: live_beliefs[k] for k, o in enumerate(s.observers)}
-            if isinstance(helper, background.Background):
-                report(progress, "waiting for the baselines")
-                baselines = helper.baselines()
+            report(progress, waiting_stage(chosen))
+            baselines = chosen.shown_with(problem, made.existing())
         report(progress, "writing results")
         evaluation = scores.evaluate(used, found.waypoints)
-        record = outputs.plan_record(used, found, evaluation, direct=result,
+        record = outputs.plan_record(used, found, evaluation,
                                      comparison=comparison(used, found, evaluation, baselines))
         outputs.write_atomic(work / "plan.json", outputs.plan_json(record))
         outputs.write_atomic(work / "trajectory.csv", outputs.trajectory_csv(log))
@@ -190,8 +180,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             reference=log.reference, executed=log.executed, beliefs=live_beliefs_by_name,
             tracking_error=log.error,
             belief_time=None if len(steps) == len(log.time) else log.time[steps],
-            stomp_costs=None if result is not None or found.result is None
-            else found.result.costs,
+            stomp_costs=None if found.result is None else found.result.costs,
             replans=() if not replans else ((0.0, found.waypoints),
                                             *((r.time, r.waypoints) for r in replans)))
         outputs.write_atomic(work / "recording.rrd", recording.rrd_bytes(review))
@@ -210,15 +199,16 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             warnings += live.problems
     return RunResult(scenario=used, plan=found, baselines=baselines, record=record,
                      trajectory=trajectory, log=log, tracking=summary, out=out,
-                     files=tuple(out / name for name in names), direct=result,
+                     files=tuple(out / name for name in names), direct=direct_details(found),
                      replans=replans, warnings=tuple(warnings))
 
 
-def closed_loop_run(s: Scenario, found: planner.Plan, period: float, live, progress
-                 ) -> closed_loop_types.ClosedLoop:
+def closed_loop_run(problem: Problem, found: planner.Plan, chosen: Planner, period: float, live,
+                    progress: ProgressCallback | None) -> closed_loop_types.ClosedLoop:
     """`closed_loop.run`, reporting each replan and streaming each chunk to `live`."""
     from dubious_sim.execution import closed_loop, schedule
 
+    s = problem.scenario
     total = len(closed_loop.replan_steps(period, schedule.step(s), s.planner.waypoints))
     stage = f"closed loop on {s.name}: replanning every {period:g} s"
     report(progress, stage, 0, total)
@@ -234,4 +224,4 @@ def closed_loop_run(s: Scenario, found: planner.Plan, period: float, live, progr
             done += 1
             report(progress, stage, min(done, total), total)
 
-    return closed_loop.run(s, found, period=period, callback=event)
+    return closed_loop.run(problem, found, planner=chosen, period=period, callback=event)

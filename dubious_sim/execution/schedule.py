@@ -64,10 +64,11 @@ def step(scenario: Scenario) -> float:
     """dt = T / (N - 1), [s], of a scenario on its schedule (`scheduled`).
 
     Raises:
-        ValueError: the scenario has no duration.
+        ScenarioError: the scenario has no duration (it was not prepared,
+            `execution.prepare.prepare`).
     """
     if scenario.duration is None:
-        raise ValueError(f"scenario {scenario.name}: no schedule (task.duration) to step on")
+        raise ScenarioError(f"scenario {scenario.name}: no schedule (task.duration) to step on")
     return scenario.duration / (scenario.planner.waypoints - 1)
 
 

@@ -23,10 +23,10 @@ from typing import Any
 
 from dubious_sim import background
 from dubious_sim.errors import DubiousError, InputError
+from dubious_sim.execution import prepare
 from dubious_sim.experiments.sweep_file import JOB_FORMAT, Job, scenario_of
 from dubious_sim.observers import metrics, scores
-from dubious_sim.planning import planner, protocol, registry
-from dubious_sim.planning.problem import Problem
+from dubious_sim.planning import planner, protocol
 from dubious_sim.world.scenario import Scenario
 
 BACKENDS = ("serial", "process", "ray")
@@ -55,8 +55,9 @@ def run_job(job: Job) -> dict[str, Any]:
         "strategy_used": None, "decoy_goal": None, "objective": None,
         "straight_objective": None, "metrics": None, "executed": None, "waypoints": None}
     try:
-        chosen = registry.planner_for(s.planner.method)
-        found = protocol.plan_here(chosen, Problem(s, job.source))
+        ready = prepare.prepare(s, label=job.source)  # a moving world on its schedule
+        s = ready.scenario
+        found = protocol.plan_here(ready.planner, ready.problem)
         used = planner.as_planned(s, found)
         evaluation = scores.evaluate(used, found.waypoints)
         label = "shortest" if s.obstacles else "straight"

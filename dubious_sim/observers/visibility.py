@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import view_rules
 from dubious_sim.observers.view_model import (
     BOUNDARY_TOLERANCE,
@@ -123,17 +124,18 @@ def waypoint_times(scenario: Scenario, n_waypoints: int) -> np.ndarray | None:
     depends on time).
 
     Raises:
-        ValueError: an observer moves and the scenario gives no duration (its default, 1.3 x
-            the fastest timing of the initial path, needs the timing stage:
-            `execution.schedule.scheduled` fills it in, as every command does).
+        ScenarioError: an observer moves and the scenario gives no duration (its default, 1.3 x
+            the fastest timing of the initial path, needs the timing stage: the prepare step,
+            `execution.prepare.prepare`, fills it in for every entry point).
     """
     if not scenario.moving_observers:
         return None
     if scenario.duration is None:
         name = next(o.name for o in scenario.observers if o.moving)
-        raise ValueError(f"observer {name!r} moves: planning and scoring need [task] duration "
-                         "(execution.schedule.scheduled fills in the default, 1.3 x the "
-                         "fastest timing of the initial path)")
+        raise ScenarioError(f"{scenario.name}: observer {name!r} moves: planning and scoring "
+                            "need [task] duration (the prepare step, execution.prepare.prepare, "
+                            "fills in the default, 1.3 x the fastest timing of the initial "
+                            "path)")
     return np.arange(n_waypoints) * (scenario.duration / (n_waypoints - 1))
 
 

@@ -21,6 +21,7 @@ class DirectPlanner:
 
     name = "direct"
     needs_existing = True
+    searching = "direct search"
 
     def existing_jobs(self, problem: Problem) -> list[ExistingJob]:
         """DUBIOUS for every strategy and decoy, then the baselines (`direct.existing_plans`)."""

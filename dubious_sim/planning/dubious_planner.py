@@ -22,6 +22,7 @@ class DubiousPlanner:
 
     name = "dubious"
     needs_existing = False
+    searching = "STOMP"
 
     def existing_jobs(self, problem: Problem) -> list[ExistingJob]:
         """The baselines (`planner.baseline_labels`), which the reports compare it with."""

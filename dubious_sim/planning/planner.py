@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from dubious_sim.errors import InputError
 from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import collision, cost, pacing, stomp
 from dubious_sim.world import distances, free_space, shortest_paths
@@ -498,7 +499,7 @@ def baseline_scenario(scenario: Scenario, label: str) -> Scenario | None:
             return None  # no decoy to be legible to
         observer = full_observer(scenario, "all", -1.0)
     else:
-        raise ValueError(f"no planned baseline {label!r}")
+        raise InputError(f"no planned baseline {label!r} (planned: max-legible, max-decoy)")
     return dataclasses.replace(scenario, observers=(observer,), strategy="decoy")
 
 
@@ -516,12 +517,12 @@ def baseline(scenario: Scenario, label: str) -> Plan | None:
     observer (decoy strategy), with the scenario's settings, seed and obstacles.
 
     Raises:
-        ValueError: "straight" in a scenario with obstacles, or an unknown label.
+        InputError: "straight" in a scenario with obstacles, or an unknown label.
     """
     start = time.perf_counter()
     if label in ("straight", "shortest"):
         if label == "straight" and scenario.obstacles:
-            raise ValueError(f"scenario {scenario.name} has obstacles: its efficient baseline "
+            raise InputError(f"scenario {scenario.name} has obstacles: its efficient baseline "
                              "is \"shortest\", not \"straight\"")
         if scenario.obstacles:
             path = shortest_paths.initial_path(scenario)

@@ -50,6 +50,8 @@ class Planner(Protocol):
     needs_existing: bool
     """Whether `plan` compares with the existing paths (it calls `existing`); if not, they
     are only shown beside the plan, and may be planned after it."""
+    searching: str
+    """What progress reports call its search, e.g. "STOMP"."""
 
     def existing_jobs(self, problem: Problem) -> list[ExistingJob]:
         """The paths the plan is compared with (and, with `needs_existing`, must beat), in

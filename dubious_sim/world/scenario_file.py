@@ -253,13 +253,9 @@ class ScenarioParser:
         duration = self.optional_positive(task, "duration", "task.duration")
         knowledge = self.string(task, "observer_knowledge", "task.observer_knowledge",
                                 default="full", choices=KNOWLEDGE)
+        # Against the schedule's step, once the duration is known: the prepare step
+        # (execution.prepare) checks it, for the file's period and --replan alike.
         replan = self.optional_positive(task, "replan_period", "task.replan_period")
-        if duration is not None and replan is not None:
-            step = duration / (planner.waypoints - 1)
-            if replan < step:
-                raise self.fail("task.replan_period", task["replan_period"],
-                                f"must be at least one waypoint step, task.duration / "
-                                f"(planner.waypoints - 1) = {step:.6g} s")
         return Scenario(name=name, description=description, bounds=bounds, start=start,
                         goals=goals, true_goal=true_goal, decoy_goal=decoy_goal,
                         strategy=strategy, observers=observers, planner=planner, robot=robot,

@@ -6,13 +6,14 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from dubious_sim.execution import closed_loop, execute, schedule
+from dubious_sim.execution import closed_loop, execute, prepare
 from dubious_sim.experiments.reproduction.common import (
     Claim,
     claims_markdown,
     fmt,
 )
-from dubious_sim.planning import planner
+from dubious_sim.planning import planner, registry
+from dubious_sim.planning.problem import Problem
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
@@ -57,7 +58,8 @@ def run_moving(ids: tuple[str, ...] = MOVING_SCENARIOS, *, period: float = REPLA
     replans every `period`, once with observer knowledge "current" and once "full"."""
     experiments = []
     for scenario_id in ids:
-        s = schedule.scheduled(scenario_file.load(scenario_id))
+        s = prepare.prepare(scenario_file.load(scenario_id),
+                            label=f"{scenario_id}.toml").scenario
         if progress is not None:
             progress(scenario_id)
         runs = {}
@@ -65,7 +67,9 @@ def run_moving(ids: tuple[str, ...] = MOVING_SCENARIOS, *, period: float = REPLA
             known = dataclasses.replace(s, observer_knowledge=knowledge)
             found = planner.plan(known)
             opened = execute.execute(known, found.waypoints).summary
-            closed = closed_loop.run(known, found, period=period).summary
+            closed = closed_loop.run(Problem(known, f"{scenario_id}.toml"), found,
+                                     planner=registry.planner_for("dubious"),
+                                     period=period).summary
             for loop, summary in (("open", opened), ("closed", closed)):
                 assert summary.executed_objective is not None
                 assert summary.executed_objectives is not None
