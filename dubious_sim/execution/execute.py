@@ -49,10 +49,10 @@ def execute(scenario: Scenario, waypoints: np.ndarray, *,
         TimingError, SimulationError: ruckig or MuJoCo failed.
     """
     waypoints = np.asarray(waypoints, dtype=float)
-    if scenario.moving_observers and scenario.duration is not None:
+    dt = scenario.waypoint_step
+    if dt is not None:
         # On the schedule (docs/method.md section 10): waypoint j at t_j = j dt.
-        trajectory = timing.time_schedule(waypoints, scenario.robot,
-                                          scenario.duration / (len(waypoints) - 1))
+        trajectory = timing.time_schedule(waypoints, scenario.robot, dt)
     else:
         trajectory = timing.time_parameterize(waypoints, scenario.robot)
     tracking.check_duration(trajectory.duration,

@@ -67,9 +67,10 @@ def step(scenario: Scenario) -> float:
         ScenarioError: the scenario has no duration (it was not prepared,
             `execution.prepare.prepare`).
     """
-    if scenario.duration is None:
+    dt = scenario.waypoint_step
+    if dt is None:
         raise ScenarioError(f"scenario {scenario.name}: no schedule (task.duration) to step on")
-    return scenario.duration / (scenario.planner.waypoints - 1)
+    return dt
 
 
 def check_replan_period(scenario: Scenario, period: float, *, field: str) -> None:
