@@ -136,6 +136,7 @@ def test_plan_auto_reports_the_winner(capsys, tmp_path):
     assert (record["strategy"], record["decoy_goal"]) == (best["strategy"], best["decoy_goal"])
 
 
+@pytest.mark.slow
 def test_console_script_runs_without_a_traceback():
     done = subprocess.run([sys.executable, "-m", "dubious_sim.cli", "validate", "nope"],
                           capture_output=True, text=True, check=False)
@@ -160,6 +161,7 @@ def test_progress_bar_only_on_a_terminal(capsys, tmp_path, monkeypatch):
     assert "\r" not in capsys.readouterr().err  # no bar; the notes stay
 
 
+@pytest.mark.slow
 def test_the_api_example_script_runs(tmp_path):
     root = Path(__file__).resolve().parents[1]
     done = subprocess.run([sys.executable, str(root / "scripts" / "api_example.py"), "fig3a",
@@ -237,6 +239,7 @@ def test_bench_times_the_visibility_stage(capsys):
         "masks, regions  4040 points x 2 observers x 0 obstacles"]
 
 
+@pytest.mark.slow
 def test_reproduce_writes_the_table_and_one_figure_per_scenario(reproduced):
     from dubious_sim.experiments import reproduction
 
@@ -363,6 +366,7 @@ def test_a_swallowed_ctrl_c_is_still_an_interruption(capsys, monkeypatch):
     assert cli.main(["validate", "fig3a"]) == 130
 
 
+@pytest.mark.slow
 def test_ctrl_c_at_any_moment_of_start_up_is_exit_130(tmp_path):
     """Real SIGINTs while `run` imports numba, MuJoCo, Rerun and matplotlib and forks its
     planner: always one line and exit 130 (or, if it was quicker, the finished result)."""
@@ -396,6 +400,7 @@ def test_an_error_line_is_cut_short(capsys, monkeypatch):
     assert len(err) == cli.MAX_MESSAGE_CHARS + 1
 
 
+@pytest.mark.slow
 def test_the_measurement_scenarios_are_accepted_and_at_the_caps(tmp_path):
     """scripts/measure_run.py's scenarios: issue 14's 64 x 64 example, and one at the caps."""
     import importlib.util
@@ -435,6 +440,7 @@ def test_ctrl_c_is_held_back_while_engines_load_and_delivered_after():
     assert reached_the_end
 
 
+@pytest.mark.slow
 def test_bench_times_the_direct_planner(capsys):
     """Every line of the direct planner's benchmark is there (its numbers are timings, not
     checked)."""

@@ -56,6 +56,7 @@ def test_an_unknown_format_on_the_command_line_is_one_line(capsys, tmp_path):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_reproduce_writes_every_figure_in_the_format_asked_for(capsys, tmp_path, monkeypatch):
     # Two paper scenarios, no world ones: fig. 1's DUBIOUS plans are its baselines, bit for
     # bit (one full-observability observer), and fig1-legible carries the STOMP snapshots.
@@ -97,6 +98,7 @@ def run_into_a_closed_pipe(*argv: str, unbuffered: bool) -> subprocess.Completed
         os.close(write)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("unbuffered", [False, True])
 @pytest.mark.parametrize("argv", [("scenarios",), ("scenarios", "--show", "fig4-decoy"),
                                   ("--version",), ("evaluate", "fig3a", "--waypoints", "LINE")])

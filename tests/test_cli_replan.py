@@ -29,6 +29,7 @@ def edited(tmp_path: Path, scenario_id: str, replace: tuple[str, str]) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_run_replan_writes_a_closed_loop(capsys, tmp_path, monkeypatch):
     from dubious_sim.review import figures
     from dubious_sim.review.palette import EXECUTED
@@ -59,6 +60,7 @@ def test_run_replan_writes_a_closed_loop(capsys, tmp_path, monkeypatch):
                                               "tracking.json", "recording.rrd", "figure.png"}
 
 
+@pytest.mark.slow
 def test_an_open_loop_reports_no_replans(capsys, tmp_path):
     out = tmp_path / "open"
     status, stdout, err = run_cli(capsys, "run", "ally-alongside", "--iterations", "100",

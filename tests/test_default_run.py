@@ -16,6 +16,8 @@ from dubious_sim.observers import metrics, scores
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
+pytestmark = pytest.mark.slow  # the default run, end to end (its command, files and beliefs)
+
 MARGIN = 0.1
 """The favoured goal leads every other by at least this much (seed 0 gives 0.24 and more)."""
 

@@ -57,6 +57,7 @@ def test_existing_paths_are_every_dubious_plan_and_baseline():
                       "dubious-ambiguous-G2", "straight", "max-legible", "max-decoy"}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario_id", reproduction.SCENARIOS)
 def test_rule_1_never_below_an_existing_path_within_the_budget(planned, scenario_id):
     s, existing, found = planned[scenario_id]
@@ -72,6 +73,7 @@ def test_rule_1_never_below_an_existing_path_within_the_budget(planned, scenario
     assert found.status is expected
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario_id", reproduction.SCENARIOS)
 def test_paths_keep_their_endpoints_the_bounds_and_the_budget(planned, scenario_id):
     s, _, found = planned[scenario_id]
@@ -83,12 +85,14 @@ def test_paths_keep_their_endpoints_the_bounds_and_the_budget(planned, scenario_
     assert found.length_ratio == pytest.approx(float(scores.evaluate(s, path).length_ratio))
 
 
+@pytest.mark.slow
 def test_at_least_seven_paper_scenarios_gain_two_hundredths(planned):
     gains = {k: found.objective - max(p.objective for p in found.existing if p.feasible)
              for k, (_, _, found) in planned.items()}
     assert sum(g >= 0.02 for g in gains.values()) >= 7, gains
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario_id", sorted(set(reproduction.SCENARIOS) - KEPT_EXISTING))
 def test_rule_3_the_gain_survives_execution(planned, scenario_id):
     """ruckig and MuJoCo, then N uniform time samples of the executed trajectory."""
@@ -97,6 +101,7 @@ def test_rule_3_the_gain_survives_execution(planned, scenario_id):
     assert executed_objective(s, found.path) == pytest.approx(found.objective, abs=RULE_3)
 
 
+@pytest.mark.slow
 def test_the_kept_existing_path_reports_how_fragile_it_is(planned):
     for scenario_id in KEPT_EXISTING:
         s, _, found = planned[scenario_id]
@@ -106,6 +111,7 @@ def test_the_kept_existing_path_reports_how_fragile_it_is(planned):
         assert gap > RULE_3
 
 
+@pytest.mark.slow
 def test_rule_2_the_same_seed_gives_the_same_path_and_another_seed_another(planned):
     s, existing, found = planned["fig4-decoy"]
     again = direct.optimise(s, existing=existing)
@@ -116,6 +122,7 @@ def test_rule_2_the_same_seed_gives_the_same_path_and_another_seed_another(plann
     assert not np.array_equal(other.path, found.path)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("angle", "shift"), [(np.pi / 2, (0.0, 0.0)), (np.pi, (30.0, -20.0)),
                                               (3 * np.pi / 2, (-500.0, 250.0))])
 def test_rotated_and_translated_copies_plan_the_same_path_moved(planned, angle, shift):
@@ -129,6 +136,7 @@ def test_rotated_and_translated_copies_plan_the_same_path_moved(planned, angle, 
     assert again.objective == pytest.approx(found.objective, abs=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario_id", ["fig4-decoy", "fig6b"])
 def test_a_mirrored_copy_keeps_the_rules(planned, scenario_id):
     """A mirror image flips the frame's handedness: another search, the same rules."""
@@ -145,6 +153,7 @@ def test_a_mirrored_copy_keeps_the_rules(planned, scenario_id):
     assert mirrored.objective == pytest.approx(found.objective, abs=0.05)
 
 
+@pytest.mark.slow
 def test_a_tighter_budget_is_kept(planned):
     s, existing, _ = planned["fig4-decoy"]
     tight = dataclasses.replace(s, planner=dataclasses.replace(s.planner, max_length_ratio=1.1))
@@ -154,6 +163,7 @@ def test_a_tighter_budget_is_kept(planned):
     assert found.objective >= max(p.objective for p in found.existing if p.feasible)
 
 
+@pytest.mark.slow
 def test_the_violation_hook_constrains_the_path(planned):
     """A stand-in for collision with obstacles: keep below y = 1 (the straight line does)."""
     s, existing, _ = planned["fig4-decoy"]
@@ -166,6 +176,7 @@ def test_the_violation_hook_constrains_the_path(planned):
     assert all(p.feasible == (above(p.waypoints[None])[0] == 0) for p in found.existing)
 
 
+@pytest.mark.slow
 def test_extra_starts_seed_their_own_search_and_the_callback_sees_every_generation(planned):
     s, existing, found = planned["fig3a"]
     logs: list[direct.DirectLog] = []
@@ -179,6 +190,7 @@ def test_extra_starts_seed_their_own_search_and_the_callback_sees_every_generati
     assert with_start.objective >= max(found.objective, logs[per_search - 1].best) - 1e-12
 
 
+@pytest.mark.slow
 def test_an_unbeaten_existing_path_is_returned(planned):
     """One generation cannot beat a full direct plan handed in as an existing path."""
     s, existing, found = planned["fig4-decoy"]
@@ -200,6 +212,7 @@ def test_the_registry_gives_the_direct_planner_by_its_method():
     assert np.array_equal(found.waypoints, direct.optimise(s).path)  # the same search
 
 
+@pytest.mark.slow
 def test_auto_maximises_j_itself(planned):
     s, existing, _ = planned["fig6b"]
     auto = dataclasses.replace(s, strategy="auto")
@@ -290,6 +303,7 @@ def test_the_first_run_order_of_the_helpers_gives_the_same_paths(monkeypatch):
         assert np.array_equal(plan.waypoints, serial[label].waypoints)
 
 
+@pytest.mark.slow
 def test_the_search_does_not_depend_on_the_existing_paths(planned):
     s, existing, found = planned["fig6a"]
     fewer = {k: v for k, v in existing.items() if not k.startswith("dubious-")}

@@ -40,6 +40,7 @@ def test_the_collision_violation_is_zero_exactly_for_collision_free_paths():
     assert np.all(found >= 0.0)
 
 
+@pytest.mark.slow
 def test_one_search_starts_from_each_homotopy_class(searched):
     s = scenario_file.load("hide-behind-wall")
     labels = [label for label, _ in direct.starting_paths(s)]

@@ -22,7 +22,8 @@ def test_without_obstacles_the_squared_euclidean_distance_bit_for_bit():
     assert distances.reference_length(s) == float(np.hypot(10.0, -4.0))
 
 
-@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("seed", [0, *(pytest.param(k, marks=pytest.mark.slow)
+                                       for k in range(1, 12))])
 def test_geodesic_field_within_one_percent_or_2_cm_of_the_reference(seed):
     s = random_world(seed, count=5)
     reference = Reference(s)

@@ -15,6 +15,8 @@ from dubious_sim.observers import belief, scores, visibility
 from dubious_sim.planning import planner
 from dubious_sim.world import scenario_file
 
+pytestmark = pytest.mark.slow  # every paper plan timed and tracked in MuJoCo
+
 DT = 0.002  # the scene's timestep [s]
 
 

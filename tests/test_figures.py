@@ -136,6 +136,7 @@ def test_snapshot_figure_has_one_panel_per_iteration(tmp_path: Path, fig4: Scena
     assert sizes[3][0] < sizes[1][0] < sizes[4][0]
 
 
+@pytest.mark.slow
 def test_snapshot_figure_caps_the_panels(tmp_path: Path, fig4: Scenario) -> None:
     _, snapshots, _, _ = synthetic_plan(fig4)
     path = snapshots[1000]
@@ -218,6 +219,7 @@ def shown_texts(fig: Figure) -> list[str]:
     return shown
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [MARKUP, "$x$ and $y$", "cost $5", r"a\$b"])
 def test_user_text_is_drawn_literally(tmp_path: Path, fig4: Scenario, drawn: list[Figure],
                                       name: str) -> None:
@@ -239,6 +241,7 @@ def test_user_text_is_drawn_literally(tmp_path: Path, fig4: Scenario, drawn: lis
         assert read_png(tmp_path / out)[..., :3].std() > 0.1
 
 
+@pytest.mark.slow
 def test_markup_in_a_name_is_no_parse_error(tmp_path: Path, fig4: Scenario) -> None:
     scenario = renamed(fig4, MARKUP, MARKUP)
     paths, snapshots, times, beliefs = synthetic_plan(scenario)
@@ -281,6 +284,7 @@ MAX_PIXELS = 2500
 """Most pixels a figure may have in either direction, whatever the map's shape."""
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bounds", [(0.0, 0.0, 1.0, 1000.0), (0.0, 0.0, 1000.0, 1.0),
                                     (0.0, 0.0, 1.0, 1e7), (0.0, 0.0, 1e7, 1.0)])
 def test_very_tall_or_wide_maps_give_sensible_figures(tmp_path: Path, fig4: Scenario,
@@ -328,6 +332,7 @@ def crowded(goals: int, observers: int, name: str = "") -> Scenario:
                     observers=watchers, description="d" * 2000)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["", "漢字 😀 ", "x" * 90])
 def test_many_goals_and_odd_names_draw_without_a_warning(name, drawn):
     """Issue 14: no matplotlib warning on stderr (missing glyphs, collapsed layouts), and a
@@ -476,6 +481,7 @@ def test_one_observer_of_each_sign_keeps_plain_green_and_red(fig4):
                                                    figures.palette.NEGATIVE_COLOR]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("file_format", "magic"), [("png", PNG_SIGNATURE), ("svg", b"<?xml"),
                                                     ("pdf", b"%PDF-")])
 def test_every_format_is_written_and_reproducible(fig4, file_format, magic):

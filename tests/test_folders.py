@@ -249,6 +249,7 @@ def in_small_tmpfs(folder: Path, pages: int, *command: str, inodes: int = 100
     return done.returncode, err, left
 
 
+@pytest.mark.slow
 def test_a_really_full_disk_is_exit_2_naming_the_file(tmp_path):
     """A real ENOSPC, from a tmpfs too small for plan.json, then for the manifest."""
     disk = tmp_path / "disk"
@@ -300,6 +301,7 @@ def test_force_replacements_racing_in_threads_all_succeed(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
 
 
+@pytest.mark.slow
 def test_concurrent_force_runs_into_one_folder_never_fail_with_an_os_error(tmp_path):
     """Issue 14 item 10: several `plan --force` at once into one folder, three times over."""
     out = tmp_path / "r"
@@ -316,6 +318,7 @@ def test_concurrent_force_runs_into_one_folder_never_fail_with_an_os_error(tmp_p
         assert sorted(p.name for p in tmp_path.iterdir()) == ["r"]
 
 
+@pytest.mark.slow
 def test_concurrent_runs_into_a_new_folder_leave_one_result(tmp_path):
     out = tmp_path / "deep" / "er" / "r"
     runs = [spawn(*PLAN, "--out", str(out), "--seed", str(k)) for k in range(4)]
@@ -350,6 +353,7 @@ def test_a_long_folder_name_is_not_refused_because_of_the_hidden_name(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == [name]
 
 
+@pytest.mark.slow
 def test_a_killed_run_with_a_long_name_is_cleaned_up(tmp_path):
     out = tmp_path / ("r" * 250)
     proc = spawn(*PLAN, "--out", str(out))

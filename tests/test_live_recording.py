@@ -136,6 +136,7 @@ def test_the_live_stream_goes_to_the_viewer_address_over_grpc(patrol, review):
     assert all(p.startswith("--live: ") for p in live.problems)
 
 
+@pytest.mark.slow
 def test_run_live_streams_to_a_rerun_server_and_writes_the_same_recording(tmp_path: Path):
     """`run --live URL` against a real Rerun gRPC server started here (what a viewer runs):
     no problem is reported, and recording.rrd holds what a run without --live writes."""

@@ -91,7 +91,7 @@ def test_a_sweep_over_every_shipped_scenario_exits_0(workdir, run_cli):
     (workdir / "all.toml").write_text(
         "scenarios = [" + ", ".join(f'"{i}"' for i in ids) + "]\n"
         '[grid]\nmethod = ["dubious", "direct"]\niterations = [4]\nrollouts = [8]\n')
-    status, out, err = run_cli("sweep", "all.toml", "--out", "swept", "--quiet")
+    status, _, err = run_cli("sweep", "all.toml", "--out", "swept", "--quiet")
     assert status == 0, err
     records = [json.loads(p.read_text()) for p in (workdir / "swept" / "jobs").glob("*.json")]
     assert len(records) == 2 * len(ids)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -22,6 +24,7 @@ def test_readme_opens_with_two_commands_and_ci_runs_the_second_verbatim():
     assert commands[1] in ci
 
 
+@pytest.mark.slow
 def test_the_readmes_python_example_runs(tmp_path, monkeypatch):
     """The README's Python example, as printed, runs (in a scratch folder: it writes runs/)."""
     (code,) = re.findall(r"```python\n(.*?)\n```", (ROOT / "README.md").read_text(), re.S)

@@ -50,6 +50,7 @@ def table(reproduced) -> dict:
     return json.loads((out / "table.json").read_text("utf-8"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("part", ["paper", "world"])
 def test_every_direct_claim_has_its_expected_status(table, part):
     found = {c["text"]: c for c in table["methods" if part == "paper" else "world_methods"]
@@ -60,6 +61,7 @@ def test_every_direct_claim_has_its_expected_status(table, part):
     assert not wrong, "\n".join(wrong)
 
 
+@pytest.mark.slow
 def test_rule_3_fails_only_where_an_existing_path_was_kept(table):
     rows = {r["scenario"]: r for r in table["methods"]["rows"] if r["method"] == "direct"}
     failing = {k for k, r in rows.items()
@@ -69,6 +71,7 @@ def test_rule_3_fails_only_where_an_existing_path_was_kept(table):
     assert rows["fig5-decoy"]["robustness"] > direct.EXECUTION_TOLERANCE  # and it says so
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("part, ids", [("methods", reproduction.SCENARIOS),
                                        ("world_methods", reproduction.WORLD_SCENARIOS)])
 def test_one_row_per_scenario_and_method_and_the_direct_plan_is_never_below(table, part, ids):
@@ -85,6 +88,7 @@ def test_one_row_per_scenario_and_method_and_the_direct_plan_is_never_below(tabl
         assert r["contacts"] == 0
 
 
+@pytest.mark.slow
 def test_the_dubious_rows_are_the_paper_plans(table):
     """The methods table scores the DUBIOUS plans of Table 1, unchanged: same J per scenario."""
     table1 = {(r["scenario"], r["path"]): r["objective"] for r in table["rows"]}
@@ -93,6 +97,7 @@ def test_the_dubious_rows_are_the_paper_plans(table):
             assert r["J"] == table1[(r["scenario"], "dubious")]
 
 
+@pytest.mark.slow
 def test_the_direct_objectives_are_what_evaluate_reports(table):
     for sid in ("fig4-decoy", "fig6b"):
         s = scenario_file.load(sid)
@@ -104,6 +109,7 @@ def test_the_direct_objectives_are_what_evaluate_reports(table):
         assert row["J"] == float(e.objective)
 
 
+@pytest.mark.slow
 def test_table_md_has_both_planners_and_marks_the_plans_below_a_baseline(reproduced, table):
     _, _, _, out = reproduced
     text = (out / "table.md").read_text("utf-8")

@@ -42,6 +42,7 @@ def two_runs(tmp_path_factory):
     return root / "a", root / "b"
 
 
+@pytest.mark.slow
 def test_run_writes_every_result(two_runs):
     a, _ = two_runs
     assert sorted(p.name for p in a.iterdir()) == RUN_FILES
@@ -87,6 +88,7 @@ def wait_for_no_process_with(text: str, timeout: float = 10.0) -> bool:
     return True
 
 
+@pytest.mark.slow
 def test_a_killed_run_leaves_all_or_nothing(tmp_path):
     """SIGKILL `dubious-sim run` at several moments, replacing the same folder with --force:
     the folder is always whole (this run's or the previous one's) or absent."""

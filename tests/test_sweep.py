@@ -63,6 +63,7 @@ def small(workdir: Path) -> Path:
                        "simulate = true\n" + SMALL_GRID)
 
 
+@pytest.mark.slow
 def test_every_backend_gives_the_same_rows(small, workdir, run_cli):
     status, out, err = run_cli("sweep", small, "--out", "serial")
     assert status == 0, err
@@ -165,6 +166,7 @@ def _wait_for_no_process_marked(mark: str) -> None:
         time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_resume_runs_only_missing_or_broken_records(small, workdir):
     first = pipeline.sweep(small, pipeline.SweepOptions(out="out"))
     jobs = sorted((workdir / "out" / "jobs").glob("*.json"))
@@ -179,6 +181,7 @@ def test_resume_runs_only_missing_or_broken_records(small, workdir):
     assert pipeline.sweep(small, pipeline.SweepOptions(out="out", resume=True)).ran == 0
 
 
+@pytest.mark.slow
 def test_a_grown_grid_reuses_the_finished_jobs(small, workdir):
     assert pipeline.sweep(small, pipeline.SweepOptions(out="out")).ran == 8
     small.write_text(small.read_text().replace("seed = [0, 1]", "seed = [0, 1, 2]"))

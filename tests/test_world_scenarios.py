@@ -57,6 +57,7 @@ def test_world_scenarios_ship_with_obstacles_and_a_description(scenario_id):
     assert np.all(free_space.clearances(space, points) >= s.robot.radius)
 
 
+@pytest.mark.slow
 def test_every_claim_has_its_expected_status(world):
     experiments = world
     found = {(c.figure, c.text): c for c in reproduction.world_claims(experiments)}
