@@ -10,7 +10,7 @@ import pytest
 
 from dubious_sim.execution import closed_loop, execute, schedule, timing, tracking
 from dubious_sim.observers import scores, visibility
-from dubious_sim.planning import direct, planner, registry
+from dubious_sim.planning import direct_replan, planner, registry
 from dubious_sim.planning.problem import Problem
 from dubious_sim.world import scenario_file
 
@@ -116,7 +116,7 @@ def test_a_replan_keeps_the_prefix_and_the_goal_bit_for_bit_and_is_deterministic
     def replanned(seed: int) -> np.ndarray:
         rng = np.random.default_rng([seed, m])
         if method == "direct":
-            return direct.replan(known, warm, fixed=m, rng=rng).path
+            return direct_replan.replan(known, warm, fixed=m, rng=rng).path
         return planner.replan(known, warm, fixed=m, strategy="decoy", decoy_goal="G1",
                               iterations=50, rng=rng).waypoints
 
@@ -132,7 +132,7 @@ def test_a_direct_replan_is_never_worse_than_its_warm_start(ally):
     found = planner.plan(ally)
     known = planner.known_scenario(ally, 3.0)
     for m in (5, 20, 30):
-        done = direct.replan(known, found.waypoints, fixed=m, rng=np.random.default_rng(m))
+        done = direct_replan.replan(known, found.waypoints, fixed=m, rng=np.random.default_rng(m))
         warm = scores.evaluate(known, found.waypoints).objectives.of_strategy(ally.strategy)
         assert done.objective >= float(warm)
 

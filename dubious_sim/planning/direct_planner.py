@@ -9,7 +9,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from dubious_sim.planning import direct, dubious_planner, planner
+from dubious_sim.planning import direct, direct_replan, dubious_planner, planner
 from dubious_sim.planning.planner import Plan
 from dubious_sim.planning.problem import Problem
 from dubious_sim.planning.protocol import ExistingJob, PlanLog, ProgressHook
@@ -57,8 +57,8 @@ class DirectPlanner:
 
     def replan(self, problem: Problem, previous: Plan, warm: np.ndarray, *, fixed: int,
                iterations: int, rng: np.random.Generator, at: float) -> np.ndarray:
-        """`direct.replan` (its own number of generations)."""
-        return direct.replan(problem.known(at), warm, fixed=fixed, rng=rng).path
+        """`direct_replan.replan` (its own number of generations)."""
+        return direct_replan.replan(problem.known(at), warm, fixed=fixed, rng=rng).path
 
     def work(self, scenario: Scenario, *, shown: bool) -> tuple[float, int]:
         """Every path it must beat (DUBIOUS for every strategy and decoy and the baselines)
