@@ -22,6 +22,7 @@ from dubious_sim.commands.common import (
     default_out,
     load,
     plan_work,
+    prepared,
     review_steps,
     title,
 )
@@ -48,6 +49,7 @@ __all__ = [
     "GenerateOptions", "GenerateResult", "PlanOptions", "PlanResult", "Progress",
     "ProgressCallback", "ReproduceOptions", "ReproduceResult", "RunOptions", "RunResult",
     "SweepOptions", "SweepResult", "bench", "bench_stage", "check_work", "default_out",
-    "evaluate", "generate", "load", "outputs", "plan", "plan_work", "planner", "reproduce",
-    "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep", "title",
+    "evaluate", "generate", "load", "outputs", "plan", "plan_work", "planner", "prepared",
+    "reproduce", "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep",
+    "title",
 ]
