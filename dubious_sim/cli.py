@@ -64,6 +64,21 @@ def _seconds(text: str) -> float:
     return value
 
 
+def _fractions(text: str) -> tuple[float, ...]:
+    """--cut: comma-separated fractions in (0, 1]."""
+    try:
+        values = tuple(float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected fractions of the run's duration "
+                                         "in (0, 1], e.g. 0.25,0.5,0.75") from None
+    for value in values:
+        if not 0.0 < value <= 1.0:
+            raise argparse.ArgumentTypeError(f"{text}: {value:g} is not in (0, 1]; expected "
+                                             "fractions of the run's duration, e.g. "
+                                             "0.25,0.5,0.75")
+    return values
+
+
 def _choice(names: tuple[str, ...] | Callable[[], tuple[str, ...]]):
     """An argument type that takes one of `names` (or of what `names()` gives, asked only
     when the option is given: the plug-ins' planners are found then)."""
@@ -103,6 +118,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario", help=scenario_help)
     p.add_argument("--waypoints", required=True, type=Path,
                    help="a JSON list of [x, y] or a plan.json")
+    p.add_argument("--observer-model", default=None, metavar="NAME[:k=v,...]",
+                   help="score with every observer under this model, e.g. "
+                   "cost_difference:beta=2 (dragan, cost_difference, heading, last_k; "
+                   "docs/method.md section 15); default each observer's own")
 
     seed = _count(0, 2**63 - 1, "seed")
     iterations = _count(1, MAX_ITERATIONS, "number of iterations")
@@ -185,6 +204,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true",
                    help="continue the sweep in DIR: jobs already finished there are not run "
                    "again")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    p = sub.add_parser("video", help="render a run folder's motion to OUT/run.mp4 and, with "
+                       "--cut, the clips and clips.csv of a legibility study (docs/formats.md "
+                       "section 9)")
+    p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a folder of dubious-sim run")
+    p.add_argument("--out", type=Path, required=True, metavar="OUT",
+                   help="the video folder; refused if it exists")
+    p.add_argument("--cut", type=_fractions, default=(), metavar="F[,F...]",
+                   help="also a clip of the motion up to each fraction F of its duration, in "
+                   "(0, 1], e.g. 0.25,0.5,0.75")
+    p.add_argument("--fps", type=_count(1, 120, "number of frames per second"), default=30,
+                   help="frames per second (default 30, at most 120)")
+    p.add_argument("--scenario", default=None,
+                   help=f"{scenario_help}: the run's (default: the shipped one its plan.json "
+                   "names)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("bench", help="time the planner on the paper's settings")
@@ -348,7 +384,8 @@ def _evaluate(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
 
-    result = pipeline.evaluate(args.scenario, args.waypoints)
+    result = pipeline.evaluate(args.scenario, args.waypoints,
+                               observer_model=args.observer_model)
     for warning in result.warnings:
         print(one_line(warning), file=sys.stderr)
     sys.stdout.write(pipeline.outputs.dumps(result.report))
@@ -396,6 +433,19 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
     return 0
 
 
+def _video(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    result = pipeline.video(args.run_dir, out=args.out, cuts=args.cut, fps=args.fps,
+                            scenario=args.scenario, force=args.force, progress=bar)
+    bar.close()
+    print(f"{result.out}/run.mp4: {result.frames} frames at {args.fps} per second "
+          f"({result.duration_s:.2f} s)")
+    print(f"results in {result.out}/: {' '.join(p.name for p in result.files)}")
+    return 0
+
+
 def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
         from dubious_sim import pipeline
@@ -409,6 +459,7 @@ def _reproduce(args: argparse.Namespace, bar: ProgressBar) -> int:
     _print_claims(table, "the closed loop's", result.moving_claims)
     _print_claims(table, "the direct planner's",
                   [*result.method_claims, *result.world_method_claims], where=None)
+    _print_claims(table, "robust planning's", result.robust_claims, where=None)
     return 0
 
 
@@ -476,7 +527,7 @@ def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
 
 COMMANDS = {"scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
             "plan": _plan, "run": _run, "reproduce": _reproduce, "generate": _generate,
-            "sweep": _sweep, "bench": _bench}
+            "sweep": _sweep, "bench": _bench, "video": _video}
 """What each command does: parse, call `pipeline`, print."""
 
 

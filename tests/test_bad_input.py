@@ -32,7 +32,7 @@ TOP = 'description = "A valid scenario; each bad-input test breaks it in one pla
 VALID_TOP = ("name, description, environment, goals, task, observers, obstacles, planner, "
              "robot")
 VALID_PLANNER = ("waypoints, iterations, rollouts, temperature, noise_divisor, weighting, "
-                 "normalize, seed, tolerance, method, max_length_ratio")
+                 "normalize, seed, tolerance, method, max_length_ratio, observer_models, robust")
 BOUNDS = "[-8.0, -6.0, 8.0, 6.0]"
 ID_RULE = ("expected an id of letters, digits, '.', '_' and '-' (it names the output folder "
            "runs/<name>)")
@@ -59,24 +59,27 @@ SCENARIO_CASES = [
     pytest.param([(TOP, TOP + 'nmae = "x"\n')], f"unknown key 'nmae' (valid keys: {VALID_TOP})",
                  id="unknown-top"),
     pytest.param([("start = [-6.0, 0.0]\n", "start = [-6.0, 0.0]\nstrat = 1\n")],
-                 "unknown key 'environment.strat' (valid keys: bounds, start)",
+                 "unknown key 'environment.strat' (valid keys: bounds, start, start_heading_deg)",
                  id="unknown-environment"),
     pytest.param([("position = [4.0, 0.0]\n", "position = [4.0, 0.0]\npriro = 2.0\n")],
-                 "unknown key 'goals[1].priro' (valid keys: name, position, prior)",
+                 "unknown key 'goals[1].priro' (valid keys: name, position, prior, "
+                 "heading_deg)",
                  id="unknown-goal"),
     pytest.param([('strategy = "decoy"\n', 'strategy = "decoy"\ntrue_gaol = "G3"\n')],
                  "unknown key 'task.true_gaol' (valid keys: true_goal, decoy_goal, strategy, "
                  "duration, observer_knowledge, replan_period)",
                  id="unknown-task"),
     pytest.param([('name = "red"\n', 'name = "red"\nmotiv = 1\n')],
-                 "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region, sensor)",
+                 "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region, sensor, "
+                 "model, model_params)",
                  id="unknown-observer"),
     pytest.param([("seed = 0\n", "seed = 0\niteration = 5\n")],
                  f"unknown key 'planner.iteration' (valid keys: {VALID_PLANNER})",
                  id="unknown-planner"),
     pytest.param([("max_jerk = [10.0, 10.0]\n", "max_jerk = [10.0, 10.0]\nmax_speed = 1\n")],
                  "unknown key 'robot.max_speed' (valid keys: max_velocity, max_acceleration, "
-                 "max_jerk, radius)", id="unknown-robot"),
+                 "max_jerk, radius, model, max_forward_speed, max_forward_acceleration, "
+                 "max_turn_rate_deg)", id="unknown-robot"),
     pytest.param([(TOP, TOP + '"a\\nb" = 1\n')],
                  f"unknown key 'a\\nb' (valid keys: {VALID_TOP})", id="unknown-key-newline"),
     pytest.param([(TOP, TOP + '"' + "k" * 100 + '" = 1\n')],
@@ -699,7 +702,7 @@ def test_an_unknown_command(run_cli) -> None:
     status, out, err = run_cli("bogus")
     assert (status, out) == (2, "")
     commands = ("scenarios", "validate", "evaluate", "plan", "run", "reproduce", "generate",
-                "sweep", "bench")
+                "sweep", "video", "bench")
     assert err.removesuffix("\n") in choice_error("dubious-sim", "COMMAND", "bogus", commands)
 
 

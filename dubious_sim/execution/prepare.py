@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from dubious_sim.errors import InputError
+from dubious_sim.observers.models import registry as observer_models
 from dubious_sim.planning import registry
 from dubious_sim.planning.problem import Problem
 from dubious_sim.planning.protocol import Planner
@@ -44,15 +46,23 @@ def prepare(scenario: Scenario, *, label: str, replan: float | None = None) -> P
             `task.replan_period`, if any.
 
     Raises:
-        ScenarioError: a `task.duration` too short for the robot's limits.
+        ScenarioError: an observer model that is not registered or a parameter it does not
+            take; a `task.duration` too short for the robot's limits.
         InputError: a replan period the closed loop cannot keep (naming `--replan` or the
-            file's field), or a planner that is not registered.
+            file's field; the diff-drive robot has no closed loop), or a planner that is not
+            registered.
     """
+    observer_models.check_scenario(scenario, label)  # every model, before any work
     if scenario.moving_observers:
         from dubious_sim.execution import schedule  # ruckig only; no engine starts threads
 
         scenario = schedule.scheduled(scenario, label=label)
     period = replan if replan is not None else scenario.replan_period
+    if period is not None and scenario.robot.diff_drive:
+        raise InputError(f"--replan {period:g}: the closed loop drives the point robot only; "
+                         f'{label} has robot.model = "diff_drive"' if replan is not None else
+                         f"{label}: task.replan_period = {period:g}: the closed loop drives the "
+                         'point robot only; remove it or set robot.model = "point"')
     if period is not None:
         from dubious_sim.execution import schedule
 

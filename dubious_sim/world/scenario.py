@@ -30,6 +30,11 @@ NORMALIZATIONS = ("count", "motive")
 """planner.normalize: the DUBIOUS cost's divisor D(j) (paper eq. 11, or the authors' code)."""
 KNOWLEDGE = ("full", "current")
 """task.observer_knowledge: what the planner knows of moving observers' future poses."""
+ROBUST = ("worst", "mean")
+"""planner.robust: how the direct planner combines the objectives under several observer
+models (docs/method.md section 15)."""
+MAX_OBSERVER_MODELS = 8
+"""planner.observer_models: at most this many models (each multiplies the scoring work)."""
 
 # Hard caps (docs/formats.md section 6): beyond them a clear error instead of exhausting memory
 # or time. The planner holds K x N x (2 + observers) floats per iteration.
@@ -64,6 +69,9 @@ class Goal:
     """Position (2,), [m]."""
     prior: float = 1.0
     """Unnormalised prior weight P(G), > 0 (uniform unless given)."""
+    heading_deg: float | None = None
+    """Heading the diff-drive robot ends in at this goal, [deg] (counter-clockwise from +x);
+    None: as it arrives (docs/method.md section 11)."""
 
 
 @dataclass(frozen=True)
@@ -142,10 +150,17 @@ class Observer:
     """Visibility region, a simple polygon inside E, (V, 2), [m]; None for a sensor."""
     sensor: Sensor | None = None
     """Field-of-view sensor; None for a region observer."""
+    model: str = "dragan"
+    """The observer model it infers goals with (docs/method.md section 15): "dragan" (the
+    paper's), "cost_difference", "heading", "last_k" or a plug-in's name."""
+    model_params: tuple[tuple[str, float], ...] = ()
+    """The model's parameters as (name, value) pairs, sorted by name; the rest default."""
 
     def __post_init__(self) -> None:
         if (self.region is None) == (self.sensor is None):
             raise ValueError(f"Observer {self.name!r}: expected exactly one of region, sensor")
+        if isinstance(self.model_params, dict):  # hashable, as a frozen record must be
+            object.__setattr__(self, "model_params", tuple(sorted(self.model_params.items())))
 
     @property
     def positive(self) -> bool:
@@ -190,7 +205,7 @@ _INTEGER_RULES = {"waypoints": (3, MAX_WAYPOINTS), "iterations": (1, MAX_ITERATI
 _NUMBER_RULES = {"temperature": (0, True), "noise_divisor": (0, True), "tolerance": (0, False),
                  "max_length_ratio": (1, True)}
 """Real planner fields: (bound, strict): value > bound when strict, else value >= bound."""
-_CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS}
+_CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "robust": ROBUST}
 """Planner fields that name a choice, and the valid names."""
 
 
@@ -240,6 +255,17 @@ def planner_problem(name: str, value: object) -> str | None:
     if name in _CHOICE_RULES:
         choices = _CHOICE_RULES[name]
         return None if value in choices else f"expected one of {', '.join(choices)}"
+    if name == "observer_models":
+        # The names themselves are checked against the model registry where the scenario
+        # enters (observers.models.registry.check_scenario).
+        if not isinstance(value, list | tuple) or \
+                not all(isinstance(v, str) and v for v in value):
+            return 'expected a list of model names, e.g. ["dragan", "cost_difference"]'
+        if len(value) > MAX_OBSERVER_MODELS:
+            return f"expected at most {MAX_OBSERVER_MODELS} models (hard cap)"
+        if len(set(value)) != len(value):
+            return "expected each model once"
+        return None
     raise KeyError(name)
 
 
@@ -274,12 +300,26 @@ class PlannerSettings:
     per-waypoint cost), "direct" (the strategy's objective) or a plug-in's."""
     max_length_ratio: float = 1.6
     """Length budget of a plan: L / L_0 <= this (L_0 the shortest path's length), > 1."""
+    observer_models: tuple[str, ...] = ()
+    """Direct planner: the observer models ("NAME" or "NAME:k=v,...") it is robust to, every
+    observer taking each in turn; empty: each observer's own model only."""
+    robust: str = "worst"
+    """How the objectives under `observer_models` combine: "worst" (their minimum) or
+    "mean"."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.observer_models, list):  # hashable, as a frozen record must be
+            object.__setattr__(self, "observer_models", tuple(self.observer_models))
         for name in self.__dataclass_fields__:
             problem = planner_problem(name, getattr(self, name))
             if problem is not None:
                 raise ValueError(f"planner.{name} = {getattr(self, name)!r}: {problem}")
+
+
+ROBOT_MODELS = ("point", "diff_drive")
+"""Valid values of [robot] model."""
+DIFF_DRIVE_LIMITS = ("max_forward_speed", "max_forward_acceleration", "max_turn_rate_deg")
+"""The [robot] limits of the diff-drive robot."""
 
 
 @dataclass(frozen=True)
@@ -294,6 +334,21 @@ class RobotLimits:
     """Jerk limits (x, y), [m/s^3]."""
     radius: float = 0.15
     """Radius of the robot's body, [m]: free space is E minus the obstacles grown by it."""
+    model: str = "point"
+    """"point" (the holonomic point robot) or "diff_drive" (two driven wheels and a caster:
+    it moves only along its heading; docs/method.md section 11)."""
+    max_forward_speed: float = 1.0
+    """Diff drive: limit on the forward speed, [m/s] (the per-axis velocity limits are then
+    max_forward_speed / sqrt(2))."""
+    max_forward_acceleration: float = 1.0
+    """Diff drive: limit on the acceleration, [m/s^2] (per axis: / sqrt(2))."""
+    max_turn_rate_deg: float = 120.0
+    """Diff drive: limit on the turn rate, [deg/s]."""
+
+    @property
+    def diff_drive(self) -> bool:
+        """True for the differential-drive robot."""
+        return self.model == "diff_drive"
 
 
 @dataclass(frozen=True)
@@ -332,6 +387,9 @@ class Scenario:
     its pose at planning time)."""
     replan_period: float | None = None
     """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
+    start_heading_deg: float | None = None
+    """environment.start_heading_deg: the diff-drive robot's heading at the start, [deg]
+    (counter-clockwise from +x); None: facing the path's first direction."""
 
     @property
     def goal_names(self) -> tuple[str, ...]:
