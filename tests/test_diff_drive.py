@@ -158,6 +158,7 @@ def test_the_diff_drive_drives_planned_paths_without_contact_or_slip(scenario_id
     check_run(planner.as_planned(s, found), found.waypoints)
 
 
+@pytest.mark.slow
 def test_the_figure_and_the_recording_draw_the_heading():
     from dubious_sim.review import figures, recording
 
