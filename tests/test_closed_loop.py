@@ -10,7 +10,8 @@ import pytest
 
 from dubious_sim.execution import closed_loop, execute, schedule, timing, tracking
 from dubious_sim.observers import scores, visibility
-from dubious_sim.planning import direct, planner
+from dubious_sim.planning import direct_replan, planner, registry
+from dubious_sim.planning.problem import Problem
 from dubious_sim.world import scenario_file
 
 PERIOD = 1.0
@@ -22,6 +23,12 @@ def quick(scenario_id: str, iterations: int = 200):
                                                               iterations=iterations))
 
 
+def loop_of(s, found, **options):
+    """The closed loop of `found`, replanned by the planner that made it."""
+    return closed_loop.run(Problem(s, f"{s.name}.toml"), found,
+                           planner=registry.planner_for(found.label), period=PERIOD, **options)
+
+
 @pytest.fixture(scope="module")
 def ally():
     return quick("ally-alongside")
@@ -31,7 +38,7 @@ def ally():
 def loop(ally):
     found = planner.plan(ally)
     events: list[closed_loop.LoopEvent] = []
-    return found, closed_loop.run(ally, found, period=PERIOD, callback=events.append), events
+    return found, loop_of(ally, found, callback=events.append), events
 
 
 # --- a simulation in chunks ---------------------------------------------------------------
@@ -109,7 +116,7 @@ def test_a_replan_keeps_the_prefix_and_the_goal_bit_for_bit_and_is_deterministic
     def replanned(seed: int) -> np.ndarray:
         rng = np.random.default_rng([seed, m])
         if method == "direct":
-            return direct.replan(known, warm, fixed=m, rng=rng).path
+            return direct_replan.replan(known, warm, fixed=m, rng=rng).path
         return planner.replan(known, warm, fixed=m, strategy="decoy", decoy_goal="G1",
                               iterations=50, rng=rng).waypoints
 
@@ -125,7 +132,7 @@ def test_a_direct_replan_is_never_worse_than_its_warm_start(ally):
     found = planner.plan(ally)
     known = planner.known_scenario(ally, 3.0)
     for m in (5, 20, 30):
-        done = direct.replan(known, found.waypoints, fixed=m, rng=np.random.default_rng(m))
+        done = direct_replan.replan(known, found.waypoints, fixed=m, rng=np.random.default_rng(m))
         warm = scores.evaluate(known, found.waypoints).objectives.of_strategy(ally.strategy)
         assert done.objective >= float(warm)
 
@@ -209,7 +216,7 @@ def test_the_loop_is_scored_against_the_observers_as_they_move(ally, loop):
 
 def test_the_same_input_gives_the_same_loop(ally, loop):
     found, done, _ = loop
-    again = closed_loop.run(ally, found, period=PERIOD)
+    again = loop_of(ally, found)
     np.testing.assert_array_equal(again.waypoints, done.waypoints)
     np.testing.assert_array_equal(again.log.executed, done.log.executed)
     assert again.summary.executed_objective == done.summary.executed_objective

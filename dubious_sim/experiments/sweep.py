@@ -25,9 +25,10 @@ from typing import Any
 
 from dubious_sim import background
 from dubious_sim.errors import DubiousError, InputError, WorkerLostError
+from dubious_sim.execution import prepare
 from dubious_sim.experiments.sweep_file import JOB_FORMAT, Job, scenario_of
 from dubious_sim.observers import metrics, scores
-from dubious_sim.planning import planner
+from dubious_sim.planning import planner, protocol
 from dubious_sim.world import files
 from dubious_sim.world.scenario import Scenario
 
@@ -57,7 +58,9 @@ def run_job(job: Job) -> dict[str, Any]:
         "strategy_used": None, "decoy_goal": None, "objective": None,
         "straight_objective": None, "metrics": None, "executed": None, "waypoints": None}
     try:
-        found = planner.plan(s)
+        ready = prepare.prepare(s, label=job.source)  # a moving world on its schedule
+        s = ready.scenario
+        found = protocol.plan_here(ready.planner, ready.problem)
         used = planner.as_planned(s, found)
         evaluation = scores.evaluate(used, found.waypoints)
         label = "shortest" if s.obstacles else "straight"
