@@ -11,7 +11,8 @@ import pytest
 
 from dubious_sim.execution import closed_loop, execute, schedule
 from dubious_sim.observers import reaction, scores
-from dubious_sim.planning import planner
+from dubious_sim.planning import planner, registry
+from dubious_sim.planning.problem import Problem
 from dubious_sim.world import scenario_file
 
 
@@ -75,7 +76,8 @@ def test_stepping_in_chunks_is_stepping_in_one_go(guard, carried_out):
 
 def test_the_closed_loop_records_and_scores_the_poses_it_replanned_on(guard, carried_out):
     found, _ = carried_out
-    loop = closed_loop.run(guard, found, period=2.0)
+    loop = closed_loop.run(Problem(guard, "reactive-guard.toml"), found,
+                           planner=registry.planner_for(found.label), period=2.0)
     poses = loop.summary.observer_poses["guard"]
     assert poses[-1][0] == pytest.approx(math.floor(loop.log.time[-1] / 0.1) * 0.1)
     seen = reaction.with_poses(guard, poses)

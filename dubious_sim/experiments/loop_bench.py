@@ -14,7 +14,8 @@ import statistics
 import time
 
 from dubious_sim.execution import closed_loop, schedule, tracking
-from dubious_sim.planning import planner
+from dubious_sim.planning import planner, registry
+from dubious_sim.planning.problem import Problem
 from dubious_sim.world import scenario_file
 
 PERIOD = 1.0
@@ -49,11 +50,12 @@ def run(*, repeats: int = 1, ids: tuple[str, ...] | None = None) -> dict:
         found = planner.plan(s)
         plan_s = time.perf_counter() - began
         model = tracking.build_model(s)
-        closed_loop.run(s, found, period=PERIOD, model=model)  # warm-up
+        problem, chosen = Problem(s, f"{s.name}.toml"), registry.planner_for(found.label)
+        closed_loop.run(problem, found, planner=chosen, period=PERIOD, model=model)  # warm-up
         walls: list[float] = []
         cpus: list[float] = []
         for _ in range(repeats):
-            loop = closed_loop.run(s, found, period=PERIOD, model=model)
+            loop = closed_loop.run(problem, found, planner=chosen, period=PERIOD, model=model)
             walls += [r.wall_ms for r in loop.replans]
             cpus += [r.cpu_ms for r in loop.replans]
         everything += walls
