@@ -183,6 +183,30 @@ def build_parser() -> argparse.ArgumentParser:
                    "again")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    p = sub.add_parser("convert", help="write another format's scenario as a scenario TOML "
+                       "file: the DUBIOUS authors' exp_*.json, or a Moving AI .map with a "
+                       "problem of a .GR file (docs/formats.md sections 9, 10)")
+    p.add_argument("source", type=Path, metavar="FILE", help="an exp_*.json or a .map file")
+    p.add_argument("--problem", default=None, metavar="FILE.GR:K",
+                   help="for a .map: problem K (1-based, after the header) of FILE.GR")
+    p.add_argument("--out", type=Path, required=True, metavar="X.toml",
+                   help="the scenario file to write; refused if it exists")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+
+    p = sub.add_parser("dpp", help="the deceptive path-planning benchmark on a .GR problem "
+                       "file: results.csv, paths/, summary.md (docs/method.md section 15)")
+    p.add_argument("problems", type=Path, metavar="PROBLEMS.GR", help="the problem file")
+    p.add_argument("--maps", type=Path, required=True, metavar="DIR",
+                   help="the folder of the .map files the problems name")
+    p.add_argument("--methods", default=None, metavar="M,M,...",
+                   help="any of pi_d1,pi_d2,pi_d3,pi_d4,direct,dubious (default all)")
+    p.add_argument("--problems", dest="chosen", default=None, metavar="K,K-K",
+                   help="only these problems, e.g. 1-24,33-40 (default every one)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder; refused if it exists")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
     p = sub.add_parser("bench", help="time the planner on the paper's settings")
     p.add_argument("--repeats", type=_count(1, 1000, "number of repeats"), default=None,
                    help="timed repeats (default 7; not with --scale)")
@@ -468,7 +492,51 @@ def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
     return 0
 
 
-COMMANDS = {"scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
+def _convert(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim.errors import OutputError
+        from dubious_sim.outputs import write_atomic
+        from dubious_sim.world import foreign
+
+    found = foreign.convert(args.source, problem=args.problem)
+    out = args.out
+    if out.is_dir():
+        raise OutputError(f"{out}: is a folder; expected the name of a scenario file to write")
+    if out.exists() and not args.force:
+        raise OutputError(f"{out}: already exists; choose another --out or pass --force to "
+                          "replace it")
+    write_atomic(out, found.text)
+    s = found.scenario
+    print(f"{out}: scenario {s.name} ({_count_of(len(s.goals), 'goal')}, "
+          f"{_count_of(len(s.observers), 'observer')}, "
+          f"{_count_of(len(s.obstacles), 'obstacle')})")
+    return 0
+
+
+def _dpp(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import folders
+        from dubious_sim.experiments import dpp
+
+    methods = dpp.methods_of(args.methods)
+    jobs = dpp.prepare(args.problems, args.maps, methods, args.chosen)
+
+    def progress(text: str) -> None:
+        if bar.enabled:
+            print(f"dpp: {text}", file=sys.stderr, flush=True)
+
+    with folders.output_folder(args.out, force=args.force) as work:
+        bench = dpp.run(jobs, methods, progress=progress)
+        dpp.write(bench, work, problems=str(args.problems), maps=str(args.maps))
+    t = dpp.tally(bench)
+    reached = f"; direct reached the best pi_d on {t.reached} of {t.problems}" if t.problems \
+        else ""
+    print(f"{args.out}/: {_count_of(len(jobs), 'problem')} x {len(methods)} methods in "
+          f"{bench.elapsed_s:.1f} s{reached}; results.csv, paths/, summary.md")
+    return 0
+
+
+COMMANDS = {"convert": _convert, "dpp": _dpp, "scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
             "plan": _plan, "run": _run, "reproduce": _reproduce, "generate": _generate,
             "sweep": _sweep, "bench": _bench}
 """What each command does: parse, call `pipeline`, print."""

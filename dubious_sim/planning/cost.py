@@ -153,3 +153,34 @@ def _cost_rows(visible, sq_distances, log_prior, targets, weights, divisors,
 # One thread: the paper's batches (101 x 40 x 2) are too small for a thread pool to pay off, and
 # `run` forks a process for the baselines, which an OpenMP pool would not survive.
 _cost_serial = numba.njit(cache=True, nogil=True)(_cost_rows)
+
+
+def path_length_cost(model: CostModel, visible: np.ndarray, paths: np.ndarray,
+                     weight: float) -> np.ndarray:
+    """The efficiency term of the per-waypoint cost (docs/method.md section 5).
+
+    Waypoint j carries `weight * P_j / D(j)`, P_j = 1/4 (|q_j - q_{j-1}|^2 + |q_{j+1} - q_j|^2)
+    (one end segment at the endpoints): half the squared lengths of the segments it moves, so
+    that sum_j P_j = 1/2 sum_s |q_s - q_{s-1}|^2 is the Dragan path cost C(xi) the authors weight
+    by alpha_pathlength. D(j) is the observers' divisor, 1 where no observer sees q_j (as the
+    authors' `sum_obs_view`). The authors' code adds the prefix cost C(xi[:j]) instead, which
+    STOMP's per-waypoint weighting credits to waypoints that do not move it; method.md section
+    5 gives the measured difference.
+
+    Args:
+        model: from `cost_model`.
+        visible: which observer sees which waypoint, bool, shape (O, K, N).
+        paths: shape (K, N, 2), [m].
+        weight: the `planner.path_length_weight`, >= 0.
+
+    Returns:
+        shape (K, N), [m^2].
+    """
+    paths = np.asarray(paths, dtype=float)
+    half = 0.25 * np.sum(np.diff(paths, axis=1) ** 2, axis=2)  # (K, N - 1)
+    share = np.zeros(paths.shape[:2])
+    share[:, 1:] += half
+    share[:, :-1] += half
+    divisor = np.tensordot(model.divisors, np.asarray(visible, dtype=float), axes=(0, 0))
+    divisor = np.where(divisor > 0.0, divisor, 1.0)
+    return weight * share / divisor

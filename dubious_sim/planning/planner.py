@@ -127,9 +127,14 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
     view = visibility.view_model(target)
     times = visibility.waypoint_times(scenario, scenario.planner.waypoints)
 
+    weight = scenario.planner.path_length_weight
+
     def dubious(paths: np.ndarray) -> np.ndarray:
-        return cost.dubious_cost(model, visibility.model_masks(view, paths, times=times),
-                                 distances.goal_sq_distances(target, paths))
+        masks = visibility.model_masks(view, paths, times=times)
+        F = cost.dubious_cost(model, masks, distances.goal_sq_distances(target, paths))
+        if weight == 0.0:  # the paper's cost, untouched
+            return F
+        return F + cost.path_length_cost(model, masks, paths, weight)
 
     return dubious
 

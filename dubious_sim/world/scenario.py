@@ -181,7 +181,7 @@ _INTEGER_RULES = {"waypoints": (3, MAX_WAYPOINTS), "iterations": (1, MAX_ITERATI
                   "rollouts": (1, MAX_ROLLOUTS), "seed": (0, 2**63 - 1)}
 """Integer planner fields: inclusive [low, high]; `high` is a hard cap."""
 _NUMBER_RULES = {"temperature": (0, True), "noise_divisor": (0, True), "tolerance": (0, False),
-                 "max_length_ratio": (1, True)}
+                 "max_length_ratio": (1, True), "path_length_weight": (0, False)}
 """Real planner fields: (bound, strict): value > bound when strict, else value >= bound."""
 _CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "method": METHODS}
 """Planner fields that name a choice, and the valid names."""
@@ -256,6 +256,9 @@ class PlannerSettings:
     """"dubious" (the paper's per-waypoint cost) or "direct" (the strategy's objective)."""
     max_length_ratio: float = 1.6
     """Length budget of a plan: L / L_0 <= this (L_0 the shortest path's length), > 1."""
+    path_length_weight: float = 0.0
+    """Weight of the path-length term added to every waypoint's DUBIOUS cost (the authors'
+    alpha_pathlength, docs/method.md section 5), >= 0; 0 leaves the cost as the paper's."""
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:

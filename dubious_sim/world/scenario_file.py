@@ -89,6 +89,9 @@ def load(source: str | Path) -> Scenario:
             text = raw.decode("utf-8-sig")  # a byte-order mark (Windows editors) is harmless
         except UnicodeDecodeError:
             raise ScenarioError(f"{label}: not UTF-8 text; expected a TOML scenario") from None
+        if path.suffix.lower() == ".json":  # the DUBIOUS authors' files (formats.md section 9)
+            from dubious_sim.world import authors_json
+            return authors_json.loads(text, label=label, stem=path.stem)
         return loads(text, label=label)
     if is_dir:
         raise ScenarioError(f"{label}: is a folder; expected a TOML scenario file")

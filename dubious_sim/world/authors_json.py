@@ -1,0 +1,170 @@
+"""Reading the DUBIOUS authors' experiment files (`experiment_configs/exp_*.json`) as scenarios.
+
+docs/formats.md section 9 gives the mapping and the quirks met in the published files. The JSON
+is checked field by field (messages name the JSON's own fields, `env.observers[1][2]`), mapped
+to the document a scenario TOML file would hold (`document`), and that document goes through
+the TOML reader's checks, so a JSON file and its converted TOML give the same `Scenario`.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from dubious_sim.errors import ScenarioError
+from dubious_sim.world import scenario_file
+from dubious_sim.world.scenario import SCENARIO_ID, Scenario
+
+KEYS = ("id", "english", "seed", "env", "stomp", "planner", "legibility")
+"""Top-level keys of an authors' file."""
+ENV_KEYS = ("bounds", "goals", "observers", "obstacles")
+STOMP_KEYS = ("n_waypoints", "k_noisy_paths", "r_inv_scaling", "lambda_reg", "max_iter")
+PLANNER_KEYS = ("start_position", "goal_idx")
+LEGIBILITY_KEYS = ("alpha_opp", "alpha_pathlength", "decoy_goal_idx")
+STOMP_FIELDS = {"n_waypoints": "waypoints", "k_noisy_paths": "rollouts",
+                "r_inv_scaling": "noise_divisor", "lambda_reg": "temperature",
+                "max_iter": "iterations"}
+"""Their STOMP settings and the `[planner]` fields they become."""
+NO_OBSERVER = "nobody"
+"""The observer a file without observers gets: motive 0 over all of E (it adds no cost)."""
+
+
+def loads(text: str, *, label: str, stem: str | None = None) -> Scenario:
+    """Parse an authors' JSON file and check it as a scenario.
+
+    Args:
+        text: the file's text.
+        label: the file as the user named it, for messages.
+        stem: the file's name without `.json`; names the scenario when it differs from `id`.
+
+    Raises:
+        ScenarioError: one line naming the file, the field and what was expected.
+    """
+    return scenario_file.ScenarioParser(label).scenario(document(parse(text, label), label,
+                                                                 stem=stem))
+
+
+def parse(text: str, label: str) -> Any:
+    """The JSON value of `text`; malformed JSON is a `ScenarioError`."""
+    try:
+        return json.loads(text, parse_constant=_no_constant)
+    except ValueError as exc:
+        raise ScenarioError(f"{label}: not valid JSON: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{label}: not valid JSON: nested too deeply") from None
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+def document(data: Any, label: str, *, stem: str | None = None) -> dict[str, Any]:
+    """The scenario document (TOML-shaped) of an authors' file, docs/formats.md section 9.
+
+    Args:
+        data: the parsed JSON.
+        label: the file, for messages.
+        stem: the file's name without `.json`, or None.
+    """
+    p = scenario_file.ScenarioParser(label)
+    top = _table(p, data, "", KEYS, required=KEYS[:1] + KEYS[3:])
+    ident = p.string(top, "id", "id")
+    name = ident if stem is None or stem == ident or not SCENARIO_ID.fullmatch(stem) else stem
+    description = p.string(top, "english", "english", default="").strip()
+    if name != ident:
+        description = f"{description} (file {stem}.json, id {ident})".strip()
+    env = _table(p, top["env"], "env", ENV_KEYS, required=ENV_KEYS[:3])
+    stomp = _table(p, top["stomp"], "stomp", STOMP_KEYS, required=STOMP_KEYS)
+    plan = _table(p, top["planner"], "planner", PLANNER_KEYS, required=PLANNER_KEYS)
+    legibility = _table(p, top["legibility"], "legibility", LEGIBILITY_KEYS,
+                        required=LEGIBILITY_KEYS)
+    xmin, xmax, ymin, ymax = p.vector(env, "bounds", "env.bounds", 4)
+    goals = _list(p, env, "goals", "env.goals")
+    goal_docs = [{"name": f"G{i + 1}", "position": list(p.point({"g": g}, "g", f"env.goals[{i}]"))}
+                 for i, g in enumerate(goals)]
+    true_index = _index(p, plan, "goal_idx", "planner.goal_idx", len(goals))
+    task: dict[str, Any] = {"true_goal": f"G{true_index + 1}"}
+    decoy = legibility["decoy_goal_idx"]
+    if decoy is not None:
+        task["decoy_goal"] = f"G{_index(p, legibility, 'decoy_goal_idx', 'legibility.decoy_goal_idx', len(goals)) + 1}"
+    alpha = p.number(legibility["alpha_opp"], "legibility.alpha_opp")
+    if alpha not in (1.0, -1.0):
+        raise p.fail("legibility.alpha_opp", legibility["alpha_opp"],
+                     "expected 1 (mislead: decoy) or -1 (avoid: ambiguous)")
+    task["strategy"] = "decoy" if alpha == 1.0 else "ambiguous"
+    observers = [_observer(p, raw, i) for i, raw in enumerate(_list(p, env, "observers",
+                                                                    "env.observers"))]
+    if not observers:
+        observers = [{"name": NO_OBSERVER, "motive": 0.0, "box": [xmin, ymin, xmax, ymax]}]
+    planner: dict[str, Any] = {STOMP_FIELDS[k]: stomp[k] for k in STOMP_KEYS}
+    planner["normalize"] = "motive"  # the authors' cost divides by the seeing observers' |M|
+    if "seed" in top:
+        planner["seed"] = top["seed"]
+    weight = p.number(legibility["alpha_pathlength"], "legibility.alpha_pathlength")
+    if weight < 0:
+        raise p.fail("legibility.alpha_pathlength", legibility["alpha_pathlength"],
+                     "must be >= 0")
+    planner["path_length_weight"] = weight
+    doc: dict[str, Any] = {"name": name}
+    if description:
+        doc["description"] = description
+    doc["environment"] = {"bounds": [xmin, ymin, xmax, ymax],
+                          "start": list(p.point(plan, "start_position",
+                                                "planner.start_position"))}
+    doc["goals"] = goal_docs
+    doc["task"] = task
+    doc["observers"] = observers
+    obstacles = _list(p, env, "obstacles", "env.obstacles") if "obstacles" in env else []
+    if obstacles:
+        doc["obstacles"] = [{"name": f"obstacle{k + 1}",
+                             "polygon": _vertices(p, raw, f"env.obstacles[{k}]")}
+                            for k, raw in enumerate(obstacles)]
+    doc["planner"] = planner
+    return doc
+
+
+def _table(p: scenario_file.ScenarioParser, data: Any, where: str, keys: tuple[str, ...], *,
+           required: tuple[str, ...]) -> dict[str, Any]:
+    if not isinstance(data, dict):
+        raise p.fail(where or "the file", data, "expected a JSON object")
+    table = p.table(data, where, keys)
+    for key in required:
+        if key not in table:
+            raise p.missing(f"{where}.{key}" if where else key, "a value (see docs/formats.md "
+                            "section 9)")
+    return table
+
+
+def _list(p: scenario_file.ScenarioParser, data: dict[str, Any], key: str, where: str) -> list:
+    value = data[key]
+    if not isinstance(value, list):
+        raise p.fail(where, value, "expected a JSON list")
+    return value
+
+
+def _index(p: scenario_file.ScenarioParser, data: dict[str, Any], key: str, where: str,
+           n: int) -> int:
+    value = data[key]
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < n:
+        raise p.fail(where, value, f"expected a goal index in 0..{n - 1}")
+    return value
+
+
+def _vertices(p: scenario_file.ScenarioParser, raw: Any, where: str) -> list[list[float]]:
+    if not isinstance(raw, list):
+        raise p.fail(where, raw, "expected a list of [x, y] vertices")
+    return [list(p.point({"v": v}, "v", f"{where}[{k}]")) for k, v in enumerate(raw)]
+
+
+def _observer(p: scenario_file.ScenarioParser, raw: Any, i: int) -> dict[str, Any]:
+    """[x, y, motive, vertex, vertex, ...] -> an observer with a region (x, y are not used:
+    the authors' view test is the polygon alone)."""
+    where = f"env.observers[{i}]"
+    if not isinstance(raw, list) or len(raw) < 6:
+        raise p.fail(where, raw, "expected [x, y, motive, [x, y], [x, y], [x, y], ...] "
+                     "(at least 3 vertices)")
+    p.number(raw[0], f"{where}[0]")
+    p.number(raw[1], f"{where}[1]")
+    motive = p.number(raw[2], f"{where}[2]")
+    vertices = [list(p.point({"v": v}, "v", f"{where}[{k + 3}]")) for k, v in enumerate(raw[3:])]
+    return {"name": f"O{i + 1}", "motive": motive, "region": vertices}
