@@ -494,20 +494,11 @@ def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
 
 def _convert(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
-        from dubious_sim.errors import OutputError
-        from dubious_sim.outputs import write_atomic
-        from dubious_sim.world import foreign
+        from dubious_sim import pipeline
 
-    found = foreign.convert(args.source, problem=args.problem)
-    out = args.out
-    if out.is_dir():
-        raise OutputError(f"{out}: is a folder; expected the name of a scenario file to write")
-    if out.exists() and not args.force:
-        raise OutputError(f"{out}: already exists; choose another --out or pass --force to "
-                          "replace it")
-    write_atomic(out, found.text)
-    s = found.scenario
-    print(f"{out}: scenario {s.name} ({_count_of(len(s.goals), 'goal')}, "
+    result = pipeline.convert(args.source, args.out, problem=args.problem, force=args.force)
+    s = result.scenario
+    print(f"{result.out}: scenario {s.name} ({_count_of(len(s.goals), 'goal')}, "
           f"{_count_of(len(s.observers), 'observer')}, "
           f"{_count_of(len(s.obstacles), 'obstacle')})")
     return 0
@@ -515,24 +506,18 @@ def _convert(args: argparse.Namespace, bar: ProgressBar) -> int:
 
 def _dpp(args: argparse.Namespace, bar: ProgressBar) -> int:
     with interrupts_deferred():  # late, so that `--help` stays instant
-        from dubious_sim import folders
-        from dubious_sim.experiments import dpp
+        from dubious_sim import pipeline
 
-    methods = dpp.methods_of(args.methods)
-    jobs = dpp.prepare(args.problems, args.maps, methods, args.chosen)
-
-    def progress(text: str) -> None:
-        if bar.enabled:
-            print(f"dpp: {text}", file=sys.stderr, flush=True)
-
-    with folders.output_folder(args.out, force=args.force) as work:
-        bench = dpp.run(jobs, methods, progress=progress)
-        dpp.write(bench, work, problems=str(args.problems), maps=str(args.maps))
-    t = dpp.tally(bench)
-    reached = f"; direct reached the best pi_d on {t.reached} of {t.problems}" if t.problems \
-        else ""
-    print(f"{args.out}/: {_count_of(len(jobs), 'problem')} x {len(methods)} methods in "
-          f"{bench.elapsed_s:.1f} s{reached}; results.csv, paths/, summary.md")
+    options = pipeline.DppOptions(methods=args.methods, problems=args.chosen, force=args.force)
+    result = pipeline.dpp(args.problems, args.maps, args.out, options, progress=bar)
+    bar.close()
+    t = result.tally
+    reached = (f"; direct reached the best pi_d's LDP and density on {t.reached} of "
+               f"{t.problems}") if t.problems else ""
+    problems = len({row.problem for row in result.bench.rows})
+    print(f"{result.out}/: {_count_of(problems, 'problem')} x "
+          f"{_count_of(len(result.methods), 'method')} in {result.bench.elapsed_s:.1f} s"
+          f"{reached}; {', '.join(pipeline.DPP_FILES)}")
     return 0
 
 

@@ -115,12 +115,14 @@ def _unchanged_result(folder: Path) -> str | None:
     if not isinstance(listed, dict):
         return _NOT_OURS
     try:
-        entries = sorted(e.name for e in folder.iterdir() if e.name != MANIFEST)
+        entries = _entries(folder)
     except OSError as exc:
         return f"cannot be read ({exc.strerror})"
     for name in entries:
         if name not in listed:
             return f"holds {name!r}, which dubious-sim did not write"
+    if any(not isinstance(n, str) or n.startswith("/") or ".." in n.split("/") for n in listed):
+        return _NOT_OURS
     for name, expected in listed.items():
         path = folder / name
         try:
@@ -304,15 +306,33 @@ def _new_work_folder(parent: Path, name: str) -> Path:
     return work
 
 
-def _write_manifest(work: Path) -> None:
-    """The complete manifest: every file's size and SHA-256, and the folder's inode."""
-    files = {}
-    for path in sorted(work.iterdir()):
-        if path.name == MANIFEST:
+def _entries(folder: Path) -> list[str]:
+    """Everything in a result folder but its manifest, as relative POSIX paths, sorted: files,
+    and folders (such as dpp's paths/) by what they hold; an empty folder, a symlink or a
+    special file is listed by its own name (and so matches no file of a manifest)."""
+    found = []
+    for entry in sorted(folder.iterdir()):
+        if entry.name == MANIFEST and entry.parent == folder:
             continue
+        if entry.is_dir() and not entry.is_symlink():
+            inner = _entries(entry)
+            found.extend(f"{entry.name}/{name}" for name in inner)
+            if not inner:
+                found.append(entry.name)
+        else:
+            found.append(entry.name)
+    return found
+
+
+def _write_manifest(work: Path) -> None:
+    """The complete manifest: every file's size and SHA-256 (files in subfolders by their
+    relative path, `paths/1-pi_d1.json`), and the folder's inode."""
+    files = {}
+    for name in _entries(work):
+        path = work / name
         if path.is_symlink() or not path.is_file():
-            raise OutputError(f"{path}: a result folder holds only files")
-        files[path.name] = {"size": os.lstat(path).st_size, "sha256": _sha256(path)}
+            raise OutputError(f"{path}: a result folder holds only files and folders of files")
+        files[name] = {"size": os.lstat(path).st_size, "sha256": _sha256(path)}
     manifest = {"format": FORMAT, "state": "complete", "folder_inode": os.lstat(work).st_ino,
                 "files": files}
     write_atomic(work / MANIFEST, dumps(manifest))

@@ -25,6 +25,8 @@ from dubious_sim.commands.common import (
     review_steps,
     title,
 )
+from dubious_sim.commands.convert import ConvertResult, convert
+from dubious_sim.commands.dpp import DPP_FILES, DppOptions, DppResult, dpp
 from dubious_sim.commands.evaluate import EvaluateResult, evaluate
 from dubious_sim.commands.generate import GenerateResult, generate
 from dubious_sim.commands.options import (
@@ -43,7 +45,8 @@ from dubious_sim.commands.sweep import SWEEP_FILES, SweepResult, sweep
 from dubious_sim.planning import planner
 
 __all__ = [
-    "BENCH_STAGES", "FIGURE_STRIDE", "LIVE_SPAWN", "MAX_PLAN_WORK", "MAX_REVIEW_VALUES",
+    "BENCH_STAGES", "DPP_FILES", "ConvertResult", "DppOptions", "DppResult", "convert", "dpp",
+    "FIGURE_STRIDE", "LIVE_SPAWN", "MAX_PLAN_WORK", "MAX_REVIEW_VALUES",
     "RUN_FILES", "SNAPSHOT_COUNT", "STOMP_EVENTS", "SWEEP_FILES", "EvaluateResult",
     "GenerateOptions", "GenerateResult", "PlanOptions", "PlanResult", "Progress",
     "ProgressCallback", "ReproduceOptions", "ReproduceResult", "RunOptions", "RunResult",

@@ -152,14 +152,14 @@ def prepare(problems: str | Path, maps: str | Path, methods: Sequence[str],
 
 
 def run(jobs: Sequence[Job], methods: Sequence[str], *,
-        progress: Callable[[str], None] | None = None) -> Benchmark:
+        progress: Callable[[str, int, int], None] | None = None) -> Benchmark:
     """Plan every job with every method and measure the paths."""
     start = time.perf_counter()
     rows: list[Row] = []
     for n, job in enumerate(jobs, start=1):
         p, grid = job.problem, job.grid
         if progress is not None:
-            progress(f"problem {p.index} ({n} of {len(jobs)}) on {grid.name}")
+            progress(f"problem {p.index} on {grid.name}", n - 1, len(jobs))
         truth = dpp_measures.grid_truth(~grid.blocked, p.start, p.real, p.fakes)
         paths = {name: deceptive_grid.STRATEGIES[name](truth) for name in deceptive_grid.STRATEGIES}
         found: dict[str, Row] = {}

@@ -1,0 +1,42 @@
+"""`convert`: another format's scenario as a scenario TOML file (docs/formats.md sections 9,
+10)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from dubious_sim import outputs
+from dubious_sim.errors import OutputError
+from dubious_sim.world import foreign
+from dubious_sim.world.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class ConvertResult:
+    """What `convert` wrote."""
+
+    scenario: Scenario
+    """The scenario, as the TOML reader reads the file written."""
+    out: Path
+    """The file written."""
+
+
+def convert(source: str | Path, out: str | Path, *, problem: str | None = None,
+            force: bool = False) -> ConvertResult:
+    """Write the scenario file of an authors' exp_*.json, or of a .map with `problem`
+    (`FILE.GR:K`), to `out`, atomically; an existing `out` only with `force`.
+
+    Raises:
+        ScenarioError: the source is bad (one line naming the file, the field or line).
+        OutputError: `out` exists (without `force`), is a folder or cannot be written.
+    """
+    found = foreign.convert(source, problem=problem)
+    out = Path(out)
+    if out.is_dir():
+        raise OutputError(f"{out}: is a folder; expected the name of a scenario file to write")
+    if (out.exists() or out.is_symlink()) and not force:
+        raise OutputError(f"{out}: already exists; choose another --out or pass --force to "
+                          "replace it")
+    outputs.write_atomic(out, found.text)
+    return ConvertResult(scenario=found.scenario, out=out)

@@ -1,0 +1,113 @@
+"""`dubious-sim dpp` end to end on small problems (docs/method.md section 15)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from dubious_sim import cli
+from dubious_sim.experiments import dpp
+
+MAP = "type octile\nheight 5\nwidth 9\nmap\n" + ".........\n" * 5
+WALLS = "type octile\nheight 7\nwidth 9\nmap\n" + "".join(
+    ("." * 4 + "@" + "." * 4 if 1 <= r <= 5 else "." * 9) + "\n" for r in range(7))
+GR = ("map,optcost,#goals,start_x,start_y,goal0_x,goal0_y,goal1_x,goal1_y\n"
+      "open,8.828,1,0,2,8,0,8,4\nwalls.map,13.485,1,0,3,8,0,8,6\n")
+
+
+def run_cli(capsys, *argv) -> tuple[int, str, str]:
+    status = cli.main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
+
+
+@pytest.fixture
+def problems(tmp_path):
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "open.map").write_text(MAP)
+    (tmp_path / "maps" / "walls.map").write_text(WALLS)
+    (tmp_path / "p.GR").write_text(GR)
+    return tmp_path
+
+
+def test_the_result_folder(problems, capsys):
+    out = problems / "out"
+    status, stdout, err = run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",
+                                  "--methods", "pi_d1,pi_d2,pi_d3,pi_d4,direct", "--out", out)
+    assert (status, err) == (0, "")
+    assert stdout.startswith(f"{out}/: 2 problems x 5 methods in ")
+    assert "direct reached the best pi_d's LDP and density on 2 of 2" in stdout
+    rows = list(csv.DictReader((out / "results.csv").open()))
+    assert list(rows[0]) == list(dpp.COLUMNS) == [
+        "problem", "map", "method", "cost_ratio", "ldp", "density", "truthful_10",
+        "truthful_25", "truthful_50", "truthful_75", "truthful_90", "truthful_99"]
+    assert [(r["problem"], r["map"], r["method"]) for r in rows] == [
+        (k, m, method) for k, m in (("1", "open"), ("2", "walls"))
+        for method in ("pi_d1", "pi_d2", "pi_d3", "pi_d4", "direct")]
+    pi_d2 = rows[1]  # worked by hand in tests/test_deceptive_grid.py
+    assert float(pi_d2["ldp"]) == pytest.approx(0.85) and float(pi_d2["density"]) == 0.85
+    assert [pi_d2[f"truthful_{p}"] for p in (10, 25, 50, 75, 90, 99)] == [
+        "false", "false", "false", "false", "true", "true"]
+    paths = sorted(p.name for p in (out / "paths").iterdir())
+    assert paths == sorted(f"{k}-{m}.json" for k in (1, 2)
+                           for m in ("pi_d1", "pi_d2", "pi_d3", "pi_d4", "direct"))
+    q = json.loads((out / "paths" / "1-pi_d2.json").read_text())
+    assert q[0] == [0.5, 2.5] and q[-1] == [8.5, 4.5] and len(q) == 11
+    summary = (out / "summary.md").read_text()
+    assert "| pi_d2 | 2 of 2 |" in summary and "on 2 of 2 problems (100 %)" in summary
+    # A second run refuses the folder, --force replaces it (a manifest lists paths/ too).
+    assert run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",
+                   "--methods", "pi_d1", "--out", out)[0] == 2
+    assert run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",
+                   "--methods", "pi_d1", "--problems", "2", "--out", out, "--force")[0] == 0
+    assert sorted(p.name for p in (out / "paths").iterdir()) == ["2-pi_d1.json"]
+
+
+def test_dubious_on_a_grid_scenario(problems, capsys):
+    out = problems / "out"
+    status, _, err = run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",
+                             "--methods", "dubious", "--problems", "1", "--out", out)
+    assert (status, err) == (0, "")
+    [row] = list(csv.DictReader((out / "results.csv").open()))
+    assert row["method"] == "dubious" and 1.0 <= float(row["cost_ratio"]) < 1.7
+    q = json.loads((out / "paths" / "1-dubious.json").read_text())
+    assert q[0] == [0.5, 2.5] and q[-1] == [8.5, 4.5] and len(q) == 40
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--methods", "pi_d5"], "dubious-sim dpp: argument --methods: 'pi_d5': expected one of "
+     "pi_d1, pi_d2, pi_d3, pi_d4, direct, dubious"),
+    (["--problems", "3"], "dubious-sim dpp: argument --problems: '3': expected problems in "
+     "1..2"),
+    (["--problems", "a-b"], "dubious-sim dpp: argument --problems: 'a-b': expected numbers "
+     "and ranges such as 1-24,33-40"),
+])
+def test_bad_options_exit_2(argv, message, problems, capsys):
+    status, out, err = run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",
+                               *argv, "--out", problems / "out")
+    assert (status, out, err) == (2, "", message + "\n")
+    assert not (problems / "out").exists()
+
+
+def test_hostile_files_exit_2_before_any_folder(problems, capsys):
+    (problems / "maps" / "walls.map").write_text(WALLS.replace(".@....\n", ".@...\n", 1))
+    status, out, err = run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",
+                               "--out", problems / "out")
+    assert (status, out) == (2, "")
+    assert err == f"{problems / 'maps' / 'walls.map'}: line 6: a row of 8 cells; expected width = 9\n"
+    (problems / "p.GR").write_text(GR.replace("0,3,8,0,8,6", "4,3,8,0,8,6"))
+    (problems / "maps" / "walls.map").write_text(WALLS)
+    status, _, err = run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",
+                             "--out", problems / "out")
+    assert (status, err) == (2, f"{problems / 'p.GR'}: line 3: start (4, 3) is a blocked cell "
+                             "of walls; expected a passable cell\n")
+    (problems / "maps" / "open.map").unlink()
+    status, _, err = run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",
+                             "--out", problems / "out")
+    assert status == 2 and err == (f"{problems / 'p.GR'}: line 2: map 'open': no file "
+                                   f"{problems / 'maps' / 'open.map'}; expected it in --maps "
+                                   f"{problems / 'maps'}\n")
+    assert not (problems / "out").exists()
