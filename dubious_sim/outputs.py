@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dubious_sim.errors import InputError, OutputError
+from dubious_sim.observers import dpp_measures
 from dubious_sim.observers import metrics as metrics_
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.observers.scores import Evaluation
@@ -182,18 +183,26 @@ def _finite(value: Any) -> bool:
         return False
 
 
-def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = ()) -> dict:
+def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = (), *,
+            waypoints: np.ndarray | None = None) -> dict:
     """The metrics JSON (docs/formats.md section 2) of one path: `objective` (J), `objectives`,
-    `length_ratio`, `extra_length_m`, `observers` (with the deception metrics) and `beliefs`.
+    `length_ratio`, `extra_length_m`, `observers` (with the deception metrics), on a grid
+    scenario with a cost-difference observer the `dpp` block, and `beliefs`.
 
     Args:
         scenario: the scenario scored.
         evaluation: from `scores.evaluate`.
         index: which path, when `evaluation` holds a batch (e.g. (k,)).
+        waypoints: the path, shape (N, 2), [m]; without it there is no `dpp` block.
     """
     beliefs = {obs.name: evaluation.beliefs[(o, *index)].tolist()
                for o, obs in enumerate(scenario.observers)}
-    return {**metrics_.path_metrics(scenario, evaluation, index).to_json(), "beliefs": beliefs}
+    report = metrics_.path_metrics(scenario, evaluation, index).to_json()
+    if waypoints is not None:
+        grid = dpp_measures.grid_of(scenario)
+        if grid is not None:
+            report["dpp"] = dpp_measures.measures_json(grid, np.asarray(waypoints, dtype=float))
+    return {**report, "beliefs": beliefs}
 
 
 def dumps(data: Any) -> str:
@@ -472,7 +481,7 @@ def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation, *,
             status=result.status.name.lower(), iterations=result.iterations,
             initial_cost=float(result.costs[0]), final_cost=float(result.costs[-1])),
         candidates=plan.candidates, waypoints=np.array(plan.waypoints),
-        metrics=metrics(scenario, evaluation),
+        metrics=metrics(scenario, evaluation, waypoints=np.asarray(plan.waypoints)),
         method="direct" if direct is not None else "dubious",
         direct=None if direct is None else direct_summary(direct), comparison=comparison)
 

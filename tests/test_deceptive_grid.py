@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -151,3 +152,28 @@ def test_the_direct_planner_beats_pi_d2_on_the_open_map(open_map):
     assert found.source == "direct"
     assert found.measures.ldp > dm.measures(open_map, dg.waypoints(ref.cells, 5)).ldp
     assert found.path.cells[0] == (0, 2) and found.path.cells[-1] == (8, 0)
+
+
+def test_the_metrics_json_has_a_dpp_block_on_a_grid_scenario(tmp_path, capsys):
+    from dubious_sim import cli
+    from dubious_sim.world import scenario_file
+
+    (tmp_path / "open.map").write_text("type octile\nheight 5\nwidth 9\nmap\n"
+                                       + ".........\n" * 5)
+    (tmp_path / "p.GR").write_text("map,optcost,n,sx,sy,rx,ry,fx,fy\nopen,8.828,1,0,2,8,0,8,4\n")
+    toml = tmp_path / "p.toml"
+    assert cli.main(["convert", str(tmp_path / "open.map"), "--problem",
+                     f"{tmp_path / 'p.GR'}:1", "--out", str(toml)]) == 0
+    q = dg.waypoints(dg.pi_d2(dm.grid_of(scenario_file.load(toml))).cells, 5)
+    (tmp_path / "q.json").write_text(json.dumps(q.tolist()))
+    capsys.readouterr()
+    assert cli.main(["evaluate", str(toml), "--waypoints", str(tmp_path / "q.json")]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert list(report)[-2:] == ["dpp", "beliefs"]
+    block = report["dpp"]
+    assert block["ldp"] == pytest.approx(0.85) and block["density"] == pytest.approx(0.85)
+    assert block["cost_ratio"] == pytest.approx(10.0 / (6 + 2 * R2))
+    assert block["truthful"] == {"10": False, "25": False, "50": False, "75": False,
+                                 "90": True, "99": True}
+    # A paper scenario has no such block.
+    assert dm.grid_of(scenario_file.load("fig1-decoy")) is None

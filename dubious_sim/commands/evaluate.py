@@ -53,6 +53,6 @@ def evaluate(source: str | Path | Scenario, waypoints: str | Path | np.ndarray) 
             warnings.append(f"{shown}: warning: planned for scenario {read.scenario!r}; scored "
                             f"against {s.name!r}")
     evaluation = scores.evaluate(s, path)
-    report = {"scenario": s.name, **outputs.metrics(s, evaluation)}
+    report = {"scenario": s.name, **outputs.metrics(s, evaluation, waypoints=path)}
     return EvaluateResult(scenario=s, waypoints=path, evaluation=evaluation, report=report,
                           warnings=tuple(warnings))

@@ -180,3 +180,55 @@ def _point_at(q: np.ndarray, s: float) -> np.ndarray:
         k -= 1
     u = 0.0 if seg[k] == 0.0 else min(max((s - cum[k]) / seg[k], 0.0), 1.0)
     return q[k] + u * (q[k + 1] - q[k])
+
+
+def cost_difference_observer(observer) -> bool:
+    """An observer that judges by cost differences, as the DPP measures do: `model =
+    "cost_difference"` where observers carry a model, else (what `convert` writes for a grid
+    problem) a motive of -1 over all of E."""
+    model = getattr(observer, "model", None)
+    if model is not None:
+        return model == "cost_difference"
+    return observer.motive == -1.0 and observer.sensor is None
+
+
+def grid_of(scenario) -> GridTruth | None:
+    """The grid problem a scenario stands for, or None: E = [0, 0, W, H] with integer W, H
+    (at most 4096), the start and every goal at a cell centre, every obstacle an axis-aligned
+    box with integer corners, and a cost-difference observer seeing all of E
+    (`cost_difference_observer`). A cell is blocked when its centre lies in an obstacle."""
+    xmin, ymin, xmax, ymax = scenario.bounds
+    if xmin != 0.0 or ymin != 0.0 or not xmax.is_integer() or not ymax.is_integer():
+        return None
+    width, height = int(xmax), int(ymax)
+    if max(width, height) > 4096:
+        return None
+    full = ((0.0, 0.0), (xmax, 0.0), (xmax, ymax), (0.0, ymax))
+    if not any(cost_difference_observer(o) and o.region is not None
+               and set(o.region) == set(full) for o in scenario.observers):
+        return None
+    points = [scenario.start] + [g.position for g in scenario.goals]
+    if any(not (x - 0.5).is_integer() or not (y - 0.5).is_integer() for x, y in points):
+        return None
+    blocked = np.zeros((height, width), dtype=bool)
+    for obstacle in scenario.obstacles:
+        xs, ys = {x for x, _ in obstacle.polygon}, {y for _, y in obstacle.polygon}
+        if len(obstacle.polygon) != 4 or len(xs) != 2 or len(ys) != 2 or \
+                not all(v.is_integer() for v in xs | ys):
+            return None
+        x0, x1, y0, y1 = int(min(xs)), int(max(xs)), int(min(ys)), int(max(ys))
+        blocked[height - y1:height - y0, x0:x1] = True
+    cells = []
+    for x, y in points:
+        c, r = cell_of(np.array([[x, y]]), height, width)
+        cells.append((int(c[0]), int(r[0])))
+    real = cells[1 + scenario.true_index]
+    fakes = tuple(c for k, c in enumerate(cells[1:]) if k != scenario.true_index)
+    return grid_truth(~blocked, cells[0], real, fakes)
+
+
+def measures_json(truth: GridTruth, waypoints: np.ndarray) -> dict:
+    """The metrics JSON's optional `dpp` block (docs/formats.md section 2)."""
+    m = measures(truth, waypoints)
+    return {"cost_ratio": m.cost_ratio, "ldp": m.ldp, "density": m.density,
+            "truthful": {str(p): t for p, t in zip(PERCENTS, m.truthful)}}
