@@ -3,10 +3,11 @@
 docs/method.md section 15. Within a cost budget it looks for the path with the latest last
 deceptive point (LDP, a fraction of the length), then the highest deceptive density, then the
 lowest cost, among paths whose density is at least the reference's (the pi_d strategy the budget
-comes from): every candidate goes through deceptive cells only to a deceptive cell t (the
-shortest such way, one Dijkstra search from S over the deceptive cells), then optimally to G_R
-(truthfulness never returns once lost along an optimal way to G_R). The reference path itself
-is a candidate, so the plan is never worse than it.
+comes from): every candidate goes from S, or optimally from S to a fake goal first, through
+deceptive cells only to a deceptive cell t (the shortest such way: one Dijkstra search over the
+deceptive cells from S and from each fake), then optimally to G_R (truthfulness never returns
+once lost along an optimal way to G_R). The reference path itself is a candidate, so the plan
+is never worse than it.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from dubious_sim.observers.dpp_measures import GridTruth, Measures, measures
 from dubious_sim.planning.deceptive_grid import GridPath, waypoints
 from dubious_sim.world import grid_paths
 
-CANDIDATES = 64
-"""How many deceptive cells, best estimated LDP first, are measured exactly."""
+CANDIDATES = 32
+"""How many deceptive cells per search, best estimated LDP first, are measured exactly."""
 SLACK = 1e-9
 """Cost and density comparisons allow this much rounding, [m] and [-]."""
 
@@ -54,16 +55,21 @@ def plan(truth: GridTruth, reference: GridPath, *, budget: float | None = None
     ref_measures = measures(truth, waypoints(reference.cells, height))
     best = (reference, ref_measures, "reference")
     deceptive = truth.passable & ~truth.truthful
-    g, parent = grid_paths.search(truth.passable, truth.start, allowed=deceptive)
-    total = g + truth.to_real
-    ok = deceptive & np.isfinite(total) & (total <= budget + SLACK) & (g > 0)
-    rows, cols = np.nonzero(ok)
-    if len(rows):
-        estimate = g[rows, cols] / total[rows, cols]
+    measured = 0
+    for via in (truth.start, *truth.fakes):
+        lead_cost, lead = (0.0, [truth.start]) if via == truth.start else \
+            grid_paths.optimal_path(truth.passable, truth.start, via)
+        g, parent = grid_paths.search(truth.passable, via, allowed=deceptive)
+        total = lead_cost + g + truth.to_real
+        ok = deceptive & np.isfinite(total) & (total <= budget + SLACK) & (lead_cost + g > 0)
+        rows, cols = np.nonzero(ok)
+        if not len(rows):
+            continue
+        estimate = (lead_cost + g[rows, cols]) / total[rows, cols]
         order = np.lexsort((total[rows, cols], -estimate))[:CANDIDATES]
+        measured += len(order)
         for k in order:
-            t = (int(cols[k]), int(rows[k]))
-            path = _through(truth, parent, t)
+            path = _through(truth, lead, parent, (int(cols[k]), int(rows[k])))
             if path.cost > budget + SLACK:
                 continue
             m = measures(truth, waypoints(path.cells, height))
@@ -71,9 +77,6 @@ def plan(truth: GridTruth, reference: GridPath, *, budget: float | None = None
                 continue
             if _better(m, path.cost, best[1], best[0].cost):
                 best = (path, m, "direct")
-        measured = len(order)
-    else:
-        measured = 0
     return DirectResult(path=best[0], measures=best[1], source=best[2], measured=measured)
 
 
@@ -86,8 +89,10 @@ def _better(m: Measures, cost: float, other: Measures, other_cost: float) -> boo
     return cost < other_cost - SLACK
 
 
-def _through(truth: GridTruth, parent: np.ndarray, t: tuple[int, int]) -> GridPath:
-    """The deceptive leg S -> t from the search's parents, then optimally to G_R."""
+def _through(truth: GridTruth, lead: list[tuple[int, int]], parent: np.ndarray,
+             t: tuple[int, int]) -> GridPath:
+    """`lead` (S -> the search's source), the deceptive leg to t from the search's parents,
+    then optimally to G_R."""
     height = parent.shape[0]
     leg = [t]
     node = parent[t[1], t[0]]
@@ -96,5 +101,5 @@ def _through(truth: GridTruth, parent: np.ndarray, t: tuple[int, int]) -> GridPa
         node = parent[leg[-1][1], leg[-1][0]]
     leg.reverse()
     tail = grid_paths.optimal_path(truth.passable, t, truth.real)[1]
-    cells = tuple(leg) + tuple(tail[1:])
+    cells = tuple(lead) + tuple(leg[1:]) + tuple(tail[1:])
     return GridPath(cells=cells, cost=grid_paths.path_cost(list(cells)), target=t)
