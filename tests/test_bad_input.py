@@ -32,7 +32,7 @@ TOP = 'description = "A valid scenario; each bad-input test breaks it in one pla
 VALID_TOP = ("name, description, environment, goals, task, observers, obstacles, planner, "
              "robot")
 VALID_PLANNER = ("waypoints, iterations, rollouts, temperature, noise_divisor, weighting, "
-                 "normalize, seed, tolerance, method, max_length_ratio")
+                 "normalize, seed, tolerance, method, max_length_ratio, path_length_weight")
 BOUNDS = "[-8.0, -6.0, 8.0, 6.0]"
 ID_RULE = ("expected an id of letters, digits, '.', '_' and '-' (it names the output folder "
            "runs/<name>)")
@@ -699,7 +699,7 @@ def test_an_unknown_command(run_cli) -> None:
     status, out, err = run_cli("bogus")
     assert (status, out) == (2, "")
     commands = ("scenarios", "validate", "evaluate", "plan", "run", "reproduce", "generate",
-                "sweep", "bench")
+                "sweep", "convert", "dpp", "bench")
     assert err.removesuffix("\n") in choice_error("dubious-sim", "COMMAND", "bogus", commands)
 
 

@@ -13,7 +13,8 @@ import pytest
 from dubious_sim import cli
 from dubious_sim.world import scenario_file
 
-COMMANDS = ["scenarios", "validate", "evaluate", "plan", "run", "reproduce", "bench"]
+COMMANDS = ["scenarios", "validate", "evaluate", "plan", "run", "reproduce", "bench", "convert",
+            "dpp"]
 
 
 def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
