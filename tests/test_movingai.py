@@ -111,6 +111,15 @@ def test_hostile_problems_exit_2_with_one_line(line, message, small, capsys):
     assert (status, out, err) == (2, "", f"{small / 'p.GR'}: {message}\n")
 
 
+def test_a_goal_walled_off_from_the_start(small, capsys):
+    (small / "m.map").write_text("type octile\nheight 3\nwidth 4\nmap\n..@.\n..@.\n..@.\n")
+    status, _, err = run_cli(capsys, "convert", small / "m.map", "--problem",
+                             f"{small / 'p.GR'}:1", "--out", small / "x.toml")
+    assert (status, err) == (2, f"{small / 'p.GR'}: line 2: real goal (3, 0) cannot be reached "
+                             "from the start (0, 0) on m; expected cells joined by passable "
+                             "steps\n")
+
+
 def test_a_problem_past_the_last_or_without_k(small, capsys):
     status, _, err = run_cli(capsys, "convert", small / "m.map", "--problem",
                              f"{small / 'p.GR'}:2", "--out", small / "x.toml")

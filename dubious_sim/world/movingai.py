@@ -202,7 +202,8 @@ def read_problems(path: str | Path) -> list[Problem]:
 
 
 def check_problem(grid: GridMap, problem: Problem, label: str) -> None:
-    """Every cell of the problem on the map and passable, and the cells distinct.
+    """Every cell of the problem on the map and passable, the cells distinct, and every goal
+    reachable from the start.
 
     Raises:
         ScenarioError: naming the file, the line and the cell.
@@ -223,6 +224,14 @@ def check_problem(grid: GridMap, problem: Problem, label: str) -> None:
         if cell in cells[:i]:
             raise ScenarioError(f"{where}: {what} {cell} repeats a cell given before; expected "
                                 "distinct cells")
+    from dubious_sim.world import grid_paths  # the compiled search; imported when needed
+
+    reach = grid_paths.distances(~grid.blocked, problem.start)
+    for what, (col, row) in named[1:]:
+        if not np.isfinite(reach[row, col]):
+            raise ScenarioError(f"{where}: {what} ({col}, {row}) cannot be reached from the "
+                                f"start {problem.start} on {grid.name}; expected cells joined "
+                                "by passable steps")
 
 
 def rectangles(blocked: np.ndarray) -> list[tuple[int, int, int, int]]:
