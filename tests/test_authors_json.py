@@ -199,3 +199,15 @@ def test_convert_refuses_to_overwrite_unless_forced(tmp_path, capsys):
 def test_convert_needs_a_known_format(tmp_path):
     with pytest.raises(scenario_file.ScenarioError, match="expected an authors' .json file"):
         foreign.convert(tmp_path / "x.txt")
+
+
+def test_a_sweep_takes_a_json_file(tmp_path, capsys):
+    (tmp_path / "exp_12.json").write_bytes((AUTHORS / "exp_12.json").read_bytes())
+    (tmp_path / "sweep.toml").write_text('scenarios = ["exp_12.json"]\nsimulate = false\n'
+                                         "[grid]\nseed = [0]\niterations = [5]\n"
+                                         "rollouts = [10]\n")
+    status, _, err = run_cli(capsys, "sweep", tmp_path / "sweep.toml", "--out",
+                             tmp_path / "out", "--quiet")
+    assert status == 0, err
+    rows = (tmp_path / "out" / "results.csv").read_text().splitlines()
+    assert len(rows) == 2 and "exp_12" in rows[1] and ",ok," in rows[1]

@@ -21,7 +21,7 @@ from typing import Any
 
 from dubious_sim import __version__
 from dubious_sim.errors import InputError, ScenarioError
-from dubious_sim.world import scenario_file
+from dubious_sim.world import foreign, scenario_file
 from dubious_sim.world.scenario import (
     MAX_ROLLOUT_CELLS,
     STRATEGIES,
@@ -196,7 +196,8 @@ def _scenarios(parser: scenario_file.ScenarioParser, top: dict[str, Any],
                 seen_files.add(file.resolve())
             s = scenario_file.load(file if file is not None else source)
             text = (scenario_file.shipped_text(source) if file is None
-                    else file.read_bytes().decode("utf-8-sig"))
+                    else foreign.convert(file).text if file.suffix.lower() == ".json"
+                    else file.read_bytes().decode("utf-8-sig"))  # workers read TOML text
             if s.name in names:
                 raise _fail(parser, where, entry, f"{source} has the name {s.name!r}, as "
                             f"{names[s.name]} has; scenario names must be unique in a sweep")
