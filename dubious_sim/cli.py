@@ -521,9 +521,9 @@ def _dpp(args: argparse.Namespace, bar: ProgressBar) -> int:
     return 0
 
 
-COMMANDS = {"convert": _convert, "dpp": _dpp, "scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
+COMMANDS = {"scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
             "plan": _plan, "run": _run, "reproduce": _reproduce, "generate": _generate,
-            "sweep": _sweep, "bench": _bench}
+            "sweep": _sweep, "bench": _bench, "convert": _convert, "dpp": _dpp}
 """What each command does: parse, call `pipeline`, print."""
 
 

@@ -45,12 +45,12 @@ from dubious_sim.commands.sweep import SWEEP_FILES, SweepResult, sweep
 from dubious_sim.planning import planner
 
 __all__ = [
-    "BENCH_STAGES", "DPP_FILES", "ConvertResult", "DppOptions", "DppResult", "convert", "dpp",
-    "FIGURE_STRIDE", "LIVE_SPAWN", "MAX_PLAN_WORK", "MAX_REVIEW_VALUES",
-    "RUN_FILES", "SNAPSHOT_COUNT", "STOMP_EVENTS", "SWEEP_FILES", "EvaluateResult",
-    "GenerateOptions", "GenerateResult", "PlanOptions", "PlanResult", "Progress",
-    "ProgressCallback", "ReproduceOptions", "ReproduceResult", "RunOptions", "RunResult",
-    "SweepOptions", "SweepResult", "bench", "bench_stage", "check_work", "default_out",
+    "BENCH_STAGES", "DPP_FILES", "FIGURE_STRIDE", "LIVE_SPAWN", "MAX_PLAN_WORK",
+    "MAX_REVIEW_VALUES", "RUN_FILES", "SNAPSHOT_COUNT", "STOMP_EVENTS", "SWEEP_FILES",
+    "ConvertResult", "DppOptions", "DppResult", "EvaluateResult", "GenerateOptions",
+    "GenerateResult", "PlanOptions", "PlanResult", "Progress", "ProgressCallback",
+    "ReproduceOptions", "ReproduceResult", "RunOptions", "RunResult", "SweepOptions",
+    "SweepResult", "bench", "bench_stage", "check_work", "convert", "default_out", "dpp",
     "evaluate", "generate", "load", "outputs", "plan", "plan_work", "planner", "reproduce",
     "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep", "title",
 ]

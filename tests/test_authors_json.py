@@ -107,7 +107,7 @@ def test_every_file_plans():
 
 
 def test_plan_takes_a_json_file(tmp_path, capsys):
-    status, out, err = run_cli(capsys, "plan", AUTHORS / "exp_12.json", "--iterations", "5",
+    status, _, err = run_cli(capsys, "plan", AUTHORS / "exp_12.json", "--iterations", "5",
                                "--out", tmp_path / "p", "--quiet")
     assert status == 0, err
     record = json.loads((tmp_path / "p" / "plan.json").read_text())
@@ -197,7 +197,7 @@ def test_convert_refuses_to_overwrite_unless_forced(tmp_path, capsys):
 
 
 def test_convert_needs_a_known_format(tmp_path):
-    with pytest.raises(scenario_file.ScenarioError, match="expected an authors' .json file"):
+    with pytest.raises(scenario_file.ScenarioError, match=r"expected an authors' \.json file"):
         foreign.convert(tmp_path / "x.txt")
 
 

@@ -71,7 +71,7 @@ def test_pi_d1_goes_to_the_fake_then_to_the_real_goal(open_map):
 
 def test_pi_d2_goes_straight_to_the_target(open_map):
     path = dg.pi_d2(open_map)
-    assert path.cells == tuple((c, 2) for c in range(9)) + ((8, 1), (8, 0))
+    assert path.cells == (*((c, 2) for c in range(9)), (8, 1), (8, 0))
     assert path.cost == pytest.approx(10.0) and path.target == (8, 2)
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-from pathlib import Path
 
 import pytest
 
@@ -97,7 +96,8 @@ def test_hostile_files_exit_2_before_any_folder(problems, capsys):
     status, out, err = run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",
                                "--out", problems / "out")
     assert (status, out) == (2, "")
-    assert err == f"{problems / 'maps' / 'walls.map'}: line 6: a row of 8 cells; expected width = 9\n"
+    assert err == (f"{problems / 'maps' / 'walls.map'}: line 6: a row of 8 cells; expected "
+                   "width = 9\n")
     (problems / "p.GR").write_text(GR.replace("0,3,8,0,8,6", "4,3,8,0,8,6"))
     (problems / "maps" / "walls.map").write_text(WALLS)
     status, _, err = run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",

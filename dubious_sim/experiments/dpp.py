@@ -26,8 +26,8 @@ from dubious_sim.world.scenario import Scenario
 
 METHODS = ("pi_d1", "pi_d2", "pi_d3", "pi_d4", "direct", "dubious")
 """The methods, in the order rows are written."""
-COLUMNS = ("problem", "map", "method", "cost_ratio", "ldp", "density") + tuple(
-    f"truthful_{p}" for p in dpp_measures.PERCENTS)
+COLUMNS = ("problem", "map", "method", "cost_ratio", "ldp", "density",
+           *(f"truthful_{p}" for p in dpp_measures.PERCENTS))
 """results.csv's columns."""
 
 
@@ -292,7 +292,7 @@ def summary_md(bench: Benchmark, *, problems: str, maps: str) -> str:
     notes = [f"- problem {r.problem} ({r.map}), {r.method}: {r.note}" for r in bench.rows
              if r.measures is None]
     if notes:
-        lines += ["", "Not planned:", ""] + notes
+        lines += ["", "Not planned:", "", *notes]
     return "\n".join(lines) + "\n"
 
 

@@ -9,6 +9,7 @@ its length, and whether it is truthful at 10, 25, 50, 75, 90 and 99 % of its len
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -121,7 +122,7 @@ def pieces(waypoints: np.ndarray, height: int, width: int
     q = np.asarray(waypoints, dtype=float)
     starts, ends, cols, rows = [], [], [], []
     travelled = 0.0
-    for a, b in zip(q[:-1], q[1:]):
+    for a, b in itertools.pairwise(q):
         d = b - a
         span = math.hypot(d[0], d[1])
         if span == 0.0:
@@ -231,4 +232,4 @@ def measures_json(truth: GridTruth, waypoints: np.ndarray) -> dict:
     """The metrics JSON's optional `dpp` block (docs/formats.md section 2)."""
     m = measures(truth, waypoints)
     return {"cost_ratio": m.cost_ratio, "ldp": m.ldp, "density": m.density,
-            "truthful": {str(p): t for p, t in zip(PERCENTS, m.truthful)}}
+            "truthful": {str(p): t for p, t in zip(PERCENTS, m.truthful, strict=True)}}

@@ -86,7 +86,8 @@ def document(data: Any, label: str, *, stem: str | None = None) -> dict[str, Any
     task: dict[str, Any] = {"true_goal": f"G{true_index + 1}"}
     decoy = legibility["decoy_goal_idx"]
     if decoy is not None:
-        task["decoy_goal"] = f"G{_index(p, legibility, 'decoy_goal_idx', 'legibility.decoy_goal_idx', len(goals)) + 1}"
+        k = _index(p, legibility, "decoy_goal_idx", "legibility.decoy_goal_idx", len(goals))
+        task["decoy_goal"] = f"G{k + 1}"
     alpha = p.number(legibility["alpha_opp"], "legibility.alpha_opp")
     if alpha not in (1.0, -1.0):
         raise p.fail("legibility.alpha_opp", legibility["alpha_opp"],

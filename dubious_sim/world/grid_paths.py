@@ -31,7 +31,7 @@ def _search(passable, allowed, h, source_row, source_col, target_row, target_col
     # (f, g, col * H + row, parent): ties go to the smaller g, then the smaller (col, row).
     heap = [(h[source_row, source_col], 0.0, source_col * height + source_row, np.int64(-1))]
     while heap:
-        f, cost, node, came = heapq.heappop(heap)
+        _, cost, node, came = heapq.heappop(heap)
         col, row = node // height, node % height
         if closed[row, col]:
             continue
