@@ -196,6 +196,14 @@ def test_convert_refuses_to_overwrite_unless_forced(tmp_path, capsys):
     assert scenario_file.load(out).name == "exp_3"
 
 
+def test_convert_never_writes_over_its_source(tmp_path, capsys):
+    source = tmp_path / "exp_3.json"
+    source.write_bytes((AUTHORS / "exp_3.json").read_bytes())
+    status, _, err = run_cli(capsys, "convert", source, "--out", source, "--force")
+    assert (status, err) == (2, f"{source}: is the file being converted; choose another --out\n")
+    assert source.read_bytes() == (AUTHORS / "exp_3.json").read_bytes()
+
+
 def test_convert_needs_a_known_format(tmp_path):
     with pytest.raises(scenario_file.ScenarioError, match=r"expected an authors' \.json file"):
         foreign.convert(tmp_path / "x.txt")

@@ -33,6 +33,9 @@ def convert(source: str | Path, out: str | Path, *, problem: str | None = None,
     """
     found = foreign.convert(source, problem=problem)
     out = Path(out)
+    sources = [Path(source)] + ([] if problem is None else [Path(problem.rpartition(":")[0])])
+    if any(out.resolve() == Path(f).resolve() for f in sources):
+        raise OutputError(f"{out}: is the file being converted; choose another --out")
     if out.is_dir():
         raise OutputError(f"{out}: is a folder; expected the name of a scenario file to write")
     if (out.exists() or out.is_symlink()) and not force:
