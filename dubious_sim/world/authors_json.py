@@ -3,7 +3,9 @@
 docs/formats.md section 9 gives the mapping and the quirks met in the published files. The JSON
 is checked field by field (messages name the JSON's own fields, `env.observers[1][2]`), mapped
 to the document a scenario TOML file would hold (`document`), and that document goes through
-the TOML reader's checks, so a JSON file and its converted TOML give the same `Scenario`.
+the TOML reader's checks, so a JSON file and its converted TOML give the same `Scenario`. The
+reader's checks come in as its parser (`scenario_file.ScenarioParser`), which calls this module
+for a `.json` file: the one way the two depend on each other.
 """
 
 from __future__ import annotations
@@ -12,8 +14,11 @@ import json
 from typing import Any
 
 from dubious_sim.errors import ScenarioError
-from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import SCENARIO_ID, Scenario
+
+Parser = Any
+"""`scenario_file.ScenarioParser`: its field readers (`fail`, `table`, `vector`, ...) and its
+`scenario` check, for the file being read."""
 
 KEYS = ("id", "english", "seed", "env", "stomp", "planner", "legibility")
 """Top-level keys of an authors' file."""
@@ -29,19 +34,18 @@ NO_OBSERVER = "nobody"
 """The observer a file without observers gets: motive 0 over all of E (it adds no cost)."""
 
 
-def loads(text: str, *, label: str, stem: str | None = None) -> Scenario:
+def loads(text: str, parser: Parser, *, stem: str | None = None) -> Scenario:
     """Parse an authors' JSON file and check it as a scenario.
 
     Args:
         text: the file's text.
-        label: the file as the user named it, for messages.
+        parser: the scenario reader's parser for this file (its label names the file).
         stem: the file's name without `.json`; names the scenario when it differs from `id`.
 
     Raises:
         ScenarioError: one line naming the file, the field and what was expected.
     """
-    return scenario_file.ScenarioParser(label).scenario(document(parse(text, label), label,
-                                                                 stem=stem))
+    return parser.scenario(document(parse(text, parser.label), parser, stem=stem))
 
 
 def parse(text: str, label: str) -> Any:
@@ -58,15 +62,14 @@ def _no_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a number JSON allows")
 
 
-def document(data: Any, label: str, *, stem: str | None = None) -> dict[str, Any]:
+def document(data: Any, p: Parser, *, stem: str | None = None) -> dict[str, Any]:
     """The scenario document (TOML-shaped) of an authors' file, docs/formats.md section 9.
 
     Args:
         data: the parsed JSON.
-        label: the file, for messages.
+        p: the scenario reader's parser for this file, for its field readers and messages.
         stem: the file's name without `.json`, or None.
     """
-    p = scenario_file.ScenarioParser(label)
     top = _table(p, data, "", KEYS, required=KEYS[:1] + KEYS[3:])
     ident = p.string(top, "id", "id")
     name = ident if stem is None or stem == ident or not SCENARIO_ID.fullmatch(stem) else stem
@@ -124,7 +127,7 @@ def document(data: Any, label: str, *, stem: str | None = None) -> dict[str, Any
     return doc
 
 
-def _table(p: scenario_file.ScenarioParser, data: Any, where: str, keys: tuple[str, ...], *,
+def _table(p: Parser, data: Any, where: str, keys: tuple[str, ...], *,
            required: tuple[str, ...]) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise p.fail(where or "the file", data, "expected a JSON object")
@@ -136,14 +139,14 @@ def _table(p: scenario_file.ScenarioParser, data: Any, where: str, keys: tuple[s
     return table
 
 
-def _list(p: scenario_file.ScenarioParser, data: dict[str, Any], key: str, where: str) -> list:
+def _list(p: Parser, data: dict[str, Any], key: str, where: str) -> list:
     value = data[key]
     if not isinstance(value, list):
         raise p.fail(where, value, "expected a JSON list")
     return value
 
 
-def _index(p: scenario_file.ScenarioParser, data: dict[str, Any], key: str, where: str,
+def _index(p: Parser, data: dict[str, Any], key: str, where: str,
            n: int) -> int:
     value = data[key]
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < n:
@@ -151,13 +154,13 @@ def _index(p: scenario_file.ScenarioParser, data: dict[str, Any], key: str, wher
     return value
 
 
-def _vertices(p: scenario_file.ScenarioParser, raw: Any, where: str) -> list[list[float]]:
+def _vertices(p: Parser, raw: Any, where: str) -> list[list[float]]:
     if not isinstance(raw, list):
         raise p.fail(where, raw, "expected a list of [x, y] vertices")
     return [list(p.point({"v": v}, "v", f"{where}[{k}]")) for k, v in enumerate(raw)]
 
 
-def _observer(p: scenario_file.ScenarioParser, raw: Any, i: int) -> dict[str, Any]:
+def _observer(p: Parser, raw: Any, i: int) -> dict[str, Any]:
     """[x, y, motive, vertex, vertex, ...] -> an observer with a region (x, y are not used:
     the authors' view test is the polygon alone)."""
     where = f"env.observers[{i}]"

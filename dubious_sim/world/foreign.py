@@ -102,8 +102,8 @@ def convert(source: str | Path, *, problem: str | None = None) -> Converted:
     elif suffix == ".json":
         if problem is not None:
             raise ScenarioError(f"{label}: --problem applies to a .map file only")
-        doc = authors_json.document(authors_json.parse(read_text(path, label), label), label,
-                                    stem=path.stem)
+        doc = authors_json.document(authors_json.parse(read_text(path, label), label),
+                                    scenario_file.ScenarioParser(label), stem=path.stem)
     else:
         raise ScenarioError(f"{label}: expected an authors' .json file or a Moving AI .map "
                             "file (with --problem FILE.GR:K)")

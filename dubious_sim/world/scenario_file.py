@@ -91,7 +91,7 @@ def load(source: str | Path) -> Scenario:
             raise ScenarioError(f"{label}: not UTF-8 text; expected a TOML scenario") from None
         if path.suffix.lower() == ".json":  # the DUBIOUS authors' files (formats.md section 9)
             from dubious_sim.world import authors_json
-            return authors_json.loads(text, label=label, stem=path.stem)
+            return authors_json.loads(text, ScenarioParser(label), stem=path.stem)
         return loads(text, label=label)
     if is_dir:
         raise ScenarioError(f"{label}: is a folder; expected a TOML scenario file")
