@@ -159,6 +159,7 @@ def test_convert_a_problem_y_up(small, capsys):
                                                        ("fake1", (0.5, 0.5))]
     assert (s.true_goal, s.decoy_goal) == ("real", "fake1")
     [observer] = s.observers
+    assert observer.model == "cost_difference"
     assert observer.motive == -1.0 and observer.region == ((0.0, 0.0), (4.0, 0.0), (4.0, 3.0),
                                                            (0.0, 3.0))
     # Row 1, columns 1..2 blocked: the unit squares [1, 3] x [1, 2].

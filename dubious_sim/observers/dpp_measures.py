@@ -184,13 +184,9 @@ def _point_at(q: np.ndarray, s: float) -> np.ndarray:
 
 
 def cost_difference_observer(observer) -> bool:
-    """An observer that judges by cost differences, as the DPP measures do: `model =
-    "cost_difference"` where observers carry a model, else (what `convert` writes for a grid
-    problem) a motive of -1 over all of E."""
-    model = getattr(observer, "model", None)
-    if model is not None:
-        return model == "cost_difference"
-    return observer.motive == -1.0 and observer.sensor is None
+    """An observer that judges by cost differences, as the DPP measures do
+    (`model = "cost_difference"`)."""
+    return observer.model == "cost_difference"
 
 
 def grid_of(scenario) -> GridTruth | None:

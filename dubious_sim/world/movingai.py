@@ -284,7 +284,8 @@ def scenario_document(grid: GridMap, problem: Problem, *, source: str) -> dict[s
         "environment": {"bounds": bounds, "start": list(grid.centre(problem.start))},
         "goals": goals,
         "task": {"true_goal": "real", "decoy_goal": f"fake{nearest + 1}", "strategy": "decoy"},
-        "observers": [{"name": "observer", "motive": -1.0, "box": bounds}],
+        "observers": [{"name": "observer", "motive": -1.0, "box": bounds,
+                       "model": "cost_difference"}],
     }
     obstacles = []
     for k, (c0, r0, c1, r1) in enumerate(rectangles(grid.blocked)):
