@@ -42,6 +42,7 @@ from dubious_sim.commands.reproduce import ReproduceResult, reproduce
 from dubious_sim.commands.run import FIGURE_STRIDE, RUN_FILES, RunResult, run, run_files
 from dubious_sim.commands.scenarios import shipped, shipped_text
 from dubious_sim.commands.sweep import SWEEP_FILES, SweepResult, sweep
+from dubious_sim.commands.video import VideoResult, video
 from dubious_sim.planning import planner
 
 __all__ = [
@@ -54,3 +55,4 @@ __all__ = [
     "evaluate", "generate", "load", "outputs", "plan", "plan_work", "planner", "reproduce",
     "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep", "title",
 ]
+__all__ += ["VideoResult", "video"]

@@ -1,4 +1,4 @@
-"""The DUBIOUS authors' experiment files as scenarios, and `convert` (docs/formats.md section 9).
+"""The DUBIOUS authors' experiment files as scenarios, and `convert` (docs/formats.md 10).
 
 tests/data/dubious_authors holds the authors' 22 files (Apache-2.0, SOURCE.md there).
 """
@@ -149,7 +149,7 @@ BAD = [
     ('{"id": NaN}', "exp_x.json: not valid JSON: NaN is not a number JSON allows"),
     ([1, 2], "exp_x.json: the file = [1, 2]: expected a JSON object"),
     (_bad(lambda d: d.pop("env")), "exp_x.json: env: missing; expected a value (see "
-     "docs/formats.md section 9)"),
+     "docs/formats.md section 10)"),
     (_bad(lambda d: d.update(extra=1)), "exp_x.json: unknown key 'extra' (valid keys: id, "
      "english, seed, env, stomp, planner, legibility)"),
     (_bad(lambda d: d["env"].update(bounds=[1, 2, 3])), "exp_x.json: env.bounds = [1, 2, 3]: "

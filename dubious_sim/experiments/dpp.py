@@ -1,6 +1,6 @@
 """The deceptive path-planning benchmark: every method on every problem of a `.GR` file.
 
-docs/method.md section 16 and docs/formats.md section 10: `results.csv` (one row per problem
+docs/method.md section 16 and docs/formats.md section 11: `results.csv` (one row per problem
 and method), `paths/K-METHOD.json` (the waypoints) and `summary.md`, written as a result folder
 (docs/formats.md section 7). Everything is read and checked before any planning.
 """

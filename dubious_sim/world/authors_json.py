@@ -1,6 +1,6 @@
 """Reading the DUBIOUS authors' experiment files (`experiment_configs/exp_*.json`) as scenarios.
 
-docs/formats.md section 9 gives the mapping and the quirks met in the published files. The JSON
+docs/formats.md section 10 gives the mapping and the quirks met in the published files. The JSON
 is checked field by field (messages name the JSON's own fields, `env.observers[1][2]`), mapped
 to the document a scenario TOML file would hold (`document`), and that document goes through
 the TOML reader's checks, so a JSON file and its converted TOML give the same `Scenario`. The
@@ -63,7 +63,7 @@ def _no_constant(name: str) -> Any:
 
 
 def document(data: Any, p: Parser, *, stem: str | None = None) -> dict[str, Any]:
-    """The scenario document (TOML-shaped) of an authors' file, docs/formats.md section 9.
+    """The scenario document (TOML-shaped) of an authors' file, docs/formats.md section 10.
 
     Args:
         data: the parsed JSON.
@@ -135,7 +135,7 @@ def _table(p: Parser, data: Any, where: str, keys: tuple[str, ...], *,
     for key in required:
         if key not in table:
             raise p.missing(f"{where}.{key}" if where else key, "a value (see docs/formats.md "
-                            "section 9)")
+                            "section 10)")
     return table
 
 

@@ -1,6 +1,6 @@
 """Other people's files as scenarios: the DUBIOUS authors' JSON and Moving AI problems.
 
-`convert` turns either into the TOML text of a scenario file (docs/formats.md sections 9, 10);
+`convert` turns either into the TOML text of a scenario file (docs/formats.md sections 10, 11);
 the text is checked by the TOML reader before it is returned, so what `convert` writes always
 validates and gives the same `Scenario` as the source.
 """

@@ -1,6 +1,6 @@
 """Reading Moving AI grid maps (`.map`) and deceptive path-planning problems (`.GR`).
 
-docs/formats.md section 10 gives both formats, the way a cell becomes a unit square (y up) and
+docs/formats.md section 11 gives both formats, the way a cell becomes a unit square (y up) and
 the rules a problem must meet. Every bad input is a `ScenarioError` of one line naming the file,
 the line and what was expected.
 """
@@ -263,7 +263,7 @@ def rectangles(blocked: np.ndarray) -> list[tuple[int, int, int, int]]:
 
 
 def scenario_document(grid: GridMap, problem: Problem, *, source: str) -> dict[str, Any]:
-    """The scenario document (TOML-shaped) of one problem, docs/formats.md section 10.
+    """The scenario document (TOML-shaped) of one problem, docs/formats.md section 11.
 
     Args:
         grid: the problem's map (checked with `check_problem`).
