@@ -224,6 +224,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    p = sub.add_parser("convert", help="write another format's scenario as a scenario TOML "
+                       "file: the DUBIOUS authors' exp_*.json, or a Moving AI .map with a "
+                       "problem of a .GR file (docs/formats.md sections 10, 11)")
+    p.add_argument("source", type=Path, metavar="FILE", help="an exp_*.json or a .map file")
+    p.add_argument("--problem", default=None, metavar="FILE.GR:K",
+                   help="for a .map: problem K (1-based, after the header) of FILE.GR")
+    p.add_argument("--out", type=Path, required=True, metavar="X.toml",
+                   help="the scenario file to write; refused if it exists")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+
+    p = sub.add_parser("dpp", help="the deceptive path-planning benchmark on a .GR problem "
+                       "file: results.csv, paths/, summary.md (docs/method.md section 16)")
+    p.add_argument("problems", type=Path, metavar="PROBLEMS.GR", help="the problem file")
+    p.add_argument("--maps", type=Path, required=True, metavar="DIR",
+                   help="the folder of the .map files the problems name")
+    p.add_argument("--methods", default=None, metavar="M,M,...",
+                   help="any of pi_d1,pi_d2,pi_d3,pi_d4,direct,dubious (default all)")
+    p.add_argument("--problems", dest="chosen", default=None, metavar="K,K-K",
+                   help="only these problems, e.g. 1-24,33-40 (default every one)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder; refused if it exists")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
     p = sub.add_parser("bench", help="time the planner on the paper's settings")
     p.add_argument("--repeats", type=_count(1, 1000, "number of repeats"), default=None,
                    help="timed repeats (default 7; not with --scale)")
@@ -534,9 +558,39 @@ def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
     return 0
 
 
+def _convert(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    result = pipeline.convert(args.source, args.out, problem=args.problem, force=args.force)
+    s = result.scenario
+    print(f"{result.out}: scenario {s.name} ({_count_of(len(s.goals), 'goal')}, "
+          f"{_count_of(len(s.observers), 'observer')}, "
+          f"{_count_of(len(s.obstacles), 'obstacle')})")
+    return 0
+
+
+def _dpp(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    options = pipeline.DppOptions(methods=args.methods, problems=args.chosen, force=args.force)
+    result = pipeline.dpp(args.problems, args.maps, args.out, options, progress=bar)
+    bar.close()
+    t = result.tally
+    reached = (f"; direct reached the best pi_d's LDP and density on {t.reached} of "
+               f"{t.problems}") if t.problems else ""
+    problems = len({row.problem for row in result.bench.rows})
+    print(f"{result.out}/: {_count_of(problems, 'problem')} x "
+          f"{_count_of(len(result.methods), 'method')} in {result.bench.elapsed_s:.1f} s"
+          f"{reached}; {', '.join(pipeline.DPP_FILES)}")
+    return 0
+
+
 COMMANDS = {"scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
             "plan": _plan, "run": _run, "reproduce": _reproduce, "generate": _generate,
-            "sweep": _sweep, "bench": _bench, "video": _video}
+            "sweep": _sweep, "bench": _bench, "video": _video, "convert": _convert,
+            "dpp": _dpp}
 """What each command does: parse, call `pipeline`, print."""
 
 

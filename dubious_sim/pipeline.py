@@ -26,6 +26,8 @@ from dubious_sim.commands.common import (
     review_steps,
     title,
 )
+from dubious_sim.commands.convert import ConvertResult, convert
+from dubious_sim.commands.dpp import DPP_FILES, DppOptions, DppResult, dpp
 from dubious_sim.commands.evaluate import EvaluateResult, evaluate
 from dubious_sim.commands.generate import GenerateResult, generate
 from dubious_sim.commands.options import (
@@ -45,13 +47,13 @@ from dubious_sim.commands.video import VideoResult, video
 from dubious_sim.planning import planner
 
 __all__ = [
-    "BENCH_STAGES", "FIGURE_STRIDE", "LIVE_SPAWN", "MAX_PLAN_WORK", "MAX_REVIEW_VALUES",
-    "RUN_FILES", "SNAPSHOT_COUNT", "STOMP_EVENTS", "SWEEP_FILES", "EvaluateResult",
-    "GenerateOptions", "GenerateResult", "PlanOptions", "PlanResult", "Progress",
-    "ProgressCallback", "ReproduceOptions", "ReproduceResult", "RunOptions", "RunResult",
-    "SweepOptions", "SweepResult", "bench", "bench_stage", "check_work", "default_out",
-    "evaluate", "generate", "load", "outputs", "plan", "plan_work", "planner", "prepared",
-    "reproduce", "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep",
-    "title",
+    "BENCH_STAGES", "DPP_FILES", "FIGURE_STRIDE", "LIVE_SPAWN", "MAX_PLAN_WORK",
+    "MAX_REVIEW_VALUES", "RUN_FILES", "SNAPSHOT_COUNT", "STOMP_EVENTS", "SWEEP_FILES",
+    "ConvertResult", "DppOptions", "DppResult", "EvaluateResult", "GenerateOptions",
+    "GenerateResult", "PlanOptions", "PlanResult", "Progress", "ProgressCallback",
+    "ReproduceOptions", "ReproduceResult", "RunOptions", "RunResult", "SweepOptions",
+    "SweepResult", "bench", "bench_stage", "check_work", "convert", "default_out", "dpp",
+    "evaluate", "generate", "load", "outputs", "plan", "plan_work", "planner", "prepared", "reproduce",
+    "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep", "title",
 ]
 __all__ += ["VideoResult", "video"]

@@ -221,7 +221,7 @@ _INTEGER_RULES = {"waypoints": (3, MAX_WAYPOINTS), "iterations": (1, MAX_ITERATI
                   "rollouts": (1, MAX_ROLLOUTS), "seed": (0, 2**63 - 1)}
 """Integer planner fields: inclusive [low, high]; `high` is a hard cap."""
 _NUMBER_RULES = {"temperature": (0, True), "noise_divisor": (0, True), "tolerance": (0, False),
-                 "max_length_ratio": (1, True)}
+                 "max_length_ratio": (1, True), "path_length_weight": (0, False)}
 """Real planner fields: (bound, strict): value > bound when strict, else value >= bound."""
 _CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "robust": ROBUST}
 """Planner fields that name a choice, and the valid names."""
@@ -324,6 +324,9 @@ class PlannerSettings:
     robust: str = "worst"
     """How the objectives under `observer_models` combine: "worst" (their minimum) or
     "mean"."""
+    path_length_weight: float = 0.0
+    """Weight of the path-length term added to every waypoint's DUBIOUS cost (the authors'
+    alpha_pathlength, docs/method.md section 5), >= 0; 0 leaves the cost as the paper's."""
 
     def __post_init__(self) -> None:
         if isinstance(self.observer_models, list):  # hashable, as a frozen record must be

@@ -78,7 +78,11 @@ def load(source: str | Path) -> Scenario:
     except OSError as exc:  # e.g. a name too long; is_file() only swallows "not found" errors
         raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
     if is_file:
-        return loads(read_text(path), label=label)
+        text = read_text(path)
+        if path.suffix.lower() == ".json":  # the DUBIOUS authors' files (formats.md section 10)
+            from dubious_sim.world import authors_json
+            return authors_json.loads(text, ScenarioParser(label), stem=path.stem)
+        return loads(text, label=label)
     if is_dir:
         raise ScenarioError(f"{label}: is a folder; expected a TOML scenario file")
     if exists:
