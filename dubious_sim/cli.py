@@ -8,7 +8,7 @@ import os
 import select
 import signal
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
 
@@ -79,10 +79,13 @@ def _fractions(text: str) -> tuple[float, ...]:
     return values
 
 
-def _choice(names: tuple[str, ...]):
+def _choice(names: tuple[str, ...] | Callable[[], tuple[str, ...]]):
+    """An argument type that takes one of `names` (or of what `names()` gives, asked only
+    when the option is given: the plug-ins' planners are found then)."""
     def parse(text: str) -> str:
-        if text not in names:
-            raise argparse.ArgumentTypeError(f"{text!r}: expected one of {', '.join(names)}")
+        valid = names() if callable(names) else names
+        if text not in valid:
+            raise argparse.ArgumentTypeError(f"{text!r}: expected one of {', '.join(valid)}")
         return text
     return parse
 
@@ -91,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every command."""
     # Imported here, not at the top: a Ctrl-C while this module loads would escape `main`.
     from dubious_sim.review.palette import FIGURE_FORMATS
-    from dubious_sim.world.scenario import MAX_ITERATIONS, METHODS, STRATEGIES
+    from dubious_sim.world.scenario import MAX_ITERATIONS, METHODS, STRATEGIES, method_names
 
     parser = _Parser(prog="dubious-sim", description="DUBIOUS (il)legible motion planning for "
                      "mixed-motive, limited-observability observers.")
@@ -138,8 +141,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="override planner.iterations")
         p.add_argument("--strategy", type=_choice(STRATEGIES), default=None,
                        metavar="{" + ",".join(STRATEGIES) + "}", help="override task.strategy")
-        p.add_argument("--method", type=_choice(METHODS), default=None,
-                       metavar="{" + ",".join(METHODS) + "}", help="override planner.method")
+        p.add_argument("--method", type=_choice(method_names), default=None,
+                       metavar="METHOD", help="override planner.method: "
+                       f"{', '.join(METHODS)} or an installed plug-in's")
         if name == "run":
             p.add_argument("--figure-format", **figure_format)
         p.add_argument("--force", action="store_true", help="replace an existing --out folder")
@@ -220,6 +224,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    p = sub.add_parser("convert", help="write another format's scenario as a scenario TOML "
+                       "file: the DUBIOUS authors' exp_*.json, or a Moving AI .map with a "
+                       "problem of a .GR file (docs/formats.md sections 10, 11)")
+    p.add_argument("source", type=Path, metavar="FILE", help="an exp_*.json or a .map file")
+    p.add_argument("--problem", default=None, metavar="FILE.GR:K",
+                   help="for a .map: problem K (1-based, after the header) of FILE.GR")
+    p.add_argument("--out", type=Path, required=True, metavar="X.toml",
+                   help="the scenario file to write; refused if it exists")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+
+    p = sub.add_parser("dpp", help="the deceptive path-planning benchmark on a .GR problem "
+                       "file: results.csv, paths/, summary.md (docs/method.md section 16)")
+    p.add_argument("problems", type=Path, metavar="PROBLEMS.GR", help="the problem file")
+    p.add_argument("--maps", type=Path, required=True, metavar="DIR",
+                   help="the folder of the .map files the problems name")
+    p.add_argument("--methods", default=None, metavar="M,M,...",
+                   help="any of pi_d1,pi_d2,pi_d3,pi_d4,direct,dubious (default all)")
+    p.add_argument("--problems", dest="chosen", default=None, metavar="K,K-K",
+                   help="only these problems, e.g. 1-24,33-40 (default every one)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder; refused if it exists")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
     p = sub.add_parser("bench", help="time the planner on the paper's settings")
     p.add_argument("--repeats", type=_count(1, 1000, "number of repeats"), default=None,
                    help="timed repeats (default 7; not with --scale)")
@@ -242,6 +270,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "per iteration and its warm replans")
     stage.add_argument("--sweep", action="store_true", help="instead, the sweep backends' "
                        "overhead per job on 100 short jobs (serial, process, Ray)")
+    stage.add_argument("--loop", action="store_true", help="instead, the closed loops' own "
+                       "replans on the shipped moving scenarios (run --replan 1), after one "
+                       "warm-up loop (--repeats: timed loops, default 1)")
     return parser
 
 
@@ -318,8 +349,10 @@ def _count_of(n: int, noun: str) -> str:
 
 
 def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
-    if found.label == "direct":
-        return f"{found.strategy}, direct planner"
+    from dubious_sim.world.scenario import PlannerSettings  # loaded with the pipeline already
+
+    if found.label != PlannerSettings.method:  # a planner other than the paper's names itself
+        return f"{found.strategy}, {found.label} planner"
     if requested != "auto":
         return found.strategy
     decoy = f", decoy {found.decoy_goal}" if found.decoy_goal is not None else ""
@@ -398,6 +431,11 @@ def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
           f"in {result.plan.elapsed_s:.2f} s")
     for line in notes(result.scenario.name, result.record):
         print(one_line(line), file=sys.stderr)
+    from dubious_sim.observers.reaction import plan_assumes_path  # loaded by the plan
+
+    reacting = plan_assumes_path(result.scenario)
+    if reacting is not None:
+        print(one_line(f"{result.scenario.name}: {reacting}"), file=sys.stderr)
     return 0
 
 
@@ -521,9 +559,39 @@ def _bench(args: argparse.Namespace, bar: ProgressBar) -> int:
     return 0
 
 
+def _convert(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    result = pipeline.convert(args.source, args.out, problem=args.problem, force=args.force)
+    s = result.scenario
+    print(f"{result.out}: scenario {s.name} ({_count_of(len(s.goals), 'goal')}, "
+          f"{_count_of(len(s.observers), 'observer')}, "
+          f"{_count_of(len(s.obstacles), 'obstacle')})")
+    return 0
+
+
+def _dpp(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    options = pipeline.DppOptions(methods=args.methods, problems=args.chosen, force=args.force)
+    result = pipeline.dpp(args.problems, args.maps, args.out, options, progress=bar)
+    bar.close()
+    t = result.tally
+    reached = (f"; direct reached the best pi_d's LDP and density on {t.reached} of "
+               f"{t.problems}") if t.problems else ""
+    problems = len({row.problem for row in result.bench.rows})
+    print(f"{result.out}/: {_count_of(problems, 'problem')} x "
+          f"{_count_of(len(result.methods), 'method')} in {result.bench.elapsed_s:.1f} s"
+          f"{reached}; {', '.join(pipeline.DPP_FILES)}")
+    return 0
+
+
 COMMANDS = {"scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
             "plan": _plan, "run": _run, "reproduce": _reproduce, "generate": _generate,
-            "sweep": _sweep, "bench": _bench, "video": _video}
+            "sweep": _sweep, "bench": _bench, "video": _video, "convert": _convert,
+            "dpp": _dpp}
 """What each command does: parse, call `pipeline`, print."""
 
 

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dubious_sim.errors import InputError, OutputError
+from dubious_sim.observers import dpp_measures
 from dubious_sim.observers import metrics as metrics_
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.observers.scores import Evaluation
@@ -182,22 +183,31 @@ def _finite(value: Any) -> bool:
         return False
 
 
-def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = ()) -> dict:
+def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = (), *,
+            waypoints: np.ndarray | None = None) -> dict:
     """The metrics JSON (docs/formats.md section 2) of one path: `objective` (J), `objectives`,
-    `length_ratio`, `extra_length_m`, `observers` (with the deception metrics) and `beliefs`.
+    `length_ratio`, `extra_length_m`, `observers` (with the deception metrics), on a grid
+    scenario with a cost-difference observer the `dpp` block, and `beliefs`.
 
     Args:
         scenario: the scenario scored.
         evaluation: from `scores.evaluate`.
         index: which path, when `evaluation` holds a batch (e.g. (k,)).
+        waypoints: the path, shape (N, 2), [m]; without it there is no `dpp` block.
     """
     # Observers, then teams (their pooled beliefs, docs/method.md section 20).
     names = [obs.name for obs in scenario.observers] + [t.name for t in scenario.teams]
     beliefs = {name: evaluation.beliefs[(o, *index)].tolist() for o, name in enumerate(names)}
-    found = {**metrics_.path_metrics(scenario, evaluation, index).to_json(), "beliefs": beliefs}
+    report = metrics_.path_metrics(scenario, evaluation, index).to_json()
+    if waypoints is not None:
+        grid = dpp_measures.grid_of(scenario)
+        if grid is not None:
+            report["dpp"] = dpp_measures.measures_json(grid, np.asarray(waypoints, dtype=float))
+    report["beliefs"] = beliefs
     if scenario.teams:  # what each team made of the path, as an observer's entry
-        found["teams"] = [t.to_json() for t in metrics_.team_metrics(scenario, evaluation, index)]
-    return found
+        report["teams"] = [t.to_json()
+                           for t in metrics_.team_metrics(scenario, evaluation, index)]
+    return report
 
 
 def dumps(data: Any) -> str:
@@ -250,9 +260,9 @@ def trajectory_csv(log: TrackingLog) -> str:
 
 def tracking_json(summary: TrackingSummary) -> str:
     """tracking.json: the summary's fields in their order (docs/formats.md section 4); the
-    diff-drive keys only for the diff drive."""
+    diff-drive keys only for the diff drive, `observer_poses` only when an observer moves."""
     record = dataclasses.asdict(summary)
-    for key in DIFF_DRIVE_KEYS:
+    for key in (*DIFF_DRIVE_KEYS, "observer_poses"):
         if record[key] is None:
             del record[key]
     return dumps(record)
@@ -434,7 +444,7 @@ class PlanRecord:
     """The metrics JSON of the path (`metrics`): objective, objectives, lengths, observers,
     beliefs."""
     method: str = "dubious"
-    """The planner: "dubious" or "direct"."""
+    """The planner's registered name: "dubious", "direct" or a plug-in's."""
     direct: DirectSummary | None = None
     """The direct planner's search; None for a DUBIOUS plan."""
     comparison: Comparison | None = None
@@ -475,18 +485,18 @@ class PlanRecord:
 
 
 def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation, *,
-                direct: DirectResult | None = None,
                 comparison: Comparison | None = None) -> PlanRecord:
     """The plan.json record of a plan.
 
     Args:
         scenario: the scenario as planned (overrides applied, the decoy the plan used).
-        plan: from `planner.plan` (or `direct.as_plan`).
+        plan: from its planner (`Planner.plan`); a direct plan's `details` give the
+            `direct` block.
         evaluation: `scores.evaluate(scenario, plan.waypoints)`.
-        direct: the direct planner's result, for a direct plan.
         comparison: the plan against the straight path and the baselines (`compare`).
     """
     result = plan.result
+    direct = plan.details if isinstance(plan.details, DirectResult) else None
     return PlanRecord(
         scenario=scenario.name, settings=scenario.planner, elapsed_s=plan.elapsed_s,
         strategy=plan.strategy, requested_strategy=scenario.strategy,
@@ -496,8 +506,8 @@ def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation, *,
             status=result.status.name.lower(), iterations=result.iterations,
             initial_cost=float(result.costs[0]), final_cost=float(result.costs[-1])),
         candidates=plan.candidates, waypoints=np.array(plan.waypoints),
-        metrics=metrics(scenario, evaluation),
-        method="direct" if direct is not None else "dubious",
+        metrics=metrics(scenario, evaluation, waypoints=np.asarray(plan.waypoints)),
+        method=scenario.planner.method,
         direct=None if direct is None else direct_summary(direct), comparison=comparison)
 
 

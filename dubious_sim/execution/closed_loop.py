@@ -1,8 +1,8 @@
 """The schedule and the closed loop: simulate in chunks, replan the rest at each replan time
 (docs/method.md section 10).
 
-Three plain building blocks do the work: the planners' replans (a fixed prefix and a warm
-start, `planner.replan` and `direct.replan`), timing from any state (`timing.time_schedule`)
+Three plain building blocks do the work: the planner's replan (a fixed prefix and a warm
+start, `Planner.replan`), timing from any state (`timing.time_schedule`)
 and a simulation that runs in chunks (`tracking.simulate`). This module strings them together;
 it plans, so it may import planning and observers.
 """
@@ -18,13 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dubious_sim.execution import schedule, timing, tracking
+from dubious_sim.execution import execute, schedule, timing, tracking
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
-from dubious_sim.observers import scores
+from dubious_sim.observers import reaction
 from dubious_sim.observers.scores import Evaluation
-from dubious_sim.planning import direct, planner
 from dubious_sim.planning.planner import Plan
+from dubious_sim.planning.problem import Problem
+from dubious_sim.planning.protocol import Planner
 from dubious_sim.world.scenario import Scenario
 
 REPLAN_SHARE = 0.1
@@ -44,6 +45,9 @@ class Replan:
     """The plan after the replan, shape (N, 2), [m]."""
     wall_ms: float
     """Wall time of the replan: re-optimising the rest and timing it, [ms]."""
+    cpu_ms: float = 0.0
+    """CPU time of the process over the replan (every thread), [ms]: on a loaded machine,
+    nearer than the wall time to what the replan takes on an idle one."""
 
 
 @dataclass(frozen=True)
@@ -92,22 +96,23 @@ def replan_steps(period: float, dt: float, n_waypoints: int) -> list[int]:
         k += 1
 
 
-def run(scenario: Scenario, found: Plan, *, period: float,
+def run(problem: Problem, found: Plan, *, planner: Planner, period: float,
         model: tracking.Model | None = None,
         callback: Callable[[LoopEvent], None] | None = None) -> ClosedLoop:
     """Carry out `found` in a closed loop (docs/method.md section 10).
 
     The simulation runs in chunks. At each replan time t_p = m dt the executed positions at
     t_0..t_m become waypoints 0..m, waypoints m+1..N-2 are re-optimised from the previous plan
-    (the same method, strategy and decoy; the observers as known at t_p, `planner.
-    known_scenario`), and the new remainder is timed on the schedule from the reference's state
+    by the plan's planner (its strategy and decoy; the observers as known at t_p,
+    `Problem.known`), and the new remainder is timed on the schedule from the reference's state
     at t_p (position, velocity, acceleration: no stop), then spliced into the reference. The
     simulation waits for the replan (its wall time is reported, not simulated).
 
     Args:
-        scenario: on its schedule (`schedule.scheduled`), the true observers (what is
-            scored).
+        problem: the prepared problem (on its schedule), the true observers (what is
+            scored), with the decoy goal the plan used.
         found: the initial plan, made with what was known at t = 0.
+        planner: the planner that made it, which replans.
         period: the replan period, [s] (checked with `schedule.check_replan_period`).
         model: the scene from `tracking.build_model(scenario)`, if already built.
         callback: called after every chunk, with the replan made at its end.
@@ -115,6 +120,7 @@ def run(scenario: Scenario, found: Plan, *, period: float,
     Raises:
         InputError, TimingError, SimulationError: as `execute.execute`.
     """
+    scenario = problem.scenario
     dt = schedule.step(scenario)
     n = scenario.planner.waypoints
     if model is None:
@@ -125,22 +131,30 @@ def run(scenario: Scenario, found: Plan, *, period: float,
     pieces = [(0.0, waypoints)]  # (start time, the plan that piece of the reference follows)
     logs: list[TrackingLog] = []
     replans: list[Replan] = []
+    reactive = reaction.ReactiveSensors(scenario)
     for m in replan_steps(period, dt, n):
         t_p = m * dt
         if t_p >= reference.duration:
             break  # already there
         chunk, state = tracking.simulate(model, reference, state, until=t_p)
         logs.append(chunk)
-        began = time.perf_counter()
+        began, began_cpu = time.perf_counter(), time.process_time()
         passed = _executed_at(logs, state, model, np.arange(m + 1) * dt, scenario)
+        if reactive:  # the poses reactive sensors took so far, then their paths
+            reactive.advance(*_samples(logs, state, model))
         warm = _warm_start(waypoints, passed)
-        remainder = _replanned(scenario, found, warm, m, t_p)
+        # Reactive sensors as they turned so far, then their paths: what the planner knows.
+        seen = Problem(reactive.recorded(scenario, then_path=True), problem.label)
+        remainder = planner.replan(
+            seen, found, warm, fixed=m, rng=replan_generator(scenario.planner.seed, m),
+            iterations=max(1, round(REPLAN_SHARE * scenario.planner.iterations)), at=t_p)
         p, v, a = reference.sample(np.array([t_p]))
         after = timing.time_schedule(remainder[m:], scenario.robot, dt,
                                      state=np.stack([p[0], v[0], a[0]]))
         reference = timing.spliced(reference, t_p, after)
         waypoints = remainder
-        replans.append(Replan(t_p, m, waypoints, 1e3 * (time.perf_counter() - began)))
+        replans.append(Replan(t_p, m, waypoints, 1e3 * (time.perf_counter() - began),
+                              1e3 * (time.process_time() - began_cpu)))
         pieces.append((t_p, waypoints[m:]))
         if callback is not None:
             callback(LoopEvent(chunk, replans[-1]))
@@ -149,28 +163,16 @@ def run(scenario: Scenario, found: Plan, *, period: float,
     if callback is not None:
         callback(LoopEvent(chunk, None))
     log = tracking.joined(logs)
-    executed = scores.executed_evaluation(scenario, log.time, log.executed, n_waypoints=n)
+    executed, poses = execute.scored(scenario, log, n, reactive=reactive)
     summary = tracking.tracking_summary(log, reference, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
     wall = [r.wall_ms for r in replans]
     summary = dataclasses.replace(
-        summary, max_deviation_m=_deviation(reference, pieces), replans=len(replans),
+        summary, observer_poses=poses, max_deviation_m=_deviation(reference, pieces),
+        replans=len(replans),
         replan_ms=None if not wall else {"median": statistics.median(wall), "max": max(wall)})
     return ClosedLoop(plan=found, waypoints=waypoints, replans=tuple(replans),
                       trajectory=reference, log=log, summary=summary, executed=executed)
-
-
-def _replanned(scenario: Scenario, found: Plan, warm: np.ndarray, m: int, t_p: float
-               ) -> np.ndarray:
-    """The plan re-optimised at t_p with waypoints 0..m fixed, as `found`'s method does it."""
-    known = planner.known_scenario(scenario, t_p)
-    iterations = max(1, round(REPLAN_SHARE * scenario.planner.iterations))
-    rng = replan_generator(scenario.planner.seed, m)
-    if found.label == "direct":
-        return direct.replan(known, warm, fixed=m, rng=rng).path
-    strategy = found.strategy if found.strategy in planner.ALPHA else "decoy"
-    return planner.replan(known, warm, fixed=m, strategy=strategy, decoy_goal=found.decoy_goal,
-                          iterations=iterations, rng=rng).waypoints
 
 
 OFF_SCHEDULE = 0.01
@@ -217,12 +219,20 @@ def replan_generator(seed: int, fixed: int) -> np.random.Generator:
     return np.random.Generator(np.random.SFC64([seed, fixed]))
 
 
+def _samples(logs: list[TrackingLog], state: tracking.SimulationState, model: tracking.Model
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """The simulation's samples so far, the state after the last chunk included: times (S,)
+    [s] and executed positions (S, 2) [m]."""
+    t = np.concatenate([log.time for log in logs] + [[state.step * model.opt.timestep]])
+    xy = np.concatenate([log.executed for log in logs] + [state.position[None]])
+    return t, xy
+
+
 def _executed_at(logs: list[TrackingLog], state: tracking.SimulationState,
                  model: tracking.Model, times: np.ndarray, scenario: Scenario) -> np.ndarray:
     """The executed positions at `times` (K,) [s], interpolated between the simulation's
     samples (the state after the last chunk included), kept inside E; shape (K, 2), [m]."""
-    t = np.concatenate([log.time for log in logs] + [[state.step * model.opt.timestep]])
-    xy = np.concatenate([log.executed for log in logs] + [state.position[None]])
+    t, xy = _samples(logs, state, model)
     out = np.column_stack([np.interp(times, t, xy[:, 0]), np.interp(times, t, xy[:, 1])])
     out[0] = scenario.start  # exactly: the robot starts at rest there
     xmin, ymin, xmax, ymax = scenario.bounds

@@ -23,7 +23,7 @@ from typing import Any
 from dubious_sim import __version__
 from dubious_sim.errors import InputError, ScenarioError
 from dubious_sim.observers.models import registry
-from dubious_sim.world import files, scenario_file
+from dubious_sim.world import files, foreign, scenario_file
 from dubious_sim.world.scenario import (
     MAX_ROLLOUT_CELLS,
     STRATEGIES,
@@ -206,7 +206,8 @@ def _scenarios(parser: scenario_file.ScenarioParser, top: dict[str, Any], base: 
     for where, entry, source, file in named:
         # Read once: the text parsed is the text shipped to the workers.
         text = (scenario_file.shipped_text(source) if file is None
-                else scenario_file.read_text(file))
+                else foreign.convert(file).text if file.suffix.lower() == ".json"
+                else scenario_file.read_text(file))  # workers read TOML text
         label = (scenario_file.printable_label(str(file)) if file is not None
                  else f"{source}.toml")
         s = scenario_file.loads(text, label=label)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import shapely
 
+from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import view_rules
 from dubious_sim.observers.view_model import (
     BOUNDARY_TOLERANCE,
@@ -26,8 +27,8 @@ from dubious_sim.observers.view_model import (
 from dubious_sim.world.scenario import Observer, Scenario
 
 __all__ = ["BOUNDARY_TOLERANCE", "ViewModel", "edge_tolerance", "in_polygon", "is_box", "masks",
-           "model_masks", "pack", "sees_everything", "sensor_tolerance", "view_model",
-           "waypoint_times"]
+           "model_masks", "pack", "schedule_poses", "sees_everything", "sensor_tolerance",
+           "view_model", "waypoint_times"]
 
 def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = None
           ) -> np.ndarray:
@@ -54,14 +55,16 @@ def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = 
     return model_masks(view_model(scenario), points, times=times)
 
 
-def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | None = None
-                ) -> np.ndarray:
+def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | None = None,
+                poses: np.ndarray | None = None) -> np.ndarray:
     """`masks` on a packed scenario (`view_model`): for loops that ask again and again.
 
     Args:
         model: from `view_model`.
         points: shape (..., N, 2), [m].
         times: as in `masks`.
+        poses: the sensors' poses at `times` (N,), from `schedule_poses(model, times)`: for
+            a loop whose points keep one schedule, computed once instead of at every call.
 
     Returns:
         Boolean array, shape (O, ..., N).
@@ -78,7 +81,10 @@ def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | Non
     if len(model.region_rows):
         view_rules.region_masks(batch, model.polygons, model.counts, model.tolerances,
                                 model.boxes, model.rectangles, model.region_rows, out)
-    timed = None if times is None else _timed_poses(model, times, leading)
+    if poses is not None:
+        timed = poses
+    else:
+        timed = None if times is None else _timed_poses(model, times, leading)
     if model.moving and timed is None:
         name = model.names[model.sensor_rows[[s.moving for s in model.sensors].index(True)]]
         raise ValueError(f"observer {name!r} moves (sensor.path): masks need times, when "
@@ -92,6 +98,13 @@ def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | Non
             model.obstacle_tolerances, model.table_gaps, model.table_starts, model.table_q,
             model.table_near2, model.table_far2, out)
     return out.reshape((model.n_observers, *leading))
+
+
+def schedule_poses(model: ViewModel, times: np.ndarray) -> np.ndarray | None:
+    """The sensors' poses at a schedule's times (N,) [s], for `model_masks(..., poses=)`:
+    shape (S, 1, N, 4); None when no sensor moves."""
+    t = np.asarray(times, dtype=float).reshape(-1)
+    return _timed_poses(model, t, (1, len(t)))
 
 
 def _timed_poses(model: ViewModel, times: np.ndarray, leading: tuple[int, ...]
@@ -123,17 +136,18 @@ def waypoint_times(scenario: Scenario, n_waypoints: int) -> np.ndarray | None:
     depends on time).
 
     Raises:
-        ValueError: an observer moves and the scenario gives no duration (its default, 1.3 x
-            the fastest timing of the initial path, needs the timing stage:
-            `execution.schedule.scheduled` fills it in, as every command does).
+        ScenarioError: an observer moves and the scenario gives no duration (its default, 1.3 x
+            the fastest timing of the initial path, needs the timing stage: the prepare step,
+            `execution.prepare.prepare`, fills it in for every entry point).
     """
     if not scenario.moving_observers:
         return None
     if scenario.duration is None:
         name = next(o.name for o in scenario.observers if o.moving)
-        raise ValueError(f"observer {name!r} moves: planning and scoring need [task] duration "
-                         "(execution.schedule.scheduled fills in the default, 1.3 x the "
-                         "fastest timing of the initial path)")
+        raise ScenarioError(f"{scenario.name}: observer {name!r} moves: planning and scoring "
+                            "need [task] duration (the prepare step, execution.prepare.prepare, "
+                            "fills in the default, 1.3 x the fastest timing of the initial "
+                            "path)")
     return np.arange(n_waypoints) * (scenario.duration / (n_waypoints - 1))
 
 

@@ -36,8 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dubious_sim.errors import ScenarioError
-from dubious_sim.observers import scores
-from dubious_sim.planning import curves, pacing, planner, robust, stomp
+from dubious_sim.planning import curves, pacing, planner, robust
 from dubious_sim.world import free_space, homotopy, shortest_paths
 from dubious_sim.world.scenario import Scenario
 
@@ -184,7 +183,7 @@ def existing_plans(scenario: Scenario, *, part: tuple[int, int] = (0, 1),
     """
     k, m = part
     plans: dict[str, planner.Plan] = {}
-    for index, (label, make) in enumerate(_existing_jobs(scenario)[k::m]):
+    for index, (label, make) in enumerate(existing_jobs(scenario)[k::m]):
         found = make()
         if found is not None:
             plans[label] = found
@@ -197,28 +196,26 @@ def existing_labels(scenario: Scenario) -> list[str]:
     """The labels of `existing_plans`, in order: DUBIOUS for every strategy and decoy (as
     "auto" tries them), then the baselines (one undefined for the scenario, max-decoy
     without a decoy, is left out of the plans)."""
-    return [label for label, _ in _existing_jobs(scenario)]
+    return [label for label, _ in existing_jobs(scenario)]
 
 
-def _existing_jobs(scenario: Scenario
+def existing_jobs(scenario: Scenario
                    ) -> list[tuple[str, Callable[[], planner.Plan | None]]]:
     """(label, how to plan it) of every existing path, in order."""
-    paper = dataclasses.replace(scenario, planner=dataclasses.replace(scenario.planner,
-                                                                      method="dubious"))
 
     def dubious(strategy: str, decoy: str | None) -> planner.Plan:
         began = time.perf_counter()
-        found = planner.search(paper, strategy=strategy, decoy_goal=decoy)
+        found = planner.search(scenario, strategy=strategy, decoy_goal=decoy)
         return planner.Plan(label="dubious", waypoints=found.waypoints, strategy=strategy,
                             decoy_goal=decoy, result=found.result,
                             elapsed_s=time.perf_counter() - began, status=found.status,
                             iteration=found.iteration)
 
-    pairs = planner.candidates(dataclasses.replace(paper, strategy="auto"))
+    pairs = planner.candidates(dataclasses.replace(scenario, strategy="auto"))
     jobs: list[tuple[str, Callable[[], planner.Plan | None]]] = [
         (dubious_label(*pair), functools.partial(dubious, *pair)) for pair in pairs]
-    jobs += [(label, functools.partial(planner.baseline, paper, label))
-             for label in planner.baseline_labels(paper)]
+    jobs += [(label, functools.partial(planner.baseline, scenario, label))
+             for label in planner.baseline_labels(scenario)]
     return jobs
 
 
@@ -239,23 +236,17 @@ def dubious_of(scenario: Scenario, plans: Mapping[str, planner.Plan]) -> planner
     pairs = planner.candidates(scenario)
     if scenario.strategy != "auto":
         return plans[dubious_label(*pairs[0])]
-    best: tuple[float, planner.Plan] | None = None
-    tried = []
-    for strategy, decoy in pairs:
-        found = plans[dubious_label(strategy, decoy)]
-        j = float(scores.evaluate(scenario, found.waypoints).objective)
-        tried.append(planner.Candidate(strategy, decoy, j))
-        if best is None or j > best[0]:
-            best = (j, found)
-    assert best is not None
-    return dataclasses.replace(best[1], candidates=tuple(tried),
-                               elapsed_s=sum(plans[dubious_label(*c)].elapsed_s
-                                             for c in pairs))
+    found = [plans[dubious_label(*pair)] for pair in pairs]
+    best, tried = planner.best_candidate(scenario, [(*pair, p.waypoints)
+                                                    for pair, p in zip(pairs, found, strict=True)])
+    return dataclasses.replace(found[best], candidates=tried,
+                               elapsed_s=sum(p.elapsed_s for p in found))
 
 
 def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
            violation: Violation | None = None,
-           callback: Callable[[DirectLog], None] | None = None) -> Search:
+           callback: Callable[[DirectLog], None] | None = None,
+           rng: np.random.Generator | None = None) -> Search:
     """The coarse-to-fine cross-entropy search alone (rules 2 and 3; rule 1 is `decide`'s).
 
     One search from the straight line (around obstacles: the shortest path), then one from
@@ -270,10 +261,11 @@ def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
         violation: a further constraint on the waypoints (collision with the obstacles is
             always one).
         callback: called with a `DirectLog` after every generation.
+        rng: the search's generator; None: `numpy.random.default_rng(planner.seed)`.
     """
     began = time.perf_counter()
     problem = _Problem(scenario, violation)
-    rng = np.random.default_rng(scenario.planner.seed)
+    rng = np.random.default_rng(scenario.planner.seed) if rng is None else rng
     trace: list[float] = []
     best: tuple[float, np.ndarray, float] | None = None
     label = "straight"
@@ -411,14 +403,6 @@ def optimise(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = 
     return decide(scenario, found, existing, violation=violation)
 
 
-def plan(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = None,
-         callback: Callable[[DirectLog], None] | None = None) -> planner.Plan:
-    """`optimise`, as the `planner.Plan` every command handles (label "direct")."""
-    began = time.perf_counter()
-    found = optimise(scenario, existing=existing, callback=callback)
-    return as_plan(scenario, found, elapsed_s=time.perf_counter() - began)
-
-
 def as_plan(scenario: Scenario, found: DirectResult, *, elapsed_s: float) -> planner.Plan:
     """A direct result as the `planner.Plan` every command handles (label "direct"; the
     strategy is the scenario's, "auto" included: the direct planner maximises J for it)."""
@@ -478,8 +462,7 @@ class _Problem:
         self.collision = collision_violation(scenario)
         # On a schedule (docs/method.md section 10) the robot must drive the curve in T: a
         # curve whose speed profile takes longer would slip.
-        self.duration = (scenario.duration if scenario.moving_observers
-                         and scenario.duration is not None else None)
+        self.duration = scenario.duration if scenario.on_schedule else None
 
     def objective(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The strategy's objective (robust over `[planner] observer_models` when given) and
@@ -551,8 +534,8 @@ class _Problem:
             path = np.asarray(path, dtype=float)
             value, ratio = self.objective(path[None])
             feasible = self.constraint(path[None], ratio)[0] <= 0.0
-            if self.duration is not None:  # it must keep the schedule too
-                dt = self.duration / (self.n_waypoints - 1)
+            dt = self.scenario.waypoint_step
+            if dt is not None:  # it must keep the schedule too
                 feasible = feasible and planner.schedule_feasible(path, dt, self.scenario.robot)
             out.append(ExistingPath(label, path, float(value[0]), float(ratio[0]),
                                     bool(feasible)))
@@ -643,118 +626,3 @@ def _search(problem: _Problem, seeds: list[np.ndarray], rng: np.random.Generator
             tracker.log(n_control, best, int((violation <= 0.0).sum()))
         best_x = level_x
     return best
-
-
-# ----------------------------------------------------------------------------------------------
-# Replanning in the closed loop (docs/method.md section 10)
-
-REPLAN_GENERATIONS = 8
-"""Generations of a replan's cross-entropy search (each scores `rollouts` whole paths)."""
-REPLAN_SHRINK = 0.7
-"""A replan's sampling spread is multiplied by this after every generation."""
-
-
-@dataclass(frozen=True)
-class DirectReplan:
-    """Outcome of one `replan`."""
-
-    path: np.ndarray
-    """Waypoints, shape (N, 2), [m]: the warm start's 0..m and last waypoint, bit for bit."""
-    objective: float
-    """The strategy's objective of `path` on the scenario as known at planning time."""
-    improved: bool
-    """False when no candidate beat the warm start (then `path` is the warm start)."""
-
-
-def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, rng: np.random.Generator,
-           generations: int = REPLAN_GENERATIONS) -> DirectReplan:
-    """Re-optimise the remainder of a plan by the strategy's objective (docs/method.md sections
-    8, 10): a cross-entropy search over smooth displacements of waypoints m+1..N-2 from the
-    warm start, each candidate scored as a whole path (`scores.evaluate`: what each observer
-    has already seen counts).
-
-    The displacements are STOMP's noise on the free block, conditioned on the fixed prefix
-    (`stomp.smoothing_matrices(N - m)`), scaled so that a free waypoint moves at most as much
-    as the whole plan's noise moves it; the spread shrinks by `REPLAN_SHRINK` per generation.
-    A candidate is feasible inside E, within the length budget, collision-free around
-    obstacles (with `free_space.EXECUTION_MARGIN`) and, on a schedule, drivable on time
-    (`planner.schedule_feasible`). Never worse than the warm start when that is feasible.
-
-    Args:
-        scenario: as known at planning time (`planner.known_scenario`).
-        warm: shape (N, 2), [m]: the previous plan with the executed prefix.
-        fixed: m, the last fixed waypoint, in [0, N - 3].
-        rng: the replan's generator.
-        generations: the search's generations.
-    """
-    warm = np.asarray(warm, dtype=float)
-    n_waypoints = len(warm)
-    if not 0 <= fixed <= n_waypoints - 3:
-        raise ValueError(f"fixed = {fixed}: must be in [0, {n_waypoints - 3}]")
-    problem = _Problem(scenario, None)
-    # The executed prefix is what it is: clearance is checked from waypoint m on (below).
-    problem.collision = None
-    free = slice(fixed + 1, n_waypoints - 1)
-    factor = stomp.smoothing_matrices(n_waypoints - fixed).noise_factor  # (n_f, n_f)
-    # The block's noise scaled as planner.replan scales it: its largest standard deviation is
-    # the largest the whole plan's noise gives those waypoints.
-    whole = float(np.diag(stomp.smoothing_matrices(n_waypoints).R_inv)[fixed:].max())
-    block = float(np.sqrt((factor**2).sum(axis=1)).max())
-    scale = np.sqrt(whole / scenario.planner.noise_divisor) / block
-    feasible = _replan_feasibility(scenario, fixed)
-    bounds = scenario.bounds
-    population = scenario.planner.rollouts
-    n_elite = max(2, int(ELITE_SHARE * population))
-
-    def assess(paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        value, ratio = problem.objective(paths)
-        violation = problem.constraint(paths, ratio) + feasible(paths)
-        return value, violation
-
-    value, violation = assess(warm[None])
-    best_path, best_value = warm, (float(value[0]) if violation[0] <= 0.0 else -np.inf)
-    mean = warm[free].copy()
-    spread = scale
-    for _ in range(generations):
-        z = rng.standard_normal((population, 2, factor.shape[0]))
-        displacement = np.einsum("ij,kdj->kid", factor, z) * spread  # (K, n_f, 2)
-        paths = np.broadcast_to(warm, (population, *warm.shape)).copy()
-        paths[:, free] = np.clip(mean + displacement, bounds[:2], bounds[2:])
-        paths[0, free] = mean  # the mean itself competes
-        value, violation = assess(paths)
-        key = _rank(value, violation)
-        order = np.argsort(-key, kind="stable")
-        top = order[0]
-        if violation[top] <= 0.0 and value[top] > best_value:
-            best_path, best_value = paths[top].copy(), float(value[top])
-        mean = SMOOTHING * paths[order[:n_elite], free].mean(axis=0) + (1 - SMOOTHING) * mean
-        spread *= REPLAN_SHRINK
-    improved = best_path is not warm
-    if not improved:
-        value, _ = problem.objective(warm[None])
-        best_value = float(value[0])
-    return DirectReplan(path=best_path, objective=best_value, improved=improved)
-
-
-def _replan_feasibility(scenario: Scenario, fixed: int) -> Callable[[np.ndarray], np.ndarray]:
-    """The violations of a replan's candidates (K, N, 2) beyond the budget, (K,) >= 0: the
-    shortfall of clearance around obstacles and, on a schedule, what the path asks beyond the
-    robot's limits (`planner.schedule_cost`), from waypoint `fixed` on."""
-    space = free_space.free_space(scenario) if scenario.obstacles else None
-    on_schedule = scenario.moving_observers and scenario.duration is not None
-    dt = float(scenario.duration or 0.0) / (scenario.planner.waypoints - 1)
-
-    def violation(paths: np.ndarray) -> np.ndarray:
-        out = np.zeros(len(paths))
-        if space is not None:
-            need = space.radius + free_space.EXECUTION_MARGIN
-            for k, path in enumerate(paths):
-                room = free_space.segment_clearances(space, path[fixed:]).min()
-                out[k] += max(need - room, 0.0)
-        if on_schedule:
-            out += planner.schedule_cost(paths, dt, scenario.robot, junction=fixed,
-                                         shares=planner.SCHEDULE_FEASIBLE_SHARES).sum(axis=1)
-        return out
-
-    return violation
-

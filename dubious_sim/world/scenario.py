@@ -13,15 +13,22 @@ from numbers import Integral, Real
 
 import numpy as np
 
+from dubious_sim import plugins
+
 STRATEGIES = ("decoy", "ambiguous", "auto")
 """task.strategy: the decoy (alpha = +1) or ambiguous (alpha = -1) cost, or every one (auto)."""
 METHODS = ("dubious", "direct")
-"""planner.method: DUBIOUS's per-waypoint cost (the paper), or the objective itself."""
+"""planner.method, built in: DUBIOUS's per-waypoint cost (the paper), or the objective itself;
+plug-ins add theirs (`method_names`)."""
+BASELINES = ("straight", "max-legible", "max-decoy")
+"""Baselines of a scenario without obstacles (docs/method.md section 7)."""
+WORLD_BASELINES = ("shortest", "max-legible", "max-decoy")
+"""Baselines around obstacles: the shortest path in free space replaces the straight line."""
 WEIGHTINGS = ("softmax", "minmax")
 """planner.weighting: STOMP's rollout weights (the authors' code, or Kalakrishnan's form)."""
 NORMALIZATIONS = ("count", "motive")
 """planner.normalize: the DUBIOUS cost's divisor D(j) (paper eq. 11, or the authors' code)."""
-KNOWLEDGE = ("full", "current")
+KNOWLEDGE = ("full", "current", "forecast")
 """task.observer_knowledge: what the planner knows of moving observers' future poses."""
 ROBUST = ("worst", "mean")
 """planner.robust: how the direct planner combines the objectives under several observer
@@ -37,6 +44,7 @@ MAX_OBSERVERS = 64
 MAX_OBSTACLES = 64
 MAX_REGION_VERTICES = 1000
 MAX_KEYFRAMES = 1000
+MAX_REACT_TURN_RATE = 3600.0  # deg/s: a reactive sensor's turn (10 turns a second)
 MAX_WAYPOINTS = 1000
 MAX_ROLLOUTS = 5000
 MAX_ITERATIONS = 1_000_000
@@ -80,6 +88,16 @@ class Keyframe:
 
 
 @dataclass(frozen=True)
+class Reaction:
+    """How a reactive sensor turns toward the robot (docs/method.md section 10)."""
+
+    turn_rate_deg_s: float
+    """How fast it turns, toward the robot or back to its path's heading, > 0, [deg/s]."""
+    after_s: float
+    """It turns toward the robot once it has seen it this long without a break, >= 0, [s]."""
+
+
+@dataclass(frozen=True)
 class Sensor:
     """A field-of-view observer: a cone of `fov_deg` and `range` that obstacles occlude.
 
@@ -97,6 +115,8 @@ class Sensor:
     """Sensing range, > 0, [m]."""
     path: tuple[Keyframe, ...] = ()
     """Keyframes, t strictly increasing from 0; empty (or one keyframe) for a static sensor."""
+    react: Reaction | None = None
+    """A reactive sensor's reaction (it needs a path); None: it follows its path."""
 
     @property
     def moving(self) -> bool:
@@ -166,6 +186,11 @@ class Observer:
         return self.sensor is not None and self.sensor.moving
 
     @property
+    def reactive(self) -> bool:
+        """True for a sensor that turns toward the robot (`Sensor.react`)."""
+        return self.sensor is not None and self.sensor.react is not None
+
+    @property
     def region_array(self) -> np.ndarray:
         """Region vertices, shape (V, 2), [m] (region observers only)."""
         if self.region is None:
@@ -225,11 +250,16 @@ _INTEGER_RULES = {"waypoints": (3, MAX_WAYPOINTS), "iterations": (1, MAX_ITERATI
                   "rollouts": (1, MAX_ROLLOUTS), "seed": (0, 2**63 - 1)}
 """Integer planner fields: inclusive [low, high]; `high` is a hard cap."""
 _NUMBER_RULES = {"temperature": (0, True), "noise_divisor": (0, True), "tolerance": (0, False),
-                 "max_length_ratio": (1, True)}
+                 "max_length_ratio": (1, True), "path_length_weight": (0, False)}
 """Real planner fields: (bound, strict): value > bound when strict, else value >= bound."""
-_CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "method": METHODS,
-                 "robust": ROBUST}
+_CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "robust": ROBUST}
 """Planner fields that name a choice, and the valid names."""
+
+
+def method_names() -> tuple[str, ...]:
+    """Every valid planner.method: the built-in `METHODS`, then those of the installed
+    plug-ins (entry-point group `plugins.PLANNERS`)."""
+    return plugins.names(plugins.PLANNERS, METHODS)
 
 
 def planner_problem(name: str, value: object) -> str | None:
@@ -265,6 +295,10 @@ def planner_problem(name: str, value: object) -> str | None:
         if number > bound or (not strict and number == bound):
             return None
         return f"must be {'>' if strict else '>='} {bound}"
+    if name == "method":
+        if not isinstance(value, str):
+            return "expected a string"
+        return plugins.choice_problem(plugins.PLANNERS, METHODS, value)
     if name in _CHOICE_RULES:
         choices = _CHOICE_RULES[name]
         return None if value in choices else f"expected one of {', '.join(choices)}"
@@ -309,7 +343,8 @@ class PlannerSettings:
     tolerance: float = 0.0
     """Stop early when the path moves less than this between iterations, [m]; 0 disables."""
     method: str = "dubious"
-    """"dubious" (the paper's per-waypoint cost) or "direct" (the strategy's objective)."""
+    """The planner, by its registered name (`method_names`): "dubious" (the paper's
+    per-waypoint cost), "direct" (the strategy's objective) or a plug-in's."""
     max_length_ratio: float = 1.6
     """Length budget of a plan: L / L_0 <= this (L_0 the shortest path's length), > 1."""
     observer_models: tuple[str, ...] = ()
@@ -318,6 +353,9 @@ class PlannerSettings:
     robust: str = "worst"
     """How the objectives under `observer_models` combine: "worst" (their minimum) or
     "mean"."""
+    path_length_weight: float = 0.0
+    """Weight of the path-length term added to every waypoint's DUBIOUS cost (the authors'
+    alpha_pathlength, docs/method.md section 5), >= 0; 0 leaves the cost as the paper's."""
 
     def __post_init__(self) -> None:
         if isinstance(self.observer_models, list):  # hashable, as a frozen record must be
@@ -395,8 +433,9 @@ class Scenario:
     """task.duration T, [s]: waypoint j is planned at t_j = j T / (N - 1); None: 1.3 x the
     minimum-time duration of the initial path (used when an observer moves)."""
     observer_knowledge: str = "full"
-    """"full" (the planner knows every keyframe) or "current" (it assumes each observer holds
-    its pose at planning time)."""
+    """"full" (the planner knows every keyframe), "current" (it assumes each observer holds
+    its pose at planning time) or "forecast" (it fits each observer's motion from the poses
+    seen so far, docs/method.md section 10)."""
     replan_period: float | None = None
     """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
     teams: tuple[Team, ...] = ()
@@ -445,3 +484,18 @@ class Scenario:
     def moving_observers(self) -> bool:
         """True when any observer moves: the plan then keeps a schedule (t_j = j dt)."""
         return any(o.moving for o in self.observers)
+
+    @property
+    def on_schedule(self) -> bool:
+        """True when the plan keeps a schedule (docs/method.md section 10): an observer moves
+        and the duration T is known (the prepare step sets its default)."""
+        return self.moving_observers and self.duration is not None
+
+    @property
+    def waypoint_step(self) -> float | None:
+        """The schedule's step dt = T / (N - 1), [s], waypoint j at t_j = j dt; None when the
+        plan keeps no schedule (`on_schedule`)."""
+        if not self.on_schedule:
+            return None
+        assert self.duration is not None
+        return self.duration / (self.planner.waypoints - 1)
