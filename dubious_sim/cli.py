@@ -20,10 +20,11 @@ if TYPE_CHECKING:
     from dubious_sim import pipeline
 
 DEFAULT_SCENARIO = "decoy-fork"
-# The choices and caps of `generate` and `sweep`, as experiments/generate.py and
-# experiments/sweep.py define them (tests/test_cli.py holds the two together): importing
-# those modules here would load numba and slow `--help` down.
+# The choices and caps of `generate`, `sweep` and `bench`, as experiments/generate.py,
+# experiments/sweep.py and experiments/benchmark.py define them (the tests hold the copies
+# together): importing those modules here would load numba and slow `--help` down.
 BACKENDS = ("serial", "process", "ray")
+BENCH_METHODS = ("dubious", "direct")
 MAX_COUNT, MAX_GOALS, MAX_OBSERVERS, MAX_OBSTACLES = 10_000, 12, 16, 12
 
 
@@ -257,8 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "scale: 20 observers, 8 goals, 200 waypoints, 500 rollouts")
     p.add_argument("--iterations", type=iterations, default=None,
                    help="STOMP iterations, only with --scale (default 1000)")
-    p.add_argument("--method", type=_choice(METHODS), default=None,
-                   metavar="{" + ",".join(METHODS) + "}",
+    p.add_argument("--method", type=_choice(BENCH_METHODS), default=None,
+                   metavar="{" + ",".join(BENCH_METHODS) + "}",
                    help="the planner to time (default: the scenario's planner.method, and "
                    "the direct planner beside it; not with --scale)")
     stage = p.add_mutually_exclusive_group()

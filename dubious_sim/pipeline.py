@@ -53,7 +53,7 @@ __all__ = [
     "GenerateResult", "PlanOptions", "PlanResult", "Progress", "ProgressCallback",
     "ReproduceOptions", "ReproduceResult", "RunOptions", "RunResult", "SweepOptions",
     "SweepResult", "bench", "bench_stage", "check_work", "convert", "default_out", "dpp",
-    "evaluate", "generate", "load", "outputs", "plan", "plan_work", "planner", "prepared", "reproduce",
-    "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep", "title",
+    "evaluate", "generate", "load", "outputs", "plan", "plan_work", "planner", "prepared",
+    "reproduce", "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep", "title",
 ]
 __all__ += ["VideoResult", "video"]

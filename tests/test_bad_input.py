@@ -683,7 +683,7 @@ def test_an_unknown_strategy(run_cli, workdir, command) -> None:
 def test_an_unknown_method(run_cli, workdir, command, method) -> None:
     assert_fails(run_cli(command, "fig4-decoy", "--out", "out", "--method", method),
                  f"dubious-sim {command}: argument --method: {method!r}: expected one of "
-                 f"dubious, direct (see dubious-sim {command} --help)")
+                 f"dubious, direct, pi_d1, pi_d2, pi_d3, pi_d4 (see dubious-sim {command} --help)")
     assert not (workdir / "out").exists()
 
 

@@ -27,9 +27,9 @@ def test_scenarios_lists_every_shipped_id(capsys):
     status, out, _ = run_cli(capsys, "scenarios")
     assert status == 0
     assert [line.split()[0] for line in out.splitlines()] == scenario_file.shipped_ids()
-    # The paper's ten, three world scenarios, the direct planner's default demo and two with
-    # moving observers.
-    assert len(scenario_file.shipped_ids()) == 16
+    # The paper's ten, three world scenarios, the direct planner's default demo and four with
+    # moving observers (a walking, an escorting, a sweeping and a reactive guard).
+    assert len(scenario_file.shipped_ids()) == 18
 
 
 @pytest.mark.parametrize("command", COMMANDS)

@@ -93,7 +93,8 @@ def test_the_default_folder_is_under_runs(tmp_path, monkeypatch):
     (dict(iterations=2.5), "PlanOptions.iterations = 2.5: expected an integer"),
     (dict(strategy="sneaky"), "PlanOptions.strategy = 'sneaky': expected one of decoy, "
      "ambiguous, auto"),
-    (dict(method="magic"), "PlanOptions.method = 'magic': expected one of dubious, direct"),
+    (dict(method="magic"), "PlanOptions.method = 'magic': expected one of dubious, direct, "
+     "pi_d1, pi_d2, pi_d3, pi_d4"),
 ])
 def test_bad_options_are_refused_up_front(options, message):
     with pytest.raises(InputError) as caught:

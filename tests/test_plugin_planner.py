@@ -89,7 +89,7 @@ def test_the_installed_plug_in_plans_runs_and_sweeps(site, tmp_path):
 
 @pytest.mark.slow
 def test_without_the_plug_in_its_method_is_unknown_in_one_line(tmp_path):
-    expected = "expected one of dubious, direct"
+    expected = "expected one of dubious, direct, pi_d1, pi_d2, pi_d3, pi_d4"
     done = dubious_sim("plan", "fig4-decoy", "--method", "via-points", "--out", "p",
                        cwd=tmp_path, site=None)
     assert (done.returncode, done.stdout) == (2, "")

@@ -77,14 +77,16 @@ def test_the_built_in_planners_are_planners_named_as_registered():
 
 def test_an_unknown_method_lists_the_registered_ones():
     with pytest.raises(InputError, match=r"^planner\.method = 'cem': expected one of "
-                                         r"dubious, direct"):
+                                         r"dubious, direct, pi_d1, pi_d2, pi_d3, pi_d4"):
         registry.planner_for("cem")
-    assert planner_problem("method", "cem").startswith("expected one of dubious, direct")
+    assert planner_problem("method", "cem").startswith(
+        "expected one of dubious, direct, pi_d1, pi_d2, pi_d3, pi_d4")
     assert planner_problem("method", 3) == "expected a string"
 
 
 def test_a_plug_in_is_a_method_everywhere_and_cannot_take_a_built_in_name(installed):
-    assert registry.names() == ("dubious", "direct", "broken", "misnamed", "toy")
+    assert registry.names() == ("dubious", "direct", "pi_d1", "pi_d2", "pi_d3", "pi_d4", "broken",
+                              "misnamed", "toy")
     assert planner_problem("method", "toy") is None
     assert PlannerSettings(method="toy").method == "toy"
     toy = registry.planner_for("toy")

@@ -267,7 +267,8 @@ CASES = [
                  "task.observer_knowledge = true: expected a string", id="knowledge-bool"),
     # the planner's method and length budget
     pytest.param([planner('method = "cem"\n')],
-                 "planner.method = 'cem': expected one of dubious, direct", id="method-unknown"),
+                 "planner.method = 'cem': expected one of dubious, direct, pi_d1, pi_d2, "
+                 "pi_d3, pi_d4", id="method-unknown"),
     pytest.param([planner("method = 1\n")], "planner.method = 1: expected a string",
                  id="method-number"),
     pytest.param([planner("max_length_ratio = 1.0\n")],

@@ -476,7 +476,8 @@ def test_free_block_descends_towards_the_bump(m):
         ("noise_divisor", -1.0, "planner.noise_divisor = -1.0: must be > 0"),
         ("tolerance", -0.1, "planner.tolerance = -0.1: must be >= 0"),
         ("weighting", "max", "planner.weighting = 'max': expected one of softmax, minmax"),
-        ("method", "cem", "planner.method = 'cem': expected one of dubious, direct"),
+        ("method", "cem", "planner.method = 'cem': expected one of dubious, direct, pi_d1, "
+         "pi_d2, pi_d3, pi_d4"),
         ("max_length_ratio", 1.0, "planner.max_length_ratio = 1.0: must be > 1"),
     ],
 )

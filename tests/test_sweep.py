@@ -328,7 +328,8 @@ def test_groups_pair_each_job_with_dubious_on_the_same_scenario_and_seed():
     ('scenarios = []\n[grid]\nseed = [0]\n',
      "s.toml: scenarios = []: expected a non-empty list of shipped ids, paths and globs"),
     ('scenarios = ["fig3a"]\n[grid]\nmethod = ["dubious", "fast"]\n',
-     "s.toml: grid.method[1] = 'fast': expected one of dubious, direct"),
+     "s.toml: grid.method[1] = 'fast': expected one of dubious, direct, pi_d1, pi_d2, pi_d3, "
+     "pi_d4"),
     ('scenarios = ["fig3a"]\n[grid]\nstrategy = ["decoy", "sneaky"]\n',
      "s.toml: grid.strategy[1] = 'sneaky': expected one of decoy, ambiguous, auto"),
     ('scenarios = ["fig3a"]\n[grid]\niterations = [0]\n',
@@ -407,8 +408,11 @@ def test_ray_missing_says_how_to_install_it(run_cli, workdir, monkeypatch):
         sweep.check_backend("ray")
 
 
-def test_the_command_line_backends_are_the_sweeps():
+def test_the_command_line_backends_and_bench_methods_are_the_experiments():
+    from dubious_sim.experiments import benchmark
+
     assert cli.BACKENDS == sweep.BACKENDS
+    assert cli.BENCH_METHODS == benchmark.METHODS
 
 
 def test_help():

@@ -10,12 +10,14 @@ import functools
 
 from dubious_sim import plugins
 from dubious_sim.errors import InputError
+from dubious_sim.planning import grid_planners
 from dubious_sim.planning.direct_planner import DirectPlanner
 from dubious_sim.planning.dubious_planner import DubiousPlanner
 from dubious_sim.planning.protocol import Planner
 from dubious_sim.world.scenario import METHODS, method_names
 
-BUILT_IN: dict[str, type] = {"dubious": DubiousPlanner, "direct": DirectPlanner}
+BUILT_IN: dict[str, type] = {"dubious": DubiousPlanner, "direct": DirectPlanner,
+                             **grid_planners.PLANNERS}
 """The built-in planners, in `world.scenario.METHODS` order."""
 assert tuple(BUILT_IN) == METHODS
 

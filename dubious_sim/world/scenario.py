@@ -17,7 +17,7 @@ from dubious_sim import plugins
 
 STRATEGIES = ("decoy", "ambiguous", "auto")
 """task.strategy: the decoy (alpha = +1) or ambiguous (alpha = -1) cost, or every one (auto)."""
-METHODS = ("dubious", "direct")
+METHODS = ("dubious", "direct", "pi_d1", "pi_d2", "pi_d3", "pi_d4")
 """planner.method, built in: DUBIOUS's per-waypoint cost (the paper), or the objective itself;
 plug-ins add theirs (`method_names`)."""
 BASELINES = ("straight", "max-legible", "max-decoy")
