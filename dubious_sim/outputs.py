@@ -195,14 +195,19 @@ def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] =
         index: which path, when `evaluation` holds a batch (e.g. (k,)).
         waypoints: the path, shape (N, 2), [m]; without it there is no `dpp` block.
     """
-    beliefs = {obs.name: evaluation.beliefs[(o, *index)].tolist()
-               for o, obs in enumerate(scenario.observers)}
+    # Observers, then teams (their pooled beliefs, docs/method.md section 20).
+    names = [obs.name for obs in scenario.observers] + [t.name for t in scenario.teams]
+    beliefs = {name: evaluation.beliefs[(o, *index)].tolist() for o, name in enumerate(names)}
     report = metrics_.path_metrics(scenario, evaluation, index).to_json()
     if waypoints is not None:
         grid = dpp_measures.grid_of(scenario)
         if grid is not None:
             report["dpp"] = dpp_measures.measures_json(grid, np.asarray(waypoints, dtype=float))
-    return {**report, "beliefs": beliefs}
+    report["beliefs"] = beliefs
+    if scenario.teams:  # what each team made of the path, as an observer's entry
+        report["teams"] = [t.to_json()
+                           for t in metrics_.team_metrics(scenario, evaluation, index)]
+    return report
 
 
 def dumps(data: Any) -> str:

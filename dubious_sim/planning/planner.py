@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dubious_sim.errors import InputError
-from dubious_sim.observers import forecast, scores, visibility
+from dubious_sim.observers import forecast, scores, teams, visibility
 from dubious_sim.planning import collision, cost, pacing, schedule_kernels, stomp
 from dubious_sim.world import distances, free_space, shortest_paths
 from dubious_sim.world.scenario import (
@@ -135,6 +135,8 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
 
     def dubious(paths: np.ndarray) -> np.ndarray:
         masks = visibility.model_masks(view, paths, times=times, poses=poses)
+        if target.teams:  # one row per scored party (docs/method.md section 20)
+            masks = teams.team_masks(target, masks)
         F = cost.dubious_cost(model, masks, distances.goal_sq_distances(target, paths))
         if weight == 0.0:  # the paper's cost, untouched
             return F
@@ -500,7 +502,7 @@ def baseline_scenario(scenario: Scenario, label: str) -> Scenario | None:
         observer = full_observer(scenario, "all", -1.0)
     else:
         raise InputError(f"no planned baseline {label!r} (planned: max-legible, max-decoy)")
-    return dataclasses.replace(scenario, observers=(observer,), strategy="decoy")
+    return dataclasses.replace(scenario, observers=(observer,), strategy="decoy", teams=())
 
 
 def baseline_labels(scenario: Scenario) -> tuple[str, ...]:

@@ -15,7 +15,7 @@ from typing import Any
 import shapely
 
 from dubious_sim.errors import ScenarioError
-from dubious_sim.world import files
+from dubious_sim.world import files, team_file
 from dubious_sim.world.scenario import (
     DIFF_DRIVE_LIMITS,
     KNOWLEDGE,
@@ -224,7 +224,7 @@ class ScenarioParser:
 
     def scenario(self, data: dict[str, Any]) -> Scenario:
         top = self.table(data, "", ("name", "description", "environment", "goals", "task",
-                                    "observers", "obstacles", "planner", "robot"))
+                                    "observers", "obstacles", "planner", "robot", "teams"))
         name = self.name(top, "name")
         if not SCENARIO_ID.fullmatch(name):
             raise self.fail("name", name, "expected an id of letters, digits, '.', '_' and '-' "
@@ -260,6 +260,7 @@ class ScenarioParser:
         strategy = self.string(task, "strategy", "task.strategy", default="decoy",
                                choices=STRATEGIES)
         observers = self.observers(top, bounds, obstacles)
+        teams = team_file.teams(self, top, observers, decoy_goal)
         if decoy_goal is None:
             for i, obs in enumerate(observers):
                 if not obs.positive:
@@ -282,7 +283,7 @@ class ScenarioParser:
                         goals=goals, true_goal=true_goal, decoy_goal=decoy_goal,
                         strategy=strategy, observers=observers, planner=planner, robot=robot,
                         obstacles=obstacles, duration=duration, observer_knowledge=knowledge,
-                        replan_period=replan,
+                        replan_period=replan, teams=teams,
                         start_heading_deg=self.heading(env, "environment.start_heading_deg"))
 
     def bounds(self, env: dict[str, Any]) -> tuple[float, float, float, float]:
