@@ -290,6 +290,33 @@ def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
             f"{_count_of(len(found.candidates), 'candidate')}")
 
 
+def _objective_text(record: pipeline.outputs.PlanRecord) -> str:
+    """The objective the strategy asks for and whether the outcomes hold (docs/method.md
+    section 13), e.g. "J_decoy = 0.628, outcomes NOT met: red"."""
+    name = pipeline.outputs.OBJECTIVE_OF_STRATEGY[record.requested_strategy]
+    value = record.metrics["objectives"][name]
+    shown = f"{name} = {value:.3f}" if value is not None else f"{name} undefined"
+    missed = [o.name for o in record.outcomes if not o.met]
+    return shown + (", outcomes met" if not missed else
+                    ", outcomes NOT met: " + ", ".join(missed))
+
+
+def _outcome_note(name: str, record: pipeline.outputs.PlanRecord) -> str | None:
+    """A direct plan whose outcomes could not be met: which observer and why."""
+    d = record.direct
+    if d is None or not d.require_outcomes or d.outcomes_met:
+        return None
+    why = []
+    for o in record.outcomes:
+        if o.met or o.final_belief is None:
+            continue
+        belief = ", ".join(f"{g} {p:.2f}" for g, p in o.final_belief.items())
+        why.append(f"{o.name} ends believing {belief} (needs {o.required})")
+    return (f"{name}: note: the direct planner found no path within planner.max_length_ratio "
+            f"= {record.settings.max_length_ratio:g} whose outcomes hold: " + "; ".join(why)
+            + "; it maximised the outcomes' margin first (plan.json: outcomes)")
+
+
 def notes(name: str, record: pipeline.outputs.PlanRecord) -> list[str]:
     """The one-line notes `plan` and `run` print on stderr about a plan (docs/method.md
     section 8): its objective is below the straight (shortest) path's or a baseline's; a
@@ -298,14 +325,21 @@ def notes(name: str, record: pipeline.outputs.PlanRecord) -> list[str]:
     c = record.comparison
     if c is not None and c.below:
         others = ", ".join(f"{label} {c.others[label]:.3f}" for label in c.below)
+        why = ""
+        d = record.direct
+        if d is not None and d.require_outcomes and d.outcomes_met:
+            why = ", paths whose outcomes do not all hold or that exceed the budget"
         out.append(f"{name}: note: the {record.method} plan's {c.objective_name} "
-                   f"{c.objective:.3f} is below that of {others} (plan.json: comparison)")
+                   f"{c.objective:.3f} is below that of {others}{why} (plan.json: comparison)")
     d = record.direct
     if d is not None and d.status == "kept_existing" and d.robustness > 0.05:
         out.append(f"{name}: note: the direct planner found nothing above {d.source}'s "
                    f"{d.objective_name} {d.objective:.3f} within the length budget and kept "
                    f"it, but that objective moves by up to {d.robustness:.3f} when executed "
                    "(plan.json: direct)")
+    outcome = _outcome_note(name, record)
+    if outcome is not None:
+        out.append(outcome)
     return out
 
 
@@ -355,7 +389,8 @@ def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
 
     result = pipeline.plan(args.scenario, _options(pipeline.PlanOptions, args), progress=bar)
     bar.close()
-    print(f"{result.out / 'plan.json'}: J = {result.record.objective:.3f} with strategy "
+    print(f"{result.out / 'plan.json'}: J = {result.record.objective:.3f} "
+          f"({_objective_text(result.record)}) with strategy "
           f"{_strategy_text(result.scenario.strategy, result.plan)} "
           f"in {result.plan.elapsed_s:.2f} s")
     for line in notes(result.scenario.name, result.record):
@@ -374,7 +409,8 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
     for warning in result.warnings:
         print(one_line(warning), file=sys.stderr)
     out, summary = result.out, result.tracking
-    print(f"{result.scenario.name}: J = {result.record.objective:.3f} (strategy "
+    print(f"{result.scenario.name}: J = {result.record.objective:.3f} "
+          f"({_objective_text(result.record)}; strategy "
           f"{_strategy_text(result.scenario.strategy, result.plan)}), "
           f"{summary.duration_s:.2f} s trajectory, max tracking error "
           f"{summary.max_error_m * 1e3:.3f} mm")

@@ -21,6 +21,7 @@ import numpy as np
 
 from dubious_sim.errors import InputError, OutputError
 from dubious_sim.observers import metrics as metrics_
+from dubious_sim.observers import outcomes as outcomes_
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.observers.scores import Evaluation
 from dubious_sim.planning.direct import DirectResult
@@ -365,10 +366,16 @@ class DirectSummary:
     search_s: float
     """Wall time of the search alone, [s] (differs between identical runs)."""
     existing: tuple[dict[str, Any], ...]
-    """Every existing path compared (rule 1): {label, objective, length_ratio, feasible}."""
+    """Every existing path compared (rule 1): {label, objective, length_ratio, feasible,
+    outcomes_met}."""
+    require_outcomes: bool = True
+    """Whether the search required the outcomes (`[planner] require_outcomes`)."""
+    outcomes_met: bool = True
+    """False when no path found within the budget meets the outcomes (docs/method.md
+    section 13): the plan then maximised their margin first."""
 
 
-def direct_summary(found: DirectResult) -> DirectSummary:
+def direct_summary(found: DirectResult, *, require_outcomes: bool = True) -> DirectSummary:
     """plan.json's `direct` block of a direct result."""
     return DirectSummary(
         status=found.status.name.lower(), source=found.source, start=found.start,
@@ -376,8 +383,10 @@ def direct_summary(found: DirectResult) -> DirectSummary:
         robustness=found.robustness, length_ratio=found.length_ratio,
         generations=len(found.trace), search_s=found.elapsed_s,
         existing=tuple({"label": p.label, "objective": p.objective,
-                        "length_ratio": p.length_ratio, "feasible": p.feasible}
-                       for p in found.existing))
+                        "length_ratio": p.length_ratio, "feasible": p.feasible,
+                        "outcomes_met": p.shortfall <= 0.0}
+                       for p in found.existing),
+        require_outcomes=require_outcomes, outcomes_met=found.shortfall <= 0.0)
 
 
 @dataclass(frozen=True)
@@ -415,6 +424,8 @@ class PlanRecord:
     """The direct planner's search; None for a DUBIOUS plan."""
     comparison: Comparison | None = None
     """The plan's objective beside the straight (shortest) path's and the baselines'."""
+    outcomes: tuple[outcomes_.Outcome, ...] = ()
+    """Each observer's outcome (docs/method.md section 13), in the scenario's order."""
 
     @property
     def seed(self) -> int:
@@ -447,6 +458,7 @@ class PlanRecord:
             "comparison": None if self.comparison is None else self.comparison.as_json(),
             "waypoints": self.waypoints.tolist(),
             **self.metrics,
+            "outcomes": outcomes_.outcomes_json(self.outcomes),
         }
 
 
@@ -474,7 +486,10 @@ def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation, *,
         candidates=plan.candidates, waypoints=np.array(plan.waypoints),
         metrics=metrics(scenario, evaluation),
         method="direct" if direct is not None else "dubious",
-        direct=None if direct is None else direct_summary(direct), comparison=comparison)
+        direct=None if direct is None else direct_summary(
+            direct, require_outcomes=scenario.planner.require_outcomes),
+        comparison=comparison,
+        outcomes=outcomes_.outcomes(scenario, metrics_.path_metrics(scenario, evaluation)))
 
 
 def plan_json(record: PlanRecord) -> str:

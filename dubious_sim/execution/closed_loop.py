@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dubious_sim.execution import schedule, timing, tracking
+from dubious_sim.execution import execute, schedule, timing, tracking
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 from dubious_sim.observers import scores
@@ -152,6 +152,7 @@ def run(scenario: Scenario, found: Plan, *, period: float,
     executed = scores.executed_evaluation(scenario, log.time, log.executed, n_waypoints=n)
     summary = tracking.tracking_summary(log, reference, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
+    summary = execute.with_executed_observers(summary, scenario, executed)
     wall = [r.wall_ms for r in replans]
     summary = dataclasses.replace(
         summary, max_deviation_m=_deviation(reference, pieces), replans=len(replans),

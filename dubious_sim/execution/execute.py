@@ -7,6 +7,7 @@ section 11) are computed one way.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from dubious_sim.execution import timing, tracking
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
-from dubious_sim.observers import scores
+from dubious_sim.observers import metrics, outcomes, scores
 from dubious_sim.observers.scores import Evaluation
 from dubious_sim.world.scenario import Scenario
 
@@ -64,4 +65,16 @@ def execute(scenario: Scenario, waypoints: np.ndarray, *,
                                           n_waypoints=len(waypoints))
     summary = tracking.tracking_summary(log, trajectory, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
+    summary = with_executed_observers(summary, scenario, executed)
     return Execution(trajectory=trajectory, log=log, summary=summary, executed=executed)
+
+
+def with_executed_observers(summary: TrackingSummary, scenario: Scenario,
+                            executed: Evaluation) -> TrackingSummary:
+    """The tracking summary with `executed_observers` (each observer's metrics of the executed
+    trajectory, as plan.json's `observers`) and `executed_outcomes` (as its `outcomes`,
+    docs/method.md section 13)."""
+    found = metrics.path_metrics(scenario, executed)
+    return dataclasses.replace(
+        summary, executed_observers=[o.to_json() for o in found.observers],
+        executed_outcomes=outcomes.outcomes_json(outcomes.outcomes(scenario, found)))

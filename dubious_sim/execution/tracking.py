@@ -570,6 +570,12 @@ class TrackingSummary:
     replan_ms: dict[str, float] | None = None
     """Wall time of a replan, {median, max}, [ms]; None without replans (differs between
     identical runs)."""
+    executed_observers: list[dict[str, Any]] | None = None
+    """Per observer, the metrics of the executed trajectory at N uniform times, the records
+    of plan.json's `observers` (final beliefs included); None when not scored."""
+    executed_outcomes: dict[str, dict[str, Any]] | None = None
+    """Per observer, the outcome of the executed trajectory, as plan.json's `outcomes`
+    (docs/method.md section 13); None when not scored."""
 
 
 def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory, waypoints: np.ndarray, *,

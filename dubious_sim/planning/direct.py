@@ -36,9 +36,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from dubious_sim.errors import ScenarioError
-from dubious_sim.observers import scores
+from dubious_sim.observers import outcomes, scores
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
-from dubious_sim.planning import curves, pacing, planner, stomp
+from dubious_sim.planning import curves, global_search, pacing, planner, stomp
 from dubious_sim.world import free_space, homotopy, shortest_paths
 from dubious_sim.world.scenario import Scenario
 
@@ -95,6 +95,9 @@ class ExistingPath:
     """L / L_0."""
     feasible: bool
     """Within the length budget (and collision-free): rule 1 compares against it."""
+    shortfall: float = 0.0
+    """How far its outcomes fall short (`outcomes.Margins.shortfall`; 0: they hold, or the
+    planner does not require them)."""
 
 
 @dataclass(frozen=True)
@@ -130,6 +133,8 @@ class Search:
     """Best feasible objective after each generation, shape (generations,)."""
     elapsed_s: float
     """Wall time of the search, [s]."""
+    shortfall: float = 0.0
+    """How far the outcomes of `path` fall short (0: they hold or are not required)."""
 
 
 @dataclass(frozen=True)
@@ -160,6 +165,10 @@ class DirectResult:
     """Wall time of the search (not of planning the existing paths), [s]."""
     start: str = "straight"
     """The starting path of the search's best (see `Search.start`)."""
+    shortfall: float = 0.0
+    """How far the outcomes of `path` fall short (0: they hold, or `require_outcomes` is
+    off); > 0: no path found within the budget meets them, and `path` maximises their margin
+    first (docs/method.md section 13)."""
 
 
 Violation = Callable[[np.ndarray], np.ndarray]
@@ -260,8 +269,10 @@ def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
     """The coarse-to-fine cross-entropy search alone (rules 2 and 3; rule 1 is `decide`'s).
 
     One search from the straight line (around obstacles: the shortest path), then one from
-    each other homotopy class of `homotopy.homotopy_starts` and from each extra start; the
-    best feasible result wins (the first on a tie). It depends only on the scenario, its seed
+    each other homotopy class of `homotopy.homotopy_starts`, from each distinct route of the
+    global search (`global_search.starts`: hidden, through a friend's view) and from each
+    extra start; the best feasible result wins (outcomes met first, then the objective; the
+    first on a tie). It depends only on the scenario, its seed
     and the arguments, not on the existing paths.
 
     Args:
@@ -276,22 +287,24 @@ def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
     problem = _Problem(scenario, violation)
     rng = np.random.default_rng(scenario.planner.seed)
     trace: list[float] = []
-    best: tuple[float, np.ndarray, float] | None = None
+    best: _Best | None = None
     label = "straight"
     tracker = _Tracker(trace, callback)
     extra = detours(scenario)
-    for k, (name, path) in enumerate([*starting_paths(scenario),
+    local = starting_paths(scenario)
+    for k, (name, path) in enumerate([*local,
+                                      *global_search.starts(scenario, [p for _, p in local]),
                                       *((f"start-{k}", np.asarray(p, dtype=float))
                                         for k, p in enumerate(starts))]):
         # The detours widen the first search's first generation only.
         found = _search(problem, [path, *extra] if k == 0 else [path], rng, tracker)
-        if found is not None and (best is None or found[0] > best[0]):
+        if found is not None and (best is None or found.key > best.key):
             best, label = found, name
     if best is None:
         return Search(None, -np.inf, np.inf, label, np.array(trace),
                       time.perf_counter() - began)
-    return Search(best[1], best[0], best[2], label, np.array(trace),
-                  time.perf_counter() - began)
+    return Search(best.path, best.value, best.spread, label, np.array(trace),
+                  time.perf_counter() - began, shortfall=best.shortfall)
 
 
 def starting_paths(scenario: Scenario) -> list[tuple[str, np.ndarray]]:
@@ -368,8 +381,10 @@ def decide(scenario: Scenario, found: Search, existing: Mapping[str, np.ndarray]
     problem = _Problem(scenario, violation)
     compared = problem.existing(existing)
     feasible = [p for p in compared if p.feasible]
-    champion = max(feasible, key=lambda p: p.objective) if feasible else None
-    if found.path is None or (champion is not None and champion.objective > found.objective):
+    champion = max(feasible, key=lambda p: _key(p.objective, p.shortfall)) if feasible else None
+    if found.path is None or (champion is not None and _key(champion.objective,
+                                                            champion.shortfall)
+                              > _key(found.objective, found.shortfall)):
         if champion is None:
             raise ScenarioError(f"{scenario.name}: the direct planner found no path within "
                                 f"planner.max_length_ratio = {problem.budget} that meets "
@@ -379,11 +394,12 @@ def decide(scenario: Scenario, found: Search, existing: Mapping[str, np.ndarray]
     else:
         path, source, status, robustness = found.path, "direct", Status.IMPROVED, \
             found.robustness
-    value, ratio = problem.objective(path[None])
+    value, ratio, shortfall = problem.scored(path[None])
     return DirectResult(path=path, objective=float(value[0]), objective_name=problem.name,
                         status=status, source=source, robustness=robustness,
                         length_ratio=float(ratio[0]), trace=found.trace,
-                        existing=tuple(compared), elapsed_s=found.elapsed_s, start=found.start)
+                        existing=tuple(compared), elapsed_s=found.elapsed_s, start=found.start,
+                        shortfall=float(shortfall[0]))
 
 
 def optimise(scenario: Scenario, *, existing: Mapping[str, np.ndarray] | None = None,
@@ -453,13 +469,12 @@ class _Tracker:
     def __init__(self, trace: list[float], callback: Callable[[DirectLog], None] | None
                  ) -> None:
         self.trace, self.callback = trace, callback
-        self.best = -np.inf
+        self.best, self.key = -np.inf, -np.inf
         self.path: np.ndarray | None = None
 
-    def log(self, control_points: int, best: tuple[float, np.ndarray, float] | None,
-            feasible: int) -> None:
-        if best is not None and best[0] > self.best:
-            self.best, self.path = best[0], best[1]
+    def log(self, control_points: int, best: _Best | None, feasible: int) -> None:
+        if best is not None and (self.path is None or best.key > self.key):
+            self.best, self.path, self.key = best.value, best.path, best.key
         self.trace.append(self.best)
         if self.callback is not None:
             self.callback(DirectLog(len(self.trace), control_points, self.best, feasible,
@@ -477,6 +492,7 @@ class _Problem:
         self.budget = scenario.planner.max_length_ratio
         self.violation = violation
         self.collision = collision_violation(scenario)
+        self.require_outcomes = scenario.planner.require_outcomes
         # On a schedule (docs/method.md section 10) the robot must drive the curve in T: a
         # curve whose speed profile takes longer would slip.
         self.duration = (scenario.duration if scenario.moving_observers
@@ -484,8 +500,15 @@ class _Problem:
 
     def objective(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The strategy's objective and the length ratio of paths (K, N, 2)."""
+        value, ratio, _ = self.scored(paths)
+        return value, ratio
+
+    def scored(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The strategy's objective, the length ratio and the outcomes' shortfall
+        (`outcome_shortfall`) of paths (K, N, 2), each (K,)."""
         e = scores.evaluate(self.scenario, paths)
-        return e.objectives.of_strategy(self.scenario.strategy), e.length_ratio
+        return (e.objectives.of_strategy(self.scenario.strategy), e.length_ratio,
+                outcome_shortfall(self.scenario, e, required=self.require_outcomes))
 
     def constraint(self, paths: np.ndarray, ratio: np.ndarray) -> np.ndarray:
         """Violation of the budget, of the room around obstacles and of the hook, (K,) >= 0."""
@@ -497,14 +520,14 @@ class _Problem:
         return out
 
     def assess(self, coordinates: np.ndarray, wanted: int
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Waypoints (K, N, 2), objective (K,), violation (K,) and spread under the other time
-        laws (K,) of candidate curves (K, C, 2).
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Waypoints (K, N, 2), objective (K,), violation (K,), spread under the other time
+        laws (K,) and the outcomes' shortfall (K,) of candidate curves (K, C, 2).
 
-        The other time laws are scored only for the best candidates by their own objective,
-        in that order, until `wanted` of them are feasible: the best `wanted` feasible
-        candidates are then exactly those of a full assessment. A feasible candidate left
-        unassessed has an infinite spread.
+        The other time laws are scored only for the best candidates by their own rank
+        (outcomes met first, then the objective), in that order, until `wanted` of them are
+        feasible: the best `wanted` feasible candidates are then exactly those of a full
+        assessment. A feasible candidate left unassessed has an infinite spread.
         """
         n, limits = self.n_waypoints, self.scenario.robot
         dense = curves.curves(self.frame, coordinates, SAMPLES_PER_WAYPOINT * n)
@@ -513,14 +536,14 @@ class _Problem:
         # On the chords of a curve inside E, and exactly inside despite rounding.
         bounds = self.scenario.bounds
         waypoints = np.clip(timed[0], bounds[:2], bounds[2:])
-        value, ratio = self.objective(waypoints)
+        value, ratio, shortfall = self.scored(waypoints)
         violation = self.constraint(waypoints, ratio)
         if self.duration is not None:
             violation = violation + np.maximum(durations - self.duration, 0.0)
         # Unassessed: a candidate infeasible anyway ranks by its other violations, a feasible
         # one below every assessed one.
         spread = np.where(violation <= 0.0, np.inf, 0.0)
-        order = np.argsort(-value, kind="stable")
+        order = np.argsort(-_key(value, shortfall), kind="stable")
         order = order[violation[order] <= 0.0]
         found = 0
         for begin in range(0, len(order), max(wanted, 1)):
@@ -530,7 +553,8 @@ class _Problem:
             spread[chunk] = self.spread(dense[chunk], waypoints[chunk], deviation[chunk],
                                         value[chunk])
             found += int((spread[chunk] <= ROBUSTNESS).sum())
-        return waypoints, value, violation + np.maximum(spread - ROBUSTNESS, 0.0), spread
+        return (waypoints, value, violation + np.maximum(spread - ROBUSTNESS, 0.0), spread,
+                shortfall)
 
     def spread(self, dense: np.ndarray, waypoints: np.ndarray, deviation: np.ndarray,
                value: np.ndarray) -> np.ndarray:
@@ -549,13 +573,13 @@ class _Problem:
         out = []
         for label, path in paths.items():
             path = np.asarray(path, dtype=float)
-            value, ratio = self.objective(path[None])
+            value, ratio, shortfall = self.scored(path[None])
             feasible = self.constraint(path[None], ratio)[0] <= 0.0
             if self.duration is not None:  # it must keep the schedule too
                 dt = self.duration / (self.n_waypoints - 1)
                 feasible = feasible and planner.schedule_feasible(path, dt, self.scenario.robot)
             out.append(ExistingPath(label, path, float(value[0]), float(ratio[0]),
-                                    bool(feasible)))
+                                    bool(feasible), float(shortfall[0])))
         return out
 
     def robustness(self, path: np.ndarray) -> float:
@@ -590,21 +614,57 @@ def _polyline_samples(path: np.ndarray, per_chord: int) -> np.ndarray:
     return np.vstack([inner, path[-1:]])
 
 
-def _rank(value: np.ndarray, violation: np.ndarray) -> np.ndarray:
-    """Feasible candidates by objective, then infeasible ones by violation (objectives are
-    >= 0, so -1 - violation ranks below every feasible one)."""
-    return np.where(violation <= 0.0, value, -1.0 - violation)
+def outcome_shortfall(scenario: Scenario, evaluation: scores.Evaluation, *,
+                      required: bool = True) -> np.ndarray:
+    """The outcomes as the direct planner's constraint (docs/method.md section 13): how far
+    the outcomes of each evaluated path fall short, summed over observers, shape (...) >= 0;
+    0 where every one holds, or everywhere when they are not `required`."""
+    if not required:
+        return np.zeros(np.shape(evaluation.length))
+    return outcomes.evaluation_margins(scenario, evaluation).shortfall
+
+
+OUTCOME_RANK = 1.0e3
+"""Ranks below every path whose outcomes hold lie below -1, those outside the constraints
+below -`OUTCOME_RANK` (a shortfall is at most 2 per observer, and observers <= 64)."""
+
+
+def _key(value: np.ndarray | float, shortfall: np.ndarray | float) -> np.ndarray:
+    """Paths whose outcomes hold by objective, then the others by their shortfall (objectives
+    are >= 0, so -1 - shortfall ranks below every path whose outcomes hold)."""
+    return np.where(np.asarray(shortfall) <= 0.0, value, -1.0 - np.asarray(shortfall))
+
+
+def _rank(value: np.ndarray, violation: np.ndarray,
+          shortfall: np.ndarray | None = None) -> np.ndarray:
+    """Feasible candidates by `_key` (outcomes, then objective), then infeasible ones by
+    violation (below -`OUTCOME_RANK`)."""
+    key = value if shortfall is None else _key(value, shortfall)
+    return np.where(violation <= 0.0, key, -OUTCOME_RANK - violation)
+
+
+@dataclass(frozen=True)
+class _Best:
+    """The best feasible candidate of a search so far."""
+
+    value: float
+    path: np.ndarray
+    spread: float
+    shortfall: float
+    key: float
 
 
 def _search(problem: _Problem, seeds: list[np.ndarray], rng: np.random.Generator,
-            tracker: _Tracker) -> tuple[float, np.ndarray, float] | None:
-    """The coarse-to-fine cross-entropy search from seed paths: the best feasible objective,
-    its waypoints and its spread under the other time laws; None if nothing was feasible."""
+            tracker: _Tracker) -> _Best | None:
+    """The coarse-to-fine cross-entropy search from seed paths: the best feasible candidate
+    (its objective, waypoints, spread under the other time laws and outcomes' shortfall);
+    None if nothing was feasible."""
     population = problem.scenario.planner.rollouts
     cap = problem.scenario.planner.iterations
     n_elite = max(2, int(ELITE_SHARE * population))
     best_x: np.ndarray | None = None
-    best_key, best = -np.inf, None
+    best_key: float = -np.inf
+    best: _Best | None = None
     for n_control, generations, sigma in LEVELS:
         candidates = np.array([curves.fit(problem.frame, p, n_control) for p in seeds])
         if best_x is not None:
@@ -617,26 +677,30 @@ def _search(problem: _Problem, seeds: list[np.ndarray], rng: np.random.Generator
             noise = sigma * rng.standard_normal((len(seeds), around, *candidates.shape[1:]))
             candidates = np.concatenate([candidates, (candidates[:, None] + noise).reshape(
                 -1, *candidates.shape[1:])])
-        waypoints, value, violation, laws = problem.assess(candidates, n_elite)
-        key = _rank(value, violation)
+        waypoints, value, violation, laws, short = problem.assess(candidates, n_elite)
+        key = _rank(value, violation, short)
         i = int(np.argmax(key))
         mean, spread = candidates[i], np.full(candidates[i].shape, sigma)
         level_x, level_key = candidates[i], key[i]
         if key[i] > best_key and violation[i] <= 0.0:
-            best_key, best = key[i], (float(value[i]), waypoints[i], float(laws[i]))
+            best_key = key[i]
+            best = _Best(float(value[i]), waypoints[i], float(laws[i]), float(short[i]),
+                         float(key[i]))
         for _ in range(generations):
             if len(tracker.trace) >= cap:
                 break
             x = mean + spread * rng.standard_normal((population, *mean.shape))
             x[0] = level_x  # the best so far stays in: the level never loses it
-            waypoints, value, violation, laws = problem.assess(x, n_elite)
-            key = _rank(value, violation)
+            waypoints, value, violation, laws, short = problem.assess(x, n_elite)
+            key = _rank(value, violation, short)
             order = np.argsort(-key, kind="stable")
             top = order[0]
             if key[top] > level_key:
                 level_x, level_key = x[top], key[top]
             if violation[top] <= 0.0 and key[top] > best_key:
-                best_key, best = key[top], (float(value[top]), waypoints[top], float(laws[top]))
+                best_key = key[top]
+                best = _Best(float(value[top]), waypoints[top], float(laws[top]),
+                             float(short[top]), float(key[top]))
             elite = x[order[:n_elite]]
             mean = SMOOTHING * elite.mean(axis=0) + (1 - SMOOTHING) * mean
             spread = SMOOTHING * elite.std(axis=0) + (1 - SMOOTHING) * spread

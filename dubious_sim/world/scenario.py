@@ -185,6 +185,8 @@ _NUMBER_RULES = {"temperature": (0, True), "noise_divisor": (0, True), "toleranc
 """Real planner fields: (bound, strict): value > bound when strict, else value >= bound."""
 _CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "method": METHODS}
 """Planner fields that name a choice, and the valid names."""
+_BOOLEAN_RULES = ("require_outcomes",)
+"""Planner fields that are true or false."""
 
 
 def planner_problem(name: str, value: object) -> str | None:
@@ -220,6 +222,8 @@ def planner_problem(name: str, value: object) -> str | None:
         if number > bound or (not strict and number == bound):
             return None
         return f"must be {'>' if strict else '>='} {bound}"
+    if name in _BOOLEAN_RULES:
+        return None if isinstance(value, bool) else "expected true or false"
     if name in _CHOICE_RULES:
         choices = _CHOICE_RULES[name]
         return None if value in choices else f"expected one of {', '.join(choices)}"
@@ -256,6 +260,9 @@ class PlannerSettings:
     """"dubious" (the paper's per-waypoint cost) or "direct" (the strategy's objective)."""
     max_length_ratio: float = 1.6
     """Length budget of a plan: L / L_0 <= this (L_0 the shortest path's length), > 1."""
+    require_outcomes: bool = True
+    """For "direct": maximise the objective over the paths whose outcomes hold
+    (docs/method.md section 13); false: the objective alone."""
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -314,6 +321,9 @@ class Scenario:
     its pose at planning time)."""
     replan_period: float | None = None
     """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
+    friend_confidence: float = 0.5
+    """task.friend_confidence: a positive observer's outcome asks P(G_R) >= this at its last
+    sight, in (0, 1] (docs/method.md section 13)."""
 
     @property
     def goal_names(self) -> tuple[str, ...]:

@@ -230,7 +230,7 @@ class ScenarioParser:
             raise self.missing("task", "a [task] table with true_goal")
         task = self.table(top["task"], "task", ("true_goal", "decoy_goal", "strategy",
                                                 "duration", "observer_knowledge",
-                                                "replan_period"))
+                                                "replan_period", "friend_confidence"))
         names = tuple(g.name for g in goals)
         true_goal = self.goal_name(task, "true_goal", names)
         decoy_goal = self.goal_name(task, "decoy_goal", names) if "decoy_goal" in task else None
@@ -260,11 +260,17 @@ class ScenarioParser:
                 raise self.fail("task.replan_period", task["replan_period"],
                                 f"must be at least one waypoint step, task.duration / "
                                 f"(planner.waypoints - 1) = {step:.6g} s")
+        confidence = 0.5
+        if "friend_confidence" in task:
+            confidence = self.number(task["friend_confidence"], "task.friend_confidence")
+            if not 0.0 < confidence <= 1.0:
+                raise self.fail("task.friend_confidence", task["friend_confidence"],
+                                "expected a probability in (0, 1]")
         return Scenario(name=name, description=description, bounds=bounds, start=start,
                         goals=goals, true_goal=true_goal, decoy_goal=decoy_goal,
                         strategy=strategy, observers=observers, planner=planner, robot=robot,
                         obstacles=obstacles, duration=duration, observer_knowledge=knowledge,
-                        replan_period=replan)
+                        replan_period=replan, friend_confidence=confidence)
 
     def bounds(self, env: dict[str, Any]) -> tuple[float, float, float, float]:
         xmin, ymin, xmax, ymax = self.vector(env, "bounds", "environment.bounds", 4)
