@@ -250,17 +250,25 @@ once it is done, and the existing paths take about three times as long as the se
 class Existing:
     """The paths a direct plan must beat, planned by helper processes (`existing_in_background`)."""
 
-    def __init__(self, scenario: Scenario, helpers: Sequence[Background]) -> None:
+    def __init__(self, scenario: Scenario, helpers: Sequence[Background],
+                 cached: dict[str, Plan] | None = None) -> None:
         self._scenario, self._helpers = scenario, helpers
+        self._found = cached
 
     def existing(self) -> dict[str, Plan]:
-        """Wait for every one, {label: Plan} in `direct.existing_labels` order."""
+        """Wait for every one, {label: Plan} in `direct.existing_labels` order (from the
+        cache of `existing_cache` when it has them; stored there once planned)."""
+        from dubious_sim import existing_cache
         from dubious_sim.planning import direct
 
-        found: dict[str, Plan] = {}
-        for helper in self._helpers:
-            found.update(helper.existing())
-        return {k: found[k] for k in direct.existing_labels(self._scenario) if k in found}
+        if self._found is None:
+            found: dict[str, Plan] = {}
+            for helper in self._helpers:
+                found.update(helper.existing())
+            self._found = {k: found[k] for k in direct.existing_labels(self._scenario)
+                           if k in found}
+            existing_cache.store(self._scenario, self._found)
+        return self._found
 
 
 def stomp_compiled() -> bool:
@@ -281,7 +289,15 @@ def existing_in_background(scenario: Scenario, *, processes: int = EXISTING_PROC
     scoring kernels the caller's search needs (numba's cache on disk passes them on), the
     leader then its first plan's, and the others load those from the cache. So two
     compilers share the two cores, not four; the plans are the same.
+
+    When the disk cache (`existing_cache`) has them, no helper starts: they are read.
     """
+    from dubious_sim import existing_cache
+
+    cached = existing_cache.load(scenario)
+    if cached is not None:
+        yield Existing(scenario, (), cached)
+        return
     first = None
     if processes > 1 and not stomp_compiled():
         try:

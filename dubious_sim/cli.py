@@ -293,7 +293,9 @@ def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
 def _objective_text(record: pipeline.outputs.PlanRecord) -> str:
     """The objective the strategy asks for and whether the outcomes hold (docs/method.md
     section 13), e.g. "J_decoy = 0.628, outcomes NOT met: red"."""
-    name = pipeline.outputs.OBJECTIVE_OF_STRATEGY[record.requested_strategy]
+    from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
+
+    name = OBJECTIVE_OF_STRATEGY[record.requested_strategy]
     value = record.metrics["objectives"][name]
     shown = f"{name} = {value:.3f}" if value is not None else f"{name} undefined"
     missed = [o.name for o in record.outcomes if not o.met]

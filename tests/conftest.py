@@ -66,6 +66,11 @@ max_jerk = [10.0, 10.0]
 """
 
 
+# The suite plans with the cache of existing paths off (a test that wants it gives it a
+# folder of its own): no test reads what another wrote, and none writes to ~/.cache.
+os.environ.setdefault("DUBIOUS_SIM_CACHE_DIR", "off")
+
+
 def edit(text: str, *edits: tuple[str, str]) -> str:
     """Apply (old, new) replacements; each `old` must occur exactly once, so a typo in a test
     fails loudly instead of silently testing the unedited file."""

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from dubious_sim import background, folders, outputs
+from dubious_sim import background, existing_cache, folders, outputs
 from dubious_sim.observers import scores
 from dubious_sim.planning import direct, planner, stomp
 from dubious_sim.world.scenario import Scenario
@@ -100,6 +100,15 @@ def baselines_of(s: Scenario, existing: dict[str, planner.Plan]) -> dict[str, pl
     return {**found, "dubious": direct.dubious_of(s, existing)}
 
 
+def dubious_baselines(s: Scenario) -> dict[str, planner.Plan]:
+    """The baselines of a DUBIOUS plan: from `existing_cache` when it holds the scenario's
+    existing paths (they include the baselines, bit for bit), else planned here."""
+    cached = existing_cache.load(s)
+    if cached is not None:
+        return {k: cached[k] for k in planner.baseline_labels(s) if k in cached}
+    return planner.planned_baselines(s)
+
+
 def comparison(used: Scenario, found: planner.Plan, evaluation: scores.Evaluation,
                 baselines: dict[str, planner.Plan]) -> outputs.Comparison:
     """The plan against the straight (shortest) path and the baselines, by its strategy's
@@ -126,7 +135,7 @@ def plan(source: str | Path | Scenario, options: PlanOptions = PlanOptions(), *,
                 found, result, existing, _ = direct_plan(s, helpers, progress)
             baselines = baselines_of(s, existing)
         else:
-            stage = f"STOMP on {s.name} (the baselines plan in a helper process)"
+            stage = f"STOMP on {s.name}"
             every, advance = stomp_progress(stage, s.planner.iterations, progress)
 
             def callback(log: stomp.IterLog) -> None:
@@ -134,11 +143,13 @@ def plan(source: str | Path | Scenario, options: PlanOptions = PlanOptions(), *,
                                             or log.iteration == s.planner.iterations):
                     advance(log.iteration)
 
-            with background.plans_in_background(s, jobs=("baselines",)) as helper:
-                report(progress, stage)
-                found = planner.plan(s, callback=callback)
-                report(progress, "waiting for the baselines")
-                baselines = helper.baselines()
+            # The plan alone, then the baselines (from the cache of the paths a plan is
+            # compared with when it has them): its elapsed_s is what `bench` times, not
+            # that of a plan sharing two cores with the baselines' helper.
+            report(progress, stage)
+            found = planner.plan(s, callback=callback)
+            report(progress, "the baselines")
+            baselines = dubious_baselines(s)
         used = planner.as_planned(s, found)
         evaluation = scores.evaluate(used, found.waypoints)
         record = outputs.plan_record(used, found, evaluation, direct=result,

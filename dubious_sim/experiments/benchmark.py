@@ -8,15 +8,19 @@ over the paper scenarios.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import os
 import resource
 import statistics
+import tempfile
 import time
 import tracemalloc
+from collections.abc import Iterator
 
 import numpy as np
 
-from dubious_sim import background
+from dubious_sim import background, existing_cache
 from dubious_sim.execution import execute
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import scores, visibility
@@ -160,17 +164,37 @@ def _dubious(s: Scenario, repeats: int) -> dict:
             "plan_traced_peak_mb": traced_peak / 2**20}
 
 
+@contextlib.contextmanager
+def _cache(where: str) -> Iterator[None]:
+    """The cache of existing paths in `where` ("off": none) for the block."""
+    before = os.environ.get(existing_cache.ENV)
+    os.environ[existing_cache.ENV] = where
+    try:
+        yield
+    finally:
+        if before is None:
+            del os.environ[existing_cache.ENV]
+        else:
+            os.environ[existing_cache.ENV] = before
+
+
 def _direct(s: Scenario, repeats: int) -> dict:
     walls: list[float] = []
 
     def whole() -> None:
         walls.append(background.direct_plan(s)[2])
 
-    _times(whole, repeats)
-    found, existing, _ = background.direct_plan(s)
+    with _cache("off"):
+        _times(whole, repeats)
+        found, existing, _ = background.direct_plan(s)
+    cold, walls = walls[1:], []
+    # A later run: the existing paths from the cache (the warm-up stores them).
+    with tempfile.TemporaryDirectory() as folder, _cache(folder):
+        _times(whole, repeats)
     search_times = _times(lambda: direct.search(s), repeats)
     existing_times = _times(lambda: direct.existing_plans(s), max(1, min(repeats, 3)))
-    return {"direct_plan": _summary(walls[1:]),
+    return {"direct_plan": _summary(cold),
+            "direct_plan_cached": _summary(walls[1:]),
             "direct_search": _summary(search_times),
             "direct_existing_paths": _summary(existing_times),
             "direct_existing_count": len(existing),
@@ -207,6 +231,10 @@ def format_report(r: dict) -> str:
             f"{d['max_s']:.3f}, {d['repeats']} repeats): the search here, the "
             f"{r['direct_existing_count']} existing paths it must beat in "
             f"{r['direct_processes']} helper processes meanwhile",
+            f"    cached          median {r['direct_plan_cached']['median_s']:.3f} s  (min "
+            f"{r['direct_plan_cached']['min_s']:.3f}, max "
+            f"{r['direct_plan_cached']['max_s']:.3f}): a later run, the existing paths read "
+            "from the cache",
             f"    search alone    median {se['median_s']:.3f} s  (min {se['min_s']:.3f}, max "
             f"{se['max_s']:.3f})",
             f"    existing alone  median {ex['median_s']:.3f} s  (min {ex['min_s']:.3f}, max "

@@ -20,7 +20,7 @@ from dubious_sim.experiments.reproduction.common import (
 )
 from dubious_sim.experiments.reproduction.paper import LABELS
 from dubious_sim.experiments.reproduction.worlds import WORLD_LABELS
-from dubious_sim.observers import scores
+from dubious_sim.observers import outcomes, scores
 from dubious_sim.planning import direct, planner
 from dubious_sim.world.scenario import Scenario
 
@@ -57,6 +57,10 @@ class MethodResult:
     below: tuple[str, ...]
     """The straight (shortest) path and the baselines (and for direct, DUBIOUS) whose
     objective is higher than this plan's."""
+    unmet: tuple[str, ...] = ()
+    """The observers whose outcome the plan does not meet (docs/method.md section 13)."""
+    executed_unmet: tuple[str, ...] = ()
+    """The same, of the simulated trajectory at N uniform times."""
 
 
 @dataclass(frozen=True)
@@ -74,13 +78,25 @@ class Methods:
 
     @property
     def gain(self) -> float:
-        """The direct plan's objective minus the best existing path's within the budget."""
+        """The direct plan's objective minus the best existing path's within the budget whose
+        outcomes hold as well as its own (rule 1's bar, outcomes first)."""
         return self.direct.objective - best_existing(self.direct)
+
+    @property
+    def price(self) -> float:
+        """What the outcomes cost, at least: the best objective of an existing path within
+        the budget, outcomes ignored, minus the direct plan's (0 if none is higher)."""
+        best = max((p.objective for p in self.direct.existing if p.feasible),
+                   default=-np.inf)
+        return max(best - self.direct.objective, 0.0)
 
 
 def best_existing(found: direct.DirectResult) -> float:
-    """The highest objective of an existing path within the budget (rule 1's bar)."""
-    return max((p.objective for p in found.existing if p.feasible), default=-np.inf)
+    """The highest objective of an existing path within the budget whose outcomes hold when
+    the direct plan's do (rule 1's bar, outcomes first); with none such, -inf."""
+    met = found.shortfall <= 0.0
+    return max((p.objective for p in found.existing
+                if p.feasible and (p.shortfall <= 0.0 or not met)), default=-np.inf)
 
 
 def run_methods(experiments: list[Experiment], *,
@@ -103,6 +119,7 @@ def run_methods(experiments: list[Experiment], *,
         others = {k: ev for k, ev in e.evaluations.items() if k != "dubious"}
         results = {}
         for method in METHODS:
+            used = planner.as_planned(s, e.plans["dubious"]) if method == "dubious" else s
             planned = scores.evaluate(s, paths[method])
             done = execute.execute(s, paths[method], model=model)
             compared = others | ({"dubious": e.evaluations["dubious"]} if method == "direct"
@@ -114,10 +131,26 @@ def run_methods(experiments: list[Experiment], *,
                 executed_objective=float(done.executed.objectives.of_strategy(s.strategy)),
                 executed_J=float(done.executed.objective),
                 length_ratio=float(planned.length_ratio), contacts=int(done.summary.contacts),
-                below=outputs.compare(s, planned, compared).below)
+                below=outputs.compare(s, planned, compared).below,
+                unmet=_unmet(used, scores.evaluate(used, paths[method])),
+                executed_unmet=_unmet(used, done.executed))
         out.append(Methods(scenario=s, objective_name=found.objective_name, results=results,
                            direct=found))
     return out
+
+
+def _unmet(s: Scenario, evaluation: scores.Evaluation) -> tuple[str, ...]:
+    """The observers whose outcome a path does not meet."""
+    met = outcomes.evaluation_margins(s, evaluation).met
+    return tuple(o.name for o, ok in zip(s.observers, met, strict=True) if not ok)
+
+
+def outcome_cell(r: MethodResult) -> str:
+    """"met / met" (planned / executed), naming the observers otherwise."""
+    def one(unmet: tuple[str, ...]) -> str:
+        return "met" if not unmet else "NOT: " + ", ".join(unmet)
+
+    return f"{one(r.unmet)} / {one(r.executed_unmet)}"
 
 
 def _existing(e: Experiment, cache: dict[tuple[Scenario, str, str | None], np.ndarray]
@@ -146,11 +179,26 @@ def method_claims(found: list[Methods], *, paper: bool) -> list[Claim]:
     def claim(text: str, holds: bool, detail: str) -> None:
         out.append(Claim("direct", text, bool(holds), detail))
 
-    gains = {m.scenario.name: m.gain for m in found}
+    gains = {m.scenario.name: m.gain for m in found if np.isfinite(m.gain)}
     claim(f"rule 1: in every {where[:-1]} the direct plan's objective is at least that of "
           "every existing path within the length budget (DUBIOUS for every strategy and "
-          "decoy, the baselines)", all(g >= 0.0 for g in gains.values()),
-          "gain over the best existing " + fmt(gains))
+          "decoy, the baselines) whose outcomes hold where its own do",
+          all(g >= 0.0 for g in gains.values()), "gain over the best such " + fmt(gains))
+    met = [m.scenario.name for m in found if not m.results["direct"].unmet]
+    missed = {m.scenario.name: ", ".join(m.results["direct"].unmet) for m in found
+              if m.results["direct"].unmet}
+    wanted = 8 if paper else len(found)
+    claim(f"the direct plan meets every outcome in at least {wanted} of the {len(found)} "
+          f"{where}", len(met) >= wanted,
+          f"{len(met)} of {len(found)}" + ("; not met: " + ", ".join(
+              f"{k} ({v})" for k, v in missed.items()) if missed else ""))
+    plans = [r for m in found for r in m.results.values()]
+    same = sum(r.unmet == r.executed_unmet for r in plans)
+    claim("executed, the outcomes are those planned for at least 90 % of the plans (both "
+          "planners)", same >= 0.9 * len(plans), f"{same} of {len(plans)}")
+    prices = {m.scenario.name: m.price for m in found if m.price > 0.0}
+    claim("the price of the outcomes (the best existing objective, outcomes ignored, minus "
+          "the direct plan's) is reported", True, fmt(prices) if prices else "none")
     if paper:
         gained = [k for k, g in gains.items() if g >= DIRECT_GAIN]
         claim(f"it is higher by >= {DIRECT_GAIN:g} in at least 7 of the 10",
@@ -197,7 +245,8 @@ def methods_rows(found: list[Methods]) -> list[dict]:
                          "objective": r.objective, "J": r.J,
                          "executed_objective": r.executed_objective, "executed_J": r.executed_J,
                          "length_ratio": r.length_ratio, "contacts": r.contacts,
-                         "below": list(r.below),
+                         "below": list(r.below), "outcomes_unmet": list(r.unmet),
+                         "executed_outcomes_unmet": list(r.executed_unmet),
                          "status": "dubious" if method == "dubious"
                          else m.direct.status.name.lower(),
                          "robustness": None if method == "dubious" else m.direct.robustness})
@@ -217,9 +266,12 @@ def methods_markdown(found: list[Methods], claimed: list[Claim], *, title: str) 
         "straight (shortest) path's or a baseline's (the direct plan: or DUBIOUS's). The direct",
         "status says whether its own path won or rule 1 kept an existing one.",
         "",
-        "| scenario | objective | DUBIOUS obj. | J | executed J | length ratio | direct obj. | "
-        "J | executed J | length ratio | direct status |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "Outcomes (docs/method.md section 13) are given planned / executed, naming the",
+        "observers whose outcome fails.",
+        "",
+        "| scenario | objective | DUBIOUS obj. | J | executed J | length ratio | outcomes | "
+        "direct obj. | J | executed J | length ratio | outcomes | direct status |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in found:
         d, x = m.results["dubious"], m.results["direct"]
@@ -227,7 +279,7 @@ def methods_markdown(found: list[Methods], claimed: list[Claim], *, title: str) 
         for r in (d, x):
             mark = f" {MARK}" if r.below else ""
             cells.append(f"{r.objective:.3f}{mark} | {r.J:.3f} | {r.executed_J:.3f} | "
-                         f"{r.length_ratio:.2f}")
+                         f"{r.length_ratio:.2f} | {outcome_cell(r)}")
         status = m.direct.status.name.lower()
         if m.direct.status is direct.Status.KEPT_EXISTING:
             status += f" ({m.direct.source})"
@@ -244,7 +296,8 @@ def methods_json(found: list[Methods], claimed: list[Claim]) -> dict:
             "claims": [dataclasses.asdict(c) for c in claimed],
             "existing": {m.scenario.name: [{"label": p.label, "objective": p.objective,
                                             "length_ratio": p.length_ratio,
-                                            "feasible": p.feasible}
+                                            "feasible": p.feasible,
+                                            "outcomes_met": p.shortfall <= 0.0}
                                            for p in m.direct.existing] for m in found},
             "waypoints": {m.scenario.name: m.results["direct"].waypoints.tolist()
                           for m in found}}

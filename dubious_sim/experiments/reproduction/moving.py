@@ -39,6 +39,8 @@ class LoopRun:
     """How long the robot took, [s] (the schedule's T unless it slipped)."""
     replans: int
     """Replans made (0 in an open loop)."""
+    executed_unmet: tuple[str, ...] = ()
+    """The observers whose executed outcome fails (docs/method.md section 13)."""
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,9 @@ def run_moving(ids: tuple[str, ...] = MOVING_SCENARIOS, *, period: float = REPLA
                 runs[f"{loop}, {knowledge}"] = LoopRun(
                     executed_objective=summary.executed_objective,
                     executed_objectives=summary.executed_objectives,
-                    duration_s=summary.duration_s, replans=summary.replans)
+                    duration_s=summary.duration_s, replans=summary.replans,
+                    executed_unmet=tuple(k for k, o in (summary.executed_outcomes or {}).items()
+                                         if not o["met"]))
         experiments.append(LoopExperiment(scenario=s, runs=runs))
     return experiments
 
@@ -97,6 +101,7 @@ def moving_rows(experiments: list[LoopExperiment]) -> list[dict]:
              "executed_objective": r.executed_objective,
              "executed_objectives": r.executed_objectives,
              "duration_s": r.duration_s, "replans": r.replans,
+             "executed_outcomes_unmet": list(r.executed_unmet),
              "scheduled_duration_s": e.scenario.duration}
             for e in experiments for label, r in e.runs.items()]
 
@@ -112,12 +117,18 @@ def moving_table_markdown(experiments: list[LoopExperiment], found: list[Claim])
         "each observer holds its pose from the planning time on (\"current\"). Executed J: the",
         "simulated robot at N uniform times, scored against the observers as they really move.",
         "",
-        "| scenario | run | executed J | duration [s] | schedule [s] | replans |",
-        "|---|---|---|---|---|---|",
+        "Executed outcome: whether each observer ends as the strategy promises (docs/method.md",
+        "section 13), naming those that do not.",
+        "",
+        "| scenario | run | executed J | executed outcome | duration [s] | schedule [s] | "
+        "replans |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in moving_rows(experiments):
+        unmet = r["executed_outcomes_unmet"]
+        outcome = "met" if not unmet else "NOT: " + ", ".join(unmet)
         lines.append(f"| {r['scenario']} | {r['run']} | {r['executed_objective']:.3f} | "
-                     f"{r['duration_s']:.2f} | {r['scheduled_duration_s']:.2f} | "
+                     f"{outcome} | {r['duration_s']:.2f} | {r['scheduled_duration_s']:.2f} | "
                      f"{r['replans']} |")
     lines += claims_markdown("The closed loop's claim", found, where="scenario")
     return "\n".join(lines) + "\n"

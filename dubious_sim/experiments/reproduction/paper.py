@@ -6,6 +6,8 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
+import numpy as np
+
 from dubious_sim.experiments.reproduction.common import (
     MARK,
     Add,
@@ -17,7 +19,7 @@ from dubious_sim.experiments.reproduction.common import (
     fmt,
     path_cell,
 )
-from dubious_sim.observers import scores
+from dubious_sim.observers import outcomes, scores
 from dubious_sim.planning import planner
 from dubious_sim.planning.planner import Plan
 from dubious_sim.world import scenario_file
@@ -212,6 +214,8 @@ def rows(experiments: list[Experiment]) -> list[dict]:
         beaten = below(e)
         for label in e.plans:
             ev = e.evaluations[label]
+            # The beliefs do not depend on the decoy: the plan's own decoy judges them.
+            reached = outcomes.evaluation_margins(planner.as_planned(s, e.plans[label]), ev)
             for o, obs in enumerate(s.observers):
                 sc = ev.scores
                 first = int(sc.first_correct_step[o])
@@ -225,12 +229,22 @@ def rows(experiments: list[Experiment]) -> list[dict]:
                     "illeg_ambiguous": float(sc.illeg_ambiguous[o]),
                     "first_correct_step": None if first < 0 else first,
                     "objective": float(ev.objective),
+                    "outcome_met": bool(reached.met[o]),
+                    "outcome_margin": None if not np.isfinite(reached.margin[o])
+                    else float(reached.margin[o]),
                     "paper": None if paper is None else dict(
                         zip(("legibility", "illeg_decoy", "illeg_ambiguous"), paper,
                             strict=True)),
                     "below": list(beaten) if label == "dubious" else [],
                 })
     return out
+
+
+def outcome_text(row: dict) -> str:
+    """A row's outcome cell: "met", or "no" and the margin (docs/method.md section 13)."""
+    if row["outcome_met"]:
+        return "met"
+    return f"no ({row['outcome_margin']:+.2f})"
 
 
 def table_markdown(experiments: list[Experiment], found: list[Claim]) -> str:
@@ -243,20 +257,23 @@ def table_markdown(experiments: list[Experiment], found: list[Claim]) -> str:
         "the scenario's observers. `paper` columns are the paper's Table 1 where it has the",
         "entry; its metric code is not public, so compare relations, not digits (docs/method.md "
         "section 13).",
+        "The outcome is whether the observer ends as the strategy promises (docs/method.md "
+        "section 13),",
+        "with the margin where it does not.",
         f"{MARK} marks a DUBIOUS plan whose objective (the one its strategy names: J_decoy for",
         "decoy, J_ambiguous for ambiguous, J for auto) is below the straight line's or a",
         "baseline's.",
         "",
         "| scenario | path | observer (motive) | visible | legibility | illeg_decoy | "
-        "illeg_ambiguous | J | paper leg. | paper decoy | paper amb. |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "illeg_ambiguous | J | outcome | paper leg. | paper decoy | paper amb. |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows(experiments):
         p = r["paper"] or {}
         lines.append(
             f"| {r['scenario']} | {path_cell(r)} | {r['observer']} ({r['motive']:+g}) | "
             f"{r['visible_steps']} | {r['legibility']:.3f} | {cell(r['illeg_decoy'])} | "
-            f"{r['illeg_ambiguous']:.3f} | {r['objective']:.3f} | "
+            f"{r['illeg_ambiguous']:.3f} | {r['objective']:.3f} | {outcome_text(r)} | "
             f"{cell(p.get('legibility'))} | {cell(p.get('illeg_decoy'))} | "
             f"{cell(p.get('illeg_ambiguous'))} |")
     lines += claims_markdown("The paper's claims (docs/method.md section 13)", found,

@@ -17,7 +17,7 @@ from dubious_sim.experiments.reproduction.common import (
     fmt,
     path_cell,
 )
-from dubious_sim.experiments.reproduction.paper import rows
+from dubious_sim.experiments.reproduction.paper import outcome_text, rows
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner
 from dubious_sim.world import free_space, scenario_file
@@ -173,14 +173,15 @@ def world_table_markdown(experiments: list[Experiment], found: list[Claim]) -> s
         "baseline's.",
         "",
         "| scenario | path | observer (motive) | visible | legibility | illeg_decoy | "
-        "illeg_ambiguous | J | length [m] | clearance [m] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "illeg_ambiguous | J | outcome | length [m] | clearance [m] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in world_rows(experiments):
         lines.append(
             f"| {r['scenario']} | {path_cell(r)} | {r['observer']} ({r['motive']:+g}) | "
             f"{r['visible_steps']} | {r['legibility']:.3f} | {cell(r['illeg_decoy'])} | "
-            f"{r['illeg_ambiguous']:.3f} | {r['objective']:.3f} | {r['length_m']:.2f} | "
+            f"{r['illeg_ambiguous']:.3f} | {r['objective']:.3f} | {outcome_text(r)} | "
+            f"{r['length_m']:.2f} | "
             f"{r['clearance_m']:.3f} |")
     lines += claims_markdown("The world scenarios' claims", found, where="scenario")
     return "\n".join(lines) + "\n"
