@@ -292,7 +292,7 @@ def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
 
 def _objective_text(record: pipeline.outputs.PlanRecord) -> str:
     """The objective the strategy asks for and whether the outcomes hold (docs/method.md
-    section 13), e.g. "J_decoy = 0.628, outcomes NOT met: red"."""
+    section 15), e.g. "J_decoy = 0.628, outcomes NOT met: red"."""
     from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 
     name = OBJECTIVE_OF_STRATEGY[record.requested_strategy]

@@ -372,7 +372,7 @@ class DirectSummary:
     """Whether the search required the outcomes (`[planner] require_outcomes`)."""
     outcomes_met: bool = True
     """False when no path found within the budget meets the outcomes (docs/method.md
-    section 13): the plan then maximised their margin first."""
+    section 15): the plan then maximised their margin first."""
 
 
 def direct_summary(found: DirectResult, *, require_outcomes: bool = True) -> DirectSummary:
@@ -425,7 +425,7 @@ class PlanRecord:
     comparison: Comparison | None = None
     """The plan's objective beside the straight (shortest) path's and the baselines'."""
     outcomes: tuple[outcomes_.Outcome, ...] = ()
-    """Each observer's outcome (docs/method.md section 13), in the scenario's order."""
+    """Each observer's outcome (docs/method.md section 15), in the scenario's order."""
 
     @property
     def seed(self) -> int:

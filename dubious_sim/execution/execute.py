@@ -73,7 +73,7 @@ def with_executed_observers(summary: TrackingSummary, scenario: Scenario,
                             executed: Evaluation) -> TrackingSummary:
     """The tracking summary with `executed_observers` (each observer's metrics of the executed
     trajectory, as plan.json's `observers`) and `executed_outcomes` (as its `outcomes`,
-    docs/method.md section 13)."""
+    docs/method.md section 15)."""
     found = metrics.path_metrics(scenario, executed)
     return dataclasses.replace(
         summary, executed_observers=[o.to_json() for o in found.observers],

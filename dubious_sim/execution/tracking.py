@@ -575,7 +575,7 @@ class TrackingSummary:
     of plan.json's `observers` (final beliefs included); None when not scored."""
     executed_outcomes: dict[str, dict[str, Any]] | None = None
     """Per observer, the outcome of the executed trajectory, as plan.json's `outcomes`
-    (docs/method.md section 13); None when not scored."""
+    (docs/method.md section 15); None when not scored."""
 
 
 def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory, waypoints: np.ndarray, *,

@@ -1,5 +1,5 @@
 """Outcomes: what each observer ends up believing, against what the strategy promises it
-(docs/method.md section 13).
+(docs/method.md section 15).
 
 Checked at each observer's last sight (the final belief of the metrics):
 

@@ -168,7 +168,7 @@ class DirectResult:
     shortfall: float = 0.0
     """How far the outcomes of `path` fall short (0: they hold, or `require_outcomes` is
     off); > 0: no path found within the budget meets them, and `path` maximises their margin
-    first (docs/method.md section 13)."""
+    first (docs/method.md section 15)."""
 
 
 Violation = Callable[[np.ndarray], np.ndarray]
@@ -616,7 +616,7 @@ def _polyline_samples(path: np.ndarray, per_chord: int) -> np.ndarray:
 
 def outcome_shortfall(scenario: Scenario, evaluation: scores.Evaluation, *,
                       required: bool = True) -> np.ndarray:
-    """The outcomes as the direct planner's constraint (docs/method.md section 13): how far
+    """The outcomes as the direct planner's constraint (docs/method.md section 15): how far
     the outcomes of each evaluated path fall short, summed over observers, shape (...) >= 0;
     0 where every one holds, or everywhere when they are not `required`."""
     if not required:

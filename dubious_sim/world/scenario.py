@@ -262,7 +262,7 @@ class PlannerSettings:
     """Length budget of a plan: L / L_0 <= this (L_0 the shortest path's length), > 1."""
     require_outcomes: bool = True
     """For "direct": maximise the objective over the paths whose outcomes hold
-    (docs/method.md section 13); false: the objective alone."""
+    (docs/method.md section 15); false: the objective alone."""
 
     def __post_init__(self) -> None:
         for name in self.__dataclass_fields__:
@@ -323,7 +323,7 @@ class Scenario:
     """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
     friend_confidence: float = 0.5
     """task.friend_confidence: a positive observer's outcome asks P(G_R) >= this at its last
-    sight, in (0, 1] (docs/method.md section 13)."""
+    sight, in (0, 1] (docs/method.md section 15)."""
 
     @property
     def goal_names(self) -> tuple[str, ...]:

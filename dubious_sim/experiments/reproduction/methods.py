@@ -58,7 +58,7 @@ class MethodResult:
     """The straight (shortest) path and the baselines (and for direct, DUBIOUS) whose
     objective is higher than this plan's."""
     unmet: tuple[str, ...] = ()
-    """The observers whose outcome the plan does not meet (docs/method.md section 13)."""
+    """The observers whose outcome the plan does not meet (docs/method.md section 15)."""
     executed_unmet: tuple[str, ...] = ()
     """The same, of the simulated trajectory at N uniform times."""
 
@@ -81,6 +81,21 @@ class Methods:
         """The direct plan's objective minus the best existing path's within the budget whose
         outcomes hold as well as its own (rule 1's bar, outcomes first)."""
         return self.direct.objective - best_existing(self.direct)
+
+    @property
+    def rank_ok(self) -> bool:
+        """Rule 1, outcomes first: no existing path within the budget ranks above the
+        direct plan (meeting the outcomes where it does not, or meeting them as it does with
+        a higher objective, or falling shorter of them where neither meets them)."""
+        d = self.direct
+        for p in d.existing:
+            if not p.feasible:
+                continue
+            if d.shortfall > 0.0 and (p.shortfall <= 0.0 or p.shortfall < d.shortfall):
+                return False
+            if d.shortfall <= 0.0 and p.shortfall <= 0.0 and p.objective > d.objective:
+                return False
+        return True
 
     @property
     def price(self) -> float:
@@ -179,11 +194,19 @@ def method_claims(found: list[Methods], *, paper: bool) -> list[Claim]:
     def claim(text: str, holds: bool, detail: str) -> None:
         out.append(Claim("direct", text, bool(holds), detail))
 
-    gains = {m.scenario.name: m.gain for m in found if np.isfinite(m.gain)}
-    claim(f"rule 1: in every {where[:-1]} the direct plan's objective is at least that of "
-          "every existing path within the length budget (DUBIOUS for every strategy and "
-          "decoy, the baselines) whose outcomes hold where its own do",
-          all(g >= 0.0 for g in gains.values()), "gain over the best such " + fmt(gains))
+    gains = {m.scenario.name: m.gain for m in found
+             if m.direct.shortfall <= 0.0 and np.isfinite(m.gain)}
+    nearest = {m.scenario.name: m.direct.shortfall
+               - min(p.shortfall for p in m.direct.existing if p.feasible)
+               for m in found if m.direct.shortfall > 0.0}
+    claim(f"rule 1: in every {where[:-1]} the direct plan ranks at least as high as every "
+          "existing path within the length budget (DUBIOUS for every strategy and decoy, the "
+          "baselines): outcomes met first, then the objective; where none meets them, the "
+          "smallest shortfall",
+          all(m.rank_ok for m in found),
+          "gain over the best existing path meeting the outcomes " + fmt(gains)
+          + ("; shortfall minus the smallest existing one " + fmt(nearest) if nearest
+             else ""))
     met = [m.scenario.name for m in found if not m.results["direct"].unmet]
     missed = {m.scenario.name: ", ".join(m.results["direct"].unmet) for m in found
               if m.results["direct"].unmet}
@@ -200,9 +223,11 @@ def method_claims(found: list[Methods], *, paper: bool) -> list[Claim]:
     claim("the price of the outcomes (the best existing objective, outcomes ignored, minus "
           "the direct plan's) is reported", True, fmt(prices) if prices else "none")
     if paper:
-        gained = [k for k, g in gains.items() if g >= DIRECT_GAIN]
-        claim(f"it is higher by >= {DIRECT_GAIN:g} in at least 7 of the 10",
-              len(gained) >= 7, f"{len(gained)} of {len(gains)}: {', '.join(gained)}")
+        gained = [m.scenario.name for m in found if m.direct.shortfall <= 0.0
+                  and (m.gain >= DIRECT_GAIN or not np.isfinite(m.gain))]
+        claim(f"it is higher by >= {DIRECT_GAIN:g} (or meets the outcomes where no existing "
+              "path does) in at least 7 of the 10", len(gained) >= 7,
+              f"{len(gained)} of {len(found)}: {', '.join(gained)}")
     baselines = (set(LABELS) | set(WORLD_LABELS)) - {"dubious"}
     beaten = {m.scenario.name: m.results["direct"].objective
               - max(p.objective for p in m.direct.existing if p.label in baselines)
@@ -266,7 +291,7 @@ def methods_markdown(found: list[Methods], claimed: list[Claim], *, title: str) 
         "straight (shortest) path's or a baseline's (the direct plan: or DUBIOUS's). The direct",
         "status says whether its own path won or rule 1 kept an existing one.",
         "",
-        "Outcomes (docs/method.md section 13) are given planned / executed, naming the",
+        "Outcomes (docs/method.md section 15) are given planned / executed, naming the",
         "observers whose outcome fails.",
         "",
         "| scenario | objective | DUBIOUS obj. | J | executed J | length ratio | outcomes | "

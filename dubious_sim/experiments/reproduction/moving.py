@@ -40,7 +40,7 @@ class LoopRun:
     replans: int
     """Replans made (0 in an open loop)."""
     executed_unmet: tuple[str, ...] = ()
-    """The observers whose executed outcome fails (docs/method.md section 13)."""
+    """The observers whose executed outcome fails (docs/method.md section 15)."""
 
 
 @dataclass(frozen=True)
@@ -118,7 +118,7 @@ def moving_table_markdown(experiments: list[LoopExperiment], found: list[Claim])
         "simulated robot at N uniform times, scored against the observers as they really move.",
         "",
         "Executed outcome: whether each observer ends as the strategy promises (docs/method.md",
-        "section 13), naming those that do not.",
+        "section 15), naming those that do not.",
         "",
         "| scenario | run | executed J | executed outcome | duration [s] | schedule [s] | "
         "replans |",

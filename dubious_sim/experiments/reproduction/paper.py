@@ -241,7 +241,7 @@ def rows(experiments: list[Experiment]) -> list[dict]:
 
 
 def outcome_text(row: dict) -> str:
-    """A row's outcome cell: "met", or "no" and the margin (docs/method.md section 13)."""
+    """A row's outcome cell: "met", or "no" and the margin (docs/method.md section 15)."""
     if row["outcome_met"]:
         return "met"
     return f"no ({row['outcome_margin']:+.2f})"
@@ -258,7 +258,7 @@ def table_markdown(experiments: list[Experiment], found: list[Claim]) -> str:
         "entry; its metric code is not public, so compare relations, not digits (docs/method.md "
         "section 13).",
         "The outcome is whether the observer ends as the strategy promises (docs/method.md "
-        "section 13),",
+        "section 15),",
         "with the margin where it does not.",
         f"{MARK} marks a DUBIOUS plan whose objective (the one its strategy names: J_decoy for",
         "decoy, J_ambiguous for ambiguous, J for auto) is below the straight line's or a",
