@@ -243,9 +243,8 @@ def test_reproduce_writes_the_table_and_one_figure_per_scenario(reproduced):
     status, stdout, err, out = reproduced
     assert (status, err) == (0, "")
     assert stdout.startswith(f"{out / 'table.md'}: 14 of 15 of the paper's claims hold\n")
-    # The direct planner's: rule 3 fails on fig5-decoy, where it keeps DUBIOUS's path
-    # (tests/test_reproduction_methods.py pins each).
-    assert f"{out / 'table.md'}: 8 of 9 of the direct planner's claims hold\n" in stdout
+    # The direct planner's, outcomes first (tests/test_reproduction_methods.py pins each).
+    assert f"{out / 'table.md'}: 11 of 15 of the direct planner's claims hold\n" in stdout
     names = {p.name for p in out.iterdir()}
     assert names == {".dubious-sim", "table.md", "table.json", "over-optimisation.png",
                      *(f"{s}.png" for s in (*reproduction.SCENARIOS,

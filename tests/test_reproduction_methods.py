@@ -15,27 +15,47 @@ from dubious_sim.observers import scores
 from dubious_sim.planning import direct
 from dubious_sim.world import scenario_file
 
+RULE_1 = ("rule 1: in every {} scenario the direct plan ranks at least as high as every existing "
+          "path within the length budget (DUBIOUS for every strategy and decoy, the baselines): "
+          "outcomes met first, then the objective; where none meets them, the smallest "
+          "shortfall")
+OUTCOMES_HOLD = "executed, the outcomes are those planned for at least 90 % of the plans (both " \
+    "planners)"
+PRICE = ("the price of the outcomes (the best existing objective, outcomes ignored, minus the "
+         "direct plan's) is reported")
+RULE_3 = "rule 3: executed, the direct plan's objective is within 0.05 of the planned one"
+ABOVE = ("where DUBIOUS's objective is below the straight (shortest) path's or a baseline's, "
+         "the direct plan is above all of them")
 EXPECTED = {
     "paper": {
-        "rule 1: in every paper scenario the direct plan's objective is at least that of every "
-        "existing path within the length budget (DUBIOUS for every strategy and decoy, the "
-        "baselines)": True,
-        "it is higher by >= 0.02 in at least 7 of the 10": True,
-        "where DUBIOUS's objective is below the straight (shortest) path's or a baseline's, "
-        "the direct plan is above all of them": True,
-        # fig5-decoy: no robust path reaches DUBIOUS-decoy's planned 0.565 (its waypoints bunch
-        # where the decoy belief is high; executed it gives 0.443), so rule 1 keeps it and
-        # rule 3 fails there. Reported in table.md, not tuned away.
-        "rule 3: executed, the direct plan's objective is within 0.05 of the planned one":
-            False,
+        RULE_1.format("paper"): True,
+        # fig1-decoy and fig5-decoy: the adversary sees all of E, so the arrival: infeasible.
+        "the direct plan meets every outcome in at least 8 of the 10 paper scenarios": True,
+        OUTCOMES_HOLD: True,
+        PRICE: True,
+        # With the outcomes required 6 of 10 (fig1-legible, fig3a, fig4-decoy, fig4-ambiguous,
+        # fig6a, fig6b): fig3b-decoy meets them by hiding (J_decoy 0, as the best existing
+        # path that meets them), the two infeasible ones fall short, fig3b-ambiguous ties
+        # DUBIOUS's 1.0. Reported in table.md, not tuned away.
+        "it is higher by >= 0.02 (or meets the outcomes where no existing path does) in at "
+        "least 7 of the 10": False,
+        ABOVE: True,
+        # fig5-decoy's direct plan no longer keeps DUBIOUS-decoy's fragile path (whose
+        # outcome fails): rule 3 holds everywhere.
+        RULE_3: True,
     },
     "world": {
-        "rule 1: in every world scenario the direct plan's objective is at least that of every "
-        "existing path within the length budget (DUBIOUS for every strategy and decoy, the "
-        "baselines)": True,
-        "where DUBIOUS's objective is below the straight (shortest) path's or a baseline's, "
-        "the direct plan is above all of them": True,
-        "rule 3: executed, the direct plan's objective is within 0.05 of the planned one": True,
+        RULE_1.format("world"): True,
+        # guarded-doorway (ally, guard) and warehouse (rival): no path found within the
+        # budget meets them (docs/method.md section 15).
+        "the direct plan meets every outcome in at least 3 of the 3 world scenarios": False,
+        # warehouse's kept path: its supervisor's outcome holds as planned, not executed
+        # (5 of 6 here; 25 of 26 with the paper scenarios).
+        OUTCOMES_HOLD: False,
+        PRICE: True,
+        # warehouse: the path nearest to meeting the outcomes is below max-legible's J.
+        ABOVE: False,
+        RULE_3: True,
         "around obstacles the direct plan executes without contact": True,
         "hide-behind-wall: the direct plan (auto) hides behind the wall, never seen: J = 1":
             True,
@@ -60,13 +80,11 @@ def test_every_direct_claim_has_its_expected_status(table, part):
     assert not wrong, "\n".join(wrong)
 
 
-def test_rule_3_fails_only_where_an_existing_path_was_kept(table):
+def test_rule_3_holds_on_every_paper_scenario(table):
     rows = {r["scenario"]: r for r in table["methods"]["rows"] if r["method"] == "direct"}
     failing = {k for k, r in rows.items()
                if abs(r["executed_objective"] - r["objective"]) > direct.EXECUTION_TOLERANCE}
-    assert failing == {"fig5-decoy"}
-    assert rows["fig5-decoy"]["status"] == "kept_existing"
-    assert rows["fig5-decoy"]["robustness"] > direct.EXECUTION_TOLERANCE  # and it says so
+    assert failing == set()
 
 
 @pytest.mark.parametrize("part, ids", [("methods", reproduction.SCENARIOS),
@@ -77,10 +95,13 @@ def test_one_row_per_scenario_and_method_and_the_direct_plan_is_never_below(tabl
         (s, m) for s in ids for m in reproduction.METHODS]
     for r in rows:
         if r["method"] == "direct":
-            assert r["below"] == [], r["scenario"]
-            best = max(p["objective"] for p in table[part]["existing"][r["scenario"]]
-                       if p["feasible"])
-            assert r["objective"] >= best
+            # Rule 1, outcomes first: no existing path meeting the outcomes (where the plan
+            # meets them) has a higher objective.
+            met = not r["outcomes_unmet"]
+            best = max((p["objective"] for p in table[part]["existing"][r["scenario"]]
+                        if p["feasible"] and (p["outcomes_met"] or not met)), default=-1.0)
+            if met:
+                assert r["objective"] >= best, r["scenario"]
         assert r["length_ratio"] <= 1.6 + 1e-12
         assert r["contacts"] == 0
 
@@ -109,7 +130,8 @@ def test_table_md_has_both_planners_and_marks_the_plans_below_a_baseline(reprodu
     text = (out / "table.md").read_text("utf-8")
     assert "# Paper scenarios: DUBIOUS and the direct planner" in text
     assert "# World scenarios: DUBIOUS and the direct planner" in text
-    assert "## The direct planner's claims: 3 of 4 hold" in text
+    assert "## The direct planner's claims: 6 of 7 hold" in text
+    assert "## The direct planner's claims: 5 of 8 hold" in text
     marked = {r["scenario"] for r in table["rows"] if r["below"]}
     assert marked  # fig6b's DUBIOUS plan is below the straight line by J_decoy (seed 0)
     for line in text.splitlines():
