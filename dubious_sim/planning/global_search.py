@@ -9,7 +9,8 @@ for (the minimum-exposure problem):
 
 - "hide": every negative observer's view costs `weight` x |M_o| per metre;
 - "friend:<name>": as "hide", through the cheapest point the positive observer <name> sees
-  (two searches, from S and from G_R, meeting there).
+  (two searches, from S and from G_R, meeting there); left out when a route found before
+  already passes there.
 
 Each route is tried with the view weights of `WEIGHTS`, heaviest first, and kept with the
 first that fits the length budget (with `BUDGET_SHARE` of it to spare for smoothing).
@@ -146,7 +147,10 @@ def routes(scenario: Scenario) -> list[Route]:
         if observer.motive > 0 and inside.any():
             wanted.append((f"global:friend:{observer.name}", inside.ravel()))
     out = []
+    passed = np.zeros(grid.free.size, dtype=bool)  # lattice points the routes pass
     for label, via in wanted:
+        if via is not None and (passed & via).any():
+            continue  # a route found already passes deep in this friend's view
         for weight in WEIGHTS:
             legs = _route(grid, 1.0 + weight * exposure, s_node, g_node, via)
             if legs is None:
@@ -157,6 +161,7 @@ def routes(scenario: Scenario) -> list[Route]:
             if shortest_paths.polyline_length(polyline) <= budget:
                 out.append(Route(label, shortest_paths.resample(
                     polyline, scenario.planner.waypoints), weight))
+                passed[np.concatenate(legs)] = True
                 break
     return out
 
