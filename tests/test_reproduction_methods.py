@@ -47,7 +47,7 @@ EXPECTED = {
     "world": {
         RULE_1.format("world"): True,
         # guarded-doorway (ally, guard) and warehouse (rival): no path found within the
-        # budget meets them (docs/method.md section 15).
+        # budget meets them (docs/method.md section 16).
         "the direct plan meets every outcome in at least 3 of the 3 world scenarios": False,
         # warehouse's kept path: its supervisor's outcome holds as planned, not executed
         # (5 of 6 here; 25 of 26 with the paper scenarios).
@@ -134,7 +134,9 @@ def test_table_md_has_both_planners_and_marks_the_plans_below_a_baseline(reprodu
     assert "## The direct planner's claims: 5 of 8 hold" in text
     marked = {r["scenario"] for r in table["rows"] if r["below"]}
     assert marked  # fig6b's DUBIOUS plan is below the straight line by J_decoy (seed 0)
-    for line in text.splitlines():
+    # The tables before the observer models' (whose rows name every plan under each model).
+    planners = text.split("## Plans made under dragan")[0]
+    for line in planners.splitlines():
         if line.startswith("| fig") and "| dubious" in line:
             scenario = line.split("|")[1].strip()
             assert (reproduction.MARK in line) == (scenario in marked), line

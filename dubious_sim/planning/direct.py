@@ -37,8 +37,7 @@ import numpy as np
 
 from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import outcomes, scores
-from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
-from dubious_sim.planning import curves, global_search, pacing, planner, stomp
+from dubious_sim.planning import curves, global_search, pacing, planner, robust, stomp
 from dubious_sim.world import free_space, homotopy, shortest_paths
 from dubious_sim.world.scenario import Scenario
 
@@ -168,7 +167,7 @@ class DirectResult:
     shortfall: float = 0.0
     """How far the outcomes of `path` fall short (0: they hold, or `require_outcomes` is
     off); > 0: no path found within the budget meets them, and `path` maximises their margin
-    first (docs/method.md section 15)."""
+    first (docs/method.md section 16)."""
 
 
 Violation = Callable[[np.ndarray], np.ndarray]
@@ -486,7 +485,7 @@ class _Problem:
 
     def __init__(self, scenario: Scenario, violation: Violation | None) -> None:
         self.scenario = scenario
-        self.name = OBJECTIVE_OF_STRATEGY[scenario.strategy]
+        self.name = robust.objective_label(scenario)
         self.frame = curves.frame(scenario.start, scenario.goal_position, scenario.bounds)
         self.n_waypoints = scenario.planner.waypoints
         self.budget = scenario.planner.max_length_ratio
@@ -499,15 +498,17 @@ class _Problem:
                          and scenario.duration is not None else None)
 
     def objective(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The strategy's objective and the length ratio of paths (K, N, 2)."""
+        """The strategy's objective (robust over `[planner] observer_models` when given) and
+        the length ratio of paths (K, N, 2)."""
         value, ratio, _ = self.scored(paths)
         return value, ratio
 
     def scored(self, paths: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The strategy's objective, the length ratio and the outcomes' shortfall
-        (`outcome_shortfall`) of paths (K, N, 2), each (K,)."""
-        e = scores.evaluate(self.scenario, paths)
-        return (e.objectives.of_strategy(self.scenario.strategy), e.length_ratio,
+        """The objective (as `objective`), the length ratio and the outcomes' shortfall
+        (`outcome_shortfall`; under the observers' own models, with `[planner]
+        observer_models` under the first of them) of paths (K, N, 2), each (K,)."""
+        value, e = robust.planning_objective(self.scenario, paths)
+        return (value, e.length_ratio,
                 outcome_shortfall(self.scenario, e, required=self.require_outcomes))
 
     def constraint(self, paths: np.ndarray, ratio: np.ndarray) -> np.ndarray:
@@ -616,7 +617,7 @@ def _polyline_samples(path: np.ndarray, per_chord: int) -> np.ndarray:
 
 def outcome_shortfall(scenario: Scenario, evaluation: scores.Evaluation, *,
                       required: bool = True) -> np.ndarray:
-    """The outcomes as the direct planner's constraint (docs/method.md section 15): how far
+    """The outcomes as the direct planner's constraint (docs/method.md section 16): how far
     the outcomes of each evaluated path fall short, summed over observers, shape (...) >= 0;
     0 where every one holds, or everywhere when they are not `required`."""
     if not required:

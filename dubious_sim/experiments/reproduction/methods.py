@@ -58,7 +58,7 @@ class MethodResult:
     """The straight (shortest) path and the baselines (and for direct, DUBIOUS) whose
     objective is higher than this plan's."""
     unmet: tuple[str, ...] = ()
-    """The observers whose outcome the plan does not meet (docs/method.md section 15)."""
+    """The observers whose outcome the plan does not meet (docs/method.md section 16)."""
     executed_unmet: tuple[str, ...] = ()
     """The same, of the simulated trajectory at N uniform times."""
 
@@ -291,7 +291,7 @@ def methods_markdown(found: list[Methods], claimed: list[Claim], *, title: str) 
         "straight (shortest) path's or a baseline's (the direct plan: or DUBIOUS's). The direct",
         "status says whether its own path won or rule 1 kept an existing one.",
         "",
-        "Outcomes (docs/method.md section 15) are given planned / executed, naming the",
+        "Outcomes (docs/method.md section 16) are given planned / executed, naming the",
         "observers whose outcome fails.",
         "",
         "| scenario | objective | DUBIOUS obj. | J | executed J | length ratio | outcomes | "
