@@ -24,6 +24,7 @@ LAYERS = {
     "folders": 6,
     "experiments": 7,
     "background": 7,
+    "existing_cache": 7,
     "commands": 8,
     "pipeline": 8,
     "cli": 9,
