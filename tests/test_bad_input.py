@@ -32,7 +32,8 @@ TOP = 'description = "A valid scenario; each bad-input test breaks it in one pla
 VALID_TOP = ("name, description, environment, goals, task, observers, obstacles, planner, "
              "robot")
 VALID_PLANNER = ("waypoints, iterations, rollouts, temperature, noise_divisor, weighting, "
-                 "normalize, seed, tolerance, method, max_length_ratio, observer_models, robust")
+                 "normalize, seed, tolerance, method, max_length_ratio, require_outcomes, "
+                 "observer_models, robust")
 BOUNDS = "[-8.0, -6.0, 8.0, 6.0]"
 ID_RULE = ("expected an id of letters, digits, '.', '_' and '-' (it names the output folder "
            "runs/<name>)")
@@ -66,7 +67,7 @@ SCENARIO_CASES = [
                  id="unknown-goal"),
     pytest.param([('strategy = "decoy"\n', 'strategy = "decoy"\ntrue_gaol = "G3"\n')],
                  "unknown key 'task.true_gaol' (valid keys: true_goal, decoy_goal, strategy, "
-                 "duration, observer_knowledge, replan_period)",
+                 "duration, observer_knowledge, replan_period, friend_confidence)",
                  id="unknown-task"),
     pytest.param([('name = "red"\n', 'name = "red"\nmotiv = 1\n')],
                  "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region, sensor, "
@@ -277,6 +278,14 @@ SCENARIO_CASES = [
                  "planner.iterations = 0: must be >= 1", id="iterations-0"),
     pytest.param([("rollouts = 100", "rollouts = -5")], "planner.rollouts = -5: must be >= 1",
                  id="rollouts-negative"),
+    pytest.param([("temperature = 0.1", "temperature = 0.1\nrequire_outcomes = 1")],
+                 "planner.require_outcomes = 1: expected true or false", id="require-outcomes-int"),
+    pytest.param([('strategy = "decoy"\n', 'strategy = "decoy"\nfriend_confidence = 1.5\n')],
+                 "task.friend_confidence = 1.5: expected a probability in (0, 1]",
+                 id="friend-confidence-above-1"),
+    pytest.param([('strategy = "decoy"\n', 'strategy = "decoy"\nfriend_confidence = 0\n')],
+                 "task.friend_confidence = 0: expected a probability in (0, 1]",
+                 id="friend-confidence-0"),
     pytest.param([("temperature = 0.1", "temperature = 0.0")],
                  "planner.temperature = 0.0: must be > 0", id="temperature-0"),
     pytest.param([("temperature = 0.1", "temperature = -0.1")],
