@@ -86,14 +86,14 @@ def robust_worst(s, path):
 
 
 ROBUST_EXPECTED = {
-    # 6 of 10 at seed 0 (docs/method.md section 15 says why the other four do not gain).
+    # 4 of 10 at seed 0 with the outcomes required (docs/method.md sections 15 and 16: on
+    # fig1-decoy and fig3b-decoy both plans end on the path the outcomes allow).
     "the robust plan's worst case beats the dragan-only plan's by >= 0.02 on >= 7 of the "
     "paper's scenarios": False,
     "the robust plan's worst case is never below the dragan-only plan's by more than 0.01":
         True,
 }
-GAINING = {"fig1-legible", "fig1-decoy", "fig3a", "fig3b-decoy", "fig4-decoy",
-           "fig4-ambiguous"}
+GAINING = {"fig1-legible", "fig3a", "fig4-decoy", "fig4-ambiguous"}
 
 
 @pytest.mark.slow
