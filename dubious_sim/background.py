@@ -284,13 +284,18 @@ def planning(planner: Planner, problem: Problem, settings: PlannerSettings,
     """A plan and its existing paths (`Planner.existing_jobs`), made on every core: which
     process makes what, and in which order numba compiles, is decided here.
 
+    - When the disk cache of existing paths (`existing_cache`) holds every one: the plan
+      here, alone, then `meanwhile`; no helper.
     - A planner that `needs_existing` searches here while `processes` helpers plan the
       existing paths; `meanwhile` runs when it asks for them, before waiting.
     - Another, with work to do `meanwhile` (`run` imports the engines): first the visibility
       masks and goal distances of the straight line here (what both processes need is then
       compiled once, on a first run, and inherited), then the plan and after it the existing
       paths in one helper, reporting every `every` steps; `meanwhile` here.
-    - Another, with nothing to do meanwhile: the plan here, the existing paths in a helper.
+    - Another, with nothing to do meanwhile (`plan`): the plan here, alone, then its
+      existing paths here, so the plan's `elapsed_s` is its own (not a share of two cores).
+
+    Existing paths planned here or by helpers are added to the cache.
 
     The plan is the same in every arrangement (each existing path seeds its own generator; the
     plan's comes from `rng`).
@@ -309,6 +314,29 @@ def planning(planner: Planner, problem: Problem, settings: PlannerSettings,
     """
     jobs = planner.existing_jobs(problem)
     scenario = problem.scenario
+    cached = _cached(scenario, jobs)
+    if cached is not None or (meanwhile is None and not planner.needs_existing):
+        # Every existing path in the disk cache, or nothing to do meanwhile: the plan alone
+        # here, then its existing paths (from the cache, or planned here and stored), so the
+        # plan's own time is what `bench` measures, not a share of two cores.
+        def plan_alone() -> Plan:
+            found = planner.plan(problem, settings, rng, existing=existing_here,
+                                 progress=progress, snapshots=snapshots)
+            if meanwhile is not None:
+                meanwhile()
+            return found
+
+        def existing_here() -> dict[str, Plan]:
+            nonlocal cached
+            if cached is None:
+                from dubious_sim.planning import protocol
+
+                cached = protocol.existing_plans(jobs)
+                _store(scenario, cached)
+            return cached
+
+        yield Planning(plan_alone, existing_here)
+        return
     if planner.needs_existing:
         with existing_in_background(scenario, jobs, processes=processes) as helpers:
             waited: list[object] = []
@@ -316,7 +344,7 @@ def planning(planner: Planner, problem: Problem, settings: PlannerSettings,
             def existing() -> dict[str, Plan]:
                 if meanwhile is not None and not waited:
                     waited.append(meanwhile())
-                return helpers.existing()
+                return _stored(scenario, helpers.existing())
 
             def plan_here() -> Plan:
                 found = planner.plan(problem, settings, rng, existing=existing,
@@ -325,14 +353,7 @@ def planning(planner: Planner, problem: Problem, settings: PlannerSettings,
                     waited.append(meanwhile())
                 return found
 
-            yield Planning(plan_here, helpers.existing)
-        return
-    if meanwhile is None:
-        with in_background([_existing_task(scenario, jobs, (0, 1), None)]) as helper:
-            yield Planning(lambda: planner.plan(problem, settings, rng,
-                                                existing=lambda: helper.result(0),
-                                                progress=progress, snapshots=snapshots),
-                           lambda: helper.result(0))
+            yield Planning(plan_here, lambda: _stored(scenario, helpers.existing()))
         return
     _compile_shared(scenario)
 
@@ -351,7 +372,34 @@ def planning(planner: Planner, problem: Problem, settings: PlannerSettings,
             meanwhile()
             return helper.result(0)
 
-        yield Planning(wait_for_plan, lambda: helper.result(1))
+        yield Planning(wait_for_plan, lambda: _stored(scenario, helper.result(1)))
+
+
+def _cached(scenario: Scenario, jobs: list[ExistingJob]) -> dict[str, Plan] | None:
+    """Every job's plan from the disk cache of existing paths (`existing_cache`), in the
+    jobs' order; None unless it holds them all."""
+    from dubious_sim import existing_cache
+
+    held = existing_cache.load(scenario)
+    if held is None or any(label not in held for label, _ in jobs):
+        return None
+    return {label: held[label] for label, _ in jobs}
+
+
+def _store(scenario: Scenario, plans: dict[str, Plan]) -> None:
+    """Add `plans` to the scenario's cache entry (a DUBIOUS plan's baselines and a direct
+    plan's every existing path share one entry: the same label is the same path)."""
+    from dubious_sim import existing_cache
+
+    held = existing_cache.load(scenario) or {}
+    if any(label not in held for label in plans):
+        existing_cache.store(scenario, held | plans)
+
+
+def _stored(scenario: Scenario, plans: dict[str, Plan]) -> dict[str, Plan]:
+    """`plans`, once added to the cache (`_store`)."""
+    _store(scenario, plans)
+    return plans
 
 
 def _compile_shared(scenario: Scenario) -> None:

@@ -166,6 +166,7 @@ def run(problem: Problem, found: Plan, *, planner: Planner, period: float,
     executed, poses = execute.scored(scenario, log, n, reactive=reactive)
     summary = tracking.tracking_summary(log, reference, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
+    summary = execute.with_executed_observers(summary, scenario, executed)
     wall = [r.wall_ms for r in replans]
     summary = dataclasses.replace(
         summary, observer_poses=poses, max_deviation_m=_deviation(reference, pieces),

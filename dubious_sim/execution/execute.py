@@ -16,7 +16,7 @@ from dubious_sim.execution import diff_drive, timing, tracking
 from dubious_sim.execution.diff_drive import DriveReference
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
-from dubious_sim.observers import reaction, scores
+from dubious_sim.observers import metrics, outcomes, reaction, scores
 from dubious_sim.observers.scores import Evaluation
 from dubious_sim.world.scenario import Scenario
 
@@ -68,6 +68,7 @@ def execute(scenario: Scenario, waypoints: np.ndarray, *,
     summary = tracking.tracking_summary(log, trajectory, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
     summary = dataclasses.replace(summary, observer_poses=poses)
+    summary = with_executed_observers(summary, scenario, executed)
     return Execution(trajectory=trajectory, log=log, summary=summary, executed=executed)
 
 
@@ -87,6 +88,7 @@ def _execute_diff_drive(scenario: Scenario, waypoints: np.ndarray,
     summary = tracking.tracking_summary(log, reference, waypoints, model=model,
                                         scenario=scenario, executed=executed.objectives)
     summary = dataclasses.replace(summary, observer_poses=poses)
+    summary = with_executed_observers(summary, scenario, executed)
     return Execution(trajectory=reference, log=log, summary=summary, executed=executed)
 
 
@@ -108,3 +110,14 @@ def scored(scenario: Scenario, log: TrackingLog, n_waypoints: int, *,
     executed = scores.executed_evaluation(seen, log.time, log.executed,
                                           n_waypoints=n_waypoints, headings=headings)
     return executed, reaction.observer_poses(seen, float(log.time[-1]))
+
+
+def with_executed_observers(summary: TrackingSummary, scenario: Scenario,
+                            executed: Evaluation) -> TrackingSummary:
+    """The tracking summary with `executed_observers` (each observer's metrics of the executed
+    trajectory, as plan.json's `observers`) and `executed_outcomes` (as its `outcomes`,
+    docs/method.md section 16)."""
+    found = metrics.path_metrics(scenario, executed)
+    return dataclasses.replace(
+        summary, executed_observers=[o.to_json() for o in found.observers],
+        executed_outcomes=outcomes.outcomes_json(outcomes.outcomes(scenario, found)))

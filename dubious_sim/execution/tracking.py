@@ -656,6 +656,12 @@ class TrackingSummary:
     observer_poses: dict[str, list[list[float]]] | None = None
     """Every moving observer's pose [t, x, y, heading_deg] every 0.1 s, reactive sensors as
     they turned (docs/method.md section 10); None when no observer moves."""
+    executed_observers: list[dict[str, Any]] | None = None
+    """Per observer, the metrics of the executed trajectory at N uniform times, the records
+    of plan.json's `observers` (final beliefs included); None when not scored."""
+    executed_outcomes: dict[str, dict[str, Any]] | None = None
+    """Per observer, the outcome of the executed trajectory, as plan.json's `outcomes`
+    (docs/method.md section 16); None when not scored."""
 
 
 def tracking_summary(log: TrackingLog, trajectory: TimedTrajectory | diff_drive.DriveReference,

@@ -254,6 +254,8 @@ _NUMBER_RULES = {"temperature": (0, True), "noise_divisor": (0, True), "toleranc
 """Real planner fields: (bound, strict): value > bound when strict, else value >= bound."""
 _CHOICE_RULES = {"weighting": WEIGHTINGS, "normalize": NORMALIZATIONS, "robust": ROBUST}
 """Planner fields that name a choice, and the valid names."""
+_BOOLEAN_RULES = ("require_outcomes",)
+"""Planner fields that are true or false."""
 
 
 def method_names() -> tuple[str, ...]:
@@ -299,6 +301,8 @@ def planner_problem(name: str, value: object) -> str | None:
         if not isinstance(value, str):
             return "expected a string"
         return plugins.choice_problem(plugins.PLANNERS, METHODS, value)
+    if name in _BOOLEAN_RULES:
+        return None if isinstance(value, bool) else "expected true or false"
     if name in _CHOICE_RULES:
         choices = _CHOICE_RULES[name]
         return None if value in choices else f"expected one of {', '.join(choices)}"
@@ -347,6 +351,9 @@ class PlannerSettings:
     per-waypoint cost), "direct" (the strategy's objective) or a plug-in's."""
     max_length_ratio: float = 1.6
     """Length budget of a plan: L / L_0 <= this (L_0 the shortest path's length), > 1."""
+    require_outcomes: bool = True
+    """For "direct": maximise the objective over the paths whose outcomes hold
+    (docs/method.md section 16); false: the objective alone."""
     observer_models: tuple[str, ...] = ()
     """Direct planner: the observer models ("NAME" or "NAME:k=v,...") it is robust to, every
     observer taking each in turn; empty: each observer's own model only."""
@@ -443,6 +450,9 @@ class Scenario:
     start_heading_deg: float | None = None
     """environment.start_heading_deg: the diff-drive robot's heading at the start, [deg]
     (counter-clockwise from +x); None: facing the path's first direction."""
+    friend_confidence: float = 0.5
+    """task.friend_confidence: a positive observer's outcome asks P(G_R) >= this at its last
+    sight, in (0, 1] (docs/method.md section 16)."""
 
     @property
     def goal_names(self) -> tuple[str, ...]:
