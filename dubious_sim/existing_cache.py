@@ -2,10 +2,10 @@
 section 8): DUBIOUS for every strategy and decoy and the baselines, which are deterministic
 given the scenario, its settings and the package version, and cost most of a direct plan.
 
-An entry is one .npz file (no pickle) named by the SHA-256 of its key: the scenario record
-(its name and description left out: they change no path), the planner settings that shape
-DUBIOUS and the baselines, and the package version. Reading verifies a digest of the whole
-payload, the key stored inside, the shapes and the endpoints of every path; anything that does
+An entry is one file named by the SHA-256 of its key (the scenario record, its name and
+description left out: they change no path; the planner settings that shape DUBIOUS and the
+baselines; the package version): an .npz payload (no pickle) and the SHA-256 of its bytes.
+Reading verifies that digest, a digest of the arrays and the meta data, the key stored inside, the shapes and the endpoints of every path; anything that does
 not verify is a miss (and the file is removed), never used. Writes go to a temporary file in
 the same folder, then a rename. The folder is kept under `MAX_BYTES` by removing the entries
 read least recently.
@@ -29,13 +29,14 @@ import numpy as np
 
 from dubious_sim import __version__
 from dubious_sim.planning import planner, stomp
+from dubious_sim.world import files
 from dubious_sim.world.scenario import Scenario
 
 ENV = "DUBIOUS_SIM_CACHE_DIR"
 """The environment variable that moves (or, set to "off", disables) the cache."""
 MAX_BYTES = 64 * 2**20
 """The cache folder's size bound, [bytes]."""
-FORMAT = 1
+FORMAT = 2
 """The entry format's version, part of the key."""
 
 
@@ -72,8 +73,8 @@ def load(scenario: Scenario) -> dict[str, planner.Plan] | None:
     text = key(scenario)
     path = where / _name(text)
     try:
-        data = path.read_bytes()
-    except OSError:
+        data = files.read_bounded(path, MAX_BYTES, follow=False)
+    except (OSError, files.ReadRefused):  # absent, or not a regular file of the cache's own
         return None
     try:
         plans = _decode(data, text, scenario)
@@ -153,11 +154,17 @@ def _encode(text: str, plans: dict[str, planner.Plan]) -> bytes:
     meta = json.dumps({"key": text, "plans": records})
     buffer = io.BytesIO()
     np.savez(buffer, meta=np.array(meta), digest=np.array(_digest(meta, arrays)), **arrays)
-    return buffer.getvalue()
+    payload = buffer.getvalue()
+    # The whole file's digest after it: a changed byte anywhere (a zip header's too, which
+    # the arrays' digest does not cover) makes the entry a miss.
+    return payload + hashlib.sha256(payload).digest()
 
 
 def _decode(data: bytes, text: str, scenario: Scenario) -> dict[str, planner.Plan] | None:
-    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+    payload, trailer = data[:-32], data[-32:]
+    if len(data) <= 32 or hashlib.sha256(payload).digest() != trailer:
+        return None
+    with np.load(io.BytesIO(payload), allow_pickle=False) as npz:
         meta = str(npz["meta"][()])
         digest = str(npz["digest"][()])
         arrays = {name: npz[name] for name in npz.files if name not in ("meta", "digest")}
