@@ -5,9 +5,10 @@ given the scenario, its settings and the package version, and cost most of a dir
 An entry is one file named by the SHA-256 of its key (the scenario record, its name and
 description left out: they change no path; the planner settings that shape DUBIOUS and the
 baselines; the package version): an .npz payload (no pickle) and the SHA-256 of its bytes.
-Reading verifies that digest, a digest of the arrays and the meta data, the key stored inside, the shapes and the endpoints of every path; anything that does
-not verify is a miss (and the file is removed), never used. Writes go to a temporary file in
-the same folder, then a rename. The folder is kept under `MAX_BYTES` by removing the entries
+Reading verifies that digest, a digest of the arrays and the meta data, the key stored
+inside, the shapes and the endpoints of every path; anything that does not verify is a miss
+(and the file is removed), never used. Writes go to a temporary file in the same folder, then
+a rename. The folder is kept under `MAX_BYTES` by removing the entries
 read least recently.
 
 Where: `$DUBIOUS_SIM_CACHE_DIR` if set ("off" disables the cache), else
