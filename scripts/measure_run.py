@@ -47,6 +47,49 @@ def stress_toml(*, vertices: int = 4, waypoints: int = 40, rollouts: int = 1,
     return "\n".join(lines) + "\n"
 
 
+def polygon_toml(*, obstacles: int = 1, vertices: int = 1000, iterations: int = 30) -> str:
+    """Obstacles of `vertices` vertices each (star-shaped rings of alternating radii, so every
+    other corner is convex) between the start and three goals on a 40 m x 40 m map."""
+    lines = ['name = "polygons"', f'description = "{obstacles} obstacles of {vertices} vertices"',
+             "[environment]", "bounds = [0.0, 0.0, 40.0, 40.0]", "start = [1.0, 20.0]"]
+    for g, y in enumerate((5.0, 20.0, 35.0)):
+        lines += ["[[goals]]", f'name = "G{g + 1}"', f"position = [39.0, {y}]"]
+    lines += ["[task]", 'true_goal = "G2"', 'decoy_goal = "G1"', 'strategy = "decoy"',
+              "[[observers]]", 'name = "o"', "motive = 1.0", "box = [0.0, 0.0, 20.0, 40.0]"]
+    for k in range(obstacles):
+        cx, cy = 10.0 + 20.0 * (k % 2), 10.0 + 20.0 * (k // 2 % 2)
+        ring = [(cx + (4.0 if j % 2 else 3.6) * math.cos(2 * math.pi * j / vertices),
+                 cy + (4.0 if j % 2 else 3.6) * math.sin(2 * math.pi * j / vertices))
+                for j in range(vertices)]
+        lines += ["[[obstacles]]", f'name = "star{k}"',
+                  "polygon = [" + ", ".join(f"[{x!r}, {y!r}]" for x, y in ring) + "]"]
+    lines += ["[planner]", "waypoints = 40", f"iterations = {iterations}"]
+    return "\n".join(lines) + "\n"
+
+
+def moving_toml(*, sensors: int = 16, duration: float = 590.0, waypoints: int = 40,
+                replan: float | None = None) -> str:
+    """`sensors` moving sensors turning over a map about `duration` m long for `duration` s
+    (at the default limits the straight path takes about 0.96 of that); with `replan`, a
+    closed loop of that period."""
+    length = round(duration + 10.0)
+    lines = ['name = "moving"', f'description = "{sensors} moving sensors for {duration:g} s"',
+             "[environment]", f"bounds = [0.0, -10.0, {length}.0, 10.0]", "start = [1.0, 0.0]"]
+    for g, y in enumerate((-8.0, 0.0, 8.0)):
+        lines += ["[[goals]]", f'name = "G{g + 1}"', f"position = [{0.95 * duration!r}, {y}]"]
+    lines += ["[task]", 'true_goal = "G2"', 'decoy_goal = "G1"', 'strategy = "decoy"',
+              f"duration = {duration!r}"]
+    if replan is not None:
+        lines.append(f"replan_period = {replan!r}")
+    for o in range(sensors):
+        x0 = length * (o + 0.5) / sensors
+        lines += ["[[observers]]", f'name = "s{o}"', f"motive = {1.0 if o % 2 else -1.0}",
+                  f"sensor = {{ path = [[0.0, {x0!r}, 9.0, -60.0], [{duration!r}, {x0!r}, 9.0,"
+                  " -120.0]], fov_deg = 60.0, range = 25.0 }"]
+    lines += ["[planner]", f"waypoints = {waypoints}", "iterations = 1", "rollouts = 1"]
+    return "\n".join(lines) + "\n"
+
+
 def tree_rss(pid: int) -> int:
     """Resident memory of a process and all its descendants, [bytes]."""
     total = 0

@@ -538,3 +538,15 @@ def test_an_observer_that_never_sees_the_robot_has_no_belief_line(fig4: Scenario
         assert "sim_time" not in content[f"belief/red/{goal}"]  # no row at all, not zeros
         assert content[f"belief/red/{goal}"]["static"]["SeriesLines:names"]  # still named
         assert len(content[f"belief/green/{goal}"]["sim_time"]["times"]) > 0
+
+
+def test_moving_cones_are_drawn_within_a_budget_over_all_sensors():
+    """16 moving sensors at 10 Hz over 590 s were 94 400 occluded, hatched cones (290 s and
+    1.7 GB); the draws of all sensors together stay within MAX_CONE_DRAWS, ends kept."""
+    sim_time = np.linspace(0.0, 590.0, 295_001)
+    one = recording._cone_times(sim_time[:8001], 1)  # 16 s: every 0.1 s, end included
+    assert len(one) == 161 and one[-1] == 16.0
+    for sensors in (16, 64):
+        times = recording._cone_times(sim_time, sensors)
+        assert sensors * len(times) <= recording.MAX_CONE_DRAWS
+        assert times[0] == 0.0 and times[-1] == 590.0 and np.all(np.diff(times) > 0)

@@ -47,7 +47,13 @@ STOMP_ITER = "stomp_iter"
 TRAIL_RATE_HZ = 50.0
 """Rate of the robot's trail segments [Hz]; the position itself keeps the full rate."""
 CONE_RATE_HZ = 10.0
-"""Rate at which a moving sensor's visible set is drawn over `sim_time` [Hz]."""
+"""Rate at which a moving sensor's visible set is drawn over `sim_time` [Hz], while the
+draws of all moving sensors together fit `MAX_CONE_DRAWS`."""
+MAX_CONE_DRAWS = 2400
+"""Visible sets of moving sensors a recording draws, summed over the sensors (docs/formats.md
+section 6): each costs an occlusion and a hatching (about 5 ms and 100 KB on the 2-core
+machine), so 16 sensors at 10 Hz over 590 s took 290 s and 1.7 GB; beyond, each sensor is drawn
+at fewer, evenly spaced times (its first and last kept)."""
 RERUN_ENV = "RERUN"
 """Environment variable with which Rerun turns logging on or off."""
 _RERUN_OFF = frozenset({"0", "false", "off"})
@@ -273,7 +279,8 @@ class LiveViewer:
             self.rec.send_blueprint(_blueprint_of(sc, [o.name for o in sc.observers]),
                                     make_active=True, make_default=True)
             self.rec.send_recording_name(sc.name)
-            _log_scene(self.rec, sc, _cone_times(np.array([0.0, duration])))
+            _log_scene(self.rec, sc, _cone_times(np.array([0.0, duration]),
+                                                   _moving_count(sc)))
             _log_plans(self.rec, paths)
             _log_styles(self.rec)
 
@@ -371,7 +378,8 @@ def _disabled() -> str | None:
 
 def _log_map(rec: rr.RecordingStream, review: Review) -> None:
     """The static scene: y up, bounds, observer regions, goals, start and the plans."""
-    _log_scene(rec, review.scenario, _cone_times(review.sim_time))
+    _log_scene(rec, review.scenario, _cone_times(review.sim_time,
+                                                      _moving_count(review.scenario)))
     _log_plans(rec, review.paths)
 
 
@@ -534,11 +542,19 @@ def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
 
 
-def _cone_times(sim_time: np.ndarray) -> np.ndarray:
-    """When a moving sensor is drawn: every 1 / `CONE_RATE_HZ` s over the run, its end
-    included, [s]."""
+def _moving_count(sc: Scenario) -> int:
+    """How many of the scenario's observers are moving sensors."""
+    return sum(obs.moving for obs in sc.observers)
+
+
+def _cone_times(sim_time: np.ndarray, sensors: int = 1) -> np.ndarray:
+    """When a moving sensor is drawn, [s]: every 1 / `CONE_RATE_HZ` s over the run, its end
+    included, while `sensors` moving sensors drawn as often fit `MAX_CONE_DRAWS`; else
+    `MAX_CONE_DRAWS // sensors` (at least 2) evenly spaced times from 0 to the end."""
     end = float(sim_time[-1]) if len(sim_time) else 0.0
-    return np.unique(np.r_[np.arange(0.0, end, 1.0 / CONE_RATE_HZ), end])
+    times = np.unique(np.r_[np.arange(0.0, end, 1.0 / CONE_RATE_HZ), end])
+    most = max(2, MAX_CONE_DRAWS // max(sensors, 1))
+    return times if len(times) <= most else np.unique(np.linspace(0.0, end, most))
 
 
 def _rings(shape: shapely.Geometry) -> list[np.ndarray]:
