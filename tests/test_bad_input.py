@@ -739,3 +739,26 @@ def test_plan_refuses_an_existing_out_folder(run_cli, workdir) -> None:
     assert_fails(run_cli("plan", "fig4-decoy", "--out", "out"),
                  "out: already exists; choose another --out or pass --force to replace it")
     assert [p.name for p in (workdir / "out").iterdir()] == ["keep.txt"]
+
+
+def star(vertices: int, cx: float = 0.0, cy: float = 3.0) -> str:
+    """A star-shaped obstacle ring of alternating radii 0.8 and 0.72 around (cx, cy)."""
+    pts = (f"[{cx + (0.8 if k % 2 else 0.72) * math.cos(2 * math.pi * k / vertices):.9f}, "
+           f"{cy + (0.8 if k % 2 else 0.72) * math.sin(2 * math.pi * k / vertices):.9f}]"
+           for k in range(vertices))
+    return "[" + ", ".join(pts) + "]"
+
+
+def test_obstacle_work_is_capped_before_any_work(run_cli, scenario_file) -> None:
+    """Obstacle vertices cost the shortest paths and geodesic fields nodes x vertices segment
+    tests per grid point: one 1000-vertex polygon took 97 s to plan at 30 iterations, four
+    over 280 s to validate. Refused at once; 64 boxes (1024 nodes x 256 vertices) pass."""
+    boxes = "".join(f'[[obstacles]]\nname = "b{i}"\nbox = [{-7.9 + 0.2 * (i % 8):.1f}, '
+                    f'{-5.9 + 0.2 * (i // 8):.1f}, {-7.8 + 0.2 * (i % 8):.1f}, '
+                    f'{-5.8 + 0.2 * (i // 8):.1f}]\n\n' for i in range(64))
+    assert run_cli("validate", scenario_file((PLANNER_HEADER, boxes + PLANNER_HEADER)))[0] == 0
+    obstacle = f'[[obstacles]]\nname = "star"\npolygon = {star(1000)}\n\n'
+    assert_fails(run_cli("plan", scenario_file((PLANNER_HEADER, obstacle + PLANNER_HEADER))),
+                 "s.toml: obstacles: 4000 corner nodes x 1000 vertices = 4000000; at most "
+                 "270000 (hard cap, the work of the shortest paths and geodesic fields): use "
+                 "fewer or simpler obstacles")

@@ -165,3 +165,51 @@ def test_a_state_at_the_goal_comes_to_rest_there():
     np.testing.assert_allclose(position[0], [1.0, 2.0], atol=1e-9)
     np.testing.assert_allclose(velocity[0], 0.0, atol=1e-9)
     within_limits(trajectory)
+
+
+def test_a_schedule_past_the_simulated_time_cap_names_task_duration(ally):
+    """task.duration >= about 3e5 s made ruckig fail ("duration out of range", exit 1), and
+    600-3e5 s advised raising the velocity; the fix a user needs is a shorter duration."""
+    from dubious_sim.execution import tracking
+
+    assert schedule.MAX_SIM_SECONDS == tracking.MAX_SIM_SECONDS
+    schedule.check_simulated_time(dataclasses.replace(ally, duration=600.0), label="a.toml",
+                                  given=True)
+    with pytest.raises(InputError, match=r"^a\.toml: task\.duration = 400000: longer than the "
+                       r"600 s cap on simulated time; expected a shorter task\.duration "
+                       r"\(at most 600 s\)$"):
+        schedule.check_simulated_time(dataclasses.replace(ally, duration=4e5), label="a.toml",
+                                      given=True)
+    with pytest.raises(InputError, match=r"by default 1\.3 x .* give a shorter task\.duration, "
+                       "raise the robot's limits or use a smaller map$"):
+        schedule.check_simulated_time(dataclasses.replace(ally, duration=700.0),
+                                      label="a.toml", given=False)
+
+
+def test_replan_periods_past_the_caps_are_refused_without_overflow(ally):
+    """--replan 1e308 overflowed (`ceil(inf)`, exit 1); a period of one step replanned N - 3
+    times, each a planner set up over all N waypoints (N = 200: over 295 s)."""
+    dt = schedule.step(ally)
+    assert schedule.replan_steps(1e308, dt, 40) == []
+    assert schedule.replan_steps(dt, dt, 40) == list(range(1, 38))
+    for period in (1e308, 601.0):
+        with pytest.raises(InputError, match=r"^--replan = .*: must be at most 600 s, the cap "
+                           r"on simulated time \(a longer period never replans\)$"):
+            schedule.check_replan_period(ally, period, field="--replan")
+    long = dataclasses.replace(ally, planner=dataclasses.replace(ally.planner, waypoints=300))
+    step = schedule.step(long)
+    with pytest.raises(InputError, match=r"^--replan = .*: 297 replans; at most 100 \(hard "
+                       r"cap\): expected a period of at least "):
+        schedule.check_replan_period(long, step, field="--replan")
+    least = float(str(pytest.raises(InputError, schedule.check_replan_period, long, step,
+                                    field="--replan").value).rsplit(" ", 2)[-2])
+    schedule.check_replan_period(long, least, field="--replan")
+    assert len(schedule.replan_steps(least, step, 300)) <= schedule.MAX_REPLANS
+
+
+def test_replan_work_counts_each_replan_as_a_tenth_of_the_plan(ally):
+    p = ally.planner
+    per_plan = p.iterations * (p.rollouts + 1) * p.waypoints * (len(ally.observers)
+                                                                + len(ally.goals))
+    dt = schedule.step(ally)
+    assert schedule.replan_work(ally, 10 * dt) == pytest.approx(3 * 0.1 * per_plan)

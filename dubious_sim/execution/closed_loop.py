@@ -27,9 +27,10 @@ from dubious_sim.planning import direct, planner
 from dubious_sim.planning.planner import Plan
 from dubious_sim.world.scenario import Scenario
 
-REPLAN_SHARE = 0.1
+REPLAN_SHARE = schedule.REPLAN_SHARE
 """A replan runs this share of the plan's iterations (at least one): 100 of the paper's 1000
 for STOMP, from a warm start."""
+replan_steps = schedule.replan_steps
 
 
 @dataclass(frozen=True)
@@ -76,20 +77,6 @@ class ClosedLoop:
     """tracking.json's record (with `replans` and `replan_ms`)."""
     executed: Evaluation
     """The executed trajectory at N uniform times, scored against the true observers."""
-
-
-def replan_steps(period: float, dt: float, n_waypoints: int) -> list[int]:
-    """The waypoints m at which the loop replans: the first waypoint time m dt at or after
-    each multiple of the period, while a waypoint is left to move (m <= N - 3)."""
-    steps: list[int] = []
-    k = 1
-    while True:
-        m = max(math.ceil(k * period / dt - 1e-9), 1)
-        if m > n_waypoints - 3:
-            return steps
-        if not steps or m > steps[-1]:
-            steps.append(m)
-        k += 1
 
 
 def run(scenario: Scenario, found: Plan, *, period: float,

@@ -38,6 +38,14 @@ MAX_ITERATIONS = 1_000_000
 MAX_ROLLOUT_CELLS = 20_000_000  # rollouts * waypoints * (observers + 2)
 MAX_NAME_LENGTH = 100  # names are quoted in messages, labels and entity paths
 MAX_DESCRIPTION_LENGTH = 2000  # drawn as a figure title and printed by `scenarios`
+MAX_OBSTACLE_WORK = 270_000
+"""Hard cap on corner nodes x obstacle vertices (docs/formats.md section 6): a goal's geodesic
+field tests the way from each of its grid points to every corner node against the obstacles'
+edges (method.md section 9); 64 boxes are 1024 nodes x 256 vertices. One 1000-vertex polygon
+(about 10^6) took 97 s to plan at 30 iterations, four at the vertex cap over 280 s."""
+ARC_STEP_DEG = 22.5
+"""Largest angle one side of a corner's circumscribed arc polygon spans, [deg]: a convex
+corner turning by phi becomes ceil(phi / ARC_STEP_DEG) corner nodes (`shortest_paths`)."""
 
 # The scenario name is an id: it names the default output folder runs/<name>, so no "/", "..",
 # spaces or a leading dot (an absolute name would make runs/<name> point anywhere).
@@ -355,3 +363,22 @@ class Scenario:
     def moving_observers(self) -> bool:
         """True when any observer moves: the plan then keeps a schedule (t_j = j dt)."""
         return any(o.moving for o in self.observers)
+
+
+def corner_node_bound(polygons: tuple[tuple[tuple[float, float], ...], ...]) -> int:
+    """How many corner nodes the shortest-path graph of these obstacle polygons has at most
+    (before those outside E or too near another obstacle are dropped): ceil(phi /
+    ARC_STEP_DEG) for each convex corner turning by phi. numpy only, before any work."""
+    total = 0
+    step = math.radians(ARC_STEP_DEG)
+    for polygon in polygons:
+        ring = np.asarray(polygon, dtype=float)
+        x, y = ring[:, 0], ring[:, 1]
+        if float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)) < 0.0:
+            ring = ring[::-1]  # counter-clockwise
+        e_in = ring - np.roll(ring, 1, axis=0)
+        e_out = np.roll(ring, -1, axis=0) - ring
+        cross = e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0]
+        turn = np.arctan2(cross, np.einsum("ij,ij->i", e_in, e_out))[cross > 0.0]
+        total += int(np.maximum(1, np.ceil(turn / step - 1e-9)).sum())
+    return total

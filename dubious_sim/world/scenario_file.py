@@ -24,11 +24,13 @@ from dubious_sim.world.scenario import (
     MAX_KEYFRAMES,
     MAX_NAME_LENGTH,
     MAX_OBSERVERS,
+    MAX_OBSTACLE_WORK,
     MAX_OBSTACLES,
     MAX_REGION_VERTICES,
     MAX_ROLLOUT_CELLS,
     SCENARIO_ID,
     STRATEGIES,
+    corner_node_bound,
     Goal,
     Keyframe,
     Observer,
@@ -357,7 +359,19 @@ class ScenarioParser:
             if not isinstance(blocks, bool):
                 raise self.fail(f"{where}.blocks_view", blocks, "expected true or false")
             obstacles.append(Obstacle(name=name, polygon=vertices, blocks_view=blocks))
+        self.obstacle_work(obstacles)
         return tuple(obstacles)
+
+    def obstacle_work(self, obstacles: list[Obstacle]) -> None:
+        """Refuse obstacles whose geodesic fields would take unbounded time: corner nodes x
+        obstacle vertices past `MAX_OBSTACLE_WORK` (docs/formats.md section 6)."""
+        nodes = corner_node_bound(tuple(o.polygon for o in obstacles))
+        vertices = sum(len(o.polygon) for o in obstacles)
+        if nodes * vertices > MAX_OBSTACLE_WORK:
+            raise ScenarioError(f"{self.label}: obstacles: {nodes} corner nodes x {vertices} "
+                                f"vertices = {nodes * vertices}; at most {MAX_OBSTACLE_WORK} "
+                                "(hard cap, the work of the shortest paths and geodesic "
+                                "fields): use fewer or simpler obstacles")
 
     def observers(self, top: dict[str, Any], bounds: tuple[float, ...],
                   obstacles: tuple[Obstacle, ...]) -> tuple[Observer, ...]:

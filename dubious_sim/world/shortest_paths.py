@@ -26,10 +26,8 @@ from dubious_sim.world.free_space import (
     free_space,
     segment_clearances,
 )
-from dubious_sim.world.scenario import Scenario
+from dubious_sim.world.scenario import ARC_STEP_DEG, Scenario
 
-ARC_STEP_DEG = 22.5
-"""Largest angle one side of a corner's circumscribed arc polygon spans, [deg]."""
 PATH_MARGIN = 0.02
 """Extra room beyond r of the shortest path S -> G_R, [m]: at least the timing's 1 cm
 deviation at corners (docs/method.md section 11), so the path executes without contact."""
