@@ -762,3 +762,54 @@ def test_obstacle_work_is_capped_before_any_work(run_cli, scenario_file) -> None
                  "s.toml: obstacles: 4000 corner nodes x 1000 vertices = 4000000; at most "
                  "270000 (hard cap, the work of the shortest paths and geodesic fields): use "
                  "fewer or simpler obstacles")
+
+
+def patrol(*edits: tuple[str, str]) -> str:
+    from dubious_sim.world.scenario_file import shipped_text
+
+    text = shipped_text("patrol-guard")
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new)
+    return text
+
+
+def test_a_duration_past_the_simulated_time_cap_is_refused_naming_task_duration(
+        run_cli, workdir) -> None:
+    """task.duration = 4e5 made ruckig fail (exit 1); 600-3e5 s advised raising the velocity."""
+    knowledge = 'observer_knowledge = "current"\n'
+    for duration in ("400000.0", "1000.0"):
+        (workdir / "s.toml").write_text(patrol((knowledge, f"{knowledge}duration = {duration}\n")))
+        assert_fails(run_cli("run", "s.toml", "--iterations", "1"),
+                     f"s.toml: task.duration = {float(duration):g}: longer than the 600 s cap on "
+                     "simulated time; expected a shorter task.duration (at most 600 s)")
+
+
+def test_replan_periods_past_the_caps_are_refused(run_cli, workdir) -> None:
+    """--replan 1e308 overflowed (exit 1); a replan every step of N = 200 ran over 295 s."""
+    assert_fails(run_cli("run", "patrol-guard", "--replan", "1e308"),
+                 "--replan = 1e+308: must be at most 600 s, the cap on simulated time (a longer "
+                 "period never replans)")
+    (workdir / "s.toml").write_text(patrol(('observer_knowledge = "current"\n',
+                                            'observer_knowledge = "current"\nduration = 199.0\n'),
+                                           ("[[observers]]", "[planner]\nwaypoints = 200\n\n"
+                                            "[[observers]]")))
+    status, out, err = run_cli("run", "s.toml", "--replan", "1")
+    assert (status, out) == (2, "")
+    assert err == ("--replan = 1: 197 replans; at most 100 (hard cap): expected a period of at "
+                   "least 2 s\n")
+
+
+def test_a_closed_loops_replans_count_in_the_planning_work(run_cli, workdir) -> None:
+    """Each replan runs a tenth of the iterations over every waypoint: 99 of them were ten
+    times the plan's work, uncounted."""
+    (workdir / "s.toml").write_text(patrol(
+        ('observer_knowledge = "current"\n', 'observer_knowledge = "current"\nduration = 300.0\n'),
+        ("[[observers]]", "[planner]\nwaypoints = 500\nrollouts = 2000\niterations = 200\n\n"
+         "[[observers]]")))
+    status, out, err = run_cli("run", "s.toml", "--replan", "3")
+    assert (status, out) == (2, "")
+    assert err.startswith("s.toml: planner work iterations x (rollouts + 1) x waypoints x "
+                          "(observers + goals) = 1.03e+10 over 3 plans and the replans every 3 s "
+                          "exceeds the hard cap 1e+10 (about 5 minutes); lower ")
+    assert err.endswith(", or replan less often\n") and err.count("\n") == 1

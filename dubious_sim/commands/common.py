@@ -84,13 +84,26 @@ def default_out(s: Scenario, out: str | Path | None, suffix: str = "") -> Path:
 
 
 
-def plan_work(s: Scenario, *, baselines: bool) -> tuple[float, int]:
+def plan_work(s: Scenario, *, baselines: bool, replan_period: float | None = None
+              ) -> tuple[float, int]:
     """The planning a command makes for `s` in `MAX_PLAN_WORK` units, and how many plans.
 
     A direct plan counts every path it must beat (DUBIOUS for every strategy and decoy and
     the baselines) and its search: each generation scores its population under every time
     law (an upper bound), once per starting path (at most one per side of each obstacle).
+    A closed loop of `replan_period` (checked, `schedule.check_replan_period`) adds its
+    replans (`schedule.replan_work`).
     """
+    work, plans = _plan_work(s, baselines=baselines)
+    if replan_period is not None:
+        from dubious_sim.execution import schedule  # ruckig only
+
+        work += schedule.replan_work(s, replan_period)
+    return work, plans
+
+
+def _plan_work(s: Scenario, *, baselines: bool) -> tuple[float, int]:
+    """`plan_work` of the plans made before any replan."""
     p = s.planner
     per_observer = p.iterations * (p.rollouts + 1) * p.waypoints
     planned = dataclasses.replace(s, strategy="auto") if p.method == "direct" else s
@@ -109,18 +122,23 @@ def plan_work(s: Scenario, *, baselines: bool) -> tuple[float, int]:
     return work, len(plans)
 
 
-def check_work(s: Scenario, label: str, *, baselines: bool) -> None:
-    """Refuse, before any work, a command whose planning exceeds `MAX_PLAN_WORK`.
+def check_work(s: Scenario, label: str, *, baselines: bool,
+               replan_period: float | None = None) -> None:
+    """Refuse, before any work, a command whose planning exceeds `MAX_PLAN_WORK` (with a
+    closed loop's replans, `replan_period`).
 
     Raises:
         InputError: one line naming the file and the fields to lower.
     """
-    work, plans = plan_work(s, baselines=baselines)
+    work, plans = plan_work(s, baselines=baselines, replan_period=replan_period)
     if work > MAX_PLAN_WORK:
+        replans = "" if replan_period is None else (
+            f" and the replans every {replan_period:g} s")
+        advice = "" if replan_period is None else ", or replan less often"
         raise InputError(f"{label}: planner work iterations x (rollouts + 1) x waypoints x "
-                         f"(observers + goals) = {work:.3g} over {plans} plans exceeds the hard "
-                         f"cap {MAX_PLAN_WORK:.0e} (about 5 minutes); lower "
-                         "planner.iterations, planner.rollouts or planner.waypoints")
+                         f"(observers + goals) = {work:.3g} over {plans} plans{replans} exceeds "
+                         f"the hard cap {MAX_PLAN_WORK:.0e} (about 5 minutes); lower "
+                         f"planner.iterations, planner.rollouts or planner.waypoints{advice}")
 
 
 def review_steps(n_steps: int, n_observers: int, n_goals: int) -> np.ndarray:

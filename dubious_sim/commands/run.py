@@ -12,7 +12,7 @@ from dubious_sim import background, folders, outputs
 from dubious_sim.observers import scores, visibility
 from dubious_sim.planning import direct, planner
 from dubious_sim.review.palette import EXECUTED
-from dubious_sim.world import distances
+from dubious_sim.world import distances, scenario_file
 from dubious_sim.world.scenario import Scenario
 
 if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
@@ -102,13 +102,19 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
     """Plan, time, simulate, record: the main job (docs/method.md sections 6-12); with a
     replan period (`RunOptions.replan` or task.replan_period), in a closed loop (section 10)."""
     s = load(source, options)
-    check_work(s, label(source), baselines=True)
     period = options.replan if options.replan is not None else s.replan_period
-    if period is not None:
+    if s.moving_observers or period is not None:
         from dubious_sim.execution import schedule  # ruckig only
 
+        if s.duration is not None and s.duration > schedule.MAX_SIM_SECONDS:
+            # Was task.duration written, or is it the default (a shorter one is the fix)?
+            raw = source if isinstance(source, Scenario) else scenario_file.load(source)
+            schedule.check_simulated_time(s, label=label(source),
+                                          given=raw.duration is not None)
+    if period is not None:
         schedule.check_replan_period(s, period, field="--replan" if options.replan is not None
                                      else f"{label(source)}: task.replan_period")
+    check_work(s, label(source), baselines=True, replan_period=period)
     out = default_out(s, options.out)
     iterations = s.planner.iterations
     snapshots = sorted({round(i * iterations / SNAPSHOT_COUNT)
