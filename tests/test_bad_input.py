@@ -813,3 +813,39 @@ def test_a_closed_loops_replans_count_in_the_planning_work(run_cli, workdir) -> 
                           "(observers + goals) = 1.03e+10 over 3 plans and the replans every 3 s "
                           "exceeds the hard cap 1e+10 (about 5 minutes); lower ")
     assert err.endswith(", or replan less often\n") and err.count("\n") == 1
+
+
+
+@pytest.mark.parametrize(("edits", "message"), [
+    pytest.param([(RED_REGION, "sensor = { position = [0.0, 6.0], heading_deg = 90.0, fov_deg = "
+                   "60.0, range = 5.0 }")],
+                 "observers[1] ('red').sensor: sees none of the free space from its position (it "
+                 "faces out of environment.bounds, or obstacles hide all of its cone); an "
+                 "observer must see some of the map", id="edge-facing-out"),
+    pytest.param([(RED_REGION, "sensor = { position = [0.0, 0.0], heading_deg = 90.0, fov_deg = "
+                   "60.0, range = 1e-9 }")],
+                 "observers[1] ('red').sensor: its cone (range 1e-09 m, fov 60 deg) has no area; "
+                 "an observer must see some of the map (expected a larger range or fov)",
+                 id="range-1e-9"),
+    pytest.param([(RED_REGION, "sensor = { path = [[0.0, 0.0, 0.0, 90.0], [5.0, 1.0, 0.0, 0.0]], "
+                   "fov_deg = 1e-9, range = 5.0 }")],
+                 "observers[1] ('red').sensor: its cone (range 5 m, fov 1e-09 deg) has no area; "
+                 "an observer must see some of the map (expected a larger range or fov)",
+                 id="moving-fov-1e-9"),
+    pytest.param([(PLANNER_HEADER, '[[obstacles]]\nname = "wall"\nbox = [-2.0, -2.0, 2.0, 2.0]\n\n'
+                   + PLANNER_HEADER),
+                  (RED_REGION, "region = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]")],
+                 "observers[1] ('red').region: covers none of the free space (it lies inside the "
+                 "obstacles grown by robot.radius); an observer must see some of the map",
+                 id="region-inside-an-obstacle"),
+])
+def test_observers_that_see_nothing_are_refused(run_cli, scenario_file, edits, message) -> None:
+    """Accepted before (exit 0): an observer that can never see the robot scores nothing."""
+    for command in ("validate", "plan"):
+        assert_fails(run_cli(command, scenario_file(*edits)), f"s.toml: {message}")
+
+
+def test_a_sensor_on_the_edge_facing_in_still_sees(run_cli, scenario_file) -> None:
+    assert run_cli("validate", scenario_file((RED_REGION, "sensor = { position = [0.0, 6.0], "
+                                              "heading_deg = -90.0, fov_deg = 60.0, "
+                                              "range = 5.0 }")))[0] == 0

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from dubious_sim.errors import InputError
+from dubious_sim.observers import visible_set
 from dubious_sim.planning import direct, planner
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
@@ -74,6 +75,7 @@ def load(source: str | Path | Scenario, options: PlanOptions | None = None) -> S
         from dubious_sim.execution import schedule  # ruckig only; no engine starts threads
 
         s = schedule.scheduled(s, label=label(source))
+    visible_set.check_observers_see(s, label=label(source))
     return s
 
 

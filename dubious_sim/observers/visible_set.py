@@ -14,6 +14,8 @@ import math
 import numpy as np
 import shapely
 
+from dubious_sim.errors import ScenarioError
+from dubious_sim.world.free_space import free_space
 from dubious_sim.world.scenario import Observer, Scenario
 
 CHORD_ERROR = 1e-3
@@ -54,6 +56,50 @@ def visible_set(observer: Observer, scenario: Scenario, *, t: float = 0.0) -> sh
     seen = (shapely.difference(cone, shapely.union_all(shadows, grid_size=grid), grid_size=grid)
             if shadows else cone)
     return shapely.intersection(seen, environment, grid_size=grid)
+
+
+BLIND_AREA = 1e-9
+"""An observer that sees less than this share of E's area of the free space sees nothing."""
+
+
+def check_observers_see(scenario: Scenario, *, label: str) -> None:
+    """Refuse an observer that can never see the robot (docs/formats.md section 1): a region
+    or a static sensor's occluded cone that covers no area of the free space F (a region
+    inside an obstacle, a sensor on E's edge facing out), or a sensor whose cone has no area
+    (range or fov of 1e-9). A moving sensor is checked by its cone's size only: its poses
+    between keyframes may see what its keyframes do not. One shapely overlay per observer.
+
+    Raises:
+        ScenarioError: one line naming the file, the observer and why.
+    """
+    environment = shapely.box(*scenario.bounds)
+    tiny = BLIND_AREA * environment.area
+    free = None
+    for i, obs in enumerate(scenario.observers):
+        where = f"{label}: observers[{i}] ({obs.name!r})"
+        if obs.sensor is not None:
+            sensor = obs.sensor
+            diagonal = math.hypot(scenario.bounds[2] - scenario.bounds[0],
+                                  scenario.bounds[3] - scenario.bounds[1])
+            cone = 0.5 * math.radians(sensor.fov_deg) * min(sensor.range, diagonal) ** 2
+            if cone <= tiny:
+                raise ScenarioError(f"{where}.sensor: its cone (range {sensor.range:g} m, fov "
+                                    f"{sensor.fov_deg:g} deg) has no area; an observer must see "
+                                    "some of the map (expected a larger range or fov)")
+            if sensor.moving:
+                continue
+        if free is None:
+            free = free_space(scenario).region() if scenario.obstacles else environment
+        seen = visible_set(obs, scenario)
+        if shapely.intersection(seen, free).area > tiny:
+            continue
+        if obs.sensor is None:
+            raise ScenarioError(f"{where}.region: covers none of the free space (it lies inside "
+                                "the obstacles grown by robot.radius); an observer must see "
+                                "some of the map")
+        raise ScenarioError(f"{where}.sensor: sees none of the free space from its position "
+                            "(it faces out of environment.bounds, or obstacles hide all of its "
+                            "cone); an observer must see some of the map")
 
 
 def _arc(c: np.ndarray, radius: float, start: float, sweep: float, step: float) -> np.ndarray:
