@@ -435,3 +435,20 @@ def test_review_steps_keep_every_step_within_the_cap():
     thinned = pipeline.review_steps(300_001, 64, 64)
     assert len(thinned) * 64 * 64 <= pipeline.MAX_REVIEW_VALUES + 64 * 64
     assert thinned[0] == 0 and thinned[-1] == 300_000
+
+
+def test_a_nearly_flat_obstacle_piece_builds_without_qhull_noise(capfd) -> None:
+    """MuJoCo's mesh compiler let Qhull print a 6-line precision warning to fd 2 for a sliver
+    piece of a non-convex obstacle; the run succeeded, the noise stayed on stderr."""
+    from conftest import BASE_TOML
+
+    from dubious_sim.execution import tracking
+
+    sliver = "[[-2.0, 1.0], [2.0, 1.0], [2.0, 2.0], [0.0, 1.000000001], [-2.0, 2.0]]"
+    text = BASE_TOML.replace("[planner]\n", f'[[obstacles]]\nname = "w"\npolygon = {sliver}\n\n'
+                             "[planner]\n")
+    capfd.readouterr()
+    model = tracking.build_model(scenario_file.loads(text, label="s.toml"))
+    assert model.ngeom > 0
+    out, err = capfd.readouterr()
+    assert (out, err) == ("", "")

@@ -8,6 +8,8 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -154,10 +156,35 @@ def build_model(scenario: Scenario) -> mujoco.MjModel:
     spec.worldbody.add_camera(name="overview", pos=[*centre, 1.1 * extent], quat=[1, 0, 0, 0],
                               fovy=60.0)
     try:
-        return spec.compile()
+        with _without_qhull_warnings():
+            return spec.compile()
     except ValueError as exc:
         raise SimulationError(f"scenario {scenario.name}: the scene does not compile: {exc}") \
             from None
+
+
+QHULL_WARNING = "qhull precision warning"
+"""What Qhull's multi-line warnings (printed by MuJoCo's mesh compiler straight to file
+descriptor 2) contain: a nearly flat convex piece of an obstacle, harmless to the hull."""
+
+
+@contextlib.contextmanager
+def _without_qhull_warnings() -> Iterator[None]:
+    """Capture what C code writes to file descriptor 2 meanwhile; drop it if it is Qhull's
+    warning (6 lines on a successful run), else write it out afterwards as it was."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as captured:
+        os.dup2(captured.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            captured.seek(0)
+            text = captured.read(1 << 20)
+            if text and QHULL_WARNING.encode() not in text:
+                os.write(2, text)
 
 
 def _add_obstacles(spec: mujoco.MjSpec, scenario: Scenario) -> None:
