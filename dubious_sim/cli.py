@@ -18,6 +18,7 @@ from dubious_sim.errors import DubiousError, InputError
 
 if TYPE_CHECKING:
     from dubious_sim import pipeline
+    from dubious_sim.world.scenario import Scenario
 
 DEFAULT_SCENARIO = "decoy-fork"
 # The choices and caps of `generate` and `sweep`, as experiments/generate.py and
@@ -280,12 +281,16 @@ def _count_of(n: int, noun: str) -> str:
     return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
-def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
+def _strategy_text(scenario: Scenario, found: pipeline.planner.Plan) -> str:
+    """The strategy a plan used, its decoy only where the strategy uses one."""
+    requested = scenario.strategy
     if found.label == "direct":
         return f"{found.strategy}, direct planner"
     if requested != "auto":
         return found.strategy
-    decoy = f", decoy {found.decoy_goal}" if found.decoy_goal is not None else ""
+    negative = not all(o.positive for o in scenario.observers)
+    decoy = (f", decoy {found.decoy_goal}" if found.decoy_goal is not None
+             and found.strategy == "decoy" and negative else "")
     return (f"{found.strategy}{decoy}: auto's best of "
             f"{_count_of(len(found.candidates), 'candidate')}")
 
@@ -356,7 +361,7 @@ def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
     result = pipeline.plan(args.scenario, _options(pipeline.PlanOptions, args), progress=bar)
     bar.close()
     print(f"{result.out / 'plan.json'}: J = {result.record.objective:.3f} with strategy "
-          f"{_strategy_text(result.scenario.strategy, result.plan)} "
+          f"{_strategy_text(result.scenario, result.plan)} "
           f"in {result.plan.elapsed_s:.2f} s")
     for line in notes(result.scenario.name, result.record):
         print(one_line(line), file=sys.stderr)
@@ -375,7 +380,7 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
         print(one_line(warning), file=sys.stderr)
     out, summary = result.out, result.tracking
     print(f"{result.scenario.name}: J = {result.record.objective:.3f} (strategy "
-          f"{_strategy_text(result.scenario.strategy, result.plan)}), "
+          f"{_strategy_text(result.scenario, result.plan)}), "
           f"{summary.duration_s:.2f} s trajectory, max tracking error "
           f"{summary.max_error_m * 1e3:.3f} mm")
     if summary.replans:

@@ -501,3 +501,27 @@ def test_an_unknown_format_is_refused_before_drawing(fig4):
         figures.plan_figure(fig4, paths, beliefs, times, file_format="jpg")
     with pytest.raises(ValueError, match=r"file_format = 'PNG'"):
         figures.snapshot_figure(fig4, snapshots, file_format="PNG")
+
+
+def test_a_decoy_is_named_only_where_the_strategy_uses_one():
+    """fig3a (one +1 observer) labelled G1 "(decoy)", and an ambiguous plan of
+    hide-behind-wall printed "decoy G1": neither uses a decoy."""
+    from types import SimpleNamespace
+
+    from dubious_sim import cli
+    from dubious_sim.commands.common import as_drawn
+    from dubious_sim.review.palette import goal_labels
+    from dubious_sim.world.scenario_file import load as load_scenario
+
+    assert goal_labels(load_scenario("fig3a")) == ["G1", "G2", "G3 (true)"]
+    assert goal_labels(load_scenario("fig3b-ambiguous")) == ["G1", "G2", "G3 (true)"]
+    assert goal_labels(load_scenario("fig4-decoy")) == ["G1 (decoy)", "G2", "G3 (true)"]
+    wall = load_scenario("hide-behind-wall")
+    for strategy, labels, text in [
+            ("ambiguous", ["G1", "G2 (true)", "G3"], "ambiguous: auto's best of 4 candidates"),
+            ("decoy", ["G1 (decoy)", "G2 (true)", "G3"],
+             "decoy, decoy G1: auto's best of 4 candidates")]:
+        found = SimpleNamespace(label="dubious", strategy=strategy, decoy_goal="G1",
+                                candidates=(1, 2, 3, 4))
+        assert goal_labels(as_drawn(wall, found)) == labels
+        assert cli._strategy_text(wall, found) == text

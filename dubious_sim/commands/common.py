@@ -170,6 +170,15 @@ def stomp_progress(stage: str, total: int, progress: ProgressCallback | None
     return every, lambda iteration: progress(Progress(stage, iteration, total))
 
 
+def as_drawn(used: Scenario, found: planner.Plan) -> Scenario:
+    """The scenario as the figure, the recording and messages show it: under "auto" with
+    the strategy the plan used, so that a decoy is named only where that strategy uses one
+    (`Scenario.uses_decoy`)."""
+    if used.strategy == "auto" and found.strategy in planner.ALPHA:
+        return dataclasses.replace(used, strategy=found.strategy)
+    return used
+
+
 def title(s: Scenario) -> str:
     """A figure's title: the scenario's name and description."""
     return f"{s.name}: {s.description}" if s.description else s.name

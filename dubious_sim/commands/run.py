@@ -23,6 +23,7 @@ if TYPE_CHECKING:  # the records only: the engines are imported when a job needs
 from dubious_sim.commands.common import (
     SNAPSHOT_COUNT,
     ProgressCallback,
+    as_drawn,
     check_work,
     default_out,
     label,
@@ -160,7 +161,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 progression = found.result.snapshots
             used = planner.as_planned(s, found)
             live = None if options.live is None else recording.LiveViewer(
-                used, url=None if options.live == LIVE_SPAWN else options.live)
+                as_drawn(used, found), url=None if options.live == LIVE_SPAWN else options.live)
             if live is not None:
                 live.started({found.label: found.waypoints})
 
@@ -192,7 +193,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
         report(progress, "recording")
         paths = {found.label: found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
         review = recording.Review(
-            scenario=used, paths=paths, snapshots=progression, sim_time=log.time,
+            scenario=as_drawn(used, found), paths=paths, snapshots=progression, sim_time=log.time,
             reference=log.reference, executed=log.executed, beliefs=live_beliefs_by_name,
             tracking_error=log.error,
             belief_time=None if len(steps) == len(log.time) else log.time[steps],
@@ -206,7 +207,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             # What the robot drove, its plan having changed at every replan (every 20 ms).
             EXECUTED: log.executed[::FIGURE_STRIDE]}
         outputs.write_atomic(work / names[-1], figures.plan_figure(
-            used, drawn, live_beliefs_by_name, log.time[steps], title=title(s),
+            as_drawn(used, found), drawn, live_beliefs_by_name, log.time[steps], title=title(s),
             file_format=options.figure_format))
         warnings: list[str] = []
         if live is not None:

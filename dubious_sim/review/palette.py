@@ -98,9 +98,10 @@ def goal_colors(scenario: Scenario) -> list[RGB]:
 
 
 def goal_labels(scenario: Scenario) -> list[str]:
-    """Goal names, with the true goal and the decoy marked."""
+    """Goal names, with the true goal marked, and the decoy where the plan uses one
+    (`Scenario.uses_decoy`: strategy decoy and a negative observer)."""
     marks = {scenario.true_goal: " (true)"}
-    if scenario.decoy_goal is not None:
+    if scenario.uses_decoy and scenario.decoy_goal is not None:
         marks[scenario.decoy_goal] = " (decoy)"
     return [g.name + marks.get(g.name, "") for g in scenario.goals]
 

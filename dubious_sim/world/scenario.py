@@ -360,6 +360,14 @@ class Scenario:
         return np.array([o.motive for o in self.observers], dtype=float)
 
     @property
+    def uses_decoy(self) -> bool:
+        """True when the decoy goal enters the plan: strategy "decoy" and a negative observer
+        (with only positive ones neither alpha nor G_D enters the cost, docs/method.md section
+        7; "ambiguous" has no decoy). Labels and messages name a decoy only then."""
+        return (self.decoy_goal is not None and self.strategy == "decoy"
+                and not all(o.positive for o in self.observers))
+
+    @property
     def moving_observers(self) -> bool:
         """True when any observer moves: the plan then keeps a schedule (t_j = j dt)."""
         return any(o.moving for o in self.observers)
