@@ -277,6 +277,14 @@ def _duration(seconds: float) -> str:
     return f"{seconds // 3600} h {seconds // 60 % 60:02d} min"
 
 
+def _printable(text: str) -> str:
+    """`text` for the standard output: each control or other unprintable character (from a
+    file name, a name or a description) escaped as Python writes it, e.g. "\\x1b"."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def _count_of(n: int, noun: str) -> str:
     return f"{n} {noun}{'' if n == 1 else 's'}"
 
@@ -295,6 +303,15 @@ def _strategy_text(scenario: Scenario, found: pipeline.planner.Plan) -> str:
             f"{_count_of(len(found.candidates), 'candidate')}")
 
 
+def _distinct_digits(value: float, others: list[float], least: int = 3, most: int = 17) -> int:
+    """Decimals enough (at least `least`) that `value` prints unlike each of `others`: "J_decoy
+    1.194 is below ... 1.194" said nothing."""
+    for digits in range(least, most + 1):
+        if all(f"{value:.{digits}f}" != f"{other:.{digits}f}" for other in others):
+            return digits
+    return most
+
+
 def notes(name: str, record: pipeline.outputs.PlanRecord) -> list[str]:
     """The one-line notes `plan` and `run` print on stderr about a plan (docs/method.md
     section 8): its objective is below the straight (shortest) path's or a baseline's; a
@@ -302,9 +319,10 @@ def notes(name: str, record: pipeline.outputs.PlanRecord) -> list[str]:
     out = []
     c = record.comparison
     if c is not None and c.below:
-        others = ", ".join(f"{label} {c.others[label]:.3f}" for label in c.below)
+        digits = _distinct_digits(c.objective, [c.others[label] for label in c.below])
+        others = ", ".join(f"{label} {c.others[label]:.{digits}f}" for label in c.below)
         out.append(f"{name}: note: the {record.method} plan's {c.objective_name} "
-                   f"{c.objective:.3f} is below that of {others} (plan.json: comparison)")
+                   f"{c.objective:.{digits}f} is below that of {others} (plan.json: comparison)")
     d = record.direct
     if d is not None and d.status == "kept_existing" and d.robustness > 0.05:
         out.append(f"{name}: note: the direct planner found nothing above {d.source}'s "
@@ -329,7 +347,7 @@ def _scenarios(args: argparse.Namespace, bar: ProgressBar) -> int:
         sys.stdout.write(pipeline.shipped_text(args.show))
         return 0
     for scenario_id, description in pipeline.shipped():
-        print(f"{scenario_id:18s} {description}")
+        print(f"{scenario_id:18s} {_printable(description)}")
     return 0
 
 
@@ -338,7 +356,7 @@ def _validate(args: argparse.Namespace, bar: ProgressBar) -> int:
         from dubious_sim import pipeline
 
     s = pipeline.load(args.scenario)
-    print(f"{args.scenario}: ok ({_count_of(len(s.goals), 'goal')}, "
+    print(f"{_printable(args.scenario)}: ok ({_count_of(len(s.goals), 'goal')}, "
           f"{_count_of(len(s.observers), 'observer')}, strategy {s.strategy})")
     return 0
 
@@ -360,7 +378,7 @@ def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
 
     result = pipeline.plan(args.scenario, _options(pipeline.PlanOptions, args), progress=bar)
     bar.close()
-    print(f"{result.out / 'plan.json'}: J = {result.record.objective:.3f} with strategy "
+    print(f"{_printable(str(result.out / 'plan.json'))}: J = {result.record.objective:.3f} with strategy "
           f"{_strategy_text(result.scenario, result.plan)} "
           f"in {result.plan.elapsed_s:.2f} s")
     for line in notes(result.scenario.name, result.record):
@@ -388,8 +406,8 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
         print(f"closed loop: {_count_of(summary.replans, 'replan')} (median "
               f"{summary.replan_ms['median']:.0f} ms, max {summary.replan_ms['max']:.0f} ms); "
               f"executed J = {summary.executed_objective:.3f}")
-    print(f"results in {out}/: {' '.join(p.name for p in result.files)}")
-    print(f"open the recording with: rerun {out / 'recording.rrd'}")
+    print(f"results in {_printable(str(out))}/: {' '.join(p.name for p in result.files)}")
+    print(f"open the recording with: rerun {_printable(str(out / 'recording.rrd'))}")
     for line in notes(result.scenario.name, result.record):
         print(one_line(line), file=sys.stderr)
     return 0

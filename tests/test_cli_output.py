@@ -117,3 +117,34 @@ def test_a_broken_pipe_elsewhere_is_still_an_internal_error(capsys, monkeypatch)
     assert cli.main(["validate", "fig3a"]) == 1
     assert capsys.readouterr().err == ("dubious-sim: internal error: BrokenPipeError: "
                                        "[Errno 32] Broken pipe\n")
+
+
+def test_a_note_prints_enough_digits_to_show_that_one_value_is_below_another():
+    """ "J_decoy 1.194 is below that of ... 1.194": values that print equal said nothing."""
+    from types import SimpleNamespace
+
+    from dubious_sim import cli
+    from dubious_sim.outputs import Comparison
+
+    near = Comparison("J_decoy", 1.19401, {"straight": 1.19438, "max-decoy": 1.5})
+    record = SimpleNamespace(comparison=near, method="dubious", direct=None)
+    assert cli.notes("s", record) == [
+        "s: note: the dubious plan's J_decoy 1.1940 is below that of straight 1.1944, "
+        "max-decoy 1.5000 (plan.json: comparison)"]
+    far = Comparison("J_decoy", 1.1, {"straight": 1.2})
+    record = SimpleNamespace(comparison=far, method="dubious", direct=None)
+    assert cli.notes("s", record) == ["s: note: the dubious plan's J_decoy 1.100 is below that "
+                                      "of straight 1.200 (plan.json: comparison)"]
+
+
+def test_control_characters_reach_stdout_escaped(run_cli, scenario_file, workdir) -> None:
+    """A file name (or a description) with an escape sequence was copied raw into stdout,
+    where a terminal obeys it."""
+    from dubious_sim import cli
+
+    assert cli._printable("a\x1b[2Jb\tc\u200bd") == "a\\x1b[2Jb\\tc\\u200bd"
+    assert cli._printable("plain é") == "plain é"
+    name = "s\x1b[31m.toml"
+    (workdir / name).write_text((workdir / scenario_file()).read_text())
+    status, out, _ = run_cli("validate", name)
+    assert status == 0 and out.startswith("s\\x1b[31m.toml: ok (") and "\x1b" not in out
