@@ -525,3 +525,27 @@ def test_a_decoy_is_named_only_where_the_strategy_uses_one():
                                 candidates=(1, 2, 3, 4))
         assert goal_labels(as_drawn(wall, found)) == labels
         assert cli._strategy_text(wall, found) == text
+
+
+def test_long_names_and_titles_fit_the_figure_without_a_warning():
+    """99-character names and a 300-character title without spaces made matplotlib warn
+    "constrained_layout not applied" on stderr and the labels run off the figure."""
+    from conftest import BASE_TOML
+
+    from dubious_sim.world.scenario_file import loads
+
+    long = "W" * 99
+    text = (BASE_TOML.replace('"G1"', f'"{long}1"').replace('"G3"', f'"{long}3"')
+            .replace('name = "green"', f'name = "{long}g"')
+            .replace('name = "red"', f'name = "{long}r"'))
+    s = loads(text, label="s.toml")
+    t = np.linspace(0.0, 10.0, 50)
+    line = np.array([s.start, s.goal_position])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        figures.plan_figure(s, {"dubious": line, "straight": line},
+                            {o.name: np.full((50, 3), 1 / 3) for o in s.observers}, t,
+                            title="T" * 300)
+        figures.snapshot_figure(s, {0: line, 10: line}, title="T" * 300)
+    assert figures._wrapped("T" * 300).count("\n") == 3
+    assert figures._map_label(f"{long}1", f"{long[:23]}… (decoy)") == f"{long[:15]}… (decoy)"

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import io
+import textwrap
 import unicodedata
 from typing import Any
 
@@ -54,8 +55,13 @@ any other goal (one line, grey), and the map labels only the true goal and the d
 or labels in one small panel are not legible, and their legend would not fit."""
 MAX_LEGEND_OBSERVERS = 12
 """The map's legend names this many observers, then says how many more there are."""
-MAX_LABEL_CHARS = 40
-"""Names longer than this are cut short in legends, labels and panel titles (with "…")."""
+MAX_LABEL_CHARS = 24
+"""Names longer than this are cut short in legends, labels and panel titles (with "…"): a
+legend of 100-character names ran off the figure (and matplotlib warned on stderr)."""
+MAX_MAP_LABEL_CHARS = 16
+"""A goal's name on the map is cut shorter still: it is drawn beside the goal, inside the map."""
+TITLE_LINE_CHARS = 80
+"""A title is wrapped at this many characters per line (a word longer than that is split)."""
 MAX_TITLE_CHARS = 300
 """A title (the scenario's description) is cut short past this many characters."""
 MAX_LINE_POINTS = 20_000
@@ -150,8 +156,7 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
         # The handles given: matplotlib would leave out a label that starts with "_".
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0),
                   borderaxespad=0.0)
-        fig.suptitle(_literal(_short(title if title is not None else scenario.name,
-                                     MAX_TITLE_CHARS)), wrap=True)
+        fig.suptitle(_wrapped(title if title is not None else scenario.name))
         first = None
         hues = dict(zip(scenario.observers, observer_hues(scenario), strict=True))
         for k, obs in enumerate(shown):
@@ -217,9 +222,8 @@ def snapshot_figure(scenario: Scenario, snapshots: dict[int, np.ndarray], *,
             ax.label_outer()
         for ax in list(axes.flat)[len(iterations):]:
             ax.set_visible(False)
-        fig.suptitle(_literal(_short(title if title is not None
-                                     else f"{scenario.name}: STOMP iterations",
-                                     MAX_TITLE_CHARS)), wrap=True)
+        fig.suptitle(_wrapped(title if title is not None
+                              else f"{scenario.name}: STOMP iterations"))
         return _saved(fig, file_format)
 
 
@@ -260,11 +264,14 @@ def _draw_map(ax: Axes, scenario: Scenario) -> list[Artist]:
             continue
         ax.plot(*goal.position, marker="*" if true else "o", ms=13 if true else 7, mec="black",
                 mew=0.6, color=GOAL_COLORS[i % len(GOAL_COLORS)], ls="none", zorder=7)
-        # Labels to the right of the goal, or to its left near the right edge of the map.
-        left = goal.position[0] > xmax - 0.2 * (xmax - xmin)
+        # Labels to the right of the goal, or to its left near the right edge of the map (a
+        # long one already right of the middle); clipped to the map, never over the legend.
+        shown = _map_label(goal.name, text)
+        edge = 0.2 if len(shown) <= 12 else 0.5
+        left = goal.position[0] > xmax - edge * (xmax - xmin)
         ax.text(goal.position[0] + (-0.025 if left else 0.025) * size, goal.position[1],
-                _literal(text), fontsize=7.5, va="center",
-                ha="right" if left else "left", zorder=8)
+                _literal(shown), fontsize=7.5, va="center",
+                ha="right" if left else "left", zorder=8, clip_on=True)
     ax.set_xlim(xmin - pad, xmax + pad)
     ax.set_ylim(ymin - pad, ymax + pad)
     ax.set_aspect("equal")
@@ -454,6 +461,21 @@ def _goal_labels(scenario: Scenario) -> list[str]:
     """The goals' labels (true goal and decoy marked), each name cut short but not its mark."""
     return [_short(g.name) + label[len(g.name):]
             for g, label in zip(scenario.goals, goal_labels(scenario), strict=True)]
+
+
+def _map_label(name: str, label: str) -> str:
+    """A goal's label on the map: its name cut to `MAX_MAP_LABEL_CHARS`, then its mark."""
+    mark = label[len(_short(name)):]
+    return _short(name, MAX_MAP_LABEL_CHARS) + mark
+
+
+def _wrapped(title: str) -> str:
+    """A title cut to `MAX_TITLE_CHARS`, wrapped at `TITLE_LINE_CHARS` (long words split),
+    escaped (`_literal`): matplotlib's own wrap cannot split a word, and a title wider than
+    the figure collapsed its layout."""
+    lines = textwrap.wrap(_short(title, MAX_TITLE_CHARS), TITLE_LINE_CHARS,
+                          break_long_words=True, replace_whitespace=True) or [""]
+    return _literal("\n".join(lines))
 
 
 def _short(text: str, limit: int = MAX_LABEL_CHARS) -> str:
