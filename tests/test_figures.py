@@ -549,3 +549,14 @@ def test_long_names_and_titles_fit_the_figure_without_a_warning():
         figures.snapshot_figure(s, {0: line, 10: line}, title="T" * 300)
     assert figures._wrapped("T" * 300).count("\n") == 3
     assert figures._map_label(f"{long}1", f"{long[:23]}… (decoy)") == f"{long[:15]}… (decoy)"
+
+
+def test_palette_colours_are_distinct():
+    """The direct plan's purple (106, 61, 154) was the third goal's (148, 103, 189)."""
+    from dubious_sim.review import palette
+
+    direct = np.array(palette.PLAN_COLORS["direct"], dtype=float)
+    others = [*palette.GOAL_COLORS, *palette.POSITIVE_HUES, *palette.NEGATIVE_HUES,
+              palette.OTHER_PLAN_COLOR, palette.OBSTACLE_COLOR,
+              *(c for k, c in palette.PLAN_COLORS.items() if k != "direct")]
+    assert min(np.linalg.norm(np.array(others, dtype=float) - direct, axis=1)) > 100

@@ -20,13 +20,15 @@ FIGURE_FORMATS = ("png", "svg", "pdf")
 GOAL_COLORS: tuple[RGB, ...] = ((31, 119, 180), (255, 127, 14), (148, 103, 189), (140, 86, 75),
                                 (227, 119, 194), (188, 189, 34), (23, 190, 207), (127, 127, 127))
 """One colour per goal, in file order (cycled), RGB 0-255."""
-PLAN_COLORS: dict[str, RGB] = {"dubious": (20, 20, 20), "direct": (106, 61, 154),
+PLAN_COLORS: dict[str, RGB] = {"dubious": (20, 20, 20), "direct": (30, 0, 240),
                                "straight": (130, 130, 130),
                                "shortest": (130, 130, 130), "max-legible": (0, 139, 139),
                                "max-decoy": (205, 133, 63)}
-"""Colour of each path label, RGB 0-255 (the direct planner's plan in purple)."""
+"""Colour of each path label, RGB 0-255 (the direct planner's plan in ultramarine: its purple
+of before was the third goal's colour; `test_palette_colours_are_distinct` keeps it apart from
+every goal, plan and observer colour)."""
 REPLANNED_COLOR: RGB = (214, 39, 140)
-"""Colour of the closed loop's current plan (magenta: apart from the direct plan's purple)."""
+"""Colour of the closed loop's current plan (magenta: apart from the direct plan's blue)."""
 EXECUTED = "executed (closed loop)"
 """The label of the path the robot drove in a closed loop, drawn in the figure beside the plans
 (its plan at t = 0 changed at every replan)."""
