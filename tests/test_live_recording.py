@@ -5,6 +5,7 @@ listener and a Rerun gRPC server the test starts, never a display."""
 from __future__ import annotations
 
 import socket
+import time
 import threading
 from pathlib import Path
 
@@ -184,3 +185,22 @@ def test_without_a_display_no_viewer_is_spawned_and_the_run_is_told(patrol, revi
         "--live: no display to spawn a Rerun viewer on (DISPLAY and WAYLAND_DISPLAY are unset); "
         "pass --live rerun+http://HOST:PORT/proxy to stream to a viewer elsewhere"]
 
+
+
+def test_an_unreachable_viewer_costs_one_line_and_no_wait(patrol, review, capfd):
+    """--live to an address where nothing listens added 10-18 s and Rerun's coloured log
+    lines on stderr; now one bounded connection attempt and one problem line."""
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"
+    capfd.readouterr()
+    began = time.monotonic()
+    live = recording.LiveViewer(patrol, url=url)
+    live.started({"dubious": review.paths["dubious"]})
+    live.finished(review)
+    live.close(timeout_s=10.0)
+    elapsed = time.monotonic() - began
+    assert len(live.problems) == 1
+    assert live.problems[0].startswith("--live: no Rerun viewer answers at 127.0.0.1:")
+    assert live.problems[0].endswith("; the run goes on without it (recording.rrd has "
+                                     "everything)")
+    assert elapsed < recording.VIEWER_CONNECT_TIMEOUT_S + 2.0
+    assert capfd.readouterr() == ("", "")

@@ -113,7 +113,8 @@ def test_entities_follow_spec_9(content: dict[str, dict], fig4: Scenario) -> Non
     expected |= {f"world/observers/{o.name}" for o in fig4.observers}
     expected |= {f"world/plan/{label}" for label in ("dubious", "straight", "max-legible",
                                                      "max-decoy")}
-    expected |= {f"belief/{o.name}/{g}" for o in fig4.observers for g in fig4.goal_names}
+    expected |= {recording.belief_entity(o.name, i, g) for o in fig4.observers
+                 for i, g in enumerate(fig4.goal_names)}
     assert expected <= set(content)
 
 
@@ -132,7 +133,7 @@ def test_belief_series_equal_the_input(content: dict[str, dict], written: tuple[
         seen = review.sim_time >= 1.0 + k
         assert seen.sum() == 6000 - 500 * (k + 1)
         for i, goal in enumerate(fig4.goal_names):
-            series = content[f"belief/{obs.name}/{goal}"]["sim_time"]
+            series = content[recording.belief_entity(obs.name, i, goal)]["sim_time"]
             np.testing.assert_allclose(series["times"], t_ns[seen], rtol=0, atol=1)
             # Scalars are stored as float64: the values are the input, bit for bit.
             values = np.array(series["Scalars:scalars"]).ravel()
@@ -142,7 +143,8 @@ def test_belief_series_equal_the_input(content: dict[str, dict], written: tuple[
 def test_belief_series_are_named_and_coloured_per_goal(content: dict[str, dict],
                                                         fig4: Scenario) -> None:
     for obs in fig4.observers:
-        styles = [content[f"belief/{obs.name}/{g}"]["static"] for g in fig4.goal_names]
+        styles = [content[recording.belief_entity(obs.name, i, g)]["static"]
+                  for i, g in enumerate(fig4.goal_names)]
         assert [s["SeriesLines:names"] for s in styles] == [[x] for x in goal_labels(fig4)]
         assert len({s["SeriesLines:colors"][0] for s in styles}) == len(fig4.goals)
 
@@ -259,7 +261,7 @@ def test_escapes_user_names_into_one_path_part(tmp_path: Path, fig4: Scenario) -
     write_recording(path, synthetic_review(scenario, duration=1.0))
     entities = set(read_recording(path))
     assert r"world/observers/north\/gate\ 1" in entities
-    assert r"belief/north\/gate\ 1/G1" in entities
+    assert r"belief/north\/gate\ 1/00-G1" in entities
 
 
 @pytest.mark.parametrize(("field", "value", "message"), [
@@ -534,10 +536,11 @@ def test_an_observer_that_never_sees_the_robot_has_no_belief_line(fig4: Scenario
     review = synthetic_review(fig4, duration=3.0)  # green sees it from 1 s on
     blind = dict(review.beliefs, red=np.zeros_like(review.beliefs["red"]))
     content = read_recording_of(dataclasses.replace(review, beliefs=blind))
-    for goal in fig4.goal_names:
-        assert "sim_time" not in content[f"belief/red/{goal}"]  # no row at all, not zeros
-        assert content[f"belief/red/{goal}"]["static"]["SeriesLines:names"]  # still named
-        assert len(content[f"belief/green/{goal}"]["sim_time"]["times"]) > 0
+    for i, goal in enumerate(fig4.goal_names):
+        red, green = (recording.belief_entity(o, i, goal) for o in ("red", "green"))
+        assert "sim_time" not in content[red]  # no row at all, not zeros
+        assert content[red]["static"]["SeriesLines:names"]  # still named
+        assert len(content[green]["sim_time"]["times"]) > 0
 
 
 def test_moving_cones_are_drawn_within_a_budget_over_all_sensors():
@@ -550,3 +553,11 @@ def test_moving_cones_are_drawn_within_a_budget_over_all_sensors():
         times = recording._cone_times(sim_time, sensors)
         assert sensors * len(times) <= recording.MAX_CONE_DRAWS
         assert times[0] == 0.0 and times[-1] == 590.0 and np.all(np.diff(times) > 0)
+
+
+def test_belief_series_sort_in_file_order_as_rerun_orders_them():
+    """Rerun's legend ordered a plot's series alphabetically by entity path, the figure in file
+    order: goals "zeta", "alpha", ..., "G10" came out in different orders."""
+    goals = ["zeta", "alpha", "mid", *(f"G{k}" for k in range(3, 64))]
+    entities = [recording.belief_entity("o", i, g) for i, g in enumerate(goals)]
+    assert sorted(entities) == entities

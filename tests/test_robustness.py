@@ -20,6 +20,7 @@ from dubious_sim.errors import OutputError
 from dubious_sim.experiments import benchmark
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner
+from dubious_sim.review import recording
 from dubious_sim.world import scenario, scenario_file
 from dubious_sim.world import scenario_file as scenario_file_module
 from dubious_sim.world.scenario import Goal, Observer
@@ -202,7 +203,7 @@ def test_run_recording_holds_the_beliefs_of_the_executed_path(two_runs):
         seen = np.any(live[o] > 0, axis=1)
         assert 0 < seen.sum() < len(t)
         for g, goal in enumerate(s.goal_names):
-            series = content[f"belief/{obs.name}/{goal}"]["sim_time"]
+            series = content[recording.belief_entity(obs.name, g, goal)]["sim_time"]
             np.testing.assert_allclose(np.asarray(series["times"]) * 1e-9, t[seen], atol=1e-9)
             # The CSV rounds positions to 10 significant digits, so compare to 1e-6.
             np.testing.assert_allclose(np.ravel(series["Scalars:scalars"]), live[o, seen, g],
@@ -417,7 +418,7 @@ def test_live_beliefs_beyond_the_review_cap_are_thinned(run_cli, workdir, monkey
     assert (status, without_notes(err)) == (0, "")
     content = read_recording(workdir / "r" / "recording.rrd")
     robot = content["world/robot"]["sim_time"]["times"]
-    series = content["belief/green/G1"]["sim_time"]["times"]
+    series = content["belief/green/00-G1"]["sim_time"]["times"]
     steps = pipeline.review_steps(len(robot), 2, 3)
     thinned = np.asarray(robot)[steps]
     assert len(steps) <= 6000 // 6 + 1 < len(robot)

@@ -71,7 +71,7 @@ def test_the_figure_fills_a_sensors_occluded_cone_and_marks_its_pose(watched: Sc
     ax = fig.add_subplot()
     handles = figures._draw_map(ax, watched)
     assert [h.get_label() for h in handles[:3]] == ["green (M=+1.00)", "guard (M=-1.00)",
-                                                    "patrol (M=+0.50, at t = 0)"]
+                                                    "patrol (M=+0.50, moving)"]
     guard = handles[1]
     assert isinstance(guard, PathPatch)
     shape = visible_set(watched.observers[1], watched)
@@ -109,3 +109,19 @@ def test_holes_stay_unfilled_in_the_figure():
     assert not patch.get_path().contains_point((4.0, 0.0))  # in the post's shadow
     assert patch.get_path().contains_point((-4.0, 0.0))
     assert patch.get_path().contains_point((0.0, 4.0))
+
+
+def test_the_figure_ghosts_a_moving_cone_over_the_run():
+    """A moving sensor was drawn at t = 0 only: where it looks later was not in the figure."""
+    from dubious_sim.execution import schedule
+    from dubious_sim.world import scenario_file
+
+    s = schedule.scheduled(scenario_file.load("patrol-guard"))
+    fig = Figure()
+    ax = fig.add_subplot()
+    figures._draw_map(ax, s)
+    dashed = [p for p in ax.patches if isinstance(p, PathPatch) and p.get_linestyle() == "--"]
+    assert len(dashed) == figures.GHOST_POSES
+    guard = s.observers[0]
+    last = visible_set(guard, s, t=s.duration)
+    assert np.allclose(dashed[-1].get_path().vertices.min(axis=0), np.array(last.bounds[:2]))

@@ -64,6 +64,8 @@ TITLE_LINE_CHARS = 80
 """A title is wrapped at this many characters per line (a word longer than that is split)."""
 MAX_TITLE_CHARS = 300
 """A title (the scenario's description) is cut short past this many characters."""
+GHOST_POSES = 4
+"""A moving sensor's cone is drawn at t = 0 (filled) and at this many later times (dashed)."""
 MAX_LINE_POINTS = 20_000
 """A belief line of more samples is drawn from evenly spaced ones (a figure is 1200 pixels
 wide); the recording keeps every sample."""
@@ -291,10 +293,13 @@ def _draw_observer(ax: Axes, scenario: Scenario, obs: Observer, color: str) -> A
     style = {"fc": to_rgba(color, 0.06 + 0.16 * strength),
              "ec": to_rgba(color, 0.45 + 0.55 * strength), "lw": 0.8 + 1.4 * strength,
              "zorder": 2, "label": _literal(f"{_short(obs.name)} (M={obs.motive:+.2f}"
-                                            + (", at t = 0)" if obs.moving else ")"))}
+                                            + (", moving" if obs.moving else "")
+                                            + ")")}
     if obs.sensor is None:
         return ax.add_patch(Polygon(obs.region_array, closed=True, **style))
     patch = ax.add_patch(PathPatch(_shape_path(visible_set(obs, scenario)), **style))
+    if obs.moving and scenario.duration:
+        _draw_ghosts(ax, scenario, obs, color)
     position, heading = obs.sensor.poses(np.zeros(1))
     (x, y), angle = position[0], float(heading[0])
     xmin, ymin, xmax, ymax = scenario.bounds
@@ -306,6 +311,20 @@ def _draw_observer(ax: Axes, scenario: Scenario, obs: Observer, color: str) -> A
     ax.plot(x, y, marker="o", ms=6, mfc="white", mec=to_rgba(color, 1.0), mew=1.6, ls="none",
             zorder=7)
     return patch
+
+
+def _draw_ghosts(ax: Axes, scenario: Scenario, obs: Observer, color: str) -> None:
+    """A moving sensor's cone at `GHOST_POSES` later times, evenly spaced to the end of the
+    schedule, as dashed outlines fading with time, and its path as a faint line: the figure
+    shows where it looks over the run, not only at t = 0."""
+    assert obs.sensor is not None and scenario.duration is not None
+    times = np.linspace(0.0, scenario.duration, GHOST_POSES + 1)[1:]
+    for k, t in enumerate(times):
+        alpha = 0.55 - 0.35 * k / max(len(times) - 1, 1)
+        ax.add_patch(PathPatch(_shape_path(visible_set(obs, scenario, t=float(t))), fc="none",
+                               ec=to_rgba(color, alpha), lw=0.9, ls="--", zorder=2))
+    track, _ = obs.sensor.poses(np.linspace(0.0, scenario.duration, 200))
+    ax.plot(track[:, 0], track[:, 1], color=to_rgba(color, 0.5), lw=0.8, zorder=2)
 
 
 def _shape_path(shape: Any) -> MplPath:

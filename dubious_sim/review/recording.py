@@ -9,7 +9,9 @@ from __future__ import annotations
 import math
 import os
 import re
+import socket
 import sys
+import urllib.parse
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -266,6 +268,13 @@ class LiveViewer:
             if url is None:
                 self.rec.spawn(hide_welcome_screen=True)  # Rerun's viewer, connected
             else:
+                # Rerun's sink connects lazily: to an address where no viewer listens it
+                # retries in the background, prints coloured log lines on stderr and holds
+                # the run 10-18 s at its end. One bounded connection attempt first.
+                problem = _unreachable(url)
+                if problem is not None:
+                    self.problems.append(problem)
+                    return
                 self.rec.set_sinks(rr.GrpcSink(url))
         except Exception as exc:  # no viewer binary, a port in use...
             self.problems.append(f"--live: cannot reach a Rerun viewer: {_one_line(exc)}")
@@ -336,6 +345,27 @@ class LiveViewer:
             log()
         except Exception as exc:
             self.problems.append(f"--live: streaming to the viewer failed: {_one_line(exc)}")
+
+
+VIEWER_CONNECT_TIMEOUT_S = 2.0
+"""How long `run --live ADDRESS` waits for the viewer's port to accept a connection, [s]."""
+
+
+def _unreachable(url: str) -> str | None:
+    """Why no viewer can be reached at `url` (a checked `VIEWER_URL`), in one line, or None
+    when its host accepts a TCP connection on its port within `VIEWER_CONNECT_TIMEOUT_S`."""
+    parsed = urllib.parse.urlsplit(url.replace("rerun+", "", 1).replace("rerun://", "http://"))
+    try:
+        host, port = parsed.hostname, parsed.port or (443 if parsed.scheme == "https" else 80)
+    except ValueError as exc:  # a port out of range
+        return f"--live: cannot reach a Rerun viewer at {url}: {exc}; the run goes on without it"
+    try:
+        with socket.create_connection((host, port), timeout=VIEWER_CONNECT_TIMEOUT_S):
+            return None
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        return (f"--live: no Rerun viewer answers at {host}:{port} ({reason}); the run goes on "
+                "without it (recording.rrd has everything)")
 
 
 def _log_styles(rec: rr.RecordingStream) -> None:
@@ -692,7 +722,7 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
         # nothing (its beliefs are all 0), which a plot at 0 would misstate.
         seen = np.any(belief > 0, axis=1)
         for i, goal in enumerate(sc.goals):
-            entity = f"belief/{_part(obs.name)}/{_part(goal.name)}"
+            entity = belief_entity(obs.name, i, goal.name)
             rec.log(entity, rr.SeriesLines(colors=[colors[i]], names=[goal_labels(sc)[i]],
                                            widths=[2.0]), static=True, strict=True)
             if seen.any():
@@ -814,6 +844,13 @@ def _up_to_cursor(timeline: str) -> rrb.VisibleTimeRanges:
 
 # ----------------------------------------------------------------------------------------------
 # Helpers
+
+
+def belief_entity(observer: str, index: int, goal: str) -> str:
+    """The entity of an observer's belief in the goal at `index` (file order):
+    belief/<observer>/<index>-<goal>, the index of two digits so that Rerun, which orders a
+    plot's series by entity path, keeps the file's order of goals (as the figure does)."""
+    return f"belief/{_part(observer)}/{index:02d}-{_part(goal)}"
 
 
 def _part(name: str) -> str:
