@@ -378,7 +378,8 @@ def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
 
     result = pipeline.plan(args.scenario, _options(pipeline.PlanOptions, args), progress=bar)
     bar.close()
-    print(f"{_printable(str(result.out / 'plan.json'))}: J = {result.record.objective:.3f} with strategy "
+    print(f"{_printable(str(result.out / 'plan.json'))}: J = {result.record.objective:.3f} "
+          "with strategy "
           f"{_strategy_text(result.scenario, result.plan)} "
           f"in {result.plan.elapsed_s:.2f} s")
     for line in notes(result.scenario.name, result.record):

@@ -5,8 +5,8 @@ listener and a Rerun gRPC server the test starts, never a display."""
 from __future__ import annotations
 
 import socket
-import time
 import threading
+import time
 from pathlib import Path
 
 import numpy as np

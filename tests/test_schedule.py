@@ -199,10 +199,9 @@ def test_replan_periods_past_the_caps_are_refused_without_overflow(ally):
     long = dataclasses.replace(ally, planner=dataclasses.replace(ally.planner, waypoints=300))
     step = schedule.step(long)
     with pytest.raises(InputError, match=r"^--replan = .*: 297 replans; at most 100 \(hard "
-                       r"cap\): expected a period of at least "):
+                       r"cap\): expected a period of at least ") as refused:
         schedule.check_replan_period(long, step, field="--replan")
-    least = float(str(pytest.raises(InputError, schedule.check_replan_period, long, step,
-                                    field="--replan").value).rsplit(" ", 2)[-2])
+    least = float(str(refused.value).rsplit(" ", 2)[-2])
     schedule.check_replan_period(long, least, field="--replan")
     assert len(schedule.replan_steps(least, step, 300)) <= schedule.MAX_REPLANS
 

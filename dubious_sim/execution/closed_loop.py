@@ -10,7 +10,6 @@ it plans, so it may import planning and observers.
 from __future__ import annotations
 
 import dataclasses
-import math
 import statistics
 import time
 from collections.abc import Callable

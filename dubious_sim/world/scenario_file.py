@@ -30,7 +30,6 @@ from dubious_sim.world.scenario import (
     MAX_ROLLOUT_CELLS,
     SCENARIO_ID,
     STRATEGIES,
-    corner_node_bound,
     Goal,
     Keyframe,
     Observer,
@@ -40,6 +39,7 @@ from dubious_sim.world.scenario import (
     RobotLimits,
     Scenario,
     Sensor,
+    corner_node_bound,
     planner_problem,
 )
 
