@@ -350,7 +350,8 @@ def test_many_goals_and_odd_names_draw_without_a_warning(name, drawn):
     assert [len(legend) for legend in legends[1:]] == [3] * 64
     assert legends[1][0] == "most likely of the 62 other goals"
     assert legends[1][1].endswith(" (true)") and legends[1][2].endswith(" (decoy)")
-    assert all(len(text) <= figures.MAX_LABEL_CHARS + len(" (decoy)") for text in legends[1])
+    # The names (not the "most likely of the ... other goals" line) are cut short.
+    assert all(len(text) <= figures.MAX_LABEL_CHARS + len(" (decoy)") for text in legends[1][1:])
     for text in shown_texts(fig):
         assert len(text) <= figures.MAX_TITLE_CHARS + 3
 
@@ -548,7 +549,7 @@ def test_long_names_and_titles_fit_the_figure_without_a_warning():
                             title="T" * 300)
         figures.snapshot_figure(s, {0: line, 10: line}, title="T" * 300)
     assert figures._wrapped("T" * 300).count("\n") == 3
-    assert figures._map_label(f"{long}1", f"{long[:23]}… (decoy)") == f"{long[:15]}… (decoy)"
+    assert figures._map_label(f"{long}1", f"{long[:23]}… (decoy)") == f"{long[:23]}… (decoy)"
 
 
 def test_palette_colours_are_distinct():

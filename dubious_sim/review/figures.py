@@ -60,8 +60,8 @@ MAX_LEGEND_OBSERVERS = 12
 MAX_LABEL_CHARS = 24
 """Names longer than this are cut short in legends, labels and panel titles (with "…"): a
 legend of 100-character names ran off the figure (and matplotlib warned on stderr)."""
-MAX_MAP_LABEL_CHARS = 16
-"""A goal's name on the map is cut shorter still: it is drawn beside the goal, inside the map."""
+MAX_MAP_LABEL_CHARS = 24
+"""A goal's name on the map is cut here (drawn beside the goal, clipped to the map)."""
 TITLE_LINE_CHARS = 80
 """A title is wrapped at this many characters per line (a word longer than that is split)."""
 MAX_TITLE_CHARS = 300
