@@ -4,7 +4,9 @@
 
 `stress` is issue 14's example: 64 goals x 64 observers on a 600 m x 20 m map, 1 rollout,
 1 iteration, a trajectory of about 590 s. `largest` adds 1000-vertex regions, 1000 waypoints
-and STOMP settings just under the planning-work cap. Each repeat runs the command in a fresh
+and STOMP settings just under the planning-work cap. `polygons` is the largest obstacle the
+obstacle-work cap accepts (a 270-vertex star, 945 corner nodes x 270 vertices) at 30
+iterations; `moving` is 64 moving sensors over a 590 s schedule (1 rollout, 1 iteration). Each repeat runs the command in a fresh
 process; its whole process tree's resident memory is sampled every 50 ms (the planner's
 helper process included), and the tree is killed if it passes --limit-gb (so that a run that
 would exhaust a shared machine does not). Prints the median and the range of the repeats.
@@ -123,12 +125,18 @@ def measure(scenario: Path, out: Path, limit: float) -> tuple[int, float, float,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="stress", help="stress, largest or a TOML file")
+    parser.add_argument("--scenario", default="stress",
+                        help="stress, largest, polygons, moving or a TOML file")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--limit-gb", type=float, default=6.0)
     args = parser.parse_args()
     folder = Path(tempfile.mkdtemp())
-    if args.scenario in ("stress", "largest"):
+    shapes = {"polygons": lambda: polygon_toml(obstacles=1, vertices=270, iterations=30),
+              "moving": lambda: moving_toml(sensors=64, duration=590.0)}
+    if args.scenario in shapes:
+        scenario = folder / f"{args.scenario}.toml"
+        scenario.write_text(shapes[args.scenario]())
+    elif args.scenario in ("stress", "largest"):
         # largest: 3 plans x iterations x (rollouts + 1) x 1000 x (64 + 64 | 1 + 64) <= 1e10
         text = stress_toml() if args.scenario == "stress" else stress_toml(
             vertices=1000, waypoints=1000, rollouts=37, iterations=1000)
