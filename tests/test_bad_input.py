@@ -813,7 +813,7 @@ def test_a_closed_loops_replans_count_in_the_planning_work(run_cli, workdir) -> 
     status, out, err = run_cli("run", "s.toml", "--replan", "3")
     assert (status, out) == (2, "")
     assert err.startswith("s.toml: planner work iterations x (rollouts + 1) x waypoints x "
-                          "(observers + goals) = 1.03e+10 over 3 plans and the replans every 3 s "
+                          "(observers + goals) = 8.16e+10 over 3 plans and the replans every 3 s "
                           "exceeds the hard cap 1e+10 (about 5 minutes); lower ")
     assert err.endswith(", or replan less often\n") and err.count("\n") == 1
 

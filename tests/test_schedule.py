@@ -206,9 +206,10 @@ def test_replan_periods_past_the_caps_are_refused_without_overflow(ally):
     assert len(schedule.replan_steps(least, step, 300)) <= schedule.MAX_REPLANS
 
 
-def test_replan_work_counts_each_replan_as_a_tenth_of_the_plan(ally):
+def test_replan_work_counts_each_replan_as_ten_times_a_tenth_of_the_plan(ally):
     p = ally.planner
     per_plan = p.iterations * (p.rollouts + 1) * p.waypoints * (len(ally.observers)
                                                                 + len(ally.goals))
     dt = schedule.step(ally)
-    assert schedule.replan_work(ally, 10 * dt) == pytest.approx(3 * 0.1 * per_plan)
+    assert schedule.replan_work(ally, 10 * dt) == pytest.approx(
+        schedule.REPLAN_WORK_FACTOR * 3 * 0.1 * per_plan)

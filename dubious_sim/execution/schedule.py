@@ -28,6 +28,11 @@ never replan."""
 REPLAN_SHARE = 0.1
 """A closed loop's replan runs this share of the plan's iterations (at least one): 100 of the
 paper's 1000 for STOMP, from a warm start."""
+REPLAN_WORK_FACTOR = 10.0
+"""Each replan's planning-work units count this many times: a replan also re-times the rest
+of the path, simulates up to its time and sets up the planner again, which its iterations do
+not show (98 replans of N = 200, 7.9e8 units, took 298 s on the shared 2-core machine, about
+370 ns per unit against the 10-30 ns a first plan costs)."""
 MAX_REPLANS = 100
 """Replans of one closed loop (docs/formats.md section 6): each also times the rest of the
 path and sets up a planner over all N waypoints, work the iteration count does not show (a
@@ -127,7 +132,8 @@ def replan_steps(period: float, dt: float, n_waypoints: int) -> list[int]:
 def replan_work(scenario: Scenario, period: float) -> float:
     """The planning of a closed loop's replans, in the planning-work units of docs/formats.md
     section 6: each replan runs `REPLAN_SHARE` of the iterations over the (rollouts + 1) x N
-    waypoints and the observers and goals, as the first plan does.
+    waypoints and the observers and goals, as the first plan does, counted
+    `REPLAN_WORK_FACTOR` times.
 
     Args:
         scenario: on its schedule (`scheduled`).
@@ -136,7 +142,7 @@ def replan_work(scenario: Scenario, period: float) -> float:
     p = scenario.planner
     replans = len(replan_steps(period, step(scenario), p.waypoints))
     iterations = max(1, round(REPLAN_SHARE * p.iterations))
-    return float(replans * iterations * (p.rollouts + 1) * p.waypoints
+    return float(REPLAN_WORK_FACTOR * replans * iterations * (p.rollouts + 1) * p.waypoints
                  * (len(scenario.observers) + len(scenario.goals)))
 
 
