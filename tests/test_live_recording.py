@@ -100,18 +100,22 @@ def test_a_viewer_address_rerun_would_not_take_is_refused_before_any_work(url):
 
 
 def _listener() -> tuple[socket.socket, int, list[bytes]]:
-    """A TCP listener on a free local port that keeps the first bytes a client sends."""
+    """A TCP listener on a free local port that keeps the first bytes a client sends (a
+    connection that sends nothing, as `--live`'s reachability probe, is skipped)."""
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
-    server.listen(1)
+    server.listen(4)
     received: list[bytes] = []
 
     def accept() -> None:
         try:
-            client, _ = server.accept()
-            client.settimeout(10)
-            received.append(client.recv(64))
-            client.close()
+            while not received:
+                client, _ = server.accept()
+                client.settimeout(10)
+                data = client.recv(64)
+                client.close()
+                if data:
+                    received.append(data)
         except OSError:
             pass
 
