@@ -6,7 +6,8 @@
 1 iteration, a trajectory of about 590 s. `largest` adds 1000-vertex regions, 1000 waypoints
 and STOMP settings just under the planning-work cap. `polygons` is the largest obstacle the
 obstacle-work cap accepts (a 270-vertex star, 945 corner nodes x 270 vertices) at 30
-iterations; `moving` is 64 moving sensors over a 590 s schedule (1 rollout, 1 iteration). Each repeat runs the command in a fresh
+iterations; `moving` is 64 moving sensors over a 590 s schedule (1 rollout, 1 iteration).
+Each repeat runs the command in a fresh
 process; its whole process tree's resident memory is sampled every 50 ms (the planner's
 helper process included), and the tree is killed if it passes --limit-gb (so that a run that
 would exhaust a shared machine does not). Prints the median and the range of the repeats.
