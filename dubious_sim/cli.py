@@ -18,6 +18,7 @@ from dubious_sim.errors import DubiousError, InputError
 
 if TYPE_CHECKING:
     from dubious_sim import pipeline
+    from dubious_sim.world.scenario import Scenario
 
 DEFAULT_SCENARIO = "decoy-fork"
 # The choices and caps of `generate`, `sweep` and `bench`, as experiments/generate.py,
@@ -345,18 +346,30 @@ def _duration(seconds: float) -> str:
     return f"{seconds // 3600} h {seconds // 60 % 60:02d} min"
 
 
+def _printable(text: str) -> str:
+    """`text` for the standard output: each control or other unprintable character (from a
+    file name, a name or a description) escaped as Python writes it, e.g. "\\x1b"."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 def _count_of(n: int, noun: str) -> str:
     return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
-def _strategy_text(requested: str, found: pipeline.planner.Plan) -> str:
+def _strategy_text(scenario: Scenario, found: pipeline.planner.Plan) -> str:
+    """The strategy a plan used, its decoy only where the strategy uses one."""
     from dubious_sim.world.scenario import PlannerSettings  # loaded with the pipeline already
 
+    requested = scenario.strategy
     if found.label != PlannerSettings.method:  # a planner other than the paper's names itself
         return f"{found.strategy}, {found.label} planner"
     if requested != "auto":
         return found.strategy
-    decoy = f", decoy {found.decoy_goal}" if found.decoy_goal is not None else ""
+    negative = not all(o.positive for o in scenario.observers)
+    decoy = (f", decoy {found.decoy_goal}" if found.decoy_goal is not None
+             and found.strategy == "decoy" and negative else "")
     return (f"{found.strategy}{decoy}: auto's best of "
             f"{_count_of(len(found.candidates), 'candidate')}")
 
@@ -390,6 +403,15 @@ def _outcome_note(name: str, record: pipeline.outputs.PlanRecord) -> str | None:
             + "; it maximised the outcomes' margin first (plan.json: outcomes)")
 
 
+def _distinct_digits(value: float, others: list[float], least: int = 3, most: int = 17) -> int:
+    """Decimals enough (at least `least`) that `value` prints unlike each of `others`: "J_decoy
+    1.194 is below ... 1.194" said nothing."""
+    for digits in range(least, most + 1):
+        if all(f"{value:.{digits}f}" != f"{other:.{digits}f}" for other in others):
+            return digits
+    return most
+
+
 def notes(name: str, record: pipeline.outputs.PlanRecord) -> list[str]:
     """The one-line notes `plan` and `run` print on stderr about a plan (docs/method.md
     section 8): its objective is below the straight (shortest) path's or a baseline's; a
@@ -397,13 +419,15 @@ def notes(name: str, record: pipeline.outputs.PlanRecord) -> list[str]:
     out = []
     c = record.comparison
     if c is not None and c.below:
-        others = ", ".join(f"{label} {c.others[label]:.3f}" for label in c.below)
+        digits = _distinct_digits(c.objective, [c.others[label] for label in c.below])
+        others = ", ".join(f"{label} {c.others[label]:.{digits}f}" for label in c.below)
         why = ""
         d = record.direct
         if d is not None and d.require_outcomes and d.outcomes_met:
             why = ", paths whose outcomes do not all hold or that exceed the budget"
         out.append(f"{name}: note: the {record.method} plan's {c.objective_name} "
-                   f"{c.objective:.3f} is below that of {others}{why} (plan.json: comparison)")
+                   f"{c.objective:.{digits}f} is below that of {others}{why} "
+                   "(plan.json: comparison)")
     d = record.direct
     if d is not None and d.status == "kept_existing" and d.robustness > 0.05:
         out.append(f"{name}: note: the direct planner found nothing above {d.source}'s "
@@ -431,7 +455,7 @@ def _scenarios(args: argparse.Namespace, bar: ProgressBar) -> int:
         sys.stdout.write(pipeline.shipped_text(args.show))
         return 0
     for scenario_id, description in pipeline.shipped():
-        print(f"{scenario_id:18s} {description}")
+        print(f"{scenario_id:18s} {_printable(description)}")
     return 0
 
 
@@ -440,7 +464,7 @@ def _validate(args: argparse.Namespace, bar: ProgressBar) -> int:
         from dubious_sim import pipeline
 
     s = pipeline.load(args.scenario)
-    print(f"{args.scenario}: ok ({_count_of(len(s.goals), 'goal')}, "
+    print(f"{_printable(args.scenario)}: ok ({_count_of(len(s.goals), 'goal')}, "
           f"{_count_of(len(s.observers), 'observer')}, strategy {s.strategy})")
     return 0
 
@@ -463,9 +487,9 @@ def _plan(args: argparse.Namespace, bar: ProgressBar) -> int:
 
     result = pipeline.plan(args.scenario, _options(pipeline.PlanOptions, args), progress=bar)
     bar.close()
-    print(f"{result.out / 'plan.json'}: J = {result.record.objective:.3f} "
+    print(f"{_printable(str(result.out / 'plan.json'))}: J = {result.record.objective:.3f} "
           f"({_objective_text(result.record)}) with strategy "
-          f"{_strategy_text(result.scenario.strategy, result.plan)} "
+          f"{_strategy_text(result.scenario, result.plan)} "
           f"in {result.plan.elapsed_s:.2f} s")
     for line in notes(result.scenario.name, result.record):
         print(one_line(line), file=sys.stderr)
@@ -488,9 +512,9 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
     for warning in result.warnings:
         print(one_line(warning), file=sys.stderr)
     out, summary = result.out, result.tracking
-    print(f"{result.scenario.name}: J = {result.record.objective:.3f} "
+    print(f"{_printable(result.scenario.name)}: J = {result.record.objective:.3f} "
           f"({_objective_text(result.record)}; strategy "
-          f"{_strategy_text(result.scenario.strategy, result.plan)}), "
+          f"{_strategy_text(result.scenario, result.plan)}), "
           f"{summary.duration_s:.2f} s trajectory, max tracking error "
           f"{summary.max_error_m * 1e3:.3f} mm")
     if summary.replans:
@@ -498,8 +522,8 @@ def _run(args: argparse.Namespace, bar: ProgressBar) -> int:
         print(f"closed loop: {_count_of(summary.replans, 'replan')} (median "
               f"{summary.replan_ms['median']:.0f} ms, max {summary.replan_ms['max']:.0f} ms); "
               f"executed J = {summary.executed_objective:.3f}")
-    print(f"results in {out}/: {' '.join(p.name for p in result.files)}")
-    print(f"open the recording with: rerun {out / 'recording.rrd'}")
+    print(f"results in {_printable(str(out))}/: {' '.join(p.name for p in result.files)}")
+    print(f"open the recording with: rerun {_printable(str(out / 'recording.rrd'))}")
     for line in notes(result.scenario.name, result.record):
         print(one_line(line), file=sys.stderr)
     return 0

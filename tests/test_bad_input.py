@@ -848,3 +848,113 @@ def test_a_planted_hidden_sibling_with_a_marker_that_is_not_a_file(run_cli, work
     assert status == 0 and "Traceback" not in err
     assert (workdir / "r" / "plan.json").is_file()
     assert os.path.lexists(planted / ".dubious-sim")
+
+
+def star(vertices: int, cx: float = 0.0, cy: float = 3.0) -> str:
+    """A star-shaped obstacle ring of alternating radii 0.8 and 0.72 around (cx, cy)."""
+    pts = (f"[{cx + (0.8 if k % 2 else 0.72) * math.cos(2 * math.pi * k / vertices):.9f}, "
+           f"{cy + (0.8 if k % 2 else 0.72) * math.sin(2 * math.pi * k / vertices):.9f}]"
+           for k in range(vertices))
+    return "[" + ", ".join(pts) + "]"
+
+
+def test_obstacle_work_is_capped_before_any_work(run_cli, scenario_file) -> None:
+    """Obstacle vertices cost the shortest paths and geodesic fields nodes x vertices segment
+    tests per grid point: one 1000-vertex polygon took 97 s to plan at 30 iterations, four
+    over 280 s to validate. Refused at once; 64 boxes (1024 nodes x 256 vertices) pass."""
+    boxes = "".join(f'[[obstacles]]\nname = "b{i}"\nbox = [{-7.9 + 0.2 * (i % 8):.1f}, '
+                    f'{-5.9 + 0.2 * (i // 8):.1f}, {-7.8 + 0.2 * (i % 8):.1f}, '
+                    f'{-5.8 + 0.2 * (i // 8):.1f}]\n\n' for i in range(64))
+    assert run_cli("validate", scenario_file((PLANNER_HEADER, boxes + PLANNER_HEADER)))[0] == 0
+    obstacle = f'[[obstacles]]\nname = "star"\npolygon = {star(1000)}\n\n'
+    assert_fails(run_cli("plan", scenario_file((PLANNER_HEADER, obstacle + PLANNER_HEADER))),
+                 "s.toml: obstacles: 4000 corner nodes x 1000 vertices = 4000000; at most "
+                 "270000 (hard cap, the work of the shortest paths and geodesic fields): use "
+                 "fewer or simpler obstacles")
+
+
+def patrol(*edits: tuple[str, str]) -> str:
+    from dubious_sim.world.scenario_file import shipped_text
+
+    text = shipped_text("patrol-guard")
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new)
+    return text
+
+
+def test_a_duration_past_the_simulated_time_cap_is_refused_naming_task_duration(
+        run_cli, workdir) -> None:
+    """task.duration = 4e5 made ruckig fail (exit 1); 600-3e5 s advised raising the velocity."""
+    knowledge = 'observer_knowledge = "current"\n'
+    for duration in ("400000.0", "1000.0"):
+        (workdir / "s.toml").write_text(patrol((knowledge, f"{knowledge}duration = {duration}\n")))
+        assert_fails(run_cli("run", "s.toml", "--iterations", "1"),
+                     f"s.toml: task.duration = {float(duration):g}: longer than the 600 s cap on "
+                     "simulated time; expected a shorter task.duration (at most 600 s)")
+
+
+def test_replan_periods_past_the_caps_are_refused(run_cli, workdir) -> None:
+    """--replan 1e308 overflowed (exit 1); a replan every step of N = 200 ran over 295 s."""
+    assert_fails(run_cli("run", "patrol-guard", "--replan", "1e308"),
+                 "--replan = 1e+308: must be at most 600 s, the cap on simulated time (a longer "
+                 "period never replans)")
+    (workdir / "s.toml").write_text(patrol(('observer_knowledge = "current"\n',
+                                            'observer_knowledge = "current"\nduration = 199.0\n'),
+                                           ("[[observers]]", "[planner]\nwaypoints = 200\n\n"
+                                            "[[observers]]")))
+    status, out, err = run_cli("run", "s.toml", "--replan", "1")
+    assert (status, out) == (2, "")
+    assert err == ("--replan = 1: 197 replans; at most 100 (hard cap): expected a period of at "
+                   "least 2 s\n")
+
+
+def test_a_closed_loops_replans_count_in_the_planning_work(run_cli, workdir) -> None:
+    """Each replan runs a tenth of the iterations over every waypoint: 99 of them were ten
+    times the plan's work, uncounted."""
+    (workdir / "s.toml").write_text(patrol(
+        ('observer_knowledge = "current"\n', 'observer_knowledge = "current"\nduration = 300.0\n'),
+        ("[[observers]]", "[planner]\nwaypoints = 500\nrollouts = 2000\niterations = 200\n\n"
+         "[[observers]]")))
+    status, out, err = run_cli("run", "s.toml", "--replan", "3")
+    assert (status, out) == (2, "")
+    assert err.startswith("s.toml: planner work iterations x (rollouts + 1) x waypoints x "
+                          "(observers + goals) = 8.16e+10 over 3 plans and the replans every 3 s "
+                          "exceeds the hard cap 1e+10 (about 5 minutes); lower ")
+    assert err.endswith(", or replan less often\n") and err.count("\n") == 1
+
+
+
+@pytest.mark.parametrize(("edits", "message"), [
+    pytest.param([(RED_REGION, "sensor = { position = [0.0, 6.0], heading_deg = 90.0, fov_deg = "
+                   "60.0, range = 5.0 }")],
+                 "observers[1] ('red').sensor: sees none of the free space from its position (it "
+                 "faces out of environment.bounds, or obstacles hide all of its cone); an "
+                 "observer must see some of the map", id="edge-facing-out"),
+    pytest.param([(RED_REGION, "sensor = { position = [0.0, 0.0], heading_deg = 90.0, fov_deg = "
+                   "60.0, range = 1e-9 }")],
+                 "observers[1] ('red').sensor: its cone (range 1e-09 m, fov 60 deg) has no area; "
+                 "an observer must see some of the map (expected a larger range or fov)",
+                 id="range-1e-9"),
+    pytest.param([(RED_REGION, "sensor = { path = [[0.0, 0.0, 0.0, 90.0], [5.0, 1.0, 0.0, 0.0]], "
+                   "fov_deg = 1e-9, range = 5.0 }")],
+                 "observers[1] ('red').sensor: its cone (range 5 m, fov 1e-09 deg) has no area; "
+                 "an observer must see some of the map (expected a larger range or fov)",
+                 id="moving-fov-1e-9"),
+    pytest.param([(PLANNER_HEADER, '[[obstacles]]\nname = "wall"\nbox = [-2.0, -2.0, 2.0, 2.0]\n\n'
+                   + PLANNER_HEADER),
+                  (RED_REGION, "region = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]")],
+                 "observers[1] ('red').region: covers none of the free space (it lies inside the "
+                 "obstacles grown by robot.radius); an observer must see some of the map",
+                 id="region-inside-an-obstacle"),
+])
+def test_observers_that_see_nothing_are_refused(run_cli, scenario_file, edits, message) -> None:
+    """Accepted before (exit 0): an observer that can never see the robot scores nothing."""
+    for command in ("validate", "plan"):
+        assert_fails(run_cli(command, scenario_file(*edits)), f"s.toml: {message}")
+
+
+def test_a_sensor_on_the_edge_facing_in_still_sees(run_cli, scenario_file) -> None:
+    assert run_cli("validate", scenario_file((RED_REGION, "sensor = { position = [0.0, 6.0], "
+                                              "heading_deg = -90.0, fov_deg = 60.0, "
+                                              "range = 5.0 }")))[0] == 0

@@ -355,7 +355,8 @@ def test_many_goals_and_odd_names_draw_without_a_warning(name, drawn):
     assert [len(legend) for legend in legends[1:]] == [3] * 64
     assert legends[1][0] == "most likely of the 62 other goals"
     assert legends[1][1].endswith(" (true)") and legends[1][2].endswith(" (decoy)")
-    assert all(len(text) <= figures.MAX_LABEL_CHARS + len(" (decoy)") for text in legends[1])
+    # The names (not the "most likely of the ... other goals" line) are cut short.
+    assert all(len(text) <= figures.MAX_LABEL_CHARS + len(" (decoy)") for text in legends[1][1:])
     for text in shown_texts(fig):
         assert len(text) <= figures.MAX_TITLE_CHARS + 3
 
@@ -507,3 +508,62 @@ def test_an_unknown_format_is_refused_before_drawing(fig4):
         figures.plan_figure(fig4, paths, beliefs, times, file_format="jpg")
     with pytest.raises(ValueError, match=r"file_format = 'PNG'"):
         figures.snapshot_figure(fig4, snapshots, file_format="PNG")
+
+
+def test_a_decoy_is_named_only_where_the_strategy_uses_one():
+    """fig3a (one +1 observer) labelled G1 "(decoy)", and an ambiguous plan of
+    hide-behind-wall printed "decoy G1": neither uses a decoy."""
+    from types import SimpleNamespace
+
+    from dubious_sim import cli
+    from dubious_sim.commands.common import as_drawn
+    from dubious_sim.review.palette import goal_labels
+    from dubious_sim.world.scenario_file import load as load_scenario
+
+    assert goal_labels(load_scenario("fig3a")) == ["G1", "G2", "G3 (true)"]
+    assert goal_labels(load_scenario("fig3b-ambiguous")) == ["G1", "G2", "G3 (true)"]
+    assert goal_labels(load_scenario("fig4-decoy")) == ["G1 (decoy)", "G2", "G3 (true)"]
+    wall = load_scenario("hide-behind-wall")
+    for strategy, labels, text in [
+            ("ambiguous", ["G1", "G2 (true)", "G3"], "ambiguous: auto's best of 4 candidates"),
+            ("decoy", ["G1 (decoy)", "G2 (true)", "G3"],
+             "decoy, decoy G1: auto's best of 4 candidates")]:
+        found = SimpleNamespace(label="dubious", strategy=strategy, decoy_goal="G1",
+                                candidates=(1, 2, 3, 4))
+        assert goal_labels(as_drawn(wall, found)) == labels
+        assert cli._strategy_text(wall, found) == text
+
+
+def test_long_names_and_titles_fit_the_figure_without_a_warning():
+    """99-character names and a 300-character title without spaces made matplotlib warn
+    "constrained_layout not applied" on stderr and the labels run off the figure."""
+    from conftest import BASE_TOML
+
+    from dubious_sim.world.scenario_file import loads
+
+    long = "W" * 99
+    text = (BASE_TOML.replace('"G1"', f'"{long}1"').replace('"G3"', f'"{long}3"')
+            .replace('name = "green"', f'name = "{long}g"')
+            .replace('name = "red"', f'name = "{long}r"'))
+    s = loads(text, label="s.toml")
+    t = np.linspace(0.0, 10.0, 50)
+    line = np.array([s.start, s.goal_position])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        figures.plan_figure(s, {"dubious": line, "straight": line},
+                            {o.name: np.full((50, 3), 1 / 3) for o in s.observers}, t,
+                            title="T" * 300)
+        figures.snapshot_figure(s, {0: line, 10: line}, title="T" * 300)
+    assert figures._wrapped("T" * 300).count("\n") == 3
+    assert figures._map_label(f"{long}1", f"{long[:23]}… (decoy)") == f"{long[:23]}… (decoy)"
+
+
+def test_palette_colours_are_distinct():
+    """The direct plan's purple (106, 61, 154) was the third goal's (148, 103, 189)."""
+    from dubious_sim.review import palette
+
+    direct = np.array(palette.PLAN_COLORS["direct"], dtype=float)
+    others = [*palette.GOAL_COLORS, *palette.POSITIVE_HUES, *palette.NEGATIVE_HUES,
+              palette.OTHER_PLAN_COLOR, palette.OBSTACLE_COLOR,
+              *(c for k, c in palette.PLAN_COLORS.items() if k != "direct")]
+    assert min(np.linalg.norm(np.array(others, dtype=float) - direct, axis=1)) > 100

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import socket
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -99,18 +100,22 @@ def test_a_viewer_address_rerun_would_not_take_is_refused_before_any_work(url):
 
 
 def _listener() -> tuple[socket.socket, int, list[bytes]]:
-    """A TCP listener on a free local port that keeps the first bytes a client sends."""
+    """A TCP listener on a free local port that keeps the first bytes a client sends (a
+    connection that sends nothing, as `--live`'s reachability probe, is skipped)."""
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
-    server.listen(1)
+    server.listen(4)
     received: list[bytes] = []
 
     def accept() -> None:
         try:
-            client, _ = server.accept()
-            client.settimeout(10)
-            received.append(client.recv(64))
-            client.close()
+            while not received:
+                client, _ = server.accept()
+                client.settimeout(10)
+                data = client.recv(64)
+                client.close()
+                if data:
+                    received.append(data)
         except OSError:
             pass
 
@@ -185,3 +190,22 @@ def test_without_a_display_no_viewer_is_spawned_and_the_run_is_told(patrol, revi
         "--live: no display to spawn a Rerun viewer on (DISPLAY and WAYLAND_DISPLAY are unset); "
         "pass --live rerun+http://HOST:PORT/proxy to stream to a viewer elsewhere"]
 
+
+
+def test_an_unreachable_viewer_costs_one_line_and_no_wait(patrol, review, capfd):
+    """--live to an address where nothing listens added 10-18 s and Rerun's coloured log
+    lines on stderr; now one bounded connection attempt and one problem line."""
+    url = f"rerun+http://127.0.0.1:{_free_port()}/proxy"
+    capfd.readouterr()
+    began = time.monotonic()
+    live = recording.LiveViewer(patrol, url=url)
+    live.started({"dubious": review.paths["dubious"]})
+    live.finished(review)
+    live.close(timeout_s=10.0)
+    elapsed = time.monotonic() - began
+    assert len(live.problems) == 1
+    assert live.problems[0].startswith("--live: no Rerun viewer answers at 127.0.0.1:")
+    assert live.problems[0].endswith("; the run goes on without it (recording.rrd has "
+                                     "everything)")
+    assert elapsed < recording.VIEWER_CONNECT_TIMEOUT_S + 2.0
+    assert capfd.readouterr() == ("", "")

@@ -20,6 +20,7 @@ from dubious_sim.errors import OutputError
 from dubious_sim.experiments import benchmark
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner
+from dubious_sim.review import recording
 from dubious_sim.world import scenario, scenario_file
 from dubious_sim.world import scenario_file as scenario_file_module
 from dubious_sim.world.scenario import Goal, Observer
@@ -204,7 +205,7 @@ def test_run_recording_holds_the_beliefs_of_the_executed_path(two_runs):
         seen = np.any(live[o] > 0, axis=1)
         assert 0 < seen.sum() < len(t)
         for g, goal in enumerate(s.goal_names):
-            series = content[f"belief/{obs.name}/{goal}"]["sim_time"]
+            series = content[recording.belief_entity(obs.name, g, goal)]["sim_time"]
             np.testing.assert_allclose(np.asarray(series["times"]) * 1e-9, t[seen], atol=1e-9)
             # The CSV rounds positions to 10 significant digits, so compare to 1e-6.
             np.testing.assert_allclose(np.ravel(series["Scalars:scalars"]), live[o, seen, g],
@@ -419,7 +420,7 @@ def test_live_beliefs_beyond_the_review_cap_are_thinned(run_cli, workdir, monkey
     assert (status, without_notes(err)) == (0, "")
     content = read_recording(workdir / "r" / "recording.rrd")
     robot = content["world/robot"]["sim_time"]["times"]
-    series = content["belief/green/G1"]["sim_time"]["times"]
+    series = content["belief/green/00-G1"]["sim_time"]["times"]
     steps = pipeline.review_steps(len(robot), 2, 3)
     thinned = np.asarray(robot)[steps]
     assert len(steps) <= 6000 // 6 + 1 < len(robot)
@@ -437,3 +438,20 @@ def test_review_steps_keep_every_step_within_the_cap():
     thinned = pipeline.review_steps(300_001, 64, 64)
     assert len(thinned) * 64 * 64 <= pipeline.MAX_REVIEW_VALUES + 64 * 64
     assert thinned[0] == 0 and thinned[-1] == 300_000
+
+
+def test_a_nearly_flat_obstacle_piece_builds_without_qhull_noise(capfd) -> None:
+    """MuJoCo's mesh compiler let Qhull print a 6-line precision warning to fd 2 for a sliver
+    piece of a non-convex obstacle; the run succeeded, the noise stayed on stderr."""
+    from conftest import BASE_TOML
+
+    from dubious_sim.execution import tracking
+
+    sliver = "[[-2.0, 1.0], [2.0, 1.0], [2.0, 2.0], [0.0, 1.000000001], [-2.0, 2.0]]"
+    text = BASE_TOML.replace("[planner]\n", f'[[obstacles]]\nname = "w"\npolygon = {sliver}\n\n'
+                             "[planner]\n")
+    capfd.readouterr()
+    model = tracking.build_model(scenario_file.loads(text, label="s.toml"))
+    assert model.ngeom > 0
+    out, err = capfd.readouterr()
+    assert (out, err) == ("", "")

@@ -14,7 +14,8 @@ import numpy as np
 from dubious_sim.errors import InputError
 from dubious_sim.execution import prepare
 from dubious_sim.execution.prepare import Prepared
-from dubious_sim.planning import registry
+from dubious_sim.observers import visible_set
+from dubious_sim.planning import planner, registry
 from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
@@ -73,7 +74,9 @@ def prepared(source: str | Path | Scenario, options: PlanOptions | None = None, 
                 settings = dataclasses.replace(settings, **{name: value})
         strategy = options.strategy if options.strategy is not None else s.strategy
         s = dataclasses.replace(s, planner=settings, strategy=strategy)
-    return prepare.prepare(s, label=label(source), replan=replan)
+    ready = prepare.prepare(s, label=label(source), replan=replan)
+    visible_set.check_observers_see(ready.scenario, label=label(source))
+    return ready
 
 
 def load(source: str | Path | Scenario, options: PlanOptions | None = None) -> Scenario:
@@ -89,25 +92,37 @@ def default_out(s: Scenario, out: str | Path | None, suffix: str = "") -> Path:
 
 
 
-def plan_work(s: Scenario, *, baselines: bool) -> tuple[float, int]:
+def plan_work(s: Scenario, *, baselines: bool, replan_period: float | None = None
+              ) -> tuple[float, int]:
     """The planning a command makes for `s` in `MAX_PLAN_WORK` units, and how many plans: as
     its planner counts them (`Planner.work`), the paths it is shown with included when
-    `baselines`."""
-    return registry.planner_for(s.planner.method).work(s, shown=baselines)
+    `baselines`. A closed loop of `replan_period` (checked, `schedule.check_replan_period`)
+    adds its replans (`schedule.replan_work`)."""
+    work, plans = registry.planner_for(s.planner.method).work(s, shown=baselines)
+    if replan_period is not None:
+        from dubious_sim.execution import schedule  # ruckig only
+
+        work += schedule.replan_work(s, replan_period)
+    return work, plans
 
 
-def check_work(s: Scenario, label: str, *, baselines: bool) -> None:
-    """Refuse, before any work, a command whose planning exceeds `MAX_PLAN_WORK`.
+def check_work(s: Scenario, label: str, *, baselines: bool,
+               replan_period: float | None = None) -> None:
+    """Refuse, before any work, a command whose planning exceeds `MAX_PLAN_WORK` (with a
+    closed loop's replans, `replan_period`).
 
     Raises:
         InputError: one line naming the file and the fields to lower.
     """
-    work, plans = plan_work(s, baselines=baselines)
+    work, plans = plan_work(s, baselines=baselines, replan_period=replan_period)
     if work > MAX_PLAN_WORK:
+        replans = "" if replan_period is None else (
+            f" and the replans every {replan_period:g} s")
+        advice = "" if replan_period is None else ", or replan less often"
         raise InputError(f"{label}: planner work iterations x (rollouts + 1) x waypoints x "
-                         f"(observers + goals) = {work:.3g} over {plans} plans exceeds the hard "
-                         f"cap {MAX_PLAN_WORK:.0e} (about 5 minutes); lower "
-                         "planner.iterations, planner.rollouts or planner.waypoints")
+                         f"(observers + goals) = {work:.3g} over {plans} plans{replans} exceeds "
+                         f"the hard cap {MAX_PLAN_WORK:.0e} (about 5 minutes); lower "
+                         f"planner.iterations, planner.rollouts or planner.waypoints{advice}")
 
 
 def review_steps(n_steps: int, n_observers: int, n_goals: int) -> np.ndarray:
@@ -126,6 +141,15 @@ def label(source: str | Path | Scenario) -> str:
     if Path(source).is_file() or str(source) not in scenario_file.shipped_ids():
         return scenario_file.printable_label(str(source))
     return f"{source}.toml"
+
+
+def as_drawn(used: Scenario, found: planner.Plan) -> Scenario:
+    """The scenario as the figure, the recording and messages show it: under "auto" with
+    the strategy the plan used, so that a decoy is named only where that strategy uses one
+    (`Scenario.uses_decoy`)."""
+    if used.strategy == "auto" and found.strategy in planner.ALPHA:
+        return dataclasses.replace(used, strategy=found.strategy)
+    return used
 
 
 def title(s: Scenario) -> str:

@@ -14,6 +14,7 @@ from dubious_sim.planning import direct, planner
 from dubious_sim.planning.problem import Problem
 from dubious_sim.planning.protocol import Planner
 from dubious_sim.review.palette import EXECUTED
+from dubious_sim.world import scenario_file
 from dubious_sim.world.scenario import Scenario
 
 if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
@@ -25,6 +26,7 @@ from dubious_sim.commands.common import (
     SNAPSHOT_COUNT,
     STOMP_EVENTS,
     ProgressCallback,
+    as_drawn,
     check_work,
     default_out,
     prepared,
@@ -109,7 +111,15 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
     replan period (`RunOptions.replan` or task.replan_period), in a closed loop (section 10)."""
     ready = prepared(source, options, replan=options.replan)
     s, problem, chosen, period = ready.scenario, ready.problem, ready.planner, ready.replan_period
-    check_work(s, problem.label, baselines=True)
+    if s.moving_observers or period is not None:
+        from dubious_sim.execution import schedule  # ruckig only
+
+        if s.duration is not None and s.duration > schedule.MAX_SIM_SECONDS:
+            # Was task.duration written, or is it the default (a shorter one is the fix)?
+            raw = source if isinstance(source, Scenario) else scenario_file.load(source)
+            schedule.check_simulated_time(s, label=problem.label,
+                                          given=raw.duration is not None)
+    check_work(s, problem.label, baselines=True, replan_period=period)
     out = default_out(s, options.out)
     iterations = s.planner.iterations
     snapshots = tuple(sorted({round(i * iterations / SNAPSHOT_COUNT)
@@ -144,7 +154,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             progression = found.result.snapshots if found.result is not None else best
             used = planner.as_planned(s, found)
             live = None if options.live is None else recording.LiveViewer(
-                used, url=None if options.live == LIVE_SPAWN else options.live)
+                as_drawn(used, found), url=None if options.live == LIVE_SPAWN else options.live)
             if live is not None:
                 live.started({found.label: found.waypoints})
 
@@ -182,8 +192,8 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
         report(progress, "recording")
         paths = {found.label: found.waypoints} | {k: p.waypoints for k, p in baselines.items()}
         review = recording.Review(
-            scenario=reaction.with_poses(used, summary.observer_poses), paths=paths,
-            snapshots=progression, sim_time=log.time,
+            scenario=reaction.with_poses(as_drawn(used, found), summary.observer_poses),
+            paths=paths, snapshots=progression, sim_time=log.time,
             reference=log.reference, executed=log.executed, beliefs=live_beliefs_by_name,
             tracking_error=log.error,
             belief_time=None if len(steps) == len(log.time) else log.time[steps],
@@ -197,7 +207,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             # What the robot drove, its plan having changed at every replan (every 20 ms).
             EXECUTED: log.executed[::FIGURE_STRIDE]}
         outputs.write_atomic(work / names[-1], figures.plan_figure(
-            used, drawn, live_beliefs_by_name, log.time[steps], title=title(s),
+            as_drawn(used, found), drawn, live_beliefs_by_name, log.time[steps], title=title(s),
             file_format=options.figure_format, robot_poses=_poses(log)))
         warnings: list[str] = []
         if live is not None:

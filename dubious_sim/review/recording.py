@@ -9,7 +9,9 @@ from __future__ import annotations
 import math
 import os
 import re
+import socket
 import sys
+import urllib.parse
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -47,7 +49,13 @@ STOMP_ITER = "stomp_iter"
 TRAIL_RATE_HZ = 50.0
 """Rate of the robot's trail segments [Hz]; the position itself keeps the full rate."""
 CONE_RATE_HZ = 10.0
-"""Rate at which a moving sensor's visible set is drawn over `sim_time` [Hz]."""
+"""Rate at which a moving sensor's visible set is drawn over `sim_time` [Hz], while the
+draws of all moving sensors together fit `MAX_CONE_DRAWS`."""
+MAX_CONE_DRAWS = 2400
+"""Visible sets of moving sensors a recording draws, summed over the sensors (docs/formats.md
+section 6): each costs an occlusion and a hatching (about 5 ms and 100 KB on the 2-core
+machine), so 16 sensors at 10 Hz over 590 s took 290 s and 1.7 GB; beyond, each sensor is drawn
+at fewer, evenly spaced times (its first and last kept)."""
 RERUN_ENV = "RERUN"
 """Environment variable with which Rerun turns logging on or off."""
 _RERUN_OFF = frozenset({"0", "false", "off"})
@@ -265,6 +273,13 @@ class LiveViewer:
             if url is None:
                 self.rec.spawn(hide_welcome_screen=True)  # Rerun's viewer, connected
             else:
+                # Rerun's sink connects lazily: to an address where no viewer listens it
+                # retries in the background, prints coloured log lines on stderr and holds
+                # the run 10-18 s at its end. One bounded connection attempt first.
+                problem = _unreachable(url)
+                if problem is not None:
+                    self.problems.append(problem)
+                    return
                 self.rec.set_sinks(rr.GrpcSink(url))
         except Exception as exc:  # no viewer binary, a port in use...
             self.problems.append(f"--live: cannot reach a Rerun viewer: {_one_line(exc)}")
@@ -278,7 +293,8 @@ class LiveViewer:
             self.rec.send_blueprint(_blueprint_of(sc, [o.name for o in sc.observers]),
                                     make_active=True, make_default=True)
             self.rec.send_recording_name(sc.name)
-            _log_scene(self.rec, sc, _cone_times(np.array([0.0, duration])))
+            _log_scene(self.rec, sc, _cone_times(np.array([0.0, duration]),
+                                                   _moving_count(sc)))
             _log_plans(self.rec, paths)
             _log_styles(self.rec)
 
@@ -336,6 +352,27 @@ class LiveViewer:
             self.problems.append(f"--live: streaming to the viewer failed: {_one_line(exc)}")
 
 
+VIEWER_CONNECT_TIMEOUT_S = 2.0
+"""How long `run --live ADDRESS` waits for the viewer's port to accept a connection, [s]."""
+
+
+def _unreachable(url: str) -> str | None:
+    """Why no viewer can be reached at `url` (a checked `VIEWER_URL`), in one line, or None
+    when its host accepts a TCP connection on its port within `VIEWER_CONNECT_TIMEOUT_S`."""
+    parsed = urllib.parse.urlsplit(url.replace("rerun+", "", 1).replace("rerun://", "http://"))
+    try:
+        host, port = parsed.hostname, parsed.port or (443 if parsed.scheme == "https" else 80)
+    except ValueError as exc:  # a port out of range
+        return f"--live: cannot reach a Rerun viewer at {url}: {exc}; the run goes on without it"
+    try:
+        with socket.create_connection((host, port), timeout=VIEWER_CONNECT_TIMEOUT_S):
+            return None
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        return (f"--live: no Rerun viewer answers at {host}:{port} ({reason}); the run goes on "
+                "without it (recording.rrd has everything)")
+
+
 def _log_styles(rec: rr.RecordingStream) -> None:
     """How the series streamed chunk by chunk are drawn (as `_log_run` and `_log_replans` draw
     them in the file)."""
@@ -376,7 +413,8 @@ def _disabled() -> str | None:
 
 def _log_map(rec: rr.RecordingStream, review: Review) -> None:
     """The static scene: y up, bounds, observer regions, goals, start and the plans."""
-    _log_scene(rec, review.scenario, _cone_times(review.sim_time))
+    _log_scene(rec, review.scenario, _cone_times(review.sim_time,
+                                                      _moving_count(review.scenario)))
     _log_plans(rec, review.paths)
 
 
@@ -539,11 +577,19 @@ def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
     return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
 
 
-def _cone_times(sim_time: np.ndarray) -> np.ndarray:
-    """When a moving sensor is drawn: every 1 / `CONE_RATE_HZ` s over the run, its end
-    included, [s]."""
+def _moving_count(sc: Scenario) -> int:
+    """How many of the scenario's observers are moving sensors."""
+    return sum(obs.moving for obs in sc.observers)
+
+
+def _cone_times(sim_time: np.ndarray, sensors: int = 1) -> np.ndarray:
+    """When a moving sensor is drawn, [s]: every 1 / `CONE_RATE_HZ` s over the run, its end
+    included, while `sensors` moving sensors drawn as often fit `MAX_CONE_DRAWS`; else
+    `MAX_CONE_DRAWS // sensors` (at least 2) evenly spaced times from 0 to the end."""
     end = float(sim_time[-1]) if len(sim_time) else 0.0
-    return np.unique(np.r_[np.arange(0.0, end, 1.0 / CONE_RATE_HZ), end])
+    times = np.unique(np.r_[np.arange(0.0, end, 1.0 / CONE_RATE_HZ), end])
+    most = max(2, MAX_CONE_DRAWS // max(sensors, 1))
+    return times if len(times) <= most else np.unique(np.linspace(0.0, end, most))
 
 
 def _rings(shape: shapely.Geometry) -> list[np.ndarray]:
@@ -698,7 +744,7 @@ def _log_run(rec: rr.RecordingStream, review: Review) -> None:
         # nothing (its beliefs are all 0), which a plot at 0 would misstate.
         seen = np.any(belief > 0, axis=1)
         for i, goal in enumerate(sc.goals):
-            entity = f"belief/{_part(obs.name)}/{_part(goal.name)}"
+            entity = belief_entity(obs.name, i, goal.name)
             rec.log(entity, rr.SeriesLines(colors=[colors[i]], names=[goal_labels(sc)[i]],
                                            widths=[2.0]), static=True, strict=True)
             if seen.any():
@@ -820,6 +866,13 @@ def _up_to_cursor(timeline: str) -> rrb.VisibleTimeRanges:
 
 # ----------------------------------------------------------------------------------------------
 # Helpers
+
+
+def belief_entity(observer: str, index: int, goal: str) -> str:
+    """The entity of an observer's belief in the goal at `index` (file order):
+    belief/<observer>/<index>-<goal>, the index of two digits so that Rerun, which orders a
+    plot's series by entity path, keeps the file's order of goals (as the figure does)."""
+    return f"belief/{_part(observer)}/{index:02d}-{_part(goal)}"
 
 
 def _part(name: str) -> str:
