@@ -759,8 +759,11 @@ def test_a_killed_ray_worker_is_reported_in_one_line_and_the_rest_run_on(workdir
                    if _descends_from(int(p), proc.pid)]  # ours, not another test's
         if workers:
             time.sleep(1.0)
-            killed = workers[0]
-            os.kill(killed, signal.SIGKILL)
+            try:
+                os.kill(workers[0], signal.SIGKILL)
+                killed = workers[0]
+            except ProcessLookupError:  # that worker ended meanwhile: look again
+                pass
         time.sleep(0.2)
     out, err = proc.communicate(timeout=300)
     assert killed is not None, err
