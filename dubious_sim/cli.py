@@ -237,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
 
     p = sub.add_parser("dpp", help="the deceptive path-planning benchmark on a .GR problem "
-                       "file: results.csv, paths/, summary.md (docs/method.md section 16)")
+                       "file: results.csv, paths/, summary.md (docs/method.md section 17)")
     p.add_argument("problems", type=Path, metavar="PROBLEMS.GR", help="the problem file")
     p.add_argument("--maps", type=Path, required=True, metavar="DIR",
                    help="the folder of the .map files the problems name")

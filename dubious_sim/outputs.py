@@ -196,7 +196,7 @@ def metrics(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] =
         index: which path, when `evaluation` holds a batch (e.g. (k,)).
         waypoints: the path, shape (N, 2), [m]; without it there is no `dpp` block.
     """
-    # Observers, then teams (their pooled beliefs, docs/method.md section 20).
+    # Observers, then teams (their pooled beliefs, docs/method.md section 18).
     names = [obs.name for obs in scenario.observers] + [t.name for t in scenario.teams]
     beliefs = {name: evaluation.beliefs[(o, *index)].tolist() for o, name in enumerate(names)}
     report = metrics_.path_metrics(scenario, evaluation, index).to_json()

@@ -1,5 +1,5 @@
 """pi_d1..pi_d4, the DPP measures and the direct DPP planner on small maps worked by hand
-(docs/method.md section 16)."""
+(docs/method.md section 17)."""
 
 from __future__ import annotations
 

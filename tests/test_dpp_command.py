@@ -1,4 +1,4 @@
-"""`dubious-sim dpp` end to end on small problems (docs/method.md section 16)."""
+"""`dubious-sim dpp` end to end on small problems (docs/method.md section 17)."""
 
 from __future__ import annotations
 

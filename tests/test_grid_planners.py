@@ -1,4 +1,4 @@
-"""pi_d1..pi_d4 as planners by name (`[planner] method`, `--method`; docs/method.md section 16)."""
+"""pi_d1..pi_d4 as planners by name (`[planner] method`, `--method`; docs/method.md section 17)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The teams group of `reproduce` (docs/method.md section 20): both planners against the team
+"""The teams group of `reproduce` (docs/method.md section 18): both planners against the team
 and against its members alone, scored against the team, and the claim on its outcomes."""
 
 from __future__ import annotations

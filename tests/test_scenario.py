@@ -67,7 +67,7 @@ def without_section(text: str, header: str) -> str:
 WORLD = ("guarded-doorway", "hide-behind-wall", "warehouse")  # docs/method.md section 9
 MOVING = ("ally-alongside", "patrol-guard", "reactive-guard", "sweeping-guard")  # method.md 10
 DEMO = ("decoy-fork",)  # the default of `run` (docs/method.md section 8)
-TEAMS = ("team-disjoint",)  # docs/method.md section 20
+TEAMS = ("team-disjoint",)  # docs/method.md section 18
 
 
 def test_the_shipped_ids_are_the_paper_world_and_moving_scenarios() -> None:

@@ -1,4 +1,4 @@
-"""Teams (docs/method.md section 20): the pooled beliefs against the pooling formula computed
+"""Teams (docs/method.md section 18): the pooled beliefs against the pooling formula computed
 directly, the union of the members' views, J counting a team as one observer, the DUBIOUS cost
 of a team, plan.json's beliefs, and the bad [[teams]] tables."""
 

@@ -1,5 +1,5 @@
 """`dpp`: the deceptive path-planning benchmark on a .GR problem file (docs/method.md section
-15, docs/formats.md section 11)."""
+17, docs/formats.md section 11)."""
 
 from __future__ import annotations
 

@@ -58,7 +58,7 @@ class ReproduceResult:
     """The files written, inside `out`."""
     teams: list[reproduction.TeamOutcome] = dataclasses.field(default_factory=list)
     """Every team scenario's plans, against the team and its members alone, scored against
-    the team (docs/method.md section 20)."""
+    the team (docs/method.md section 18)."""
     team_claims: list[reproduction.Claim] = dataclasses.field(default_factory=list)
     """The teams' claims and whether they hold."""
 

@@ -177,7 +177,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 seen, log.executed[steps], log.time[steps], duration=trajectory.duration,
                 n_waypoints=s.planner.waypoints,
                 headings=None if log.heading is None else log.heading[steps]).beliefs
-            # Observers, then teams (their pooled beliefs, docs/method.md section 20).
+            # Observers, then teams (their pooled beliefs, docs/method.md section 18).
             live_beliefs_by_name = {name: live_beliefs[k] for k, name in enumerate(
                 [o.name for o in s.observers] + [t.name for t in s.teams])}
             report(progress, waiting_stage(chosen))

@@ -1,6 +1,6 @@
 """The deceptive path-planning benchmark: every method on every problem of a `.GR` file.
 
-docs/method.md section 16 and docs/formats.md section 11: `results.csv` (one row per problem
+docs/method.md section 17 and docs/formats.md section 11: `results.csv` (one row per problem
 and method), `paths/K-METHOD.json` (the waypoints) and `summary.md`, written as a result folder
 (docs/formats.md section 7). Everything is read and checked before any planning.
 """
@@ -270,7 +270,7 @@ def summary_md(bench: Benchmark, *, problems: str, maps: str) -> str:
     lines = [f"# Deceptive path planning: {problems}", "",
              f"{count} problems, maps from {maps}, {bench.elapsed_s:.1f} s. Means over the "
              "problems each method planned; truthful_P is the share of paths truthful at P % "
-             "of their length (docs/method.md section 16).", "",
+             "of their length (docs/method.md section 17).", "",
              "| method | planned | cost_ratio | ldp | density | "
              + " | ".join(f"truthful_{p}" for p in dpp_measures.PERCENTS) + " |",
              "|---|---|---|---|---|" + "---|" * len(dpp_measures.PERCENTS)]

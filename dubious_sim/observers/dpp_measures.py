@@ -1,6 +1,6 @@
 """The deceptive path-planning measures on an octile grid (Masters and Sardina, IJCAI 2017).
 
-docs/method.md section 16: a cell Q is truthful when, for every fake goal g,
+docs/method.md section 17: a cell Q is truthful when, for every fake goal g,
 d(Q, g) - d(S, g) > d(Q, G_R) - d(S, G_R) (d the grid path cost): ties, and a fake's own cell,
 are deceptive. A point of a continuous path counts as the cell it lies in. The measures of a
 path are its cost ratio, its last deceptive point (LDP) and deceptive density as fractions of

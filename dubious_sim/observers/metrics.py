@@ -132,7 +132,7 @@ def path_metrics(scenario: Scenario, evaluation: Evaluation,
 
 def team_metrics(scenario: Scenario, evaluation: Evaluation,
                  index: tuple[int, ...] = ()) -> tuple[ObserverMetrics, ...]:
-    """What each team made of one path (docs/method.md section 20): its rows after the
+    """What each team made of one path (docs/method.md section 18): its rows after the
     observers' in `evaluation`; `model` names the pool, e.g. "pool:log_linear"."""
     n_obs = len(scenario.observers)
     return tuple(_party_metrics(scenario, evaluation, (n_obs + k, *index), team.name,

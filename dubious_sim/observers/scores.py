@@ -197,7 +197,7 @@ def evaluate_masks(scenario: Scenario, paths: np.ndarray, visible: np.ndarray, *
     belief = model_beliefs(scenario, paths, visible, sq, remaining,
                            observer_model=observer_model, headings=headings)
     used = _models_of(scenario, observer_model)
-    # Teams (docs/method.md section 20): their pooled beliefs become rows O.. of every array.
+    # Teams (docs/method.md section 18): their pooled beliefs become rows O.. of every array.
     belief, visible = teams.with_teams(scenario, belief, visible)
     motives = teams.party_motives(scenario) if scenario.teams else scenario.motives
     scores = score(belief, visible, scenario.true_index, scenario.decoy_index)

@@ -67,7 +67,7 @@ def scored_rows(scenario: Scenario) -> np.ndarray:
 
 def pool(beliefs: np.ndarray, visible: np.ndarray, prior: np.ndarray, *, rule: str,
          trust: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A team's beliefs from its members' (docs/method.md section 20).
+    """A team's beliefs from its members' (docs/method.md section 18).
 
     Args:
         beliefs: the members' beliefs, shape (M, ..., N, n), zero before each one's first

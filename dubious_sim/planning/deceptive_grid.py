@@ -1,6 +1,6 @@
 """The deceptive path-planning strategies pi_d1..pi_d4 of Masters and Sardina (IJCAI 2017).
 
-docs/method.md section 16. With g_m the fake goal nearest the real goal G_R and
+docs/method.md section 17. With g_m the fake goal nearest the real goal G_R and
 rmp = (d(g_m, G_R) + d(S, G_R) - d(S, g_m)) / 2 its radius of maximum probability:
 
 - pi_d1 goes optimally to g_m, then optimally to G_R;

@@ -1,6 +1,6 @@
 """The direct planner on a deceptive path-planning problem: the DPP measures themselves.
 
-docs/method.md section 16. Within a cost budget it looks for the path with the latest last
+docs/method.md section 17. Within a cost budget it looks for the path with the latest last
 deceptive point (LDP, a fraction of the length), then the highest deceptive density, then the
 lowest cost, among paths whose density is at least the reference's (the pi_d strategy the budget
 comes from): every candidate goes from S, or optimally from S to a fake goal first, through

@@ -1,4 +1,4 @@
-"""Masters and Sardina's strategies pi_d1..pi_d4 as `Planner`s (docs/method.md section 16), so
+"""Masters and Sardina's strategies pi_d1..pi_d4 as `Planner`s (docs/method.md section 17), so
 that `[planner] method = "pi_d1"` plans a grid scenario (formats.md section 11) with them.
 
 A grid scenario is what `convert MAP.map --problem FILE.GR:K` writes; on any other scenario

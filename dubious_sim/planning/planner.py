@@ -135,7 +135,7 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
 
     def dubious(paths: np.ndarray) -> np.ndarray:
         masks = visibility.model_masks(view, paths, times=times, poses=poses)
-        if target.teams:  # one row per scored party (docs/method.md section 20)
+        if target.teams:  # one row per scored party (docs/method.md section 18)
             masks = teams.team_masks(target, masks)
         F = cost.dubious_cost(model, masks, distances.goal_sq_distances(target, paths))
         if weight == 0.0:  # the paper's cost, untouched

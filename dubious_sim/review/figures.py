@@ -533,7 +533,7 @@ def _map_height(scenario: Scenario, map_width_in: float, column_in: float) -> fl
 
 def _observers_with_beliefs(scenario: Scenario, beliefs: dict[str, np.ndarray],
                             shape: tuple[int, int]) -> list[Observer | Team]:
-    """The scenario's observers, then its teams (docs/method.md section 20), that have
+    """The scenario's observers, then its teams (docs/method.md section 18), that have
     beliefs, in scenario order; checks names and shapes."""
     parties: list[Observer | Team] = [*scenario.observers, *scenario.teams]
     names = [o.name for o in parties]

@@ -1,6 +1,6 @@
 """Shortest paths on an octile grid: 8-connected, no corner cutting, octile step costs.
 
-docs/formats.md section 11 and docs/method.md section 16: a straight step costs 1, a diagonal
+docs/formats.md section 11 and docs/method.md section 17: a straight step costs 1, a diagonal
 sqrt(2), and a diagonal step is allowed only when both cells it passes between are passable.
 One compiled best-first search (A* with a given heuristic, closed nodes never reopened; with a
 zero heuristic it is Dijkstra's) serves every use. Cells are (col, row), row 0 at the top;

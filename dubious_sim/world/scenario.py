@@ -224,7 +224,7 @@ class Obstacle:
 
 
 POOLING_RULES = ("log_linear", "linear")
-"""teams.rule: how a team pools its members' beliefs (docs/method.md section 20)."""
+"""teams.rule: how a team pools its members' beliefs (docs/method.md section 18)."""
 MAX_TEAMS = 16
 
 
@@ -454,7 +454,7 @@ class Scenario:
     replan_period: float | None = None
     """task.replan_period, [s]: replan in the closed loop this often; None: open loop."""
     teams: tuple[Team, ...] = ()
-    """Teams of observers scored as one (docs/method.md section 20), in file order."""
+    """Teams of observers scored as one (docs/method.md section 18), in file order."""
     start_heading_deg: float | None = None
     """environment.start_heading_deg: the diff-drive robot's heading at the start, [deg]
     (counter-clockwise from +x); None: facing the path's first direction."""

@@ -1,4 +1,4 @@
-"""Reading a scenario file's [[teams]] (docs/formats.md section 1, docs/method.md section 20):
+"""Reading a scenario file's [[teams]] (docs/formats.md section 1, docs/method.md section 18):
 each team checked field by field against the observers already read."""
 
 from __future__ import annotations

@@ -3,7 +3,7 @@ scenarios with Table 1 and its claims (`paper`); the world scenarios, obstacles 
 (`worlds`, docs/method.md section 9); both planners, DUBIOUS and the direct one, side by side,
 planned and executed (`methods`, section 8); the moving observers' open and closed loops
 (`moving`, section 10); the plans under other observer models, and plans robust to several
-(`models`, section 15); teams of observers who pool what they saw (`teams`, section 20).
+(`models`, section 15); teams of observers who pool what they saw (`teams`, section 18).
 What they share is in `common`. The names below are the groups' public ones, so
 `reproduction.run_world` and `reproduction.worlds.run_world` are the same."""
 
