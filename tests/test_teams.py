@@ -212,7 +212,8 @@ def test_the_recording_holds_the_team_belief(tmp_path) -> None:
     content = read_recording(tmp_path / "r.rrd")
     seen = team.any(axis=1)
     for i, goal in enumerate(s.goal_names):
-        values = np.array(content[f"belief/reds/{i:02d}-{goal}"]["sim_time"]["Scalars:scalars"]).ravel()
+        series = content[f"belief/reds/{i:02d}-{goal}"]["sim_time"]["Scalars:scalars"]
+        values = np.array(series).ravel()
         np.testing.assert_array_equal(values, team[seen, i])
 
 
