@@ -249,6 +249,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
+    p = sub.add_parser("episodes", help="repeated episodes against an observer that learns: "
+                       "episodes.csv, accuracy.png, summary.md (docs/method.md section 21)")
+    p.add_argument("scenario", help=scenario_help)
+    p.add_argument("--episodes", type=_count(1, 10_000, "number of episodes"), required=True,
+                   help="episodes per policy (1 to 10000)")
+    p.add_argument("--observer", default="learning", help="the observer kind: learning")
+    p.add_argument("--policy", default="fixed", metavar="fixed|mixed|fixed,mixed",
+                   help="the robot's policy, or both into one folder")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the episodes' draws")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder; refused if it exists")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
     p = sub.add_parser("bench", help="time the planner on the paper's settings")
     p.add_argument("--repeats", type=_count(1, 1000, "number of repeats"), default=None,
                    help="timed repeats (default 7; not with --scale)")
@@ -589,10 +603,28 @@ def _dpp(args: argparse.Namespace, bar: ProgressBar) -> int:
     return 0
 
 
+def _episodes(args: argparse.Namespace, bar: ProgressBar) -> int:
+    with interrupts_deferred():  # late, so that `--help` stays instant
+        from dubious_sim import pipeline
+
+    result = pipeline.episodes(args.scenario, args.out, episodes=args.episodes,
+                               observer=args.observer, policy=args.policy, seed=args.seed,
+                               force=args.force, progress=bar)
+    bar.close()
+    parts = []
+    for o in result.outcomes:
+        value = "" if o.value is None else f", game value {o.value:.3f}"
+        parts.append(f"{o.policy}: accuracy {o.correct.mean():.2f}, last 10 "
+                     f"{o.correct[-10:].mean():.2f}{value}")
+    print(f"{result.out}/: {'; '.join(parts)} ({result.plans} plans); "
+          f"{', '.join(pipeline.EPISODES_FILES)}")
+    return 0
+
+
 COMMANDS = {"scenarios": _scenarios, "validate": _validate, "evaluate": _evaluate,
             "plan": _plan, "run": _run, "reproduce": _reproduce, "generate": _generate,
             "sweep": _sweep, "bench": _bench, "video": _video, "convert": _convert,
-            "dpp": _dpp}
+            "dpp": _dpp, "episodes": _episodes}
 """What each command does: parse, call `pipeline`, print."""
 
 

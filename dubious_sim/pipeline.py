@@ -57,3 +57,7 @@ __all__ = [
     "reproduce", "review_steps", "run", "run_files", "shipped", "shipped_text", "sweep", "title",
 ]
 __all__ += ["VideoResult", "video"]
+
+from dubious_sim.commands.episodes import EPISODES_FILES, episodes  # noqa: E402
+
+__all__ += ["EPISODES_FILES", "episodes"]

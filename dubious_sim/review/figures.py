@@ -636,3 +636,34 @@ def _draw_neutral_map(ax: Axes, scenario: Scenario) -> None:
         ax.text(goal.position[0] + (-0.025 if left else 0.025) * size, goal.position[1],
                 _literal(_short(goal.name)), fontsize=7.5, va="center",
                 ha="right" if left else "left", zorder=8)
+
+
+def accuracy_figure(correct: dict[str, np.ndarray], *, title: str | None = None,
+                    file_format: str = "png") -> bytes:
+    """The learning observer's accuracy over repeated episodes (docs/method.md section 21):
+    per policy, the running mean of its correct guesses (0/1 per episode) against the episode.
+
+    Args:
+        correct: policy -> 0/1 per episode, shape (E,).
+        title: figure title.
+        file_format: one of `FIGURE_FORMATS`.
+
+    Raises:
+        ValueError: an array is not one-dimensional, or the format is unknown.
+    """
+    _check_format(file_format)
+    with matplotlib.rc_context(RC):
+        fig = Figure(figsize=(WIDTH_IN, WIDTH_IN * 0.45), dpi=DPI, layout="constrained")
+        ax = fig.add_subplot()
+        for policy, values in correct.items():
+            c = checked_array(values, f"correct[{policy!r}]", (None,))
+            episodes = np.arange(1, c.size + 1)
+            ax.plot(episodes, np.cumsum(c) / episodes, label=_literal(policy), linewidth=1.6)
+        ax.set_xlabel("episode")
+        ax.set_ylabel("accuracy (running mean)")
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="lower right")
+        if title is not None:
+            fig.suptitle(_literal(_short(title, MAX_TITLE_CHARS)), wrap=True)
+        return _saved(fig, file_format)
