@@ -10,7 +10,7 @@ import pytest
 
 from dubious_sim import cli
 from dubious_sim.commands.episodes import episodes
-from dubious_sim.errors import InputError
+from dubious_sim.errors import InputError, ScenarioError
 from dubious_sim.experiments import episodes as ep
 from dubious_sim.experiments import game
 from dubious_sim.world import scenario_file
@@ -181,3 +181,20 @@ def test_fig4_decoy_over_50_episodes_end_to_end(capsys, tmp_path):
     assert last["mixed"] <= last["fixed"] - 0.3 + 1e-9
     assert abs(last["mixed"] - value) <= 0.1
     assert (out / "accuracy.png").read_bytes().startswith(b"\x89PNG")
+
+
+def test_goal_prior_is_read_checked_and_drawn_from(quick, tmp_path):
+    text = scenario_file.shipped_text("fig4-decoy")
+    with_prior = text.replace('strategy = "decoy"\n',
+                              'strategy = "decoy"\ngoal_prior = [0, 1, 3]\n')
+    assert scenario_file.loads(with_prior).goal_prior == (0.0, 1.0, 3.0)
+    assert scenario_file.loads(text).goal_prior is None
+    for bad in ("[1, 1]", "[1, -1, 1]", "[0, 0, 0]", '"uniform"'):
+        with pytest.raises(ScenarioError, match=r"task\.goal_prior"):
+            scenario_file.loads(text.replace('strategy = "decoy"\n',
+                                             f'strategy = "decoy"\ngoal_prior = {bad}\n'))
+    assert ep.goal_prior(quick).tolist() == [1 / 3] * 3
+    weighted = dataclasses.replace(quick, goal_prior=(0.0, 0.0, 2.0))
+    np.testing.assert_allclose(ep.goal_prior(weighted), [0.0, 0.0, 1.0])
+    result = episodes(weighted, tmp_path / "g", episodes=6, seed=1)
+    assert {e.true_goal for e in result.outcomes[0].episodes} == {"G3"}

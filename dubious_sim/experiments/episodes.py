@@ -177,6 +177,14 @@ def _prior(s: Scenario) -> np.ndarray:
     return p / p.sum()
 
 
+def goal_prior(s: Scenario) -> np.ndarray:
+    """How often each goal is the true one: `[task] goal_prior` normalised, or uniform."""
+    if s.goal_prior is None:
+        return np.full(len(s.goals), 1.0 / len(s.goals))
+    p = np.asarray(s.goal_prior, dtype=float)
+    return p / p.sum()
+
+
 def distance(a: np.ndarray | None, b: np.ndarray | None) -> float:
     """The mean distance between corresponding resampled points [m]; 0 between two unseen
     paths, infinite between a seen and an unseen one."""
@@ -237,7 +245,7 @@ def mixed_game(s: Scenario, seen: dict[str, list[Seen]]) -> tuple[game_.Game,
     Raises:
         InputError: the game exceeds `MAX_GAME_ENTRIES`.
     """
-    prior = _prior(s)
+    prior = goal_prior(s)
     cls = classes(seen)
     goals = list(seen)
     n_classes = max(cls.values()) + 1
@@ -261,11 +269,11 @@ def mixed_game(s: Scenario, seen: dict[str, list[Seen]]) -> tuple[game_.Game,
 
 def run(s: Scenario, seen: dict[str, list[Seen]], policy: str, episodes: int, seed: int,
         progress: Callable[[str, int, int], None] | None = None) -> Outcome:
-    """`episodes` episodes of `policy`: the true goal from the goals' prior (a generator seeded
+    """`episodes` episodes of `policy`: the true goal from `goal_prior` (a generator seeded
     [seed, 0], the same for every policy), the plan from the policy (a generator seeded
     [seed, 1]), the learning observer's guess from what it has seen."""
     goals = list(seen)
-    prior = _prior(s)
+    prior = goal_prior(s)
     value = None
     if policy == "fixed":
         marginal = {t: np.eye(len(seen[t]))[0] for t in goals}

@@ -443,6 +443,9 @@ class Scenario:
     start_heading_deg: float | None = None
     """environment.start_heading_deg: the diff-drive robot's heading at the start, [deg]
     (counter-clockwise from +x); None: facing the path's first direction."""
+    goal_prior: tuple[float, ...] | None = None
+    """task.goal_prior: how often each goal is the true one over repeated episodes, weights
+    >= 0 in goal order (docs/method.md section 21); None: uniform."""
 
     @property
     def goal_names(self) -> tuple[str, ...]:

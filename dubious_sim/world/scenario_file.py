@@ -248,7 +248,7 @@ class ScenarioParser:
             raise self.missing("task", "a [task] table with true_goal")
         task = self.table(top["task"], "task", ("true_goal", "decoy_goal", "strategy",
                                                 "duration", "observer_knowledge",
-                                                "replan_period"))
+                                                "replan_period", "goal_prior"))
         names = tuple(g.name for g in goals)
         true_goal = self.goal_name(task, "true_goal", names)
         decoy_goal = self.goal_name(task, "decoy_goal", names) if "decoy_goal" in task else None
@@ -279,12 +279,20 @@ class ScenarioParser:
             raise self.fail("task.replan_period", task["replan_period"],
                             'the closed loop drives the point robot only; remove it or set '
                             'robot.model = "point"')
+        goal_prior = None
+        if "goal_prior" in task:  # the episodes' draw (docs/method.md section 21)
+            goal_prior = self.vector(task, "goal_prior", "task.goal_prior", len(goals))
+            if min(goal_prior) < 0.0 or sum(goal_prior) <= 0.0:
+                raise self.fail("task.goal_prior", task["goal_prior"],
+                                "expected one weight >= 0 per goal, in file order, with a "
+                                "positive sum")
         return Scenario(name=name, description=description, bounds=bounds, start=start,
                         goals=goals, true_goal=true_goal, decoy_goal=decoy_goal,
                         strategy=strategy, observers=observers, planner=planner, robot=robot,
                         obstacles=obstacles, duration=duration, observer_knowledge=knowledge,
                         replan_period=replan, teams=teams,
-                        start_heading_deg=self.heading(env, "environment.start_heading_deg"))
+                        start_heading_deg=self.heading(env, "environment.start_heading_deg"),
+                        goal_prior=goal_prior)
 
     def bounds(self, env: dict[str, Any]) -> tuple[float, float, float, float]:
         xmin, ymin, xmax, ymax = self.vector(env, "bounds", "environment.bounds", 4)
