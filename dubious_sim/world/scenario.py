@@ -461,6 +461,9 @@ class Scenario:
     friend_confidence: float = 0.5
     """task.friend_confidence: a positive observer's outcome asks P(G_R) >= this at its last
     sight, in (0, 1] (docs/method.md section 16)."""
+    goal_prior: tuple[float, ...] | None = None
+    """task.goal_prior: how often each goal is the true one over repeated episodes, weights
+    >= 0 in goal order (docs/method.md section 19); None: uniform."""
 
     @property
     def goal_names(self) -> tuple[str, ...]:
