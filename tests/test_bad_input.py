@@ -69,7 +69,8 @@ SCENARIO_CASES = [
                  id="unknown-goal"),
     pytest.param([('strategy = "decoy"\n', 'strategy = "decoy"\ntrue_gaol = "G3"\n')],
                  "unknown key 'task.true_gaol' (valid keys: true_goal, decoy_goal, strategy, "
-                 "duration, observer_knowledge, replan_period, friend_confidence)",
+                 "duration, observer_knowledge, replan_period, friend_confidence, "
+                 "goal_prior)",
                  id="unknown-task"),
     pytest.param([('name = "red"\n', 'name = "red"\nmotiv = 1\n')],
                  "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region, sensor, "
@@ -712,7 +713,7 @@ def test_an_unknown_command(run_cli) -> None:
     status, out, err = run_cli("bogus")
     assert (status, out) == (2, "")
     commands = ("scenarios", "validate", "evaluate", "plan", "run", "reproduce", "generate",
-                "sweep", "video", "convert", "dpp", "bench")
+                "sweep", "video", "convert", "dpp", "episodes", "bench")
     assert err.removesuffix("\n") in choice_error("dubious-sim", "COMMAND", "bogus", commands)
 
 

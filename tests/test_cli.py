@@ -14,7 +14,7 @@ from dubious_sim import cli
 from dubious_sim.world import scenario_file
 
 COMMANDS = ["scenarios", "validate", "evaluate", "plan", "run", "reproduce", "bench", "convert",
-            "dpp"]
+            "dpp", "video", "episodes", "generate", "sweep"]
 
 
 def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
