@@ -523,7 +523,8 @@ def plan_record(scenario: Scenario, plan: Plan, evaluation: Evaluation, *,
         direct=None if direct is None else direct_summary(
             direct, require_outcomes=scenario.planner.require_outcomes),
         comparison=comparison,
-        outcomes=outcomes_.outcomes(scenario, metrics_.path_metrics(scenario, evaluation)))
+        outcomes=outcomes_.outcomes(scenario, metrics_.path_metrics(scenario, evaluation),
+                                    teams=metrics_.team_metrics(scenario, evaluation)))
 
 
 def plan_json(record: PlanRecord) -> str:

@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from dubious_sim import outputs
+from dubious_sim import outputs, pipeline
 from dubious_sim.observers import outcomes, scores
 from dubious_sim.planning import direct, planner
 from dubious_sim.world import scenario_file
@@ -141,3 +141,22 @@ def test_where_no_path_meets_them_it_maximises_the_margin(fig4):
     assert found.shortfall > 0.0
     shortfalls = [p.shortfall for p in found.existing if p.feasible]
     assert found.shortfall <= min(shortfalls)
+
+
+def test_a_team_has_its_outcome_and_its_members_count_through_it():
+    """With [[teams]] the scoring has a row per team after the observers': the team is held to
+    its motive's promise, its members to none (they count through it), in the planner's
+    margins and in plan.json alike."""
+    from dubious_sim.observers import metrics as metrics_
+
+    s = pipeline.load("team-disjoint")
+    line = planner.straight_line(s.start, s.goal_position, s.planner.waypoints)
+    batch = outcomes.evaluation_margins(s, scores.evaluate(s, line[None]))
+    assert batch.met.shape == (len(s.observers) + len(s.teams), 1)
+    one = scores.evaluate(s, line)
+    found = outcomes.outcomes(s, metrics_.path_metrics(s, one),
+                              teams=metrics_.team_metrics(s, one))
+    assert [o.name for o in found] == [*(o.name for o in s.observers), s.teams[0].name]
+    assert [o.required for o in found[:-1]] == ["none"] * len(s.observers)
+    assert found[-1].required == f"{s.decoy_goal} most probable"
+    assert [o.met for o in found] == [bool(m) for m in batch.met[:, 0]]

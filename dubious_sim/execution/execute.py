@@ -120,4 +120,5 @@ def with_executed_observers(summary: TrackingSummary, scenario: Scenario,
     found = metrics.path_metrics(scenario, executed)
     return dataclasses.replace(
         summary, executed_observers=[o.to_json() for o in found.observers],
-        executed_outcomes=outcomes.outcomes_json(outcomes.outcomes(scenario, found)))
+        executed_outcomes=outcomes.outcomes_json(outcomes.outcomes(
+            scenario, found, teams=metrics.team_metrics(scenario, executed))))

@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from dubious_sim.observers.metrics import PathMetrics
+from dubious_sim.observers import teams as teams_
+from dubious_sim.observers.metrics import ObserverMetrics, PathMetrics
 from dubious_sim.observers.scores import Evaluation
 from dubious_sim.world.scenario import Scenario
 
@@ -111,11 +112,20 @@ def margins(scenario: Scenario, final_belief: np.ndarray, seen: np.ndarray, *,
         enemy, enemy_met = ambiguous, ambiguous_met
     else:
         enemy, enemy_met = np.maximum(decoy, ambiguous), decoy_met | ambiguous_met
-    motive = scenario.motives.reshape((-1,) + (1,) * (seen.ndim - 1))
+    motive = _motives(scenario, len(belief)).reshape((-1,) + (1,) * (seen.ndim - 1))
     margin = np.where(motive > 0, friend, enemy)
     met = np.where(motive > 0, friend_met, enemy_met)
     free = ~seen | (motive == 0)
     return Margins(margin=np.where(free, np.inf, margin), met=met | free)
+
+
+def _motives(scenario: Scenario, rows: int) -> np.ndarray:
+    """The motive each row of an outcome counts with: the observers', or with teams (rows
+    O + T, docs/method.md section 18) each team's own and 0 for its members, who count
+    through it (`teams.party_motives`)."""
+    if scenario.teams and rows == len(scenario.observers) + len(scenario.teams):
+        return teams_.party_motives(scenario)
+    return scenario.motives
 
 
 def evaluation_margins(scenario: Scenario, evaluation: Evaluation, *,
@@ -144,27 +154,32 @@ def requirement(scenario: Scenario, motive: float, *, strategy: str | None = Non
     return f"{decoy} most probable or {ambiguous}"
 
 
-def outcomes(scenario: Scenario, metrics: PathMetrics, *,
-             strategy: str | None = None) -> tuple[Outcome, ...]:
-    """Each observer's outcome on one path, from the final beliefs of its metrics.
+def outcomes(scenario: Scenario, metrics: PathMetrics, *, strategy: str | None = None,
+             teams: tuple[ObserverMetrics, ...] = ()) -> tuple[Outcome, ...]:
+    """Each observer's outcome on one path, from the final beliefs of its metrics, then each
+    team's (`teams`: `metrics.team_metrics`; a team's members then count through it).
 
     Args:
         scenario: the scenario the metrics scored.
         metrics: from `metrics.path_metrics`.
         strategy: the strategy whose promise is checked; default the scenario's.
+        teams: the teams' metrics of the same path, in file order.
     """
     n = len(scenario.goals)
+    parties = (*metrics.observers, *teams)
     final = np.array([[0.0] * n if o.final_belief is None
                       else [o.final_belief[g] for g in scenario.goal_names]
-                      for o in metrics.observers])
-    seen = np.array([o.final_belief is not None for o in metrics.observers])
+                      for o in parties]).reshape(len(parties), n)
+    seen = np.array([o.final_belief is not None for o in parties], dtype=bool)
     found = margins(scenario, final, seen, strategy=strategy)
+    motives = _motives(scenario, len(parties))
     return tuple(
-        Outcome(name=o.name, required=requirement(scenario, o.motive, strategy=strategy),
+        Outcome(name=o.name, required=requirement(scenario, float(motives[k]),
+                                                  strategy=strategy),
                 met=bool(found.met[k]),
                 margin=None if not np.isfinite(found.margin[k]) else float(found.margin[k]),
                 final_belief=None if o.final_belief is None else dict(o.final_belief))
-        for k, o in enumerate(metrics.observers))
+        for k, o in enumerate(parties))
 
 
 def outcomes_json(found: tuple[Outcome, ...]) -> dict[str, dict[str, Any]]:

@@ -157,7 +157,8 @@ def run_methods(experiments: list[Experiment], *,
 def _unmet(s: Scenario, evaluation: scores.Evaluation) -> tuple[str, ...]:
     """The observers whose outcome a path does not meet."""
     met = outcomes.evaluation_margins(s, evaluation).met
-    return tuple(o.name for o, ok in zip(s.observers, met, strict=True) if not ok)
+    parties = (*(o.name for o in s.observers), *(t.name for t in s.teams))
+    return tuple(name for name, ok in zip(parties, met, strict=True) if not ok)
 
 
 def outcome_cell(r: MethodResult) -> str:
