@@ -6,23 +6,31 @@ It makes the file's bytes; `outputs.write_atomic` writes them."""
 
 from __future__ import annotations
 
-import math
 import os
-import re
-import socket
 import sys
-import urllib.parse
-import uuid
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 import shapely
 
-from dubious_sim.errors import InputError, OutputError
+from dubious_sim.errors import OutputError
 from dubious_sim.observers.visible_set import visible_set
+from dubious_sim.review.drawing import CONE_RATE_HZ as CONE_RATE_HZ
+from dubious_sim.review.drawing import HATCH_ANGLE_DEG as HATCH_ANGLE_DEG
+from dubious_sim.review.drawing import HATCH_LINES as HATCH_LINES
+from dubious_sim.review.drawing import LABEL_SPAN as LABEL_SPAN
+from dubious_sim.review.drawing import MAX_CONE_DRAWS as MAX_CONE_DRAWS
+from dubious_sim.review.drawing import (
+    _cone_times,
+    _fill_stripes,
+    _heading_length,
+    _label_spots,
+    _moving_count,
+    _observer_hatch,
+    _rings,
+)
 from dubious_sim.review.palette import (
     OBSTACLE_COLOR,
     OBSTACLE_EDGE_COLOR,
@@ -30,7 +38,6 @@ from dubious_sim.review.palette import (
     PLAN_COLORS,
     REPLANNED_COLOR,
     RGB,
-    checked_array,
     faded,
     goal_colors,
     goal_labels,
@@ -39,8 +46,19 @@ from dubious_sim.review.palette import (
     observer_hues,
     same_paths,
 )
+from dubious_sim.review.review_record import Review
+from dubious_sim.review.viewer_checks import RERUN_ENV as RERUN_ENV
+from dubious_sim.review.viewer_checks import VIEWER_CONNECT_TIMEOUT_S as VIEWER_CONNECT_TIMEOUT_S
+from dubious_sim.review.viewer_checks import VIEWER_URL as VIEWER_URL
+from dubious_sim.review.viewer_checks import (
+    _disabled,
+    _one_line,
+    _recording_id,
+    _unreachable,
+)
+from dubious_sim.review.viewer_checks import check_viewer_url as check_viewer_url
 from dubious_sim.world import free_space
-from dubious_sim.world.scenario import Observer, Obstacle, Scenario
+from dubious_sim.world.scenario import Observer, Scenario
 
 SIM_TIME = "sim_time"
 """Timeline of the simulation, a duration [s]."""
@@ -48,104 +66,8 @@ STOMP_ITER = "stomp_iter"
 """Timeline of the STOMP snapshots, a sequence (iteration number)."""
 TRAIL_RATE_HZ = 50.0
 """Rate of the robot's trail segments [Hz]; the position itself keeps the full rate."""
-CONE_RATE_HZ = 10.0
-"""Rate at which a moving sensor's visible set is drawn over `sim_time` [Hz], while the
-draws of all moving sensors together fit `MAX_CONE_DRAWS`."""
-MAX_CONE_DRAWS = 2400
-"""Visible sets of moving sensors a recording draws, summed over the sensors (docs/formats.md
-section 6): each costs an occlusion and a hatching (about 5 ms and 100 KB on the 2-core
-machine), so 16 sensors at 10 Hz over 590 s took 290 s and 1.7 GB; beyond, each sensor is drawn
-at fewer, evenly spaced times (its first and last kept)."""
-RERUN_ENV = "RERUN"
-"""Environment variable with which Rerun turns logging on or off."""
-_RERUN_OFF = frozenset({"0", "false", "off"})
-"""Values of `RERUN_ENV` (any case) that disable Rerun; any other value leaves it on."""
-HATCH_LINES = 60
-"""Hatch lines across the map's larger side that shade an observer's region: Rerun's 2-D views
-draw no filled polygon and no transparency, so a region reads as an area by its hatching."""
-HATCH_ANGLE_DEG = 45.0
-"""A positive observer's hatching rises at this angle, a negative one's falls: where their
-regions overlap, the hatchings cross."""
 HATCH_STRENGTH = 0.55
 """The hatching is the region's outline colour this much mixed with white (0 white, 1 full)."""
-LABEL_SPAN = (0.15, 0.85)
-"""A path's label sits at one of its waypoints in this part of the path (fractions of its
-waypoints): the one farthest from every other path and label, so each sits beside its own line."""
-
-
-@dataclass(frozen=True)
-class Review:
-    """Everything one run shows in review: the scenario, the plans, the simulation, the beliefs."""
-
-    scenario: Scenario
-    """The scenario that was planned and simulated."""
-    paths: dict[str, np.ndarray]
-    """Label ("dubious", "straight", "max-legible", "max-decoy", ...) -> waypoints (N, 2), [m]."""
-    snapshots: dict[int, np.ndarray]
-    """STOMP iteration -> path of the DUBIOUS plan at that iteration (N, 2), [m]."""
-    sim_time: np.ndarray
-    """Simulation times (T,), strictly increasing, [s]."""
-    reference: np.ndarray
-    """ruckig reference position (T, 2), [m]."""
-    executed: np.ndarray
-    """MuJoCo executed position (T, 2), [m]."""
-    beliefs: dict[str, np.ndarray]
-    """Observer name -> live belief P(G_i) along the executed path (S, n_goals), at
-    `belief_time`; all-0 rows before the observer first sees the robot (docs/method.md
-    section 3)."""
-    tracking_error: np.ndarray
-    """||executed - reference|| (T,), [m] (recorded in mm)."""
-    belief_time: np.ndarray | None = None
-    """Times of the belief samples (S,), strictly increasing, [s]; None: `sim_time` (a long
-    run with many observers and goals samples its beliefs more sparsely, to bound the file)."""
-    replans: tuple[tuple[float, np.ndarray], ...] = ()
-    """The closed loop's plans over simulation time: (time [s], the whole path from then on
-    (N, 2) [m]), the initial plan at 0 first, then one per replan (docs/method.md section
-    10); empty for an open loop."""
-    stomp_costs: np.ndarray | None = None
-    """The DUBIOUS plan's total cost sum_j F(j) before each STOMP update (I,), as STOMP traces it
-    (`StompResult.costs`); entry k is the cost of the path after k updates, recorded at
-    `stomp_iter` k beside the snapshots. None: no cost plot."""
-    heading: np.ndarray | None = None
-    """The diff-drive robot's executed heading (T,), [rad], drawn as an arrow
-    `world/robot/heading` over sim_time; None: the point robot (no heading)."""
-
-    def __post_init__(self) -> None:
-        sc = self.scenario
-        t = _finite(self.sim_time, "sim_time", (None,))
-        if t.size and np.any(np.diff(t) <= 0):
-            raise ValueError("Review.sim_time: expected strictly increasing times [s]")
-        n_steps = t.shape[0]
-        _finite(self.reference, "reference", (n_steps, 2))
-        _finite(self.executed, "executed", (n_steps, 2))
-        _finite(self.tracking_error, "tracking_error", (n_steps,))
-        if self.heading is not None:
-            _finite(self.heading, "heading", (n_steps,))
-        for label, path in self.paths.items():
-            _finite(path, f"paths[{label!r}]", (None, 2))
-        for iteration, path in self.snapshots.items():
-            if isinstance(iteration, bool) or not isinstance(iteration, int | np.integer):
-                raise ValueError(f"Review.snapshots: key {iteration!r}: expected an int iteration")
-            _finite(path, f"snapshots[{iteration}]", (None, 2))
-        if self.stomp_costs is not None:
-            _finite(self.stomp_costs, "stomp_costs", (None,))
-        n_beliefs = n_steps
-        if self.belief_time is not None:
-            bt = _finite(self.belief_time, "belief_time", (None,))
-            if bt.size and np.any(np.diff(bt) <= 0):
-                raise ValueError("Review.belief_time: expected strictly increasing times [s]")
-            n_beliefs = bt.shape[0]
-        for k, (when, path) in enumerate(self.replans):
-            if not (np.isfinite(when) and (k == 0 or when > self.replans[k - 1][0])):
-                raise ValueError(f"Review.replans[{k}]: time {when!r}: expected finite, "
-                                 "increasing times [s]")
-            _finite(path, f"replans[{k}]", (None, 2))
-        names = [o.name for o in sc.observers] + [t.name for t in sc.teams]
-        for name, belief in self.beliefs.items():
-            if name not in names:
-                raise ValueError(f"Review.beliefs: unknown observer {name!r} "
-                                 f"(observers: {', '.join(names)})")
-            _finite(belief, f"beliefs[{name!r}]", (n_beliefs, len(sc.goals)))
 
 
 def check_enabled() -> None:
@@ -212,22 +134,6 @@ def rrd_bytes(review: Review, *, application_id: str = "dubious-sim",
         return bytes(memory.drain_as_bytes())  # flushes the stream first
     finally:
         rec.disconnect()
-
-
-VIEWER_URL = re.compile(r"rerun(\+https?)?://[^/\s]+/proxy")
-"""What a Rerun viewer's gRPC address looks like (Rerun's own default:
-rerun+http://127.0.0.1:9876/proxy)."""
-
-
-def check_viewer_url(url: str) -> None:
-    """Refuse, before any work, a viewer address Rerun would not connect to.
-
-    Raises:
-        InputError: one line naming --live and the expected form.
-    """
-    if not VIEWER_URL.fullmatch(url):
-        raise InputError(f"--live {url!r}: expected a Rerun viewer's address, "
-                         "rerun+http://HOST:PORT/proxy (or --live alone to spawn a viewer)")
 
 
 class LiveViewer:
@@ -352,27 +258,6 @@ class LiveViewer:
             self.problems.append(f"--live: streaming to the viewer failed: {_one_line(exc)}")
 
 
-VIEWER_CONNECT_TIMEOUT_S = 2.0
-"""How long `run --live ADDRESS` waits for the viewer's port to accept a connection, [s]."""
-
-
-def _unreachable(url: str) -> str | None:
-    """Why no viewer can be reached at `url` (a checked `VIEWER_URL`), in one line, or None
-    when its host accepts a TCP connection on its port within `VIEWER_CONNECT_TIMEOUT_S`."""
-    parsed = urllib.parse.urlsplit(url.replace("rerun+", "", 1).replace("rerun://", "http://"))
-    try:
-        host, port = parsed.hostname, parsed.port or (443 if parsed.scheme == "https" else 80)
-    except ValueError as exc:  # a port out of range
-        return f"--live: cannot reach a Rerun viewer at {url}: {exc}; the run goes on without it"
-    try:
-        with socket.create_connection((host, port), timeout=VIEWER_CONNECT_TIMEOUT_S):
-            return None
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
-        return (f"--live: no Rerun viewer answers at {host}:{port} ({reason}); the run goes on "
-                "without it (recording.rrd has everything)")
-
-
 def _log_styles(rec: rr.RecordingStream) -> None:
     """How the series streamed chunk by chunk are drawn (as `_log_run` and `_log_replans` draw
     them in the file)."""
@@ -388,23 +273,6 @@ def _no_display() -> bool:
     """True on Linux with neither an X nor a Wayland display (a server, a container, CI)."""
     return sys.platform.startswith("linux") and not (os.environ.get("DISPLAY")
                                                      or os.environ.get("WAYLAND_DISPLAY"))
-
-
-def _recording_id(scenario: Scenario) -> str:
-    """The recording id of a scenario's runs: derived from its name alone."""
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"dubious-sim/{scenario.name}"))
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(str(exc).split()) or type(exc).__name__
-
-
-def _disabled() -> str | None:
-    """Why Rerun is disabled by the environment (as Rerun reads it), or None if it is not."""
-    value = os.environ.get(RERUN_ENV)
-    if value is None or value.lower() not in _RERUN_OFF:
-        return None
-    return f"Rerun is disabled ({RERUN_ENV}={value} in the environment)"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -508,97 +376,6 @@ def _log_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer, hue: RGB
             static=True, strict=True)
 
 
-def _heading_length(obs: Observer, sc: Scenario) -> float:
-    """How long a sensor's heading arrow is drawn: its range, at most a tenth of the map."""
-    assert obs.sensor is not None
-    xmin, ymin, xmax, ymax = sc.bounds
-    return min(obs.sensor.range, 0.1 * max(xmax - xmin, ymax - ymin))
-
-
-def _observer_hatch(shape: shapely.Geometry, obs: Observer, sc: Scenario) -> list[np.ndarray]:
-    """What an observer sees, `shape`, hatched: `HATCH_LINES` across the map's larger side,
-    rising for a positive observer and falling for a negative one."""
-    xmin, ymin, xmax, ymax = sc.bounds
-    return _hatch(shape, max(xmax - xmin, ymax - ymin) / HATCH_LINES,
-                  HATCH_ANGLE_DEG if obs.positive else -HATCH_ANGLE_DEG)
-
-
-def _hatch(shape: shapely.Geometry, spacing: float, angle_deg: float) -> list[np.ndarray]:
-    """Parallel segments `spacing` apart at `angle_deg`, clipped to `shape` (a shapely
-    (Multi)Polygon; holes stay bare), on lines fixed in the map so that the hatchings of two
-    regions of one sign line up where they overlap."""
-    if shape.is_empty:
-        return []
-    angle = math.radians(angle_deg)
-    along, across = np.array([math.cos(angle), math.sin(angle)]), \
-        np.array([-math.sin(angle), math.cos(angle)])
-    xy = shapely.get_coordinates(shape)
-    a, c = xy @ along, xy @ across
-    offsets = np.arange(math.ceil(c.min() / spacing), math.floor(c.max() / spacing) + 1) * spacing
-    if offsets.size == 0:
-        return []
-    low, high = a.min() - spacing, a.max() + spacing
-    lines = shapely.MultiLineString([[o * across + low * along, o * across + high * along]
-                                     for o in offsets])
-    return [np.asarray(part.coords) for part in shapely.get_parts(shape.intersection(lines))
-            if isinstance(part, shapely.LineString) and part.length > 0.0]
-
-
-def _label_spots(paths: dict[str, np.ndarray], same: dict[str, str]) -> dict[str, np.ndarray]:
-    """Where each path's label goes: the waypoint within `LABEL_SPAN` of the path farthest from
-    every other path (an identical one aside: see `palette.same_paths`) and from the labels
-    placed before it, so that each label sits on its own line, apart from the others."""
-    spots: dict[str, np.ndarray] = {}
-    for label, waypoints in paths.items():
-        xy = np.asarray(waypoints, dtype=float)
-        lo, hi = (round(f * (len(xy) - 1)) for f in LABEL_SPAN)
-        candidates = xy[lo:hi + 1]
-        clearance = np.full(len(candidates), np.inf)
-        for other, path in paths.items():
-            if other != label and same.get(other, other) != same.get(label, label):
-                clearance = np.minimum(clearance, _distance_to_polyline(
-                    candidates, np.asarray(path, dtype=float)))
-        for spot in spots.values():
-            clearance = np.minimum(clearance, np.linalg.norm(candidates - spot, axis=1))
-        spots[label] = candidates[int(np.argmax(clearance))]  # the first of equals: no inf-inf
-    return spots
-
-
-def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
-    """Distance of each point (P, 2) to the polyline (L, 2), [m]; (P,)."""
-    if len(line) == 1:
-        return np.linalg.norm(points - line[0], axis=1)
-    a, b = line[:-1], line[1:]
-    ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    ap = points[:, None, :] - a[None, :, :]
-    t = np.clip(np.einsum("pij,ij->pi", ap, ab) / np.where(length2 > 0, length2, 1.0), 0, 1)
-    nearest = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
-
-
-def _moving_count(sc: Scenario) -> int:
-    """How many of the scenario's observers are moving sensors."""
-    return sum(obs.moving for obs in sc.observers)
-
-
-def _cone_times(sim_time: np.ndarray, sensors: int = 1) -> np.ndarray:
-    """When a moving sensor is drawn, [s]: every 1 / `CONE_RATE_HZ` s over the run, its end
-    included, while `sensors` moving sensors drawn as often fit `MAX_CONE_DRAWS`; else
-    `MAX_CONE_DRAWS // sensors` (at least 2) evenly spaced times from 0 to the end."""
-    end = float(sim_time[-1]) if len(sim_time) else 0.0
-    times = np.unique(np.r_[np.arange(0.0, end, 1.0 / CONE_RATE_HZ), end])
-    most = max(2, MAX_CONE_DRAWS // max(sensors, 1))
-    return times if len(times) <= most else np.unique(np.linspace(0.0, end, most))
-
-
-def _rings(shape: shapely.Geometry) -> list[np.ndarray]:
-    """The closed rings of a visible set (outer and holes), each (V, 2), ring not repeated."""
-    return [np.asarray(ring.coords)[:-1] for part in getattr(shape, "geoms", [shape])
-            if part.geom_type == "Polygon" and not part.is_empty
-            for ring in (part.exterior, *part.interiors)]
-
-
 def _log_moving_observer(rec: rr.RecordingStream, sc: Scenario, obs: Observer,
                          times: np.ndarray, hue: RGB) -> None:
     """A moving sensor over `sim_time` (docs/method.md section 12): its occluded cone at each
@@ -676,25 +453,6 @@ def _log_obstacles(rec: rr.RecordingStream, sc: Scenario) -> None:
                                                      radii=rr.Radius.ui_points(0.6),
                                                      draw_order=14.0),
             static=True, strict=True)
-
-
-def _fill_stripes(obstacle: Obstacle, width: float) -> list[np.ndarray]:
-    """Segments `width` apart along the obstacle's longer side, across the obstacle shrunk by
-    their half-thickness, so that drawn `0.55 width` thick they cover it without spilling over
-    its edge (round caps)."""
-    inner = shapely.Polygon(obstacle.polygon).buffer(-0.55 * width)
-    if inner.is_empty:
-        return []
-    x0, y0, x1, y1 = inner.bounds
-    along_x = x1 - x0 >= y1 - y0
-    low, high = (y0, y1) if along_x else (x0, x1)
-    out = []
-    for c in np.arange(low + 0.5 * width, high, width):
-        line = [(x0 - 1, c), (x1 + 1, c)] if along_x else [(c, y0 - 1), (c, y1 + 1)]
-        out += [np.asarray(part.coords) for part in
-                shapely.get_parts(inner.intersection(shapely.LineString(line)))
-                if isinstance(part, shapely.LineString) and part.length > 0.0]
-    return out
 
 
 def _log_heading(rec: rr.RecordingStream, review: Review, t: np.ndarray,
@@ -880,5 +638,3 @@ def _part(name: str) -> str:
     return rr.escape_entity_path_part(name)
 
 
-def _finite(value: np.ndarray, field: str, shape: tuple[int | None, ...]) -> np.ndarray:
-    return checked_array(value, f"Review.{field}", shape)
