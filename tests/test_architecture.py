@@ -29,6 +29,7 @@ LAYERS = {
     "commands": 8,
     "pipeline": 8,
     "cli": 9,
+    "cli_parser": 9,
 }
 """The data flow: a module may import from its own layer and the layers before it."""
 
