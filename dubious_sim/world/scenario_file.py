@@ -16,6 +16,7 @@ import shapely
 
 from dubious_sim.errors import ScenarioError
 from dubious_sim.world import files, team_file
+from dubious_sim.world.field_reader import ZERO_WIDTH_JOINER as ZERO_WIDTH_JOINER
 from dubious_sim.world.field_reader import printable_name as printable_name
 from dubious_sim.world.observer_file import ObserverReader
 from dubious_sim.world.scenario import (
@@ -37,6 +38,19 @@ from dubious_sim.world.scenario import (
     corner_node_bound,
     planner_problem,
 )
+
+# The records and caps the observer checks use, still importable from here as before the split.
+from dubious_sim.world.scenario import MAX_COORDINATE as MAX_COORDINATE
+from dubious_sim.world.scenario import MAX_KEYFRAMES as MAX_KEYFRAMES
+from dubious_sim.world.scenario import MAX_NAME_LENGTH as MAX_NAME_LENGTH
+from dubious_sim.world.scenario import MAX_OBSERVERS as MAX_OBSERVERS
+from dubious_sim.world.scenario import MAX_REACT_TURN_RATE as MAX_REACT_TURN_RATE
+from dubious_sim.world.scenario import MAX_REGION_VERTICES as MAX_REGION_VERTICES
+from dubious_sim.world.scenario import Keyframe as Keyframe
+from dubious_sim.world.scenario import Observer as Observer
+from dubious_sim.world.scenario import Polygon as Polygon
+from dubious_sim.world.scenario import Reaction as Reaction
+from dubious_sim.world.scenario import Sensor as Sensor
 
 MAX_FILE_BYTES = 8 * 2**20
 """A scenario file larger than this is refused before it is parsed (every cap together stays
