@@ -27,10 +27,23 @@ from shapely.geometry.polygon import orient
 
 from dubious_sim.observers.visible_set import visible_set
 from dubious_sim.review import palette
+from dubious_sim.review.figure_layout import (  # the caps, named here too (the tests read them)
+    MAX_GOAL_LINES,
+    MAX_LABEL_CHARS,  # noqa: F401
+    MAX_LEGEND_OBSERVERS,
+    MAX_MAP_LABEL_CHARS,  # noqa: F401
+    MAX_SNAPSHOT_PANELS,
+    MAX_TITLE_CHARS,
+    TITLE_LINE_CHARS,
+)
+from dubious_sim.review.figure_layout import goal_label_texts as _goal_labels
+from dubious_sim.review.figure_layout import map_height as _map_height
+from dubious_sim.review.figure_layout import map_label as _map_label
+from dubious_sim.review.figure_layout import observers_with_beliefs as _observers_with_beliefs
+from dubious_sim.review.figure_layout import short as _short
 from dubious_sim.review.palette import (
     FIGURE_FORMATS,
     checked_array,
-    goal_labels,
     hex_color,
     observer_hues,
 )
@@ -43,29 +56,6 @@ WIDTH_IN = 8.0
 """Width of every figure [in]."""
 BELIEF_PANEL_IN = 1.5
 """Height of one belief panel under the map [in]."""
-MAX_SNAPSHOT_PANELS = 9
-"""Most STOMP snapshots drawn in one figure (3 x 3 panels)."""
-MAX_MAP_TALLNESS = 1.5
-"""A map panel is at most this many times as tall as its column of the figure is wide; a
-taller map is drawn narrower (equal axes), not the figure taller."""
-MIN_MAP_TALLNESS = 0.25
-"""A map panel is at least this many times as tall as its column is wide; a flatter map leaves
-room above and below, so the panel still holds its legend and labels."""
-MAX_GOAL_LINES = 8
-"""With more goals, each belief panel draws the true goal, the decoy and the largest belief in
-any other goal (one line, grey), and the map labels only the true goal and the decoy: 64 lines
-or labels in one small panel are not legible, and their legend would not fit."""
-MAX_LEGEND_OBSERVERS = 12
-"""The map's legend names this many observers, then says how many more there are."""
-MAX_LABEL_CHARS = 24
-"""Names longer than this are cut short in legends, labels and panel titles (with "…"): a
-legend of 100-character names ran off the figure (and matplotlib warned on stderr)."""
-MAX_MAP_LABEL_CHARS = 24
-"""A goal's name on the map is cut here (drawn beside the goal, clipped to the map)."""
-TITLE_LINE_CHARS = 80
-"""A title is wrapped at this many characters per line (a word longer than that is split)."""
-MAX_TITLE_CHARS = 300
-"""A title (the scenario's description) is cut short past this many characters."""
 GHOST_POSES = 4
 """A moving sensor's cone is drawn at t = 0 (filled) and at this many later times (dashed)."""
 MAX_LINE_POINTS = 20_000
@@ -486,18 +476,6 @@ def _literal(text: str) -> str:
     return shown.replace("$", r"\$")
 
 
-def _goal_labels(scenario: Scenario) -> list[str]:
-    """The goals' labels (true goal and decoy marked), each name cut short but not its mark."""
-    return [_short(g.name) + label[len(g.name):]
-            for g, label in zip(scenario.goals, goal_labels(scenario), strict=True)]
-
-
-def _map_label(name: str, label: str) -> str:
-    """A goal's label on the map: its name cut to `MAX_MAP_LABEL_CHARS`, then its mark."""
-    mark = label[len(_short(name)):]
-    return _short(name, MAX_MAP_LABEL_CHARS) + mark
-
-
 def _wrapped(title: str) -> str:
     """A title cut to `MAX_TITLE_CHARS`, wrapped at `TITLE_LINE_CHARS` (long words split),
     escaped (`_literal`): matplotlib's own wrap cannot split a word, and a title wider than
@@ -507,41 +485,11 @@ def _wrapped(title: str) -> str:
     return _literal("\n".join(lines))
 
 
-def _short(text: str, limit: int = MAX_LABEL_CHARS) -> str:
-    """`text` cut to `limit` characters, the cut marked with "…"."""
-    return text if len(text) <= limit else text[:limit - 1] + "…"
-
-
 @functools.cache
 def _font_characters() -> frozenset[int]:
     """The characters the figures' font (`RC`'s font.family) has glyphs for."""
     path = font_manager.findfont(font_manager.FontProperties(family=RC["font.family"]))
     return frozenset(FT2Font(path).get_charmap())
-
-
-def _map_height(scenario: Scenario, map_width_in: float, column_in: float) -> float:
-    """Height of a map panel, labels included [in].
-
-    The height of a map `map_width_in` wide with equal axes, kept between `MIN_MAP_TALLNESS`
-    and `MAX_MAP_TALLNESS` times `column_in`, the width of the figure's column that holds it:
-    a very tall map is then drawn narrower, a very flat one with room around it.
-    """
-    xmin, ymin, xmax, ymax = scenario.bounds
-    height = map_width_in * (ymax - ymin) / (xmax - xmin)
-    return float(np.clip(height, MIN_MAP_TALLNESS * column_in, MAX_MAP_TALLNESS * column_in)) + 0.6
-
-
-def _observers_with_beliefs(scenario: Scenario, beliefs: dict[str, np.ndarray],
-                            shape: tuple[int, int]) -> list[Observer | Team]:
-    """The scenario's observers, then its teams (docs/method.md section 18), that have
-    beliefs, in scenario order; checks names and shapes."""
-    parties: list[Observer | Team] = [*scenario.observers, *scenario.teams]
-    names = [o.name for o in parties]
-    for name, belief in beliefs.items():
-        if name not in names:
-            raise ValueError(f"beliefs: unknown observer {name!r} (observers: {', '.join(names)})")
-        checked_array(belief, f"beliefs[{name!r}]", shape)
-    return [o for o in parties if o.name in beliefs]
 
 
 def sweep_figure(objectives: dict[str, np.ndarray], gains: dict[str, np.ndarray], *,
