@@ -746,8 +746,9 @@ def test_a_killed_ray_worker_is_reported_in_one_line_and_the_rest_run_on(workdir
     other jobs' records kept; --resume then runs only the lost one."""
     pytest.importorskip("ray")
     write_suite(workdir / "suite", count=1)
+    # Jobs of a few seconds each, so that a worker is surely caught running one.
     path = write_sweep(workdir, 'scenarios = ["suite/*.toml"]\n[grid]\nseed = [0, 1, 2, 3]\n'
-                       "iterations = [400]\nrollouts = [40]\n")
+                       "iterations = [4000]\nrollouts = [100]\n")
     proc = subprocess.Popen([sys.executable, "-m", "dubious_sim.cli", "sweep", str(path),
                              "--out", "out", "--backend", "ray", "--workers", "2", "--quiet"],
                             cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -758,13 +759,13 @@ def test_a_killed_ray_worker_is_reported_in_one_line_and_the_rest_run_on(workdir
                                                   capture_output=True, text=True).stdout.split()
                    if _descends_from(int(p), proc.pid)]  # ours, not another test's
         if workers:
-            time.sleep(1.0)
+            time.sleep(0.3)
             try:
                 os.kill(workers[0], signal.SIGKILL)
                 killed = workers[0]
             except ProcessLookupError:  # that worker ended meanwhile: look again
                 pass
-        time.sleep(0.2)
+        time.sleep(0.05)
     out, err = proc.communicate(timeout=300)
     assert killed is not None, err
     assert (proc.returncode, out) == (3, "")
