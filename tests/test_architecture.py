@@ -38,6 +38,7 @@ ENGINES = {
     "mujoco": "execution/tracking.py",
     "rerun": "review/recording.py",
     "matplotlib": "review/figures.py",
+    "imageio_ffmpeg": "review/video.py",
     "ray": "experiments/sweep.py",
 }
 """Each engine is imported by exactly one module, which translates its errors into ours."""
