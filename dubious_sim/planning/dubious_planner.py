@@ -4,7 +4,6 @@ scenario's strategy, or every candidate for "auto"; shown with the baselines."""
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Callable, Mapping
 
 import numpy as np
@@ -12,7 +11,7 @@ import numpy as np
 from dubious_sim.planning import planner
 from dubious_sim.planning.planner import Plan
 from dubious_sim.planning.problem import Problem
-from dubious_sim.planning.protocol import ExistingJob, PlanLog, ProgressHook
+from dubious_sim.planning.protocol import ExistingJob, PlanLog, ProgressHook, baseline_jobs
 from dubious_sim.planning.stomp import IterLog
 from dubious_sim.world.scenario import PlannerSettings, Scenario
 
@@ -26,9 +25,7 @@ class DubiousPlanner:
 
     def existing_jobs(self, problem: Problem) -> list[ExistingJob]:
         """The baselines (`planner.baseline_labels`), which the reports compare it with."""
-        s = problem.scenario
-        return [(label, functools.partial(planner.baseline, s, label))
-                for label in planner.baseline_labels(s)]
+        return baseline_jobs(problem)
 
     def plan(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator, *,
              existing: Callable[[], Mapping[str, Plan]],

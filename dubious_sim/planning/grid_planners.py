@@ -9,7 +9,6 @@ path is kept (the strategies are offline plans of a static problem).
 
 from __future__ import annotations
 
-import functools
 import time
 from collections.abc import Callable, Mapping
 
@@ -17,10 +16,10 @@ import numpy as np
 
 from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import dpp_measures
-from dubious_sim.planning import deceptive_grid, planner
+from dubious_sim.planning import deceptive_grid
 from dubious_sim.planning.planner import Plan
 from dubious_sim.planning.problem import Problem
-from dubious_sim.planning.protocol import ExistingJob, ProgressHook
+from dubious_sim.planning.protocol import ExistingJob, ProgressHook, baseline_jobs
 from dubious_sim.world.scenario import PlannerSettings, Scenario
 
 NAMES = tuple(deceptive_grid.STRATEGIES)
@@ -36,9 +35,7 @@ class GridStrategyPlanner:
 
     def existing_jobs(self, problem: Problem) -> list[ExistingJob]:
         """The baselines, which the reports compare the plan with."""
-        s = problem.scenario
-        return [(label, functools.partial(planner.baseline, s, label))
-                for label in planner.baseline_labels(s)]
+        return baseline_jobs(problem)
 
     def plan(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator, *,
              existing: Callable[[], Mapping[str, Plan]],

@@ -10,12 +10,14 @@ fixed prefix and a warm start; and says how much work a plan is, for the work ca
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from dubious_sim.planning import planner as planner_
 from dubious_sim.planning.planner import Plan
 from dubious_sim.planning.problem import Problem
 from dubious_sim.world.scenario import PlannerSettings, Scenario
@@ -99,6 +101,14 @@ class Planner(Protocol):
         waypoints x (observers + goals), summed), and how many plans, counting the existing
         paths when `shown` or when the plan needs them."""
         ...
+
+
+def baseline_jobs(problem: Problem) -> list[ExistingJob]:
+    """The scenario's baselines (`planner.baseline_labels`) as existing jobs: what a planner
+    that only needs to be compared with them gives as its `existing_jobs`."""
+    s = problem.scenario
+    return [(label, functools.partial(planner_.baseline, s, label))
+            for label in planner_.baseline_labels(s)]
 
 
 def existing_plans(jobs: list[ExistingJob], *, part: tuple[int, int] = (0, 1),
