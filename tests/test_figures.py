@@ -567,3 +567,17 @@ def test_palette_colours_are_distinct():
               palette.OTHER_PLAN_COLOR, palette.OBSTACLE_COLOR,
               *(c for k, c in palette.PLAN_COLORS.items() if k != "direct")]
     assert min(np.linalg.norm(np.array(others, dtype=float) - direct, axis=1)) > 100
+
+
+def test_the_sweep_summary_has_a_key_for_its_marks(monkeypatch):
+    """summary.png drew boxes, lines, dots and diamonds with nothing saying which is which."""
+    drawn = []
+    save = figures._saved
+    monkeypatch.setattr(figures, "_saved", lambda fig, fmt: drawn.append(fig) or save(fig, fmt))
+    rng = np.random.default_rng(0)
+    png = figures.sweep_figure({"a": rng.normal(size=20)}, {"a": rng.normal(size=20)}, title="t")
+    assert png.startswith(b"\x89PNG")
+    (fig,) = drawn
+    (key,) = fig.legends
+    assert [t.get_text() for t in key.get_texts()] == [
+        "quartiles", "median", "whiskers (1.5 box lengths)", "mean", "a job", "no gain"]

@@ -21,6 +21,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.ft2font import FT2Font
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, PathPatch, Polygon
 from matplotlib.path import Path as MplPath
 from shapely.geometry.polygon import orient
@@ -508,7 +509,7 @@ def sweep_figure(objectives: dict[str, np.ndarray], gains: dict[str, np.ndarray]
         The PNG file's bytes.
     """
     labels = list(objectives)
-    height = 1.6 + 0.45 * max(len(labels), 1)
+    height = 1.9 + 0.45 * max(len(labels), 1)
     rng = np.random.default_rng(0)  # the dots' vertical jitter: the same figure every time
     with matplotlib.rc_context(RC):
         fig = Figure(figsize=(WIDTH_IN, height), dpi=DPI, layout="constrained")
@@ -523,7 +524,19 @@ def sweep_figure(objectives: dict[str, np.ndarray], gains: dict[str, np.ndarray]
         axes[0].set_yticks(range(len(labels)), [_literal(_short(label)) for label in labels])
         axes[0].set_ylim(len(labels) - 0.5, -0.5)  # the first configuration on top
         fig.suptitle(_literal(_short(title, MAX_TITLE_CHARS)), wrap=True)
+        fig.legend(handles=_sweep_key(), loc="outside lower center", ncols=6, frameon=False)
         return _saved(fig, "png")
+
+
+def _sweep_key() -> list[Artist]:
+    """The key of summary.png's marks, as `_draw_distribution` draws them."""
+    return [Patch(facecolor="#dde8f4", edgecolor="black", lw=0.8, label="quartiles"),
+            Line2D([], [], color="black", lw=1.5, label="median"),
+            Line2D([], [], color="black", lw=0.8, label="whiskers (1.5 box lengths)"),
+            Line2D([], [], color="black", marker="D", ls="none", ms=4, label="mean"),
+            Line2D([], [], color="#33557f", marker="o", ls="none", ms=3, alpha=0.5,
+                   label="a job"),
+            Line2D([], [], color="#777777", lw=0.8, ls="--", label="no gain")]
 
 
 def _draw_distribution(ax: Axes, values: np.ndarray, y: float,
