@@ -37,7 +37,7 @@ import numpy as np
 
 from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import outcomes, scores
-from dubious_sim.planning import curves, global_search, pacing, planner, robust
+from dubious_sim.planning import curves, global_search, pacing, planner, protocol, robust
 from dubious_sim.world import free_space, homotopy, shortest_paths
 from dubious_sim.world.scenario import Scenario
 
@@ -191,15 +191,7 @@ def existing_plans(scenario: Scenario, *, part: tuple[int, int] = (0, 1),
         {label: Plan} in `existing_labels` order; DUBIOUS labels read
         "dubious-<strategy>-<decoy>", baselines keep theirs.
     """
-    k, m = part
-    plans: dict[str, planner.Plan] = {}
-    for index, (label, make) in enumerate(existing_jobs(scenario)[k::m]):
-        found = make()
-        if found is not None:
-            plans[label] = found
-        if index == 0 and after_first is not None:
-            after_first()
-    return plans
+    return protocol.existing_plans(existing_jobs(scenario), part=part, after_first=after_first)
 
 
 def existing_labels(scenario: Scenario) -> list[str]:
