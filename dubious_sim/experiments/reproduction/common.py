@@ -87,3 +87,6 @@ def claims_markdown(heading: str, found: list[Claim], *, where: str | None) -> l
     return lines
 
 
+def unmet_cell(unmet: tuple[str, ...] | list[str]) -> str:
+    """An outcome cell: "met", or "NOT: " and the observers whose outcome fails."""
+    return "met" if not unmet else "NOT: " + ", ".join(unmet)

@@ -17,6 +17,7 @@ from dubious_sim.experiments.reproduction.common import (
     Experiment,
     claims_markdown,
     fmt,
+    unmet_cell,
 )
 from dubious_sim.experiments.reproduction.paper import LABELS
 from dubious_sim.experiments.reproduction.worlds import WORLD_LABELS
@@ -163,10 +164,7 @@ def _unmet(s: Scenario, evaluation: scores.Evaluation) -> tuple[str, ...]:
 
 def outcome_cell(r: MethodResult) -> str:
     """"met / met" (planned / executed), naming the observers otherwise."""
-    def one(unmet: tuple[str, ...]) -> str:
-        return "met" if not unmet else "NOT: " + ", ".join(unmet)
-
-    return f"{one(r.unmet)} / {one(r.executed_unmet)}"
+    return f"{unmet_cell(r.unmet)} / {unmet_cell(r.executed_unmet)}"
 
 
 def _existing(e: Experiment, cache: dict[tuple[Scenario, str, str | None], np.ndarray]

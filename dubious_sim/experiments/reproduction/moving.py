@@ -11,6 +11,7 @@ from dubious_sim.experiments.reproduction.common import (
     Claim,
     claims_markdown,
     fmt,
+    unmet_cell,
 )
 from dubious_sim.planning import planner, registry
 from dubious_sim.planning.problem import Problem
@@ -166,8 +167,7 @@ def moving_table_markdown(experiments: list[LoopExperiment], found: list[Claim])
         "|---|---|---|---|---|---|---|",
     ]
     for r in moving_rows(experiments):
-        unmet = r["executed_outcomes_unmet"]
-        outcome = "met" if not unmet else "NOT: " + ", ".join(unmet)
+        outcome = unmet_cell(r["executed_outcomes_unmet"])
         lines.append(f"| {r['scenario']} | {r['run']} | {r['executed_objective']:.3f} | "
                      f"{outcome} | {r['duration_s']:.2f} | {r['scheduled_duration_s']:.2f} | "
                      f"{r['replans']} |")
