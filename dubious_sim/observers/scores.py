@@ -10,13 +10,14 @@ the masks of `visibility.masks` and the distances of `distances.goal_sq_distance
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from dubious_sim.observers import objectives as objectives_
-from dubious_sim.observers import teams
+from dubious_sim.observers import teams, uncertain_views
 from dubious_sim.observers.belief import (
     goal_beliefs,
     kernel_rows,
@@ -26,7 +27,8 @@ from dubious_sim.observers.belief import (
 from dubious_sim.observers.models import registry
 from dubious_sim.observers.models.model import BeliefInputs, ObserverModel
 from dubious_sim.observers.objectives import Objectives
-from dubious_sim.observers.visibility import masks, waypoint_times
+from dubious_sim.observers.uncertain_views import UncertainScores
+from dubious_sim.observers.visibility import model_masks, view_model, waypoint_times
 from dubious_sim.world.distances import goal_sq_distances, reference_length
 from dubious_sim.world.scenario import Scenario
 
@@ -141,6 +143,10 @@ class Evaluation:
     models: tuple[str, ...] = ()
     """The observer model each observer was scored under, "NAME:k=v,..." (docs/method.md
     section 15), in observer order."""
+    uncertain: UncertainScores | None = None
+    """With uncertain views (some edge_m > 0, docs/method.md section 20): how the expected
+    legibility, illegibility, illeg_decoy, illeg_ambiguous and objectives were made; the
+    other scores, `beliefs` and `visible` are then those of the certain view. None otherwise."""
 
     @property
     def length_ratio(self) -> np.ndarray:
@@ -180,11 +186,127 @@ def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None 
     paths = np.asarray(paths, dtype=float)
     if times is None:
         times = waypoint_times(scenario, paths.shape[-2])
-    visible = masks(scenario, paths, times=times)  # (O, ..., N)
+    view = view_model(scenario)
+    visible = model_masks(view, paths, times=times)  # (O, ..., N)
     if remaining is None:
         remaining = remaining_steps(paths.shape[-2])
-    return evaluate_masks(scenario, paths, visible, remaining=remaining,
-                          observer_model=observer_model, headings=headings)
+    if not uncertain_views.uncertain(scenario):
+        return evaluate_masks(scenario, paths, visible, remaining=remaining,
+                              observer_model=observer_model, headings=headings)
+    p = uncertain_views.probabilities(view, scenario, paths, visible, times)
+    return expected_evaluation(scenario, paths, p, visible, remaining=remaining,
+                               observer_model=observer_model, headings=headings)
+
+
+def expected_evaluation(scenario: Scenario, paths: np.ndarray, p: np.ndarray,
+                        visible: np.ndarray, *, remaining: np.ndarray,
+                        observer_model: ObserverModel | None = None,
+                        headings: np.ndarray | None = None,
+                        draws: int = uncertain_views.MC_DRAWS, exact: bool = True
+                        ) -> Evaluation:
+    """`evaluate` with uncertain views (docs/method.md section 20): legibility, illegibility,
+    illeg_decoy, illeg_ambiguous and the objectives are expectations over the draws of which
+    steps are seen (step j of observer o with probability p[o, ..., j], independently);
+    exact for the paper's observer outside teams, else the mean of `draws` seeded masks.
+
+    Args:
+        p: detection probabilities, shape (O, ..., N) (`uncertain_views.probabilities`).
+        visible: the certain view, shape (O, ..., N) (p > 0 only there).
+        draws: M, the Monte Carlo masks where the expectation is not exact.
+        exact: False draws every uncertain row, the paper's observer too (a check of both).
+    """
+    paths = np.asarray(paths, dtype=float)
+    n_steps, path_shape = paths.shape[-2], paths.shape[:-2]
+    n_paths = int(np.prod(path_shape, dtype=np.int64))
+    sq = goal_sq_distances(scenario, paths)
+    base = evaluate_masks(scenario, paths, visible, remaining=remaining,
+                          observer_model=observer_model, headings=headings, sq_distances=sq)
+    observers = scenario.observers
+    models = _models_of(scenario, observer_model)
+    member = teams.in_team(scenario)
+    flat_p = p.reshape(len(observers), n_paths, n_steps)
+    team_members = [teams.member_indices(scenario, t) for t in scenario.teams]
+    sure = [o.edge_m <= 0.0 for o in observers]
+    method = ["certain" if sure[o] else
+              "exact" if exact and registry.is_default(models[o]) and not member[o]
+              else "monte_carlo"
+              for o in range(len(observers))]
+    method += ["certain" if all(sure[i] for i in idx) else "monte_carlo" for idx in team_members]
+    values = [np.array(v, dtype=float, copy=True).reshape(len(method), n_paths)
+              for v in (base.scores.legibility,
+                        base.scores.legibility if base.scores.illeg_decoy is None
+                        else base.scores.illeg_decoy, base.scores.illeg_ambiguous)]
+    flat_sq = kernel_rows(np.broadcast_to(sq, (*path_shape, n_steps, sq.shape[-1])),
+                          (n_paths, n_steps, sq.shape[-1]))
+    flat_rem = kernel_rows(np.broadcast_to(np.asarray(remaining, dtype=float),
+                                           (*path_shape, n_steps)), (n_paths, n_steps))
+    exact = [o for o, m in enumerate(method) if m == "exact"]
+    if exact:
+        found = uncertain_views.exact_dragan(flat_p[exact], flat_sq, flat_rem,
+                                             scenario.log_prior, scenario.true_index,
+                                             scenario.decoy_index)
+        for k in range(3):
+            values[k][exact] = found[..., k]
+    drawn = [o for o, m in enumerate(method) if m == "monte_carlo"]
+    if drawn:
+        flat_paths = paths.reshape(n_paths, n_steps, 2)
+        flat_headings = (None if headings is None else
+                         np.broadcast_to(headings, (*path_shape, n_steps)).reshape(n_paths,
+                                                                                   n_steps))
+        means = _drawn_means(scenario, flat_paths, flat_p, flat_sq, flat_rem, observer_model,
+                             flat_headings, draws)
+        for k in range(3):
+            values[k][drawn] = means[k][drawn]
+    shape = (len(method), *path_shape)
+    legibility, decoy, ambiguous = (v.reshape(shape) for v in values)
+    decoy = None if base.scores.illeg_decoy is None else decoy
+    scored = dataclasses.replace(base.scores, legibility=legibility,
+                                 illegibility=1.0 - legibility, illeg_decoy=decoy,
+                                 illeg_ambiguous=ambiguous)
+    motives = teams.party_motives(scenario) if scenario.teams else scenario.motives
+    found = objectives_.objectives(motives, legibility, decoy, ambiguous)
+    unseen = [np.prod(1.0 - p[o], axis=-1) for o in range(len(observers))]
+    steps = [p[o].sum(axis=-1) for o in range(len(observers))]
+    for idx in team_members:
+        missed = np.prod(1.0 - p[idx], axis=0)  # (..., N): no member sees step j
+        unseen.append(np.prod(missed, axis=-1))
+        steps.append((1.0 - missed).sum(axis=-1))
+    info = UncertainScores(p=p, method=tuple(method), p_unseen=np.stack(unseen),
+                           expected_visible_steps=np.stack(steps),
+                           draws=draws if drawn else 0,
+                           bound=uncertain_views.bound(draws) if drawn else 0.0)
+    return dataclasses.replace(base, objective=found.J, objectives=found, scores=scored,
+                               uncertain=info)
+
+
+def _drawn_means(scenario: Scenario, paths: np.ndarray, p: np.ndarray, sq: np.ndarray,
+                 remaining: np.ndarray, observer_model: ObserverModel | None,
+                 headings: np.ndarray | None, draws: int) -> list[np.ndarray]:
+    """Mean legibility, illeg_decoy (legibility without a decoy) and illeg_ambiguous per
+    row (O [+ T], P) over the first `draws` seeded masks of paths (P, N, 2)."""
+    n_paths, n_steps = paths.shape[:2]
+    block = max(1, uncertain_views.MC_ROWS // uncertain_views.MC_CHUNK)
+    sums: list[np.ndarray] | None = None
+    for chunk in range(-(-draws // uncertain_views.MC_CHUNK)):
+        count = min(uncertain_views.MC_CHUNK, draws - chunk * uncertain_views.MC_CHUNK)
+        drawn = uncertain_views.draw_masks(p, scenario.planner.seed, chunk, count)
+        parts: list[list[np.ndarray]] = [[], [], []]
+        for start in range(0, n_paths, block):
+            at = slice(start, start + block)
+            width = len(range(*at.indices(n_paths)))
+            e = evaluate_masks(
+                scenario, np.broadcast_to(paths[at], (count, width, n_steps, 2)),
+                drawn[:, :, at], remaining=remaining[at], observer_model=observer_model,
+                headings=None if headings is None else headings[at],
+                sq_distances=np.broadcast_to(sq[at], (count, *sq[at].shape)))
+            s = e.scores
+            for k, v in enumerate((s.legibility, s.legibility if s.illeg_decoy is None
+                                   else s.illeg_decoy, s.illeg_ambiguous)):
+                parts[k].append(v.sum(axis=1))
+        found = [np.concatenate(part, axis=-1) for part in parts]
+        sums = found if sums is None else [a + b for a, b in zip(sums, found, strict=True)]
+    assert sums is not None
+    return [v / draws for v in sums]
 
 
 def evaluate_masks(scenario: Scenario, paths: np.ndarray, visible: np.ndarray, *,

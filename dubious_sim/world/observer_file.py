@@ -37,7 +37,7 @@ class ObserverReader(FieldReader):
         for i, item in enumerate(raw):
             where = f"observers[{i}]"
             o = self.table(item, where, ("name", "motive", "box", "region", "sensor", "model",
-                                         "model_params"))
+                                         "model_params", "edge_m"))
             name = self.name(o, f"{where}.name")
             for j, other in enumerate(observers):
                 if other.name == name:
@@ -53,15 +53,27 @@ class ObserverReader(FieldReader):
                                     "sensor = {position, heading_deg, fov_deg, range}")
             model = self.string(o, "model", f"{where}.model", default="dragan")
             params = self.model_params(o, where)
+            edge = self.edge(o, where)
             if "sensor" in o:
                 sensor = self.sensor(o["sensor"], f"{where}.sensor", bounds, obstacles)
                 observers.append(Observer(name=name, motive=motive, sensor=sensor, model=model,
-                                          model_params=params))
+                                          model_params=params, edge_m=edge))
             else:
                 region = self.region(o, where, bounds)
                 observers.append(Observer(name=name, motive=motive, region=region, model=model,
-                                          model_params=params))
+                                          model_params=params, edge_m=edge))
         return tuple(observers)
+
+    def edge(self, o: dict[str, Any], where: str) -> float:
+        """An observer's edge_m >= 0 [m]: the depth at which it sees for certain (docs/method.md
+        section 20); 0, the default, is the certain view."""
+        if "edge_m" not in o:
+            return 0.0
+        value = self.number(o["edge_m"], f"{where}.edge_m")
+        if value < 0.0:
+            raise self.fail(f"{where}.edge_m", o["edge_m"], "must be >= 0 [m] (0: a certain "
+                            "view)")
+        return value
 
     def model_params(self, o: dict[str, Any], where: str) -> tuple[tuple[str, float], ...]:
         """An observer's model_params: a table of numbers, as sorted (name, value) pairs (the

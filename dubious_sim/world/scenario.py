@@ -176,6 +176,9 @@ class Observer:
     paper's), "cost_difference", "heading", "last_k" or a plug-in's name."""
     model_params: tuple[tuple[str, float], ...] = ()
     """The model's parameters as (name, value) pairs, sorted by name; the rest default."""
+    edge_m: float = 0.0
+    """w >= 0, [m]: a point at depth d inside the view is seen with probability min(1, d / w)
+    (docs/method.md section 20); 0: the certain view, every point of it seen."""
 
     def __post_init__(self) -> None:
         if (self.region is None) == (self.sensor is None):
