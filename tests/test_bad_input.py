@@ -74,7 +74,7 @@ SCENARIO_CASES = [
                  id="unknown-task"),
     pytest.param([('name = "red"\n', 'name = "red"\nmotiv = 1\n')],
                  "unknown key 'observers[1].motiv' (valid keys: name, motive, box, region, sensor, "
-                 "model, model_params)",
+                 "model, model_params, edge_m)",
                  id="unknown-observer"),
     pytest.param([("seed = 0\n", "seed = 0\niteration = 5\n")],
                  f"unknown key 'planner.iteration' (valid keys: {VALID_PLANNER})",
@@ -188,6 +188,13 @@ SCENARIO_CASES = [
                  id="duplicate-observer"),
     pytest.param([('name = "green"', 'name = " "')],
                  "observers[0].name = ' ': expected a non-empty name", id="blank-observer-name"),
+    pytest.param([("motive = 1.0", "motive = 1.0\nedge_m = -0.5")],
+                 "observers[0].edge_m = -0.5: must be >= 0 [m] (0: a certain view)",
+                 id="negative-edge"),
+    pytest.param([("motive = -1.0", 'motive = -1.0\nedge_m = "wide"')],
+                 "observers[1].edge_m = 'wide': expected a number", id="string-for-edge"),
+    pytest.param([("motive = 1.0", "motive = 1.0\nedge_m = nan")],
+                 "observers[0].edge_m = nan: expected a finite number", id="nan-edge"),
     # goals and task
     pytest.param([(G2 + G3, ""), ('true_goal = "G3"', 'true_goal = "G1"')],
                  "goals: 1 given; expected at least 2", id="one-goal"),

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from dubious_sim.observers.scores import Evaluation
+from dubious_sim.observers.uncertain_views import MC_DELTA
 from dubious_sim.world.scenario import Scenario
 
 
@@ -95,6 +96,9 @@ class PathMetrics:
     """L - L_0, [m]."""
     observers: tuple[ObserverMetrics, ...]
     """Per observer, in the scenario's order."""
+    uncertain_views: dict[str, Any] | None = None
+    """With uncertain views (some edge_m > 0): how the expected scores were made (the
+    metrics JSON's `uncertain_views`, docs/formats.md section 2); None otherwise."""
 
     def to_json(self) -> dict[str, Any]:
         """The path's part of the metrics JSON (the beliefs are the caller's to add)."""
@@ -105,6 +109,7 @@ class PathMetrics:
             "length_ratio": self.length_ratio,
             "extra_length_m": self.extra_length_m,
             "observers": [o.to_json() for o in self.observers],
+            **({} if self.uncertain_views is None else {"uncertain_views": self.uncertain_views}),
         }
 
 
@@ -127,7 +132,36 @@ def path_metrics(scenario: Scenario, evaluation: Evaluation,
         J_decoy=None if found.J_decoy is None else float(found.J_decoy[index]),
         J_ambiguous=float(found.J_ambiguous[index]), length_m=length,
         length_ratio=length / evaluation.reference_length,
-        extra_length_m=length - evaluation.reference_length, observers=observers)
+        extra_length_m=length - evaluation.reference_length, observers=observers,
+        uncertain_views=uncertain_json(scenario, evaluation, index))
+
+
+def uncertain_json(scenario: Scenario, evaluation: Evaluation, index: tuple[int, ...] = ()
+                   ) -> dict[str, Any] | None:
+    """The `uncertain_views` block of one path (docs/formats.md section 2): which fields are
+    expectations, the Monte Carlo draws and bound, and per observer (then team) its edge_m,
+    how its expectation was made, the probability it sees nothing and its expected number of
+    visible steps; None with certain views."""
+    u = evaluation.uncertain
+    if u is None:
+        return None
+    parties = [(o.name, o.edge_m) for o in scenario.observers]
+    parties += [(t.name, None) for t in scenario.teams]
+    return {
+        "expected": list(EXPECTED_FIELDS),
+        "draws": u.draws, "bound": u.bound,
+        "confidence": None if u.draws == 0 else 1.0 - MC_DELTA,
+        "observers": [{"name": name, "edge_m": edge, "method": u.method[k],
+                       "p_unseen": float(u.p_unseen[(k, *index)]),
+                       "expected_visible_steps": float(u.expected_visible_steps[(k, *index)])}
+                      for k, (name, edge) in enumerate(parties)],
+    }
+
+
+EXPECTED_FIELDS = ("objective", "objectives", "legibility", "illegibility", "illeg_decoy",
+                   "illeg_ambiguous")
+"""The fields of the metrics JSON that are expectations over the draws with uncertain views
+(per observer for the last four); the rest describe the certain view."""
 
 
 def team_metrics(scenario: Scenario, evaluation: Evaluation,

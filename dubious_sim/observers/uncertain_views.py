@@ -30,6 +30,8 @@ MC_CHUNK = 1024
 """Masks per chunk of the stream; chunk k is seeded by (SEED_STREAM, seed, k)."""
 MC_ROWS = 16384
 """Masks x paths scored per call (memory: O x rows x N x n beliefs)."""
+PLAN_DRAWS = 64
+"""Masks the DUBIOUS cost is averaged over (the first of the stream, for every rollout)."""
 SEED_STREAM = 20
 """Mixed into the scenario seed so the draws are their own stream."""
 

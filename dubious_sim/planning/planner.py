@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dubious_sim.errors import InputError
-from dubious_sim.observers import forecast, scores, teams, visibility
+from dubious_sim.observers import forecast, scores, teams, uncertain_views, visibility
 from dubious_sim.planning import collision, cost, pacing, schedule_kernels, stomp
 from dubious_sim.world import distances, free_space, shortest_paths
 from dubious_sim.world.scenario import (
@@ -132,6 +132,8 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
     poses = None if times is None else visibility.schedule_poses(view, times)
 
     weight = scenario.planner.path_length_weight
+    if uncertain_views.uncertain(target):
+        return _expected_cost_function(target, model, view, times, poses, weight)
 
     def dubious(paths: np.ndarray) -> np.ndarray:
         masks = visibility.model_masks(view, paths, times=times, poses=poses)
@@ -143,6 +145,35 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
         return F + cost.path_length_cost(model, masks, paths, weight)
 
     return dubious
+
+
+def _expected_cost_function(target: Scenario, model: cost.CostModel,
+                            view: visibility.ViewModel, times: np.ndarray | None,
+                            poses: np.ndarray | None, weight: float
+                            ) -> Callable[[np.ndarray], np.ndarray]:
+    """The DUBIOUS cost with uncertain views (docs/method.md section 20): the mean of the
+    cost over `uncertain_views.PLAN_DRAWS` seeded masks (step j of observer o seen iff
+    u < p), the same draws for every rollout and iteration."""
+    draws = uncertain_views.PLAN_DRAWS
+
+    def expected(paths: np.ndarray) -> np.ndarray:
+        paths = np.asarray(paths, dtype=float)
+        n_paths, n_steps = paths.shape[:2]
+        certain = visibility.model_masks(view, paths, times=times, poses=poses)
+        p = uncertain_views.probabilities(view, target, paths, certain, times)
+        masks = uncertain_views.draw_masks(p, target.planner.seed, 0, draws)  # (O, M, K, N)
+        masks = masks.reshape(len(p), draws * n_paths, n_steps)
+        if target.teams:
+            masks = teams.team_masks(target, masks)
+        many = np.broadcast_to(paths, (draws, n_paths, n_steps, 2)).reshape(-1, n_steps, 2)
+        sq = distances.goal_sq_distances(target, paths)
+        F = cost.dubious_cost(model, masks, np.broadcast_to(sq, (draws, *sq.shape)).reshape(
+            draws * n_paths, n_steps, sq.shape[-1]))
+        if weight != 0.0:
+            F = F + cost.path_length_cost(model, masks, many, weight)
+        return F.reshape(draws, n_paths, n_steps).mean(axis=0)
+
+    return expected
 
 
 def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
