@@ -168,7 +168,7 @@ def path_length(paths: np.ndarray) -> np.ndarray:
 def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None = None,
              remaining: np.ndarray | None = None,
              observer_model: ObserverModel | None = None,
-             headings: np.ndarray | None = None) -> Evaluation:
+             headings: np.ndarray | None = None, expected: bool = True) -> Evaluation:
     """Beliefs, scores and objectives of paths in a scenario.
 
     Args:
@@ -182,6 +182,8 @@ def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None 
             None: each observer's own (`Observer.model`).
         headings: the robot's measured heading at each point, shape (..., N), [rad], for
             models that read the direction of motion; None: from the points.
+        expected: with uncertain views (some edge_m > 0), the expected scores
+            (`expected_evaluation`); False: the certain view's.
     """
     paths = np.asarray(paths, dtype=float)
     if times is None:
@@ -190,7 +192,7 @@ def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None 
     visible = model_masks(view, paths, times=times)  # (O, ..., N)
     if remaining is None:
         remaining = remaining_steps(paths.shape[-2])
-    if not uncertain_views.uncertain(scenario):
+    if not expected or not uncertain_views.uncertain(scenario):
         return evaluate_masks(scenario, paths, visible, remaining=remaining,
                               observer_model=observer_model, headings=headings)
     p = uncertain_views.probabilities(view, scenario, paths, visible, times)
@@ -411,8 +413,9 @@ def live_evaluation(scenario: Scenario, positions: np.ndarray, times: np.ndarray
             models that read it take it from the path.
     """
     remaining = timed_remaining_steps(times, duration=duration, n_waypoints=n_waypoints)
+    # The live beliefs are those of the certain view, also with uncertain views (section 20).
     return evaluate(scenario, positions, times=np.asarray(times, dtype=float),
-                    remaining=remaining, headings=headings)
+                    remaining=remaining, headings=headings, expected=False)
 
 
 @numba.njit(cache=True)

@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from dubious_sim.observers import scores
+from dubious_sim.observers import scores, uncertain_views
 from dubious_sim.observers.belief import remaining_steps
 from dubious_sim.observers.models import registry
 from dubious_sim.observers.models.model import ObserverModel
@@ -53,9 +53,13 @@ def objectives_under_models(scenario: Scenario, paths: np.ndarray,
     remaining = remaining_steps(paths.shape[-2])
     sq = goal_sq_distances(scenario, paths)
     found, first = [], None
+    uncertain = uncertain_views.uncertain(scenario)
     for model in models:
-        e = scores.evaluate_masks(scenario, paths, visible, remaining=remaining,
-                                  observer_model=model, sq_distances=sq)
+        # With uncertain views each model's expectation (docs/method.md section 20).
+        e = (scores.evaluate(scenario, paths, times=times, remaining=remaining,
+                             observer_model=model) if uncertain else
+             scores.evaluate_masks(scenario, paths, visible, remaining=remaining,
+                                   observer_model=model, sq_distances=sq))
         found.append(e.objectives.of_strategy(strategy))
         first = e if first is None else first
     assert first is not None
