@@ -241,3 +241,18 @@ def test_the_direct_planner_raises_the_expectation_over_the_straight_line() -> N
     assert found.objective == pytest.approx(float(scores.evaluate(s, found.path).objective),
                                             abs=1e-12)
     assert found.objective > expected_line + 0.05
+
+
+def test_the_dubious_cost_of_a_nearly_certain_view_is_the_certain_cost() -> None:
+    """w -> 0 makes p = 1 at every point deeper than w: the mean over the drawn masks is the
+    certain view's cost, rollout by rollout (the draws' reshaping keeps paths apart)."""
+    plain = with_edges("fig4-decoy", {})
+    sharp = with_edges("fig4-decoy", {"green": 1e-9, "red": 1e-9})
+    paths = np.stack([bent(plain, 40, b) for b in (-2.0, -0.5, 0.0, 1.5)])
+    want = planner.dubious_cost_function(plain, strategy="decoy", decoy_goal="G1")(paths)
+    got = planner.dubious_cost_function(sharp, strategy="decoy", decoy_goal="G1")(paths)
+    assert np.allclose(got, want, rtol=0.0, atol=1e-12)
+    wide = with_edges("fig4-decoy", {"green": 1.5, "red": 1.0})
+    cost = planner.dubious_cost_function(wide, strategy="decoy", decoy_goal="G1")
+    first, again = cost(paths), cost(paths)
+    assert np.array_equal(first, again) and not np.allclose(first, want)
