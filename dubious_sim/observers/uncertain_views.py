@@ -265,6 +265,8 @@ def _exact(p, sq, remaining, log_prior, true_index, decoy_index, x, wq):  # prag
                     dec += first * a_dec
                     amb += first * a_amb
                 unseen_before *= 1.0 - pk[f]
+                if unseen_before == 0.0:  # f was seen for certain: no later first sight
+                    break
             out[o, k, 0] = leg
             out[o, k, 1] = dec
             out[o, k, 2] = amb + unseen_before  # nothing seen: illeg_ambiguous 1
