@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import shapely
 
-from dubious_sim.observers import metrics, scores, uncertain_views, visibility
+from dubious_sim.observers import metrics, scores, teams, uncertain_views, visibility
 from dubious_sim.observers.belief import remaining_steps
 from dubious_sim.planning import direct, planner
 from dubious_sim.world import scenario_file
@@ -256,3 +256,23 @@ def test_the_dubious_cost_of_a_nearly_certain_view_is_the_certain_cost() -> None
     cost = planner.dubious_cost_function(wide, strategy="decoy", decoy_goal="G1")
     first, again = cost(paths), cost(paths)
     assert np.array_equal(first, again) and not np.allclose(first, want)
+
+
+def test_a_team_of_uncertain_members_is_drawn() -> None:
+    """A team pools its members' beliefs over their union: drawn. Its probability of seeing
+    nothing is the product of its members' (independent draws), and the default M agrees
+    with 100 000 masks within both half-widths."""
+    s = scenario_file.load(SCENARIOS / "team-disjoint.toml")
+    s = dataclasses.replace(s, observers=tuple(dataclasses.replace(o, edge_m=1.5)
+                                               for o in s.observers))
+    path = bent(s, s.planner.waypoints, 0.6)
+    e = scores.evaluate(s, path)
+    u = e.uncertain
+    assert u.method == ("monte_carlo",) * (len(s.observers) + len(s.teams))
+    team = len(s.observers)
+    assert u.p_unseen[team] == pytest.approx(np.prod(u.p_unseen[:team]), abs=1e-15)
+    big = drawn(s, path, 100_000)
+    tolerance = uncertain_views.MC_BOUND + uncertain_views.bound(100_000)
+    assert abs(float(big.scores.legibility[team]) - float(e.scores.legibility[team])) <= tolerance
+    motive = float(np.abs(teams.party_motives(s)).sum())
+    assert abs(float(big.objective) - float(e.objective)) <= tolerance * motive
