@@ -192,8 +192,17 @@ def optimise(
     )
 
 
+NOISE_THREAD_MIN_ITERATIONS = 500
+"""A run of at least this many iterations draws its noise in a helper thread (`_NoiseAhead`);
+a shorter one (a closed loop's 100-iteration replan) draws the same blocks in the calling
+thread: there the helper's start, hand-offs and join cost more wall time than the overlap
+saves (measured on the closed loops' replans, docs/method.md section 10)."""
+
+
 class _NoiseAhead:
-    """Each iteration's noise eps = z L^T / sqrt(divisor), made a block ahead in a helper thread.
+    """Each iteration's noise eps = z L^T / sqrt(divisor), made a block ahead in a helper thread
+    (for runs of at least `NOISE_THREAD_MIN_ITERATIONS`; shorter ones draw the same blocks in
+    the calling thread, when they are needed: the same numbers either way).
 
     The noise does not depend on the path, so a helper thread can draw the standard normals
     (numpy's generator: the largest single cost of an iteration) and multiply them while the
@@ -215,7 +224,8 @@ class _NoiseAhead:
         # Blocks of about 0.5 MB: a short replan waits for little before its first iteration.
         self._block = max(1, min(iterations, 2**16 // (K * 2 * n)))
         self._left = iterations
-        self._pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="stomp-noise")
+        self._pool = (concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="stomp-noise")
+                      if iterations >= NOISE_THREAD_MIN_ITERATIONS else None)
         self._next_block = self._submit()
         self._current: np.ndarray = np.empty((0, K, 2, n))
         self._used = 0
@@ -223,7 +233,13 @@ class _NoiseAhead:
     def _submit(self) -> concurrent.futures.Future[np.ndarray] | None:
         size = min(self._block, self._left)
         self._left -= size
-        return self._pool.submit(self._draw, size) if size else None
+        if not size:
+            return None
+        if self._pool is not None:
+            return self._pool.submit(self._draw, size)
+        drawn: concurrent.futures.Future[np.ndarray] = concurrent.futures.Future()
+        drawn.set_result(self._draw(size))
+        return drawn
 
     def _draw(self, size: int) -> np.ndarray:
         n = self._factor.shape[0]
@@ -246,7 +262,8 @@ class _NoiseAhead:
 
     def __exit__(self, *_: object) -> None:
         # The generator is the caller's again only once the helper has finished with it.
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _evaluated(cost: Callable[[np.ndarray], np.ndarray], paths: np.ndarray) -> np.ndarray:
