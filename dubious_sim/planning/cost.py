@@ -77,35 +77,127 @@ def _remaining(n_waypoints: int) -> np.ndarray:
     return r
 
 
-def dubious_cost(model: CostModel, visible: np.ndarray, sq_distances: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class KnownPrefix:
+    """What a fixed prefix shared by every path gives the cost, computed once (`known_prefix`):
+    a closed loop's replan keeps waypoints 0..m of every rollout as the robot drove them."""
+
+    beliefs: np.ndarray
+    """b_o[G_target] at each prefix waypoint j < P, shape (O, P); where o does not see q_j,
+    unused."""
+    first: np.ndarray
+    """d_G(q_f)^2 / (2 r_f) at o's first visible prefix waypoint f, shape (O, n); rows of
+    observers that see no prefix waypoint unused."""
+
+
+_NO_PREFIX = KnownPrefix(np.empty((0, 0)), np.empty((0, 0)))
+
+
+def known_prefix(model: CostModel, visible: np.ndarray, sq_distances: np.ndarray,
+                 n_waypoints: int) -> KnownPrefix:
+    """The prefix's part of the cost for `dubious_cost(..., prefix=)`.
+
+    Args:
+        model: from `cost_model`.
+        visible: which observer sees which prefix waypoint, bool, shape (O, P).
+        sq_distances: of the prefix waypoints to every goal, shape (P, n), [m^2].
+        n_waypoints: N, of the whole paths the cost will see.
+    """
+    visible = np.ascontiguousarray(visible, dtype=np.bool_)
+    sq_distances = np.ascontiguousarray(sq_distances, dtype=float)
+    n_obs, n_goals = len(model.targets), len(model.log_prior)
+    if visible.ndim != 2 or visible.shape[0] != n_obs or visible.shape[1] > n_waypoints:
+        raise ValueError(f"visible: shape {visible.shape}; expected ({n_obs}, P <= N)")
+    if sq_distances.shape != (visible.shape[1], n_goals):
+        raise ValueError(f"sq_distances: shape {sq_distances.shape}; expected "
+                         f"{(visible.shape[1], n_goals)}")
+    beliefs = np.zeros(visible.shape)
+    first = np.zeros((n_obs, n_goals))
+    _prefix_beliefs(visible, sq_distances, model.log_prior, model.targets,
+                    _remaining(n_waypoints), beliefs, first)
+    return KnownPrefix(beliefs, first)
+
+
+def dubious_cost(model: CostModel, visible: np.ndarray, sq_distances: np.ndarray, *,
+                 prefix: KnownPrefix | None = None) -> np.ndarray:
     """Per-waypoint DUBIOUS cost F (docs/method.md section 5).
 
     Args:
         model: from `cost_model`.
         visible: which observer sees which waypoint, bool, shape (O, K, N) (`visibility.masks`).
         sq_distances: squared distance of every waypoint to every goal, shape (K, N, n), [m^2]
-            (`distances.goal_sq_distances`).
+            (`distances.goal_sq_distances`); with `prefix` (P waypoints), of waypoints P..N-1
+            only, shape (K, N - P, n).
+        prefix: waypoints 0..P-1 shared by every path, from `known_prefix`: their beliefs are
+            taken from it instead of computed again (the same numbers, bit for bit).
 
     Returns:
         F, shape (K, N); 0 where no observer sees the waypoint.
     """
     visible = np.asarray(visible, dtype=np.bool_)
     sq_distances = np.asarray(sq_distances, dtype=float)
+    prefix = _NO_PREFIX if prefix is None else prefix
     n_obs, n_goals = len(model.targets), len(model.log_prior)
     if visible.ndim != 3 or visible.shape[0] != n_obs:
         raise ValueError(f"visible: shape {visible.shape}; expected ({n_obs}, K, N)")
-    if sq_distances.shape != (*visible.shape[1:], n_goals):
-        raise ValueError(f"sq_distances: shape {sq_distances.shape}; expected "
-                         f"{(*visible.shape[1:], n_goals)}")
+    known = prefix.beliefs.shape[1]
+    if prefix is not _NO_PREFIX and (prefix.beliefs.shape[0] != n_obs
+                                     or not 0 < known < visible.shape[2]):
+        raise ValueError(f"prefix: beliefs of shape {prefix.beliefs.shape}; expected "
+                         f"({n_obs}, P), 0 < P < {visible.shape[2]}")
+    expected = (visible.shape[1], visible.shape[2] - known, n_goals)
+    if sq_distances.shape != expected:
+        raise ValueError(f"sq_distances: shape {sq_distances.shape}; expected {expected}")
+    first = prefix.first if known else np.empty((n_obs, n_goals))
     return _cost_serial(np.ascontiguousarray(visible), np.ascontiguousarray(sq_distances),
                         model.log_prior, model.targets, model.weights, model.divisors,
-                        _remaining(visible.shape[2]))
+                        _remaining(visible.shape[2]), np.ascontiguousarray(prefix.beliefs),
+                        np.ascontiguousarray(first))
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _belief(first_cost, sq, two_r_j, log_prior, target, logits):  # pragma: no cover - compiled
+    """b[G_target] at a visible waypoint of squared goal distances `sq` (n,), given the
+    first visible waypoint's `first_cost` (docs/method.md section 3): b[G] ∝ P(G)
+    exp(C*_G(f) - C*_G(j)), C*_G(j) = d_G(q_j)^2 / (2 r_j). In log space relative to the target:
+    b = 1 / sum_G exp(l_G - l_target), one exp fewer than a softmax, and an overflow only gives
+    b = 1 / inf = 0, the right limit, never NaN."""
+    n_goals = log_prior.shape[0]
+    for g in range(n_goals):
+        logits[g] = first_cost[g] - sq[g] / two_r_j + log_prior[g]
+    z = 1.0
+    for g in range(n_goals):
+        if g != target:
+            z += np.exp(logits[g] - logits[target])
+    return 1.0 / z
+
+
+@numba.njit(cache=True, nogil=True)
+def _prefix_beliefs(visible, sq_distances, log_prior, targets, remaining, beliefs,
+                    first):  # pragma: no cover - compiled
+    """`known_prefix`'s numbers: `_cost_rows`' own, for one path's prefix."""
+    n_obs, n_steps = visible.shape
+    n_goals = log_prior.shape[0]
+    logits = np.empty(n_goals)
+    two_r = 2.0 * remaining
+    for o in range(n_obs):
+        seen_any = False
+        for j in range(n_steps):
+            if not visible[o, j]:
+                continue
+            if not seen_any:
+                for g in range(n_goals):
+                    first[o, g] = sq_distances[j, g] / two_r[j]
+                seen_any = True
+            beliefs[o, j] = _belief(first[o], sq_distances[j], two_r[j], log_prior,
+                                    targets[o], logits)
 
 
 def _cost_rows(visible, sq_distances, log_prior, targets, weights, divisors,
-               remaining):  # pragma: no cover - compiled
+               remaining, known, known_first):  # pragma: no cover - compiled
     n_obs, n_paths, n_steps = visible.shape
     n_goals = log_prior.shape[0]
+    n_known = known.shape[1]  # waypoints 0..n_known-1: their beliefs are given
     total = np.zeros((n_paths, n_steps))
     norm = np.zeros(n_steps)
     first_cost = np.empty(n_goals)
@@ -128,21 +220,17 @@ def _cost_rows(visible, sq_distances, log_prior, targets, weights, divisors,
             for j in range(n_steps):
                 if not seen[j]:
                     continue
-                # docs/method.md section 3: b[G] ∝ P(G) exp(C*_G(f) - C*_G(j)), C*_G(j) =
-                # d_G(q_j)^2 / (2 r_j). In log space relative to the target: b = 1 / sum_G
-                # exp(l_G - l_target), one exp fewer than a softmax, and an overflow only gives
-                # b = 1 / inf = 0, the right limit, never NaN.
-                sq = sq_distances[k, j]
-                if rank == 0:
-                    for g in range(n_goals):
-                        first_cost[g] = sq[g] / two_r[j]
-                for g in range(n_goals):
-                    logits[g] = first_cost[g] - sq[g] / two_r[j] + log_prior[g]
-                z = 1.0
-                for g in range(n_goals):
-                    if g != target:
-                        z += np.exp(logits[g] - logits[target])
-                belief = 1.0 / z
+                if j < n_known:
+                    if rank == 0:
+                        for g in range(n_goals):
+                            first_cost[g] = known_first[o, g]
+                    belief = known[o, j]
+                else:
+                    sq = sq_distances[k, j - n_known]
+                    if rank == 0:
+                        for g in range(n_goals):
+                            first_cost[g] = sq[g] / two_r[j]
+                    belief = _belief(first_cost, sq, two_r[j], log_prior, target, logits)
                 # docs/method.md section 5: minus the running weighted legibility, w_s = T_o - s.
                 w = visible_steps - rank
                 numerator += w * belief

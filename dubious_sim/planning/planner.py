@@ -120,11 +120,16 @@ def optimise(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
                   callback=callback).result
 
 
-def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str | None
+def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
+                          prefix: np.ndarray | None = None
                           ) -> Callable[[np.ndarray], np.ndarray]:
     """The per-waypoint DUBIOUS cost STOMP minimises, as a function of paths (K, N, 2) [m]
     -> (K, N): the visibility stage's masks (at the schedule's times when observers move) and
-    the goal distances, then the compiled cost (docs/method.md section 5)."""
+    the goal distances, then the compiled cost (docs/method.md section 5).
+
+    `prefix` (P, 2), 1 <= P < N - 1: waypoints 0..P-1 that every path given shares, bit for bit
+    (a replan's fixed prefix): their masks, goal distances and beliefs are computed once here,
+    and each call computes only those of waypoints P.. (the same numbers, bit for bit)."""
     target = dataclasses.replace(scenario, decoy_goal=decoy_goal)
     model = cost.cost_model(target, alpha=ALPHA[strategy], normalize=scenario.planner.normalize)
     view = visibility.view_model(target)
@@ -133,16 +138,47 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
 
     weight = scenario.planner.path_length_weight
 
+    def combined(masks: np.ndarray) -> np.ndarray:
+        # One row per scored party (docs/method.md section 18).
+        return teams.team_masks(target, masks) if target.teams else masks
+
     def dubious(paths: np.ndarray) -> np.ndarray:
-        masks = visibility.model_masks(view, paths, times=times, poses=poses)
-        if target.teams:  # one row per scored party (docs/method.md section 18)
-            masks = teams.team_masks(target, masks)
+        masks = combined(visibility.model_masks(view, paths, times=times, poses=poses))
         F = cost.dubious_cost(model, masks, distances.goal_sq_distances(target, paths))
         if weight == 0.0:  # the paper's cost, untouched
             return F
         return F + cost.path_length_cost(model, masks, paths, weight)
 
-    return dubious
+    if prefix is None:
+        return dubious
+    fixed = np.array(prefix, dtype=float)
+    n, p = scenario.planner.waypoints, len(fixed)
+    if fixed.shape != (p, 2) or not 1 <= p < n - 1:
+        raise ValueError(f"prefix: shape {fixed.shape}; expected (P, 2), 1 <= P < {n - 1}")
+    # The prefix's masks as `model_masks` gives them on whole paths (a point's mask depends
+    # on the point and its time only), its distances and its beliefs.
+    prefix_times = None if times is None else times[:p]
+    prefix_poses = None if poses is None else np.ascontiguousarray(poses[:, :, :p])
+    free_times = None if times is None else times[p:]
+    free_poses = None if poses is None else np.ascontiguousarray(poses[:, :, p:])
+    raw_prefix = visibility.model_masks(view, fixed[None], times=prefix_times,
+                                        poses=prefix_poses)
+    known = cost.known_prefix(model, combined(raw_prefix)[:, 0],
+                              distances.goal_sq_distances(target, fixed), n)
+
+    def dubious_after_prefix(paths: np.ndarray) -> np.ndarray:
+        free = paths[:, p:]
+        raw = np.empty((view.n_observers, paths.shape[0], n), dtype=bool)
+        raw[:, :, :p] = raw_prefix
+        raw[:, :, p:] = visibility.model_masks(view, free, times=free_times, poses=free_poses)
+        masks = combined(raw)
+        F = cost.dubious_cost(model, masks, distances.goal_sq_distances(target, free),
+                              prefix=known)
+        if weight == 0.0:
+            return F
+        return F + cost.path_length_cost(model, masks, paths, weight)
+
+    return dubious_after_prefix
 
 
 def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
@@ -160,10 +196,12 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     (default the scenario's, and `default_rng(planner.seed)`). Only the segments from waypoint
     `fixed` on are checked for collisions: the prefix is where the robot has been.
     """
-    dubious = dubious_cost_function(scenario, strategy=strategy, decoy_goal=decoy_goal)
     settings = scenario.planner if settings is None else settings
     rng = np.random.default_rng(scenario.planner.seed) if rng is None else rng
     start = initial_path(scenario) if initial is None else np.asarray(initial, dtype=float)
+    # A replan's prefix (waypoints 0..fixed) is every rollout's: its part is computed once.
+    dubious = dubious_cost_function(scenario, strategy=strategy, decoy_goal=decoy_goal,
+                                    prefix=start[:fixed + 1] if fixed > 0 else None)
     checks = _feasibility_checks(scenario, fixed)
     if not checks:
         result = stomp.optimise(start, dubious, settings, rng, bounds=scenario.bounds,
@@ -178,7 +216,8 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
 
         cost_function = world_cost
     if scenario.on_schedule:
-        cost_function = _on_schedule(cost_function, scenario, fixed)
+        cost_function = _on_schedule(cost_function, scenario, fixed,
+                                     prefix=start if fixed > 0 else None)
 
     def feasible(path: np.ndarray) -> bool:
         return all(check(path) for check in checks)
@@ -273,8 +312,14 @@ def schedule_feasible(path: np.ndarray, dt: float, limits: RobotLimits, *, junct
 
 
 def _on_schedule(cost_function: Callable[[np.ndarray], np.ndarray], scenario: Scenario,
-                 fixed: int = 0) -> Callable[[np.ndarray], np.ndarray]:
-    """The cost plus `schedule_cost` at the scenario's step (with the junction at `fixed`)."""
+                 fixed: int = 0, prefix: np.ndarray | None = None
+                 ) -> Callable[[np.ndarray], np.ndarray]:
+    """The cost plus `schedule_cost` at the scenario's step (with the junction at `fixed`).
+
+    With `prefix`, waypoints 0..`fixed` that every path given shares (a replan's, `fixed` >=
+    3): columns 0..fixed-2 of the schedule cost involve only them, so they are computed once,
+    and each call computes the rest on the paths from waypoint fixed-2 on (the same numbers,
+    bit for bit: every column is the same sum of the same terms)."""
     dt = scenario.waypoint_step
     assert dt is not None
     limits = scenario.robot
@@ -282,7 +327,22 @@ def _on_schedule(cost_function: Callable[[np.ndarray], np.ndarray], scenario: Sc
     def scheduled(paths: np.ndarray) -> np.ndarray:
         return cost_function(paths) + schedule_cost(paths, dt, limits, junction=fixed)
 
-    return scheduled
+    if prefix is None or fixed < 3:
+        return scheduled
+    low = fixed - 2  # the junction's jerk reaches back to waypoint fixed - 2
+    n = scenario.planner.waypoints
+    head = np.empty((1, n, 2))
+    head[0, :fixed + 1] = prefix[:fixed + 1]
+    head[0, fixed + 1:] = prefix[fixed]  # any: columns 0..low do not depend on them
+    constant = schedule_cost(head, dt, limits, junction=fixed)[:, :low + 1]
+
+    def scheduled_after_prefix(paths: np.ndarray) -> np.ndarray:
+        charged = np.empty(paths.shape[:2])
+        charged[:, :low + 1] = constant
+        charged[:, low + 1:] = schedule_cost(paths[:, low:], dt, limits, junction=2)[:, 1:]
+        return cost_function(paths) + charged
+
+    return scheduled_after_prefix
 
 
 class _BestIterate:
