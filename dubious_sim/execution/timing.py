@@ -462,6 +462,10 @@ def minimum_time(waypoints: np.ndarray, limits: RobotLimits) -> float:
     return time_parameterize(waypoints, limits).duration
 
 
+_ZERO = np.zeros(1)
+_ZERO.setflags(write=False)
+
+
 @dataclass(frozen=True)
 class _Segment:
     """One segment's ruckig trajectory: 2 DoF, or 1 DoF along the chord of a straight one."""
@@ -489,14 +493,19 @@ class _Segment:
 
     @functools.cached_property
     def _sections(self) -> tuple[np.ndarray, np.ndarray]:
+        # Plain concatenations, not np.r_ and np.clip: a replan times some 20 segments, and
+        # their overhead on arrays of a few phases was most of this (the same numbers).
         duration = self.trajectory.duration
         phases = [_phases(profile, duration) for profile in self.trajectory.profiles[0]]
-        knots = np.unique(np.concatenate([np.r_[0.0, np.cumsum(t)] for t, _ in phases]))
-        knots = np.r_[knots[knots < duration - 1e-12], duration]
+        ends = [np.cumsum(t) for t, _ in phases]
+        knots = np.sort(np.concatenate([_ZERO, *ends]))
+        knots = knots[np.concatenate(([True], knots[1:] != knots[:-1]))]  # np.unique's
+        knots = np.append(knots[knots < duration - 1e-12], duration)
         rows = np.empty((len(knots) - 1, 4, len(phases)))
-        for axis, (t, start) in enumerate(phases):
-            begin = np.r_[0.0, np.cumsum(t)[:-1]]
-            index = np.clip(np.searchsorted(begin, knots[:-1], side="right") - 1, 0, len(t) - 1)
+        for axis, ((t, start), end) in enumerate(zip(phases, ends, strict=True)):
+            begin = np.concatenate((_ZERO, end[:-1]))
+            index = np.searchsorted(begin, knots[:-1], side="right") - 1
+            index = np.minimum(np.maximum(index, 0), len(t) - 1)
             rows[:, :, axis] = _advance(start[index], knots[:-1] - begin[index])
         return knots, self.in_plane(rows)
 
@@ -637,8 +646,12 @@ def _advance(rows: np.ndarray, h: np.ndarray) -> np.ndarray:
     """Constant-jerk states (K, 4, D), rows p, v, a, j, advanced by h (K,) [s]."""
     h = h.reshape(-1, *([1] * (rows.ndim - 2)))
     p, v, a, j = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
-    return np.stack([p + h * (v + h * (a / 2 + h * j / 6)), v + h * (a + h * j / 2),
-                     a + h * j, j], axis=1)
+    out = np.empty(np.broadcast_shapes(rows.shape, (h.shape[0], 1, *h.shape[1:])))
+    out[:, 0] = p + h * (v + h * (a / 2 + h * j / 6))
+    out[:, 1] = v + h * (a + h * j / 2)
+    out[:, 2] = a + h * j
+    out[:, 3] = j
+    return out
 
 
 def _assemble(points: np.ndarray, times: np.ndarray, segments: list[_Segment]) -> TimedTrajectory:
