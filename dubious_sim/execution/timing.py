@@ -646,7 +646,7 @@ def _advance(rows: np.ndarray, h: np.ndarray) -> np.ndarray:
     """Constant-jerk states (K, 4, D), rows p, v, a, j, advanced by h (K,) [s]."""
     h = h.reshape(-1, *([1] * (rows.ndim - 2)))
     p, v, a, j = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
-    out = np.empty(np.broadcast_shapes(rows.shape, (h.shape[0], 1, *h.shape[1:])))
+    out = np.empty(rows.shape)  # one h per row: h broadcasts into rows' shape
     out[:, 0] = p + h * (v + h * (a / 2 + h * j / 6))
     out[:, 1] = v + h * (a + h * j / 2)
     out[:, 2] = a + h * j
