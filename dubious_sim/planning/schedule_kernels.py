@@ -30,11 +30,21 @@ def schedule_cost(paths, dt, vmax, amax, jmax, speed_weight, acceleration_weight
     dt2 = dt**2
     dt3 = dt**3
     excess = np.empty(n - 1)
+    # Each rollout's x and y copied into contiguous rows (the goal repeated past the end: at
+    # rest there), so that the loops over the waypoints have no branch and vectorise; each
+    # element is the same sum, in the same order, as before (measured twice as fast).
+    x = np.empty(n + 1)
+    y = np.empty(n + 1)
     for k in range(k_count):
+        for j in range(n):
+            x[j] = paths[k, j, 0]
+            y[j] = paths[k, j, 1]
+        x[n] = x[n - 1]
+        y[n] = y[n - 1]
         for j in range(n - 1):
             total = 0.0
-            for a in range(2):
-                total += max(abs(paths[k, j + 1, a] - paths[k, j, a]) / dt - vmax[a], 0.0)
+            total += max(abs(x[j + 1] - x[j]) / dt - vmax[0], 0.0)
+            total += max(abs(y[j + 1] - y[j]) / dt - vmax[1], 0.0)
             excess[j] = speed_weight * total / 2
         # Each segment's excess shared by both its ends: either may have moved too far.
         for j in range(n - 1):
@@ -43,11 +53,8 @@ def schedule_cost(paths, dt, vmax, amax, jmax, speed_weight, acceleration_weight
             out[k, j] += excess[j]
         for j in range(1, n):
             total = 0.0
-            for a in range(2):
-                # At rest at the goal: the last waypoint repeated past the end.
-                after = paths[k, j + 1, a] if j + 1 < n else paths[k, n - 1, a]
-                accel = abs(after - 2 * paths[k, j, a] + paths[k, j - 1, a]) / dt2
-                total += max(accel - amax[a], 0.0)
+            total += max(abs(x[j + 1] - 2 * x[j] + x[j - 1]) / dt2 - amax[0], 0.0)
+            total += max(abs(y[j + 1] - 2 * y[j] + y[j - 1]) / dt2 - amax[1], 0.0)
             out[k, j] += acceleration_weight * total
         m = junction
         if 1 < m < n - 1:
