@@ -514,7 +514,10 @@ class _Segment:
         knots, coefficients = self.sections()
         middle = (knots[:-1] + knots[1:]) / 2
         ours = _advance(coefficients, middle - knots[:-1])[:, :3]
-        if not np.allclose(ours, [self.state(t) for t in middle], rtol=1e-7, atol=1e-9):
+        # ruckig's states at the middles, put in the plane all at once.
+        theirs = self.in_plane(np.array([self.trajectory.at_time(t)[:3] for t in middle],
+                                        dtype=float))
+        if not np.allclose(ours, theirs, rtol=1e-7, atol=1e-9):
             raise TimingError(f"internal: {self.name}: ruckig's profile phases do not match its "
                               "own trajectory (has ruckig's layout changed?)")
 
@@ -631,10 +634,12 @@ def _phases(profile: ruckig.Profile, duration: float) -> tuple[np.ndarray, np.nd
     parts = [(profile.brake, 2)] if profile.brake.duration > 0 else []
     parts += [(profile, 7)] + ([(accel, 2)] if accel is not None and accel.duration > 0 else [])
     for part, count in parts:
+        # Each of the binding's array attributes is a new list at every access: read once.
+        pt, pp, pv, pa, pj = part.t, part.p, part.v, part.a, part.j
         for k in range(count):
-            if part.t[k] > 0:
-                t.append(part.t[k])
-                rows.append((part.p[k], part.v[k], part.a[k], part.j[k]))
+            if pt[k] > 0:
+                t.append(pt[k])
+                rows.append((pp[k], pv[k], pa[k], pj[k]))
     rest = duration - sum(t)
     if rest > 1e-12 or not t:  # ruckig holds the final acceleration past an axis' own profile
         t.append(max(rest, 0.0))
