@@ -9,10 +9,10 @@ and the README's comparison must be updated.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from dubious_sim.experiments import reproduction
@@ -75,17 +75,18 @@ def test_table_lists_every_path_and_the_failing_claim(experiments):
 PINNED = Path(__file__).parent / "data" / "paper_plans.json"
 
 
-def test_paper_plans_are_unchanged_bit_for_bit(experiments):
-    """Every paper plan (DUBIOUS and baselines, seed 0) hashes as it did when the paper's part
-    was finished: a change anywhere in the stages that alters one bit of one path fails here."""
+def test_paper_plans_are_unchanged(experiments):
+    """Every paper plan (DUBIOUS and baselines, seed 0) is as it was when the paper's part was
+    finished: its J to 1e-12 and every waypoint to 1e-9 m. Not bit for bit: the last bits of
+    the compiled kernels' sums move with the numba and numpy release and the CPU's vector
+    units (a fresh install on 2026-12-24 moved every optimised path by about 1e-14 m), while a
+    change to a stage moves a path by far more than 1e-9."""
     pinned = json.loads(PINNED.read_text("utf-8"))
-    found = {}
-    for e in experiments:
-        for label, p in e.plans.items():
-            found[f"{e.scenario.name}/{label}"] = {
-                "sha256": hashlib.sha256(p.waypoints.astype("<f8").tobytes()).hexdigest(),
-                "objective": float(e.evaluations[label].objective)}
+    found = {f"{e.scenario.name}/{label}": (p.waypoints, float(e.evaluations[label].objective))
+             for e in experiments for label, p in e.plans.items()}
     assert set(found) == set(pinned)
-    changed = [k for k in pinned if found[k]["sha256"] != pinned[k]["sha256"]]
-    assert not changed, f"paths changed: {changed}"
-    assert all(found[k]["objective"] == pinned[k]["objective"] for k in pinned)
+    moved = {k: float(np.abs(found[k][0] - np.array(pinned[k]["waypoints"])).max())
+             for k in pinned}
+    assert all(m <= 1e-9 for m in moved.values()), f"paths moved [m]: {moved}"
+    off = {k: found[k][1] - pinned[k]["objective"] for k in pinned}
+    assert all(abs(d) <= 1e-12 for d in off.values()), f"J changed: {off}"
