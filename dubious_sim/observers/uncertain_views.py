@@ -30,7 +30,7 @@ MC_CHUNK = 1024
 """Masks per chunk of the stream; chunk k is seeded by (SEED_STREAM, seed, k)."""
 MC_ROWS = 16384
 """Masks x paths scored per call (memory: O x rows x N x n beliefs)."""
-PLAN_DRAWS = 64
+PLAN_DRAWS = 8
 """Masks the DUBIOUS cost is averaged over (the first of the stream, for every rollout)."""
 SEED_STREAM = 20
 """Mixed into the scenario seed so the draws are their own stream."""
