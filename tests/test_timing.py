@@ -24,6 +24,7 @@ from dubious_sim.world.scenario import RobotLimits
 LIMITS = RobotLimits()
 UNEVEN = RobotLimits(max_velocity=(0.5, 1.5), max_acceleration=(1.0, 3.0), max_jerk=(5.0, 20.0))
 TOL = 1e-6  # numerical tolerance on limits, relative
+ACCELERATION_CONTINUITY = 1e-7  # [m/s^2] where two segments meet (ruckig's precision)
 
 
 PATHS = {"straight": straight(), "arc": arc(), "skewed": skewed(), "cusp": cusp(),
@@ -288,7 +289,11 @@ def test_smooth_random_paths_keep_every_promise(ends, harmonics, n, vmax, amax, 
     _, position, velocity, acceleration = trajectory.sample_uniform(dt)
     assert np.all(np.abs(velocity) <= vmax * (1 + TOL))
     assert np.all(np.abs(acceleration) <= amax * (1 + TOL))
-    assert np.all(np.abs(np.diff(acceleration, axis=0)) / dt <= jmax * (1 + TOL))
+    # Sampled jerk: where two waypoints' segments meet, the acceleration is continuous to
+    # ruckig's precision (8e-9 m/s^2 seen, an 8e-6 m/s^3 spike over dt = 1e-3 s), not to
+    # the last bit, so the finite difference gets that much absolute slack.
+    slack = ACCELERATION_CONTINUITY / dt
+    assert np.all(np.abs(np.diff(acceleration, axis=0)) / dt <= jmax * (1 + TOL) + slack)
     assert deviation_from_polyline(position, path).max() <= 0.01
     np.testing.assert_allclose(trajectory.sample(trajectory.waypoint_times)[0], path, atol=1e-6)
     assert trajectory.duration >= duration_lower_bound(path, limits)
