@@ -7,7 +7,7 @@ import shapely
 from worlds import box, world
 
 from dubious_sim.planning import collision
-from dubious_sim.world import free_space
+from dubious_sim.world import precomputed
 
 
 def reference(s, paths, eps, weight):
@@ -31,7 +31,7 @@ def reference(s, paths, eps, weight):
 
 def test_hinge_matches_its_definition():
     s = world([box(-1.0, -3.0, -0.5, 2.0), ((1.5, -3.5), (3.0, -1.0), (2.0, -0.5))])
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     rng = np.random.default_rng(0)
     line = np.linspace([-6.0, 0.0], [4.0, -4.0], 30)
     paths = line + np.cumsum(rng.normal(0.0, 0.15, (8, 30, 2)), axis=1)
@@ -42,7 +42,7 @@ def test_hinge_matches_its_definition():
 
 def test_hinge_is_zero_with_room_and_grows_with_depth_and_speed():
     s = world([box(0.0, 0.0, 1.0, 1.0)], radius=0.25)
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
 
     def across(y, n=20):
         return np.linspace([-2.0, y], [3.0, y], n)[None]
@@ -55,5 +55,5 @@ def test_hinge_is_zero_with_room_and_grows_with_depth_and_speed():
     # the same line, each step half as long, cost about the same in total.
     dense, sparse = (collision.collision_cost(space, across(1.2, n)).sum() for n in (321, 161))
     np.testing.assert_allclose(dense, sparse, rtol=0.05)
-    none = free_space.free_space(world([]))
+    none = precomputed.of(world([])).space
     assert collision.collision_cost(none, across(0.5)).max() == 0.0

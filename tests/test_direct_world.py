@@ -13,7 +13,7 @@ import pytest
 from dubious_sim.execution import execute
 from dubious_sim.observers import scores
 from dubious_sim.planning import direct
-from dubious_sim.world import free_space, homotopy, scenario_file
+from dubious_sim.world import free_space, homotopy, precomputed, scenario_file
 
 
 @pytest.fixture(scope="module")
@@ -24,7 +24,7 @@ def searched() -> dict[str, direct.Search]:
 
 def test_the_collision_violation_is_zero_exactly_for_collision_free_paths():
     s = scenario_file.load("warehouse")
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     violation = direct.collision_violation(s)
     assert violation is not None
     assert direct.collision_violation(scenario_file.load("fig4-decoy")) is None
@@ -56,7 +56,7 @@ def test_the_plan_is_collision_free_and_executes_without_contact(searched, scena
     s = scenario_file.load(scenario_id)
     found = searched[scenario_id]
     assert found.path is not None
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     assert free_space.collision_free(space, found.path, margin=free_space.EXECUTION_MARGIN)
     assert float(scores.evaluate(s, found.path).length_ratio) <= s.planner.max_length_ratio
     done = execute.execute(s, found.path)
@@ -86,5 +86,5 @@ def test_an_extra_constraint_joins_the_collision_check(searched):
 
     found = direct.search(quick, violation=right)
     assert found.path is not None and found.path[:, 0].min() >= -7.2
-    assert free_space.collision_free(free_space.free_space(s), found.path,
+    assert free_space.collision_free(precomputed.of(s).space, found.path,
                                      margin=free_space.EXECUTION_MARGIN)

@@ -10,7 +10,14 @@ import shapely
 from shapely.ops import nearest_points
 from worlds import Reference, box, moved_bounds, random_world, rigid_motion, rotation, world
 
-from dubious_sim.world import distances, free_space, geodesic, scenario_file, shortest_paths
+from dubious_sim.world import (
+    distances,
+    free_space,
+    geodesic,
+    precomputed,
+    scenario_file,
+    shortest_paths,
+)
 
 
 def test_without_obstacles_the_squared_euclidean_distance_bit_for_bit():
@@ -27,7 +34,7 @@ def test_without_obstacles_the_squared_euclidean_distance_bit_for_bit():
 def test_geodesic_field_within_one_percent_or_2_cm_of_the_reference(seed):
     s = random_world(seed, count=5)
     reference = Reference(s)
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     rng = np.random.default_rng(seed)
     points = rng.uniform([-8.0, -6.0], [8.0, 6.0], (600, 2))
     points = points[free_space.clearances(space, points) >= space.radius][:150]
@@ -35,7 +42,7 @@ def test_geodesic_field_within_one_percent_or_2_cm_of_the_reference(seed):
     rim = shortest_paths.corner_nodes(space, space.radius * (1 + 1e-9))[0]
     points = np.vstack([points, rim[:: max(1, len(rim) // 50)]])
     found = np.sqrt(distances.goal_sq_distances(s, points[None])[0])
-    exact = geodesic.exact_distances(s, points)
+    exact = precomputed.exact_distances(s, points)
     for g, goal in enumerate(s.goal_positions):
         to_goal = reference.from_goal(goal)
         expected = np.array([reference.distance(p, goal, to_goal) for p in points])
@@ -87,7 +94,7 @@ def test_a_walled_off_pocket_is_far_but_finite():
 
 def test_field_is_cached_per_world_and_deterministic():
     s = random_world(1)
-    assert geodesic.field(s) is geodesic.field(s)
+    assert precomputed.field(s) is precomputed.field(s)
     points = np.random.default_rng(2).uniform([-8, -6], [8, 6], (5, 40, 2))
     np.testing.assert_array_equal(distances.goal_sq_distances(s, points),
                                   distances.goal_sq_distances(s, points))
@@ -97,7 +104,7 @@ def test_field_is_cached_per_world_and_deterministic():
 def test_reference_length_is_the_shortest_path():
     s = world([box(-1.0, -3.0, -0.5, 2.0)])
     length = distances.reference_length(s)
-    assert length == pytest.approx(shortest_paths.polyline_length(shortest_paths.shortest_path(s)))
+    assert length == pytest.approx(shortest_paths.polyline_length(precomputed.shortest_path(s)))
     assert length > np.hypot(10.0, 4.0)
 
 
@@ -117,7 +124,7 @@ def moved_world(s, angle: float, shift, mirror: bool):
 def test_geodesic_distances_follow_a_moved_world(angle, shift, mirror):
     s = random_world(4)
     t, rot = moved_world(s, angle, shift, mirror)
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     points = np.random.default_rng(3).uniform([-8.0, -6.0], [8.0, 6.0], (400, 2))
     points = points[free_space.clearances(space, points) >= space.radius][:200]
     here = np.sqrt(distances.goal_sq_distances(s, points))

@@ -10,7 +10,7 @@ import shapely
 from worlds import Reference, box, random_world, world
 
 from dubious_sim.errors import ScenarioError
-from dubious_sim.world import clearance, free_space, homotopy, shortest_paths
+from dubious_sim.world import clearance, free_space, homotopy, precomputed, shortest_paths
 from dubious_sim.world.free_space import EXECUTION_MARGIN
 
 L_SHAPE = ((0.0, 0.0), (2.0, 0.0), (2.0, 0.5), (0.5, 0.5), (0.5, 2.0), (0.0, 2.0))
@@ -66,7 +66,7 @@ def test_segment_through_a_thin_obstacle_without_endpoints_inside_collides():
 def test_collision_free_is_exact_at_the_boundary_of_free_space():
     # r = 0.25 and the coordinates are binary fractions: the clearance is exact in floating point.
     s = world([box(0.0, 0.0, 1.0, 1.0)], radius=0.25)
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     grazing = np.array([[-1.0, 1.25], [2.0, 1.25]])
     assert free_space.collision_free(space, grazing)
     assert not free_space.collision_free(space, grazing - [0.0, 2.0**-20])
@@ -84,7 +84,7 @@ def test_collision_free_is_exact_at_the_boundary_of_free_space():
 
 def test_free_space_region_and_clearance_agree():
     s = random_world(3)
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     region = space.region()
     points = np.random.default_rng(1).uniform([-8, -6], [8, 6], (2000, 2))
     free = free_space.clearances(space, points) >= space.radius
@@ -97,8 +97,8 @@ def test_free_space_region_and_clearance_agree():
 @pytest.mark.parametrize("seed", range(5))
 def test_shortest_path_is_collision_free_and_as_short_as_the_reference(seed):
     s = random_world(seed, count=5)
-    path = shortest_paths.shortest_path(s)
-    space = free_space.free_space(s)
+    path = precomputed.shortest_path(s)
+    space = precomputed.of(s).space
     np.testing.assert_array_equal(path[0], s.start)
     np.testing.assert_array_equal(path[-1], s.goal_position)
     assert free_space.collision_free(space, path, margin=shortest_paths.PATH_MARGIN)
@@ -111,10 +111,10 @@ def test_shortest_path_is_collision_free_and_as_short_as_the_reference(seed):
 
 def test_shortest_path_goes_round_a_wall_and_is_straight_without_obstacles():
     s = world([box(-1.0, -3.0, -0.5, 2.0)])
-    path = shortest_paths.shortest_path(s)
+    path = precomputed.shortest_path(s)
     assert len(path) > 2
     assert path[:, 1].min() < -3.0 - s.robot.radius  # under the wall: shorter to G3 (4, -4)
-    line = shortest_paths.shortest_path(world([]))
+    line = precomputed.shortest_path(world([]))
     np.testing.assert_array_equal(line, [s.start, s.goal_position])
 
 
@@ -124,18 +124,18 @@ def test_no_path_is_a_one_line_scenario_error():
                "G3 keeping robot.radius + 0.02 m from the obstacles; expected a way between "
                "them at least 0.34 m wide")
     with pytest.raises(ScenarioError) as caught:
-        shortest_paths.shortest_path(s)
+        precomputed.shortest_path(s)
     assert str(caught.value) == message
     with pytest.raises(ScenarioError):
-        shortest_paths.initial_path(s)
+        precomputed.initial_path(s)
 
 
 def test_a_gap_narrower_than_the_robot_is_closed():
     gap = [box(-1.0, -6.0, -0.5, -0.16), box(-1.0, 0.16, -0.5, 6.0)]  # 0.32 m < 2 (r + 0.02)
     with pytest.raises(ScenarioError):
-        shortest_paths.shortest_path(world(gap))
+        precomputed.shortest_path(world(gap))
     wide = [box(-1.0, -6.0, -0.5, -0.2), box(-1.0, 0.2, -0.5, 6.0)]
-    path = shortest_paths.shortest_path(world(wide))
+    path = precomputed.shortest_path(world(wide))
     assert np.all(np.abs(path[(path[:, 0] > -1.0) & (path[:, 0] < -0.5), 1]) <= 0.03 + 1e-9)
 
 
@@ -157,8 +157,8 @@ def test_resample_spaces_waypoints_evenly_on_the_polyline():
 @pytest.mark.parametrize("seed", range(4))
 def test_initial_path_has_n_waypoints_and_room_to_execute(seed):
     s = random_world(seed, count=5)
-    path = shortest_paths.initial_path(s)
-    space = free_space.free_space(s)
+    path = precomputed.initial_path(s)
+    space = precomputed.of(s).space
     assert path.shape == (s.planner.waypoints, 2)
     np.testing.assert_array_equal(path[[0, -1]], [s.start, s.goal_position])
     assert free_space.collision_free(space, path, margin=EXECUTION_MARGIN)
@@ -168,10 +168,10 @@ def test_initial_path_grows_its_margin_where_resampling_cuts_a_corner():
     # A sharp turn round a thin post close to the start: 40 even waypoints cut it.
     s = world([box(-5.0, -6.0, -4.9, 0.5)], start=(-5.6, -5.0), goals=((4.0, 4.0), (-4.3, -5.0)))
     s = dataclasses.replace(s, planner=dataclasses.replace(s.planner, waypoints=12))
-    space = free_space.free_space(s)
-    plain = shortest_paths.resample(shortest_paths.shortest_path(s), 12)
+    space = precomputed.of(s).space
+    plain = shortest_paths.resample(precomputed.shortest_path(s), 12)
     assert not free_space.collision_free(space, plain, margin=EXECUTION_MARGIN)
-    path = shortest_paths.initial_path(s)
+    path = precomputed.initial_path(s)
     assert free_space.collision_free(space, path, margin=EXECUTION_MARGIN)
 
 
@@ -182,7 +182,7 @@ def test_homotopy_starts_pass_each_side_of_a_wall():
     labels = [st.label for st in starts]
     assert labels[0] == "shortest"
     assert len(starts) == 2 and labels[1] in ("o0:left", "o0:right")
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     sides = set()
     for st in starts:
         assert st.waypoints.shape == (40, 2)
@@ -201,7 +201,7 @@ def test_homotopy_starts_are_distinct_classes_and_collision_free(seed):
     anchors = homotopy.anchors_of(s)
     words = [homotopy.homotopy_class(st.waypoints, anchors) for st in starts]
     assert len(set(words)) == len(words) >= 2
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     assert all(free_space.collision_free(space, st.waypoints, margin=EXECUTION_MARGIN)
                for st in starts)
     lengths = [st.length for st in starts[1:]]
@@ -234,7 +234,7 @@ def test_shortest_paths_follow_a_translated_world():
         goals=tuple(dataclasses.replace(g, position=tuple(np.asarray(g.position) + shift))
                     for g in s.goals),
         obstacles=tuple(dataclasses.replace(o, polygon=moved(o.polygon)) for o in s.obstacles))
-    a, b = shortest_paths.initial_path(s), shortest_paths.initial_path(t)
+    a, b = precomputed.initial_path(s), precomputed.initial_path(t)
     np.testing.assert_allclose(b - shift, a, atol=1e-8)
 
 

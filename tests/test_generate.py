@@ -12,7 +12,7 @@ import pytest
 from dubious_sim import cli
 from dubious_sim.experiments import generate
 from dubious_sim.observers import visibility
-from dubious_sim.world import free_space, scenario_file, shortest_paths
+from dubious_sim.world import free_space, precomputed, scenario_file
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,12 +57,12 @@ def test_every_generated_scenario_is_valid_and_watched(settings):
         if settings.observers >= 2:
             assert {o.positive for o in s.observers} == {True, False}
         assert s.decoy_goal is not None and s.decoy_goal != s.true_goal
-        space = free_space.free_space(s)
+        space = precomputed.of(s).space
         ends = np.array([s.start, *[goal.position for goal in s.goals]])
         if s.obstacles:  # start and goals in free space, with room to spare
             assert (free_space.clearances(space, ends) >= s.robot.radius).all()
         assert free_space.in_bounds(space, ends).all()
-        path = shortest_paths.initial_path(s)
+        path = precomputed.initial_path(s)
         assert free_space.collision_free(space, path)
         assert visibility.masks(s, path).any(axis=-1).any(), "no observer sees the path"
 

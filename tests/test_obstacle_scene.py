@@ -12,7 +12,7 @@ from shapely.ops import nearest_points
 from worlds import box, world
 
 from dubious_sim.execution import timing, tracking
-from dubious_sim.world import free_space, scenario_file
+from dubious_sim.world import free_space, precomputed, scenario_file
 from dubious_sim.world.scenario import Obstacle
 
 L_SHAPE = ((0.0, 0.0), (2.0, 0.0), (2.0, 0.5), (0.5, 0.5), (0.5, 2.0), (0.0, 2.0))
@@ -71,7 +71,7 @@ def test_convex_pieces_are_convex_and_cover_the_polygon():
 
 def test_mujoco_detects_contact_exactly_at_the_robot_radius(scene):
     s, model = scene
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     union = shapely.union_all([shapely.Polygon(o.polygon) for o in s.obstacles])
     ring = union.buffer(s.robot.radius, quad_segs=32)
     # Points on F's boundary, then 2 mm outward and 2 mm inward, away from the obstacle.

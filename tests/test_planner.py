@@ -11,7 +11,7 @@ from dubious_sim.errors import InputError
 from dubious_sim.observers import scores
 from dubious_sim.observers.visibility import sees_everything
 from dubious_sim.planning import planner
-from dubious_sim.world import free_space, scenario, scenario_file, shortest_paths
+from dubious_sim.world import free_space, precomputed, scenario, scenario_file
 
 
 def short(scenario_id: str, iterations: int = 150, **changes) -> scenario.Scenario:
@@ -106,11 +106,11 @@ def test_plan_around_obstacles_is_collision_free_deterministic_and_starts_shorte
     a = planner.plan(s, snapshots=(0,), callback=lambda log: seen.append(log.iteration))
     b = planner.plan(s)
     np.testing.assert_array_equal(a.waypoints, b.waypoints)
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     assert free_space.collision_free(space, a.waypoints, margin=free_space.EXECUTION_MARGIN)
     np.testing.assert_array_equal(a.waypoints[[0, -1]], [s.start, s.goal_position])
     assert a.result is not None
-    np.testing.assert_array_equal(a.result.snapshots[0], shortest_paths.initial_path(s))
+    np.testing.assert_array_equal(a.result.snapshots[0], precomputed.initial_path(s))
     assert seen == list(range(1, 151))  # the user's callback still sees every iteration
     assert (a.status, a.iteration) == (planner.FINAL, 150)
 
@@ -121,7 +121,7 @@ def test_a_colliding_final_path_gives_way_to_the_best_collision_free_iterate(mon
     monkeypatch.setattr(planner.collision, "collision_cost",
                         lambda space, paths: np.zeros(paths.shape[:2]))
     found = planner.plan(s, snapshots=range(301))
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     assert found.result is not None
     assert not free_space.collision_free(space, found.result.path,
                                          margin=free_space.EXECUTION_MARGIN)
@@ -140,8 +140,8 @@ def test_world_baselines_are_shortest_max_legible_and_max_decoy():
     s = wall_scenario(iterations=60)
     found = planner.planned_baselines(s)
     assert list(found) == ["shortest", "max-legible", "max-decoy"]
-    np.testing.assert_array_equal(found["shortest"].waypoints, shortest_paths.initial_path(s))
-    space = free_space.free_space(s)
+    np.testing.assert_array_equal(found["shortest"].waypoints, precomputed.initial_path(s))
+    space = precomputed.of(s).space
     for p in found.values():
         assert free_space.collision_free(space, p.waypoints, margin=free_space.EXECUTION_MARGIN)
     with pytest.raises(InputError, match='efficient baseline is "shortest"'):
@@ -156,7 +156,7 @@ def test_world_baselines_are_shortest_max_legible_and_max_decoy():
 
 def test_goal_inference_around_obstacles_uses_path_length():
     s = wall_scenario()
-    path = shortest_paths.initial_path(s)
+    path = precomputed.initial_path(s)
     flat = dataclasses.replace(s, obstacles=())
     around, straight = scores.evaluate(s, path), scores.evaluate(flat, path)
     # Same visibility (region observers), different beliefs: the wall lengthens the way to G1.

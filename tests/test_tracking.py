@@ -26,8 +26,8 @@ from dubious_sim.execution.tracking import (
     track,
     tracking_summary,
 )
+from dubious_sim.world import precomputed
 from dubious_sim.world import scenario_file as scenarios
-from dubious_sim.world import shortest_paths
 
 PATHS = {"straight": straight(), "arc": arc(), "cusp": cusp()}
 SCENARIO = scenarios.load("fig4-decoy")
@@ -64,7 +64,7 @@ def test_every_shipped_scene_compiles_and_steps_without_warnings(scenario_id):
     model = build_model(scenario)
     # Hold still at the start, then a short step: every warning counter stays at zero. Around
     # obstacles along the shortest path (the straight line may run into one).
-    path = (shortest_paths.shortest_path(scenario) if scenario.obstacles
+    path = (precomputed.shortest_path(scenario) if scenario.obstacles
             else np.array([scenario.start, scenario.goal_position]))
     trajectory = time_parameterize(path, scenario.robot)
     log = track(model, trajectory)

@@ -13,7 +13,7 @@ import pytest
 from dubious_sim.execution import timing, tracking
 from dubious_sim.experiments import reproduction
 from dubious_sim.planning import planner
-from dubious_sim.world import free_space, scenario_file
+from dubious_sim.world import free_space, precomputed, scenario_file
 
 EXPECTED = {
     ("hide-behind-wall", "every path keeps r + 0.015 m from the obstacles (collision-free "
@@ -52,7 +52,7 @@ def test_world_scenarios_ship_with_obstacles_and_a_description(scenario_id):
     assert s.obstacles and s.description
     assert scenario_id in scenario_file.shipped_ids()
     # Start and goals in free space, and a collision-free way from S to G_R.
-    space = free_space.free_space(s)
+    space = precomputed.of(s).space
     points = np.vstack([s.start, s.goal_positions])
     assert np.all(free_space.clearances(space, points) >= s.robot.radius)
 

@@ -164,8 +164,8 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
                 done = execute.execute(used, found.waypoints)
                 trajectory, log, summary = done.trajectory, done.log, done.summary
             else:
-                loop = closed_loop_run(Problem(used, problem.label), found, chosen, period, live,
-                                       progress)
+                loop = closed_loop_run(Problem(used, problem.label, problem.world), found,
+                                       chosen, period, live, progress)
                 trajectory, log, summary = loop.trajectory, loop.log, loop.summary
                 replans = loop.replans
             # Reactive sensors as they turned (tracking.json's observer_poses), for the

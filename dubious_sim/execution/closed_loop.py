@@ -130,7 +130,8 @@ def run(problem: Problem, found: Plan, *, planner: Planner, period: float,
             reactive.advance(*_samples(logs, state, model))
         warm = _warm_start(waypoints, passed)
         # Reactive sensors as they turned so far, then their paths: what the planner knows.
-        seen = Problem(reactive.recorded(scenario, then_path=True), problem.label)
+        seen = Problem(reactive.recorded(scenario, then_path=True), problem.label,
+                       problem.world)
         remainder = planner.replan(
             seen, found, warm, fixed=m, rng=replan_generator(scenario.planner.seed, m),
             iterations=max(1, round(REPLAN_SHARE * scenario.planner.iterations)), at=t_p)

@@ -16,6 +16,7 @@ from dubious_sim.observers.models import registry as observer_models
 from dubious_sim.planning import registry
 from dubious_sim.planning.problem import Problem
 from dubious_sim.planning.protocol import Planner
+from dubious_sim.world import precomputed
 from dubious_sim.world.scenario import Scenario
 
 
@@ -68,6 +69,6 @@ def prepare(scenario: Scenario, *, label: str, replan: float | None = None) -> P
 
         schedule.check_replan_period(scenario, period, field="--replan" if replan is not None
                                      else f"{label}: task.replan_period")
-    return Prepared(problem=Problem(scenario, label),
+    return Prepared(problem=Problem(scenario, label, precomputed.of(scenario)),
                     planner=registry.planner_for(scenario.planner.method),
                     replan_period=period)

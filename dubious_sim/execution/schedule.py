@@ -16,7 +16,7 @@ import numpy as np
 
 from dubious_sim.errors import InputError, ScenarioError
 from dubious_sim.execution import timing
-from dubious_sim.world import shortest_paths
+from dubious_sim.world import precomputed
 from dubious_sim.world.scenario import Scenario
 
 DEFAULT_DURATION_FACTOR = 1.3
@@ -71,7 +71,7 @@ def unpaced_initial_path(scenario: Scenario) -> np.ndarray:
     """The path the default duration is measured on, shape (N, 2), [m]: the straight line
     S -> G_R (the shortest path in free space around obstacles), evenly spaced."""
     if scenario.obstacles:
-        return shortest_paths.initial_path(scenario)
+        return precomputed.initial_path(scenario)
     s = np.linspace(0.0, 1.0, scenario.planner.waypoints)[:, None]
     return (1.0 - s) * np.asarray(scenario.start, dtype=float) + s * scenario.goal_position
 

@@ -45,7 +45,7 @@ from dubious_sim.execution.tracking_records import (
 from dubious_sim.execution.tracking_records import joined as joined
 from dubious_sim.observers.objectives import Objectives
 from dubious_sim.observers.visibility import is_box
-from dubious_sim.world import free_space
+from dubious_sim.world import free_space, precomputed
 from dubious_sim.world.scenario import Scenario, Sensor
 
 Model = mujoco.MjModel
@@ -208,7 +208,7 @@ def contact_steps(model: mujoco.MjModel, scenario: Scenario, executed: np.ndarra
     """
     if not scenario.obstacles:
         return 0
-    space = free_space.free_space(scenario)
+    space = precomputed.of(scenario).space
     p = np.asarray(executed, dtype=float)
     close = np.flatnonzero(free_space.clearances(space, p) < space.radius + _CONTACT_SCREEN)
     if not len(close):

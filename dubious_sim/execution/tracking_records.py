@@ -12,7 +12,7 @@ import shapely
 
 from dubious_sim.errors import InputError
 from dubious_sim.execution import diff_drive
-from dubious_sim.world import free_space
+from dubious_sim.world import free_space, precomputed
 from dubious_sim.world.scenario import Scenario
 
 SUMMARY_DT = 0.001
@@ -78,7 +78,7 @@ def min_clearance(scenario: Scenario, executed: np.ndarray) -> float | None:
     (tracking.json `min_clearance_m`; negative inside one); None without obstacles."""
     if not scenario.obstacles:
         return None
-    space = free_space.free_space(scenario)
+    space = precomputed.of(scenario).space
     return float(free_space.clearances(space, executed).min() - space.radius)
 
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from dubious_sim.errors import InputError, ScenarioError
 from dubious_sim.observers import visibility
-from dubious_sim.world import files, scenario_file, shortest_paths
+from dubious_sim.world import files, precomputed, scenario_file
 from dubious_sim.world.scenario import Scenario
 
 MAX_COUNT = 10_000
@@ -157,7 +157,7 @@ def existing_suite(folder: Path, settings: SuiteSettings) -> list[str] | None:
 def _usable(s: Scenario) -> bool:
     """A shortest collision-free path S -> G_R exists and some observer sees part of it."""
     try:
-        path = shortest_paths.initial_path(s)
+        path = precomputed.initial_path(s)
     except ScenarioError:
         return False
     return bool(visibility.masks(s, path).any())

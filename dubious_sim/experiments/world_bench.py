@@ -18,7 +18,7 @@ import numpy as np
 
 from dubious_sim.observers import visibility
 from dubious_sim.planning import collision, planner
-from dubious_sim.world import distances, free_space, geodesic, scenario_file, shortest_paths
+from dubious_sim.world import distances, precomputed, scenario_file
 from dubious_sim.world.scenario import Observer, Obstacle, Scenario, Sensor
 
 BOXES = ((-4.5, -1.5, -4.0, -0.5), (-1.0, -3.0, -0.5, -2.0), (1.5, 1.0, 2.5, 1.5),
@@ -65,12 +65,6 @@ def sensors_modelled(s: Scenario) -> bool:
     return True
 
 
-def clear_caches() -> None:
-    """Forget every per-world precomputation (the free space, graphs, fields)."""
-    for cached in (free_space._free_space, shortest_paths._graph, geodesic._field):
-        cached.cache_clear()
-
-
 def measure(name: str, work: Callable[[], object], repeats: int, *,
             before: Callable[[], None] | None = None, calls: int = 1) -> Timing:
     """Median wall and process time of `work` (per call of `calls` in a row)."""
@@ -87,7 +81,8 @@ def measure(name: str, work: Callable[[], object], repeats: int, *,
 
 
 def run(*, repeats: int = 5) -> list[Timing]:
-    """Every measurement, warm (numba compiled, caches as stated)."""
+    """Every measurement, warm (numba compiled; "cold world": `precomputed.clear()` first, so
+    the free space, graphs, shortest paths, field and view model are made again)."""
     out = []
     for sensors in (False, True):
         s = world_scenario(sensors=sensors)
@@ -96,12 +91,13 @@ def run(*, repeats: int = 5) -> list[Timing]:
         planner.plan(dataclasses.replace(s, planner=dataclasses.replace(s.planner,
                                                                         iterations=2)))
         rng = np.random.default_rng(0)
-        rollouts = shortest_paths.initial_path(s) + rng.normal(0.0, 0.2, (101, 40, 2))
-        space = free_space.free_space(s)
+        rollouts = precomputed.initial_path(s) + rng.normal(0.0, 0.2, (101, 40, 2))
+        space = precomputed.of(s).space
         label = s.name
         out += [
             measure(f"{label}: free space, graph and geodesic field (cold)",
-                    functools.partial(geodesic.field, s), repeats, before=clear_caches),
+                    functools.partial(precomputed.field, s), repeats,
+                    before=precomputed.clear),
             measure(f"{label}: goal_sq_distances on 101 x 40 points",
                     functools.partial(distances.goal_sq_distances, s, rollouts), repeats,
                     calls=200),
@@ -111,7 +107,7 @@ def run(*, repeats: int = 5) -> list[Timing]:
             measure(f"{label}: one 1000-iteration plan (world cached)",
                     functools.partial(planner.plan, s), repeats),
             measure(f"{label}: one 1000-iteration plan (cold world)",
-                    functools.partial(planner.plan, s), repeats, before=clear_caches),
+                    functools.partial(planner.plan, s), repeats, before=precomputed.clear),
         ]
     paper = scenario_file.load("fig4-decoy")
     out.append(measure("fig4-decoy (no obstacles): one 1000-iteration plan",

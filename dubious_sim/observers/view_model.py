@@ -7,12 +7,13 @@ tables, view-blocking obstacles (docs/method.md section 2).
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from dubious_sim.observers import sight_tables
+from dubious_sim.world import precomputed
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Observer, Obstacle, Scenario, Sensor
 
 # Points this close to an edge count as on it (closed regions): relative to the size of the
@@ -169,16 +170,17 @@ def _eroded(polygon: np.ndarray, normals: np.ndarray, tol: float, v_max: int) ->
     return out
 
 
-def view_model(scenario: Scenario) -> ViewModel:
-    """Pack a scenario's observers and view-blocking obstacles for `model_masks` (cached per
-    observers and obstacles: `scores.evaluate` asks on every call, the direct planner's search
-    a few hundred times; the packed arrays are shared, never written)."""
-    return _cached_pack(scenario.observers, scenario.obstacles)
+def view_model(scenario: Scenario, *, world: WorldData | None = None) -> ViewModel:
+    """A scenario's observers and view-blocking obstacles packed for `model_masks`, held by its
+    world's record (`precomputed.WorldData.view_model`, one per observer set: `scores.evaluate`
+    asks on every call, the direct planner's search a few hundred times; the packed arrays are
+    shared, never written).
 
-
-@functools.lru_cache(maxsize=32)
-def _cached_pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> ViewModel:
-    return pack(observers, obstacles)
+    Args:
+        world: the scenario's record (default: the store's).
+    """
+    world = precomputed.of(scenario) if world is None else world
+    return world.view_model(scenario.observers, pack)
 
 
 def pack(observers: tuple[Observer, ...], obstacles: tuple[Obstacle, ...]) -> ViewModel:

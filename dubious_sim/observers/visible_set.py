@@ -15,7 +15,7 @@ import numpy as np
 import shapely
 
 from dubious_sim.errors import ScenarioError
-from dubious_sim.world.free_space import free_space
+from dubious_sim.world import precomputed
 from dubious_sim.world.scenario import Observer, Scenario
 
 CHORD_ERROR = 1e-3
@@ -89,7 +89,7 @@ def check_observers_see(scenario: Scenario, *, label: str) -> None:
             if sensor.moving:
                 continue
         if free is None:
-            free = free_space(scenario).region() if scenario.obstacles else environment
+            free = precomputed.of(scenario).space.region() if scenario.obstacles else environment
         seen = visible_set(obs, scenario)
         if shapely.intersection(seen, free).area > tiny:
             continue

@@ -38,7 +38,8 @@ import numpy as np
 from dubious_sim.errors import ScenarioError
 from dubious_sim.observers import outcomes, scores
 from dubious_sim.planning import curves, global_search, pacing, planner, protocol, robust
-from dubious_sim.world import free_space, homotopy, shortest_paths
+from dubious_sim.world import free_space, homotopy, precomputed, shortest_paths
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Scenario
 
 LEVELS = ((6, 30, 0.12), (12, 20, 0.05), (24, 20, 0.03))
@@ -201,13 +202,15 @@ def existing_labels(scenario: Scenario) -> list[str]:
     return [label for label, _ in existing_jobs(scenario)]
 
 
-def existing_jobs(scenario: Scenario
-                   ) -> list[tuple[str, Callable[[], planner.Plan | None]]]:
-    """(label, how to plan it) of every existing path, in order."""
+def existing_jobs(scenario: Scenario, *, world: WorldData | None = None
+                  ) -> list[tuple[str, Callable[[], planner.Plan | None]]]:
+    """(label, how to plan it) of every existing path, in order; `world`: the scenario's
+    record (default: the store's)."""
+    world = precomputed.of(scenario) if world is None else world
 
     def dubious(strategy: str, decoy: str | None) -> planner.Plan:
         began = time.perf_counter()
-        found = planner.search(scenario, strategy=strategy, decoy_goal=decoy)
+        found = planner.search(scenario, strategy=strategy, decoy_goal=decoy, world=world)
         return planner.Plan(label="dubious", waypoints=found.waypoints, strategy=strategy,
                             decoy_goal=decoy, result=found.result,
                             elapsed_s=time.perf_counter() - began, status=found.status,
@@ -216,7 +219,7 @@ def existing_jobs(scenario: Scenario
     pairs = planner.candidates(dataclasses.replace(scenario, strategy="auto"))
     jobs: list[tuple[str, Callable[[], planner.Plan | None]]] = [
         (dubious_label(*pair), functools.partial(dubious, *pair)) for pair in pairs]
-    jobs += [(label, functools.partial(planner.baseline, scenario, label))
+    jobs += [(label, functools.partial(planner.baseline, scenario, label, world=world))
              for label in planner.baseline_labels(scenario)]
     return jobs
 
@@ -248,7 +251,7 @@ def dubious_of(scenario: Scenario, plans: Mapping[str, planner.Plan]) -> planner
 def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
            violation: Violation | None = None,
            callback: Callable[[DirectLog], None] | None = None,
-           rng: np.random.Generator | None = None) -> Search:
+           rng: np.random.Generator | None = None, world: WorldData | None = None) -> Search:
     """The coarse-to-fine cross-entropy search alone (rules 2 and 3; rule 1 is `decide`'s).
 
     One search from the straight line (around obstacles: the shortest path), then one from
@@ -266,18 +269,20 @@ def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
             always one).
         callback: called with a `DirectLog` after every generation.
         rng: the search's generator; None: `numpy.random.default_rng(planner.seed)`.
+        world: the scenario's record (default: the store's).
     """
     began = time.perf_counter()
-    problem = _Problem(scenario, violation)
+    world = precomputed.of(scenario) if world is None else world
+    problem = _Problem(scenario, violation, world)
     rng = np.random.default_rng(scenario.planner.seed) if rng is None else rng
     trace: list[float] = []
     best: _Best | None = None
     label = "straight"
     tracker = _Tracker(trace, callback)
     extra = detours(scenario)
-    local = starting_paths(scenario)
-    for k, (name, path) in enumerate([*local,
-                                      *global_search.starts(scenario, [p for _, p in local]),
+    local = starting_paths(scenario, world=world)
+    for k, (name, path) in enumerate([*local, *global_search.starts(
+            scenario, [p for _, p in local], world=world),
                                       *((f"start-{k}", np.asarray(p, dtype=float))
                                         for k, p in enumerate(starts))]):
         # The detours widen the first search's first generation only.
@@ -291,13 +296,14 @@ def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
                   time.perf_counter() - began, shortfall=best.shortfall)
 
 
-def starting_paths(scenario: Scenario) -> list[tuple[str, np.ndarray]]:
+def starting_paths(scenario: Scenario, *, world: WorldData | None = None
+                   ) -> list[tuple[str, np.ndarray]]:
     """Where the searches start: the straight line; around obstacles the shortest path and
     one path in each other homotopy class (`homotopy.homotopy_starts`)."""
     if not scenario.obstacles:
         return [("straight", planner.straight_line(scenario.start, scenario.goal_position,
                                                    scenario.planner.waypoints))]
-    return [(s.label, s.waypoints) for s in homotopy.homotopy_starts(scenario)]
+    return [(s.label, s.waypoints) for s in homotopy.homotopy_starts(scenario, world=world)]
 
 
 VIA_SHARE = 0.4
@@ -419,13 +425,15 @@ def as_plan(scenario: Scenario, found: DirectResult, *, elapsed_s: float) -> pla
                         decoy_goal=scenario.decoy_goal, result=None, elapsed_s=elapsed_s)
 
 
-def collision_violation(scenario: Scenario) -> Violation | None:
+def collision_violation(scenario: Scenario, world: WorldData | None = None
+                        ) -> Violation | None:
     """How far each segment of paths (K, N, 2) falls short of the room
     `free_space.collision_free` asks with `free_space.EXECUTION_MARGIN`, summed, (K,) [m]:
-    0 exactly for a collision-free path. None without obstacles."""
+    0 exactly for a collision-free path. None without obstacles. `world`: the scenario's
+    record (default: the store's)."""
     if not scenario.obstacles:
         return None
-    space = free_space.free_space(scenario)
+    space = (precomputed.of(scenario) if world is None else world).space
     ends = np.array([scenario.start, scenario.goal_position], dtype=float)
     n = scenario.planner.waypoints
     line = np.linspace(0.0, 1.0, n)[:, None] * (ends[1] - ends[0]) + ends[0]
@@ -460,14 +468,15 @@ class _Tracker:
 class _Problem:
     """The scenario as the search sees it: frame, time laws, objective and constraints."""
 
-    def __init__(self, scenario: Scenario, violation: Violation | None) -> None:
+    def __init__(self, scenario: Scenario, violation: Violation | None,
+                 world: WorldData | None = None) -> None:
         self.scenario = scenario
         self.name = robust.objective_label(scenario)
         self.frame = curves.frame(scenario.start, scenario.goal_position, scenario.bounds)
         self.n_waypoints = scenario.planner.waypoints
         self.budget = scenario.planner.max_length_ratio
         self.violation = violation
-        self.collision = collision_violation(scenario)
+        self.collision = collision_violation(scenario, world)
         self.require_outcomes = scenario.planner.require_outcomes
         # On a schedule (docs/method.md section 10) the robot must drive the curve in T: a
         # curve whose speed profile takes longer would slip.

@@ -13,6 +13,7 @@ from dubious_sim.planning import direct, direct_replan, dubious_planner, planner
 from dubious_sim.planning.planner import Plan
 from dubious_sim.planning.problem import Problem
 from dubious_sim.planning.protocol import ExistingJob, PlanLog, ProgressHook
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import PlannerSettings, Scenario
 
 
@@ -25,7 +26,7 @@ class DirectPlanner:
 
     def existing_jobs(self, problem: Problem) -> list[ExistingJob]:
         """DUBIOUS for every strategy and decoy, then the baselines (`direct.existing_plans`)."""
-        return direct.existing_jobs(problem.known(0.0))
+        return direct.existing_jobs(problem.known(0.0), world=problem.world)
 
     def plan(self, problem: Problem, settings: PlannerSettings, rng: np.random.Generator, *,
              existing: Callable[[], Mapping[str, Plan]],
@@ -34,13 +35,13 @@ class DirectPlanner:
         `details` is the `direct.DirectResult`."""
         began = time.perf_counter()
         known = dataclasses.replace(problem.known(0.0), planner=settings)
-        total = search_steps(known)
+        total = search_steps(known, world=problem.world)
         callback = None
         if progress is not None:
             def callback(log: direct.DirectLog) -> None:
                 progress(PlanLog(log.generation, total, log.path))
 
-        found = direct.search(known, callback=callback, rng=rng)
+        found = direct.search(known, callback=callback, rng=rng, world=problem.world)
         paths = {label: p.waypoints for label, p in existing().items()}
         result = direct.decide(known, found, paths)
         return dataclasses.replace(
@@ -58,7 +59,8 @@ class DirectPlanner:
     def replan(self, problem: Problem, previous: Plan, warm: np.ndarray, *, fixed: int,
                iterations: int, rng: np.random.Generator, at: float) -> np.ndarray:
         """`direct_replan.replan` (its own number of generations)."""
-        return direct_replan.replan(problem.known(at), warm, fixed=fixed, rng=rng).path
+        return direct_replan.replan(problem.known(at), warm, fixed=fixed, rng=rng,
+                                    world=problem.world).path
 
     def work(self, scenario: Scenario, *, shown: bool) -> tuple[float, int]:
         """Every path it must beat (DUBIOUS for every strategy and decoy and the baselines)
@@ -74,8 +76,8 @@ class DirectPlanner:
         return work, plans + 1
 
 
-def search_steps(scenario: Scenario) -> int:
+def search_steps(scenario: Scenario, *, world: WorldData | None = None) -> int:
     """The generations the search takes at most: its levels from every starting path, within
     the `iterations` budget."""
-    return min(scenario.planner.iterations, len(direct.starting_paths(scenario))
+    return min(scenario.planner.iterations, len(direct.starting_paths(scenario, world=world))
                * sum(g for _, g, _ in direct.LEVELS))

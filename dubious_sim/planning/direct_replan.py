@@ -12,7 +12,8 @@ from dubious_sim.planning import planner, stomp
 
 # The search's problem and ranking, shared with the direct planner's own search.
 from dubious_sim.planning.direct import ELITE_SHARE, SMOOTHING, _Problem, _rank
-from dubious_sim.world import free_space
+from dubious_sim.world import free_space, precomputed
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Scenario
 
 REPLAN_GENERATIONS = 8
@@ -34,7 +35,8 @@ class DirectReplan:
 
 
 def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, rng: np.random.Generator,
-           generations: int = REPLAN_GENERATIONS) -> DirectReplan:
+           generations: int = REPLAN_GENERATIONS, world: WorldData | None = None
+           ) -> DirectReplan:
     """Re-optimise the remainder of a plan by the strategy's objective (docs/method.md sections
     8, 10): a cross-entropy search over smooth displacements of waypoints m+1..N-2 from the
     warm start, each candidate scored as a whole path (`scores.evaluate`: what each observer
@@ -53,12 +55,14 @@ def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, rng: np.random.G
         fixed: m, the last fixed waypoint, in [0, N - 3].
         rng: the replan's generator.
         generations: the search's generations.
+        world: the scenario's record (default: the store's).
     """
+    world = precomputed.of(scenario) if world is None else world
     warm = np.asarray(warm, dtype=float)
     n_waypoints = len(warm)
     if not 0 <= fixed <= n_waypoints - 3:
         raise ValueError(f"fixed = {fixed}: must be in [0, {n_waypoints - 3}]")
-    problem = _Problem(scenario, None)
+    problem = _Problem(scenario, None, world)
     # The executed prefix is what it is: clearance is checked from waypoint m on (below).
     problem.collision = None
     free = slice(fixed + 1, n_waypoints - 1)
@@ -68,7 +72,7 @@ def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, rng: np.random.G
     whole = float(np.diag(stomp.smoothing_matrices(n_waypoints).R_inv)[fixed:].max())
     block = float(np.sqrt((factor**2).sum(axis=1)).max())
     scale = np.sqrt(whole / scenario.planner.noise_divisor) / block
-    feasible = _replan_feasibility(scenario, fixed)
+    feasible = _replan_feasibility(scenario, fixed, world)
     bounds = scenario.bounds
     population = scenario.planner.rollouts
     n_elite = max(2, int(ELITE_SHARE * population))
@@ -103,11 +107,12 @@ def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, rng: np.random.G
     return DirectReplan(path=best_path, objective=best_value, improved=improved)
 
 
-def _replan_feasibility(scenario: Scenario, fixed: int) -> Callable[[np.ndarray], np.ndarray]:
+def _replan_feasibility(scenario: Scenario, fixed: int, world: WorldData
+                        ) -> Callable[[np.ndarray], np.ndarray]:
     """The violations of a replan's candidates (K, N, 2) beyond the budget, (K,) >= 0: the
     shortfall of clearance around obstacles and, on a schedule, what the path asks beyond the
     robot's limits (`planner.schedule_cost`), from waypoint `fixed` on."""
-    space = free_space.free_space(scenario) if scenario.obstacles else None
+    space = world.space if scenario.obstacles else None
     dt = scenario.waypoint_step
 
     def violation(paths: np.ndarray) -> np.ndarray:

@@ -37,7 +37,7 @@ class DubiousPlanner:
                 progress(PlanLog(log.iteration, settings.iterations, log.path))
 
         return planner.planned(problem.known(0.0), settings, rng, snapshots=snapshots,
-                               callback=callback)
+                               callback=callback, world=problem.world)
 
     def shown_with(self, problem: Problem, existing: Mapping[str, Plan]) -> dict[str, Plan]:
         """Every baseline."""
@@ -49,7 +49,7 @@ class DubiousPlanner:
         strategy = previous.strategy if previous.strategy in planner.ALPHA else "decoy"
         return planner.replan(problem.known(at), warm, fixed=fixed, strategy=strategy,
                               decoy_goal=previous.decoy_goal, iterations=iterations,
-                              rng=rng).waypoints
+                              rng=rng, world=problem.world).waypoints
 
     def work(self, scenario: Scenario, *, shown: bool) -> tuple[float, int]:
         """STOMP's per candidate (each of auto's), and the planned baselines' when `shown`."""

@@ -28,8 +28,9 @@ import numba
 import numpy as np
 
 from dubious_sim.observers import visibility
-from dubious_sim.world import free_space, shortest_paths
+from dubious_sim.world import free_space, precomputed, shortest_paths
 from dubious_sim.world.distances import reference_length
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Scenario
 
 CELLS_PER_L0 = 48
@@ -79,7 +80,7 @@ class Route:
     """The view weight it was found with."""
 
 
-def lattice(scenario: Scenario) -> Lattice:
+def lattice(scenario: Scenario, world: WorldData | None = None) -> Lattice:
     """The grid over E with each point's room and what each observer sees there. Its axes
     run along S -> G_R and across, from S, so that a rotated and translated scenario has the
     same grid moved (points outside E have no room)."""
@@ -103,7 +104,7 @@ def lattice(scenario: Scenario) -> Lattice:
     free = ((flat[:, 0] >= xmin) & (flat[:, 0] <= xmax) & (flat[:, 1] >= ymin)
             & (flat[:, 1] <= ymax))
     if scenario.obstacles:
-        space = free_space.free_space(scenario)
+        space = (precomputed.of(scenario) if world is None else world).space
         need = space.radius + free_space.EXECUTION_MARGIN + ROOM_CELLS * spacing
         free &= free_space.clearances(space, flat) >= need
     seen = _seen(scenario, flat)
@@ -124,11 +125,11 @@ def _seen(scenario: Scenario, flat: np.ndarray) -> np.ndarray:
     return seen
 
 
-def routes(scenario: Scenario) -> list[Route]:
+def routes(scenario: Scenario, world: WorldData | None = None) -> list[Route]:
     """The hidden route and the routes through each friend's view, each within the length
     budget (with the heaviest view weight that allows it); none that the lattice cannot
     connect or that no weight fits."""
-    grid = lattice(scenario)
+    grid = lattice(scenario, world)
     start, goal = np.asarray(scenario.start, dtype=float), scenario.goal_position
     s_node, g_node = _nearest_free(grid, start), _nearest_free(grid, goal)
     if s_node < 0 or g_node < 0:
@@ -271,12 +272,14 @@ DISTINCT_SHARE = 0.05
 from the same waypoint of every other start."""
 
 
-def starts(scenario: Scenario, others: list[np.ndarray]) -> list[tuple[str, np.ndarray]]:
+def starts(scenario: Scenario, others: list[np.ndarray], *, world: WorldData | None = None
+           ) -> list[tuple[str, np.ndarray]]:
     """The routes (`routes`) that differ from every path of `others` (N, 2) and from each
-    other, as (label, waypoints (N, 2)) starts of the direct search."""
+    other, as (label, waypoints (N, 2)) starts of the direct search; `world`: the scenario's
+    record (default: the store's)."""
     far = DISTINCT_SHARE * reference_length(scenario)
     kept: list[tuple[str, np.ndarray]] = []
-    for route in routes(scenario):
+    for route in routes(scenario, world):
         taken = [*others, *(p for _, p in kept)]
         if all(np.hypot(*(route.waypoints - p).T).max() > far for p in taken):
             kept.append((route.label, route.waypoints))

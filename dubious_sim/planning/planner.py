@@ -26,7 +26,8 @@ from numpy.typing import ArrayLike
 from dubious_sim.errors import InputError
 from dubious_sim.observers import forecast, scores, teams, visibility
 from dubious_sim.planning import collision, cost, pacing, schedule_kernels, stomp
-from dubious_sim.world import distances, free_space, shortest_paths
+from dubious_sim.world import distances, free_space, precomputed
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import (
     BASELINES,
     WORLD_BASELINES,
@@ -110,24 +111,29 @@ class Search:
 
 def optimise(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
              snapshots: Sequence[int] = (),
-             callback: Callable[[stomp.IterLog], None] | None = None) -> stomp.StompResult:
+             callback: Callable[[stomp.IterLog], None] | None = None,
+             world: WorldData | None = None) -> stomp.StompResult:
     """One DUBIOUS optimisation for a fixed strategy and decoy (docs/method.md sections 5, 6).
 
     Starts from the straight line S -> G_R (the shortest path in free space around
     obstacles); the randomness comes only from `numpy.random.default_rng(scenario.planner.seed)`.
+    `world`: the scenario's record (default: the store's), as in `search`.
     """
     return search(scenario, strategy=strategy, decoy_goal=decoy_goal, snapshots=snapshots,
-                  callback=callback).result
+                  callback=callback, world=world).result
 
 
-def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str | None
+def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
+                          world: WorldData | None = None
                           ) -> Callable[[np.ndarray], np.ndarray]:
     """The per-waypoint DUBIOUS cost STOMP minimises, as a function of paths (K, N, 2) [m]
     -> (K, N): the visibility stage's masks (at the schedule's times when observers move) and
-    the goal distances, then the compiled cost (docs/method.md section 5)."""
+    the goal distances, then the compiled cost (docs/method.md section 5). `world`: the
+    scenario's record (default: the store's), whose view model and field it uses."""
+    world = precomputed.of(scenario) if world is None else world
     target = dataclasses.replace(scenario, decoy_goal=decoy_goal)
     model = cost.cost_model(target, alpha=ALPHA[strategy], normalize=scenario.planner.normalize)
-    view = visibility.view_model(target)
+    view = visibility.view_model(target, world=world)
     times = visibility.waypoint_times(scenario, scenario.planner.waypoints)
     poses = None if times is None else visibility.schedule_poses(view, times)
 
@@ -137,7 +143,7 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
         masks = visibility.model_masks(view, paths, times=times, poses=poses)
         if target.teams:  # one row per scored party (docs/method.md section 18)
             masks = teams.team_masks(target, masks)
-        F = cost.dubious_cost(model, masks, distances.goal_sq_distances(target, paths))
+        F = cost.dubious_cost(model, masks, distances.goal_sq_distances(target, paths, world=world))
         if weight == 0.0:  # the paper's cost, untouched
             return F
         return F + cost.path_length_cost(model, masks, paths, weight)
@@ -150,7 +156,8 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
            callback: Callable[[stomp.IterLog], None] | None = None,
            initial: np.ndarray | None = None, fixed: int = 0,
            settings: PlannerSettings | None = None,
-           rng: np.random.Generator | None = None) -> Search:
+           rng: np.random.Generator | None = None,
+           world: WorldData | None = None) -> Search:
     """`optimise`, and around obstacles the collision cost and the collision check: the path
     kept is STOMP's final one if it is collision-free (with `free_space.EXECUTION_MARGIN`),
     else the collision-free iterate of lowest cost (docs/method.md section 9).
@@ -158,20 +165,25 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     The keyword options after `callback` are the replan's (`replan`): a warm start `initial`
     (default `initial_path`), its waypoints 0..`fixed` kept, other `settings` and `rng`
     (default the scenario's, and `default_rng(planner.seed)`). Only the segments from waypoint
-    `fixed` on are checked for collisions: the prefix is where the robot has been.
+    `fixed` on are checked for collisions: the prefix is where the robot has been. `world`
+    is the scenario's record (`precomputed`; default: the store's): its free space, starting
+    path, view model and field.
     """
-    dubious = dubious_cost_function(scenario, strategy=strategy, decoy_goal=decoy_goal)
+    world = precomputed.of(scenario) if world is None else world
+    dubious = dubious_cost_function(scenario, strategy=strategy, decoy_goal=decoy_goal,
+                                    world=world)
     settings = scenario.planner if settings is None else settings
     rng = np.random.default_rng(scenario.planner.seed) if rng is None else rng
-    start = initial_path(scenario) if initial is None else np.asarray(initial, dtype=float)
-    checks = _feasibility_checks(scenario, fixed)
+    start = (initial_path(scenario, world=world) if initial is None
+             else np.asarray(initial, dtype=float))
+    checks = _feasibility_checks(scenario, fixed, world)
     if not checks:
         result = stomp.optimise(start, dubious, settings, rng, bounds=scenario.bounds,
                                 fixed=fixed, snapshots=snapshots, callback=callback)
         return Search(result, result.path, result.iterations)
     cost_function = dubious
     if scenario.obstacles:
-        space = free_space.free_space(scenario)
+        space = world.space
 
         def world_cost(paths: np.ndarray) -> np.ndarray:
             return dubious(paths) + collision.collision_cost(space, paths)
@@ -197,13 +209,14 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     return Search(result, best.path, best.iteration)
 
 
-def _feasibility_checks(scenario: Scenario, fixed: int) -> list[Callable[[np.ndarray], bool]]:
+def _feasibility_checks(scenario: Scenario, fixed: int, world: WorldData
+                        ) -> list[Callable[[np.ndarray], bool]]:
     """What a kept iterate must pass, from waypoint `fixed` on (the prefix is where the robot
     has been): collision-free with `free_space.EXECUTION_MARGIN` around obstacles, and on a
     schedule drivable on time (`schedule_feasible`)."""
     checks: list[Callable[[np.ndarray], bool]] = []
     if scenario.obstacles:
-        space = free_space.free_space(scenario)
+        space = world.space
         checks.append(lambda path: free_space.collision_free(
             space, path[fixed:], margin=free_space.EXECUTION_MARGIN))
     dt = scenario.waypoint_step
@@ -307,16 +320,18 @@ class _BestIterate:
             self.callback(log)
 
 
-def initial_path(scenario: Scenario) -> np.ndarray:
+def initial_path(scenario: Scenario, *, world: WorldData | None = None) -> np.ndarray:
     """Where STOMP starts (docs/method.md sections 6, 9, 10), shape (N, 2), [m]: the straight
     line S -> G_R evenly spaced (the shortest path in free space around obstacles); when an
     observer moves, the same path paced by the robot's speed profile (`pacing`), so that the
     schedule t_j = j dt can be kept from rest (evenly spaced waypoints would ask for full speed
     at once). A paced path that would cut a corner too close to an obstacle stays evenly spaced.
+    `world`: the scenario's record (default: the store's), around obstacles.
     """
     n = scenario.planner.waypoints
     if scenario.obstacles:
-        path = shortest_paths.initial_path(scenario)
+        world = precomputed.of(scenario) if world is None else world
+        path = precomputed.initial_path(scenario, world=world)
     else:
         path = straight_line(scenario.start, scenario.goal_position, n)
     if not scenario.moving_observers:
@@ -324,7 +339,7 @@ def initial_path(scenario: Scenario) -> np.ndarray:
     dense = _polyline_samples(path, PACED_SAMPLES_PER_CHORD)
     paced = pacing.uniform_time_waypoints(dense[None], scenario.robot, n)[0][0, 0]
     if scenario.obstacles and not free_space.collision_free(
-            free_space.free_space(scenario), paced, margin=free_space.EXECUTION_MARGIN):
+            world.space, paced, margin=free_space.EXECUTION_MARGIN):
         return path
     return paced
 
@@ -369,7 +384,8 @@ def _held_from(observer: Observer, at: float) -> Observer:
 
 
 def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, strategy: str,
-           decoy_goal: str | None, iterations: int, rng: np.random.Generator) -> Search:
+           decoy_goal: str | None, iterations: int, rng: np.random.Generator,
+           world: WorldData | None = None) -> Search:
     """Re-optimise a plan's remainder (docs/method.md section 10): STOMP from the warm start
     `warm` (N, 2) (the previous plan with the executed prefix), waypoints 0..`fixed` kept, the
     DUBIOUS cost on whole paths (what each observer has already seen counts), `iterations`
@@ -388,6 +404,7 @@ def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, strategy: str,
         strategy, decoy_goal: the plan's (a replan does not switch them).
         iterations: STOMP iterations, >= 1.
         rng: the replan's generator.
+        world: the scenario's record (default: the store's).
     """
     n = scenario.planner.waypoints
     # Interior index i is waypoint i + 1: the free waypoints m+1..N-2 are indices m..N-3.
@@ -396,7 +413,7 @@ def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, strategy: str,
     settings = dataclasses.replace(scenario.planner, iterations=iterations,
                                    noise_divisor=scenario.planner.noise_divisor * block / whole)
     return search(scenario, strategy=strategy, decoy_goal=decoy_goal, initial=warm, fixed=fixed,
-                  settings=settings, rng=rng)
+                  settings=settings, rng=rng, world=world)
 
 
 def straight_line(start: ArrayLike, goal: ArrayLike, n_waypoints: int) -> np.ndarray:
@@ -433,15 +450,18 @@ def plan(scenario: Scenario, *, snapshots: Sequence[int] = (),
 
 def planned(scenario: Scenario, settings: PlannerSettings, rng: np.random.Generator, *,
             snapshots: Sequence[int] = (),
-            callback: Callable[[stomp.IterLog], None] | None = None) -> Plan:
+            callback: Callable[[stomp.IterLog], None] | None = None,
+            world: WorldData | None = None) -> Plan:
     """The DUBIOUS plan of `scenario` (as the planner knows it) with `settings`: one search per
     candidate (`candidates`), each from the state `rng` is in (so auto's candidates are
-    compared on the same noise, and `default_rng(seed)` gives the paper's plans)."""
+    compared on the same noise, and `default_rng(seed)` gives the paper's plans). `world`:
+    the scenario's record (default: the store's)."""
+    world = precomputed.of(scenario) if world is None else world
     start = time.perf_counter()
     tried = []
     for strategy, decoy in candidates(scenario):
         found = search(scenario, strategy=strategy, decoy_goal=decoy, snapshots=snapshots,
-                       callback=callback, settings=settings, rng=_same_state(rng))
+                       callback=callback, settings=settings, rng=_same_state(rng), world=world)
         tried.append((strategy, decoy, found))
     # J chooses among auto's candidates; the one candidate of another strategy is left to the
     # caller to score, so that `run`'s planning process compiles no scoring kernels on a
@@ -510,13 +530,16 @@ def baseline_labels(scenario: Scenario) -> tuple[str, ...]:
     return WORLD_BASELINES if scenario.obstacles else BASELINES
 
 
-def baseline(scenario: Scenario, label: str) -> Plan | None:
+def baseline(scenario: Scenario, label: str, *, world: WorldData | None = None) -> Plan | None:
     """A baseline path, scored later on the scenario's own observers; None if undefined.
 
     "straight" is the straight line (refused around obstacles, which it may cross);
     "shortest" the shortest collision-free path (the straight line without obstacles);
     "max-legible" and "max-decoy" are DUBIOUS with one +1 or one -1 full-observability
     observer (decoy strategy), with the scenario's settings, seed and obstacles.
+
+    `world`: the scenario's record (default: the store's); a baseline's own scenario shares
+    it (the same world).
 
     Raises:
         InputError: "straight" in a scenario with obstacles, or an unknown label.
@@ -527,7 +550,7 @@ def baseline(scenario: Scenario, label: str) -> Plan | None:
             raise InputError(f"scenario {scenario.name} has obstacles: its efficient baseline "
                              "is \"shortest\", not \"straight\"")
         if scenario.obstacles:
-            path = shortest_paths.initial_path(scenario)
+            path = precomputed.initial_path(scenario, world=world)
         else:
             path = straight_line(scenario.start, scenario.goal_position,
                                  scenario.planner.waypoints)
@@ -536,7 +559,8 @@ def baseline(scenario: Scenario, label: str) -> Plan | None:
     target = baseline_scenario(scenario, label)
     if target is None:
         return None
-    found = plan(target)
+    found = planned(known_scenario(target, 0.0), target.planner,
+                    np.random.default_rng(target.planner.seed), world=world)
     return dataclasses.replace(found, label=label, elapsed_s=time.perf_counter() - start)
 
 

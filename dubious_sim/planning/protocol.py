@@ -107,7 +107,7 @@ def baseline_jobs(problem: Problem) -> list[ExistingJob]:
     """The scenario's baselines (`planner.baseline_labels`) as existing jobs: what a planner
     that only needs to be compared with them gives as its `existing_jobs`."""
     s = problem.scenario
-    return [(label, functools.partial(planner_.baseline, s, label))
+    return [(label, functools.partial(planner_.baseline, s, label, world=problem.world))
             for label in planner_.baseline_labels(s)]
 
 

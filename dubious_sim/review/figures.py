@@ -48,7 +48,7 @@ from dubious_sim.review.palette import (
     hex_color,
     observer_hues,
 )
-from dubious_sim.world import free_space
+from dubious_sim.world import precomputed
 from dubious_sim.world.scenario import Observer, Scenario, Team
 
 DPI = 150
@@ -363,7 +363,7 @@ def _draw_obstacles(ax: Axes, scenario: Scenario) -> list[Artist]:
                                      label="obstacle" if k == 0 else None))
         if k == 0:
             handles.append(patch)
-    grown = free_space.free_space(scenario).grown()
+    grown = precomputed.of(scenario).space.grown()
     rings = [r for part in getattr(grown, "geoms", [grown]) for r in (part.exterior,
                                                                        *part.interiors)]
     for k, ring in enumerate(rings):

@@ -57,7 +57,7 @@ from dubious_sim.review.viewer_checks import (
     _unreachable,
 )
 from dubious_sim.review.viewer_checks import check_viewer_url as check_viewer_url
-from dubious_sim.world import free_space
+from dubious_sim.world import precomputed
 from dubious_sim.world.scenario import Observer, Scenario
 
 SIM_TIME = "sim_time"
@@ -446,7 +446,7 @@ def _log_obstacles(rec: rr.RecordingStream, sc: Scenario) -> None:
                             radii=rr.Radius.ui_points(1.0), labels=[obstacle.name],
                             show_labels=True, draw_order=15.0),
                 static=True, strict=True)
-    grown = free_space.free_space(sc).grown()
+    grown = precomputed.of(sc).space.grown()
     rings = [np.asarray(r.coords) for part in getattr(grown, "geoms", [grown])
              for r in (part.exterior, *part.interiors)]
     rec.log("world/obstacles/grown", rr.LineStrips2D(rings, colors=[OBSTACLE_EDGE_COLOR],

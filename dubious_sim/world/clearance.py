@@ -8,7 +8,6 @@ kernel against shapely's exact distances.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numba
@@ -17,7 +16,7 @@ import numpy as np
 from dubious_sim.world.scenario import Obstacle
 
 
-@dataclass(frozen=True, eq=False)  # identity: one cached instance per world
+@dataclass(frozen=True, eq=False)  # identity: one per world record (`precomputed`)
 class ObstacleArrays:
     """The obstacles packed for the kernels (read-only arrays)."""
 
@@ -34,9 +33,9 @@ class ObstacleArrays:
         return int(self.counts.shape[0])
 
 
-@functools.lru_cache(maxsize=32)
 def pack(obstacles: tuple[Obstacle, ...]) -> ObstacleArrays:
-    """The obstacles as arrays, each ring turned counter-clockwise (cached per obstacle tuple)."""
+    """The obstacles as arrays, each ring turned counter-clockwise (made once per world,
+    with its free space: `free_space.build`)."""
     v_max = max((len(o.polygon) for o in obstacles), default=1)
     vertices = np.zeros((len(obstacles), v_max, 2))
     counts = np.zeros(len(obstacles), dtype=np.int64)

@@ -1,26 +1,28 @@
 """Distances to the goals that goal inference uses (docs/method.md sections 3, 9).
 
 Without obstacles the Euclidean distance; with obstacles the geodesic one, the length of the
-shortest path in free space (`geodesic`: a precomputed field per goal, cached per world).
+shortest path in free space (`geodesic`: a field per goal set, held by the world's record,
+`precomputed`).
 """
 
 from __future__ import annotations
 
-import functools
-
 import numba
 import numpy as np
 
-from dubious_sim.world import geodesic, shortest_paths
+from dubious_sim.world import precomputed, shortest_paths
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Scenario
 
 
-def goal_sq_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
+def goal_sq_distances(scenario: Scenario, points: np.ndarray, *,
+                      world: WorldData | None = None) -> np.ndarray:
     """Squared distance d_G(q)^2 from every point to every goal.
 
     Args:
         scenario: the goals (and obstacles).
         points: shape (..., N, 2), [m].
+        world: the scenario's record, around obstacles (default: the store's).
 
     Returns:
         Shape (..., N, n), [m^2]; dx * dx + dy * dy exactly when there are no obstacles (and
@@ -31,23 +33,23 @@ def goal_sq_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
     if points.ndim < 2 or points.shape[-1] != 2:
         raise ValueError(f"points: shape {points.shape}; expected (..., N, 2)")
     if scenario.obstacles:
-        return geodesic.field_sq_distances(scenario, points)
+        return precomputed.field_sq_distances(scenario, points, world=world)
     goals = scenario.goal_positions
     flat = np.ascontiguousarray(points).reshape(-1, 2)
     return _euclidean_sq(flat, goals).reshape(*points.shape[:-1], len(goals))
 
 
-@functools.lru_cache(maxsize=32)  # around obstacles a graph search, asked on every scoring
-def reference_length(scenario: Scenario) -> float:
+def reference_length(scenario: Scenario, *, world: WorldData | None = None) -> float:
     """L_0, the length of the shortest path S -> G_R in free space, [m] (docs/method.md
     section 4): the straight line's without obstacles, else that of the shortest path keeping
-    `shortest_paths.PATH_MARGIN` beyond the robot's radius. A plan's length_ratio is L / L_0.
+    `shortest_paths.PATH_MARGIN` beyond the robot's radius (asked on every scoring: the
+    world's record keeps the path). A plan's length_ratio is L / L_0.
 
     Raises:
         ScenarioError: the obstacles separate S from G_R.
     """
     if scenario.obstacles:
-        return shortest_paths.polyline_length(shortest_paths.shortest_path(scenario))
+        return shortest_paths.polyline_length(precomputed.shortest_path(scenario, world=world))
     return float(np.hypot(*(scenario.goal_position - np.asarray(scenario.start, dtype=float))))
 
 

@@ -8,7 +8,6 @@ decides exactly (the distance of each segment to the obstacle polygons, compiled
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,7 +16,7 @@ import shapely.geometry
 
 from dubious_sim.world import clearance
 from dubious_sim.world.clearance import ObstacleArrays
-from dubious_sim.world.scenario import Obstacle, Scenario
+from dubious_sim.world.scenario import Obstacle
 
 EXECUTION_MARGIN = 0.015
 """Clearance the planners keep beyond r, [m]: the timed path strays up to 9 mm from the
@@ -27,7 +26,7 @@ DRAWING_QUAD_SEGMENTS = 16
 """Segments per quarter circle of the grown obstacles drawn or unioned with shapely."""
 
 
-@dataclass(frozen=True, eq=False)  # identity: one cached instance per world
+@dataclass(frozen=True, eq=False)  # identity: one per world record (`precomputed`)
 class FreeSpace:
     """The world the robot moves in: E, the obstacles and the robot's radius."""
 
@@ -59,14 +58,10 @@ class FreeSpace:
         return shapely.box(*self.bounds).difference(self.grown())
 
 
-def free_space(scenario: Scenario) -> FreeSpace:
-    """The scenario's free space (cached per bounds, obstacles and radius)."""
-    return _free_space(scenario.bounds, scenario.obstacles, scenario.robot.radius)
-
-
-@functools.lru_cache(maxsize=32)
-def _free_space(bounds: tuple[float, float, float, float], obstacles: tuple[Obstacle, ...],
-                radius: float) -> FreeSpace:
+def build(bounds: tuple[float, float, float, float], obstacles: tuple[Obstacle, ...],
+          radius: float) -> FreeSpace:
+    """The free space of E = `bounds` among `obstacles` for a robot of `radius`, made now: a
+    scenario's is its world's record's (`precomputed.of(scenario).space`), made once."""
     xmin, ymin, xmax, ymax = bounds
     size = max(xmax - xmin, ymax - ymin, abs(xmin), abs(xmax), abs(ymin), abs(ymax))
     return FreeSpace(bounds=bounds, radius=radius, obstacles=obstacles,
@@ -77,7 +72,7 @@ def clearances(space: FreeSpace, points: np.ndarray, *, cutoff: float = np.inf) 
     """Signed distance of points to the nearest obstacle (negative inside one), [m].
 
     Args:
-        space: from `free_space`.
+        space: from `build` (a scenario's: `precomputed.of(scenario).space`).
         points: shape (..., 2), [m].
         cutoff: larger distances are reported as `cutoff`.
 
@@ -91,7 +86,7 @@ def segment_clearances(space: FreeSpace, path: np.ndarray) -> np.ndarray:
     """Distance of each segment [q_j, q_{j+1}] to the nearest obstacle (0 if it touches one).
 
     Args:
-        space: from `free_space`.
+        space: from `build` (a scenario's: `precomputed.of(scenario).space`).
         path: waypoints, shape (..., N, 2), [m].
 
     Returns:
@@ -115,7 +110,7 @@ def collision_free(space: FreeSpace, path: np.ndarray, *, margin: float = 0.0) -
     the timed path cannot stray from the segment.
 
     Args:
-        space: from `free_space`.
+        space: from `build` (a scenario's: `precomputed.of(scenario).space`).
         path: waypoints, shape (N, 2), [m].
         margin: extra room beyond r, [m]; 0 is the definition of F (docs/method.md section 9).
     """

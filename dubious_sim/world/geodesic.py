@@ -15,7 +15,6 @@ point of F plus that point's d_G.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -23,9 +22,8 @@ import numba
 import numpy as np
 
 from dubious_sim.world import clearance, shortest_paths
-from dubious_sim.world.free_space import FreeSpace, free_space
-from dubious_sim.world.scenario import Scenario
-from dubious_sim.world.shortest_paths import Graph, graph, norm
+from dubious_sim.world.free_space import FreeSpace
+from dubious_sim.world.shortest_paths import Graph, norm
 
 MAX_GRID_POINTS = 2**17
 """Grid points per goal (the grid spacing follows from E's area), about 1 MB of routes."""
@@ -43,7 +41,7 @@ _PROJECTIONS = 4
 """Projections onto F in a row before giving up where grown obstacles overlap."""
 
 
-@dataclass(frozen=True, eq=False)  # identity: one cached instance per world and goal set
+@dataclass(frozen=True, eq=False)  # identity: one per world record and goal set
 class GeodesicField:
     """Routes to every goal on a grid over E (read-only arrays)."""
 
@@ -72,16 +70,10 @@ class GeodesicField:
     """d_G where there is no path, [m]."""
 
 
-def field(scenario: Scenario) -> GeodesicField:
-    """The scenario's geodesic field (cached per world and goal positions)."""
-    goals = tuple(tuple(map(float, g.position)) for g in scenario.goals)
-    return _field(free_space(scenario), goals)
-
-
-@functools.lru_cache(maxsize=16)
-def _field(space: FreeSpace, goals: tuple[tuple[float, float], ...]) -> GeodesicField:
-    g = graph(space, space.radius)
-    goal_xy = np.array(goals, dtype=float)
+def build_field(space: FreeSpace, g: Graph, goal_xy: np.ndarray) -> GeodesicField:
+    """The geodesic field of the goals at `goal_xy` (n, 2) [m] over the graph `g` keeping
+    exactly r, made now: a scenario's is its world's record's (`precomputed.field`), made once
+    per goal set."""
     D = node_distances(space, g, goal_xy)
     xmin, ymin, xmax, ymax = space.bounds
     width, height = xmax - xmin, ymax - ymin
@@ -171,20 +163,19 @@ def node_distances(space: FreeSpace, g: Graph, goals: np.ndarray) -> np.ndarray:
     return out
 
 
-def exact_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
+def exact_distances(space: FreeSpace, f: GeodesicField, points: np.ndarray) -> np.ndarray:
     """d_G(q) from the visibility graph itself, no grid: the reference the field is tested
-    against (too slow for the planner's loop).
+    against (too slow for the planner's loop; a scenario's: `precomputed.exact_distances`).
 
     Args:
-        scenario: the world and goals.
+        space: the free space.
+        f: the field of the goals in it (its graph, D_G and goals; not its grid).
         points: shape (..., 2), [m].
 
     Returns:
         Shape (..., n), [m]; inside a grown obstacle the distance to the nearest point of F
         plus d_G there.
     """
-    space = free_space(scenario)
-    f = field(scenario)
     a = space.arrays
     p = np.asarray(points, dtype=float)
     flat = np.ascontiguousarray(p.reshape(-1, 2))
@@ -197,18 +188,18 @@ def exact_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
     return out.reshape(*p.shape[:-1], len(f.goals))
 
 
-def field_sq_distances(scenario: Scenario, points: np.ndarray) -> np.ndarray:
-    """d_G(q)^2 from the field, compiled: what goal inference uses around obstacles.
+def field_sq_distances(space: FreeSpace, f: GeodesicField, points: np.ndarray) -> np.ndarray:
+    """d_G(q)^2 from the field, compiled: what goal inference uses around obstacles (a
+    scenario's: `precomputed.field_sq_distances`).
 
     Args:
-        scenario: the world and goals.
+        space: the free space.
+        f: the field of the goals in it.
         points: shape (..., N, 2), [m].
 
     Returns:
         Shape (..., N, n), [m^2].
     """
-    space = free_space(scenario)
-    f = field(scenario)
     a = space.arrays
     p = np.asarray(points, dtype=float)
     flat = np.ascontiguousarray(p.reshape(-1, 2))

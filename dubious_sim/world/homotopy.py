@@ -11,8 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from dubious_sim.world import shortest_paths
-from dubious_sim.world.free_space import free_space
+from dubious_sim.world import precomputed, shortest_paths
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Scenario
 
 
@@ -29,28 +29,33 @@ class StartPath:
     """Length of the polyline, [m]."""
 
 
-def homotopy_starts(scenario: Scenario) -> tuple[StartPath, ...]:
+def homotopy_starts(scenario: Scenario, *, world: WorldData | None = None
+                    ) -> tuple[StartPath, ...]:
     """Starting paths in several homotopy classes, for a search that cannot cross obstacles.
 
     The shortest path, then for each obstacle and each side (left, right, seen from S towards
     G_R) the shortest path forced through that obstacle's outermost node on that side: it
     passes the obstacle on that side. Each is resampled to N waypoints like
-    `shortest_paths.initial_path` and kept only when collision-free with
+    `precomputed.initial_path` and kept only when collision-free with
     `free_space.EXECUTION_MARGIN`; one per homotopy class (`homotopy_class`). Ordered by
     length, the shortest path first. Without obstacles: the straight line.
+
+    Args:
+        world: the scenario's record (default: the store's).
 
     Raises:
         ScenarioError: no collision-free path at all.
     """
-    space = free_space(scenario)
-    first = shortest_paths.initial_path(scenario)
+    world = precomputed.of(scenario) if world is None else world
+    space = world.space
+    first = precomputed.initial_path(scenario, world=world)
     starts = [StartPath("shortest", first, shortest_paths.polyline_length(first))]
     if space.empty:
         return tuple(starts)
     n = scenario.planner.waypoints
     start = np.asarray(scenario.start, dtype=float)
     goal = scenario.goal_position
-    g = shortest_paths.graph(space, space.radius + shortest_paths.PATH_MARGIN)
+    g = world.graph(space.radius + shortest_paths.PATH_MARGIN)
     from_start = shortest_paths.tree_from(space, g, start)
     from_goal = shortest_paths.tree_from(space, g, goal)
     left = np.array([-(goal - start)[1], (goal - start)[0]])

@@ -10,7 +10,6 @@ required distance from every obstacle (the compiled exact test of `clearance`).
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -23,18 +22,18 @@ from dubious_sim.world.free_space import (
     EXECUTION_MARGIN,
     FreeSpace,
     collision_free,
-    free_space,
     segment_clearances,
 )
-from dubious_sim.world.scenario import ARC_STEP_DEG, Scenario
+from dubious_sim.world.scenario import ARC_STEP_DEG
 
 PATH_MARGIN = 0.02
 """Extra room beyond r of the shortest path S -> G_R, [m]: at least the timing's 1 cm
 deviation at corners (docs/method.md section 11), so the path executes without contact."""
 MAX_GRAPH_NODES = 4000
 """Hard cap on corner nodes (about 1000 box corners): the graph costs O(nodes^2) tests."""
-_MARGIN_TRIES = 8
-"""Times `initial_path` grows the margin before it keeps the corners as waypoints instead."""
+MARGIN_TRIES = 8
+"""Times `precomputed.initial_path` grows the margin before it keeps the corners as
+waypoints instead."""
 
 
 @dataclass(frozen=True)
@@ -51,13 +50,9 @@ class Graph:
     """Edge lengths, shape (V, V), [m]; inf where the segment comes closer than `distance`."""
 
 
-def graph(space: FreeSpace, distance: float) -> Graph:
-    """The visibility graph keeping `distance` (>= r) from the obstacles (cached)."""
-    return _graph(space, float(distance))
-
-
-@functools.lru_cache(maxsize=32)
-def _graph(space: FreeSpace, distance: float) -> Graph:
+def visibility_graph(space: FreeSpace, distance: float) -> Graph:
+    """The visibility graph keeping `distance` (>= r) from the obstacles, made now: a
+    scenario's are its world's record's (`precomputed.WorldData.graph`), made once each."""
     nodes, owners = corner_nodes(space, distance)
     a = space.arrays
     lengths = _visibility_lengths(nodes, distance - space.tolerance, a.vertices, a.counts,
@@ -117,29 +112,6 @@ def visible_lengths(space: FreeSpace, g: Graph, point: np.ndarray,
                         a.boxes)
 
 
-def shortest_path(scenario: Scenario, *, margin: float = PATH_MARGIN) -> np.ndarray:
-    """The shortest path S -> G_R keeping r + margin from the obstacles: a polyline through
-    the graph's nodes (its segments at S and G_R keep only what S and G_R themselves have).
-
-    Returns:
-        Vertices, shape (P, 2), [m], P >= 2; [S, G_R] without obstacles.
-
-    Raises:
-        ScenarioError: no such path (the obstacles separate S from G_R).
-    """
-    space = free_space(scenario)
-    start = np.asarray(scenario.start, dtype=float)
-    goal = scenario.goal_position
-    route = _route(space, graph(space, space.radius + margin), start, goal)
-    if route is None:
-        raise ScenarioError(
-            f"scenario {scenario.name}: no collision-free path from environment.start to the "
-            f"true goal {scenario.true_goal} keeping robot.radius + {margin:g} m from the "
-            f"obstacles; expected a way between them at least {2 * (space.radius + margin):g} "
-            "m wide")
-    return route
-
-
 def polyline_length(polyline: np.ndarray) -> float:
     """Length of a polyline (P, 2), [m]."""
     p = np.asarray(polyline, dtype=float)
@@ -177,36 +149,6 @@ def resample_keeping_corners(polyline: np.ndarray, n_waypoints: int) -> np.ndarr
     pieces = [p[i] + np.linspace(0.0, 1.0, m + 2)[:-1, None] * (p[i + 1] - p[i])
               for i, m in enumerate(inner)]
     return np.vstack([*pieces, p[-1:]])
-
-
-def initial_path(scenario: Scenario) -> np.ndarray:
-    """The shortest path S -> G_R resampled to the scenario's N waypoints evenly by arc
-    length, collision-free with `EXECUTION_MARGIN` (docs/method.md section 9).
-
-    Even spacing cuts the polyline's corners; where a cut comes too close to an obstacle the
-    margin grows and the path is found again; past `_MARGIN_TRIES` the corners themselves
-    become waypoints.
-
-    Raises:
-        ScenarioError: no collision-free path of N waypoints exists.
-    """
-    n = scenario.planner.waypoints
-    space = free_space(scenario)
-    margin = PATH_MARGIN
-    for _ in range(_MARGIN_TRIES):
-        path = resample(shortest_path(scenario, margin=margin), n)
-        short = shortfall(space, path)
-        if short <= 0.0:
-            return path
-        margin += short + 0.01
-    polyline = shortest_path(scenario)
-    if len(polyline) <= n:
-        path = resample_keeping_corners(polyline, n)
-        if shortfall(space, path) <= 0.0:
-            return path
-    raise ScenarioError(f"scenario {scenario.name}: no collision-free path of "
-                        f"planner.waypoints = {n} waypoints from environment.start to "
-                        f"{scenario.true_goal}; expected more waypoints or a wider way")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -247,8 +189,8 @@ def path_along(g: Graph, tree: tuple[np.ndarray, np.ndarray], node: int,
     return np.vstack([source[None], g.nodes[chain[::-1]]])
 
 
-def _route(space: FreeSpace, g: Graph, start: np.ndarray, goal: np.ndarray
-           ) -> np.ndarray | None:
+def route(space: FreeSpace, g: Graph, start: np.ndarray, goal: np.ndarray
+          ) -> np.ndarray | None:
     """Shortest polyline start -> goal in the graph, or None if there is none."""
     need = min(_end_requirement(space, g, start), _end_requirement(space, g, goal))
     direct = clearance.segment_clearance(space.arrays, start, goal)

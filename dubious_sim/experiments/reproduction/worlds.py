@@ -20,7 +20,7 @@ from dubious_sim.experiments.reproduction.common import (
 from dubious_sim.experiments.reproduction.paper import outcome_text, rows
 from dubious_sim.observers import scores
 from dubious_sim.planning import planner
-from dubious_sim.world import free_space, scenario_file
+from dubious_sim.world import free_space, precomputed, scenario_file
 
 WORLD_SCENARIOS = ("hide-behind-wall", "guarded-doorway", "warehouse")
 """The shipped world scenarios whose claims the second table checks."""
@@ -61,7 +61,7 @@ def world_claims(experiments: list[Experiment]) -> list[Claim]:
         out.append(Claim(figure, text, bool(holds), detail))
 
     for e in experiments:
-        space = free_space.free_space(e.scenario)
+        space = precomputed.of(e.scenario).space
         room = {k: float(free_space.segment_clearances(space, p.waypoints).min()
                          - space.radius) for k, p in e.plans.items()}
         claim(e.scenario.name, f"every path keeps r + {free_space.EXECUTION_MARGIN:g} m from "
@@ -150,7 +150,7 @@ def world_rows(experiments: list[Experiment]) -> list[dict]:
     out = []
     for row in rows(experiments):
         e = next(e for e in experiments if e.scenario.name == row["scenario"])
-        space = free_space.free_space(e.scenario)
+        space = precomputed.of(e.scenario).space
         path = e.plans[row["path"]].waypoints
         row = {k: v for k, v in row.items() if k != "paper"}
         row["length_m"] = float(np.hypot(*np.diff(path, axis=0).T).sum())

@@ -15,7 +15,7 @@ from dubious_sim.planning import planner
 from dubious_sim.planning.planner import Plan
 from dubious_sim.planning.problem import Problem
 from dubious_sim.planning.protocol import PlanLog
-from dubious_sim.world import distances, free_space, shortest_paths
+from dubious_sim.world import distances, free_space, precomputed, shortest_paths
 from dubious_sim.world.scenario import PlannerSettings, Scenario
 
 GRID = 12
@@ -118,7 +118,7 @@ def _values(s: Scenario, paths: np.ndarray) -> np.ndarray:
     ratio = e.length / distances.reference_length(s)
     value = np.where(ratio <= s.planner.max_length_ratio, value, -np.inf)
     if s.obstacles:
-        space = free_space.free_space(s)
+        space = precomputed.of(s).space
         clear = np.array([free_space.collision_free(space, p, margin=free_space.EXECUTION_MARGIN)
                           for p in paths])
         value = np.where(clear, value, -np.inf)
