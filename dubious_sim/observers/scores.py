@@ -28,6 +28,7 @@ from dubious_sim.observers.models.model import BeliefInputs, ObserverModel
 from dubious_sim.observers.objectives import Objectives
 from dubious_sim.observers.visibility import masks, waypoint_times
 from dubious_sim.world.distances import goal_sq_distances, reference_length
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Scenario
 
 FIRST_CORRECT_MARGIN = 0.05
@@ -162,7 +163,7 @@ def path_length(paths: np.ndarray) -> np.ndarray:
 def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None = None,
              remaining: np.ndarray | None = None,
              observer_model: ObserverModel | None = None,
-             headings: np.ndarray | None = None) -> Evaluation:
+             headings: np.ndarray | None = None, world: WorldData | None = None) -> Evaluation:
     """Beliefs, scores and objectives of paths in a scenario.
 
     Args:
@@ -176,24 +177,28 @@ def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None 
             None: each observer's own (`Observer.model`).
         headings: the robot's measured heading at each point, shape (..., N), [rad], for
             models that read the direction of motion; None: from the points.
+        world: the scenario's record (`precomputed`: its view model, field and shortest
+            path); default: the store's.
     """
     paths = np.asarray(paths, dtype=float)
     if times is None:
         times = waypoint_times(scenario, paths.shape[-2])
-    visible = masks(scenario, paths, times=times)  # (O, ..., N)
+    visible = masks(scenario, paths, times=times, world=world)  # (O, ..., N)
     if remaining is None:
         remaining = remaining_steps(paths.shape[-2])
     return evaluate_masks(scenario, paths, visible, remaining=remaining,
-                          observer_model=observer_model, headings=headings)
+                          observer_model=observer_model, headings=headings, world=world)
 
 
 def evaluate_masks(scenario: Scenario, paths: np.ndarray, visible: np.ndarray, *,
                    remaining: np.ndarray, observer_model: ObserverModel | None = None,
                    headings: np.ndarray | None = None,
-                   sq_distances: np.ndarray | None = None) -> Evaluation:
+                   sq_distances: np.ndarray | None = None,
+                   world: WorldData | None = None) -> Evaluation:
     """`evaluate` on masks already made (`visibility.masks`, shape (O, ..., N)): scoring one
     batch under several observer models computes the masks and distances once."""
-    sq = goal_sq_distances(scenario, paths) if sq_distances is None else sq_distances
+    sq = (goal_sq_distances(scenario, paths, world=world) if sq_distances is None
+          else sq_distances)
     belief = model_beliefs(scenario, paths, visible, sq, remaining,
                            observer_model=observer_model, headings=headings)
     used = _models_of(scenario, observer_model)
@@ -205,7 +210,7 @@ def evaluate_masks(scenario: Scenario, paths: np.ndarray, visible: np.ndarray, *
                                    scores.illeg_ambiguous)
     return Evaluation(objective=found.J, objectives=found, scores=scores, beliefs=belief,
                       visible=visible, length=path_length(paths),
-                      reference_length=reference_length(scenario),
+                      reference_length=reference_length(scenario, world=world),
                       models=tuple(registry.spec(m) for m in used))
 
 

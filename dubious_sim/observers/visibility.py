@@ -24,14 +24,15 @@ from dubious_sim.observers.view_model import (
     sensor_tolerance,
     view_model,
 )
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Observer, Scenario
 
 __all__ = ["BOUNDARY_TOLERANCE", "ViewModel", "edge_tolerance", "in_polygon", "is_box", "masks",
            "model_masks", "pack", "schedule_poses", "sees_everything", "sensor_tolerance",
            "view_model", "waypoint_times"]
 
-def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = None
-          ) -> np.ndarray:
+def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = None,
+          world: WorldData | None = None) -> np.ndarray:
     """Which observer sees which point (docs/method.md section 2).
 
     A region observer sees the points of its closed region. A sensor sees p iff |p - c| <=
@@ -44,6 +45,7 @@ def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = 
         points: shape (..., N, 2), [m].
         times: when each point is passed, shape (N,) or broadcastable to points.shape[:-1],
             [s]; required when a sensor moves, checked and otherwise unused.
+        world: the scenario's record, which holds its view model (default: the store's).
 
     Returns:
         Boolean array, shape (O, ..., N).
@@ -52,7 +54,7 @@ def masks(scenario: Scenario, points: np.ndarray, *, times: np.ndarray | None = 
         ValueError: points or times of the wrong shape, non-finite times, or a moving sensor
             and no times.
     """
-    return model_masks(view_model(scenario), points, times=times)
+    return model_masks(view_model(scenario, world=world), points, times=times)
 
 
 def model_masks(model: ViewModel, points: np.ndarray, *, times: np.ndarray | None = None,

@@ -359,16 +359,17 @@ def detours(scenario: Scenario) -> list[np.ndarray]:
 
 
 def decide(scenario: Scenario, found: Search, existing: Mapping[str, np.ndarray], *,
-           violation: Violation | None = None) -> DirectResult:
+           violation: Violation | None = None, world: WorldData | None = None) -> DirectResult:
     """Rule 1: the search's path, unless an existing path within the budget (and the
-    constraints) has a higher objective; then that one (`Status.KEPT_EXISTING`).
+    constraints) has a higher objective; then that one (`Status.KEPT_EXISTING`). `world`: the
+    scenario's record (default: the store's).
 
     Raises:
         ScenarioError: neither the search nor any existing path meets the constraints
             (possible only around obstacles or through `violation`: the straight line always
             fits the budget).
     """
-    problem = _Problem(scenario, violation)
+    problem = _Problem(scenario, violation, world)
     compared = problem.existing(existing)
     feasible = [p for p in compared if p.feasible]
     champion = max(feasible, key=lambda p: _key(p.objective, p.shortfall)) if feasible else None
@@ -476,6 +477,7 @@ class _Problem:
         self.n_waypoints = scenario.planner.waypoints
         self.budget = scenario.planner.max_length_ratio
         self.violation = violation
+        self.world = world
         self.collision = collision_violation(scenario, world)
         self.require_outcomes = scenario.planner.require_outcomes
         # On a schedule (docs/method.md section 10) the robot must drive the curve in T: a
@@ -492,7 +494,7 @@ class _Problem:
         """The objective (as `objective`), the length ratio and the outcomes' shortfall
         (`outcome_shortfall`; under the observers' own models, with `[planner]
         observer_models` under the first of them) of paths (K, N, 2), each (K,)."""
-        value, e = robust.planning_objective(self.scenario, paths)
+        value, e = robust.planning_objective(self.scenario, paths, world=self.world)
         return (value, e.length_ratio,
                 outcome_shortfall(self.scenario, e, required=self.require_outcomes))
 

@@ -43,7 +43,7 @@ class DirectPlanner:
 
         found = direct.search(known, callback=callback, rng=rng, world=problem.world)
         paths = {label: p.waypoints for label, p in existing().items()}
-        result = direct.decide(known, found, paths)
+        result = direct.decide(known, found, paths, world=problem.world)
         return dataclasses.replace(
             direct.as_plan(known, result, elapsed_s=time.perf_counter() - began),
             details=result)

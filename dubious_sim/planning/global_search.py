@@ -91,7 +91,7 @@ def lattice(scenario: Scenario, world: WorldData | None = None) -> Lattice:
     xmin, ymin, xmax, ymax = scenario.bounds
     corners = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]]) - start
     u, v = corners @ along, corners @ across
-    spacing = reference_length(scenario) / CELLS_PER_L0
+    spacing = reference_length(scenario, world=world) / CELLS_PER_L0
 
     def steps(low: float, high: float) -> np.ndarray:
         return np.arange(math.floor(low / spacing), math.ceil(high / spacing) + 1)
@@ -107,21 +107,21 @@ def lattice(scenario: Scenario, world: WorldData | None = None) -> Lattice:
         space = (precomputed.of(scenario) if world is None else world).space
         need = space.radius + free_space.EXECUTION_MARGIN + ROOM_CELLS * spacing
         free &= free_space.clearances(space, flat) >= need
-    seen = _seen(scenario, flat)
+    seen = _seen(scenario, flat, world)
     shape = points.shape[:2]
     return Lattice(points=points, free=free.reshape(shape),
                    seen=seen.reshape(len(scenario.observers), *shape), spacing=spacing)
 
 
-def _seen(scenario: Scenario, flat: np.ndarray) -> np.ndarray:
+def _seen(scenario: Scenario, flat: np.ndarray, world: WorldData | None) -> np.ndarray:
     """Which observer sees each point (M, 2), (O, M); a moving sensor at any schedule time."""
     if not scenario.moving_observers:
-        return visibility.masks(scenario, flat)
+        return visibility.masks(scenario, flat, world=world)
     times = visibility.waypoint_times(scenario, scenario.planner.waypoints)
     assert times is not None
     seen = np.zeros((len(scenario.observers), len(flat)), dtype=bool)
     for t in np.linspace(0.0, float(times[-1]), TIME_SAMPLES):
-        seen |= visibility.masks(scenario, flat, times=np.full(len(flat), t))
+        seen |= visibility.masks(scenario, flat, times=np.full(len(flat), t), world=world)
     return seen
 
 
@@ -134,7 +134,8 @@ def routes(scenario: Scenario, world: WorldData | None = None) -> list[Route]:
     s_node, g_node = _nearest_free(grid, start), _nearest_free(grid, goal)
     if s_node < 0 or g_node < 0:
         return []
-    budget = BUDGET_SHARE * scenario.planner.max_length_ratio * reference_length(scenario)
+    budget = (BUDGET_SHARE * scenario.planner.max_length_ratio
+              * reference_length(scenario, world=world))
     motives = scenario.motives
     negative = np.clip(-motives, 0.0, None)
     if not negative.any() and not (motives > 0).any():
@@ -277,7 +278,7 @@ def starts(scenario: Scenario, others: list[np.ndarray], *, world: WorldData | N
     """The routes (`routes`) that differ from every path of `others` (N, 2) and from each
     other, as (label, waypoints (N, 2)) starts of the direct search; `world`: the scenario's
     record (default: the store's)."""
-    far = DISTINCT_SHARE * reference_length(scenario)
+    far = DISTINCT_SHARE * reference_length(scenario, world=world)
     kept: list[tuple[str, np.ndarray]] = []
     for route in routes(scenario, world):
         taken = [*others, *(p for _, p in kept)]

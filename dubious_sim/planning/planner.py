@@ -466,7 +466,8 @@ def planned(scenario: Scenario, settings: PlannerSettings, rng: np.random.Genera
     # J chooses among auto's candidates; the one candidate of another strategy is left to the
     # caller to score, so that `run`'s planning process compiles no scoring kernels on a
     # fresh cache (README, the first run).
-    best, scored = best_candidate(scenario, [(s, d, f.waypoints) for s, d, f in tried])
+    best, scored = best_candidate(scenario, [(s, d, f.waypoints) for s, d, f in tried],
+                                  world=world)
     strategy, decoy, found = tried[best]
     return Plan(label="dubious", waypoints=found.waypoints, strategy=strategy,
                 decoy_goal=decoy, result=found.result, elapsed_s=time.perf_counter() - start,
@@ -480,14 +481,15 @@ def _same_state(rng: np.random.Generator) -> np.random.Generator:
     return np.random.Generator(bit_generator)
 
 
-def best_candidate(scenario: Scenario, tried: Sequence[tuple[str, str | None, np.ndarray]]
-                   ) -> tuple[int, tuple[Candidate, ...]]:
+def best_candidate(scenario: Scenario, tried: Sequence[tuple[str, str | None, np.ndarray]], *,
+                   world: WorldData | None = None) -> tuple[int, tuple[Candidate, ...]]:
     """Auto's choice (docs/method.md section 7): of the (strategy, decoy, waypoints) tried, in
     `candidates` order, the index of the one of highest J (the first on a tie) and every
     candidate with its J; for another strategy, its one candidate and no record."""
     if scenario.strategy != "auto":
         return 0, ()
-    scored = tuple(Candidate(strategy, decoy, float(scores.evaluate(scenario, path).objective))
+    scored = tuple(Candidate(strategy, decoy,
+                             float(scores.evaluate(scenario, path, world=world).objective))
                    for strategy, decoy, path in tried)
     best = 0
     for k, c in enumerate(scored):

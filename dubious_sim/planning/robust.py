@@ -19,6 +19,7 @@ from dubious_sim.observers.models.model import ObserverModel
 from dubious_sim.observers.objectives import OBJECTIVE_OF_STRATEGY
 from dubious_sim.observers.visibility import masks, waypoint_times
 from dubious_sim.world.distances import goal_sq_distances
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Scenario
 
 
@@ -33,7 +34,8 @@ def planning_models(specs: tuple[str, ...]) -> tuple[ObserverModel, ...]:
 
 
 def objectives_under_models(scenario: Scenario, paths: np.ndarray,
-                            models: tuple[ObserverModel, ...], *, strategy: str | None = None
+                            models: tuple[ObserverModel, ...], *, strategy: str | None = None,
+                            world: WorldData | None = None
                             ) -> tuple[np.ndarray, scores.Evaluation]:
     """The strategy's objective of paths (..., N, 2) with every observer under each model.
 
@@ -42,6 +44,7 @@ def objectives_under_models(scenario: Scenario, paths: np.ndarray,
         paths: shape (..., N, 2), [m].
         models: the models, M of them.
         strategy: whose objective (docs/method.md section 4); default the scenario's.
+        world: the scenario's record (default: the store's).
 
     Returns:
         The objectives, shape (M, ...), and the evaluation under the first model.
@@ -49,13 +52,13 @@ def objectives_under_models(scenario: Scenario, paths: np.ndarray,
     paths = np.asarray(paths, dtype=float)
     strategy = scenario.strategy if strategy is None else strategy
     times = waypoint_times(scenario, paths.shape[-2])
-    visible = masks(scenario, paths, times=times)
+    visible = masks(scenario, paths, times=times, world=world)
     remaining = remaining_steps(paths.shape[-2])
-    sq = goal_sq_distances(scenario, paths)
+    sq = goal_sq_distances(scenario, paths, world=world)
     found, first = [], None
     for model in models:
         e = scores.evaluate_masks(scenario, paths, visible, remaining=remaining,
-                                  observer_model=model, sq_distances=sq)
+                                  observer_model=model, sq_distances=sq, world=world)
         found.append(e.objectives.of_strategy(strategy))
         first = e if first is None else first
     assert first is not None
@@ -79,14 +82,15 @@ def objective_label(scenario: Scenario) -> str:
     return f"{scenario.planner.robust} {name} over {', '.join(specs)}" if specs else name
 
 
-def planning_objective(scenario: Scenario, paths: np.ndarray
-                       ) -> tuple[np.ndarray, scores.Evaluation]:
+def planning_objective(scenario: Scenario, paths: np.ndarray, *,
+                       world: WorldData | None = None) -> tuple[np.ndarray, scores.Evaluation]:
     """What the direct planner maximises for paths (..., N, 2): the strategy's objective, or
     with `[planner] observer_models` its `robust` combination over those models; and an
-    evaluation of the paths (for the length ratio)."""
+    evaluation of the paths (for the length ratio). `world`: the scenario's record (default:
+    the store's)."""
     specs = scenario.planner.observer_models
     if not specs:
-        e = scores.evaluate(scenario, paths)
+        e = scores.evaluate(scenario, paths, world=world)
         return e.objectives.of_strategy(scenario.strategy), e
-    values, e = objectives_under_models(scenario, paths, planning_models(specs))
+    values, e = objectives_under_models(scenario, paths, planning_models(specs), world=world)
     return aggregate(values, scenario.planner.robust), e
