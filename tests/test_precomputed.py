@@ -95,14 +95,33 @@ def test_clear_forgets_every_record():
 
 def test_a_table_keeps_at_most_its_size():
     made: list[int] = []
-    table: Table[int, int] = Table(2)
 
-    def make(k: int):
-        return lambda: made.append(k) or k * 10
+    def make(k: int) -> int:
+        made.append(k)
+        return k * 10
 
-    assert [table.get(k, make(k)) for k in (1, 2, 1, 3, 1, 2)] == [10, 20, 10, 30, 10, 20]
+    table: Table[int] = Table(2, make)
+    assert [table.get(k) for k in (1, 2, 1, 3, 1, 2)] == [10, 20, 10, 30, 10, 20]
     assert made == [1, 2, 3, 2]  # 2 was the least recently used when 3 came
     assert len(table) == 2
+
+
+def test_a_record_the_store_drops_is_freed_at_once():
+    import gc
+    import weakref
+
+    s = scenario_file.load("hide-behind-wall")
+    w = precomputed.of(s)
+    precomputed.field(s)
+    visibility.view_model(s)
+    gone = weakref.ref(w)
+    del w
+    gc.disable()
+    try:
+        precomputed.clear()
+        assert gone() is None
+    finally:
+        gc.enable()
 
 
 def test_a_pickled_record_is_the_store_s_record_of_its_world():

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from dubious_sim.world import precomputed, shortest_paths
+from dubious_sim.world import precomputed
 from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Scenario
 
@@ -49,7 +49,7 @@ def reference_length(scenario: Scenario, *, world: WorldData | None = None) -> f
         ScenarioError: the obstacles separate S from G_R.
     """
     if scenario.obstacles:
-        return shortest_paths.polyline_length(precomputed.shortest_path(scenario, world=world))
+        return precomputed.shortest_length(scenario, world=world)
     return float(np.hypot(*(scenario.goal_position - np.asarray(scenario.start, dtype=float))))
 
 

@@ -17,12 +17,11 @@ goals (`field`) and the goal distances from it (`field_sq_distances`, `exact_dis
 
 from __future__ import annotations
 
-import threading
-from collections import OrderedDict
-from collections.abc import Callable, Hashable
+import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 import numpy as np
 
@@ -51,42 +50,28 @@ WorldKey = tuple[tuple[float, float, float, float], tuple[Obstacle, ...], float]
 """What a world is: E as [xmin, ymin, xmax, ymax] [m], the obstacles, r [m]."""
 GoalsKey = tuple[tuple[float, float], ...]
 """A goal set: the goal positions in order, [m]."""
+Point = tuple[float, float]
+"""A position (x, y), [m]."""
 
-K = TypeVar("K", bound=Hashable)
 V = TypeVar("V")
 
 
-class Table(Generic[K, V]):
-    """A bounded table of values made on first use: at most `size` kept, the least recently
-    used one dropped first. Safe across threads: two threads that miss at once both make the
-    value (every maker is deterministic) and the first one stored is kept."""
+class Table(Generic[V]):
+    """A bounded table of values made on first use: `get(*key)` is `make(*key)`, made once
+    and kept, at most `size` of them, the least recently used one dropped first (a
+    `functools.lru_cache` of `make`: its lookups cost what the key's hash costs). Safe across
+    threads: two threads that miss at once may both make the value (every maker here is
+    deterministic)."""
 
-    def __init__(self, size: int) -> None:
-        self.size = size
-        self._values: OrderedDict[K, V] = OrderedDict()
-        self._lock = threading.Lock()
-
-    def get(self, key: K, make: Callable[[], V]) -> V:
-        """The value of `key`, made by `make()` if not kept."""
-        with self._lock:
-            if key in self._values:
-                self._values.move_to_end(key)
-                return self._values[key]
-        value = make()
-        with self._lock:
-            value = self._values.setdefault(key, value)
-            self._values.move_to_end(key)
-            while len(self._values) > self.size:
-                self._values.popitem(last=False)
-        return value
+    def __init__(self, size: int, make: Callable[..., V]) -> None:
+        self.get: Callable[..., V] = functools.lru_cache(maxsize=size)(make)
 
     def clear(self) -> None:
         """Forget every value."""
-        with self._lock:
-            self._values.clear()
+        self.get.cache_clear()  # type: ignore[attr-defined]
 
     def __len__(self) -> int:
-        return len(self._values)
+        return int(self.get.cache_info().currsize)  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True, eq=False)  # identity: one record per world in the store
@@ -97,14 +82,37 @@ class WorldData:
     """The world: E, the obstacles and r."""
     space: FreeSpace
     """The free space F, with the obstacles packed for the compiled kernels."""
-    _graphs: Table[float, Graph] = dataclass_field(
-        default_factory=lambda: Table(MAX_GRAPHS), repr=False)
-    _routes: Table[tuple[tuple[float, float], tuple[float, float], float], np.ndarray | None] = (
-        dataclass_field(default_factory=lambda: Table(MAX_ROUTES), repr=False))
-    _fields: Table[GoalsKey, GeodesicField] = dataclass_field(
-        default_factory=lambda: Table(MAX_FIELDS), repr=False)
-    _views: Table[tuple[tuple[Observer, ...], tuple[Obstacle, ...]], object] = dataclass_field(
-        default_factory=lambda: Table(MAX_VIEWS), repr=False)
+    _graphs: Table[Graph] = dataclass_field(init=False, repr=False)
+    _routes: Table[tuple[np.ndarray, float] | None] = dataclass_field(init=False, repr=False)
+    _fields: Table[GeodesicField] = dataclass_field(init=False, repr=False)
+    _views: Table[Any] = dataclass_field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # The makers hold the free space and the graph table, never the record: no cycle, so
+        # a record the store drops is freed at once.
+        space = self.space
+        obstacles = self.key[1]
+        graphs: Table[Graph] = Table(MAX_GRAPHS,
+                                     lambda d: shortest_paths.visibility_graph(space, d))
+
+        def route(start: Point, goal: Point, margin: float) -> tuple[np.ndarray, float] | None:
+            found = shortest_paths.route(space, graphs.get(space.radius + margin),
+                                         np.asarray(start, dtype=float),
+                                         np.asarray(goal, dtype=float))
+            if found is None:
+                return None
+            found.flags.writeable = False
+            return found, shortest_paths.polyline_length(found)
+
+        tables = {
+            "_graphs": graphs,
+            "_routes": Table(MAX_ROUTES, route),
+            "_fields": Table(MAX_FIELDS, lambda goals: geodesic.build_field(
+                space, graphs.get(space.radius), np.array(goals, dtype=float))),
+            "_views": Table(MAX_VIEWS, lambda observers, pack: pack(observers, obstacles)),
+        }
+        for name, table in tables.items():
+            object.__setattr__(self, name, table)
 
     @classmethod
     def of_key(cls, key: WorldKey) -> WorldData:
@@ -117,36 +125,33 @@ class WorldData:
 
     def graph(self, distance: float) -> Graph:
         """The visibility graph keeping `distance` (>= r) from the obstacles."""
-        distance = float(distance)
-        return self._graphs.get(distance,
-                                lambda: shortest_paths.visibility_graph(self.space, distance))
+        return self._graphs.get(float(distance))
 
-    def route(self, start: np.ndarray, goal: np.ndarray, margin: float) -> np.ndarray | None:
+    def route(self, start: Point, goal: Point, margin: float) -> np.ndarray | None:
         """The shortest path start -> goal keeping r + margin from the obstacles (its end
         segments keep only what the endpoints themselves have), or None if there is none.
 
         Returns:
             Vertices, shape (P, 2), [m] (a copy: the kept one is never handed out).
         """
-        a = tuple(map(float, np.asarray(start, dtype=float)))
-        b = tuple(map(float, np.asarray(goal, dtype=float)))
-        found = self._routes.get((a, b, float(margin)), lambda: shortest_paths.route(
-            self.space, self.graph(self.space.radius + margin), np.array(a), np.array(b)))
-        return None if found is None else found.copy()
+        found = self._routes.get(start, goal, margin)
+        return None if found is None else found[0].copy()
+
+    def route_length(self, start: Point, goal: Point, margin: float) -> float | None:
+        """The length of `route`, [m], or None if there is none."""
+        found = self._routes.get(start, goal, margin)
+        return None if found is None else found[1]
 
     def field(self, goals: GoalsKey) -> GeodesicField:
         """The geodesic field of the goals at `goals` (its arrays shared: never written)."""
-        return self._fields.get(goals, lambda: geodesic.build_field(
-            self.space, self.graph(self.space.radius), np.array(goals, dtype=float)))
+        return self._fields.get(goals)
 
-    def view_model(self, observers: tuple[Observer, ...], pack: Callable[
-            [tuple[Observer, ...], tuple[Obstacle, ...]], V]) -> V:
+    def view_model(self, observers: tuple[Observer, ...],
+                   pack: Callable[[tuple[Observer, ...], tuple[Obstacle, ...]], V]) -> V:
         """The observers' view model among this world's obstacles, made by `pack` (the
         observers layer's `view_model.pack`, which this layer may not import) on first use;
         shared, never written."""
-        obstacles = self.key[1]
-        return self._views.get((observers, obstacles),  # type: ignore[return-value]
-                               lambda: pack(observers, obstacles))
+        return self._views.get(observers, pack)
 
 
 def world_key(scenario: Scenario) -> WorldKey:
@@ -154,18 +159,18 @@ def world_key(scenario: Scenario) -> WorldKey:
     return scenario.bounds, scenario.obstacles, scenario.robot.radius
 
 
-_store: Table[WorldKey, WorldData] = Table(MAX_WORLDS)
+_store: Table[WorldData] = Table(MAX_WORLDS, WorldData.of_key)
 """The one store of records, by world."""
 
 
 def of(scenario: Scenario) -> WorldData:
     """The record of the scenario's world, from the store (made on first use)."""
-    return of_world(world_key(scenario))
+    return _store.get((scenario.bounds, scenario.obstacles, scenario.robot.radius))
 
 
 def of_world(key: WorldKey) -> WorldData:
     """The record of the world `key`, from the store (made on first use)."""
-    return _store.get(key, lambda: WorldData.of_key(key))
+    return _store.get(key)
 
 
 def clear() -> None:
@@ -191,6 +196,22 @@ def goals_key(scenario: Scenario) -> GoalsKey:
     return tuple(tuple(map(float, g.position)) for g in scenario.goals)
 
 
+def shortest_length(scenario: Scenario, *, margin: float = PATH_MARGIN,
+                    world: WorldData | None = None) -> float:
+    """The length of `shortest_path`, [m] (made with the path, once).
+
+    Raises:
+        ScenarioError: no such path (the obstacles separate S from G_R).
+    """
+    w = _world(scenario, world)
+    length = w.route_length(scenario.start, scenario.goals[scenario.true_index].position,
+                            margin)
+    if length is None:
+        shortest_path(scenario, margin=margin, world=w)  # raises
+    assert length is not None
+    return length
+
+
 def shortest_path(scenario: Scenario, *, margin: float = PATH_MARGIN,
                   world: WorldData | None = None) -> np.ndarray:
     """The shortest path S -> G_R keeping r + margin from the obstacles: a polyline through
@@ -206,7 +227,7 @@ def shortest_path(scenario: Scenario, *, margin: float = PATH_MARGIN,
         ScenarioError: no such path (the obstacles separate S from G_R).
     """
     w = _world(scenario, world)
-    route = w.route(np.asarray(scenario.start, dtype=float), scenario.goal_position, margin)
+    route = w.route(scenario.start, scenario.goals[scenario.true_index].position, margin)
     if route is None:
         raise ScenarioError(
             f"scenario {scenario.name}: no collision-free path from environment.start to the "
