@@ -178,7 +178,7 @@ MEMO_TABLES = {
     ("observers/models/registry.py", "_plugins"), ("observers/models/registry.py", "model_class"),
     ("observers/models/registry.py", "_make"), ("observers/models/registry.py", "spec"),
     ("observers/models/registry.py", "_observer_models"),
-    ("review/figures.py", "_font_characters"),
+    ("review/figures.py", "_font_characters"), ("observers/uncertain_views.py", "_nodes"),
 }
 """The module-level memo tables docs/architecture.md lists, none of them per world."""
 

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dubious_sim.errors import InputError
-from dubious_sim.observers import forecast, scores, teams, visibility
+from dubious_sim.observers import forecast, scores, teams, uncertain_views, visibility
 from dubious_sim.planning import collision, cost, pacing, schedule_kernels, stomp
 from dubious_sim.world import distances, free_space, precomputed
 from dubious_sim.world.precomputed import WorldData
@@ -124,12 +124,16 @@ def optimise(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
 
 
 def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
-                          world: WorldData | None = None
+                          prefix: np.ndarray | None = None, world: WorldData | None = None
                           ) -> Callable[[np.ndarray], np.ndarray]:
     """The per-waypoint DUBIOUS cost STOMP minimises, as a function of paths (K, N, 2) [m]
     -> (K, N): the visibility stage's masks (at the schedule's times when observers move) and
-    the goal distances, then the compiled cost (docs/method.md section 5). `world`: the
-    scenario's record (default: the store's), whose view model and field it uses."""
+    the goal distances, then the compiled cost (docs/method.md section 5).
+
+    `prefix` (P, 2), 1 <= P < N - 1: waypoints 0..P-1 that every path given shares, bit for bit
+    (a replan's fixed prefix): their masks, goal distances and beliefs are computed once here,
+    and each call computes only those of waypoints P.. (the same numbers, bit for bit).
+    `world`: the scenario's record (default: the store's), whose view model and field it uses."""
     world = precomputed.of(scenario) if world is None else world
     target = dataclasses.replace(scenario, decoy_goal=decoy_goal)
     model = cost.cost_model(target, alpha=ALPHA[strategy], normalize=scenario.planner.normalize)
@@ -138,17 +142,79 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
     poses = None if times is None else visibility.schedule_poses(view, times)
 
     weight = scenario.planner.path_length_weight
+    if uncertain_views.uncertain(target):
+        return _expected_cost_function(target, model, view, times, poses, weight, world)
+
+    def combined(masks: np.ndarray) -> np.ndarray:
+        # One row per scored party (docs/method.md section 18).
+        return teams.team_masks(target, masks) if target.teams else masks
 
     def dubious(paths: np.ndarray) -> np.ndarray:
-        masks = visibility.model_masks(view, paths, times=times, poses=poses)
-        if target.teams:  # one row per scored party (docs/method.md section 18)
-            masks = teams.team_masks(target, masks)
+        masks = combined(visibility.model_masks(view, paths, times=times, poses=poses))
         F = cost.dubious_cost(model, masks, distances.goal_sq_distances(target, paths, world=world))
         if weight == 0.0:  # the paper's cost, untouched
             return F
         return F + cost.path_length_cost(model, masks, paths, weight)
 
-    return dubious
+    if prefix is None:
+        return dubious
+    fixed = np.array(prefix, dtype=float)
+    n, p = scenario.planner.waypoints, len(fixed)
+    if fixed.shape != (p, 2) or not 1 <= p < n - 1:
+        raise ValueError(f"prefix: shape {fixed.shape}; expected (P, 2), 1 <= P < {n - 1}")
+    # The prefix's masks as `model_masks` gives them on whole paths (a point's mask depends
+    # on the point and its time only), its distances and its beliefs.
+    prefix_times = None if times is None else times[:p]
+    prefix_poses = None if poses is None else np.ascontiguousarray(poses[:, :, :p])
+    free_times = None if times is None else times[p:]
+    free_poses = None if poses is None else np.ascontiguousarray(poses[:, :, p:])
+    raw_prefix = visibility.model_masks(view, fixed[None], times=prefix_times,
+                                        poses=prefix_poses)
+    known = cost.known_prefix(model, combined(raw_prefix)[:, 0],
+                              distances.goal_sq_distances(target, fixed, world=world), n)
+
+    def dubious_after_prefix(paths: np.ndarray) -> np.ndarray:
+        free = paths[:, p:]
+        raw = np.empty((view.n_observers, paths.shape[0], n), dtype=bool)
+        raw[:, :, :p] = raw_prefix
+        raw[:, :, p:] = visibility.model_masks(view, free, times=free_times, poses=free_poses)
+        masks = combined(raw)
+        F = cost.dubious_cost(model, masks, distances.goal_sq_distances(target, free, world=world),
+                              prefix=known)
+        if weight == 0.0:
+            return F
+        return F + cost.path_length_cost(model, masks, paths, weight)
+
+    return dubious_after_prefix
+
+
+def _expected_cost_function(target: Scenario, model: cost.CostModel,
+                            view: visibility.ViewModel, times: np.ndarray | None,
+                            poses: np.ndarray | None, weight: float, world: WorldData
+                            ) -> Callable[[np.ndarray], np.ndarray]:
+    """The DUBIOUS cost with uncertain views (docs/method.md section 20): the mean of the
+    cost over `uncertain_views.PLAN_DRAWS` seeded masks (step j of observer o seen iff
+    u < p), the same draws for every rollout and iteration."""
+    draws = uncertain_views.PLAN_DRAWS
+
+    def expected(paths: np.ndarray) -> np.ndarray:
+        paths = np.asarray(paths, dtype=float)
+        n_paths, n_steps = paths.shape[:2]
+        certain = visibility.model_masks(view, paths, times=times, poses=poses)
+        p = uncertain_views.probabilities(view, target, paths, certain, times)
+        masks = uncertain_views.draw_masks(p, target.planner.seed, 0, draws)  # (O, M, K, N)
+        masks = masks.reshape(len(p), draws * n_paths, n_steps)
+        if target.teams:
+            masks = teams.team_masks(target, masks)
+        many = np.broadcast_to(paths, (draws, n_paths, n_steps, 2)).reshape(-1, n_steps, 2)
+        sq = distances.goal_sq_distances(target, paths, world=world)
+        F = cost.dubious_cost(model, masks, np.broadcast_to(sq, (draws, *sq.shape)).reshape(
+            draws * n_paths, n_steps, sq.shape[-1]))
+        if weight != 0.0:
+            F = F + cost.path_length_cost(model, masks, many, weight)
+        return F.reshape(draws, n_paths, n_steps).mean(axis=0)
+
+    return expected
 
 
 def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
@@ -170,12 +236,14 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     path, view model and field.
     """
     world = precomputed.of(scenario) if world is None else world
-    dubious = dubious_cost_function(scenario, strategy=strategy, decoy_goal=decoy_goal,
-                                    world=world)
     settings = scenario.planner if settings is None else settings
     rng = np.random.default_rng(scenario.planner.seed) if rng is None else rng
     start = (initial_path(scenario, world=world) if initial is None
              else np.asarray(initial, dtype=float))
+    # A replan's prefix (waypoints 0..fixed) is every rollout's: its part is computed once.
+    dubious = dubious_cost_function(scenario, strategy=strategy, decoy_goal=decoy_goal,
+                                    prefix=start[:fixed + 1] if fixed > 0 else None,
+                                    world=world)
     checks = _feasibility_checks(scenario, fixed, world)
     if not checks:
         result = stomp.optimise(start, dubious, settings, rng, bounds=scenario.bounds,
@@ -190,7 +258,8 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
 
         cost_function = world_cost
     if scenario.on_schedule:
-        cost_function = _on_schedule(cost_function, scenario, fixed)
+        cost_function = _on_schedule(cost_function, scenario, fixed,
+                                     prefix=start if fixed > 0 else None)
 
     def feasible(path: np.ndarray) -> bool:
         return all(check(path) for check in checks)
@@ -286,8 +355,14 @@ def schedule_feasible(path: np.ndarray, dt: float, limits: RobotLimits, *, junct
 
 
 def _on_schedule(cost_function: Callable[[np.ndarray], np.ndarray], scenario: Scenario,
-                 fixed: int = 0) -> Callable[[np.ndarray], np.ndarray]:
-    """The cost plus `schedule_cost` at the scenario's step (with the junction at `fixed`)."""
+                 fixed: int = 0, prefix: np.ndarray | None = None
+                 ) -> Callable[[np.ndarray], np.ndarray]:
+    """The cost plus `schedule_cost` at the scenario's step (with the junction at `fixed`).
+
+    With `prefix`, waypoints 0..`fixed` that every path given shares (a replan's, `fixed` >=
+    3): columns 0..fixed-2 of the schedule cost involve only them, so they are computed once,
+    and each call computes the rest on the paths from waypoint fixed-2 on (the same numbers,
+    bit for bit: every column is the same sum of the same terms)."""
     dt = scenario.waypoint_step
     assert dt is not None
     limits = scenario.robot
@@ -295,7 +370,22 @@ def _on_schedule(cost_function: Callable[[np.ndarray], np.ndarray], scenario: Sc
     def scheduled(paths: np.ndarray) -> np.ndarray:
         return cost_function(paths) + schedule_cost(paths, dt, limits, junction=fixed)
 
-    return scheduled
+    if prefix is None or fixed < 3:
+        return scheduled
+    low = fixed - 2  # the junction's jerk reaches back to waypoint fixed - 2
+    n = scenario.planner.waypoints
+    head = np.empty((1, n, 2))
+    head[0, :fixed + 1] = prefix[:fixed + 1]
+    head[0, fixed + 1:] = prefix[fixed]  # any: columns 0..low do not depend on them
+    constant = schedule_cost(head, dt, limits, junction=fixed)[:, :low + 1]
+
+    def scheduled_after_prefix(paths: np.ndarray) -> np.ndarray:
+        charged = np.empty(paths.shape[:2])
+        charged[:, :low + 1] = constant
+        charged[:, low + 1:] = schedule_cost(paths[:, low:], dt, limits, junction=2)[:, 1:]
+        return cost_function(paths) + charged
+
+    return scheduled_after_prefix
 
 
 class _BestIterate:
@@ -326,7 +416,6 @@ def initial_path(scenario: Scenario, *, world: WorldData | None = None) -> np.nd
     observer moves, the same path paced by the robot's speed profile (`pacing`), so that the
     schedule t_j = j dt can be kept from rest (evenly spaced waypoints would ask for full speed
     at once). A paced path that would cut a corner too close to an obstacle stays evenly spaced.
-    `world`: the scenario's record (default: the store's), around obstacles.
     """
     n = scenario.planner.waypoints
     if scenario.obstacles:
