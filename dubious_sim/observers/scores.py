@@ -30,6 +30,7 @@ from dubious_sim.observers.objectives import Objectives
 from dubious_sim.observers.uncertain_views import UncertainScores
 from dubious_sim.observers.visibility import model_masks, view_model, waypoint_times
 from dubious_sim.world.distances import goal_sq_distances, reference_length
+from dubious_sim.world.precomputed import WorldData
 from dubious_sim.world.scenario import Scenario
 
 FIRST_CORRECT_MARGIN = 0.05
@@ -168,7 +169,8 @@ def path_length(paths: np.ndarray) -> np.ndarray:
 def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None = None,
              remaining: np.ndarray | None = None,
              observer_model: ObserverModel | None = None,
-             headings: np.ndarray | None = None, expected: bool = True) -> Evaluation:
+             headings: np.ndarray | None = None, expected: bool = True,
+             world: WorldData | None = None) -> Evaluation:
     """Beliefs, scores and objectives of paths in a scenario.
 
     Args:
@@ -184,28 +186,30 @@ def evaluate(scenario: Scenario, paths: np.ndarray, *, times: np.ndarray | None 
             models that read the direction of motion; None: from the points.
         expected: with uncertain views (some edge_m > 0), the expected scores
             (`expected_evaluation`); False: the certain view's.
+        world: the scenario's record (`precomputed`: its view model, field and shortest
+            path); default: the store's.
     """
     paths = np.asarray(paths, dtype=float)
     if times is None:
         times = waypoint_times(scenario, paths.shape[-2])
-    view = view_model(scenario)
+    view = view_model(scenario, world=world)
     visible = model_masks(view, paths, times=times)  # (O, ..., N)
     if remaining is None:
         remaining = remaining_steps(paths.shape[-2])
     if not expected or not uncertain_views.uncertain(scenario):
         return evaluate_masks(scenario, paths, visible, remaining=remaining,
-                              observer_model=observer_model, headings=headings)
+                              observer_model=observer_model, headings=headings, world=world)
     p = uncertain_views.probabilities(view, scenario, paths, visible, times)
     return expected_evaluation(scenario, paths, p, visible, remaining=remaining,
-                               observer_model=observer_model, headings=headings)
+                               observer_model=observer_model, headings=headings, world=world)
 
 
 def expected_evaluation(scenario: Scenario, paths: np.ndarray, p: np.ndarray,
                         visible: np.ndarray, *, remaining: np.ndarray,
                         observer_model: ObserverModel | None = None,
                         headings: np.ndarray | None = None,
-                        draws: int = uncertain_views.MC_DRAWS, exact: bool = True
-                        ) -> Evaluation:
+                        draws: int = uncertain_views.MC_DRAWS, exact: bool = True,
+                        world: WorldData | None = None) -> Evaluation:
     """`evaluate` with uncertain views (docs/method.md section 20): legibility, illegibility,
     illeg_decoy, illeg_ambiguous and the objectives are expectations over the draws of which
     steps are seen (step j of observer o with probability p[o, ..., j], independently);
@@ -220,9 +224,10 @@ def expected_evaluation(scenario: Scenario, paths: np.ndarray, p: np.ndarray,
     paths = np.asarray(paths, dtype=float)
     n_steps, path_shape = paths.shape[-2], paths.shape[:-2]
     n_paths = int(np.prod(path_shape, dtype=np.int64))
-    sq = goal_sq_distances(scenario, paths)
+    sq = goal_sq_distances(scenario, paths, world=world)
     base = evaluate_masks(scenario, paths, visible, remaining=remaining,
-                          observer_model=observer_model, headings=headings, sq_distances=sq)
+                          observer_model=observer_model, headings=headings, sq_distances=sq,
+                          world=world)
     observers = scenario.observers
     models = _models_of(scenario, observer_model)
     member = teams.in_team(scenario)
@@ -314,10 +319,12 @@ def _drawn_means(scenario: Scenario, paths: np.ndarray, p: np.ndarray, sq: np.nd
 def evaluate_masks(scenario: Scenario, paths: np.ndarray, visible: np.ndarray, *,
                    remaining: np.ndarray, observer_model: ObserverModel | None = None,
                    headings: np.ndarray | None = None,
-                   sq_distances: np.ndarray | None = None) -> Evaluation:
+                   sq_distances: np.ndarray | None = None,
+                   world: WorldData | None = None) -> Evaluation:
     """`evaluate` on masks already made (`visibility.masks`, shape (O, ..., N)): scoring one
     batch under several observer models computes the masks and distances once."""
-    sq = goal_sq_distances(scenario, paths) if sq_distances is None else sq_distances
+    sq = (goal_sq_distances(scenario, paths, world=world) if sq_distances is None
+          else sq_distances)
     belief = model_beliefs(scenario, paths, visible, sq, remaining,
                            observer_model=observer_model, headings=headings)
     used = _models_of(scenario, observer_model)
@@ -329,7 +336,7 @@ def evaluate_masks(scenario: Scenario, paths: np.ndarray, visible: np.ndarray, *
                                    scores.illeg_ambiguous)
     return Evaluation(objective=found.J, objectives=found, scores=scores, beliefs=belief,
                       visible=visible, length=path_length(paths),
-                      reference_length=reference_length(scenario),
+                      reference_length=reference_length(scenario, world=world),
                       models=tuple(registry.spec(m) for m in used))
 
 
