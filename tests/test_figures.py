@@ -262,7 +262,7 @@ def test_names_starting_with_an_underscore_stay_in_the_legends(tmp_path: Path, f
     assert legends[0] == ["_north (M=+1.00)", "red (M=-1.00)", "start", "dubious", "straight",
                           "_detour"]
     for legend in legends[1:]:
-        assert legend == ["not seen yet", "G1 (decoy)", "G2", "_exit (true)"]
+        assert legend == ["out of view", "G1 (decoy)", "G2", "_exit (true)"]
 
 
 def squeezed(scenario: Scenario, bounds: tuple[float, float, float, float]) -> Scenario:
@@ -403,7 +403,7 @@ def test_no_belief_line_before_the_observer_first_sees_the_robot(fig4, drawn):
             y = np.asarray(line.get_ydata(), dtype=float)
             assert np.all(np.isnan(y[:first]))  # a gap, not zeros
             np.testing.assert_array_equal(y[first:], beliefs[obs.name][first:, i])
-        assert panel.get_legend().get_texts()[0].get_text() == "not seen yet"
+        assert panel.get_legend().get_texts()[0].get_text() == "out of view"
 
 
 def test_a_lone_sample_between_unseen_ones_is_drawn_as_a_dot(fig4, drawn):
@@ -581,3 +581,75 @@ def test_the_sweep_summary_has_a_key_for_its_marks(monkeypatch):
     (key,) = fig.legends
     assert [t.get_text() for t in key.get_texts()] == [
         "quartiles", "median", "whiskers (1.5 box lengths)", "mean", "a job", "no gain"]
+
+
+# ----------------------------------------------------------------------------------------------
+# Every spell out of view is shaded, not only the time before the first sight.
+
+
+def test_out_of_view_spans_are_the_runs_of_false_each_up_to_the_next_seen_sample():
+    from dubious_sim.review.figure_layout import out_of_view_spans
+
+    t = np.arange(7.0) * 0.5
+    mask = np.array([False, False, True, True, False, True, False])
+    assert out_of_view_spans(t, mask) == [(0.0, 1.0), (2.0, 2.5), (3.0, 3.0)]
+    assert out_of_view_spans(t, np.ones(7, bool)) == []
+    assert out_of_view_spans(t, np.zeros(7, bool)) == [(0.0, 3.0)]
+    with pytest.raises(ValueError, match="visible: shape"):
+        out_of_view_spans(t, mask[:-1])
+
+
+def shaded_spans(ax) -> list[tuple[float, float]]:
+    """The x ranges of the panel's "out of view" shading, in order."""
+    (shade,) = [c for c in ax.collections if c.get_label() == "out of view"]
+    spans = []
+    for path in shade.get_paths():
+        xs = path.vertices[:, 0]
+        spans.append((float(xs.min()), float(xs.max())))
+    return sorted(spans)
+
+
+def test_every_spell_out_of_view_is_shaded_with_one_legend_entry(fig4, drawn):
+    from dubious_sim.observers import scores
+
+    # Back and forth along y = 0 through both boxes (green x in [-3, 1], red x in [-1, 3]):
+    # the robot leaves each view and enters it again.
+    s = np.linspace(0.0, 3.0, 121)
+    x = -6.0 + 8.0 * (1.0 - np.abs((s % 2.0) - 1.0))  # -6 -> 2 -> -6 -> 2
+    path = np.c_[x, np.zeros_like(x)]
+    evaluation = scores.evaluate(fig4, path)
+    names = [o.name for o in fig4.observers]
+    beliefs = {n: evaluation.beliefs[k] for k, n in enumerate(names)}
+    visible = {n: evaluation.visible[k] for k, n in enumerate(names)}
+    times = np.arange(path.shape[0], dtype=float)
+    figures.plan_figure(fig4, {"dubious": path}, beliefs, times, visible=visible,
+                        time_label="waypoint step")
+    for panel, name in zip(drawn[0].axes[1:], names, strict=True):
+        mask = visible[name]
+        runs, start = [], None  # the False runs, found by walking the mask
+        for j, seen in enumerate(mask):
+            if not seen and start is None:
+                start = j
+            if seen and start is not None:
+                runs.append((times[start], times[j]))
+                start = None
+        if start is not None:
+            runs.append((times[start], times[-1]))
+        # Before the first sight, and at least once after it: not only "not seen yet".
+        assert len(runs) >= 2 and runs[1][0] > times[np.argmax(mask)]
+        assert shaded_spans(panel) == runs
+        legend = [t.get_text() for t in panel.get_legend().get_texts()]
+        assert legend.count("out of view") == 1
+        # Out of view after a sight the belief is held, so its line goes on through the shade.
+        later = np.flatnonzero(~mask & (np.cumsum(mask) > 0))
+        y = np.asarray(goal_lines(panel)[0].get_ydata(), dtype=float)
+        assert later.size and np.all(np.isfinite(y[later]))
+
+
+def test_a_visibility_mask_of_the_wrong_length_or_name_is_refused(fig4):
+    paths, _, times, beliefs = synthetic_plan(fig4)
+    with pytest.raises(ValueError, match=r"visible\['green'\]: shape"):
+        figures.plan_figure(fig4, paths, beliefs, times,
+                            visible={"green": np.ones(times.size - 1, bool)})
+    with pytest.raises(ValueError, match="visible: 'blue' has no beliefs"):
+        figures.plan_figure(fig4, paths, beliefs, times, visible={"blue": np.ones(times.size)})

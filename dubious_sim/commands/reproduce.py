@@ -139,14 +139,15 @@ def reproduce(options: ReproduceOptions = ReproduceOptions(), *,
                    for m in [*methods, *world_methods]}
         for e in [*experiments, *world]:
             dubious = e.evaluations["dubious"]
-            beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(
-                [*e.scenario.observers, *e.scenario.teams])}
+            parties = [*e.scenario.observers, *e.scenario.teams]
+            beliefs = {o.name: dubious.beliefs[i] for i, o in enumerate(parties)}
+            visible = {o.name: dubious.visible[i] for i, o in enumerate(parties)}
             steps = np.arange(e.scenario.planner.waypoints, dtype=float)
             paths = {k: p.waypoints for k, p in e.plans.items()} | {
                 "direct": directs[e.scenario.name]}
             write(f"{e.scenario.name}.{options.figure_format}", figures.plan_figure(
                 e.scenario, paths, beliefs, steps, title=title(e.scenario),
-                time_label="waypoint step", file_format=options.figure_format))
+                time_label="waypoint step", file_format=options.figure_format, visible=visible))
         snap_id, _ = reproduction.OVER_OPTIMISATION
         snap = next(e for e in experiments if e.scenario.name == snap_id)
         result = snap.plans["dubious"].result

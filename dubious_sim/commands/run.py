@@ -173,13 +173,14 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             seen = reaction.with_poses(s, summary.observer_poses)
             # At most MAX_REVIEW_VALUES observer x goal x step values: bounded memory.
             steps = review_steps(len(log.time), len(s.observers), len(s.goals))
-            live_beliefs = scores.live_evaluation(
+            live_seen = scores.live_evaluation(
                 seen, log.executed[steps], log.time[steps], duration=trajectory.duration,
                 n_waypoints=s.planner.waypoints,
-                headings=None if log.heading is None else log.heading[steps]).beliefs
+                headings=None if log.heading is None else log.heading[steps])
             # Observers, then teams (their pooled beliefs, docs/method.md section 18).
-            live_beliefs_by_name = {name: live_beliefs[k] for k, name in enumerate(
-                [o.name for o in s.observers] + [t.name for t in s.teams])}
+            parties = [o.name for o in s.observers] + [t.name for t in s.teams]
+            live_beliefs_by_name = {name: live_seen.beliefs[k] for k, name in enumerate(parties)}
+            live_visible = {name: live_seen.visible[k] for k, name in enumerate(parties)}
             report(progress, waiting_stage(chosen))
             baselines = chosen.shown_with(problem, made.existing())
         report(progress, "writing results")
@@ -208,7 +209,7 @@ def run(source: str | Path | Scenario, options: RunOptions = RunOptions(), *,
             EXECUTED: log.executed[::FIGURE_STRIDE]}
         outputs.write_atomic(work / names[-1], figures.plan_figure(
             as_drawn(used, found), drawn, live_beliefs_by_name, log.time[steps], title=title(s),
-            file_format=options.figure_format, robot_poses=_poses(log)))
+            file_format=options.figure_format, robot_poses=_poses(log), visible=live_visible))
         warnings: list[str] = []
         if live is not None:
             report(progress, "streaming to the viewer")

@@ -73,3 +73,18 @@ def observers_with_beliefs(scenario: Scenario, beliefs: dict[str, np.ndarray],
             raise ValueError(f"beliefs: unknown observer {name!r} (observers: {', '.join(names)})")
         checked_array(belief, f"beliefs[{name!r}]", shape)
     return [o for o in parties if o.name in beliefs]
+
+
+def out_of_view_spans(times: np.ndarray, visible: np.ndarray) -> list[tuple[float, float]]:
+    """The spans of time in which an observer does not see the robot, one per run of False in
+    `visible` (shape (T,), at `times`): a run of samples a..b covers [t_a, t_(b+1)], up to the
+    sample at which the robot is seen again (to t_b when the run is the last one), so that a
+    single unseen sample still shows and a span meets the first sample seen after it."""
+    unseen = ~np.asarray(visible, dtype=bool)
+    t = np.asarray(times, dtype=float)
+    if unseen.shape != t.shape:
+        raise ValueError(f"visible: shape {unseen.shape}; expected {t.shape}, one per time")
+    edges = np.diff(np.r_[0, unseen.astype(np.int8), 0])
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # stop: b + 1
+    return [(float(t[a]), float(t[min(b, t.size - 1)])) for a, b in zip(starts, stops,
+                                                                          strict=True)]

@@ -41,6 +41,7 @@ from dubious_sim.review.figure_layout import goal_label_texts as _goal_labels
 from dubious_sim.review.figure_layout import map_height as _map_height
 from dubious_sim.review.figure_layout import map_label as _map_label
 from dubious_sim.review.figure_layout import observers_with_beliefs as _observers_with_beliefs
+from dubious_sim.review.figure_layout import out_of_view_spans as _out_of_view_spans
 from dubious_sim.review.figure_layout import short as _short
 from dubious_sim.review.palette import (
     FIGURE_FORMATS,
@@ -103,7 +104,8 @@ _NO_STAMPS: dict[str, dict[str, None]] = {
 def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
                 beliefs: dict[str, np.ndarray], times: np.ndarray, *, title: str | None = None,
                 time_label: str = "time [s]", file_format: str = "png",
-                robot_poses: tuple[np.ndarray, np.ndarray] | None = None) -> bytes:
+                robot_poses: tuple[np.ndarray, np.ndarray] | None = None,
+                visible: dict[str, np.ndarray] | None = None) -> bytes:
     """The map with regions, goals and paths, and under it P(G_i) over time per observer.
 
     The figure is `WIDTH_IN` wide (at `DPI` for a PNG); its height is the map's (equal axes;
@@ -111,10 +113,12 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
     flat the map) plus `BELIEF_PANEL_IN` per observer that has beliefs. Each observer has its
     own colour, green-ish for M_o >= 0 and red-ish for M_o < 0 (`palette.observer_hues`). A
     path identical to one drawn before it, or to "dubious", says so in the legend:
-    "max-decoy (= dubious)". Belief panels follow the scenario's observer order, shade in grey
-    the time before the observer first sees the robot and draw no line there (an observer that
-    has seen nothing believes nothing; its beliefs are all 0 in `beliefs`). Every text (names,
-    labels, title) is drawn as it is, never as math markup.
+    "max-decoy (= dubious)". Belief panels follow the scenario's observer order and shade in
+    grey every span of time in which the observer does not see the robot (`visible`; "out of
+    view" in the legend); before it first sees the robot they draw no line (an observer that
+    has seen nothing believes nothing; its beliefs are all 0 in `beliefs`), later out of view
+    the belief it holds. Every text (names, labels, title) is drawn as it is, never as math
+    markup.
 
     Args:
         scenario: the map, goals and observers.
@@ -127,6 +131,9 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
         file_format: one of `FIGURE_FORMATS`.
         robot_poses: the diff-drive robot's positions (K, 2) [m] and headings (K,) [rad],
             drawn as arrows where it was; None: none drawn (the point robot).
+        visible: observer (or team) name -> whether it sees the robot at each of `times`
+            (len(times),), bool; an observer left out (or None: all) is shaded only before
+            its beliefs first differ from 0, all its beliefs tell of when it saw.
 
     Returns:
         The file's bytes.
@@ -139,6 +146,12 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
     for label, waypoints in paths.items():
         checked_array(waypoints, f"paths[{label!r}]", (None, 2))
     shown = _observers_with_beliefs(scenario, beliefs, (t.size, len(scenario.goals)))
+    visible = {} if visible is None else visible
+    for name, mask in visible.items():
+        if name not in beliefs:
+            raise ValueError(f"visible: {name!r} has no beliefs (beliefs of: "
+                             f"{', '.join(beliefs)})")
+        checked_array(mask, f"visible[{name!r}]", (t.size,))
     map_in = _map_height(scenario, WIDTH_IN * 0.62, WIDTH_IN)
     height = map_in + BELIEF_PANEL_IN * len(shown)
     with matplotlib.rc_context(RC):
@@ -164,8 +177,10 @@ def plan_figure(scenario: Scenario, paths: dict[str, np.ndarray],
         for k, obs in enumerate(shown):
             panel = fig.add_subplot(grid[1 + k], sharex=first)
             first = first or panel
-            _draw_belief(panel, scenario, obs, t, np.asarray(beliefs[obs.name], dtype=float),
-                         hex_color(hues[obs]))
+            belief = np.asarray(beliefs[obs.name], dtype=float)
+            seen = visible.get(obs.name)
+            _draw_belief(panel, scenario, obs, t, belief, hex_color(hues[obs]),
+                         np.any(belief > 0, axis=1) if seen is None else np.asarray(seen, bool))
             if k == len(shown) - 1:
                 panel.set_xlabel(_literal(time_label))
             else:
@@ -398,11 +413,17 @@ def _draw_path(ax: Axes, label: str, waypoints: np.ndarray, legend: str) -> Arti
 
 
 def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer | Team, t: np.ndarray,
-                 belief: np.ndarray, color: str) -> None:
+                 belief: np.ndarray, color: str, visible: np.ndarray) -> None:
     """P(G_i) over time, one line per goal (or, past `MAX_GOAL_LINES` goals, the true goal,
-    the decoy and the largest other belief); grey, and no line, where the observer has seen
-    nothing yet (a lone sample between unseen ones is drawn as a dot); the title in the
-    observer's `color`."""
+    the decoy and the largest other belief); grey wherever the observer does not see the robot
+    (`visible` False), no line where it has seen nothing yet (a lone sample between unseen
+    ones is drawn as a dot); the title in the observer's `color`."""
+    handles: list[Artist] = []
+    spans = _out_of_view_spans(t, visible)  # at every sample, before any is left out below
+    if spans:
+        handles.append(ax.broken_barh([(a, b - a) for a, b in spans], (0.0, 1.0),
+                                      transform=ax.get_xaxis_transform(), color="#e6e6e6",
+                                      lw=0, zorder=0.5, label="out of view"))
     unseen = ~np.any(belief > 0, axis=1)
     if t.size > MAX_LINE_POINTS:  # evenly spaced samples, the first unseen-to-seen step kept
         keep = np.unique(np.r_[np.linspace(0, t.size - 1, MAX_LINE_POINTS).round().astype(int),
@@ -415,10 +436,6 @@ def _draw_belief(ax: Axes, scenario: Scenario, obs: Observer | Team, t: np.ndarr
     # Unclipped, so that a dot at the last sample shows whole; every line stays inside [0, 1].
     dots: dict[str, Any] = {"marker": "o", "ms": 3.0, "markevery": alone,
                             "clip_on": False} if alone else {}
-    handles: list[Artist] = []
-    if unseen.any():
-        handles.append(ax.fill_between(t, 0.0, 1.0, where=unseen, color="#e6e6e6", lw=0,
-                                       transform=ax.get_xaxis_transform(), label="not seen yet"))
     labels = _goal_labels(scenario)
     named: list[int] = list(range(len(labels)))
     if len(labels) > MAX_GOAL_LINES:
