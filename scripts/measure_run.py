@@ -1,6 +1,7 @@
 """Peak memory and wall time of `dubious-sim run` on a scenario at the limits of the caps.
 
     python scripts/measure_run.py [--scenario stress|largest|FILE] [--repeats 3] [--limit-gb 6]
+    python scripts/measure_run.py --command "generate {out} --count 10000 --goals 12 ..."
 
 `stress` is issue 14's example: 64 goals x 64 observers on a 600 m x 20 m map, 1 rollout,
 1 iteration, a trajectory of about 590 s. `largest` adds 1000-vertex regions, 1000 waypoints
@@ -106,22 +107,25 @@ def tree_rss(pid: int) -> int:
     return total + sum(tree_rss(int(child)) for child in children)
 
 
-def measure(scenario: Path, out: Path, limit: float) -> tuple[int, float, float, str]:
-    """One run: exit status, wall time [s], peak tree RSS [bytes], the last stderr line."""
+def measure(argv: list[str], limit: float) -> tuple[int, float, float, str]:
+    """One run of `dubious-sim ARGV`: exit status, wall time [s], peak tree RSS [bytes], the
+    last stderr line. Stderr goes to a file (a command's progress can fill a pipe)."""
     start = time.monotonic()
-    proc = subprocess.Popen([sys.executable, "-m", "dubious_sim.cli", "run", str(scenario),
-                             "--out", str(out), "--force", "--quiet"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    peak = 0
-    while proc.poll() is None:
-        peak = max(peak, tree_rss(proc.pid))
-        if peak > limit:
-            proc.kill()
-            proc.wait()
-            return -9, time.monotonic() - start, peak, f"killed above {limit / 2**30:g} GB"
-        time.sleep(0.05)
-    err = proc.stderr.read().strip() if proc.stderr else ""
-    return proc.returncode, time.monotonic() - start, peak, err.splitlines()[-1] if err else ""
+    with tempfile.TemporaryFile("w+") as err_file:
+        proc = subprocess.Popen([sys.executable, "-m", "dubious_sim.cli", *argv],
+                                stdout=subprocess.DEVNULL, stderr=err_file, text=True)
+        peak = 0
+        while proc.poll() is None:
+            peak = max(peak, tree_rss(proc.pid))
+            if peak > limit:
+                proc.kill()
+                proc.wait()
+                return -9, time.monotonic() - start, peak, f"killed above {limit / 2**30:g} GB"
+            time.sleep(0.05)
+        wall = time.monotonic() - start
+        err_file.seek(0)
+        err = err_file.read().replace("\r", "\n").strip()
+    return proc.returncode, wall, peak, err.splitlines()[-1] if err else ""
 
 
 def main() -> None:
@@ -130,8 +134,16 @@ def main() -> None:
                         help="stress, largest, polygons, moving or a TOML file")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--limit-gb", type=float, default=6.0)
+    parser.add_argument("--command", default=None,
+                        help="another command line to measure; {out} is a fresh folder")
     args = parser.parse_args()
     folder = Path(tempfile.mkdtemp())
+    if args.command is not None:
+        argv = [word.replace("{out}", str(folder / "out")) for word in args.command.split()]
+        argv += [] if "--force" in argv else ["--force"]
+        report([measure(argv, args.limit_gb * 2**30) for _ in range(args.repeats)],
+               args.command.split()[0])
+        return
     shapes = {"polygons": lambda: polygon_toml(obstacles=1, vertices=270, iterations=30),
               "moving": lambda: moving_toml(sensors=64, duration=590.0)}
     if args.scenario in shapes:
@@ -145,11 +157,15 @@ def main() -> None:
         scenario.write_text(text)
     else:
         scenario = Path(args.scenario)
-    runs = [measure(scenario, folder / "out", args.limit_gb * 2**30)
-            for _ in range(args.repeats)]
+    argv = ["run", str(scenario), "--out", str(folder / "out"), "--force", "--quiet"]
+    report([measure(argv, args.limit_gb * 2**30) for _ in range(args.repeats)], scenario.name)
+
+
+def report(runs: list[tuple[int, float, float, str]], name: str) -> None:
+    """The median and range of the repeats' times and peaks, and each failure's last line."""
     walls = [wall for _, wall, _, _ in runs]
     peaks = [peak / 2**20 for _, _, peak, _ in runs]
-    print(f"{scenario.name}: exit {sorted({status for status, *_ in runs})}, wall median "
+    print(f"{name}: exit {sorted({status for status, *_ in runs})}, wall median "
           f"{statistics.median(walls):.1f} s (range {min(walls):.1f}-{max(walls):.1f}), peak RSS "
           f"of the process tree median {statistics.median(peaks):.0f} MB (range "
           f"{min(peaks):.0f}-{max(peaks):.0f}), {len(runs)} runs, load "
