@@ -561,3 +561,57 @@ def test_belief_series_sort_in_file_order_as_rerun_orders_them():
     goals = ["zeta", "alpha", "mid", *(f"G{k}" for k in range(3, 64))]
     entities = [recording.belief_entity("o", i, g) for i, g in enumerate(goals)]
     assert sorted(entities) == entities
+
+
+# ----------------------------------------------------------------------------------------------
+# Labels beside what they name: a goal's under its disc, the paths' apart from each other.
+
+
+def test_each_goal_and_the_start_is_labelled_under_its_disc(content: dict[str, dict],
+                                                            fig4: Scenario) -> None:
+    goals = content["world/goals"]["static"]
+    assert goals["Points2D:show_labels"] == [False]  # the disc's own label hid under it
+    labels = content["world/goals/labels"]["static"]
+    assert labels["Points2D:show_labels"] == [True]
+    assert labels["Points2D:labels"] == goal_labels(fig4)
+    for disc, radius, anchor in zip(goals["Points2D:positions"], goals["Points2D:radii"],
+                                    labels["Points2D:positions"], strict=True):
+        assert anchor[0] == pytest.approx(disc[0])
+        assert disc[1] - anchor[1] > radius  # y up: under the disc, clear of it
+    start = content["world/start"]["static"]
+    (label,) = content["world/start/label"]["static"]["Points2D:positions"]
+    (disc,) = start["Points2D:positions"]
+    assert start["Points2D:show_labels"] == [False]
+    assert disc[1] - label[1] > start["Points2D:radii"][0]
+
+
+def boxes_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    return bool(a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3])
+
+
+def test_labels_of_paths_side_by_side_do_not_overlap(fig4: Scenario) -> None:
+    from dubious_sim.review import drawing
+
+    # Five paths 5 cm apart, as in a corridor: every waypoint is as far from the others.
+    review = synthetic_review(fig4, duration=1.0)
+    straight = review.paths["straight"]
+    names = ["dubious", "straight", "max-legible", "max-decoy", "shortest"]
+    paths = {name: straight + np.array([0.0, 0.05 * k]) for k, name in enumerate(names)}
+    content = read_recording_of(dataclasses.replace(review, paths=paths))
+    spots = label_spots(content, paths)
+    unit = drawing.label_unit(fig4)
+    boxes = {name: drawing._label_box(spots[name], len(name), unit)[0] for name in names}
+    taken = drawing._map_label_boxes(fig4)
+    assert len({tuple(np.round(s, 6)) for s in spots.values()}) == len(names)
+    for i, a in enumerate(names):
+        assert not any(boxes_overlap(boxes[a], boxes[b]) for b in names[i + 1:]), a
+        assert not any(boxes_overlap(boxes[a], box) for box in taken), a
+
+
+def test_label_boxes_measure_their_overlap():
+    from dubious_sim.review import drawing
+
+    box = drawing._label_box(np.array([0.0, 0.0]), 4, 1.0)[0]
+    np.testing.assert_allclose(box, [-2.5, -2.5, 2.5, -0.5])  # centred under its anchor
+    others = drawing._label_box(np.array([[6.0, 0.0], [4.0, 0.0], [0.0, -3.0]]), 4, 1.0)
+    np.testing.assert_allclose(drawing._box_gap(others, box), [1.0, -1.0, 1.0])

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import shapely
 
+from dubious_sim.review.palette import goal_labels
 from dubious_sim.world.scenario import Observer, Obstacle, Scenario
 
 CONE_RATE_HZ = 10.0
@@ -64,24 +65,111 @@ def _hatch(shape: shapely.Geometry, spacing: float, angle_deg: float) -> list[np
             if isinstance(part, shapely.LineString) and part.length > 0.0]
 
 
-def _label_spots(paths: dict[str, np.ndarray], same: dict[str, str]) -> dict[str, np.ndarray]:
-    """Where each path's label goes: the waypoint within `LABEL_SPAN` of the path farthest from
-    every other path (an identical one aside: see `palette.same_paths`) and from the labels
-    placed before it, so that each label sits on its own line, apart from the others."""
+def _label_spots(paths: dict[str, np.ndarray], same: dict[str, str], *, unit: float,
+                 taken: list[np.ndarray] | None = None) -> dict[str, np.ndarray]:
+    """Where each path's label goes: one of its waypoints within `LABEL_SPAN`, chosen so that
+    its label's box (`_label_box`) overlaps neither the boxes of the labels placed before it
+    nor those in `taken` (the goals' and the start's, say), and among those the waypoint
+    farthest from every other path (an identical one aside: see `palette.same_paths`), up to
+    `LABEL_CLEAR` characters, then the one whose box is farthest from the other labels. When
+    no waypoint's box is clear of the others, the one that overlaps them least. `unit` is one
+    character's width [m] (`label_unit`)."""
     spots: dict[str, np.ndarray] = {}
+    boxes = list(taken or [])
     for label, waypoints in paths.items():
         xy = np.asarray(waypoints, dtype=float)
         lo, hi = (round(f * (len(xy) - 1)) for f in LABEL_SPAN)
         candidates = xy[lo:hi + 1]
+        text = f"{label} (= {same[label]})" if label in same else label
         clearance = np.full(len(candidates), np.inf)
         for other, path in paths.items():
             if other != label and same.get(other, other) != same.get(label, label):
                 clearance = np.minimum(clearance, _distance_to_polyline(
                     candidates, np.asarray(path, dtype=float)))
-        for spot in spots.values():
-            clearance = np.minimum(clearance, np.linalg.norm(candidates - spot, axis=1))
-        spots[label] = candidates[int(np.argmax(clearance))]  # the first of equals: no inf-inf
+        clearance = np.minimum(clearance, LABEL_CLEAR * unit)
+        own = _label_box(candidates, len(text), unit)
+        apart = np.full(len(candidates), np.inf)
+        for box in boxes:
+            apart = np.minimum(apart, _box_gap(own, box))
+        clear = apart > 0.0
+        if clear.any():  # of the boxes that overlap no other, the clearest, then the farthest
+            ranked = np.lexsort((-np.arange(len(candidates)), apart,
+                                 np.where(clear, clearance, -1.0)))
+            best = int(ranked[-1])  # the first of equals
+        else:
+            best = int(np.argmax(apart))
+        spots[label] = candidates[best]
+        boxes.append(own[best])
     return spots
+
+
+LABEL_UNIT = 1.0 / 120.0
+"""A label's character is drawn about this share of the map's larger side wide: Rerun draws
+labels at a fixed size on screen (about 7 pixels a character), and a map fills a view some
+850 pixels across."""
+LABEL_CLEAR = 3.0
+"""A path's label prefers waypoints farther from the other paths, up to this many characters:
+beyond, the label's place along its line is left to keeping it clear of the other labels."""
+LABEL_BELOW = (0.5, 2.5)
+"""Rerun draws a point's label centred under it, from about this many characters under the
+point to this many (its text and background)."""
+
+
+def label_unit(sc: Scenario) -> float:
+    """One label character's width on the scenario's map [m] (`LABEL_UNIT`)."""
+    xmin, ymin, xmax, ymax = sc.bounds
+    return LABEL_UNIT * max(xmax - xmin, ymax - ymin)
+
+
+def label_anchor(centre: np.ndarray, radius: float | np.ndarray, unit: float) -> np.ndarray:
+    """Where the labels of points of `radius` [m] (a number, or one per point) at `centre`
+    (shape (2,) or (K, 2)) are anchored: under each disc's edge by a fifth of a character, so
+    that the text (drawn under its anchor) is clear of the disc; anchored on its centre, Rerun
+    drew it over the disc."""
+    anchor = np.array(centre, dtype=float)
+    anchor[..., 1] -= np.asarray(radius, dtype=float) + 0.2 * unit
+    return anchor
+
+
+def _label_box(anchors: np.ndarray, chars: int, unit: float) -> np.ndarray:
+    """The boxes (K, 4) [xmin, ymin, xmax, ymax] that labels of `chars` characters anchored at
+    `anchors` (K, 2) cover, as Rerun draws them (`LABEL_BELOW`; y up)."""
+    anchors = np.atleast_2d(np.asarray(anchors, dtype=float))
+    half = 0.5 * (max(chars, 1) + 1) * unit
+    top, bottom = LABEL_BELOW
+    return np.column_stack([anchors[:, 0] - half, anchors[:, 1] - bottom * unit,
+                            anchors[:, 0] + half, anchors[:, 1] - top * unit])
+
+
+def _box_gap(boxes: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """How far each of `boxes` (K, 4) is from `box` (4,): the larger of the gaps along x and
+    along y, > 0 when apart, <= 0 (minus the smaller overlap) when they overlap."""
+    gap_x = np.maximum(box[0] - boxes[:, 2], boxes[:, 0] - box[2])
+    gap_y = np.maximum(box[1] - boxes[:, 3], boxes[:, 1] - box[3])
+    return np.maximum(gap_x, gap_y)
+
+
+START_RADIUS = 0.2
+"""The start's disc [m]."""
+
+
+def goal_radii(sc: Scenario) -> np.ndarray:
+    """The goals' discs [m]: the true goal's larger."""
+    return np.array([0.35 if i == sc.true_index else 0.22 for i in range(len(sc.goals))])
+
+
+def _map_label_boxes(sc: Scenario) -> list[np.ndarray]:
+    """The boxes of the goals', the start's and the obstacles' labels (`_label_box`; an
+    obstacle's name is anchored at the mean of its vertices), which the paths' labels keep
+    clear of."""
+    unit = label_unit(sc)
+    anchors = label_anchor(sc.goal_positions, goal_radii(sc), unit)
+    boxes = [_label_box(a, len(text), unit)[0] for a, text in zip(anchors, goal_labels(sc),
+                                                                   strict=True)]
+    boxes.append(_label_box(label_anchor(np.asarray(sc.start), START_RADIUS, unit), 1,
+                            unit)[0])
+    boxes += [_label_box(o.array.mean(axis=0), len(o.name), unit)[0] for o in sc.obstacles]
+    return boxes
 
 
 def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:

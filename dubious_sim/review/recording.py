@@ -22,14 +22,19 @@ from dubious_sim.review.drawing import HATCH_ANGLE_DEG as HATCH_ANGLE_DEG
 from dubious_sim.review.drawing import HATCH_LINES as HATCH_LINES
 from dubious_sim.review.drawing import LABEL_SPAN as LABEL_SPAN
 from dubious_sim.review.drawing import MAX_CONE_DRAWS as MAX_CONE_DRAWS
+from dubious_sim.review.drawing import START_RADIUS as START_RADIUS
 from dubious_sim.review.drawing import (
     _cone_times,
     _fill_stripes,
     _heading_length,
     _label_spots,
+    _map_label_boxes,
     _moving_count,
     _observer_hatch,
     _rings,
+    goal_radii,
+    label_anchor,
+    label_unit,
 )
 from dubious_sim.review.palette import (
     OBSTACLE_COLOR,
@@ -201,7 +206,7 @@ class LiveViewer:
             self.rec.send_recording_name(sc.name)
             _log_scene(self.rec, sc, _cone_times(np.array([0.0, duration]),
                                                    _moving_count(sc)))
-            _log_plans(self.rec, paths)
+            _log_plans(self.rec, sc, paths)
             _log_styles(self.rec)
 
         self._guarded(log)
@@ -283,7 +288,7 @@ def _log_map(rec: rr.RecordingStream, review: Review) -> None:
     """The static scene: y up, bounds, observer regions, goals, start and the plans."""
     _log_scene(rec, review.scenario, _cone_times(review.sim_time,
                                                       _moving_count(review.scenario)))
-    _log_plans(rec, review.paths)
+    _log_plans(rec, review.scenario, review.paths)
 
 
 def _log_scene(rec: rr.RecordingStream, sc: Scenario, cone_times: np.ndarray) -> None:
@@ -301,21 +306,34 @@ def _log_scene(rec: rr.RecordingStream, sc: Scenario, cone_times: np.ndarray) ->
         else:
             _log_observer(rec, sc, obs, hue)
     _log_obstacles(rec, sc)
-    rec.log("world/goals", rr.Points2D(sc.goal_positions, colors=goal_colors(sc),
-                                       radii=[0.35 if i == sc.true_index else 0.22
-                                              for i in range(len(sc.goals))],
-                                       labels=goal_labels(sc), show_labels=True, draw_order=40.0),
+    # Each label on a point of its own under its disc (`label_anchor`): anchored on the
+    # disc's centre, Rerun drew the text over the disc.
+    radii = goal_radii(sc)
+    unit = label_unit(sc)
+    rec.log("world/goals", rr.Points2D(sc.goal_positions, colors=goal_colors(sc), radii=radii,
+                                       labels=goal_labels(sc), show_labels=False,
+                                       draw_order=40.0),
             static=True, strict=True)
-    rec.log("world/start", rr.Points2D([sc.start], colors=[(0, 0, 0)], radii=[0.2], labels=["S"],
-                                       show_labels=True, draw_order=40.0),
+    rec.log("world/goals/labels",
+            rr.Points2D(label_anchor(sc.goal_positions, radii, unit),
+                        colors=goal_colors(sc), radii=[0.0] * len(sc.goals),
+                        labels=goal_labels(sc), show_labels=True, draw_order=41.0),
+            static=True, strict=True)
+    rec.log("world/start", rr.Points2D([sc.start], colors=[(0, 0, 0)], radii=[START_RADIUS],
+                                       labels=["S"], show_labels=False, draw_order=40.0),
+            static=True, strict=True)
+    rec.log("world/start/label",
+            rr.Points2D(label_anchor(np.asarray([sc.start]), START_RADIUS, unit),
+                        colors=[(0, 0, 0)], radii=[0.0], labels=["S"], show_labels=True,
+                        draw_order=41.0),
             static=True, strict=True)
 
 
-def _log_plans(rec: rr.RecordingStream, paths: dict[str, np.ndarray]) -> None:
+def _log_plans(rec: rr.RecordingStream, sc: Scenario, paths: dict[str, np.ndarray]) -> None:
     """The plans, `world/plan/<label>`, the main plans (`main_plan`) bold, each labelled on
-    its own line."""
+    its own line, clear of the other labels (`_label_spots`)."""
     same = same_paths(paths)
-    spots = _label_spots(paths, same)
+    spots = _label_spots(paths, same, unit=label_unit(sc), taken=_map_label_boxes(sc))
     for label, waypoints in paths.items():
         bold = main_plan(label)
         color = PLAN_COLORS.get(label, OTHER_PLAN_COLOR)
