@@ -959,3 +959,42 @@ def test_a_sensor_on_the_edge_facing_in_still_sees(run_cli, scenario_file) -> No
     assert run_cli("validate", scenario_file((RED_REGION, "sensor = { position = [0.0, 6.0], "
                                               "heading_deg = -90.0, fov_deg = 60.0, "
                                               "range = 5.0 }")))[0] == 0
+
+
+# ----------------------------------------------------------------------------------------------
+# Integers in the Moving AI files and in --problem: str.isdigit takes digits such as "²" that
+# int refuses, and int refuses more than 4300 digits; both were tracebacks (exit 1).
+
+GR_HEADER = "map,optcost,#goals,start_x,start_y,goal0_x,goal0_y,goal1_x,goal1_y\n"
+SMALL_MAP = "type octile\nheight 3\nwidth 4\nmap\n....\n....\n....\n"
+
+
+@pytest.mark.parametrize("field, value", [("height", "\u00b2"), ("width", "9" * 5000)])
+def test_a_map_side_that_is_not_a_plain_integer(run_cli, workdir, field, value) -> None:
+    (workdir / "m.map").write_text(SMALL_MAP.replace(f"{field} {3 if field == 'height' else 4}",
+                                                     f"{field} {value}"))
+    (workdir / "p.GR").write_text(GR_HEADER + "m,3,1,0,0,3,0,3,2\n")
+    line = 2 if field == "height" else 3
+    assert_fails(run_cli("convert", "m.map", "--problem", "p.GR:1", "--out", "x.toml"),
+                 f"m.map: line {line}: {field} {value[:60]!r}: expected an integer in 1..4096")
+
+
+@pytest.mark.parametrize("cell", ["4\u00b2", "\u0663", "1" * 5000])
+def test_a_problem_cell_that_is_not_a_plain_integer(run_cli, workdir, cell) -> None:
+    (workdir / "m.map").write_text(SMALL_MAP)
+    (workdir / "p.GR").write_text(GR_HEADER + f"m,3,1,0,{cell},3,0,3,2\n")
+    message = f"p.GR: line 2: field 5 {cell[:60]!r}: expected a non-negative integer"
+    assert_fails(run_cli("convert", "m.map", "--problem", "p.GR:1", "--out", "x.toml"), message)
+    assert_fails(run_cli("dpp", "p.GR", "--maps", ".", "--out", "out"), message)
+
+
+@pytest.mark.parametrize("k", ["\u00b2", "\u0663", "9" * 5000])
+def test_a_problem_number_that_is_not_a_plain_integer(run_cli, workdir, k) -> None:
+    (workdir / "m.map").write_text(SMALL_MAP)
+    (workdir / "p.GR").write_text(GR_HEADER + "m,3,1,0,0,3,0,3,2\n")
+    assert_fails(run_cli("convert", "m.map", "--problem", f"p.GR:{k}", "--out", "x.toml"),
+                 f"--problem {('p.GR:' + k)[:100]!r}: expected FILE.GR:K, K the problem's line "
+                 "counting from 1 after the header (at most 9 digits)")
+    assert_fails(run_cli("dpp", "p.GR", "--maps", ".", "--problems", f"1-{k}", "--out", "out"),
+                 f"dubious-sim dpp: argument --problems: {('1-' + k)[:60]!r}: expected numbers "
+                 "and ranges such as 1-24,33-40 (numbers of at most 9 digits)")

@@ -82,7 +82,12 @@ def test_dubious_on_a_grid_scenario(problems, capsys):
     (["--problems", "3"], "dubious-sim dpp: argument --problems: '3': expected problems in "
      "1..2"),
     (["--problems", "a-b"], "dubious-sim dpp: argument --problems: 'a-b': expected numbers "
-     "and ranges such as 1-24,33-40"),
+     "and ranges such as 1-24,33-40 (numbers of at most 9 digits)"),
+    # A digit str.isdigit takes and int refuses, and more digits than int reads: no traceback.
+    (["--problems", "\u00b2"], "dubious-sim dpp: argument --problems: '\u00b2': expected "
+     "numbers and ranges such as 1-24,33-40 (numbers of at most 9 digits)"),
+    (["--problems", "1-" + "9" * 5000], "dubious-sim dpp: argument --problems: '1-" + "9" * 58
+     + "': expected numbers and ranges such as 1-24,33-40 (numbers of at most 9 digits)"),
 ])
 def test_bad_options_exit_2(argv, message, problems, capsys):
     status, out, err = run_cli(capsys, "dpp", problems / "p.GR", "--maps", problems / "maps",

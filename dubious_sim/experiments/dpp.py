@@ -79,9 +79,10 @@ def select(spec: str | None, count: int) -> list[int]:
     chosen: list[int] = []
     for part in spec.split(","):
         low, _, high = part.strip().partition("-")
-        if not low.isdigit() or (high and not high.isdigit()):
+        if not movingai.plain_integer(low) or (high and not movingai.plain_integer(high)):
             raise InputError(f"dubious-sim dpp: argument --problems: {spec[:60]!r}: expected "
-                             "numbers and ranges such as 1-24,33-40")
+                             "numbers and ranges such as 1-24,33-40 (numbers of at most "
+                             f"{movingai.MAX_DIGITS} digits)")
         a, b = int(low), int(high or low)
         if not 1 <= a <= b <= count:
             raise InputError(f"dubious-sim dpp: argument --problems: {part.strip()[:60]!r}: "

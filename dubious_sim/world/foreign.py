@@ -51,9 +51,10 @@ def problem_reference(text: str) -> tuple[Path, int]:
         ScenarioError: without a `:K` or with a K that is not a positive integer.
     """
     file, sep, k = text.rpartition(":")
-    if not sep or not file or not k.isdigit() or int(k) < 1:
+    if not sep or not file or not movingai.plain_integer(k) or int(k) < 1:
         raise ScenarioError(f"--problem {text[:100]!r}: expected FILE.GR:K, K the problem's "
-                            "line counting from 1 after the header")
+                            f"line counting from 1 after the header (at most "
+                            f"{movingai.MAX_DIGITS} digits)")
     return Path(file), int(k)
 
 

@@ -25,6 +25,15 @@ MAX_SIDE = 4096
 """Largest width or height read (a 4096 x 4096 grid holds 16.8 million cells)."""
 MAX_FILE_BYTES = 32 * 2**20
 """A map or problem file larger than this is refused before it is read."""
+MAX_DIGITS = 9
+"""An integer in a map, a problem file or a problem's number has at most this many digits."""
+
+
+def plain_integer(text: str) -> bool:
+    """True if `text` is a non-negative integer of ASCII digits, at most `MAX_DIGITS` of them:
+    `str.isdigit` also takes digits such as "²" that `int` refuses, and `int` refuses more
+    than 4300 digits."""
+    return text.isascii() and text.isdigit() and len(text) <= MAX_DIGITS
 
 
 @dataclass(frozen=True)
@@ -117,7 +126,7 @@ def read_map(path: str | Path) -> GridMap:
     sides = {}
     for number, key in ((2, "height"), (3, "width")):
         text = header[key]
-        if not text.isdigit() or not 1 <= int(text) <= MAX_SIDE:
+        if not plain_integer(text) or not 1 <= int(text) <= MAX_SIDE:
             raise ScenarioError(f"{label}: line {number}: {key} {text[:60]!r}: expected an "
                                 f"integer in 1..{MAX_SIDE}")
         sides[key] = int(text)
@@ -182,7 +191,7 @@ def read_problems(path: str | Path) -> list[Problem]:
                                 "number >= 0")
         numbers = []
         for k, f in enumerate(fields[2:], start=3):
-            if not f.isdigit() or len(f) > 9:
+            if not plain_integer(f):
                 raise ScenarioError(f"{where}: field {k} {f[:60]!r}: expected a non-negative "
                                     "integer")
             numbers.append(int(f))
