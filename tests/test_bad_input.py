@@ -998,3 +998,30 @@ def test_a_problem_number_that_is_not_a_plain_integer(run_cli, workdir, k) -> No
     assert_fails(run_cli("dpp", "p.GR", "--maps", ".", "--problems", f"1-{k}", "--out", "out"),
                  f"dubious-sim dpp: argument --problems: {('1-' + k)[:60]!r}: expected numbers "
                  "and ranges such as 1-24,33-40 (numbers of at most 9 digits)")
+
+
+# ----------------------------------------------------------------------------------------------
+# convert --out: checked as every output is. It wrote into the package, and a symlink loop or a
+# name too long above it were tracebacks (exit 1).
+
+AUTHORS_EXP = os.path.join(os.path.dirname(__file__), "data", "dubious_authors", "exp_12.json")
+
+
+def test_convert_refuses_an_out_inside_the_package(run_cli, workdir) -> None:
+    import dubious_sim
+
+    package = os.path.realpath(os.path.dirname(dubious_sim.__file__))
+    out = os.path.join(package, "converted.toml")
+    assert_fails(run_cli("convert", AUTHORS_EXP, "--out", out),
+                 f"{out}: inside the dubious-sim package ({package}); choose an output folder "
+                 "outside it")
+    assert not os.path.exists(out)
+
+
+def test_convert_out_under_a_symlink_loop_or_too_long_is_one_line(run_cli, workdir) -> None:
+    os.symlink("loop", workdir / "loop")
+    assert_fails(run_cli("convert", AUTHORS_EXP, "--out", "loop/x.toml"),
+                 "loop/x.toml: cannot write: a symlink loop in its path")
+    long = "o" * 300 + ".toml"
+    assert_fails(run_cli("convert", AUTHORS_EXP, "--out", long),
+                 f"{long}: cannot write: File name too long")

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from dubious_sim import outputs
+from dubious_sim import folders, outputs
 from dubious_sim.errors import OutputError
 from dubious_sim.world import foreign
 from dubious_sim.world.scenario import Scenario
@@ -33,13 +33,20 @@ def convert(source: str | Path, out: str | Path, *, problem: str | None = None,
     """
     found = foreign.convert(source, problem=problem)
     out = Path(out)
+    folders.refuse_package_folder(out)  # a scenario written there would be listed as shipped
     sources = [Path(source)] + ([] if problem is None else [Path(problem.rpartition(":")[0])])
-    if any(out.resolve() == Path(f).resolve() for f in sources):
-        raise OutputError(f"{out}: is the file being converted; choose another --out")
-    if out.is_dir():
-        raise OutputError(f"{out}: is a folder; expected the name of a scenario file to write")
-    if (out.exists() or out.is_symlink()) and not force:
-        raise OutputError(f"{out}: already exists; choose another --out or pass --force to "
-                          "replace it")
+    try:  # a folder above it unsearchable, a symlink loop, a name too long: said in one line
+        if any(out.resolve() == Path(f).resolve() for f in sources):
+            raise OutputError(f"{out}: is the file being converted; choose another --out")
+        if out.is_dir():
+            raise OutputError(f"{out}: is a folder; expected the name of a scenario file to "
+                              "write")
+        if (out.exists() or out.is_symlink()) and not force:
+            raise OutputError(f"{out}: already exists; choose another --out or pass --force to "
+                              "replace it")
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot write: {exc.strerror or exc}") from None
+    except RuntimeError:  # Path.resolve on a symlink loop
+        raise OutputError(f"{out}: cannot write: a symlink loop in its path") from None
     outputs.write_atomic(out, found.text)
     return ConvertResult(scenario=found.scenario, out=out)
