@@ -38,6 +38,8 @@ MAX_MANIFEST_BYTES = 1 << 20
 
 _PARTIAL = "partial"
 _NOT_OURS = "exists and is not a dubious-sim result folder"
+_NAME_MAX = 255
+"""The longest name of a file or folder, in bytes, on Linux's file systems (NAME_MAX)."""
 _STEM_BYTES = 100  # longer folder names are shortened in the hidden sibling's name (NAME_MAX)
 _REPLACE_ATTEMPTS = 5  # concurrent runs into one folder: give up after this many lost races
 _RENAME_NOREPLACE, _RENAME_EXCHANGE = 1, 2  # renameat2(2) flags (Linux)
@@ -469,6 +471,9 @@ def output_folder(out: str | Path, *, force: bool = False,
     except OSError as exc:  # a symlink loop above it, say
         raise OutputError(f"{shown}: cannot resolve the path: {exc.strerror}") from None
     refuse_package_folder(shown)
+    if len(os.fsencode(out.name)) > _NAME_MAX:  # refused now, not at the rename after the work
+        raise OutputError(f"{shown}: cannot create the output folder: File name too long (at "
+                          f"most {_NAME_MAX} bytes)")
     _check_target(out, force, shown, option)
     parent = out.parent
     created = _make_parents(parent, shown)

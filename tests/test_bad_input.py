@@ -1025,3 +1025,23 @@ def test_convert_out_under_a_symlink_loop_or_too_long_is_one_line(run_cli, workd
     long = "o" * 300 + ".toml"
     assert_fails(run_cli("convert", AUTHORS_EXP, "--out", long),
                  f"{long}: cannot write: File name too long")
+
+
+@pytest.mark.parametrize("command", [["reproduce"], ["plan", "fig4-decoy"],
+                                     ["generate", "--count", "1"]])
+def test_an_out_name_past_name_max_is_refused_before_any_work(run_cli, workdir, monkeypatch,
+                                                              command) -> None:
+    # It was refused only when the finished folder was renamed into place: reproduce worked
+    # two minutes first. Planning or generating is not reached now (it would fail the test).
+    from dubious_sim.experiments import generate
+    from dubious_sim.planning import planner
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("work started before the --out name was checked")
+
+    monkeypatch.setattr(planner, "plan", no_work)
+    monkeypatch.setattr(generate, "scenario", no_work)
+    long = "o" * 256  # 256 bytes
+    args = [*command, long] if command[0] == "generate" else [*command, "--out", long]
+    assert_fails(run_cli(*args), f"{long}: cannot create the output folder: File name too long "
+                 "(at most 255 bytes)")
