@@ -1045,3 +1045,19 @@ def test_an_out_name_past_name_max_is_refused_before_any_work(run_cli, workdir, 
     args = [*command, long] if command[0] == "generate" else [*command, "--out", long]
     assert_fails(run_cli(*args), f"{long}: cannot create the output folder: File name too long "
                  "(at most 255 bytes)")
+
+
+@pytest.mark.parametrize("address, message", [
+    ("[::1]:99999", "--address [::1]:99999: port 99999: expected a port in 1..65535"),
+    ("ray://127.0.0.1:70000", "--address ray://127.0.0.1:70000: port 70000: expected a port in "
+     "1..65535"),
+    # An IPv6 address in brackets is probed like any other (Ray took it for a name and tried
+    # for minutes, printing its own log lines).
+    ("[::1]:1", "--address [::1]:1: no Ray cluster answers there (Connection refused); start "
+     "one with `ray start --head`"),
+])
+def test_a_ray_address_out_of_range_or_in_brackets_is_refused_at_once(run_cli, workdir, address,
+                                                                      message) -> None:
+    (workdir / "sweep.toml").write_text('scenarios = ["fig4-decoy"]\n[grid]\nseed = [0]\n')
+    assert_fails(run_cli("sweep", "sweep.toml", "--out", "out", "--backend", "ray", "--address",
+                         address), message)

@@ -381,11 +381,17 @@ def _check_reachable(address: str | None) -> None:
     listens, or something that does not speak gRPC (every Ray endpoint, the GCS and the Ray
     Client server, is a gRPC server: HTTP/2, which answers a client's preface with its
     SETTINGS frame). Otherwise Ray would retry for minutes, printing its C++ log lines."""
-    found = None if address is None else re.fullmatch(r"(?:ray://)?([^:/]+):(\d+)", address)
+    # HOST:PORT, the host a name, an IPv4 address or an IPv6 one in brackets ("[::1]:6379",
+    # which Ray took as a name and tried for minutes)
+    found = None if address is None else re.fullmatch(
+        r"(?:ray://)?(\[[0-9A-Fa-f:.]*\]|[^:/\[\]]+):([0-9]{1,9})", address)
     if found is None:
         return  # None (a local instance) or "auto": Ray says at once if there is none
+    host, port = found[1].strip("[]"), int(found[2])
+    if not 0 < port < 65536:
+        raise InputError(f"--address {address}: port {port}: expected a port in 1..65535")
     try:
-        with socket.create_connection((found[1], int(found[2])), RAY_CONNECT_TIMEOUT_S) as link:
+        with socket.create_connection((host, port), RAY_CONNECT_TIMEOUT_S) as link:
             link.settimeout(RAY_CONNECT_TIMEOUT_S)
             link.sendall(_HTTP2_PREFACE + _HTTP2_SETTINGS)
             head = _receive(link, 9, time.monotonic() + RAY_CONNECT_TIMEOUT_S)
