@@ -86,6 +86,9 @@ def test_dubious_on_a_grid_scenario(problems, capsys):
     # A digit str.isdigit takes and int refuses, and more digits than int reads: no traceback.
     (["--problems", "\u00b2"], "dubious-sim dpp: argument --problems: '\u00b2': expected "
      "numbers and ranges such as 1-24,33-40 (numbers of at most 9 digits)"),
+    # A range without its end was taken as its start alone.
+    (["--problems", "1-"], "dubious-sim dpp: argument --problems: '1-': expected numbers and "
+     "ranges such as 1-24,33-40 (numbers of at most 9 digits)"),
     (["--problems", "1-" + "9" * 5000], "dubious-sim dpp: argument --problems: '1-" + "9" * 58
      + "': expected numbers and ranges such as 1-24,33-40 (numbers of at most 9 digits)"),
 ])

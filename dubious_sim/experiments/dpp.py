@@ -78,8 +78,8 @@ def select(spec: str | None, count: int) -> list[int]:
         return list(range(1, count + 1))
     chosen: list[int] = []
     for part in spec.split(","):
-        low, _, high = part.strip().partition("-")
-        if not movingai.plain_integer(low) or (high and not movingai.plain_integer(high)):
+        low, dash, high = part.strip().partition("-")
+        if not movingai.plain_integer(low) or (dash and not movingai.plain_integer(high)):
             raise InputError(f"dubious-sim dpp: argument --problems: {spec[:60]!r}: expected "
                              "numbers and ranges such as 1-24,33-40 (numbers of at most "
                              f"{movingai.MAX_DIGITS} digits)")
