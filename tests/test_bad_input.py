@@ -1061,3 +1061,22 @@ def test_a_ray_address_out_of_range_or_in_brackets_is_refused_at_once(run_cli, w
     (workdir / "sweep.toml").write_text('scenarios = ["fig4-decoy"]\n[grid]\nseed = [0]\n')
     assert_fails(run_cli("sweep", "sweep.toml", "--out", "out", "--backend", "ray", "--address",
                          address), message)
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda d: d.update(id="\\ud800"), "id"),
+    (lambda d: d.update(english="ok \\udfff"), "english"),
+    (lambda d: d.update({"\\ud83d": 1}), "a key"),
+])
+def test_an_authors_file_with_a_lone_surrogate_escape(run_cli, workdir, edit, field) -> None:
+    # json reads "\ud800" as a lone surrogate, which no UTF-8 file can hold: writing the
+    # scenario file was a traceback (UnicodeEncodeError).
+    with open(AUTHORS_EXP) as f:
+        data = json.load(f)
+    edit(data)
+    text = json.dumps(data).replace("\\\\u", "\\u")  # the escape itself, not a backslash
+    (workdir / "exp_s.json").write_text(text)
+    message = (f"exp_s.json: {field}: expected text; a lone surrogate escape such as \\ud800 is "
+               "not a character")
+    assert_fails(run_cli("convert", "exp_s.json", "--out", "x.toml"), message)
+    assert_fails(run_cli("validate", "exp_s.json"), message)

@@ -51,11 +51,36 @@ def loads(text: str, parser: Parser, *, stem: str | None = None) -> Scenario:
 def parse(text: str, label: str) -> Any:
     """The JSON value of `text`; malformed JSON is a `ScenarioError`."""
     try:
-        return json.loads(text, parse_constant=_no_constant)
+        data = json.loads(text, parse_constant=_no_constant)
     except ValueError as exc:
         raise ScenarioError(f"{label}: not valid JSON: {exc}") from None
     except RecursionError:
         raise ScenarioError(f"{label}: not valid JSON: nested too deeply") from None
+    where = _surrogate(data)
+    if where is not None:  # a scenario file is UTF-8: it cannot hold one (it was a traceback)
+        raise ScenarioError(f"{label}: {where or 'the document'}: expected text; a lone "
+                            "surrogate escape such as \\ud800 is not a character")
+    return data
+
+
+def _surrogate(data: Any) -> str | None:
+    """Where the first string (or key) holding a lone surrogate (a JSON escape \\ud800 .. \\udfff
+    without its pair) is, as a field path such as `env.goals[0]`; None if there is none."""
+    stack: list[tuple[str, Any]] = [("", data)]
+    while stack:
+        path, value = stack.pop()
+        if isinstance(value, str):
+            if any("\ud800" <= c <= "\udfff" for c in value):
+                return path
+        elif isinstance(value, dict):
+            for key, item in reversed(list(value.items())):
+                inner = f"{path}.{key}" if path else str(key)
+                if any("\ud800" <= c <= "\udfff" for c in key):
+                    return path or "a key"
+                stack.append((inner, item))
+        elif isinstance(value, list):
+            stack.extend((f"{path}[{k}]", item) for k, item in reversed(list(enumerate(value))))
+    return None
 
 
 def _no_constant(name: str) -> Any:
