@@ -1080,3 +1080,24 @@ def test_an_authors_file_with_a_lone_surrogate_escape(run_cli, workdir, edit, fi
                "not a character")
     assert_fails(run_cli("convert", "exp_s.json", "--out", "x.toml"), message)
     assert_fails(run_cli("validate", "exp_s.json"), message)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_foreign_files_that_are_not_regular_files(run_cli, workdir, no_hang, kind) -> None:
+    # The authors' JSON, the .map and the .GR were opened with open(): a FIFO hung convert
+    # and dpp.
+    (workdir / "m.map").write_text(SMALL_MAP)
+    (workdir / "p.GR").write_text(GR_HEADER + "m,3,1,0,0,3,0,3,2\n")
+    plant(workdir / "exp_f.json", kind)
+    assert_fails(run_cli("convert", "exp_f.json", "--out", "x.toml"),
+                 "exp_f.json: not a regular file; expected a file")
+    plant(workdir / "f.map", kind)
+    assert_fails(run_cli("convert", "f.map", "--problem", "p.GR:1", "--out", "x.toml"),
+                 "f.map: not a regular file; expected a Moving AI .map file")
+    plant(workdir / "f.GR", kind)
+    message = "f.GR: not a regular file; expected a .GR problem file"
+    assert_fails(run_cli("convert", "m.map", "--problem", "f.GR:1", "--out", "x.toml"), message)
+    assert_fails(run_cli("dpp", "f.GR", "--maps", ".", "--out", "out"), message)
+    (workdir / "q.GR").write_text(GR_HEADER + "f,3,1,0,0,3,0,3,2\n")
+    assert_fails(run_cli("dpp", "q.GR", "--maps", ".", "--out", "out"),
+                 "q.GR: line 2: map 'f': no file f.map; expected it in --maps .")

@@ -27,21 +27,15 @@ class Converted:
 
 
 def read_text(path: Path, label: str) -> str:
-    """A scenario-sized text file (the TOML reader's cap), decoded as UTF-8."""
+    """A scenario-sized text file (the TOML reader's cap), decoded as UTF-8, read by the
+    bounded reader (a FIFO there is refused, not waited on)."""
     try:
-        with open(path, "rb") as handle:
-            raw = handle.read(scenario_file.MAX_FILE_BYTES + 1)
-    except IsADirectoryError:
-        raise ScenarioError(f"{label}: is a folder; expected a file") from None
-    except OSError as exc:
-        raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
-    if len(raw) > scenario_file.MAX_FILE_BYTES:
+        return movingai.read_text_file(path, label, "a file", scenario_file.MAX_FILE_BYTES)
+    except ScenarioError as exc:
+        if "bytes; at most that many" not in str(exc):
+            raise
         raise ScenarioError(f"{label}: more than {scenario_file.MAX_FILE_BYTES} bytes; a "
-                            "scenario file may hold at most that many (hard cap)")
-    try:
-        return raw.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise ScenarioError(f"{label}: not UTF-8 text") from None
+                            "scenario file may hold at most that many (hard cap)") from None
 
 
 def problem_reference(text: str) -> tuple[Path, int]:

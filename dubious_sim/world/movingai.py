@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from dubious_sim.errors import ScenarioError
+from dubious_sim.world import files
 from dubious_sim.world.scenario import MAX_COORDINATE
 
 PASSABLE = frozenset(".GS")
@@ -86,16 +87,18 @@ class Problem:
         return self.map[:-4] if self.map.endswith(".map") else self.map
 
 
-def _read_text(path: Path, label: str, what: str) -> str:
+def read_text_file(path: Path, label: str, what: str, limit: int = MAX_FILE_BYTES) -> str:
+    """A text file of at most `limit` bytes, UTF-8, read by the bounded reader
+    (`files.read_bounded`: a FIFO or a device there is refused, never waited on; an open()
+    of a FIFO hung the command)."""
     try:
-        with open(path, "rb") as handle:
-            raw = handle.read(MAX_FILE_BYTES + 1)
-    except IsADirectoryError:
-        raise ScenarioError(f"{label}: is a folder; expected {what}") from None
+        raw = files.read_bounded(path, limit)
+    except files.ReadRefused as exc:
+        if exc.size is None:
+            raise ScenarioError(f"{label}: {exc}; expected {what}") from None
+        raise ScenarioError(f"{label}: more than {limit} bytes; at most that many") from None
     except OSError as exc:
         raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ScenarioError(f"{label}: more than {MAX_FILE_BYTES} bytes; at most that many")
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -111,7 +114,7 @@ def read_map(path: str | Path) -> GridMap:
     """
     path = Path(path)
     label = str(path)
-    lines = _read_text(path, label, "a Moving AI .map file").splitlines()
+    lines = read_text_file(path, label, "a Moving AI .map file").splitlines()
     header: dict[str, str] = {}
     expected = (("type", "type octile"), ("height", "height H"), ("width", "width W"))
     for number, (key, shape) in enumerate(expected, start=1):
@@ -169,7 +172,7 @@ def read_problems(path: str | Path) -> list[Problem]:
     """
     path = Path(path)
     label = str(path)
-    lines = _read_text(path, label, "a .GR problem file").splitlines()
+    lines = read_text_file(path, label, "a .GR problem file").splitlines()
     problems: list[Problem] = []
     shape = "'map,optcost,n,sx,sy,rx,ry,f1x,f1y,...' with n fake goals"
     for number, text in enumerate(lines[1:], start=2):
