@@ -1101,3 +1101,38 @@ def test_foreign_files_that_are_not_regular_files(run_cli, workdir, no_hang, kin
     (workdir / "q.GR").write_text(GR_HEADER + "f,3,1,0,0,3,0,3,2\n")
     assert_fails(run_cli("dpp", "q.GR", "--maps", ".", "--out", "out"),
                  "q.GR: line 2: map 'f': no file f.map; expected it in --maps .")
+
+
+def fake_run(folder, *, duration: object = 12.5, waypoints: object = ((0.0, 0.0), (1.0, 1.0))):
+    """A folder shaped as a run's: its files are read in order, and these fail first."""
+    folder.mkdir()
+    (folder / ".dubious-sim").write_text("{}")
+    (folder / "plan.json").write_text(json.dumps({"scenario": "fig4-decoy",
+                                                  "waypoints": waypoints}))
+    (folder / "tracking.json").write_text(json.dumps({"duration_s": duration}))
+    (folder / "trajectory.csv").write_text("t,x,y\n")
+
+
+@pytest.mark.parametrize("duration", [1e308, 0.0, 600.5])
+def test_a_run_folder_whose_duration_no_run_has(run_cli, workdir, duration) -> None:
+    # 1e308 s overflowed the frame count (a traceback); 0 s divided by zero (a numpy warning
+    # on stderr, exit 0); past the cap on simulated time no run ends.
+    fake_run(workdir / "r", duration=duration)
+    assert_fails(run_cli("video", "r", "--out", "v"),
+                 f"r/tracking.json: duration_s {duration!r}: expected a run's duration, > 0 and "
+                 "at most 600 s")
+
+
+@pytest.mark.parametrize("waypoints", [[[float("nan"), 0.0], [1.0, 1.0]], [], [[0.0, 0.0]]])
+def test_a_run_folder_whose_plan_has_no_path(run_cli, workdir, waypoints) -> None:
+    # It was refused naming tracking.json's duration_s.
+    fake_run(workdir / "r", waypoints=waypoints)
+    assert_fails(run_cli("video", "r", "--out", "v"),
+                 "r/plan.json: waypoints: expected two or more finite [x, y] points")
+
+
+def test_dpp_a_map_name_too_long_for_a_file_name(run_cli, workdir) -> None:
+    name = "m" * 300
+    (workdir / "p.GR").write_text(GR_HEADER + f"{name},3,1,0,0,3,0,3,2\n")
+    assert_fails(run_cli("dpp", "p.GR", "--maps", ".", "--out", "out"),
+                 f"p.GR: line 2: map {name[:60]!r}: cannot read {name}.map: File name too long")

@@ -164,6 +164,7 @@ def read_run(run_dir: Path, scenario: str | Path | None):
     Raises:
         InputError: not a run folder, or a file that does not parse (one line naming it).
     """
+    from dubious_sim.execution.schedule import MAX_SIM_SECONDS
     from dubious_sim.review.video import RunMotion, motion_heading
 
     shown = scenario_file.printable_label(str(run_dir))
@@ -180,9 +181,14 @@ def read_run(run_dir: Path, scenario: str | Path | None):
     except (KeyError, TypeError, ValueError):
         raise InputError(f"{shown}: plan.json or tracking.json is not a run's (expected "
                          "scenario, waypoints and duration_s)") from None
-    if not (math.isfinite(duration) and duration >= 0 and len(waypoints) >= 2):
-        raise InputError(f"{shown}/tracking.json: duration_s {duration!r}: expected a "
-                         "finite duration >= 0 [s]")
+    if not (len(waypoints) >= 2 and np.all(np.isfinite(waypoints))):
+        raise InputError(f"{shown}/plan.json: waypoints: expected two or more finite [x, y] "
+                         "points")
+    # A run lasts more than 0 s and at most the cap on simulated time: 1e308 s overflowed the
+    # frame count (a traceback) and 0 s divided by zero in the beliefs' step index.
+    if not (math.isfinite(duration) and 0 < duration <= MAX_SIM_SECONDS):
+        raise InputError(f"{shown}/tracking.json: duration_s {duration!r}: expected a run's "
+                         f"duration, > 0 and at most {MAX_SIM_SECONDS:g} s")
     if scenario is None:
         if name not in scenario_file.shipped_ids():
             raise InputError(f"{shown}/plan.json: scenario {name!r} is not a shipped one; pass "

@@ -127,7 +127,12 @@ def prepare(problems: str | Path, maps: str | Path, methods: Sequence[str],
     """
     listed = movingai.read_problems(problems)
     folder = Path(maps)
-    if not folder.is_dir():
+    try:
+        is_folder = folder.is_dir()
+    except OSError as exc:
+        raise InputError(f"{folder}: cannot read: {exc.strerror}; expected --maps DIR holding "
+                         "the .map files") from None
+    if not is_folder:
         raise InputError(f"{folder}: not a folder; expected --maps DIR holding the .map files")
     grids: dict[str, movingai.GridMap] = {}
     jobs = []
@@ -136,7 +141,12 @@ def prepare(problems: str | Path, maps: str | Path, methods: Sequence[str],
         name = problem.map_name
         if name not in grids:
             path = folder / f"{name}.map"
-            if not path.is_file():
+            try:  # a folder it may not search, a name too long: one line, not a traceback
+                there = path.is_file()
+            except OSError as exc:
+                raise ScenarioError(f"{problems}: line {problem.line}: map {name[:60]!r}: "
+                                    f"cannot read {path}: {exc.strerror}") from None
+            if not there:
                 raise ScenarioError(f"{problems}: line {problem.line}: map {name!r}: no file "
                                     f"{path}; expected it in --maps {folder}")
             grids[name] = movingai.read_map(path)
