@@ -1136,3 +1136,18 @@ def test_dpp_a_map_name_too_long_for_a_file_name(run_cli, workdir) -> None:
     (workdir / "p.GR").write_text(GR_HEADER + f"{name},3,1,0,0,3,0,3,2\n")
     assert_fails(run_cli("dpp", "p.GR", "--maps", ".", "--out", "out"),
                  f"p.GR: line 2: map {name[:60]!r}: cannot read {name}.map: File name too long")
+
+
+@pytest.mark.parametrize("content", ["", "t,x,y,vx,vy\n"])
+def test_a_run_folder_whose_trajectory_has_no_rows(run_cli, workdir, content) -> None:
+    # numpy warned on stderr ("input contained no data") before the one line.
+    import warnings
+
+    fake_run(workdir / "r")
+    (workdir / "r" / "trajectory.csv").write_text(content)
+    with warnings.catch_warnings(record=True) as seen:  # pytest would hide them from stderr
+        warnings.simplefilter("always")
+        result = run_cli("video", "r", "--out", "v")
+    assert [str(w.message) for w in seen] == []
+    assert_fails(result, "r/trajectory.csv: expected the columns of docs/formats.md section 4 "
+                 "(t increasing, finite numbers)")

@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import math
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -236,7 +237,9 @@ def _trajectory(path: Path, shown: str) -> dict[str, np.ndarray]:
     try:
         text = files.read_bounded(path, MAX_TRAJECTORY_BYTES).decode("utf-8")
         header = text.split("\n", 1)[0].strip().split(",")
-        values = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
+        with warnings.catch_warnings():  # no rows: refused below, not warned about on stderr
+            warnings.simplefilter("ignore", UserWarning)
+            values = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2)
     except (OSError, files.ReadRefused, UnicodeDecodeError, ValueError) as exc:
         raise InputError(f"{shown}/trajectory.csv: cannot read it: "
                          f"{' '.join(str(exc).split())}") from None
