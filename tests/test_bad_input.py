@@ -966,3 +966,195 @@ def test_a_sensor_on_the_edge_facing_in_still_sees(run_cli, scenario_file) -> No
     assert run_cli("validate", scenario_file((RED_REGION, "sensor = { position = [0.0, 6.0], "
                                               "heading_deg = -90.0, fov_deg = 60.0, "
                                               "range = 5.0 }")))[0] == 0
+
+
+# ----------------------------------------------------------------------------------------------
+# Integers in the Moving AI files and in --problem: str.isdigit takes digits such as "²" that
+# int refuses, and int refuses more than 4300 digits; both were tracebacks (exit 1).
+
+GR_HEADER = "map,optcost,#goals,start_x,start_y,goal0_x,goal0_y,goal1_x,goal1_y\n"
+SMALL_MAP = "type octile\nheight 3\nwidth 4\nmap\n....\n....\n....\n"
+
+
+@pytest.mark.parametrize("field, value", [("height", "\u00b2"), ("width", "9" * 5000)])
+def test_a_map_side_that_is_not_a_plain_integer(run_cli, workdir, field, value) -> None:
+    (workdir / "m.map").write_text(SMALL_MAP.replace(f"{field} {3 if field == 'height' else 4}",
+                                                     f"{field} {value}"))
+    (workdir / "p.GR").write_text(GR_HEADER + "m,3,1,0,0,3,0,3,2\n")
+    line = 2 if field == "height" else 3
+    assert_fails(run_cli("convert", "m.map", "--problem", "p.GR:1", "--out", "x.toml"),
+                 f"m.map: line {line}: {field} {value[:60]!r}: expected an integer in 1..4096")
+
+
+@pytest.mark.parametrize("cell", ["4\u00b2", "\u0663", "1" * 5000])
+def test_a_problem_cell_that_is_not_a_plain_integer(run_cli, workdir, cell) -> None:
+    (workdir / "m.map").write_text(SMALL_MAP)
+    (workdir / "p.GR").write_text(GR_HEADER + f"m,3,1,0,{cell},3,0,3,2\n")
+    message = f"p.GR: line 2: field 5 {cell[:60]!r}: expected a non-negative integer"
+    assert_fails(run_cli("convert", "m.map", "--problem", "p.GR:1", "--out", "x.toml"), message)
+    assert_fails(run_cli("dpp", "p.GR", "--maps", ".", "--out", "out"), message)
+
+
+@pytest.mark.parametrize("k", ["\u00b2", "\u0663", "9" * 5000])
+def test_a_problem_number_that_is_not_a_plain_integer(run_cli, workdir, k) -> None:
+    (workdir / "m.map").write_text(SMALL_MAP)
+    (workdir / "p.GR").write_text(GR_HEADER + "m,3,1,0,0,3,0,3,2\n")
+    assert_fails(run_cli("convert", "m.map", "--problem", f"p.GR:{k}", "--out", "x.toml"),
+                 f"--problem {('p.GR:' + k)[:100]!r}: expected FILE.GR:K, K the problem's line "
+                 "counting from 1 after the header (at most 9 digits)")
+    assert_fails(run_cli("dpp", "p.GR", "--maps", ".", "--problems", f"1-{k}", "--out", "out"),
+                 f"dubious-sim dpp: argument --problems: {('1-' + k)[:60]!r}: expected numbers "
+                 "and ranges such as 1-24,33-40 (numbers of at most 9 digits)")
+
+
+# ----------------------------------------------------------------------------------------------
+# convert --out: checked as every output is. It wrote into the package, and a symlink loop or a
+# name too long above it were tracebacks (exit 1).
+
+AUTHORS_EXP = os.path.join(os.path.dirname(__file__), "data", "dubious_authors", "exp_12.json")
+
+
+def test_convert_refuses_an_out_inside_the_package(run_cli, workdir) -> None:
+    import dubious_sim
+
+    package = os.path.realpath(os.path.dirname(dubious_sim.__file__))
+    out = os.path.join(package, "converted.toml")
+    assert_fails(run_cli("convert", AUTHORS_EXP, "--out", out),
+                 f"{out}: inside the dubious-sim package ({package}); choose an output folder "
+                 "outside it")
+    assert not os.path.exists(out)
+
+
+def test_convert_out_under_a_symlink_loop_or_too_long_is_one_line(run_cli, workdir) -> None:
+    os.symlink("loop", workdir / "loop")
+    assert_fails(run_cli("convert", AUTHORS_EXP, "--out", "loop/x.toml"),
+                 "loop/x.toml: cannot write: a symlink loop in its path")
+    long = "o" * 300 + ".toml"
+    assert_fails(run_cli("convert", AUTHORS_EXP, "--out", long),
+                 f"{long}: cannot write: File name too long")
+
+
+@pytest.mark.parametrize("command", [["reproduce"], ["plan", "fig4-decoy"],
+                                     ["generate", "--count", "1"]])
+def test_an_out_name_past_name_max_is_refused_before_any_work(run_cli, workdir, monkeypatch,
+                                                              command) -> None:
+    # It was refused only when the finished folder was renamed into place: reproduce worked
+    # two minutes first. Planning or generating is not reached now (it would fail the test).
+    from dubious_sim.experiments import generate
+    from dubious_sim.planning import planner
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("work started before the --out name was checked")
+
+    monkeypatch.setattr(planner, "plan", no_work)
+    monkeypatch.setattr(generate, "scenario", no_work)
+    long = "o" * 256  # 256 bytes
+    args = [*command, long] if command[0] == "generate" else [*command, "--out", long]
+    assert_fails(run_cli(*args), f"{long}: cannot create the output folder: File name too long "
+                 "(at most 255 bytes)")
+
+
+@pytest.mark.parametrize("address, message", [
+    ("[::1]:99999", "--address [::1]:99999: port 99999: expected a port in 1..65535"),
+    ("ray://127.0.0.1:70000", "--address ray://127.0.0.1:70000: port 70000: expected a port in "
+     "1..65535"),
+    # An IPv6 address in brackets is probed like any other (Ray took it for a name and tried
+    # for minutes, printing its own log lines).
+    ("[::1]:1", "--address [::1]:1: no Ray cluster answers there (Connection refused); start "
+     "one with `ray start --head`"),
+])
+def test_a_ray_address_out_of_range_or_in_brackets_is_refused_at_once(run_cli, workdir, address,
+                                                                      message) -> None:
+    (workdir / "sweep.toml").write_text('scenarios = ["fig4-decoy"]\n[grid]\nseed = [0]\n')
+    assert_fails(run_cli("sweep", "sweep.toml", "--out", "out", "--backend", "ray", "--address",
+                         address), message)
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda d: d.update(id="\\ud800"), "id"),
+    (lambda d: d.update(english="ok \\udfff"), "english"),
+    (lambda d: d.update({"\\ud83d": 1}), "a key"),
+])
+def test_an_authors_file_with_a_lone_surrogate_escape(run_cli, workdir, edit, field) -> None:
+    # json reads "\ud800" as a lone surrogate, which no UTF-8 file can hold: writing the
+    # scenario file was a traceback (UnicodeEncodeError).
+    with open(AUTHORS_EXP) as f:
+        data = json.load(f)
+    edit(data)
+    text = json.dumps(data).replace("\\\\u", "\\u")  # the escape itself, not a backslash
+    (workdir / "exp_s.json").write_text(text)
+    message = (f"exp_s.json: {field}: expected text; a lone surrogate escape such as \\ud800 is "
+               "not a character")
+    assert_fails(run_cli("convert", "exp_s.json", "--out", "x.toml"), message)
+    assert_fails(run_cli("validate", "exp_s.json"), message)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_foreign_files_that_are_not_regular_files(run_cli, workdir, no_hang, kind) -> None:
+    # The authors' JSON, the .map and the .GR were opened with open(): a FIFO hung convert
+    # and dpp.
+    (workdir / "m.map").write_text(SMALL_MAP)
+    (workdir / "p.GR").write_text(GR_HEADER + "m,3,1,0,0,3,0,3,2\n")
+    plant(workdir / "exp_f.json", kind)
+    assert_fails(run_cli("convert", "exp_f.json", "--out", "x.toml"),
+                 "exp_f.json: not a regular file; expected a file")
+    plant(workdir / "f.map", kind)
+    assert_fails(run_cli("convert", "f.map", "--problem", "p.GR:1", "--out", "x.toml"),
+                 "f.map: not a regular file; expected a Moving AI .map file")
+    plant(workdir / "f.GR", kind)
+    message = "f.GR: not a regular file; expected a .GR problem file"
+    assert_fails(run_cli("convert", "m.map", "--problem", "f.GR:1", "--out", "x.toml"), message)
+    assert_fails(run_cli("dpp", "f.GR", "--maps", ".", "--out", "out"), message)
+    (workdir / "q.GR").write_text(GR_HEADER + "f,3,1,0,0,3,0,3,2\n")
+    assert_fails(run_cli("dpp", "q.GR", "--maps", ".", "--out", "out"),
+                 "q.GR: line 2: map 'f': no file f.map; expected it in --maps .")
+
+
+def fake_run(folder, *, duration: object = 12.5, waypoints: object = ((0.0, 0.0), (1.0, 1.0))):
+    """A folder shaped as a run's: its files are read in order, and these fail first."""
+    folder.mkdir()
+    (folder / ".dubious-sim").write_text("{}")
+    (folder / "plan.json").write_text(json.dumps({"scenario": "fig4-decoy",
+                                                  "waypoints": waypoints}))
+    (folder / "tracking.json").write_text(json.dumps({"duration_s": duration}))
+    (folder / "trajectory.csv").write_text("t,x,y\n")
+
+
+@pytest.mark.parametrize("duration", [1e308, 0.0, 600.5])
+def test_a_run_folder_whose_duration_no_run_has(run_cli, workdir, duration) -> None:
+    # 1e308 s overflowed the frame count (a traceback); 0 s divided by zero (a numpy warning
+    # on stderr, exit 0); past the cap on simulated time no run ends.
+    fake_run(workdir / "r", duration=duration)
+    assert_fails(run_cli("video", "r", "--out", "v"),
+                 f"r/tracking.json: duration_s {duration!r}: expected a run's duration, > 0 and "
+                 "at most 600 s")
+
+
+@pytest.mark.parametrize("waypoints", [[[float("nan"), 0.0], [1.0, 1.0]], [], [[0.0, 0.0]]])
+def test_a_run_folder_whose_plan_has_no_path(run_cli, workdir, waypoints) -> None:
+    # It was refused naming tracking.json's duration_s.
+    fake_run(workdir / "r", waypoints=waypoints)
+    assert_fails(run_cli("video", "r", "--out", "v"),
+                 "r/plan.json: waypoints: expected two or more finite [x, y] points")
+
+
+def test_dpp_a_map_name_too_long_for_a_file_name(run_cli, workdir) -> None:
+    name = "m" * 300
+    (workdir / "p.GR").write_text(GR_HEADER + f"{name},3,1,0,0,3,0,3,2\n")
+    assert_fails(run_cli("dpp", "p.GR", "--maps", ".", "--out", "out"),
+                 f"p.GR: line 2: map {name[:60]!r}: cannot read {name}.map: File name too long")
+
+
+@pytest.mark.parametrize("content", ["", "t,x,y,vx,vy\n"])
+def test_a_run_folder_whose_trajectory_has_no_rows(run_cli, workdir, content) -> None:
+    # numpy warned on stderr ("input contained no data") before the one line.
+    import warnings
+
+    fake_run(workdir / "r")
+    (workdir / "r" / "trajectory.csv").write_text(content)
+    with warnings.catch_warnings(record=True) as seen:  # pytest would hide them from stderr
+        warnings.simplefilter("always")
+        result = run_cli("video", "r", "--out", "v")
+    assert [str(w.message) for w in seen] == []
+    assert_fails(result, "r/trajectory.csv: expected the columns of docs/formats.md section 4 "
+                 "(t increasing, finite numbers)")

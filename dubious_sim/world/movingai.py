@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from dubious_sim.errors import ScenarioError
+from dubious_sim.world import files
 from dubious_sim.world.scenario import MAX_COORDINATE
 
 PASSABLE = frozenset(".GS")
@@ -25,6 +26,15 @@ MAX_SIDE = 4096
 """Largest width or height read (a 4096 x 4096 grid holds 16.8 million cells)."""
 MAX_FILE_BYTES = 32 * 2**20
 """A map or problem file larger than this is refused before it is read."""
+MAX_DIGITS = 9
+"""An integer in a map, a problem file or a problem's number has at most this many digits."""
+
+
+def plain_integer(text: str) -> bool:
+    """True if `text` is a non-negative integer of ASCII digits, at most `MAX_DIGITS` of them:
+    `str.isdigit` also takes digits such as "²" that `int` refuses, and `int` refuses more
+    than 4300 digits."""
+    return text.isascii() and text.isdigit() and len(text) <= MAX_DIGITS
 
 
 @dataclass(frozen=True)
@@ -77,16 +87,18 @@ class Problem:
         return self.map[:-4] if self.map.endswith(".map") else self.map
 
 
-def _read_text(path: Path, label: str, what: str) -> str:
+def read_text_file(path: Path, label: str, what: str, limit: int = MAX_FILE_BYTES) -> str:
+    """A text file of at most `limit` bytes, UTF-8, read by the bounded reader
+    (`files.read_bounded`: a FIFO or a device there is refused, never waited on; an open()
+    of a FIFO hung the command)."""
     try:
-        with open(path, "rb") as handle:
-            raw = handle.read(MAX_FILE_BYTES + 1)
-    except IsADirectoryError:
-        raise ScenarioError(f"{label}: is a folder; expected {what}") from None
+        raw = files.read_bounded(path, limit)
+    except files.ReadRefused as exc:
+        if exc.size is None:
+            raise ScenarioError(f"{label}: {exc}; expected {what}") from None
+        raise ScenarioError(f"{label}: more than {limit} bytes; at most that many") from None
     except OSError as exc:
         raise ScenarioError(f"{label}: cannot read: {exc.strerror}") from None
-    if len(raw) > MAX_FILE_BYTES:
-        raise ScenarioError(f"{label}: more than {MAX_FILE_BYTES} bytes; at most that many")
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError:
@@ -102,7 +114,7 @@ def read_map(path: str | Path) -> GridMap:
     """
     path = Path(path)
     label = str(path)
-    lines = _read_text(path, label, "a Moving AI .map file").splitlines()
+    lines = read_text_file(path, label, "a Moving AI .map file").splitlines()
     header: dict[str, str] = {}
     expected = (("type", "type octile"), ("height", "height H"), ("width", "width W"))
     for number, (key, shape) in enumerate(expected, start=1):
@@ -117,7 +129,7 @@ def read_map(path: str | Path) -> GridMap:
     sides = {}
     for number, key in ((2, "height"), (3, "width")):
         text = header[key]
-        if not text.isdigit() or not 1 <= int(text) <= MAX_SIDE:
+        if not plain_integer(text) or not 1 <= int(text) <= MAX_SIDE:
             raise ScenarioError(f"{label}: line {number}: {key} {text[:60]!r}: expected an "
                                 f"integer in 1..{MAX_SIDE}")
         sides[key] = int(text)
@@ -160,7 +172,7 @@ def read_problems(path: str | Path) -> list[Problem]:
     """
     path = Path(path)
     label = str(path)
-    lines = _read_text(path, label, "a .GR problem file").splitlines()
+    lines = read_text_file(path, label, "a .GR problem file").splitlines()
     problems: list[Problem] = []
     shape = "'map,optcost,n,sx,sy,rx,ry,f1x,f1y,...' with n fake goals"
     for number, text in enumerate(lines[1:], start=2):
@@ -182,7 +194,7 @@ def read_problems(path: str | Path) -> list[Problem]:
                                 "number >= 0")
         numbers = []
         for k, f in enumerate(fields[2:], start=3):
-            if not f.isdigit() or len(f) > 9:
+            if not plain_integer(f):
                 raise ScenarioError(f"{where}: field {k} {f[:60]!r}: expected a non-negative "
                                     "integer")
             numbers.append(int(f))
