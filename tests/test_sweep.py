@@ -131,7 +131,11 @@ def test_a_sweep_killed_at_a_random_moment_resumes_to_the_same_results(small, wo
     while not (jobs.is_dir() and any(jobs.glob("*.json"))) and time.monotonic() < deadline:
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.01)
-    delay = float(rng.uniform(0.0, 0.5))
+    # A moment inside the run: within the first 60 % of the time the other 7 jobs take on 2
+    # workers, each as long as the reference's median job (a fixed 0.5 s window let a fast
+    # machine finish all 8 first).
+    per_job = float(np.median([r["elapsed_s"] for r in reference.records]))
+    delay = float(rng.uniform(0.0, 0.6 * per_job * 7 / 2))
     time.sleep(delay)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
