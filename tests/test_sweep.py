@@ -682,6 +682,32 @@ def test_a_ray_address_where_something_else_answers_fails_in_seconds(tiny, run_c
     assert "Ray" in err
 
 
+def _closed_port() -> int:
+    import socket
+
+    with socket.socket() as probe:  # bound and closed: nothing listens there
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.mark.parametrize(("address", "expected"), [
+    ("ray://127.0.0.1:{port}", "no Ray cluster answers there (Connection refused)"),
+    ("ray://127.0.0.1", "expected ray://HOST:PORT"),  # gRPC took port 443, 30 s
+    ("ray://127.0.0.1:{port}/", "expected ray://HOST:PORT"),
+    ("ray://", "expected ray://HOST:PORT"),  # gRPC's C++ log lines, then 30 s
+])
+def test_a_ray_client_address_with_nothing_there_fails_in_seconds(tiny, run_cli, address,
+                                                                  expected):
+    pytest.importorskip("ray")
+    address = address.format(port=_closed_port())
+    began = time.monotonic()
+    status, out, err = run_cli("sweep", tiny, "--out", "out", "--backend", "ray",
+                               "--address", address, "--quiet")
+    assert time.monotonic() - began < 2 * sweep.RAY_CONNECT_TIMEOUT_S
+    assert (status, out) == (2, "")
+    assert err.startswith(f"--address {address}: {expected}") and err.count("\n") == 1, err
+
+
 def test_a_huge_grid_is_refused_before_its_values_are_checked(run_cli, workdir):
     """300 000 seeds: the duplicate check was quadratic (hours) before the job cap."""
     write_suite(workdir / "suite", count=1)

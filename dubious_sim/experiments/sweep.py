@@ -385,8 +385,14 @@ def _check_reachable(address: str | None) -> None:
     # which Ray took as a name and tried for minutes)
     found = None if address is None else re.fullmatch(
         r"(?:ray://)?(\[[0-9A-Fa-f:.]*\]|[^:/\[\]]+):([0-9]{1,9})", address)
+    if found is None and address is not None and address.startswith("ray://"):
+        # Ray's client hands the rest to gRPC, which takes a missing port for 443 and an
+        # empty or odd target for a name to resolve, and retries for 30 s
+        raise InputError(f"--address {address}: expected ray://HOST:PORT (the Ray Client "
+                         "server's host and port, 10001 unless `ray start --head` was given "
+                         "--ray-client-server-port)")
     if found is None:
-        return  # None (a local instance) or "auto": Ray says at once if there is none
+        return  # None (a local instance), "auto" or a malformed HOST:PORT: Ray says at once
     host, port = found[1].strip("[]"), int(found[2])
     if not 0 < port < 65536:
         raise InputError(f"--address {address}: port {port}: expected a port in 1..65535")
