@@ -148,6 +148,13 @@ BAD = [
      "quotes: line 1 column 2 (char 1)"),
     ('{"id": NaN}', "exp_x.json: not valid JSON: NaN is not a number JSON allows"),
     ([1, 2], "exp_x.json: the file = [1, 2]: expected a JSON object"),
+    # json keeps the last of a repeated key silently; the TOML reader refuses a repeat
+    (json.dumps(_small()).replace('"id":', '"id": "first", "id":'),
+     "exp_x.json: id: given twice; expected each key once in an object"),
+    (json.dumps(_small()).replace('"max_iter":', '"max_iter": 1, "max_iter":'),
+     "exp_x.json: stomp.max_iter: given twice; expected each key once in an object"),
+    ('{"env": {"goals": [[0, 0], {"a": 1, "\\u001b": 2, "\\u001b": 3}]}}',
+     "exp_x.json: env.goals[1].'\\x1b': given twice; expected each key once in an object"),
     (_bad(lambda d: d.pop("env")), "exp_x.json: env: missing; expected a value (see "
      "docs/formats.md section 10)"),
     (_bad(lambda d: d.update(extra=1)), "exp_x.json: unknown key 'extra' (valid keys: id, "

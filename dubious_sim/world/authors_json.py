@@ -51,7 +51,7 @@ def loads(text: str, parser: Parser, *, stem: str | None = None) -> Scenario:
 def parse(text: str, label: str) -> Any:
     """The JSON value of `text`; malformed JSON is a `ScenarioError`."""
     try:
-        data = json.loads(text, parse_constant=_no_constant)
+        data = json.loads(text, parse_constant=_no_constant, object_pairs_hook=_object)
     except ValueError as exc:
         raise ScenarioError(f"{label}: not valid JSON: {exc}") from None
     except RecursionError:
@@ -60,7 +60,50 @@ def parse(text: str, label: str) -> Any:
     if where is not None:  # a scenario file is UTF-8: it cannot hold one (it was a traceback)
         raise ScenarioError(f"{label}: {where or 'the document'}: expected text; a lone "
                             "surrogate escape such as \\ud800 is not a character")
+    where = _repeated(data)
+    if where is not None:  # json keeps the last silently; the TOML reader refuses a repeat
+        raise ScenarioError(f"{label}: {where}: given twice; expected each key once in an "
+                            "object")
     return data
+
+
+class _Repeats(dict):
+    """A JSON object in which a key is given more than once (`repeated`, the first such)."""
+
+    repeated: str
+
+
+def _object(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    """json's object_pairs_hook: the object, a `_Repeats` if a key comes twice."""
+    found = dict(pairs)
+    if len(found) == len(pairs):
+        return found
+    seen: set[str] = set()
+    marked = _Repeats(found)
+    marked.repeated = next(k for k, _ in pairs if k in seen or seen.add(k))
+    return marked
+
+
+def _repeated(data: Any) -> str | None:
+    """The key path (`env.goals`, `planner.goal_idx`) of a key given twice in an object, the
+    outermost such object first, then in document order; None if there is none."""
+    stack: list[tuple[str, Any]] = [("", data)]
+    while stack:
+        path, value = stack.pop()
+        if isinstance(value, _Repeats):
+            return _key_path(path, value.repeated)
+        if isinstance(value, dict):
+            stack.extend((_key_path(path, key), item)
+                         for key, item in reversed(list(value.items())))
+        elif isinstance(value, list):
+            stack.extend((f"{path}[{k}]", item) for k, item in reversed(list(enumerate(value))))
+    return None
+
+
+def _key_path(path: str, key: str) -> str:
+    """`path.key`, the key quoted (escapes shown) unless it is a plain name."""
+    shown = key if key.isidentifier() and key.isascii() else repr(key)
+    return f"{path}.{shown}" if path else shown
 
 
 def _surrogate(data: Any) -> str | None:
