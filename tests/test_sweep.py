@@ -21,7 +21,7 @@ import pytest
 
 from dubious_sim import cli, pipeline
 from dubious_sim.errors import InputError
-from dubious_sim.experiments import generate, sweep, sweep_file, sweep_summary
+from dubious_sim.experiments import bounded_glob, generate, sweep, sweep_file, sweep_summary
 
 SMALL_GRID = """
 [grid]
@@ -731,6 +731,83 @@ def test_a_glob_past_the_job_cap_stops_its_walk(run_cli, workdir):
     assert (status, out) == (2, "")
     assert err == ("s.toml: scenarios: more than 2 scenarios x 50000 grid points = more than "
                    "100000 jobs; at most 100000 (hard cap)\n")
+
+
+def test_a_glob_whose_walk_lists_too_much_is_refused_however_few_it_matches(run_cli, workdir,
+                                                                           monkeypatch):
+    """`/**/*.toml` matched few files but listed the whole file system first (minutes): the
+    walk itself is bounded, here at a cap made small."""
+    write_suite(workdir / "suite", count=1)
+    for k in range(60):
+        (workdir / "suite" / "noise" / f"d{k % 6}").mkdir(parents=True, exist_ok=True)
+        (workdir / "suite" / "noise" / f"d{k % 6}" / f"n{k}.txt").write_text("")
+    write_sweep(workdir, 'scenarios = ["suite/**/*.toml"]\n[grid]\nseed = [0]\n', "s.toml")
+    monkeypatch.setattr(bounded_glob, "MAX_VISITED", 50)
+    status, out, err = run_cli("sweep", "s.toml", "--out", "out")
+    assert (status, out) == (2, "")
+    assert err == ("s.toml: scenarios[0] = 'suite/**/*.toml': its walk lists more than 50 "
+                   "directory entries; a glob may list at most 50 (hard cap): name a narrower "
+                   "folder\n")
+    # the 68 entries there, each listed twice (by `**`, then by `*.toml`): it passes
+    monkeypatch.setattr(bounded_glob, "MAX_VISITED", 136)
+    assert [source for source, _ in sweep_file.load(workdir / "s.toml").scenarios] == [
+        "suite/gen-7-0001.toml"]
+
+
+def _tree(root: Path) -> None:
+    """Nested folders, hidden files and folders, names with glob's own characters, links to a
+    file, to nothing and to a folder."""
+    for name in ("a.toml", "b.json", ".hidden.toml", "x/c.toml", "x/y/d.toml", "x/y/z/e.toml",
+                 ".h/f.toml", "x/.g/g.toml", "x/y/.j.toml", "q[1]/h.toml", "w?/i.toml"):
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text("")
+    (root / "empty").mkdir()
+    (root / "x" / "link.toml").symlink_to(root / "a.toml")
+    (root / "x" / "dangling.toml").symlink_to(root / "nowhere")
+    (root / "ylink").symlink_to(root / "x" / "y", target_is_directory=True)
+
+
+GLOBS = ["*.toml", "**/*.json", "x/**", "x/**/*.toml", "*/*/*.toml", "?.toml", "[ab].*",
+         "[!a].*", ".*", ".*/*.toml", "x/*/", "x/y/d.toml", "nope/*.toml", "q[[]1]/*", "w[?]/*",
+         "x/**/y/*", "**/y/*.toml", "x/y/", "*", "*/", "ylink/*", "*/*.toml"]
+
+
+@pytest.mark.parametrize("pattern", GLOBS)
+def test_the_bounded_glob_finds_what_glob_finds(workdir, pattern):
+    import glob
+
+    _tree(workdir / "t")
+    for full in (pattern, str(workdir / "t" / pattern)):
+        os.chdir(workdir / "t")
+        assert list(bounded_glob.iglob(full)) == list(glob.iglob(full, recursive=True))
+
+
+def test_the_bounded_glob_does_not_enter_a_link_to_a_folder_under_two_stars(workdir):
+    """Python 3.11's glob enters it (and a link to an ancestor until the path is too long);
+    the link itself is still matched."""
+    import glob
+
+    _tree(workdir / "t")
+    (workdir / "t" / "x" / "loop").symlink_to(workdir / "t", target_is_directory=True)
+    os.chdir(workdir / "t")
+    ours = sorted(bounded_glob.iglob("**"))
+    assert "ylink" in ours and "x/loop" in ours
+    assert not [p for p in ours if p.startswith(("ylink/", "x/loop/"))]
+    theirs = sorted(glob.iglob("**", recursive=True))
+    assert "ylink/d.toml" in theirs  # what glob adds, and only that
+    assert ours == [p for p in theirs if not p.startswith(("ylink/", "x/loop/"))]
+
+
+def test_the_bounded_glob_counts_every_entry_it_lists(workdir):
+    """`**` lists each folder it enters once: the folders not hidden and not links."""
+    _tree(workdir / "t")
+    os.chdir(workdir / "t")
+    entries = sum(len(dirs) + len(files) for top, dirs, files in os.walk(".")
+                  if not any(part.startswith(".") for part in Path(top).parts))
+    assert entries == 20
+    assert len(list(bounded_glob.iglob("**", limit=entries))) == 16  # 4 hidden names skipped
+    with pytest.raises(bounded_glob.TooManyEntries, match=f"more than {entries - 1} "):
+        list(bounded_glob.iglob("**", limit=entries - 1))
 
 
 def test_a_grid_still_refuses_repeated_values(run_cli, workdir):

@@ -9,7 +9,6 @@ this version), so a record found under that id in a sweep folder is the record o
 from __future__ import annotations
 
 import dataclasses
-import glob
 import hashlib
 import itertools
 import json
@@ -22,6 +21,7 @@ from typing import Any
 
 from dubious_sim import __version__
 from dubious_sim.errors import InputError, ScenarioError
+from dubious_sim.experiments import bounded_glob
 from dubious_sim.observers.models import registry
 from dubious_sim.world import files, foreign, scenario_file
 from dubious_sim.world.scenario import (
@@ -223,11 +223,17 @@ def _scenarios(parser: scenario_file.ScenarioParser, top: dict[str, Any], base: 
 def _resolve(parser: scenario_file.ScenarioParser, where: str, entry: str,
              base: Path, most: int) -> list[tuple[str, Path | None]]:
     """(source, file) for one entry: a glob's matches (at most `most`: the walk stops
-    there), a file (relative to `base`), or a shipped id (file None)."""
+    there, and a walk past `bounded_glob.MAX_VISITED` directory entries is refused), a file
+    (relative to `base`), or a shipped id (file None)."""
     if _GLOB_CHARACTERS & set(entry):
         pattern = entry if os.path.isabs(entry) else str(base / entry)
-        found = (Path(m) for m in glob.iglob(pattern, recursive=True))
-        matches = sorted(itertools.islice((m for m in found if m.is_file()), most))
+        found = (Path(m) for m in bounded_glob.iglob(pattern))
+        try:
+            matches = sorted(itertools.islice((m for m in found if m.is_file()), most))
+        except bounded_glob.TooManyEntries as exc:  # the walk bounded, not only its matches
+            raise _fail(parser, where, entry, f"its walk lists more than {exc.limit} "
+                        f"directory entries; a glob may list at most {exc.limit} (hard cap): "
+                        "name a narrower folder") from None
         if not matches:
             raise _fail(parser, where, entry, f"matches no file (relative to {base}/)")
         return [(_shown(m, base), m) for m in matches]
