@@ -386,8 +386,8 @@ def _check_reachable(address: str | None) -> None:
     found = None if address is None else re.fullmatch(
         r"(?:ray://)?(\[[0-9A-Fa-f:.]*\]|[^:/\[\]]+):([0-9]{1,9})", address)
     if found is None and address is not None and address.startswith("ray://"):
-        # Ray's client hands the rest to gRPC, which takes a missing port for 443 and an
-        # empty or odd target for a name to resolve, and retries for 30 s
+        # Ray's client hands the rest to gRPC as its target: without a port, with a path or
+        # empty, it retried for 30 s (printing gRPC's log lines) before failing
         raise InputError(f"--address {address}: expected ray://HOST:PORT (the Ray Client "
                          "server's host and port, 10001 unless `ray start --head` was given "
                          "--ray-client-server-port)")
