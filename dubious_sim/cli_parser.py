@@ -18,6 +18,9 @@ DEFAULT_SCENARIO = "decoy-fork"
 BACKENDS = ("serial", "process", "ray")
 BENCH_METHODS = ("dubious", "direct")
 MAX_COUNT, MAX_GOALS, MAX_OBSERVERS, MAX_OBSTACLES = 10_000, 12, 16, 12
+MAX_REPEATS = 20
+"""Hard cap on `bench --repeats` (docs/formats.md section 6): the defaults are 1 to 7, a median
+over 20 is steady, and each repeat of a stage takes up to tens of seconds."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -256,8 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
     p = sub.add_parser("bench", help="time the planner on the paper's settings")
-    p.add_argument("--repeats", type=_count(1, 1000, "number of repeats"), default=None,
-                   help="timed repeats (default 7; not with --scale)")
+    p.add_argument("--repeats", type=_count(1, MAX_REPEATS, "number of repeats"),
+                   default=None, help=f"timed repeats (default 7, at most {MAX_REPEATS}; not "
+                   "with --scale)")
     p.add_argument("--scenario", default=None,
                    help=f"{scenario_help}; default fig4-decoy (not with --scale)")
     p.add_argument("--scale", action="store_true", help="instead, one plan at the limits of "

@@ -733,11 +733,23 @@ def test_an_unknown_command(run_cli) -> None:
     (["validate", "fig4-decoy", "--bogus"],
      "dubious-sim: unrecognized arguments: --bogus (see dubious-sim --help)"),
     (["bench", "--repeats", "0"], "dubious-sim bench: argument --repeats: 0: expected an "
-     "integer number of repeats in [1, 1000] (see dubious-sim bench --help)"),
+     "integer number of repeats in [1, 20] (see dubious-sim bench --help)"),
+    # the adversarial sweep's 1000 repeats ran for very long: refused before any work
+    (["bench", "--repeats", "1000"], "dubious-sim bench: argument --repeats: 1000: expected an "
+     "integer number of repeats in [1, 20] (see dubious-sim bench --help)"),
+    (["bench", "--loop", "--repeats", "21"], "dubious-sim bench: argument --repeats: 21: "
+     "expected an integer number of repeats in [1, 20] (see dubious-sim bench --help)"),
 ], ids=["no-command", "validate-no-file", "evaluate-no-waypoints", "unknown-option",
-        "bench-repeats-0"])
+        "bench-repeats-0", "bench-repeats-1000", "bench-loop-repeats-21"])
 def test_bad_command_line(run_cli, args, message) -> None:
     assert_fails(run_cli(*args), message)
+
+
+def test_bench_repeats_at_the_cap_are_accepted() -> None:
+    from dubious_sim import cli_parser
+
+    args = cli_parser.build_parser().parse_args(["bench", "--repeats", str(cli_parser.MAX_REPEATS)])
+    assert args.repeats == cli_parser.MAX_REPEATS == 20
 
 
 @pytest.mark.parametrize("edits, message", SCENARIO_CASES[:2] + SCENARIO_CASES[-2:])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 
+import numpy as np
 import pytest
 
 from dubious_sim import cli
@@ -119,3 +120,50 @@ def test_hostile_files_exit_2_before_any_folder(problems, capsys):
                                    f"{problems / 'maps' / 'open.map'}; expected it in --maps "
                                    f"{problems / 'maps'}\n")
     assert not (problems / "out").exists()
+
+
+def test_too_many_problems_exit_2_at_once(problems, capsys):
+    """A .GR of 100 000 problems kept planning: problems x methods past the cap is refused
+    before any map is read, with nothing written."""
+    many = problems / "many.GR"
+    many.write_text(GR.splitlines()[0] + "\n" + "open,8.828,1,0,2,8,0,8,4\n" * 100_000)
+    (problems / "maps" / "open.map").unlink()  # not read: the count comes first
+    status, out, err = run_cli(capsys, "dpp", many, "--maps", problems / "maps",
+                               "--methods", "pi_d1,direct", "--out", problems / "out")
+    assert (status, out) == (2, "")
+    assert err == (f"{many}: problems x methods: 100000 x 2 = 200000 given; at most 2000 "
+                   "(hard cap); choose fewer with --problems or --methods\n")
+    assert not (problems / "out").exists()
+
+
+def test_the_run_cap_accepts_its_limit(problems):
+    dpp.check_runs("p.GR", 1000, ("pi_d1", "direct"))
+    dpp.check_runs("p.GR", dpp.MAX_RUNS, ("pi_d1",))
+    with pytest.raises(dpp.InputError, match="1001 x 2 = 2002 given; at most 2000"):
+        dpp.check_runs("p.GR", 1001, ("pi_d1", "direct"))
+
+
+def test_work_past_the_cap_exits_2_before_planning(problems, capsys):
+    """Each dubious plan counts 2.5e6 units: 48 on a 5 x 9 map pass 1.2e8 (47 do not)."""
+    many = problems / "many.GR"
+    many.write_text(GR.splitlines()[0] + "\n" + "open,8.828,1,0,2,8,0,8,4\n" * 48)
+    assert 47 * dpp.problem_work(dpp.movingai.read_map(problems / "maps" / "open.map"),
+                                 ("dubious",)) <= dpp.MAX_WORK
+    status, out, err = run_cli(capsys, "dpp", many, "--maps", problems / "maps",
+                               "--methods", "dubious", "--out", problems / "out")
+    assert (status, out) == (2, "")
+    assert err == (f"{many}: line 49: dpp work 1.20002e+08 given (map cells, x 3 with direct, "
+                   "+ 2.5e+06 per dubious plan, over the problems so far); at most 1.2e+08 "
+                   "(hard cap, about 5 minutes); choose fewer problems with --problems, "
+                   "smaller maps or fewer --methods\n")
+    assert not (problems / "out").exists()
+    jobs = dpp.prepare(many, problems / "maps", ("dubious",), "1-47")  # at the cap: accepted
+    assert len(jobs) == 47
+
+
+def test_a_large_map_counts_its_cells():
+    grid = dpp.movingai.GridMap("big", np.zeros((4096, 4096), dtype=bool))
+    assert dpp.problem_work(grid, ("pi_d1",)) == 4096 * 4096
+    assert dpp.problem_work(grid, dpp.METHODS) == 3 * 4096 * 4096 + dpp.DUBIOUS_WORK
+    assert 7 * dpp.problem_work(grid, ("pi_d1",)) <= dpp.MAX_WORK  # 7 problems: about 5 min
+    assert 8 * dpp.problem_work(grid, ("pi_d1",)) > dpp.MAX_WORK

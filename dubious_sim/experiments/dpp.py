@@ -29,6 +29,17 @@ METHODS = ("pi_d1", "pi_d2", "pi_d3", "pi_d4", "direct", "dubious")
 COLUMNS = ("problem", "map", "method", "cost_ratio", "ldp", "density",
            *(f"truthful_{p}" for p in dpp_measures.PERCENTS))
 """results.csv's columns."""
+MAX_RUNS = 2000
+"""Hard cap on problems x methods (docs/formats.md section 6): a direct run on a small map
+takes about 0.17 s, so 2000 runs stay within about 6 minutes on the 2-core machine."""
+MAX_WORK = 1.2e8
+"""Hard cap on the benchmark's work (docs/formats.md section 6), summed over the problems:
+the map's cells (the four pi_d strategies, always searched), three times the cells with
+`direct`, plus `DUBIOUS_WORK` with `dubious`. About 2.6 us a unit on the 2-core machine
+(a 4096 x 4096 map's pi_d strategies: 43 s), so at most about 5 minutes."""
+DUBIOUS_WORK = 2.5e6
+"""One `dubious` plan in `MAX_WORK` units: 1.4 to 5.7 s a problem measured on the public maps
+(49_low's 38 boxes the slowest), counted as 6.5 s whether or not it plans."""
 
 
 @dataclass(frozen=True)
@@ -136,7 +147,10 @@ def prepare(problems: str | Path, maps: str | Path, methods: Sequence[str],
         raise InputError(f"{folder}: not a folder; expected --maps DIR holding the .map files")
     grids: dict[str, movingai.GridMap] = {}
     jobs = []
-    for k in select(chosen, len(listed)):
+    picked = select(chosen, len(listed))
+    check_runs(problems, len(picked), methods)
+    work = 0.0
+    for k in picked:
         problem = listed[k - 1]
         name = problem.map_name
         if name not in grids:
@@ -150,6 +164,8 @@ def prepare(problems: str | Path, maps: str | Path, methods: Sequence[str],
                 raise ScenarioError(f"{problems}: line {problem.line}: map {name!r}: no file "
                                     f"{path}; expected it in --maps {folder}")
             grids[name] = movingai.read_map(path)
+        work += problem_work(grids[name], methods)
+        check_work(problems, problem, work)
         movingai.check_problem(grids[name], problem, str(problems))
         scenario, why = None, ""
         if "dubious" in methods:
@@ -160,6 +176,40 @@ def prepare(problems: str | Path, maps: str | Path, methods: Sequence[str],
                 why = str(exc).split(": ", 1)[-1]
         jobs.append(Job(problem, grids[name], scenario, why))
     return jobs
+
+
+def check_runs(problems: str | Path, count: int, methods: Sequence[str]) -> None:
+    """Refuse, before any map is read, more than `MAX_RUNS` problems x methods.
+
+    Raises:
+        InputError: one line naming the file, the count and the cap.
+    """
+    runs = count * len(methods)
+    if runs > MAX_RUNS:
+        raise InputError(f"{problems}: problems x methods: {count} x {len(methods)} = {runs} "
+                         f"given; at most {MAX_RUNS} (hard cap); choose fewer with --problems "
+                         "or --methods")
+
+
+def problem_work(grid: movingai.GridMap, methods: Sequence[str]) -> float:
+    """One problem's work on `grid` with `methods`, in `MAX_WORK` units."""
+    cells = float(grid.width * grid.height)
+    return (cells * (3 if "direct" in methods else 1)
+            + (DUBIOUS_WORK if "dubious" in methods else 0.0))
+
+
+def check_work(problems: str | Path, problem: movingai.Problem, work: float) -> None:
+    """Refuse, as soon as the sum passes it and before any planning, work past `MAX_WORK`.
+
+    Raises:
+        InputError: one line naming the file, the line reached, the work and the cap.
+    """
+    if work > MAX_WORK:
+        raise InputError(f"{problems}: line {problem.line}: dpp work {work:.6g} given (map "
+                         f"cells, x 3 with direct, + {DUBIOUS_WORK:.2g} per dubious plan, over "
+                         f"the problems so far); at most {MAX_WORK:.2g} (hard cap, about 5 "
+                         "minutes); choose fewer problems with --problems, smaller maps or "
+                         "fewer --methods")
 
 
 def run(jobs: Sequence[Job], methods: Sequence[str], *,
