@@ -154,7 +154,7 @@ def test_work_past_the_cap_exits_2_before_planning(problems, capsys):
     assert (status, out) == (2, "")
     assert err == (f"{many}: line 49: dpp work 1.20002e+08 given (map cells, x 3 with direct, "
                    "+ 2.5e+06 per dubious plan, over the problems so far); at most 1.2e+08 "
-                   "(hard cap, about 5 minutes); choose fewer problems with --problems, "
+                   "(hard cap, 5 to 7 minutes); choose fewer problems with --problems, "
                    "smaller maps or fewer --methods\n")
     assert not (problems / "out").exists()
     jobs = dpp.prepare(many, problems / "maps", ("dubious",), "1-47")  # at the cap: accepted

@@ -35,8 +35,9 @@ takes about 0.17 s, so 2000 runs stay within about 6 minutes on the 2-core machi
 MAX_WORK = 1.2e8
 """Hard cap on the benchmark's work (docs/formats.md section 6), summed over the problems:
 the map's cells (the four pi_d strategies, always searched), three times the cells with
-`direct`, plus `DUBIOUS_WORK` with `dubious`. About 2.6 us a unit on the 2-core machine
-(a 4096 x 4096 map's pi_d strategies: 43 s), so at most about 5 minutes."""
+`direct`, plus `DUBIOUS_WORK` with `dubious`. 2.6 to 3.6 us a unit on the 2-core machine, so
+5 to 7 minutes at the cap: 7 problems on a 4096 x 4096 map, pi_d strategies only, 426 s and
+1.7 GB at a load of 1.0 to 2.4; 47 on 49_low with every method 368 s at 2.4 to 3.1."""
 DUBIOUS_WORK = 2.5e6
 """One `dubious` plan in `MAX_WORK` units: 1.4 to 5.7 s a problem measured on the public maps
 (49_low's 38 boxes the slowest), counted as 6.5 s whether or not it plans."""
@@ -207,7 +208,7 @@ def check_work(problems: str | Path, problem: movingai.Problem, work: float) -> 
     if work > MAX_WORK:
         raise InputError(f"{problems}: line {problem.line}: dpp work {work:.6g} given (map "
                          f"cells, x 3 with direct, + {DUBIOUS_WORK:.2g} per dubious plan, over "
-                         f"the problems so far); at most {MAX_WORK:.2g} (hard cap, about 5 "
+                         f"the problems so far); at most {MAX_WORK:.2g} (hard cap, 5 to 7 "
                          "minutes); choose fewer problems with --problems, smaller maps or "
                          "fewer --methods")
 
