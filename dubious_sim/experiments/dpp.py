@@ -30,8 +30,8 @@ COLUMNS = ("problem", "map", "method", "cost_ratio", "ldp", "density",
            *(f"truthful_{p}" for p in dpp_measures.PERCENTS))
 """results.csv's columns."""
 MAX_RUNS = 2000
-"""Hard cap on problems x methods (docs/formats.md section 6): a direct run on a small map
-takes about 0.17 s, so 2000 runs stay within about 6 minutes on the 2-core machine."""
+"""Hard cap on problems x methods (docs/formats.md section 6): 2000 direct runs on the public
+100 x 100 maze took 493 s and 180 MB at a load of 1.0 on the 2-core machine."""
 MAX_WORK = 1.2e8
 """Hard cap on the benchmark's work (docs/formats.md section 6), summed over the problems:
 the map's cells (the four pi_d strategies, always searched), three times the cells with
