@@ -167,3 +167,24 @@ def test_a_large_map_counts_its_cells():
     assert dpp.problem_work(grid, dpp.METHODS) == 3 * 4096 * 4096 + dpp.DUBIOUS_WORK
     assert 7 * dpp.problem_work(grid, ("pi_d1",)) <= dpp.MAX_WORK  # 7 problems: about 5 min
     assert 8 * dpp.problem_work(grid, ("pi_d1",)) > dpp.MAX_WORK
+
+
+def test_a_run_where_no_method_plans_writes_no_paths_folder(tmp_path, capsys):
+    """DUBIOUS alone, on a map of more blocks than a scenario may hold: nothing is planned, and
+    the result folder holds results.csv and summary.md only (an empty paths/ was refused by the
+    folder's own check after all the work)."""
+    rows = ["." * 21 if r % 2 == 0 else "".join("@" if c % 2 else "." for c in range(21))
+            for r in range(19)]
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "maps" / "dots.map").write_text(
+        "type octile\nheight 19\nwidth 21\nmap\n" + "\n".join(rows) + "\n")
+    (tmp_path / "p.GR").write_text("map,optcost,#goals,start_x,start_y,goal0_x,goal0_y,goal1_x,"
+                                   "goal1_y\ndots,20.0,1,0,0,20,0,20,18\n")
+    out = tmp_path / "out"
+    status, stdout, err = run_cli(capsys, "dpp", tmp_path / "p.GR", "--maps", tmp_path / "maps",
+                                  "--methods", "dubious", "--out", out)
+    assert (status, err) == (0, ""), err
+    assert sorted(p.name for p in out.iterdir()) == [".dubious-sim", "results.csv", "summary.md"]
+    row = next(csv.DictReader((out / "results.csv").open()))
+    assert (row["method"], row["ldp"]) == ("dubious", "")
+    assert "not planned" in (out / "summary.md").read_text()

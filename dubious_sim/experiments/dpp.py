@@ -359,11 +359,12 @@ def summary_md(bench: Benchmark, *, problems: str, maps: str) -> str:
 
 
 def write(bench: Benchmark, work: Path, *, problems: str, maps: str) -> None:
-    """Write results.csv, paths/K-METHOD.json and summary.md into `work` (the hidden folder of
-    `folders.output_folder`)."""
+    """Write results.csv, paths/K-METHOD.json (no paths/ when no method planned a path) and
+    summary.md into `work` (the hidden folder of `folders.output_folder`)."""
     write_atomic(work / "results.csv", results_csv(bench))
-    (work / "paths").mkdir()
-    for row in bench.rows:
-        if row.waypoints is not None:
-            write_atomic(work / "paths" / f"{row.problem}-{row.method}.json", path_json(row))
+    planned = [row for row in bench.rows if row.waypoints is not None]
+    if planned:  # a result folder holds no empty folder (folders.py); none when nothing planned
+        (work / "paths").mkdir()
+    for row in planned:
+        write_atomic(work / "paths" / f"{row.problem}-{row.method}.json", path_json(row))
     write_atomic(work / "summary.md", summary_md(bench, problems=problems, maps=maps))
