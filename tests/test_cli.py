@@ -231,6 +231,40 @@ def test_bench_refuses_options_it_would_ignore(capsys, args, message):
     assert capsys.readouterr().err == message + "\n"
 
 
+@pytest.mark.parametrize("iterations, message", [
+    (100000, "planner work iterations x (rollouts + 1) x waypoints x (observers + goals) = "
+             "1.14e+10 over 7 plans exceeds the hard cap 1e+10"),
+    (30000, "bench work 1.26e+11 (the planner work of dubious and direct x (3 x 7 repeats + 4) "
+            "plans) exceeds the hard cap 4e+10 (about 20 minutes); lower --repeats"),
+])
+def test_bench_on_a_scenario_past_the_work_caps_exits_2_at_once(tmp_path, capsys, iterations,
+                                                                 message):
+    """A scenario's plans are counted as `plan` counts them, and all the benchmark's plans
+    together, before any is made (it planned them all, for hours)."""
+    text = scenario_file.shipped_text("fig4-decoy").replace("iterations = 1000",
+                                                             f"iterations = {iterations}")
+    f = tmp_path / "big.toml"
+    f.write_text(text)
+    assert cli.main(["bench", "--scenario", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{f}: ") and message in err and err.count("\n") == 1
+
+
+def test_bench_accepts_its_most_repeats_on_the_default_scenario():
+    from dubious_sim.commands import bench
+
+    s = scenario_file.load("fig4-decoy")
+    bench.check_bench_work(s, "fig4-decoy.toml", ("dubious", "direct"), 20)  # raises if not
+
+
+@pytest.mark.slow
+def test_bench_on_a_moving_scenario(capsys):
+    """Its observers' times reach the cost kernel's masks (a moving guard was exit 1)."""
+    assert cli.main(["bench", "--scenario", "patrol-guard", "--repeats", "1",
+                     "--method", "dubious"]) == 0
+    assert "one full plan" in capsys.readouterr().out
+
+
 def test_bench_times_the_visibility_stage(capsys):
     """`bench --visibility`: the masks of a planner's batch, one line per scene (its numbers
     are timings: only the shape of the report is checked)."""

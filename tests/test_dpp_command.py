@@ -181,7 +181,7 @@ def test_a_run_where_no_method_plans_writes_no_paths_folder(tmp_path, capsys):
     (tmp_path / "p.GR").write_text("map,optcost,#goals,start_x,start_y,goal0_x,goal0_y,goal1_x,"
                                    "goal1_y\ndots,20.0,1,0,0,20,0,20,18\n")
     out = tmp_path / "out"
-    status, stdout, err = run_cli(capsys, "dpp", tmp_path / "p.GR", "--maps", tmp_path / "maps",
+    status, _, err = run_cli(capsys, "dpp", tmp_path / "p.GR", "--maps", tmp_path / "maps",
                                   "--methods", "dubious", "--out", out)
     assert (status, err) == (0, ""), err
     assert sorted(p.name for p in out.iterdir()) == [".dubious-sim", "results.csv", "summary.md"]

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from dubious_sim.commands import common
 from dubious_sim.errors import InputError
+from dubious_sim.execution.prepare import prepare
 from dubious_sim.world import scenario_file
+from dubious_sim.world.scenario import Scenario
 
 if TYPE_CHECKING:  # the records only: the engines are imported when a job needs them
     pass
@@ -36,10 +40,39 @@ def bench(scenario: str | Path | None = None, *, repeats: int | None = None,
     if iterations is not None:
         raise InputError("dubious-sim bench: --iterations applies only with --scale (the "
                          "benchmark uses the scenario's own; see dubious-sim bench --help)")
-    s = scenario_file.load(scenario or "fig4-decoy")
+    label = common.label(scenario or "fig4-decoy")
+    s = prepare(scenario_file.load(scenario or "fig4-decoy"), label=label).scenario
     methods = benchmark.METHODS if method is None else (method,)
-    return benchmark.format_report(benchmark.run(s, repeats=7 if repeats is None else repeats,
-                                                 methods=methods))
+    n = 7 if repeats is None else repeats
+    check_bench_work(s, label, methods, n)
+    return benchmark.format_report(benchmark.run(s, repeats=n, methods=methods))
+
+
+BENCH_PLANS = (3, 4)
+"""A planner's benchmark makes at most 3 x repeats + 4 plans of the scenario (whole, cached and
+alone, the warm-ups, the memory run, the existing paths)."""
+MAX_BENCH_WORK = 4 * common.MAX_PLAN_WORK
+"""The planning work of one `bench` on a scenario: four commands' worth (about 20 minutes)."""
+
+
+def check_bench_work(s: Scenario, label: str, methods: tuple[str, ...], repeats: int) -> None:
+    """Refuse, before any work, a benchmark whose plans exceed the planning cap one by one
+    (`common.check_work`, as `plan` would) or `MAX_BENCH_WORK` together.
+
+    Raises:
+        InputError: one line naming the file, the work and what to lower.
+    """
+    total = 0.0
+    for name in methods:
+        one = dataclasses.replace(s, planner=dataclasses.replace(s.planner, method=name))
+        common.check_work(one, label, baselines=True)
+        total += common.plan_work(one, baselines=True)[0] * (BENCH_PLANS[0] * repeats
+                                                             + BENCH_PLANS[1])
+    if total > MAX_BENCH_WORK:
+        raise InputError(f"{label}: bench work {total:.3g} (the planner work of "
+                         f"{' and '.join(methods)} x (3 x {repeats} repeats + 4) plans) exceeds "
+                         f"the hard cap {MAX_BENCH_WORK:.0e} (about 20 minutes); lower --repeats "
+                         "or the scenario's planner.iterations, rollouts or waypoints")
 
 
 BENCH_STAGES = ("world", "visibility", "stomp", "sweep", "loop")

@@ -150,8 +150,10 @@ def _dubious(s: Scenario, repeats: int) -> dict:
     alpha = planner.ALPHA["ambiguous" if s.strategy == "ambiguous" else "decoy"]
     model = cost.cost_model(s, alpha=alpha, normalize=settings.normalize)
     view = visibility.view_model(s)
+    times = visibility.waypoint_times(s, settings.waypoints)  # None unless an observer moves
     # The cost as the planner calls it: the masks, the goal distances and the kernel.
-    kernel = _times(lambda: cost.dubious_cost(model, visibility.model_masks(view, rollouts),
+    kernel = _times(lambda: cost.dubious_cost(model, visibility.model_masks(view, rollouts,
+                                                                            times=times),
                                               distances.goal_sq_distances(s, rollouts)), 200)
 
     four = scoring_scenario(s)
