@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dubious_sim.execution.timing import deviation_from_polyline
+from dubious_sim.execution.deviation import deviation_from_polyline
 from dubious_sim.planning import curves
 
 BOUNDS = (-8.0, -6.0, 8.0, 6.0)

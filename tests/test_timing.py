@@ -12,10 +12,10 @@ from hypothesis.extra.numpy import arrays
 from paths import GOAL, START, arc, cusp, repeated, skewed, straight
 
 from dubious_sim.errors import TimingError
-from dubious_sim.execution import timing
+from dubious_sim.execution import deviation, timing
+from dubious_sim.execution.deviation import deviation_from_polyline
 from dubious_sim.execution.timing import (
     TimedTrajectory,
-    deviation_from_polyline,
     duration_lower_bound,
     time_parameterize,
 )
@@ -380,6 +380,6 @@ def test_the_fast_max_deviation_is_exact(seed, n, shift):
     trajectory = time_parameterize(path, UNEVEN)
     times, position, _, _ = trajectory.sample_uniform(1e-2)
     polyline = path + shift  # against another polyline too: the bound is only a heuristic
-    assert timing.max_deviation_from_polyline(position, times, polyline,
+    assert deviation.max_deviation_from_polyline(position, times, polyline,
                                               trajectory.waypoint_times) == \
         deviation_from_polyline(position, polyline).max()

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dubious_sim.execution import execute, schedule, timing, tracking
+from dubious_sim.execution import deviation, execute, schedule, timing, tracking
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 from dubious_sim.observers import reaction
@@ -237,5 +237,5 @@ def _deviation(reference: TimedTrajectory, pieces: list[tuple[float, np.ndarray]
         if len(times) == 0:
             continue
         position = reference.sample(times)[0]
-        worst = max(worst, float(timing.deviation_from_polyline(position, polyline).max()))
+        worst = max(worst, float(deviation.deviation_from_polyline(position, polyline).max()))
     return worst

@@ -42,7 +42,6 @@ _SLOWEST_STEP = 0.6  # one re-timing pass slows a segment by at most this factor
 _MAX_PASSES = 40  # then the last resort: rest to rest at every waypoint
 _ON_LINE = 1e-6  # states this close to a chord's line [m/s, m/s^2] are on it (ruckig's precision)
 _CHECK_SAMPLES = 16  # samples per segment for the deviation check
-_DEVIATION_BLOCK = 1 << 18  # points x segments per block of deviation_from_polyline
 
 
 @dataclass(frozen=True)
@@ -138,68 +137,6 @@ def binding_limit(waypoints: np.ndarray, limits: RobotLimits) -> tuple[str, floa
     bounds = duration_bounds(waypoints, limits)
     name = max(bounds, key=lambda k: bounds[k])
     return f"robot.{name}", bounds[name]
-
-
-def deviation_from_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance of each point (T, 2) to the polyline (N, 2), N >= 1, shape (T,), [m].
-
-    In blocks of points, so that the (block, N - 1, 2) temporaries stay small however long
-    the trajectory (600 000 samples against 999 segments would otherwise take 10 GB).
-    """
-    points = np.asarray(points, dtype=float)
-    a, d = polyline[:-1], np.diff(polyline, axis=0)
-    if len(d) == 0:
-        return np.linalg.norm(points - polyline[0], axis=1)
-    length2 = np.maximum(np.einsum("sk,sk->s", d, d), 1e-300)
-    out = np.empty(len(points))
-    block = max(1, _DEVIATION_BLOCK // len(d))
-    for start in range(0, len(points), block):
-        rel = points[start:start + block, None, :] - a[None]  # (B, S, 2)
-        s = np.einsum("tsk,sk->ts", rel, d) / length2
-        gap = rel - np.clip(s, 0.0, 1.0)[..., None] * d[None]
-        out[start:start + block] = np.sqrt(np.einsum("tsk,tsk->ts", gap, gap).min(axis=1))
-    return out
-
-
-def max_deviation_from_polyline(points: np.ndarray, times: np.ndarray, polyline: np.ndarray,
-                                polyline_times: np.ndarray) -> float:
-    """max_i of `deviation_from_polyline(points, polyline)`, exactly, without measuring every
-    point against every segment: a point passed at time t lies near the segment whose
-    vertices are passed around t, so its distance to that segment bounds its deviation from
-    above; points are then measured exactly in order of that bound, until the bound of the
-    rest cannot beat the largest deviation found (usually after one block).
-
-    Args:
-        points: shape (T, 2), [m].
-        times: when each point is passed, shape (T,), [s].
-        polyline: shape (N, 2), [m], N >= 1.
-        polyline_times: when each vertex is passed, shape (N,), non-decreasing, [s].
-
-    Returns:
-        The largest distance of a point to the polyline, [m] (0 for no points).
-    """
-    points = np.asarray(points, dtype=float)
-    polyline = np.asarray(polyline, dtype=float)
-    if len(points) == 0:
-        return 0.0
-    if len(polyline) < 3:
-        return float(deviation_from_polyline(points, polyline).max())
-    segment = np.clip(np.searchsorted(polyline_times, times, side="right") - 1, 0,
-                      len(polyline) - 2)
-    a, d = polyline[segment], polyline[segment + 1] - polyline[segment]
-    rel = points - a
-    s = np.clip(np.einsum("tk,tk->t", rel, d) / np.maximum(np.einsum("tk,tk->t", d, d), 1e-300),
-                0.0, 1.0)
-    bound = np.linalg.norm(rel - s[:, None] * d, axis=1)  # >= each point's deviation
-    order = np.argsort(-bound, kind="stable")
-    best = 0.0
-    block = max(1, _DEVIATION_BLOCK // (len(polyline) - 1))
-    for start in range(0, len(order), block):
-        chosen = order[start:start + block]
-        if bound[chosen[0]] <= best:
-            break
-        best = max(best, float(deviation_from_polyline(points[chosen], polyline).max()))
-    return best
 
 
 def time_parameterize(waypoints: np.ndarray, limits: RobotLimits, *,

@@ -29,7 +29,8 @@ from mujoco import rollout
 
 from dubious_sim.errors import SimulationError
 from dubious_sim.execution import diff_drive
-from dubious_sim.execution.timing import TimedTrajectory, max_deviation_from_polyline
+from dubious_sim.execution.deviation import max_deviation_from_polyline
+from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking_records import MAX_OUTLINE_EDGES as MAX_OUTLINE_EDGES
 from dubious_sim.execution.tracking_records import MAX_SIM_SECONDS as MAX_SIM_SECONDS
 from dubious_sim.execution.tracking_records import MIN_OUTLINE_EDGE as MIN_OUTLINE_EDGE
