@@ -179,7 +179,7 @@ def view_model(scenario: Scenario, *, world: WorldData | None = None) -> ViewMod
     Args:
         world: the scenario's record (default: the store's).
     """
-    world = precomputed.of(scenario) if world is None else world
+    world = precomputed.given(scenario, world)
     return world.view_model(scenario.observers, pack)
 
 

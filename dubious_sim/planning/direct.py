@@ -206,7 +206,7 @@ def existing_jobs(scenario: Scenario, *, world: WorldData | None = None
                   ) -> list[tuple[str, Callable[[], planner.Plan | None]]]:
     """(label, how to plan it) of every existing path, in order; `world`: the scenario's
     record (default: the store's)."""
-    world = precomputed.of(scenario) if world is None else world
+    world = precomputed.given(scenario, world)
 
     def dubious(strategy: str, decoy: str | None) -> planner.Plan:
         began = time.perf_counter()
@@ -272,7 +272,7 @@ def search(scenario: Scenario, *, starts: Sequence[np.ndarray] = (),
         world: the scenario's record (default: the store's).
     """
     began = time.perf_counter()
-    world = precomputed.of(scenario) if world is None else world
+    world = precomputed.given(scenario, world)
     problem = _Problem(scenario, violation, world)
     rng = np.random.default_rng(scenario.planner.seed) if rng is None else rng
     trace: list[float] = []
@@ -434,7 +434,7 @@ def collision_violation(scenario: Scenario, world: WorldData | None = None
     record (default: the store's)."""
     if not scenario.obstacles:
         return None
-    space = (precomputed.of(scenario) if world is None else world).space
+    space = precomputed.given(scenario, world).space
     ends = np.array([scenario.start, scenario.goal_position], dtype=float)
     n = scenario.planner.waypoints
     line = np.linspace(0.0, 1.0, n)[:, None] * (ends[1] - ends[0]) + ends[0]

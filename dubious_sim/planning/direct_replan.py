@@ -57,7 +57,7 @@ def replan(scenario: Scenario, warm: np.ndarray, *, fixed: int, rng: np.random.G
         generations: the search's generations.
         world: the scenario's record (default: the store's).
     """
-    world = precomputed.of(scenario) if world is None else world
+    world = precomputed.given(scenario, world)
     warm = np.asarray(warm, dtype=float)
     n_waypoints = len(warm)
     if not 0 <= fixed <= n_waypoints - 3:

@@ -104,7 +104,7 @@ def lattice(scenario: Scenario, world: WorldData | None = None) -> Lattice:
     free = ((flat[:, 0] >= xmin) & (flat[:, 0] <= xmax) & (flat[:, 1] >= ymin)
             & (flat[:, 1] <= ymax))
     if scenario.obstacles:
-        space = (precomputed.of(scenario) if world is None else world).space
+        space = precomputed.given(scenario, world).space
         need = space.radius + free_space.EXECUTION_MARGIN + ROOM_CELLS * spacing
         free &= free_space.clearances(space, flat) >= need
     seen = _seen(scenario, flat, world)

@@ -134,7 +134,7 @@ def dubious_cost_function(scenario: Scenario, *, strategy: str, decoy_goal: str 
     (a replan's fixed prefix): their masks, goal distances and beliefs are computed once here,
     and each call computes only those of waypoints P.. (the same numbers, bit for bit).
     `world`: the scenario's record (default: the store's), whose view model and field it uses."""
-    world = precomputed.of(scenario) if world is None else world
+    world = precomputed.given(scenario, world)
     target = dataclasses.replace(scenario, decoy_goal=decoy_goal)
     model = cost.cost_model(target, alpha=ALPHA[strategy], normalize=scenario.planner.normalize)
     view = visibility.view_model(target, world=world)
@@ -206,11 +206,11 @@ def _expected_cost_function(target: Scenario, model: cost.CostModel,
         masks = masks.reshape(len(p), draws * n_paths, n_steps)
         if target.teams:
             masks = teams.team_masks(target, masks)
-        many = np.broadcast_to(paths, (draws, n_paths, n_steps, 2)).reshape(-1, n_steps, 2)
         sq = distances.goal_sq_distances(target, paths, world=world)
         F = cost.dubious_cost(model, masks, np.broadcast_to(sq, (draws, *sq.shape)).reshape(
             draws * n_paths, n_steps, sq.shape[-1]))
-        if weight != 0.0:
+        if weight != 0.0:  # the paths repeated per draw (a copy) only for this term
+            many = np.broadcast_to(paths, (draws, n_paths, n_steps, 2)).reshape(-1, n_steps, 2)
             F = F + cost.path_length_cost(model, masks, many, weight)
         return F.reshape(draws, n_paths, n_steps).mean(axis=0)
 
@@ -235,7 +235,7 @@ def search(scenario: Scenario, *, strategy: str, decoy_goal: str | None,
     is the scenario's record (`precomputed`; default: the store's): its free space, starting
     path, view model and field.
     """
-    world = precomputed.of(scenario) if world is None else world
+    world = precomputed.given(scenario, world)
     settings = scenario.planner if settings is None else settings
     rng = np.random.default_rng(scenario.planner.seed) if rng is None else rng
     start = (initial_path(scenario, world=world) if initial is None
@@ -419,7 +419,7 @@ def initial_path(scenario: Scenario, *, world: WorldData | None = None) -> np.nd
     """
     n = scenario.planner.waypoints
     if scenario.obstacles:
-        world = precomputed.of(scenario) if world is None else world
+        world = precomputed.given(scenario, world)
         path = precomputed.initial_path(scenario, world=world)
     else:
         path = straight_line(scenario.start, scenario.goal_position, n)
@@ -545,7 +545,7 @@ def planned(scenario: Scenario, settings: PlannerSettings, rng: np.random.Genera
     candidate (`candidates`), each from the state `rng` is in (so auto's candidates are
     compared on the same noise, and `default_rng(seed)` gives the paper's plans). `world`:
     the scenario's record (default: the store's)."""
-    world = precomputed.of(scenario) if world is None else world
+    world = precomputed.given(scenario, world)
     start = time.perf_counter()
     tried = []
     for strategy, decoy in candidates(scenario):

@@ -46,7 +46,7 @@ def homotopy_starts(scenario: Scenario, *, world: WorldData | None = None
     Raises:
         ScenarioError: no collision-free path at all.
     """
-    world = precomputed.of(scenario) if world is None else world
+    world = precomputed.given(scenario, world)
     space = world.space
     first = precomputed.initial_path(scenario, world=world)
     starts = [StartPath("shortest", first, shortest_paths.polyline_length(first))]

@@ -187,7 +187,8 @@ def stored() -> int:
 # The questions asked of a scenario through its record
 
 
-def _world(scenario: Scenario, world: WorldData | None) -> WorldData:
+def given(scenario: Scenario, world: WorldData | None) -> WorldData:
+    """The record a caller passed, else the store's for `scenario` (`of`)."""
     return of(scenario) if world is None else world
 
 
@@ -203,7 +204,7 @@ def shortest_length(scenario: Scenario, *, margin: float = PATH_MARGIN,
     Raises:
         ScenarioError: no such path (the obstacles separate S from G_R).
     """
-    w = _world(scenario, world)
+    w = given(scenario, world)
     length = w.route_length(scenario.start, scenario.goals[scenario.true_index].position,
                             margin)
     if length is None:
@@ -226,7 +227,7 @@ def shortest_path(scenario: Scenario, *, margin: float = PATH_MARGIN,
     Raises:
         ScenarioError: no such path (the obstacles separate S from G_R).
     """
-    w = _world(scenario, world)
+    w = given(scenario, world)
     route = w.route(scenario.start, scenario.goals[scenario.true_index].position, margin)
     if route is None:
         raise ScenarioError(
@@ -248,7 +249,7 @@ def initial_path(scenario: Scenario, *, world: WorldData | None = None) -> np.nd
     Raises:
         ScenarioError: no collision-free path of N waypoints exists.
     """
-    w = _world(scenario, world)
+    w = given(scenario, world)
     n = scenario.planner.waypoints
     margin = PATH_MARGIN
     for _ in range(shortest_paths.MARGIN_TRIES):
@@ -269,7 +270,7 @@ def initial_path(scenario: Scenario, *, world: WorldData | None = None) -> np.nd
 
 def field(scenario: Scenario, *, world: WorldData | None = None) -> GeodesicField:
     """The geodesic field of the scenario's goals in its world."""
-    return _world(scenario, world).field(goals_key(scenario))
+    return given(scenario, world).field(goals_key(scenario))
 
 
 def field_sq_distances(scenario: Scenario, points: np.ndarray, *,
@@ -284,7 +285,7 @@ def field_sq_distances(scenario: Scenario, points: np.ndarray, *,
     Returns:
         Shape (..., N, n), [m^2].
     """
-    w = _world(scenario, world)
+    w = given(scenario, world)
     return geodesic.field_sq_distances(w.space, w.field(goals_key(scenario)), points)
 
 
@@ -302,5 +303,5 @@ def exact_distances(scenario: Scenario, points: np.ndarray, *,
         Shape (..., n), [m]; inside a grown obstacle the distance to the nearest point of F
         plus d_G there.
     """
-    w = _world(scenario, world)
+    w = given(scenario, world)
     return geodesic.exact_distances(w.space, w.field(goals_key(scenario)), points)
