@@ -240,20 +240,18 @@ def expected_evaluation(scenario: Scenario, paths: np.ndarray, p: np.ndarray,
               for o in range(len(observers))]
     method += ["certain" if all(sure[i] for i in idx) else "monte_carlo" for idx in team_members]
     values = [np.array(v, dtype=float, copy=True).reshape(len(method), n_paths)
-              for v in (base.scores.legibility,
-                        base.scores.legibility if base.scores.illeg_decoy is None
-                        else base.scores.illeg_decoy, base.scores.illeg_ambiguous)]
+              for v in _expected_fields(base.scores)]
     flat_sq = kernel_rows(np.broadcast_to(sq, (*path_shape, n_steps, sq.shape[-1])),
                           (n_paths, n_steps, sq.shape[-1]))
     flat_rem = kernel_rows(np.broadcast_to(np.asarray(remaining, dtype=float),
                                            (*path_shape, n_steps)), (n_paths, n_steps))
-    exact = [o for o, m in enumerate(method) if m == "exact"]
-    if exact:
-        found = uncertain_views.exact_dragan(flat_p[exact], flat_sq, flat_rem,
+    exact_rows = [o for o, m in enumerate(method) if m == "exact"]
+    if exact_rows:
+        found = uncertain_views.exact_dragan(flat_p[exact_rows], flat_sq, flat_rem,
                                              scenario.log_prior, scenario.true_index,
                                              scenario.decoy_index)
         for k in range(3):
-            values[k][exact] = found[..., k]
+            values[k][exact_rows] = found[..., k]
     drawn = [o for o, m in enumerate(method) if m == "monte_carlo"]
     if drawn:
         flat_paths = paths.reshape(n_paths, n_steps, 2)
@@ -286,6 +284,13 @@ def expected_evaluation(scenario: Scenario, paths: np.ndarray, p: np.ndarray,
                                uncertain=info)
 
 
+def _expected_fields(scores: Scores) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three scores uncertain views average: legibility, illeg_decoy (legibility where
+    no decoy is scored) and illeg_ambiguous."""
+    decoy = scores.legibility if scores.illeg_decoy is None else scores.illeg_decoy
+    return scores.legibility, decoy, scores.illeg_ambiguous
+
+
 def _drawn_means(scenario: Scenario, paths: np.ndarray, p: np.ndarray, sq: np.ndarray,
                  remaining: np.ndarray, observer_model: ObserverModel | None,
                  headings: np.ndarray | None, draws: int) -> list[np.ndarray]:
@@ -306,9 +311,7 @@ def _drawn_means(scenario: Scenario, paths: np.ndarray, p: np.ndarray, sq: np.nd
                 drawn[:, :, at], remaining=remaining[at], observer_model=observer_model,
                 headings=None if headings is None else headings[at],
                 sq_distances=np.broadcast_to(sq[at], (count, *sq[at].shape)))
-            s = e.scores
-            for k, v in enumerate((s.legibility, s.legibility if s.illeg_decoy is None
-                                   else s.illeg_decoy, s.illeg_ambiguous)):
+            for k, v in enumerate(_expected_fields(e.scores)):
                 parts[k].append(v.sum(axis=1))
         found = [np.concatenate(part, axis=-1) for part in parts]
         sums = found if sums is None else [a + b for a, b in zip(sums, found, strict=True)]
