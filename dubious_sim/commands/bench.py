@@ -48,9 +48,9 @@ def bench(scenario: str | Path | None = None, *, repeats: int | None = None,
     return benchmark.format_report(benchmark.run(s, repeats=n, methods=methods))
 
 
-BENCH_PLANS = (3, 4)
-"""A planner's benchmark makes at most 3 x repeats + 4 plans of the scenario (whole, cached and
-alone, the warm-ups, the memory run, the existing paths)."""
+PLANS_PER_REPEAT, PLANS_BESIDE = 3, 4
+"""A planner's benchmark makes at most PLANS_PER_REPEAT x repeats + PLANS_BESIDE plans of the
+scenario (whole, cached and alone, the warm-ups, the memory run, the existing paths)."""
 MAX_BENCH_WORK = 4 * common.MAX_PLAN_WORK
 """The planning work of one `bench` on a scenario: four commands' worth (about 20 minutes)."""
 
@@ -66,11 +66,12 @@ def check_bench_work(s: Scenario, label: str, methods: tuple[str, ...], repeats:
     for name in methods:
         one = dataclasses.replace(s, planner=dataclasses.replace(s.planner, method=name))
         common.check_work(one, label, baselines=True)
-        total += common.plan_work(one, baselines=True)[0] * (BENCH_PLANS[0] * repeats
-                                                             + BENCH_PLANS[1])
+        total += common.plan_work(one, baselines=True)[0] * (PLANS_PER_REPEAT * repeats
+                                                             + PLANS_BESIDE)
     if total > MAX_BENCH_WORK:
         raise InputError(f"{label}: bench work {total:.3g} (the planner work of "
-                         f"{' and '.join(methods)} x (3 x {repeats} repeats + 4) plans) exceeds "
+                         f"{' and '.join(methods)} x ({PLANS_PER_REPEAT} x {repeats} repeats + "
+                         f"{PLANS_BESIDE}) plans) exceeds "
                          f"the hard cap {MAX_BENCH_WORK:.0e} (about 20 minutes); lower --repeats "
                          "or the scenario's planner.iterations, rollouts or waypoints")
 
