@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dubious_sim.execution.deviation import deviation_from_polyline
 from dubious_sim.planning import curves
+from dubious_sim.world.polylines import distance_to_polyline
 
 BOUNDS = (-8.0, -6.0, 8.0, 6.0)
 S, G = np.array([-6.0, 0.0]), np.array([4.0, -4.0])
@@ -56,7 +56,7 @@ def test_fit_recovers_a_curve_and_refine_keeps_it():
     # A fit by arc length is close in shape (not at equal parameters), closer with more points.
     for n, bound in ((4, 0.2), (12, 0.01)):
         fitted = curves.curves(f, curves.fit(f, dense, n)[None], 400)[0]
-        assert deviation_from_polyline(fitted, dense).max() < bound
-        assert deviation_from_polyline(dense, fitted).max() < bound
+        assert distance_to_polyline(fitted, dense).max() < bound
+        assert distance_to_polyline(dense, fitted).max() < bound
     straight = curves.fit(f, np.linspace(S, G, 40), 6)
     np.testing.assert_allclose(straight[:, 1], 0.0, atol=1e-12)

@@ -9,11 +9,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dubious_sim.execution import deviation, timing, tracking
+from dubious_sim.execution import timing, tracking
 from dubious_sim.experiments import reproduction
 from dubious_sim.observers import belief, scores, visibility
 from dubious_sim.planning import planner
-from dubious_sim.world import scenario_file
+from dubious_sim.world import polylines, scenario_file
 
 pytestmark = pytest.mark.slow  # every paper plan timed and tracked in MuJoCo
 
@@ -45,7 +45,7 @@ def test_paper_plan_is_timed_within_the_limits(executed, scenario_id):
     at, _, _ = trajectory.sample(trajectory.waypoint_times)
     np.testing.assert_allclose(at, waypoints, atol=1e-6)
     # At most 1 cm from the waypoint polyline, and at most 1.3x the duration lower bound.
-    assert deviation.deviation_from_polyline(pos, waypoints).max() <= 0.01
+    assert polylines.distance_to_polyline(pos, waypoints).max() <= 0.01
     assert trajectory.duration <= 1.3 * timing.duration_lower_bound(waypoints, limits)
 
 

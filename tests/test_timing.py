@@ -13,12 +13,12 @@ from paths import GOAL, START, arc, cusp, repeated, skewed, straight
 
 from dubious_sim.errors import TimingError
 from dubious_sim.execution import deviation, timing
-from dubious_sim.execution.deviation import deviation_from_polyline
 from dubious_sim.execution.timing import (
     TimedTrajectory,
     duration_lower_bound,
     time_parameterize,
 )
+from dubious_sim.world.polylines import distance_to_polyline
 from dubious_sim.world.scenario import RobotLimits
 
 LIMITS = RobotLimits()
@@ -91,7 +91,7 @@ def test_the_timed_path_passes_through_every_waypoint_at_its_time(name):
 def test_the_timed_path_stays_within_1_cm_of_the_polyline(name):
     trajectory = timed(name)
     position = trajectory.sample_uniform(1e-3)[1]
-    assert deviation_from_polyline(position, PATHS[name]).max() <= 0.01
+    assert distance_to_polyline(position, PATHS[name]).max() <= 0.01
 
 
 @pytest.mark.parametrize("name", ["straight", "arc", "skewed"])
@@ -209,7 +209,7 @@ def test_a_bad_deviation_bound_is_rejected(bound):
 def test_a_tighter_deviation_bound_is_honoured_by_stopping_at_corners():
     path = PATHS["skewed"]
     loose, tight = timed("skewed"), time_parameterize(path, LIMITS, max_deviation=5e-4)
-    assert deviation_from_polyline(tight.sample_uniform(1e-3)[1], path).max() <= 6e-4
+    assert distance_to_polyline(tight.sample_uniform(1e-3)[1], path).max() <= 6e-4
     assert tight.duration > loose.duration  # the price: stops at the sharper corners
 
 
@@ -294,7 +294,7 @@ def test_smooth_random_paths_keep_every_promise(ends, harmonics, n, vmax, amax, 
     # the last bit, so the finite difference gets that much absolute slack.
     slack = ACCELERATION_CONTINUITY / dt
     assert np.all(np.abs(np.diff(acceleration, axis=0)) / dt <= jmax * (1 + TOL) + slack)
-    assert deviation_from_polyline(position, path).max() <= 0.01
+    assert distance_to_polyline(position, path).max() <= 0.01
     np.testing.assert_allclose(trajectory.sample(trajectory.waypoint_times)[0], path, atol=1e-6)
     assert trajectory.duration >= duration_lower_bound(path, limits)
 
@@ -382,4 +382,4 @@ def test_the_fast_max_deviation_is_exact(seed, n, shift):
     polyline = path + shift  # against another polyline too: the bound is only a heuristic
     assert deviation.max_deviation_from_polyline(position, times, polyline,
                                               trajectory.waypoint_times) == \
-        deviation_from_polyline(position, polyline).max()
+        distance_to_polyline(position, polyline).max()

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dubious_sim.execution import deviation, execute, schedule, timing, tracking
+from dubious_sim.execution import execute, schedule, timing, tracking
 from dubious_sim.execution.timing import TimedTrajectory
 from dubious_sim.execution.tracking import TrackingLog, TrackingSummary
 from dubious_sim.observers import reaction
@@ -25,6 +25,7 @@ from dubious_sim.observers.scores import Evaluation
 from dubious_sim.planning.planner import Plan
 from dubious_sim.planning.problem import Problem
 from dubious_sim.planning.protocol import Planner
+from dubious_sim.world import polylines
 from dubious_sim.world.scenario import Scenario
 
 REPLAN_SHARE = schedule.REPLAN_SHARE
@@ -237,5 +238,5 @@ def _deviation(reference: TimedTrajectory, pieces: list[tuple[float, np.ndarray]
         if len(times) == 0:
             continue
         position = reference.sample(times)[0]
-        worst = max(worst, float(deviation.deviation_from_polyline(position, polyline).max()))
+        worst = max(worst, float(polylines.distance_to_polyline(position, polyline).max()))
     return worst

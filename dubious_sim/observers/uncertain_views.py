@@ -18,6 +18,7 @@ import numpy as np
 
 from dubious_sim.observers import view_model as view_model_
 from dubious_sim.observers.view_model import ViewModel
+from dubious_sim.world.polylines import distance_to_polyline
 from dubious_sim.world.scenario import Scenario
 
 MC_BOUND = 0.005
@@ -120,23 +121,10 @@ def _poses(model: ViewModel, times: np.ndarray | None, leading: tuple[int, ...])
     return np.broadcast_to(timed, (len(model.sensors), *leading, 4))
 
 
-def _segment_distance(px, py, ax, ay, bx, by):
-    """Distance of points (px, py) to the segment a-b, elementwise."""
-    ex, ey = bx - ax, by - ay
-    length2 = ex * ex + ey * ey
-    t = ((px - ax) * ex + (py - ay) * ey) / length2 if length2 > 0.0 else 0.0 * px
-    t = np.clip(t, 0.0, 1.0)
-    dx, dy = px - ax - t * ex, py - ay - t * ey
-    return np.sqrt(dx * dx + dy * dy)
-
-
 def _polygon_depth(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     """Distance of points (..., 2) to the border of a polygon (V, 2), shape (...)."""
-    px, py = points[..., 0], points[..., 1]
-    depth = np.full(px.shape, np.inf)
-    for a, b in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
-        depth = np.minimum(depth, _segment_distance(px, py, a[0], a[1], b[0], b[1]))
-    return depth
+    ring = np.vstack([polygon, polygon[:1]])
+    return distance_to_polyline(points.reshape(-1, 2), ring).reshape(points.shape[:-1])
 
 
 def _cone_depth(points: np.ndarray, poses: np.ndarray, reach: float, half_sin: float,

@@ -8,6 +8,7 @@ import numpy as np
 import shapely
 
 from dubious_sim.review.palette import goal_labels
+from dubious_sim.world.polylines import distance_to_polyline
 from dubious_sim.world.scenario import Observer, Obstacle, Scenario
 
 CONE_RATE_HZ = 10.0
@@ -84,7 +85,7 @@ def _label_spots(paths: dict[str, np.ndarray], same: dict[str, str], *, unit: fl
         clearance = np.full(len(candidates), np.inf)
         for other, path in paths.items():
             if other != label and same.get(other, other) != same.get(label, label):
-                clearance = np.minimum(clearance, _distance_to_polyline(
+                clearance = np.minimum(clearance, distance_to_polyline(
                     candidates, np.asarray(path, dtype=float)))
         clearance = np.minimum(clearance, LABEL_CLEAR * unit)
         own = _label_box(candidates, len(text), unit)
@@ -170,19 +171,6 @@ def _map_label_boxes(sc: Scenario) -> list[np.ndarray]:
                             unit)[0])
     boxes += [_label_box(o.array.mean(axis=0), len(o.name), unit)[0] for o in sc.obstacles]
     return boxes
-
-
-def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
-    """Distance of each point (P, 2) to the polyline (L, 2), [m]; (P,)."""
-    if len(line) == 1:
-        return np.linalg.norm(points - line[0], axis=1)
-    a, b = line[:-1], line[1:]
-    ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    ap = points[:, None, :] - a[None, :, :]
-    t = np.clip(np.einsum("pij,ij->pi", ap, ab) / np.where(length2 > 0, length2, 1.0), 0, 1)
-    nearest = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
 
 
 def _moving_count(sc: Scenario) -> int:
