@@ -165,7 +165,7 @@ _store: Table[WorldData] = Table(MAX_WORLDS, WorldData.of_key)
 
 def of(scenario: Scenario) -> WorldData:
     """The record of the scenario's world, from the store (made on first use)."""
-    return _store.get((scenario.bounds, scenario.obstacles, scenario.robot.radius))
+    return _store.get(world_key(scenario))
 
 
 def of_world(key: WorldKey) -> WorldData:
