@@ -22,6 +22,11 @@ MAX_VISITED = 100_000
 _MAGIC = re.compile(r"[*?[]")
 
 
+def has_magic(text: str) -> bool:
+    """Whether `text` is a pattern (holds `*`, `?` or `[`), as glob decides."""
+    return _MAGIC.search(text) is not None
+
+
 class TooManyEntries(Exception):
     """The walk listed more directory entries than its limit."""
 
@@ -64,7 +69,7 @@ def iglob(pattern: str, limit: int | None = None) -> Iterator[str]:
 
 def _iglob(pathname: str, dironly: bool, budget: _Budget) -> Iterator[str]:
     dirname, basename = os.path.split(pathname)
-    if not _MAGIC.search(pathname):
+    if not has_magic(pathname):
         if basename:
             if os.path.lexists(pathname):
                 yield pathname
@@ -76,9 +81,9 @@ def _iglob(pathname: str, dironly: bool, budget: _Budget) -> Iterator[str]:
         yield from in_dir("", basename, dironly, budget)
         return
     dirs: Iterator[str] | list[str] = (
-        _iglob(dirname, True, budget) if dirname != pathname and _MAGIC.search(dirname)
+        _iglob(dirname, True, budget) if dirname != pathname and has_magic(dirname)
         else [dirname])
-    in_dir = (_glob2 if basename == "**" else _glob1) if _MAGIC.search(basename) else _glob0
+    in_dir = (_glob2 if basename == "**" else _glob1) if has_magic(basename) else _glob0
     for folder in dirs:
         for name in in_dir(folder, basename, dironly, budget):
             yield os.path.join(folder, name)

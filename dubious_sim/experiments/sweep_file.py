@@ -42,7 +42,6 @@ MAX_JOBS = 100_000
 """Most jobs one sweep holds (hard cap): every job is a file in the sweep folder."""
 JOB_FORMAT = "dubious-sim sweep job 1"
 """The `format` of a job record; part of every job's id."""
-_GLOB_CHARACTERS = frozenset("*?[")
 
 
 @dataclass(frozen=True)
@@ -225,7 +224,7 @@ def _resolve(parser: scenario_file.ScenarioParser, where: str, entry: str,
     """(source, file) for one entry: a glob's matches (at most `most`: the walk stops
     there, and a walk past `bounded_glob.MAX_VISITED` directory entries is refused), a file
     (relative to `base`), or a shipped id (file None)."""
-    if _GLOB_CHARACTERS & set(entry):
+    if bounded_glob.has_magic(entry):
         pattern = entry if os.path.isabs(entry) else str(base / entry)
         found = (Path(m) for m in bounded_glob.iglob(pattern))
         try:
